@@ -1,0 +1,365 @@
+//! Noise-agnostic estimation: a moving-bank multiple-model adaptive filter (Magill 1965; the
+//! moving bank of Maybeck & Hentz 1987) over the unknown noise intensities.
+//!
+//! Why this design (measured against the alternatives, see docs/estimation.md): the seed's
+//! (3.1.30)+(3.1.31) latches, and covariance matching from lag-0 innovations cannot separate a slow
+//! drift noise from the measurement noise when, as in the INS channel, the drift reaches the
+//! measurement only through the Schuler loop. The innovation likelihood can: each bank member is an
+//! ordinary Kalman filter (the same Joseph update) with one hypothesis of the intensities — one
+//! per noise group of the model (e.g. accelerometers, drifts) plus, when R is unknown, a scalar
+//! `r` with `R = r·I`. Members sit on a log grid of `points` values per axis spaced by `ratio`;
+//! their weights are the normalised innovation likelihoods (optionally with forgetting); the output
+//! is the mixture mean and covariance. When the posterior mean of an axis leaves the centre cell,
+//! the grid moves one cell that way, new edge members starting from their neighbours. So the bank
+//! needs no prior Q or R: its starting centre comes from P₀ (a member per group injects
+//! `injection_fraction·P₀` per step into the state that group drives; `r` starts at `HP₀Hᵀ`) and
+//! is corrected by the data.
+
+use super::kalman::{innovation_stats, joseph_update, symmetrise};
+use super::{EstimateError, Estimate, Measurement, NoiseKnowledge, Prior, StepReport, WindowSource};
+use crate::model::{group_count, transition, Discretisation, ErrorModel, FlightConditions};
+use nalgebra::{SMatrix, SVector};
+use serde::{Deserialize, Serialize};
+
+/// Bank settings (`kind: bank`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BankConfig {
+    /// Grid points per axis (odd, 3..=9). Default 5.
+    #[serde(default = "d_points")]
+    pub points: usize,
+    /// Ratio between neighbouring grid values (> 1). Default 2.
+    #[serde(default = "d_ratio")]
+    pub ratio: f64,
+    /// Learn R (noise-agnostic) or take the measurement's R. Default true.
+    #[serde(default = "d_true")]
+    pub learn_r: bool,
+    /// Posterior-mean offset (grid cells) that moves the grid. Default 0.5.
+    #[serde(default = "d_recentre")]
+    pub recentre_cells: f64,
+    /// Fraction of P₀ a starting member injects per step into the state each group drives. Default 0.02.
+    #[serde(default = "d_inject")]
+    pub injection_fraction: f64,
+}
+
+fn d_points() -> usize {
+    5
+}
+fn d_ratio() -> f64 {
+    2.0
+}
+fn d_true() -> bool {
+    true
+}
+fn d_recentre() -> f64 {
+    0.5
+}
+fn d_inject() -> f64 {
+    0.02
+}
+
+impl Default for BankConfig {
+    fn default() -> Self {
+        BankConfig { points: d_points(), ratio: d_ratio(), learn_r: true, recentre_cells: d_recentre(), injection_fraction: d_inject() }
+    }
+}
+
+impl BankConfig {
+    pub fn validate(&self) -> Result<(), &'static str> {
+        if self.points < 3 || self.points > 9 || self.points % 2 == 0 {
+            return Err("points must be odd, 3..=9");
+        }
+        if !(self.ratio.is_finite() && self.ratio > 1.0) {
+            return Err("ratio must be finite and > 1");
+        }
+        if !(self.recentre_cells.is_finite() && self.recentre_cells > 0.0 && self.recentre_cells < 1.0) {
+            return Err("recentre_cells must be in (0, 1)");
+        }
+        if !(self.injection_fraction.is_finite() && self.injection_fraction > 0.0) {
+            return Err("injection_fraction must be finite and > 0");
+        }
+        Ok(())
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+struct Member<const N: usize> {
+    x: SVector<f64, N>,
+    p: SMatrix<f64, N, N>,
+    loglik: f64,
+}
+
+/// The bank. Axes: one per noise group, then `r` if learned.
+#[derive(Clone, Debug)]
+pub struct MovingBank<Mdl, const N: usize, const W: usize, const M: usize> {
+    name: String,
+    model: Mdl,
+    disc: Discretisation,
+    cfg: BankConfig,
+    window: Option<WindowSource>,
+    groups: [usize; W],
+    n_groups: usize,
+    axes: usize,
+    /// log of the centre value per axis.
+    centre: Vec<f64>,
+    members: Vec<Member<N>>,
+    scratch: Vec<Member<N>>,
+    weights: Vec<f64>,
+    x: SVector<f64, N>,
+    p: SMatrix<f64, N, N>,
+    t_s: f64,
+    moves: u64,
+}
+
+impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> MovingBank<Mdl, N, W, M> {
+    /// `h_hint`: the measurement matrix, used only to seed `r` at `HP₀Hᵀ`. `window`: optional
+    /// likelihood memory in steps (forgetting factor 1 − 1/N); None = infinite memory.
+    pub fn new(name: impl Into<String>, model: Mdl, disc: Discretisation, cfg: BankConfig, window: Option<WindowSource>, prior: Prior<N>, h_hint: &SMatrix<f64, M, N>, dt_hint_s: f64) -> Result<Self, EstimateError> {
+        prior.validate()?;
+        cfg.validate().map_err(|why| EstimateError::Window(super::window::WindowError::BadSetting { key: "bank", value: f64::NAN, why }))?;
+        if !(dt_hint_s.is_finite() && dt_hint_s > 0.0) {
+            return Err(EstimateError::TimeNotIncreasing { prev_s: 0.0, got_s: dt_hint_s });
+        }
+        let groups = model.noise_groups();
+        let n_groups = group_count(&groups);
+        let axes = n_groups + usize::from(cfg.learn_r);
+        let g = model.noise_input(dt_hint_s, disc);
+        let mut centre = Vec::with_capacity(axes);
+        for grp in 0..n_groups {
+            // per channel: q such that G_ij²·q = fraction·P0_ii for the state it drives most
+            let mut acc = 0.0;
+            let mut cnt = 0.0;
+            for j in (0..W).filter(|&j| groups[j] == grp) {
+                let (i, gij) = (0..N).map(|i| (i, g[(i, j)].abs())).fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+                if gij > 0.0 && prior.p[(i, i)] > 0.0 {
+                    acc += (cfg.injection_fraction * prior.p[(i, i)] / (gij * gij)).ln();
+                    cnt += 1.0;
+                }
+            }
+            centre.push(if cnt > 0.0 { acc / cnt } else { 0.0 });
+        }
+        if cfg.learn_r {
+            let hph = h_hint * prior.p * h_hint.transpose();
+            let r0 = hph.trace() / M as f64;
+            centre.push(if r0 > 0.0 { r0.ln() } else { 0.0 });
+        }
+        let count = cfg.points.pow(axes as u32);
+        let member = Member { x: prior.x, p: prior.p, loglik: 0.0 };
+        Ok(MovingBank {
+            name: name.into(),
+            model,
+            disc,
+            cfg,
+            window,
+            groups,
+            n_groups,
+            axes,
+            centre,
+            members: vec![member.clone(); count],
+            scratch: vec![member; count],
+            weights: vec![1.0 / count as f64; count],
+            x: prior.x,
+            p: prior.p,
+            t_s: prior.t_s,
+            moves: 0,
+        })
+    }
+
+    fn offset(&self, index: usize, axis: usize) -> i64 {
+        let p = self.cfg.points;
+        ((index / p.pow(axis as u32)) % p) as i64 - (p as i64 - 1) / 2
+    }
+
+    fn log_value(&self, index: usize, axis: usize) -> f64 {
+        self.centre[axis] + self.offset(index, axis) as f64 * self.cfg.ratio.ln()
+    }
+
+    /// Posterior mean of each axis' intensity: `(axis name, value)`; names are the model's noise
+    /// groups (`group0`, …, named by their first channel) and `r`.
+    pub fn estimated_intensities(&self) -> Vec<(String, f64)> {
+        let names = self.model.noise_names();
+        let mut out = Vec::new();
+        for a in 0..self.axes {
+            let mean_log: f64 = (0..self.members.len()).map(|i| self.weights[i] * self.log_value(i, a)).sum();
+            let name = if a < self.n_groups { names[(0..W).find(|&j| self.groups[j] == a).unwrap_or(0)].to_string() } else { "r".to_string() };
+            out.push((name, mean_log.exp()));
+        }
+        out
+    }
+
+    /// Grid moves so far.
+    pub fn moves(&self) -> u64 {
+        self.moves
+    }
+
+    fn recentre(&mut self) {
+        let p = self.cfg.points as i64;
+        let half = (p - 1) / 2;
+        for a in 0..self.axes {
+            let mean: f64 = (0..self.members.len()).map(|i| self.weights[i] * self.offset(i, a) as f64).sum();
+            let shift: i64 = if mean > self.cfg.recentre_cells { 1 } else if mean < -self.cfg.recentre_cells { -1 } else { 0 };
+            if shift == 0 {
+                continue;
+            }
+            let stride = self.cfg.points.pow(a as u32);
+            for i in 0..self.members.len() {
+                let off = self.offset(i, a);
+                let src_off = (off + shift).clamp(-half, half);
+                let src = (i as i64 + (src_off - off) * stride as i64) as usize;
+                self.scratch[i] = self.members[src].clone();
+            }
+            std::mem::swap(&mut self.members, &mut self.scratch);
+            self.centre[a] += shift as f64 * self.cfg.ratio.ln();
+            self.moves += 1;
+            self.reweight();
+        }
+    }
+
+    fn reweight(&mut self) {
+        let max = self.members.iter().map(|m| m.loglik).fold(f64::NEG_INFINITY, f64::max);
+        let mut sum = 0.0;
+        for (w, m) in self.weights.iter_mut().zip(&self.members) {
+            *w = (m.loglik - max).exp();
+            sum += *w;
+        }
+        for w in &mut self.weights {
+            *w /= sum;
+        }
+        // keep log-likelihoods bounded
+        for m in &mut self.members {
+            m.loglik -= max;
+        }
+    }
+
+    fn mix(&mut self) {
+        let mut x = SVector::<f64, N>::zeros();
+        for (w, m) in self.weights.iter().zip(&self.members) {
+            x += m.x * *w;
+        }
+        let mut p = SMatrix::<f64, N, N>::zeros();
+        for (w, m) in self.weights.iter().zip(&self.members) {
+            let d = m.x - x;
+            p += (m.p + d * d.transpose()) * *w;
+        }
+        symmetrise(&mut p);
+        self.x = x;
+        self.p = p;
+    }
+}
+
+impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Estimate<N, M> for MovingBank<Mdl, N, W, M> {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn knowledge(&self) -> NoiseKnowledge {
+        NoiseKnowledge { knows_q: false, knows_r: !self.cfg.learn_r }
+    }
+    fn params(&self) -> serde_json::Value {
+        serde_json::json!({
+            "model": self.model.name(),
+            "discretisation": self.disc,
+            "bank": self.cfg,
+            "members": self.members.len(),
+            "memory": self.window.as_ref().map(|w| w.describe()),
+            "estimated": self.estimated_intensities().into_iter().collect::<std::collections::BTreeMap<_, _>>(),
+            "grid_moves": self.moves,
+        })
+    }
+    fn step(&mut self, t_s: f64, cond: &FlightConditions, meas: Option<&Measurement<N, M>>) -> Result<StepReport<M>, EstimateError> {
+        if !t_s.is_finite() {
+            return Err(EstimateError::NonFinite { what: "time" });
+        }
+        let dt = t_s - self.t_s;
+        if !(dt > 0.0) || !dt.is_finite() {
+            return Err(EstimateError::TimeNotIncreasing { prev_s: self.t_s, got_s: t_s });
+        }
+        self.model.check_conditions(cond)?;
+        let a = self.model.system_matrix(cond);
+        if !a.iter().all(|v| v.is_finite()) {
+            return Err(EstimateError::NonFinite { what: "system matrix A" });
+        }
+        let phi = transition(&a, dt, self.disc);
+        let g = self.model.noise_input(dt, self.disc);
+        if let Some(m) = meas {
+            m.validate()?;
+        }
+        // per-group G_g G_gᵀ
+        let mut ggt = vec![SMatrix::<f64, N, N>::zeros(); self.n_groups];
+        for j in 0..W {
+            let col = g.column(j);
+            ggt[self.groups[j]] += col * col.transpose();
+        }
+        let window = self.window.as_ref().map(|w| w.window_at(t_s).max(1));
+        let forget = window.map_or(1.0, |n| 1.0 - 1.0 / n as f64);
+        let mut best = (f64::NEG_INFINITY, 0usize);
+        for i in 0..self.members.len() {
+            let m = &self.members[i];
+            let x_bar = phi * m.x;
+            let mut p_prior = phi * m.p * phi.transpose();
+            for grp in 0..self.n_groups {
+                p_prior += ggt[grp] * self.log_value(i, grp).exp();
+            }
+            symmetrise(&mut p_prior);
+            let r_member = if self.cfg.learn_r { Some(SMatrix::<f64, M, M>::identity() * self.log_value(i, self.n_groups).exp()) } else { None };
+            let out = &mut self.scratch[i];
+            match meas {
+                None => {
+                    out.x = x_bar;
+                    out.p = p_prior;
+                    out.loglik = m.loglik;
+                }
+                Some(meas) => {
+                    let r = r_member.unwrap_or(meas.r);
+                    let innovation = meas.z - meas.h * x_bar;
+                    let post = joseph_update(&x_bar, &p_prior, &innovation, &meas.h, &r)?;
+                    let log_det = post.log_det_s;
+                    out.x = post.x;
+                    out.p = post.p;
+                    out.loglik = forget * m.loglik - 0.5 * (log_det + post.nis);
+                }
+            }
+            if out.loglik > best.0 {
+                best = (out.loglik, i);
+            }
+        }
+        // report the innovation statistics of the mixture prior
+        let mut report = StepReport { t_s, dt_s: dt, measured: meas.is_some(), accepted: meas.is_some(), gated: false, innovation: SVector::zeros(), innovation_cov: SMatrix::zeros(), nis: f64::NAN, q_hat: None, window, overload: self.window.as_ref().and_then(|w| w.load_factor()), branch: None };
+        if let Some(meas) = meas {
+            let x_bar = phi * self.x;
+            let mut p_bar = phi * self.p * phi.transpose();
+            let i = best.1;
+            for grp in 0..self.n_groups {
+                p_bar += ggt[grp] * self.log_value(i, grp).exp();
+            }
+            let r = if self.cfg.learn_r { SMatrix::<f64, M, M>::identity() * self.log_value(i, self.n_groups).exp() } else { meas.r };
+            report.innovation = meas.z - meas.h * x_bar;
+            if let Ok(st) = innovation_stats(&p_bar, &meas.h, &r, &report.innovation) {
+                report.innovation_cov = st.s;
+                report.nis = st.nis;
+            }
+        }
+        std::mem::swap(&mut self.members, &mut self.scratch);
+        self.t_s = t_s;
+        self.reweight();
+        if meas.is_some() {
+            self.recentre();
+        }
+        self.mix();
+        Ok(report)
+    }
+    fn observe_velocity(&mut self, t_s: f64, vel_enu_mps: [f64; 3]) -> Result<(), EstimateError> {
+        match &mut self.window {
+            Some(w) => Ok(w.observe_velocity(t_s, vel_enu_mps)?),
+            None => Ok(()),
+        }
+    }
+    fn state(&self) -> &SVector<f64, N> {
+        &self.x
+    }
+    fn covariance(&self) -> &SMatrix<f64, N, N> {
+        &self.p
+    }
+    fn time_s(&self) -> f64 {
+        self.t_s
+    }
+}

@@ -1,0 +1,187 @@
+//! The one Kalman update every estimator uses, and the numeric guards around it.
+//!
+//! Joseph form `P = (I − KH)P⁻(I − KH)ᵀ + K R Kᵀ`, evaluated as rank-M corrections
+//! (`A = P⁻ − K(HP⁻)`, `P = A − (AHᵀ)Kᵀ + (KR)Kᵀ`: the same product, without forming the N×N
+//! `I − KH`), then symmetrised. It is valid for any gain, which is what lets the adaptive gain
+//! rules be expressed as an effective `R` (DIGEST §6.2).
+
+use super::EstimateError;
+use nalgebra::{SMatrix, SVector};
+
+/// Result of one update.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Posterior<const N: usize, const M: usize> {
+    pub x: SVector<f64, N>,
+    pub p: SMatrix<f64, N, N>,
+    /// Gain K.
+    pub k: SMatrix<f64, N, M>,
+    /// Innovation covariance `S = HP⁻Hᵀ + R`.
+    pub s: SMatrix<f64, M, M>,
+    /// Normalised innovation squared `νᵀS⁻¹ν`.
+    pub nis: f64,
+    /// `ln det S` (from the Cholesky factor), for likelihoods.
+    pub log_det_s: f64,
+}
+
+/// `HP⁻`, `S`, `S⁻¹`, NIS and `ln det S` of one innovation.
+pub struct InnovationStats<const N: usize, const M: usize> {
+    pub hp: SMatrix<f64, M, N>,
+    pub s: SMatrix<f64, M, M>,
+    pub s_inv: SMatrix<f64, M, M>,
+    pub nis: f64,
+    pub log_det_s: f64,
+}
+
+/// Innovation covariance, its inverse and the NIS; `S` must be positive definite.
+pub fn innovation_stats<const N: usize, const M: usize>(
+    p_prior: &SMatrix<f64, N, N>,
+    h: &SMatrix<f64, M, N>,
+    r: &SMatrix<f64, M, M>,
+    innovation: &SVector<f64, M>,
+) -> Result<InnovationStats<N, M>, EstimateError> {
+    let hp = h * p_prior;
+    let mut s = hp * h.transpose() + r;
+    symmetrise(&mut s);
+    let chol = s.cholesky().ok_or(EstimateError::InnovationCovarianceNotPd)?;
+    let log_det_s = 2.0 * chol.l_dirty().diagonal().iter().map(|d| d.ln()).sum::<f64>();
+    let s_inv = chol.inverse();
+    let nis = (innovation.transpose() * s_inv * innovation)[(0, 0)];
+    if !nis.is_finite() || !log_det_s.is_finite() {
+        return Err(EstimateError::InnovationCovarianceNotPd);
+    }
+    Ok(InnovationStats { hp, s, s_inv, nis, log_det_s })
+}
+
+/// `x⁺ = x⁻ + Kν`, Joseph-form `P⁺`, with `K = P⁻HᵀS⁻¹` from [`innovation_stats`].
+pub fn joseph_update<const N: usize, const M: usize>(
+    x_prior: &SVector<f64, N>,
+    p_prior: &SMatrix<f64, N, N>,
+    innovation: &SVector<f64, M>,
+    h: &SMatrix<f64, M, N>,
+    r: &SMatrix<f64, M, M>,
+) -> Result<Posterior<N, M>, EstimateError> {
+    let InnovationStats { hp, s, s_inv, nis, log_det_s } = innovation_stats(p_prior, h, r, innovation)?;
+    let k = hp.transpose() * s_inv;
+    let x = x_prior + k * innovation;
+    let a = p_prior - k * hp;
+    let mut p = a - (a * h.transpose()) * k.transpose() + (k * r) * k.transpose();
+    symmetrise(&mut p);
+    check_covariance_result(&p)?;
+    if !x.iter().all(|v| v.is_finite()) {
+        return Err(EstimateError::Diverged { what: "state estimate" });
+    }
+    Ok(Posterior { x, p, k, s, nis, log_det_s })
+}
+
+/// `(P + Pᵀ)/2` in place.
+pub fn symmetrise<const N: usize>(p: &mut SMatrix<f64, N, N>) {
+    for i in 0..N {
+        for j in (i + 1)..N {
+            let v = 0.5 * (p[(i, j)] + p[(j, i)]);
+            p[(i, j)] = v;
+            p[(j, i)] = v;
+        }
+    }
+}
+
+/// Cheap per-step health check of a propagated covariance: finite with a non-negative diagonal.
+pub fn check_covariance_result<const N: usize>(p: &SMatrix<f64, N, N>) -> Result<(), EstimateError> {
+    for i in 0..N {
+        let d = p[(i, i)];
+        if !d.is_finite() || d < 0.0 {
+            return Err(EstimateError::Diverged { what: "covariance" });
+        }
+    }
+    if !p.iter().all(|v| v.is_finite()) {
+        return Err(EstimateError::Diverged { what: "covariance" });
+    }
+    Ok(())
+}
+
+/// Full check of a covariance supplied from outside (P₀, Q, R): finite, symmetric to 1e-9
+/// relative, and positive semi-definite — tested scale-free on the correlation matrix
+/// (`D^-½ P D^-½ + 1e-9·I` must have a Cholesky factor; a zero-variance row must be all zero).
+pub fn is_psd<const N: usize>(p: &SMatrix<f64, N, N>) -> bool {
+    if !p.iter().all(|v| v.is_finite()) {
+        return false;
+    }
+    let mut scale = [0.0f64; N];
+    for i in 0..N {
+        let d = p[(i, i)];
+        if d < 0.0 {
+            return false;
+        }
+        scale[i] = d.sqrt();
+    }
+    let mut c = SMatrix::<f64, N, N>::identity();
+    for i in 0..N {
+        for j in 0..N {
+            let (a, b) = (p[(i, j)], p[(j, i)]);
+            let tol = 1e-9 * scale[i] * scale[j];
+            if (a - b).abs() > tol.max(f64::MIN_POSITIVE) && (a - b).abs() > 1e-300 {
+                return false;
+            }
+            if i != j {
+                let denom = scale[i] * scale[j];
+                if denom == 0.0 {
+                    if a != 0.0 {
+                        return false;
+                    }
+                } else {
+                    c[(i, j)] = a / denom;
+                }
+            }
+        }
+    }
+    for i in 0..N {
+        c[(i, i)] += 1e-9;
+    }
+    c.cholesky().is_some()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix1, Matrix2, Vector1, Vector2};
+
+    /// Scalar closed form: K = P/(P+R), P⁺ = PR/(P+R).
+    #[test]
+    fn scalar_update_closed_form() {
+        let post = joseph_update(&Vector1::new(1.0), &Matrix1::new(4.0), &Vector1::new(2.0), &Matrix1::new(1.0), &Matrix1::new(1.0)).unwrap();
+        assert!((post.k[(0, 0)] - 0.8).abs() < 1e-15);
+        assert!((post.x[0] - 2.6).abs() < 1e-15);
+        assert!((post.p[(0, 0)] - 0.8).abs() < 1e-15);
+        assert!((post.nis - 0.8).abs() < 1e-15);
+    }
+
+    /// For the optimal gain Joseph equals (I − KH)P⁻; for any other gain it stays PSD.
+    #[test]
+    fn joseph_equals_simple_form_at_optimal_gain() {
+        let p = Matrix2::new(2.0, 0.3, 0.3, 1.0);
+        let h = nalgebra::Matrix1x2::new(1.0, 0.5);
+        let r = Matrix1::new(0.7);
+        let post = joseph_update(&Vector2::zeros(), &p, &Vector1::new(0.1), &h, &r).unwrap();
+        let simple = (Matrix2::identity() - post.k * h) * p;
+        assert!((post.p - simple).abs().max() < 1e-14);
+        assert_eq!(post.p, post.p.transpose());
+    }
+
+    #[test]
+    fn non_pd_innovation_covariance_is_an_error() {
+        let e = joseph_update(&Vector1::new(0.0), &Matrix1::new(0.0), &Vector1::new(1.0), &Matrix1::new(1.0), &Matrix1::new(0.0));
+        assert_eq!(e.unwrap_err(), EstimateError::InnovationCovarianceNotPd);
+    }
+
+    #[test]
+    fn psd_check() {
+        assert!(is_psd(&Matrix2::new(1.0, 0.5, 0.5, 1.0)));
+        assert!(is_psd(&Matrix2::new(1.0, 1.0, 1.0, 1.0))); // singular PSD
+        assert!(is_psd(&Matrix2::new(0.0, 0.0, 0.0, 1.0)));
+        assert!(!is_psd(&Matrix2::new(1.0, 2.0, 2.0, 1.0)));
+        assert!(!is_psd(&Matrix2::new(1.0, 0.5, 0.4, 1.0))); // not symmetric
+        assert!(!is_psd(&Matrix2::new(-1.0, 0.0, 0.0, 1.0)));
+        assert!(!is_psd(&Matrix2::new(0.0, 0.1, 0.1, 1.0)));
+        assert!(!is_psd(&Matrix2::new(f64::NAN, 0.0, 0.0, 1.0)));
+        assert!(is_psd(&Matrix2::new(1e-30, 0.0, 0.0, 1e12))); // scale-free
+    }
+}

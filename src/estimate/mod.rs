@@ -1,0 +1,422 @@
+//! Estimators: one Kalman core ([`kalman`]) plus noise adapters that plug into it.
+//!
+//! A step with a measurement runs, in the seed's order (§3.1): predict the state `x̄ = Φx̂`; form
+//! the innovation `ν = z − Hx̄` (independent of the noise); let the adapter choose the process
+//! noise term from `ν` and `ΦPΦᵀ` (fixed `GQGᵀ`, `K_prev Ĉ K_prevᵀ` (3.1.30), `q̂·GQ_sGᵀ` (3.1.40));
+//! `P⁻ = ΦPΦᵀ + that`; let the adapter choose the effective `R` (known `R`, or the gain rule of
+//! (3.1.31) written as `R̂`); the one Joseph update; commit. Nothing is committed when any part
+//! fails: the estimator is left exactly as it was and the error says why.
+//!
+//! Adapters: [`FixedNoise`] (`kalman`, 3.1.27), [`SeedAdaptive`] (3.1.30 with 3.1.31/3.1.32),
+//! [`Jazwinski`] (3.1.38–3.1.41, single step or windowed). [`bank::MovingBank`] is the
+//! noise-agnostic estimator that learns both Q and R (a moving-bank multiple-model filter whose
+//! members are ordinary Kalman filters of this module).
+
+pub mod bank;
+pub mod jazwinski;
+pub mod kalman;
+pub mod seed_adaptive;
+pub mod window;
+
+pub use bank::{BankConfig, MovingBank};
+pub use jazwinski::Jazwinski;
+pub use seed_adaptive::{CovarianceMemory, GainRule, SeedAdaptive};
+pub use window::{OverloadWindow, OverloadWindowConfig, WindowShape, WindowSource};
+
+use crate::model::{transition, Discretisation, ErrorModel, FlightConditions, ModelError};
+use kalman::{check_covariance_result, innovation_stats, is_psd, joseph_update, symmetrise};
+use nalgebra::{SMatrix, SVector};
+use serde::Serialize;
+use thiserror::Error;
+
+/// Why a step was refused. The estimator state is unchanged whenever one of these is returned.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum EstimateError {
+    #[error("{what} is not finite")]
+    NonFinite { what: &'static str },
+    #[error("time {got_s} s does not follow the estimator time {prev_s} s (dt must be > 0)")]
+    TimeNotIncreasing { prev_s: f64, got_s: f64 },
+    #[error("{what} is not a symmetric positive semi-definite covariance")]
+    NotPsd { what: &'static str },
+    #[error("innovation covariance is not positive definite")]
+    InnovationCovarianceNotPd,
+    #[error("{what} became non-finite or negative; the step was rolled back")]
+    Diverged { what: &'static str },
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    #[error(transparent)]
+    Window(#[from] window::WindowError),
+}
+
+/// Which noise statistics an estimator was given.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct NoiseKnowledge {
+    pub knows_q: bool,
+    pub knows_r: bool,
+}
+
+/// One measurement `z = Hx + v`, `v ~ N(0, R)`. `r` is the sensor's stated covariance; estimators
+/// that do not know R ignore it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Measurement<const N: usize, const M: usize> {
+    pub z: SVector<f64, M>,
+    pub h: SMatrix<f64, M, N>,
+    pub r: SMatrix<f64, M, M>,
+}
+
+impl<const N: usize, const M: usize> Measurement<N, M> {
+    /// Finite z and H, PSD R.
+    pub fn validate(&self) -> Result<(), EstimateError> {
+        if !self.z.iter().all(|v| v.is_finite()) {
+            return Err(EstimateError::NonFinite { what: "measurement z" });
+        }
+        if !self.h.iter().all(|v| v.is_finite()) {
+            return Err(EstimateError::NonFinite { what: "measurement matrix H" });
+        }
+        if !is_psd(&self.r) {
+            return Err(EstimateError::NotPsd { what: "measurement covariance R" });
+        }
+        Ok(())
+    }
+}
+
+/// Branch of the seed's gain switch (3.1.31).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GainBranch {
+    /// `diag Ĉ > diag HP⁻Hᵀ`: `K = P⁻HᵀĈ⁻¹` (R implicitly `Ĉ − HP⁻Hᵀ`).
+    Innovation,
+    /// otherwise `K = P⁻Hᵀ(HP⁻Hᵀ)⁻¹` (R implicitly 0: the estimate latches onto z).
+    Prior,
+}
+
+/// What one step did.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct StepReport<const M: usize> {
+    pub t_s: f64,
+    pub dt_s: f64,
+    /// Whether a measurement was offered.
+    pub measured: bool,
+    /// Measurement used in the update (false when absent or gated).
+    pub accepted: bool,
+    /// Measurement refused by the chi-square gate.
+    pub gated: bool,
+    #[serde(serialize_with = "ser_vec")]
+    pub innovation: SVector<f64, M>,
+    #[serde(serialize_with = "ser_mat")]
+    pub innovation_cov: SMatrix<f64, M, M>,
+    pub nis: f64,
+    /// Process-noise scale q̂ (Jazwinski) where the estimator has one.
+    pub q_hat: Option<f64>,
+    /// Innovation window in use.
+    pub window: Option<usize>,
+    /// Filtered load factor n behind the window, when overload-driven.
+    pub overload: Option<f64>,
+    /// Gain-switch branch of (3.1.31), for the seed's combined adaptive filter.
+    pub branch: Option<GainBranch>,
+}
+
+fn ser_vec<S: serde::Serializer, const M: usize>(v: &SVector<f64, M>, s: S) -> Result<S::Ok, S::Error> {
+    s.collect_seq(v.iter())
+}
+fn ser_mat<S: serde::Serializer, const M: usize>(m: &SMatrix<f64, M, M>, s: S) -> Result<S::Ok, S::Error> {
+    s.collect_seq((0..M).map(|i| (0..M).map(|j| m[(i, j)]).collect::<Vec<_>>()))
+}
+
+/// The role every estimator plays, whatever its inside: the evaluation runner, the pipeline and
+/// the benchmarks talk to this.
+pub trait Estimate<const N: usize, const M: usize> {
+    fn name(&self) -> &str;
+    fn knowledge(&self) -> NoiseKnowledge;
+    /// Settings worth reporting (window, policy, scales, …).
+    fn params(&self) -> serde_json::Value;
+    /// Advance to `t_s` (strictly after the current time) under `cond`, then update with `meas`.
+    fn step(&mut self, t_s: f64, cond: &FlightConditions, meas: Option<&Measurement<N, M>>) -> Result<StepReport<M>, EstimateError>;
+    /// GNSS velocity (ENU, m/s) for the overload-driven window; ignored by fixed windows.
+    fn observe_velocity(&mut self, t_s: f64, vel_enu_mps: [f64; 3]) -> Result<(), EstimateError>;
+    fn state(&self) -> &SVector<f64, N>;
+    fn covariance(&self) -> &SMatrix<f64, N, N>;
+    fn time_s(&self) -> f64;
+    /// Counts of the (3.1.31) branches `[innovation, prior]`, where the estimator has them.
+    fn branch_counts(&self) -> Option<[u64; 2]> {
+        None
+    }
+}
+
+/// What an adapter is shown before it picks the process noise.
+pub struct PriorContext<'a, const N: usize, const W: usize, const M: usize> {
+    /// `ΦPΦᵀ` (no noise yet).
+    pub phi_p_phit: &'a SMatrix<f64, N, N>,
+    pub g: &'a SMatrix<f64, N, W>,
+    pub h: &'a SMatrix<f64, M, N>,
+    /// `z − HΦx̂`.
+    pub innovation: &'a SVector<f64, M>,
+    /// The measurement's stated R.
+    pub r_nominal: &'a SMatrix<f64, M, M>,
+    /// Window length in force at this step.
+    pub window: usize,
+}
+
+/// Process-noise choice of an adapter for one step.
+pub struct ProcessNoise<const N: usize> {
+    pub qd: SMatrix<f64, N, N>,
+    pub q_hat: Option<f64>,
+}
+
+/// A noise adapter: the piece that makes a Kalman filter adaptive. Proposals are pure (`&self`);
+/// only [`NoiseAdapter::commit`] changes state, after the update has succeeded.
+pub trait NoiseAdapter<const N: usize, const W: usize, const M: usize> {
+    /// Per-step data carried from the proposal to the commit.
+    type Pending;
+    fn knowledge(&self) -> NoiseKnowledge;
+    fn params(&self) -> serde_json::Value;
+    /// Process noise for a step without a measurement.
+    fn process_noise_predict_only(&self, g: &SMatrix<f64, N, W>) -> SMatrix<f64, N, N>;
+    /// Process noise for a step with a measurement.
+    fn process_noise(&self, ctx: &PriorContext<N, W, M>) -> (ProcessNoise<N>, Self::Pending);
+    /// Effective R for the gain, given `HP⁻Hᵀ`.
+    fn measurement_noise(&self, pending: &Self::Pending, hph: &SMatrix<f64, M, M>, r_nominal: &SMatrix<f64, M, M>) -> (SMatrix<f64, M, M>, Option<GainBranch>);
+    /// Record the step. `gain` is `None` when the measurement was gated.
+    fn commit(&mut self, pending: Self::Pending, gain: Option<&SMatrix<f64, N, M>>, branch: Option<GainBranch>);
+    fn branch_counts(&self) -> Option<[u64; 2]> {
+        None
+    }
+}
+
+/// `kalman` (3.1.27): configured Q (diagonal over the model's noise channels) and R (the
+/// measurement's own unless overridden).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FixedNoise<const W: usize, const M: usize> {
+    q: SMatrix<f64, W, W>,
+    r_override: Option<SMatrix<f64, M, M>>,
+}
+
+impl<const W: usize, const M: usize> FixedNoise<W, M> {
+    pub fn new(q: SMatrix<f64, W, W>, r_override: Option<SMatrix<f64, M, M>>) -> Result<Self, EstimateError> {
+        if !is_psd(&q) {
+            return Err(EstimateError::NotPsd { what: "process noise Q" });
+        }
+        if let Some(r) = &r_override {
+            if !is_psd(r) {
+                return Err(EstimateError::NotPsd { what: "configured R" });
+            }
+        }
+        Ok(FixedNoise { q, r_override })
+    }
+}
+
+impl<const N: usize, const W: usize, const M: usize> NoiseAdapter<N, W, M> for FixedNoise<W, M> {
+    type Pending = ();
+    fn knowledge(&self) -> NoiseKnowledge {
+        NoiseKnowledge { knows_q: true, knows_r: true }
+    }
+    fn params(&self) -> serde_json::Value {
+        serde_json::json!({ "q_diag": (0..W).map(|i| self.q[(i, i)]).collect::<Vec<_>>(), "r": if self.r_override.is_some() { "configured" } else { "measurement" } })
+    }
+    fn process_noise_predict_only(&self, g: &SMatrix<f64, N, W>) -> SMatrix<f64, N, N> {
+        g * self.q * g.transpose()
+    }
+    fn process_noise(&self, ctx: &PriorContext<N, W, M>) -> (ProcessNoise<N>, ()) {
+        (ProcessNoise { qd: ctx.g * self.q * ctx.g.transpose(), q_hat: None }, ())
+    }
+    fn measurement_noise(&self, _: &(), _hph: &SMatrix<f64, M, M>, r_nominal: &SMatrix<f64, M, M>) -> (SMatrix<f64, M, M>, Option<GainBranch>) {
+        (self.r_override.unwrap_or(*r_nominal), None)
+    }
+    fn commit(&mut self, _: (), _: Option<&SMatrix<f64, N, M>>, _: Option<GainBranch>) {}
+}
+
+/// Initial estimate and time.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Prior<const N: usize> {
+    pub t_s: f64,
+    pub x: SVector<f64, N>,
+    pub p: SMatrix<f64, N, N>,
+}
+
+impl<const N: usize> Prior<N> {
+    pub fn validate(&self) -> Result<(), EstimateError> {
+        if !self.t_s.is_finite() {
+            return Err(EstimateError::NonFinite { what: "initial time" });
+        }
+        if !self.x.iter().all(|v| v.is_finite()) {
+            return Err(EstimateError::NonFinite { what: "initial state" });
+        }
+        if !is_psd(&self.p) {
+            return Err(EstimateError::NotPsd { what: "initial covariance P0" });
+        }
+        Ok(())
+    }
+}
+
+/// A single Kalman filter on a model, made adaptive (or not) by its noise adapter.
+#[derive(Clone, Debug)]
+pub struct Estimator<Mdl, A, const N: usize, const W: usize, const M: usize> {
+    name: String,
+    model: Mdl,
+    disc: Discretisation,
+    adapter: A,
+    window: WindowSource,
+    /// NIS above which a measurement is gated (None: no gate).
+    gate_nis: Option<f64>,
+    x: SVector<f64, N>,
+    p: SMatrix<f64, N, N>,
+    t_s: f64,
+}
+
+impl<Mdl, A, const N: usize, const W: usize, const M: usize> Estimator<Mdl, A, N, W, M>
+where
+    Mdl: ErrorModel<N, W>,
+    A: NoiseAdapter<N, W, M>,
+{
+    pub fn new(name: impl Into<String>, model: Mdl, disc: Discretisation, adapter: A, window: WindowSource, prior: Prior<N>) -> Result<Self, EstimateError> {
+        prior.validate()?;
+        if let WindowSource::Fixed(0) = window {
+            return Err(EstimateError::Window(window::WindowError::BadSetting { key: "window", value: 0.0, why: "must be ≥ 1" }));
+        }
+        Ok(Estimator { name: name.into(), model, disc, adapter, window, gate_nis: None, x: prior.x, p: prior.p, t_s: prior.t_s })
+    }
+
+    /// Chi-square gate: measurements with NIS above `threshold` are refused (counted in the report).
+    pub fn with_gate(mut self, threshold: Option<f64>) -> Self {
+        self.gate_nis = threshold;
+        self
+    }
+
+    pub fn adapter(&self) -> &A {
+        &self.adapter
+    }
+
+    pub fn model(&self) -> &Mdl {
+        &self.model
+    }
+
+    /// Replace the window source (runtime switch); the adapter keeps its history.
+    pub fn set_window(&mut self, window: WindowSource) {
+        self.window = window;
+    }
+
+    /// Φ and G_d for a step, with every input checked.
+    pub fn discretise(&self, t_s: f64, cond: &FlightConditions) -> Result<(f64, SMatrix<f64, N, N>, SMatrix<f64, N, W>), EstimateError> {
+        if !t_s.is_finite() {
+            return Err(EstimateError::NonFinite { what: "time" });
+        }
+        let dt = t_s - self.t_s;
+        if !(dt > 0.0) || !dt.is_finite() {
+            return Err(EstimateError::TimeNotIncreasing { prev_s: self.t_s, got_s: t_s });
+        }
+        self.model.check_conditions(cond)?;
+        let a = self.model.system_matrix(cond);
+        if !a.iter().all(|v| v.is_finite()) {
+            return Err(EstimateError::NonFinite { what: "system matrix A" });
+        }
+        let phi = transition(&a, dt, self.disc);
+        let g = self.model.noise_input(dt, self.disc);
+        if !phi.iter().all(|v| v.is_finite()) || !g.iter().all(|v| v.is_finite()) {
+            return Err(EstimateError::NonFinite { what: "transition matrix" });
+        }
+        Ok((dt, phi, g))
+    }
+
+    /// One step from a given transition (the benchmark and tests use this to bypass discretisation).
+    pub fn step_with(&mut self, t_s: f64, dt: f64, phi: &SMatrix<f64, N, N>, g: &SMatrix<f64, N, W>, meas: Option<&Measurement<N, M>>) -> Result<StepReport<M>, EstimateError> {
+        if !t_s.is_finite() || !(t_s > self.t_s) || !(dt > 0.0) || !dt.is_finite() {
+            return Err(EstimateError::TimeNotIncreasing { prev_s: self.t_s, got_s: t_s });
+        }
+        if !phi.iter().all(|v| v.is_finite()) || !g.iter().all(|v| v.is_finite()) {
+            return Err(EstimateError::NonFinite { what: "transition matrix" });
+        }
+        let window = self.window.window_at(t_s).max(1);
+        let overload = self.window.load_factor();
+        let x_bar = phi * self.x;
+        let mut p_bar = phi * self.p * phi.transpose();
+        let Some(meas) = meas else {
+            let mut p = p_bar + self.adapter.process_noise_predict_only(g);
+            symmetrise(&mut p);
+            check_covariance_result(&p)?;
+            self.x = x_bar;
+            self.p = p;
+            self.t_s = t_s;
+            return Ok(StepReport { t_s, dt_s: dt, measured: false, accepted: false, gated: false, innovation: SVector::zeros(), innovation_cov: SMatrix::zeros(), nis: f64::NAN, q_hat: None, window: Some(window), overload, branch: None });
+        };
+        meas.validate()?;
+        symmetrise(&mut p_bar);
+        let innovation = meas.z - meas.h * x_bar;
+        let ctx = PriorContext { phi_p_phit: &p_bar, g, h: &meas.h, innovation: &innovation, r_nominal: &meas.r, window };
+        let (noise, pending) = self.adapter.process_noise(&ctx);
+        if !noise.qd.iter().all(|v| v.is_finite()) {
+            return Err(EstimateError::Diverged { what: "adaptive process noise" });
+        }
+        let mut p_prior = p_bar + noise.qd;
+        symmetrise(&mut p_prior);
+        check_covariance_result(&p_prior)?;
+        let hph = meas.h * p_prior * meas.h.transpose();
+        let (r_eff, branch) = self.adapter.measurement_noise(&pending, &hph, &meas.r);
+        if !r_eff.iter().all(|v| v.is_finite()) {
+            return Err(EstimateError::Diverged { what: "adaptive measurement noise" });
+        }
+        let mut report = StepReport { t_s, dt_s: dt, measured: true, accepted: false, gated: false, innovation, innovation_cov: SMatrix::zeros(), nis: f64::NAN, q_hat: noise.q_hat, window: Some(window), overload, branch };
+        if let Some(threshold) = self.gate_nis {
+            let st = innovation_stats(&p_prior, &meas.h, &r_eff, &innovation)?;
+            if st.nis > threshold {
+                report.gated = true;
+                report.innovation_cov = st.s;
+                report.nis = st.nis;
+                self.adapter.commit(pending, None, branch);
+                self.x = x_bar;
+                self.p = p_prior;
+                self.t_s = t_s;
+                return Ok(report);
+            }
+        }
+        let post = joseph_update(&x_bar, &p_prior, &innovation, &meas.h, &r_eff)?;
+        report.accepted = true;
+        report.innovation_cov = post.s;
+        report.nis = post.nis;
+        self.adapter.commit(pending, Some(&post.k), branch);
+        self.x = post.x;
+        self.p = post.p;
+        self.t_s = t_s;
+        Ok(report)
+    }
+}
+
+impl<Mdl, A, const N: usize, const W: usize, const M: usize> Estimate<N, M> for Estimator<Mdl, A, N, W, M>
+where
+    Mdl: ErrorModel<N, W>,
+    A: NoiseAdapter<N, W, M>,
+{
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn knowledge(&self) -> NoiseKnowledge {
+        self.adapter.knowledge()
+    }
+    fn params(&self) -> serde_json::Value {
+        serde_json::json!({
+            "model": self.model.name(),
+            "discretisation": self.disc,
+            "window": self.window.describe(),
+            "gate_nis": self.gate_nis,
+            "adapter": self.adapter.params(),
+        })
+    }
+    fn step(&mut self, t_s: f64, cond: &FlightConditions, meas: Option<&Measurement<N, M>>) -> Result<StepReport<M>, EstimateError> {
+        let (dt, phi, g) = self.discretise(t_s, cond)?;
+        self.step_with(t_s, dt, &phi, &g, meas)
+    }
+    fn observe_velocity(&mut self, t_s: f64, vel_enu_mps: [f64; 3]) -> Result<(), EstimateError> {
+        Ok(self.window.observe_velocity(t_s, vel_enu_mps)?)
+    }
+    fn state(&self) -> &SVector<f64, N> {
+        &self.x
+    }
+    fn covariance(&self) -> &SMatrix<f64, N, N> {
+        &self.p
+    }
+    fn time_s(&self) -> f64 {
+        self.t_s
+    }
+    fn branch_counts(&self) -> Option<[u64; 2]> {
+        self.adapter.branch_counts()
+    }
+}

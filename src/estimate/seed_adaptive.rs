@@ -1,0 +1,153 @@
+//! The monograph's adaptive filter, literally: (3.1.30) with (3.1.32), and with (3.1.31).
+//!
+//! `P⁻ = ΦPΦᵀ + K_prev Ĉ K_prevᵀ` (3.1.30), `K_prev` the previous step's gain (K₀ = 0, DIGEST
+//! T23), `Ĉ` the innovation covariance estimated from the innovation sequence including the current
+//! one — a growing 1/k mean (3.1.32, the seed) or a sliding window. With a known R the gain is the
+//! ordinary one; with neither Q nor R the gain switch (3.1.31): branch `innovation`
+//! `K = P⁻HᵀĈ⁻¹` if every `Ĉ_ii > (HP⁻Hᵀ)_ii`, else branch `prior` `K = P⁻Hᵀ(HP⁻Hᵀ)⁻¹`. Both are
+//! Kalman gains with an effective `R̂ = Ĉ − HP⁻Hᵀ` or `R̂ = 0`, so the one Joseph update serves.
+//!
+//! DIGEST §6.2 (reference check e): with (3.1.30), `HP⁻Hᵀ ≥ (HK)²Ĉ`; once the prior branch fires
+//! (HK = I) it cannot leave, and the estimate latches onto the raw measurement. The branch
+//! counts expose it; `GainRule::PerComponent` (T24, R̂_ii = max(Ĉ_ii − (HP⁻Hᵀ)_ii, 0)) is the same
+//! rule for scalar measurements and exists for vector ones.
+
+use super::{GainBranch, NoiseAdapter, NoiseKnowledge, PriorContext, ProcessNoise};
+use nalgebra::SMatrix;
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+
+/// How Ĉ remembers the innovations.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CovarianceMemory {
+    /// (3.1.32): the 1/k mean of all innovations so far (the seed; forgets nothing).
+    Growing,
+    /// Mean of the last `window` innovations (follows the window source, so it can shrink in manoeuvres).
+    Sliding,
+}
+
+/// Gain rule when R is unknown.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GainRule {
+    /// Known R: ordinary Kalman gain.
+    KnownR,
+    /// (3.1.31) as printed: the innovation branch only if every diagonal element is larger.
+    Literal,
+    /// DIGEST T24: per-component clipped R̂ (diagonal).
+    PerComponent,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct SeedAdaptive<const N: usize, const M: usize> {
+    memory: CovarianceMemory,
+    rule: GainRule,
+    capacity: usize,
+    outer: VecDeque<SMatrix<f64, M, M>>,
+    sum: SMatrix<f64, M, M>,
+    count: u64,
+    k_prev: SMatrix<f64, N, M>,
+    branches: [u64; 2],
+}
+
+impl<const N: usize, const M: usize> SeedAdaptive<N, M> {
+    /// `capacity`: the largest sliding window (ignored for `Growing`).
+    pub fn new(memory: CovarianceMemory, rule: GainRule, capacity: usize) -> Self {
+        SeedAdaptive { memory, rule, capacity: capacity.max(1), outer: VecDeque::new(), sum: SMatrix::zeros(), count: 0, k_prev: SMatrix::zeros(), branches: [0, 0] }
+    }
+
+    fn c_hat(&self, current: &SMatrix<f64, M, M>, window: usize) -> SMatrix<f64, M, M> {
+        match self.memory {
+            CovarianceMemory::Growing => (self.sum + current) / (self.count + 1) as f64,
+            CovarianceMemory::Sliding => {
+                let take = window.min(self.capacity).saturating_sub(1).min(self.outer.len());
+                let mut acc = *current;
+                for m in self.outer.iter().rev().take(take) {
+                    acc += m;
+                }
+                acc / (take + 1) as f64
+            }
+        }
+    }
+}
+
+/// Ĉ and the current outer product, carried to the commit.
+pub struct SeedPending<const M: usize> {
+    c_hat: SMatrix<f64, M, M>,
+    outer: SMatrix<f64, M, M>,
+}
+
+impl<const N: usize, const W: usize, const M: usize> NoiseAdapter<N, W, M> for SeedAdaptive<N, M> {
+    type Pending = SeedPending<M>;
+    fn knowledge(&self) -> NoiseKnowledge {
+        NoiseKnowledge { knows_q: false, knows_r: self.rule == GainRule::KnownR }
+    }
+    fn params(&self) -> serde_json::Value {
+        serde_json::json!({ "memory": self.memory, "gain_rule": self.rule, "capacity": self.capacity })
+    }
+    fn process_noise_predict_only(&self, _g: &SMatrix<f64, N, W>) -> SMatrix<f64, N, N> {
+        // (3.1.30) needs an innovation; without one, carry the last Ĉ through the last gain.
+        if self.count == 0 {
+            return SMatrix::zeros();
+        }
+        let c = match self.memory {
+            CovarianceMemory::Growing => self.sum / self.count as f64,
+            CovarianceMemory::Sliding => self.outer.iter().fold(SMatrix::zeros(), |a, m| a + m) / self.outer.len().max(1) as f64,
+        };
+        self.k_prev * c * self.k_prev.transpose()
+    }
+    fn process_noise(&self, ctx: &PriorContext<N, W, M>) -> (ProcessNoise<N>, SeedPending<M>) {
+        let outer = ctx.innovation * ctx.innovation.transpose();
+        let c_hat = self.c_hat(&outer, ctx.window);
+        let qd = self.k_prev * c_hat * self.k_prev.transpose();
+        (ProcessNoise { qd, q_hat: None }, SeedPending { c_hat, outer })
+    }
+    fn measurement_noise(&self, pending: &SeedPending<M>, hph: &SMatrix<f64, M, M>, r_nominal: &SMatrix<f64, M, M>) -> (SMatrix<f64, M, M>, Option<GainBranch>) {
+        let c = &pending.c_hat;
+        match self.rule {
+            GainRule::KnownR => (*r_nominal, None),
+            GainRule::Literal => {
+                if (0..M).all(|i| c[(i, i)] > hph[(i, i)]) {
+                    (c - hph, Some(GainBranch::Innovation))
+                } else {
+                    (SMatrix::zeros(), Some(GainBranch::Prior))
+                }
+            }
+            GainRule::PerComponent => {
+                let mut r = SMatrix::zeros();
+                let mut any = false;
+                for i in 0..M {
+                    let d = c[(i, i)] - hph[(i, i)];
+                    if d > 0.0 {
+                        r[(i, i)] = d;
+                        any = true;
+                    }
+                }
+                (r, Some(if any { GainBranch::Innovation } else { GainBranch::Prior }))
+            }
+        }
+    }
+    fn commit(&mut self, pending: SeedPending<M>, gain: Option<&SMatrix<f64, N, M>>, branch: Option<GainBranch>) {
+        let Some(k) = gain else { return };
+        self.count += 1;
+        match self.memory {
+            CovarianceMemory::Growing => self.sum += pending.outer,
+            CovarianceMemory::Sliding => {
+                if self.outer.len() == self.capacity {
+                    self.outer.pop_front();
+                }
+                self.outer.push_back(pending.outer);
+            }
+        }
+        self.k_prev = *k;
+        match branch {
+            Some(GainBranch::Innovation) => self.branches[0] += 1,
+            Some(GainBranch::Prior) => self.branches[1] += 1,
+            None => {}
+        }
+    }
+    fn branch_counts(&self) -> Option<[u64; 2]> {
+        (self.rule != GainRule::KnownR).then_some(self.branches)
+    }
+}

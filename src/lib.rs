@@ -1,0 +1,28 @@
+//! # nav_correction
+//!
+//! Estimation of the errors of a gyro-stabilised-platform INS (velocity errors, platform tilt and
+//! azimuth, gyro drifts, position errors) from external velocity (GNSS, Doppler/DISS) or the gyro
+//! precession angles, after K. A. Neusypin and Pham Xuan Phang's monograph (see
+//! `../shared/DIGEST.md` for the map of its equations and the typo resolutions used here).
+//!
+//! Everything in this library outside `ros` is synchronous, deterministic and free of middleware:
+//! time is a value passed in, never a clock read. `cargo test --no-default-features` builds and
+//! tests it alone.
+//!
+//! ## Layout
+//!
+//! - [`model`] — INS error models (`channel3`, `test4`, `platform8`, `platform10`) in SI units
+//!   and their discretisation (first order, Taylor-4, exact matrix exponential).
+//! - [`estimate`] — the one Joseph-form Kalman update ([`estimate::kalman`]), the noise adapters
+//!   that plug into it (fixed Q/R, the seed's adaptive filter (3.1.30)–(3.1.32), Jazwinski
+//!   (3.1.38)–(3.1.41)), the noise-agnostic moving-bank estimator, and the overload-driven
+//!   innovation window ([`estimate::window`]).
+//! - [`evaluate`] — seeded Monte-Carlo evaluation of estimators against an oracle on simulated
+//!   truth (`navc evaluate`), with its YAML config.
+//! - [`stats`] — chi-square quantiles and small statistics helpers.
+//! - `src/bin/navc.rs` — the CLI (`evaluate`, `bench`).
+
+pub mod estimate;
+pub mod evaluate;
+pub mod model;
+pub mod stats;
