@@ -10,9 +10,9 @@
 //! first-order Gauss–Markov drift enters with the exact gain `√(1 − e^(−2μ dt))` (T11), so that
 //! `q_drift` is the drift's stationary variance.
 
-mod channel3;
-mod platform;
-mod test4;
+pub mod channel3;
+pub mod platform;
+pub mod test4;
 
 pub use channel3::{Channel3, Channel3Params};
 pub use platform::{Platform10, Platform8, PlatformParams};
