@@ -28,7 +28,8 @@ pub struct BankConfig {
     /// Grid points per axis (odd, 3..=9). Default 5.
     #[serde(default = "d_points")]
     pub points: usize,
-    /// Ratio between neighbouring grid values (> 1). Default 2.
+    /// Ratio between neighbouring grid values (> 1). Default 1.5 (chosen by measurement:
+    /// docs/estimation.md).
     #[serde(default = "d_ratio")]
     pub ratio: f64,
     /// Learn R (noise-agnostic) or take the measurement's R. Default true.
@@ -46,7 +47,7 @@ fn d_points() -> usize {
     5
 }
 fn d_ratio() -> f64 {
-    2.0
+    1.5
 }
 fn d_true() -> bool {
     true

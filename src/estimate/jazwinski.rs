@@ -44,7 +44,7 @@ impl<const N: usize, const W: usize, const M: usize> NoiseAdapter<N, W, M> for J
     fn params(&self) -> serde_json::Value {
         serde_json::json!({ "q_shape_diag": (0..W).map(|i| self.q_shape[(i, i)]).collect::<Vec<_>>(), "capacity": self.capacity, "vector_form": "trace" })
     }
-    fn process_noise_predict_only(&self, g: &SMatrix<f64, N, W>) -> SMatrix<f64, N, N> {
+    fn process_noise_predict_only(&self, _t_s: f64, g: &SMatrix<f64, N, W>) -> SMatrix<f64, N, N> {
         g * (self.q_shape * self.q_last) * g.transpose()
     }
     fn process_noise(&self, ctx: &PriorContext<N, W, M>) -> (ProcessNoise<N>, JazPending) {

@@ -66,6 +66,14 @@ pub fn joseph_update<const N: usize, const M: usize>(
     let a = p_prior - k * hp;
     let mut p = a - (a * h.transpose()) * k.transpose() + (k * r) * k.transpose();
     symmetrise(&mut p);
+    // A gain with HK = I (the seed's branch with R̂ = 0) zeroes the measured variance exactly in
+    // theory; rounding can leave −1e-17. That is zero, not divergence.
+    for i in 0..N {
+        let d = p[(i, i)];
+        if d < 0.0 && d >= -1e-9 * p_prior[(i, i)].abs() {
+            p[(i, i)] = 0.0;
+        }
+    }
     check_covariance_result(&p)?;
     if !x.iter().all(|v| v.is_finite()) {
         return Err(EstimateError::Diverged { what: "state estimate" });

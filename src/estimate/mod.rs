@@ -145,6 +145,8 @@ pub trait Estimate<const N: usize, const M: usize> {
 
 /// What an adapter is shown before it picks the process noise.
 pub struct PriorContext<'a, const N: usize, const W: usize, const M: usize> {
+    /// Time the step ends at, s.
+    pub t_s: f64,
     /// `ΦPΦᵀ` (no noise yet).
     pub phi_p_phit: &'a SMatrix<f64, N, N>,
     pub g: &'a SMatrix<f64, N, W>,
@@ -171,7 +173,7 @@ pub trait NoiseAdapter<const N: usize, const W: usize, const M: usize> {
     fn knowledge(&self) -> NoiseKnowledge;
     fn params(&self) -> serde_json::Value;
     /// Process noise for a step without a measurement.
-    fn process_noise_predict_only(&self, g: &SMatrix<f64, N, W>) -> SMatrix<f64, N, N>;
+    fn process_noise_predict_only(&self, t_s: f64, g: &SMatrix<f64, N, W>) -> SMatrix<f64, N, N>;
     /// Process noise for a step with a measurement.
     fn process_noise(&self, ctx: &PriorContext<N, W, M>) -> (ProcessNoise<N>, Self::Pending);
     /// Effective R for the gain, given `HP⁻Hᵀ`.
@@ -189,6 +191,8 @@ pub trait NoiseAdapter<const N: usize, const W: usize, const M: usize> {
 pub struct FixedNoise<const W: usize, const M: usize> {
     q: SMatrix<f64, W, W>,
     r_override: Option<SMatrix<f64, M, M>>,
+    /// Known changes of Q: `(from_s, until_s, factor)` multiplies Q for steps ending in [from, until).
+    schedule: Vec<(f64, f64, f64)>,
 }
 
 impl<const W: usize, const M: usize> FixedNoise<W, M> {
@@ -201,7 +205,22 @@ impl<const W: usize, const M: usize> FixedNoise<W, M> {
                 return Err(EstimateError::NotPsd { what: "configured R" });
             }
         }
-        Ok(FixedNoise { q, r_override })
+        Ok(FixedNoise { q, r_override, schedule: Vec::new() })
+    }
+
+    /// Q known to change over time (e.g. a planned manoeuvre, or an oracle that knows the truth).
+    pub fn with_schedule(mut self, schedule: Vec<(f64, f64, f64)>) -> Result<Self, EstimateError> {
+        for &(a, b, f) in &schedule {
+            if !(a.is_finite() && b.is_finite() && f.is_finite() && f >= 0.0 && b >= a) {
+                return Err(EstimateError::NonFinite { what: "Q schedule" });
+            }
+        }
+        self.schedule = schedule;
+        Ok(self)
+    }
+
+    fn factor(&self, t_s: f64) -> f64 {
+        self.schedule.iter().filter(|(a, b, _)| t_s >= *a && t_s < *b).map(|s| s.2).product()
     }
 }
 
@@ -211,13 +230,14 @@ impl<const N: usize, const W: usize, const M: usize> NoiseAdapter<N, W, M> for F
         NoiseKnowledge { knows_q: true, knows_r: true }
     }
     fn params(&self) -> serde_json::Value {
-        serde_json::json!({ "q_diag": (0..W).map(|i| self.q[(i, i)]).collect::<Vec<_>>(), "r": if self.r_override.is_some() { "configured" } else { "measurement" } })
+        serde_json::json!({ "q_diag": (0..W).map(|i| self.q[(i, i)]).collect::<Vec<_>>(), "r": if self.r_override.is_some() { "configured" } else { "measurement" }, "schedule": self.schedule })
     }
-    fn process_noise_predict_only(&self, g: &SMatrix<f64, N, W>) -> SMatrix<f64, N, N> {
-        g * self.q * g.transpose()
+    fn process_noise_predict_only(&self, t_s: f64, g: &SMatrix<f64, N, W>) -> SMatrix<f64, N, N> {
+        g * (self.q * self.factor(t_s)) * g.transpose()
     }
     fn process_noise(&self, ctx: &PriorContext<N, W, M>) -> (ProcessNoise<N>, ()) {
-        (ProcessNoise { qd: ctx.g * self.q * ctx.g.transpose(), q_hat: None }, ())
+        let q = if self.schedule.is_empty() { self.q } else { self.q * self.factor(ctx.t_s) };
+        (ProcessNoise { qd: ctx.g * q * ctx.g.transpose(), q_hat: None }, ())
     }
     fn measurement_noise(&self, _: &(), _hph: &SMatrix<f64, M, M>, r_nominal: &SMatrix<f64, M, M>) -> (SMatrix<f64, M, M>, Option<GainBranch>) {
         (self.r_override.unwrap_or(*r_nominal), None)
@@ -330,7 +350,7 @@ where
         let x_bar = phi * self.x;
         let mut p_bar = phi * self.p * phi.transpose();
         let Some(meas) = meas else {
-            let mut p = p_bar + self.adapter.process_noise_predict_only(g);
+            let mut p = p_bar + self.adapter.process_noise_predict_only(t_s, g);
             symmetrise(&mut p);
             check_covariance_result(&p)?;
             self.x = x_bar;
@@ -341,7 +361,7 @@ where
         meas.validate()?;
         symmetrise(&mut p_bar);
         let innovation = meas.z - meas.h * x_bar;
-        let ctx = PriorContext { phi_p_phit: &p_bar, g, h: &meas.h, innovation: &innovation, r_nominal: &meas.r, window };
+        let ctx = PriorContext { t_s, phi_p_phit: &p_bar, g, h: &meas.h, innovation: &innovation, r_nominal: &meas.r, window };
         let (noise, pending) = self.adapter.process_noise(&ctx);
         if !noise.qd.iter().all(|v| v.is_finite()) {
             return Err(EstimateError::Diverged { what: "adaptive process noise" });

@@ -86,7 +86,7 @@ impl<const N: usize, const W: usize, const M: usize> NoiseAdapter<N, W, M> for S
     fn params(&self) -> serde_json::Value {
         serde_json::json!({ "memory": self.memory, "gain_rule": self.rule, "capacity": self.capacity })
     }
-    fn process_noise_predict_only(&self, _g: &SMatrix<f64, N, W>) -> SMatrix<f64, N, N> {
+    fn process_noise_predict_only(&self, _t_s: f64, _g: &SMatrix<f64, N, W>) -> SMatrix<f64, N, N> {
         // (3.1.30) needs an innovation; without one, carry the last Ĉ through the last gain.
         if self.count == 0 {
             return SMatrix::zeros();

@@ -1,0 +1,418 @@
+//! `navc evaluate` configuration: YAML with unknown keys rejected; every error names its key path.
+//!
+//! All quantities are SI (m, s, rad, m/s); the shipped files show the seed's minute-based values
+//! in comments beside the conversions. See `config/evaluate/*.yaml` for annotated examples.
+
+use crate::estimate::{BankConfig, CovarianceMemory, GainRule, OverloadWindowConfig};
+use crate::model::{Channel3Params, Discretisation, PlatformParams, Test4Params};
+
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum ConfigError {
+    #[error("cannot read {path}: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("{path}: at `{key}`: {message}")]
+    Parse { path: String, key: String, message: String },
+    #[error("{path}: `{key}`: {message}")]
+    Invalid { path: String, key: String, message: String },
+}
+
+/// The whole file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvalConfig {
+    /// Monte-Carlo seed (required). Same seed → same bytes of output.
+    pub seed: u64,
+    /// Free text shown in the report.
+    #[serde(default)]
+    pub description: String,
+    /// The error model simulated and filtered.
+    pub model: ModelSpec,
+    /// Monte-Carlo runs. Default 100.
+    #[serde(default = "d_runs")]
+    pub runs: usize,
+    /// Filter steps (= measurements) per run. Default 600.
+    #[serde(default = "d_steps")]
+    pub steps: usize,
+    /// Step length, s. Default 60 (the seed's T = 1 min).
+    #[serde(default = "d_dt")]
+    pub dt_s: f64,
+    /// How the filters discretise (truth uses `truth_discretisation`). Default exact.
+    #[serde(default)]
+    pub discretisation: Discretisation,
+    /// How the truth is propagated. Default exact.
+    #[serde(default)]
+    pub truth_discretisation: Discretisation,
+    /// Inclusive step range of the RMSE and NEES statistics. Default [100, 600].
+    #[serde(default = "d_range")]
+    pub rmse_range: [usize; 2],
+    /// Further inclusive step ranges reported as `rmse_ranges["a-b"]`.
+    #[serde(default)]
+    pub extra_ranges: Vec<[usize; 2]>,
+    /// True noise and initial uncertainty.
+    pub truth: TruthSpec,
+    /// Flight conditions for the time-varying models. Default: 55.75° N, at rest, no manoeuvre.
+    #[serde(default)]
+    pub trajectory: TrajectorySpec,
+    /// Optional manoeuvre: process noise × factor over a step interval, seen by GNSS as overload.
+    #[serde(default)]
+    pub manoeuvre: Option<ManoeuvreSpec>,
+    /// Estimators compared. An oracle KF (true Q, R) and KFs with Q × 0.01 and × 100 are always added.
+    #[serde(default)]
+    pub estimators: Vec<EstimatorSpec>,
+}
+
+fn d_runs() -> usize {
+    100
+}
+fn d_steps() -> usize {
+    600
+}
+fn d_dt() -> f64 {
+    60.0
+}
+fn d_range() -> [usize; 2] {
+    [100, 600]
+}
+
+/// `model:` — which error model, and its physical constants (defaults: g = 9.81 m/s²,
+/// R = 6.371e6 m, u = 7.292115e-5 rad/s, μ = 0.01 /min = 1.6667e-4 /s).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelSpec {
+    pub kind: ModelKind,
+    /// g, m/s².
+    #[serde(default)]
+    pub gravity_mps2: Option<f64>,
+    /// R, m.
+    #[serde(default)]
+    pub earth_radius_m: Option<f64>,
+    /// u, rad/s (platform models).
+    #[serde(default)]
+    pub earth_rate_rps: Option<f64>,
+    /// μ, drift Markov parameter, 1/s (channel3 and platform models).
+    #[serde(default)]
+    pub drift_markov_per_s: Option<f64>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelKind {
+    Channel3,
+    Test4,
+    Platform8,
+    Platform10,
+}
+
+impl ModelSpec {
+    pub fn channel3(&self) -> Channel3Params {
+        let d = Channel3Params::default();
+        Channel3Params { gravity_mps2: self.gravity_mps2.unwrap_or(d.gravity_mps2), earth_radius_m: self.earth_radius_m.unwrap_or(d.earth_radius_m), drift_markov_per_s: self.drift_markov_per_s.unwrap_or(d.drift_markov_per_s) }
+    }
+    pub fn test4(&self) -> Test4Params {
+        let d = Test4Params::default();
+        Test4Params { gravity_mps2: self.gravity_mps2.unwrap_or(d.gravity_mps2), earth_radius_m: self.earth_radius_m.unwrap_or(d.earth_radius_m) }
+    }
+    pub fn platform(&self) -> PlatformParams {
+        let d = PlatformParams::default();
+        PlatformParams {
+            gravity_mps2: self.gravity_mps2.unwrap_or(d.gravity_mps2),
+            earth_radius_m: self.earth_radius_m.unwrap_or(d.earth_radius_m),
+            earth_rate_rps: self.earth_rate_rps.unwrap_or(d.earth_rate_rps),
+            drift_markov_per_s: self.drift_markov_per_s.unwrap_or(d.drift_markov_per_s),
+        }
+    }
+}
+
+/// True noise (`truth:`). Intensities are keyed by the model's noise-channel names, initial
+/// standard deviations by its state names.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TruthSpec {
+    /// Standard deviation of each noise channel: `accel` in m/s², drift channels as the drift's
+    /// stationary RMS in rad/s (channel3: `accel`, `drift`; platform: `accel_x`, `accel_y`,
+    /// `drift_x`, `drift_y`, `drift_z`; test4: `accel`, `drift_walk` in rad/s/√s).
+    pub noise_std: BTreeMap<String, f64>,
+    /// Measurement-noise standard deviation per measured component (m/s).
+    pub measurement_std: Vec<f64>,
+    /// Initial error standard deviation per state (by state name); the truth starts from
+    /// N(0, diag²) and every filter from x̂ = 0 with this P₀.
+    pub initial_std: BTreeMap<String, f64>,
+}
+
+/// Flight conditions (`trajectory:`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrajectorySpec {
+    /// Latitude, degrees. Default 55.75.
+    pub lat_deg: f64,
+    /// Ground speed east / north, m/s (trihedron rates follow). Default 0.
+    pub vel_east_mps: f64,
+    pub vel_north_mps: f64,
+    /// Include the trihedron angular rates f (1.3.3); false gives the seed's (1.3.4). Default true.
+    pub angular_rates: bool,
+    /// S-manoeuvre: a_y = ±amplitude, switching every `half_period_s`. Default none.
+    pub s_manoeuvre: Option<SManoeuvre>,
+}
+
+impl Default for TrajectorySpec {
+    fn default() -> Self {
+        TrajectorySpec { lat_deg: 55.75, vel_east_mps: 0.0, vel_north_mps: 0.0, angular_rates: true, s_manoeuvre: None }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SManoeuvre {
+    /// |a_y|, m/s² (0.1 g = 0.981).
+    pub accel_mps2: f64,
+    /// Time between sign changes, s (10 min = 600).
+    pub half_period_s: f64,
+}
+
+/// `manoeuvre:` — true process noise × `process_noise_factor` for steps in
+/// [start_step, end_step), during which GNSS sees a level coordinated turn at `load_factor`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ManoeuvreSpec {
+    pub start_step: usize,
+    pub end_step: usize,
+    /// Multiplies every true noise intensity (variance) during the manoeuvre. Seed check: 400.
+    pub process_noise_factor: f64,
+    /// Load factor n seen in GNSS velocity during the manoeuvre. Default 3.
+    #[serde(default = "d_load")]
+    pub load_factor: f64,
+    /// Ground speed of the synthesised GNSS track, m/s. Default 200.
+    #[serde(default = "d_speed")]
+    pub speed_mps: f64,
+    /// GNSS velocity rate, Hz. Default 1.
+    #[serde(default = "d_rate")]
+    pub gnss_rate_hz: f64,
+    /// GNSS velocity noise per axis, m/s. Default 0.05.
+    #[serde(default = "d_gnss_noise")]
+    pub gnss_noise_std_mps: f64,
+}
+
+fn d_load() -> f64 {
+    3.0
+}
+fn d_speed() -> f64 {
+    200.0
+}
+fn d_rate() -> f64 {
+    1.0
+}
+fn d_gnss_noise() -> f64 {
+    0.05
+}
+
+/// One estimator under test (`estimators: [- kind: …]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum EstimatorSpec {
+    /// (3.1.27) with the true Q × `q_scale` and the measurement's R.
+    Kalman {
+        #[serde(default)]
+        name: Option<String>,
+        #[serde(default = "d_one")]
+        q_scale: f64,
+        /// Chi-square gate probability (e.g. 0.999); absent = no gate.
+        #[serde(default)]
+        gate_probability: Option<f64>,
+    },
+    /// The seed's adaptive filter (3.1.30) with (3.1.32) [known R] or (3.1.31) [neither].
+    SeedAdaptive {
+        #[serde(default)]
+        name: Option<String>,
+        #[serde(default = "d_memory")]
+        memory: CovarianceMemory,
+        #[serde(default = "d_rule")]
+        gain_rule: GainRule,
+        /// Window for `memory: sliding`, samples. Default 50.
+        #[serde(default)]
+        window: Option<usize>,
+        /// Overload-driven window instead of a fixed one (see `OverloadWindowConfig`).
+        #[serde(default)]
+        overload_window: Option<OverloadWindowConfig>,
+    },
+    /// Jazwinski (3.1.38)–(3.1.41) with Q = q̂ × (true Q shape), known R.
+    Jazwinski {
+        #[serde(default)]
+        name: Option<String>,
+        /// Innovation window, samples; 1 = the single-step (3.1.40). Default 1.
+        #[serde(default)]
+        window: Option<usize>,
+        /// Overload-driven window instead of a fixed one.
+        #[serde(default)]
+        overload_window: Option<OverloadWindowConfig>,
+    },
+    /// Moving-bank multiple-model estimator (learns Q, and R unless `learn_r: false`).
+    Bank {
+        #[serde(default)]
+        name: Option<String>,
+        /// Bank settings (grid points, ratio, learn_r, …); defaults as `BankConfig`.
+        #[serde(default)]
+        bank: BankConfig,
+        /// Likelihood memory in steps (forgetting 1 − 1/N); absent = infinite.
+        #[serde(default)]
+        window: Option<usize>,
+        #[serde(default)]
+        overload_window: Option<OverloadWindowConfig>,
+    },
+}
+
+fn d_one() -> f64 {
+    1.0
+}
+fn d_memory() -> CovarianceMemory {
+    CovarianceMemory::Growing
+}
+fn d_rule() -> GainRule {
+    GainRule::Literal
+}
+
+impl EstimatorSpec {
+    pub fn explicit_name(&self) -> Option<&str> {
+        match self {
+            EstimatorSpec::Kalman { name, .. } | EstimatorSpec::SeedAdaptive { name, .. } | EstimatorSpec::Jazwinski { name, .. } | EstimatorSpec::Bank { name, .. } => name.as_deref(),
+        }
+    }
+}
+
+impl EvalConfig {
+    /// Parse YAML text; `path` only labels errors.
+    pub fn from_yaml(text: &str, path: &str) -> Result<Self, ConfigError> {
+        let de = serde_yaml_ng::Deserializer::from_str(text);
+        let cfg: EvalConfig = serde_path_to_error::deserialize(de).map_err(|e| {
+            let key = e.path().to_string();
+            ConfigError::Parse { path: path.to_string(), key: if key == "." { "(top level)".into() } else { key }, message: e.into_inner().to_string() }
+        })?;
+        cfg.validate(path)?;
+        Ok(cfg)
+    }
+
+    pub fn from_file(path: &str) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: path.to_string(), source })?;
+        Self::from_yaml(&text, path)
+    }
+
+    fn validate(&self, path: &str) -> Result<(), ConfigError> {
+        let bad = |key: &str, message: String| Err(ConfigError::Invalid { path: path.to_string(), key: key.to_string(), message });
+        if self.runs == 0 {
+            return bad("runs", "must be ≥ 1".into());
+        }
+        if self.steps == 0 {
+            return bad("steps", "must be ≥ 1".into());
+        }
+        if !(self.dt_s.is_finite() && self.dt_s > 0.0) {
+            return bad("dt_s", format!("{} must be finite and > 0", self.dt_s));
+        }
+        let check_range = |key: String, r: &[usize; 2]| {
+            if r[0] > r[1] || r[1] > self.steps || r[0] == 0 {
+                Err(ConfigError::Invalid { path: path.to_string(), key, message: format!("[{}, {}] must satisfy 1 ≤ start ≤ end ≤ steps ({})", r[0], r[1], self.steps) })
+            } else {
+                Ok(())
+            }
+        };
+        check_range("rmse_range".into(), &self.rmse_range)?;
+        for (i, r) in self.extra_ranges.iter().enumerate() {
+            check_range(format!("extra_ranges[{i}]"), r)?;
+        }
+        for (k, v) in &self.truth.noise_std {
+            if !(v.is_finite() && *v >= 0.0) {
+                return bad(&format!("truth.noise_std.{k}"), format!("{v} must be finite and ≥ 0"));
+            }
+        }
+        for (i, v) in self.truth.measurement_std.iter().enumerate() {
+            if !(v.is_finite() && *v > 0.0) {
+                return bad(&format!("truth.measurement_std[{i}]"), format!("{v} must be finite and > 0"));
+            }
+        }
+        for (k, v) in &self.truth.initial_std {
+            if !(v.is_finite() && *v >= 0.0) {
+                return bad(&format!("truth.initial_std.{k}"), format!("{v} must be finite and ≥ 0"));
+            }
+        }
+        let t = &self.trajectory;
+        if !(t.lat_deg.is_finite() && t.lat_deg.abs() < 89.9) {
+            return bad("trajectory.lat_deg", format!("{} must be finite and within ±89.9", t.lat_deg));
+        }
+        if !t.vel_east_mps.is_finite() || !t.vel_north_mps.is_finite() {
+            return bad("trajectory.vel_east_mps", "velocities must be finite".into());
+        }
+        if let Some(s) = &t.s_manoeuvre {
+            if !s.accel_mps2.is_finite() {
+                return bad("trajectory.s_manoeuvre.accel_mps2", "must be finite".into());
+            }
+            if !(s.half_period_s.is_finite() && s.half_period_s > 0.0) {
+                return bad("trajectory.s_manoeuvre.half_period_s", "must be finite and > 0".into());
+            }
+        }
+        if let Some(m) = &self.manoeuvre {
+            if m.start_step > m.end_step || m.end_step > self.steps {
+                return bad("manoeuvre.end_step", format!("need start_step ≤ end_step ≤ steps, got {}..{}", m.start_step, m.end_step));
+            }
+            if !(m.process_noise_factor.is_finite() && m.process_noise_factor >= 0.0) {
+                return bad("manoeuvre.process_noise_factor", "must be finite and ≥ 0".into());
+            }
+            if !(m.load_factor.is_finite() && m.load_factor >= 1.0 && m.load_factor <= 20.0) {
+                return bad("manoeuvre.load_factor", format!("{} must be in [1, 20]", m.load_factor));
+            }
+            if !(m.speed_mps.is_finite() && m.speed_mps > 0.0) {
+                return bad("manoeuvre.speed_mps", "must be finite and > 0".into());
+            }
+            if !(m.gnss_rate_hz.is_finite() && m.gnss_rate_hz > 0.0 && m.gnss_rate_hz * self.dt_s <= 1.0e4) {
+                return bad("manoeuvre.gnss_rate_hz", "must be > 0 and at most 10⁴ samples per step".into());
+            }
+            if !(m.gnss_noise_std_mps.is_finite() && m.gnss_noise_std_mps >= 0.0) {
+                return bad("manoeuvre.gnss_noise_std_mps", "must be finite and ≥ 0".into());
+            }
+        }
+        let mut names = std::collections::BTreeSet::new();
+        for (i, e) in self.estimators.iter().enumerate() {
+            let key = |k: &str| format!("estimators[{i}].{k}");
+            if let Some(n) = e.explicit_name() {
+                if !names.insert(n.to_string()) {
+                    return bad(&key("name"), format!("duplicate estimator name `{n}`"));
+                }
+            }
+            match e {
+                EstimatorSpec::Kalman { q_scale, gate_probability, .. } => {
+                    if !(q_scale.is_finite() && *q_scale >= 0.0) {
+                        return bad(&key("q_scale"), format!("{q_scale} must be finite and ≥ 0"));
+                    }
+                    if let Some(p) = gate_probability {
+                        if !(*p > 0.0 && *p < 1.0) {
+                            return bad(&key("gate_probability"), format!("{p} must be in (0, 1)"));
+                        }
+                    }
+                }
+                EstimatorSpec::Bank { bank, .. } => {
+                    if let Err(why) = bank.validate() {
+                        return bad(&key("bank"), why.to_string());
+                    }
+                }
+                _ => {}
+            }
+            let (window, overload) = match e {
+                EstimatorSpec::SeedAdaptive { window, overload_window, .. } | EstimatorSpec::Jazwinski { window, overload_window, .. } | EstimatorSpec::Bank { window, overload_window, .. } => (*window, overload_window.as_ref()),
+                _ => (None, None),
+            };
+            if window == Some(0) {
+                return bad(&key("window"), "must be ≥ 1".into());
+            }
+            if let Some(cfg) = overload {
+                if window.is_some() {
+                    return bad(&key("overload_window"), "give either `window` or `overload_window`, not both".into());
+                }
+                if let Err(err) = cfg.validate() {
+                    return bad(&key("overload_window"), err.to_string());
+                }
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,913 @@
+//! Property tests of the estimation core against random and adversarial input.
+//!
+//! What this suite guarantees, for every estimator kind (`Estimator` with `FixedNoise` (gated and
+//! not), `SeedAdaptive` (every `CovarianceMemory` × `GainRule`), `Jazwinski` (window 1, 50 and
+//! overload-driven, gated and not), `MovingBank` (learned and known R, with and without an
+//! overload-driven memory)) on `channel3` and `platform8`, under every `Discretisation`:
+//!
+//! - no call (`step`, `observe_velocity`) ever panics, whatever its input;
+//! - bad input (NaN/±Inf in z, H, R, the time or the flight conditions; dt ≤ 0 or time going
+//!   backwards; a non-PSD R; a polar latitude for platform8) is refused with the typed
+//!   `EstimateError` that names it;
+//! - a refused call leaves the estimator exactly as it was: `state()`, `covariance()` and
+//!   `time_s()` are bitwise unchanged, and a twin estimator that never saw the refused calls stays
+//!   bitwise identical to it (so no hidden adapter, window or bank state moved either);
+//! - the stored state and covariance are always finite, and after every accepted call P is
+//!   exactly symmetric and positive semi-definite (`is_psd`, and the smallest eigenvalue of the
+//!   correlation matrix `D^-½ P D^-½` is ≥ −1e-6);
+//! - a `Prior` with a non-PSD or non-finite P₀ is refused by `Estimator::new` and `MovingBank::new`.
+
+use nalgebra::{DMatrix, SMatrix, SVector};
+use nav_correction::estimate::kalman::is_psd;
+use nav_correction::estimate::{
+    BankConfig, CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainRule, Jazwinski, Measurement, MovingBank, OverloadWindow,
+    OverloadWindowConfig, Prior, SeedAdaptive, WindowSource,
+};
+use nav_correction::model::platform::MAX_ABS_LAT_RAD;
+use nav_correction::model::{Channel3, Channel3Params, Discretisation, ErrorModel, FlightConditions, ModelError, Platform8, PlatformParams, EARTH_RADIUS_M};
+use proptest::collection::vec;
+use proptest::prelude::*;
+use proptest::test_runner::TestCaseError;
+
+// ---------------------------------------------------------------------------------------------
+// Estimator zoo
+// ---------------------------------------------------------------------------------------------
+
+/// NIS gate of the gated kinds (generous: only the odd random measurement is refused).
+const GATE_NIS: f64 = 25.0;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum JazWindow {
+    One,
+    Fifty,
+    Overload,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Kind {
+    Fixed { gated: bool },
+    Seed { memory: CovarianceMemory, rule: GainRule },
+    Jaz { window: JazWindow, gated: bool },
+    Bank { learn_r: bool, overload_memory: bool },
+}
+
+impl Kind {
+    /// Whether the kind carries an overload window, which orders its GNSS velocity samples.
+    fn orders_velocity(self) -> bool {
+        match self {
+            Kind::Fixed { .. } => false,
+            Kind::Seed { memory, .. } => memory == CovarianceMemory::Sliding,
+            Kind::Jaz { window, .. } => window == JazWindow::Overload,
+            Kind::Bank { overload_memory, .. } => overload_memory,
+        }
+    }
+}
+
+const KINDS: &[Kind] = &[
+    Kind::Fixed { gated: false },
+    Kind::Fixed { gated: true },
+    Kind::Seed { memory: CovarianceMemory::Growing, rule: GainRule::KnownR },
+    Kind::Seed { memory: CovarianceMemory::Growing, rule: GainRule::Literal },
+    Kind::Seed { memory: CovarianceMemory::Growing, rule: GainRule::PerComponent },
+    Kind::Seed { memory: CovarianceMemory::Sliding, rule: GainRule::KnownR },
+    Kind::Seed { memory: CovarianceMemory::Sliding, rule: GainRule::Literal },
+    Kind::Seed { memory: CovarianceMemory::Sliding, rule: GainRule::PerComponent },
+    Kind::Jaz { window: JazWindow::One, gated: false },
+    Kind::Jaz { window: JazWindow::Fifty, gated: false },
+    Kind::Jaz { window: JazWindow::Overload, gated: false },
+    Kind::Jaz { window: JazWindow::Fifty, gated: true },
+    Kind::Bank { learn_r: true, overload_memory: false },
+    Kind::Bank { learn_r: false, overload_memory: false },
+    Kind::Bank { learn_r: true, overload_memory: true },
+    Kind::Bank { learn_r: false, overload_memory: true },
+];
+
+const DISCS: [Discretisation; 3] = [Discretisation::FirstOrder, Discretisation::Taylor4, Discretisation::Exact];
+
+fn overload() -> WindowSource {
+    WindowSource::Overload(OverloadWindow::new(OverloadWindowConfig::default()).expect("default overload window is valid"))
+}
+
+/// A model with its prior, noise settings and nominal measurement matrix.
+struct Setup<Mdl, const N: usize, const W: usize, const M: usize> {
+    model: Mdl,
+    /// Whether the model reads (and validates) the flight conditions.
+    reads_conditions: bool,
+    prior: Prior<N>,
+    q: SMatrix<f64, W, W>,
+    h: SMatrix<f64, M, N>,
+}
+
+fn build<Mdl, const N: usize, const W: usize, const M: usize>(
+    s: &Setup<Mdl, N, W, M>,
+    kind: Kind,
+    disc: Discretisation,
+    prior: Prior<N>,
+) -> Result<Box<dyn Estimate<N, M>>, EstimateError>
+where
+    Mdl: ErrorModel<N, W> + Clone + 'static,
+{
+    let name = format!("{kind:?}/{disc:?}");
+    let model = s.model.clone();
+    Ok(match kind {
+        Kind::Fixed { gated } => {
+            let adapter = FixedNoise::<W, M>::new(s.q, None)?;
+            let e = Estimator::<Mdl, _, N, W, M>::new(name, model, disc, adapter, WindowSource::Fixed(1), prior)?;
+            Box::new(e.with_gate(gated.then_some(GATE_NIS)))
+        }
+        Kind::Seed { memory, rule } => {
+            let window = match memory {
+                CovarianceMemory::Growing => WindowSource::Fixed(50),
+                CovarianceMemory::Sliding => overload(),
+            };
+            let adapter = SeedAdaptive::<N, M>::new(memory, rule, 50);
+            Box::new(Estimator::<Mdl, _, N, W, M>::new(name, model, disc, adapter, window, prior)?)
+        }
+        Kind::Jaz { window, gated } => {
+            let (source, capacity) = match window {
+                JazWindow::One => (WindowSource::Fixed(1), 1),
+                JazWindow::Fifty => (WindowSource::Fixed(50), 50),
+                JazWindow::Overload => (overload(), 50),
+            };
+            let adapter = Jazwinski::<W>::new(s.q, capacity);
+            let e = Estimator::<Mdl, _, N, W, M>::new(name, model, disc, adapter, source, prior)?;
+            Box::new(e.with_gate(gated.then_some(GATE_NIS)))
+        }
+        Kind::Bank { learn_r, overload_memory } => {
+            let cfg = BankConfig { points: 3, learn_r, ..BankConfig::default() };
+            let memory = overload_memory.then(overload);
+            Box::new(MovingBank::<Mdl, N, W, M>::new(name, model, disc, cfg, memory, prior, &s.h, 1.0)?)
+        }
+    })
+}
+
+fn channel3_setup(t0: f64) -> Setup<Channel3, 3, 2, 1> {
+    let p0 = SMatrix::<f64, 3, 3>::from_diagonal(&SVector::<f64, 3>::new(1.0, 1e-6, 1e-14));
+    Setup {
+        model: Channel3::new(Channel3Params::default()).unwrap(),
+        reads_conditions: false,
+        prior: Prior { t_s: t0, x: SVector::<f64, 3>::new(0.3, -2e-4, 5e-8), p: p0 },
+        q: SMatrix::<f64, 2, 2>::from_diagonal(&SVector::<f64, 2>::new(1e-6, 1e-14)),
+        h: SMatrix::<f64, 1, 3>::new(1.0, 0.0, 0.0),
+    }
+}
+
+fn platform8_setup(t0: f64) -> Setup<Platform8, 8, 5, 2> {
+    let d = SVector::<f64, 8>::from_column_slice(&[1.0, 1.0, 1e-6, 1e-6, 1e-4, 1e-14, 1e-14, 1e-14]);
+    let mut h = SMatrix::<f64, 2, 8>::zeros();
+    h[(0, 0)] = 1.0;
+    h[(1, 1)] = 1.0;
+    Setup {
+        model: Platform8::new(PlatformParams::default()).unwrap(),
+        reads_conditions: true,
+        prior: Prior { t_s: t0, x: SVector::<f64, 8>::from_column_slice(&[0.2, -0.4, 1e-4, -3e-4, 2e-3, 1e-8, -1e-8, 2e-8]), p: SMatrix::from_diagonal(&d) },
+        q: SMatrix::<f64, 5, 5>::from_diagonal(&SVector::<f64, 5>::from_column_slice(&[1e-6, 1e-6, 1e-14, 1e-14, 1e-14])),
+        h,
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Invariant checks
+// ---------------------------------------------------------------------------------------------
+
+fn bits<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> Vec<u64> {
+    m.iter().map(|v| v.to_bits()).collect()
+}
+
+/// Bitwise snapshot of what the trait exposes.
+#[derive(Clone, Debug, PartialEq, Eq)]
+struct Snapshot {
+    x: Vec<u64>,
+    p: Vec<u64>,
+    t: u64,
+}
+
+fn snapshot<const N: usize, const M: usize>(e: &dyn Estimate<N, M>) -> Snapshot {
+    Snapshot { x: bits(e.state()), p: bits(e.covariance()), t: e.time_s().to_bits() }
+}
+
+/// Smallest eigenvalue of the correlation matrix `D^-½ P D^-½` (zero-variance rows left as the
+/// identity: `is_psd` separately demands that they are all zero).
+fn min_correlation_eigenvalue<const N: usize>(p: &SMatrix<f64, N, N>) -> f64 {
+    let s: Vec<f64> = (0..N).map(|i| p[(i, i)].max(0.0).sqrt()).collect();
+    let c = DMatrix::<f64>::from_fn(N, N, |i, j| {
+        if i == j {
+            1.0
+        } else if s[i] == 0.0 || s[j] == 0.0 {
+            0.0
+        } else {
+            p[(i, j)] / (s[i] * s[j])
+        }
+    });
+    c.symmetric_eigen().eigenvalues.iter().copied().fold(f64::INFINITY, f64::min)
+}
+
+/// The stored-state invariants: finite x, and a finite, exactly symmetric PSD P.
+fn check_stored<const N: usize, const M: usize>(e: &dyn Estimate<N, M>, ctx: &str) -> Result<(), TestCaseError> {
+    let x = e.state();
+    let p = e.covariance();
+    prop_assert!(x.iter().all(|v| v.is_finite()), "{ctx}: stored state not finite: {x}");
+    prop_assert!(p.iter().all(|v| v.is_finite()), "{ctx}: stored covariance not finite: {p}");
+    prop_assert!(e.time_s().is_finite(), "{ctx}: stored time {} not finite", e.time_s());
+    for i in 0..N {
+        prop_assert!(p[(i, i)] >= 0.0, "{ctx}: P[({i},{i})] = {} < 0", p[(i, i)]);
+        for j in (i + 1)..N {
+            prop_assert!(p[(i, j)] == p[(j, i)], "{ctx}: P not exactly symmetric at ({i},{j}): {:e} vs {:e}", p[(i, j)], p[(j, i)]);
+        }
+    }
+    prop_assert!(is_psd(p), "{ctx}: is_psd(P) is false; P = {p:e}");
+    let lam = min_correlation_eigenvalue(p);
+    prop_assert!(lam >= -1e-6, "{ctx}: correlation matrix of P has eigenvalue {lam:e}; P = {p:e}");
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------------
+// Generated operations
+// ---------------------------------------------------------------------------------------------
+
+/// A step or velocity time, relative to the current one or absolute.
+#[derive(Clone, Copy, Debug)]
+enum TimeSpec {
+    Forward(f64),
+    Same,
+    Backward(f64),
+    Abs(f64),
+}
+
+impl TimeSpec {
+    fn resolve(self, current: f64) -> f64 {
+        match self {
+            TimeSpec::Forward(d) => current + d,
+            TimeSpec::Same => current,
+            TimeSpec::Backward(d) => current - d,
+            TimeSpec::Abs(t) => t,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+enum CondFault {
+    /// Field `field` (mod 8, in `FlightConditions::fields` order) set to a non-finite value.
+    NonFinite { field: usize, value: f64 },
+    /// Latitude beyond ±89.9°.
+    Polar(f64),
+}
+
+#[derive(Clone, Copy, Debug)]
+struct CondSpec {
+    lat: f64,
+    vel_east: f64,
+    vel_north: f64,
+    accel_east: f64,
+    accel_north: f64,
+    fault: Option<CondFault>,
+}
+
+impl CondSpec {
+    fn build(&self) -> FlightConditions {
+        let mut c = FlightConditions {
+            accel_east_mps2: self.accel_east,
+            accel_north_mps2: self.accel_north,
+            ..FlightConditions::level(self.lat, self.vel_east, self.vel_north, EARTH_RADIUS_M)
+        };
+        match self.fault {
+            None => {}
+            Some(CondFault::Polar(lat)) => c.lat_rad = lat,
+            Some(CondFault::NonFinite { field, value }) => {
+                let slot = match field % 8 {
+                    0 => &mut c.accel_east_mps2,
+                    1 => &mut c.accel_north_mps2,
+                    2 => &mut c.rate_east_rps,
+                    3 => &mut c.rate_north_rps,
+                    4 => &mut c.rate_up_rps,
+                    5 => &mut c.lat_rad,
+                    6 => &mut c.vel_east_mps,
+                    _ => &mut c.vel_north_mps,
+                };
+                *slot = value;
+            }
+        }
+        c
+    }
+}
+
+/// Adversarial twists of an otherwise plausible measurement.
+#[derive(Clone, Copy, Debug)]
+enum MeasFault {
+    ZNonFinite { idx: usize, value: f64 },
+    HNonFinite { idx: usize, value: f64 },
+    RNonFinite { i: usize, j: usize, value: f64 },
+    /// R[(0,1)] ≠ R[(1,0)] (for M = 1: R < 0).
+    RAsymmetric { delta: f64 },
+    RNegativeDefinite,
+    /// Positive diagonal, correlation 2 (for M = 1: R < 0).
+    RIndefinite,
+    RZero,
+    /// R = 0 and H = 0, so H P Hᵀ + R = 0.
+    RZeroHZero,
+    HugeZ(f64),
+    HugeR(f64),
+    HugeH(f64),
+}
+
+#[derive(Clone, Copy, Debug)]
+struct MeasSpec {
+    z: [f64; 2],
+    r: [f64; 2],
+    rho: f64,
+    h_pert: Option<[f64; 6]>,
+    fault: Option<MeasFault>,
+}
+
+/// The error a measurement must be refused with, when its own checks fail.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum MeasExpect {
+    NonFiniteZ,
+    NonFiniteH,
+    BadR,
+}
+
+impl MeasSpec {
+    fn build<const N: usize, const M: usize>(&self, h_nom: &SMatrix<f64, M, N>) -> (Measurement<N, M>, Option<MeasExpect>) {
+        assert!(M <= 2);
+        let mut z = SVector::<f64, M>::from_fn(|i, _| self.z[i]);
+        let mut r = SMatrix::<f64, M, M>::from_fn(|i, j| if i == j { self.r[i] } else { self.rho * (self.r[i] * self.r[j]).sqrt() });
+        let mut h = *h_nom;
+        if let Some(pert) = self.h_pert {
+            for i in 0..M {
+                for j in 0..N.min(3) {
+                    h[(i, j)] += 0.5 * pert[(3 * i + j) % 6];
+                }
+            }
+        }
+        let mut expect = None;
+        match self.fault {
+            None => {}
+            Some(MeasFault::ZNonFinite { idx, value }) => {
+                z[idx % M] = value;
+                expect = Some(MeasExpect::NonFiniteZ);
+            }
+            Some(MeasFault::HNonFinite { idx, value }) => {
+                h[idx % (M * N)] = value;
+                expect = Some(MeasExpect::NonFiniteH);
+            }
+            Some(MeasFault::RNonFinite { i, j, value }) => {
+                let (i, j) = (i % M, j % M);
+                r[(i, j)] = value;
+                r[(j, i)] = value;
+                expect = Some(MeasExpect::BadR);
+            }
+            Some(MeasFault::RAsymmetric { delta }) => {
+                if M == 1 {
+                    r[(0, 0)] = -r[(0, 0)];
+                } else {
+                    r[(0, 1)] += delta * (r[(0, 0)] * r[(1, 1)]).sqrt();
+                }
+                expect = Some(MeasExpect::BadR);
+            }
+            Some(MeasFault::RNegativeDefinite) => {
+                r = -r;
+                expect = Some(MeasExpect::BadR);
+            }
+            Some(MeasFault::RIndefinite) => {
+                if M == 1 {
+                    r[(0, 0)] = -r[(0, 0)];
+                } else {
+                    let c = 2.0 * (r[(0, 0)] * r[(1, 1)]).sqrt();
+                    r[(0, 1)] = c;
+                    r[(1, 0)] = c;
+                }
+                expect = Some(MeasExpect::BadR);
+            }
+            Some(MeasFault::RZero) => r = SMatrix::zeros(),
+            Some(MeasFault::RZeroHZero) => {
+                r = SMatrix::zeros();
+                h = SMatrix::zeros();
+            }
+            Some(MeasFault::HugeZ(v)) => z.fill(v),
+            Some(MeasFault::HugeR(v)) => r = SMatrix::identity() * v,
+            Some(MeasFault::HugeH(v)) => h *= v,
+        }
+        (Measurement { z, h, r }, expect)
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+enum VelSpec {
+    /// Previous velocity plus a small change.
+    Steady([f64; 3]),
+    /// An arbitrary new velocity (a manoeuvre, as the load factor sees it).
+    Jump([f64; 3]),
+    NonFinite { idx: usize, value: f64 },
+}
+
+#[derive(Clone, Copy, Debug)]
+enum Op {
+    Step { t: TimeSpec, cond: CondSpec, meas: Option<MeasSpec> },
+    Velocity { t: TimeSpec, v: VelSpec },
+}
+
+fn non_finite() -> impl Strategy<Value = f64> {
+    prop_oneof![Just(f64::NAN), Just(f64::INFINITY), Just(f64::NEG_INFINITY)]
+}
+
+fn time_spec() -> impl Strategy<Value = TimeSpec> {
+    prop_oneof![
+        40 => (0.01f64..120.0).prop_map(TimeSpec::Forward),
+        2 => (1e4f64..1e7).prop_map(TimeSpec::Forward),
+        1 => Just(TimeSpec::Forward(5e-324)),
+        2 => Just(TimeSpec::Same),
+        2 => (1e-6f64..1e3).prop_map(TimeSpec::Backward),
+        2 => non_finite().prop_map(TimeSpec::Abs),
+        1 => prop_oneof![Just(1e300), Just(-1e300), Just(f64::MAX)].prop_map(TimeSpec::Abs),
+    ]
+}
+
+fn cond_spec() -> impl Strategy<Value = CondSpec> {
+    let polar = (MAX_ABS_LAT_RAD + 1e-9..10.0f64, any::<bool>()).prop_map(|(l, neg)| CondFault::Polar(if neg { -l } else { l }));
+    let fault = prop_oneof![
+        12 => Just(None),
+        1 => (0usize..8, non_finite()).prop_map(|(field, value)| Some(CondFault::NonFinite { field, value })),
+        1 => prop_oneof![polar, Just(CondFault::Polar(std::f64::consts::FRAC_PI_2))].prop_map(Some),
+    ];
+    (-1.55f64..1.55, -300.0f64..300.0, -300.0f64..300.0, -30.0f64..30.0, -30.0f64..30.0, fault).prop_map(|(lat, vel_east, vel_north, accel_east, accel_north, fault)| CondSpec {
+        lat,
+        vel_east,
+        vel_north,
+        accel_east,
+        accel_north,
+        fault,
+    })
+}
+
+fn meas_fault() -> impl Strategy<Value = MeasFault> {
+    let huge = || prop_oneof![Just(1e300), Just(-1e300), Just(1e150), Just(1e100), Just(1e20), Just(-1e20)];
+    let huge_pos = prop_oneof![Just(1e300), Just(1e150), Just(1e100), Just(1e20)];
+    prop_oneof![
+        (0usize..2, non_finite()).prop_map(|(idx, value)| MeasFault::ZNonFinite { idx, value }),
+        (0usize..16, non_finite()).prop_map(|(idx, value)| MeasFault::HNonFinite { idx, value }),
+        (0usize..2, 0usize..2, non_finite()).prop_map(|(i, j, value)| MeasFault::RNonFinite { i, j, value }),
+        (0.01f64..1.0).prop_map(|delta| MeasFault::RAsymmetric { delta }),
+        Just(MeasFault::RNegativeDefinite),
+        Just(MeasFault::RIndefinite),
+        Just(MeasFault::RZero),
+        Just(MeasFault::RZeroHZero),
+        huge().prop_map(MeasFault::HugeZ),
+        huge_pos.prop_map(MeasFault::HugeR),
+        huge().prop_map(MeasFault::HugeH),
+    ]
+}
+
+fn meas_spec() -> impl Strategy<Value = Option<MeasSpec>> {
+    let z = [-3.0f64..3.0, -3.0f64..3.0];
+    let r = [0.1f64..10.0, 0.1f64..10.0];
+    let pert = prop_oneof![4 => Just(None), 1 => proptest::array::uniform6(-1.0f64..1.0).prop_map(Some)];
+    let fault = prop_oneof![3 => Just(None), 2 => meas_fault().prop_map(Some)];
+    let m = (z, r, -0.9f64..0.9, pert, fault).prop_map(|(z, r, rho, h_pert, fault)| MeasSpec { z, r, rho, h_pert, fault });
+    prop_oneof![1 => Just(None), 5 => m.prop_map(Some)]
+}
+
+fn vel_spec() -> impl Strategy<Value = VelSpec> {
+    prop_oneof![
+        4 => proptest::array::uniform3(-0.5f64..0.5).prop_map(VelSpec::Steady),
+        2 => (-300.0f64..300.0, -300.0f64..300.0, -30.0f64..30.0).prop_map(|(a, b, c)| VelSpec::Jump([a, b, c])),
+        1 => (0usize..3, non_finite()).prop_map(|(idx, value)| VelSpec::NonFinite { idx, value }),
+    ]
+}
+
+fn op() -> impl Strategy<Value = Op> {
+    prop_oneof![
+        5 => (time_spec(), cond_spec(), meas_spec()).prop_map(|(t, cond, meas)| Op::Step { t, cond, meas }),
+        1 => (time_spec(), vel_spec()).prop_map(|(t, v)| Op::Velocity { t, v }),
+    ]
+}
+
+// ---------------------------------------------------------------------------------------------
+// The driver
+// ---------------------------------------------------------------------------------------------
+
+/// Runs `ops` through one estimator (`a`) and a twin (`b`) that is only shown the calls `a`
+/// accepted, checking every call.
+fn drive<Mdl, const N: usize, const W: usize, const M: usize>(s: &Setup<Mdl, N, W, M>, kind: Kind, disc: Discretisation, ops: &[Op]) -> Result<(), TestCaseError>
+where
+    Mdl: ErrorModel<N, W> + Clone + 'static,
+{
+    let label = format!("{}/{kind:?}/{disc:?}", std::any::type_name::<Mdl>().rsplit("::").next().unwrap_or("?"));
+    let mut a = build(s, kind, disc, s.prior.clone()).map_err(|e| TestCaseError::fail(format!("{label}: build: {e}")))?;
+    let mut b = build(s, kind, disc, s.prior.clone()).map_err(|e| TestCaseError::fail(format!("{label}: build: {e}")))?;
+    check_stored(a.as_ref(), &format!("{label} initial"))?;
+    let mut last_vel = [120.0, -30.0, 0.0];
+    let mut last_vel_t: Option<f64> = None;
+
+    for (k, op) in ops.iter().enumerate() {
+        let ctx = format!("{label} op #{k} {op:?}");
+        let before = snapshot(a.as_ref());
+        let cur = a.time_s();
+        match *op {
+            Op::Step { t, cond, meas } => {
+                let t = t.resolve(cur);
+                let fc = cond.build();
+                let built = meas.map(|m| m.build::<N, M>(&s.h));
+                let meas_ref = built.as_ref().map(|(m, _)| m);
+                let res = a.step(t, &fc, meas_ref);
+
+                // the error the call must be refused with, checked in the core's order
+                let dt = t - cur;
+                if !t.is_finite() {
+                    prop_assert!(matches!(res, Err(EstimateError::NonFinite { what: "time" })), "{ctx}: t = {t}: expected NonFinite time, got {res:?}");
+                } else if !(dt > 0.0) {
+                    prop_assert!(
+                        matches!(res, Err(EstimateError::TimeNotIncreasing { prev_s, got_s }) if prev_s.to_bits() == cur.to_bits() && got_s.to_bits() == t.to_bits()),
+                        "{ctx}: t = {t} after {cur}: expected TimeNotIncreasing, got {res:?}"
+                    );
+                } else if s.reads_conditions && cond.fault.is_some() {
+                    match cond.fault {
+                        Some(CondFault::NonFinite { .. }) => {
+                            prop_assert!(matches!(res, Err(EstimateError::Model(ModelError::NonFiniteCondition { .. }))), "{ctx}: expected NonFiniteCondition, got {res:?}")
+                        }
+                        _ => prop_assert!(matches!(res, Err(EstimateError::Model(ModelError::PolarLatitude { .. }))), "{ctx}: expected PolarLatitude, got {res:?}"),
+                    }
+                } else if let Some((_, Some(expect))) = &built {
+                    // an astronomically long step (t jumped to ~1e300) may already fail to discretise
+                    if dt < 1e100 {
+                        let ok = match expect {
+                            MeasExpect::NonFiniteZ => matches!(res, Err(EstimateError::NonFinite { what: "measurement z" })),
+                            MeasExpect::NonFiniteH => matches!(res, Err(EstimateError::NonFinite { what: "measurement matrix H" })),
+                            MeasExpect::BadR => matches!(res, Err(EstimateError::NotPsd { what: "measurement covariance R" })),
+                        };
+                        prop_assert!(ok, "{ctx}: expected {expect:?}, got {res:?}");
+                    } else {
+                        prop_assert!(res.is_err(), "{ctx}: invalid measurement accepted: {res:?}");
+                    }
+                }
+
+                match &res {
+                    Err(_) => {
+                        prop_assert_eq!(&snapshot(a.as_ref()), &before, "{}: refused call {:?} changed the estimator", ctx, res);
+                        check_stored(a.as_ref(), &ctx)?;
+                    }
+                    Ok(rep) => {
+                        prop_assert!(a.time_s().to_bits() == t.to_bits(), "{ctx}: accepted step left time {} instead of {t}", a.time_s());
+                        prop_assert!(rep.t_s.to_bits() == t.to_bits(), "{ctx}: report time {}", rep.t_s);
+                        if let Some(q) = rep.q_hat {
+                            prop_assert!(q.is_finite() && q >= 0.0, "{ctx}: q_hat = {q}");
+                        }
+                        if let Some(w) = rep.window {
+                            prop_assert!((1..=50).contains(&w), "{ctx}: window = {w}");
+                        }
+                        prop_assert_eq!(rep.measured, meas.is_some());
+                        check_stored(a.as_ref(), &ctx)?;
+                        let twin = b.step(t, &fc, meas_ref);
+                        prop_assert!(twin.is_ok(), "{ctx}: twin refused what the estimator accepted: {twin:?}");
+                    }
+                }
+            }
+            Op::Velocity { t, v } => {
+                let t = t.resolve(last_vel_t.unwrap_or(cur));
+                let vel = match v {
+                    VelSpec::Steady(d) => [last_vel[0] + d[0], last_vel[1] + d[1], last_vel[2] + d[2]],
+                    VelSpec::Jump(v) => v,
+                    VelSpec::NonFinite { idx, value } => {
+                        let mut v = last_vel;
+                        v[idx % 3] = value;
+                        v
+                    }
+                };
+                let res = a.observe_velocity(t, vel);
+                let finite = t.is_finite() && vel.iter().all(|x| x.is_finite());
+                if !finite {
+                    // a bank without an overload memory has no use for velocity and may ignore it
+                    let ignores = matches!(kind, Kind::Bank { overload_memory: false, .. });
+                    prop_assert!(res.is_err() || ignores, "{ctx}: non-finite velocity sample ({t}, {vel:?}) accepted");
+                } else if kind.orders_velocity() && last_vel_t.is_some_and(|p| !(t > p)) {
+                    prop_assert!(res.is_err(), "{ctx}: velocity sample at {t} after {last_vel_t:?} accepted");
+                }
+                prop_assert_eq!(&snapshot(a.as_ref()), &before, "{}: observe_velocity changed the state/covariance/time", ctx);
+                if res.is_ok() {
+                    let twin = b.observe_velocity(t, vel);
+                    prop_assert!(twin.is_ok(), "{ctx}: twin refused the velocity sample: {twin:?}");
+                    if finite {
+                        last_vel = vel;
+                        last_vel_t = Some(t);
+                    }
+                }
+                check_stored(a.as_ref(), &ctx)?;
+            }
+        }
+        prop_assert_eq!(&snapshot(a.as_ref()), &snapshot(b.as_ref()), "{}: estimator and its twin (which never saw the refused calls) differ", ctx);
+    }
+    Ok(())
+}
+
+fn proptest_config() -> ProptestConfig {
+    // no regression files: this suite owns only itself
+    ProptestConfig { cases: 64, failure_persistence: None, ..ProptestConfig::default() }
+}
+
+proptest! {
+    #![proptest_config(proptest_config())]
+
+    /// channel3 (N=3, W=2, M=1), every kind × every discretisation, one random op sequence.
+    #[test]
+    fn channel3_every_estimator_refuses_bad_input_untouched_and_keeps_p_symmetric_psd(t0 in -1e3f64..1e3, ops in vec(op(), 1..=60)) {
+        let s = channel3_setup(t0);
+        for &kind in KINDS {
+            for disc in DISCS {
+                drive(&s, kind, disc, &ops)?;
+            }
+        }
+    }
+
+    /// platform8 (N=8, W=5, M=2), every kind × every discretisation, one random op sequence.
+    #[test]
+    fn platform8_every_estimator_refuses_bad_input_untouched_and_keeps_p_symmetric_psd(t0 in -1e3f64..1e3, ops in vec(op(), 1..=60)) {
+        let s = platform8_setup(t0);
+        for &kind in KINDS {
+            for disc in DISCS {
+                drive(&s, kind, disc, &ops)?;
+            }
+        }
+    }
+
+    /// Only plausible input (increasing time, sane conditions and measurements): every step is
+    /// accepted and P stays symmetric PSD. Guards against the adversarial suite passing by
+    /// refusing everything.
+    #[test]
+    fn plausible_sequences_are_accepted_by_every_estimator(
+        t0 in -1e3f64..1e3,
+        steps in vec((0.1f64..60.0, -3.0f64..3.0, -3.0f64..3.0, 0.1f64..10.0, 0.1f64..10.0, -0.9f64..0.9, any::<bool>()), 1..=60),
+        lat in -1.4f64..1.4,
+    ) {
+        let s3 = channel3_setup(t0);
+        let s8 = platform8_setup(t0);
+        let cond = FlightConditions::level(lat, 150.0, -40.0, EARTH_RADIUS_M);
+        for &kind in KINDS {
+            for disc in DISCS {
+                let mut e3 = build(&s3, kind, disc, s3.prior.clone()).unwrap();
+                let mut e8 = build(&s8, kind, disc, s8.prior.clone()).unwrap();
+                let mut t = t0;
+                for (k, &(dt, z0, z1, r0, r1, rho, measured)) in steps.iter().enumerate() {
+                    t += dt;
+                    let spec = MeasSpec { z: [z0, z1], r: [r0, r1], rho, h_pert: None, fault: None };
+                    let (m3, _) = spec.build::<3, 1>(&s3.h);
+                    let (m8, _) = spec.build::<8, 2>(&s8.h);
+                    let ctx = format!("{kind:?}/{disc:?} step #{k}");
+                    let r3 = e3.step(t, &cond, measured.then_some(&m3));
+                    prop_assert!(r3.is_ok(), "channel3 {ctx}: {r3:?}");
+                    check_stored(e3.as_ref(), &format!("channel3 {ctx}"))?;
+                    let r8 = e8.step(t, &cond, measured.then_some(&m8));
+                    prop_assert!(r8.is_ok(), "platform8 {ctx}: {r8:?}");
+                    check_stored(e8.as_ref(), &format!("platform8 {ctx}"))?;
+                }
+            }
+        }
+    }
+
+    /// `is_psd` agrees with the eigenvalue test on random symmetric matrices of mixed scale, and
+    /// the constructors accept a P₀ exactly when `is_psd` does.
+    #[test]
+    fn prior_covariance_is_accepted_iff_psd(
+        l in proptest::array::uniform9(-1.0f64..1.0),
+        shift in -1.0f64..1.0,
+        log_scale in proptest::array::uniform3(-8.0f64..1.0),
+    ) {
+        // P = D (L Lᵀ + shift·I) D with D = diag(10^log_scale): PSD iff λ_min(L Lᵀ) + shift ≥ 0
+        let lm = SMatrix::<f64, 3, 3>::from_row_slice(&l);
+        let mut core = lm * lm.transpose() + SMatrix::<f64, 3, 3>::identity() * shift;
+        nav_correction::estimate::kalman::symmetrise(&mut core);
+        let d = SMatrix::<f64, 3, 3>::from_diagonal(&SVector::<f64, 3>::from_fn(|i, _| 10f64.powf(log_scale[i])));
+        let mut p = d * core * d;
+        nav_correction::estimate::kalman::symmetrise(&mut p);
+        let lam_core = core.symmetric_eigen().eigenvalues.min();
+        let psd = is_psd(&p);
+        if lam_core < -1e-6 {
+            prop_assert!(!psd, "is_psd accepted a matrix with core eigenvalue {lam_core:e}: {p:e}");
+        }
+        if psd {
+            prop_assert!(min_correlation_eigenvalue(&p) >= -1e-6);
+        }
+        let s = channel3_setup(0.0);
+        let prior = Prior { p, ..s.prior.clone() };
+        for &kind in KINDS {
+            let built = build(&s, kind, Discretisation::Exact, prior.clone());
+            if psd {
+                prop_assert!(built.is_ok(), "{kind:?}: PSD P0 refused: {:?}", built.err());
+            } else {
+                prop_assert!(matches!(built, Err(EstimateError::NotPsd { what: "initial covariance P0" })), "{kind:?}: non-PSD P0 {p:e} not refused with NotPsd: {:?}", built.err());
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Deterministic adversarial cases: the typed errors, for every kind and discretisation
+// ---------------------------------------------------------------------------------------------
+
+/// Calls `f` on a fresh estimator of every kind × discretisation for both models, after one
+/// accepted step at t = 10 s.
+fn for_every_estimator(mut f3: impl FnMut(&mut dyn Estimate<3, 1>, &str), mut f8: impl FnMut(&mut dyn Estimate<8, 2>, &str)) {
+    let s3 = channel3_setup(0.0);
+    let s8 = platform8_setup(0.0);
+    let cond = FlightConditions::level(0.9, 100.0, 20.0, EARTH_RADIUS_M);
+    for &kind in KINDS {
+        for disc in DISCS {
+            let label = format!("{kind:?}/{disc:?}");
+            let mut e3 = build(&s3, kind, disc, s3.prior.clone()).unwrap();
+            let (m3, _) = good_meas().build::<3, 1>(&s3.h);
+            e3.step(10.0, &cond, Some(&m3)).unwrap();
+            f3(e3.as_mut(), &label);
+            let mut e8 = build(&s8, kind, disc, s8.prior.clone()).unwrap();
+            let (m8, _) = good_meas().build::<8, 2>(&s8.h);
+            e8.step(10.0, &cond, Some(&m8)).unwrap();
+            f8(e8.as_mut(), &label);
+        }
+    }
+}
+
+fn good_meas() -> MeasSpec {
+    MeasSpec { z: [0.4, -0.7], r: [0.5, 2.0], rho: 0.3, h_pert: None, fault: None }
+}
+
+fn good_cond() -> FlightConditions {
+    FlightConditions::level(0.9, 100.0, 20.0, EARTH_RADIUS_M)
+}
+
+/// Asserts `res` is `Err` matching `pat` and that the estimator did not move.
+macro_rules! assert_refused {
+    ($e:expr, $label:expr, $call:expr, $pat:pat $(if $guard:expr)?) => {{
+        let before = snapshot(&*$e);
+        let res = $call;
+        assert!(matches!(res, Err($pat) $(if $guard)?), "{}: expected {}, got {:?}", $label, stringify!($pat), res);
+        assert_eq!(snapshot(&*$e), before, "{}: refused call changed the estimator", $label);
+    }};
+}
+
+#[test]
+fn zero_dt_is_time_not_increasing() {
+    for_every_estimator(
+        |e, l| {
+            let (m, _) = good_meas().build::<3, 1>(&channel3_setup(0.0).h);
+            assert_refused!(e, l, e.step(10.0, &good_cond(), Some(&m)), EstimateError::TimeNotIncreasing { prev_s: 10.0, got_s: 10.0 });
+            assert_refused!(e, l, e.step(10.0, &good_cond(), None), EstimateError::TimeNotIncreasing { prev_s: 10.0, got_s: 10.0 });
+        },
+        |e, l| {
+            let (m, _) = good_meas().build::<8, 2>(&platform8_setup(0.0).h);
+            assert_refused!(e, l, e.step(10.0, &good_cond(), Some(&m)), EstimateError::TimeNotIncreasing { prev_s: 10.0, got_s: 10.0 });
+            assert_refused!(e, l, e.step(10.0, &good_cond(), None), EstimateError::TimeNotIncreasing { prev_s: 10.0, got_s: 10.0 });
+        },
+    );
+}
+
+#[test]
+fn backwards_time_is_time_not_increasing() {
+    for_every_estimator(
+        |e, l| {
+            let (m, _) = good_meas().build::<3, 1>(&channel3_setup(0.0).h);
+            assert_refused!(e, l, e.step(9.5, &good_cond(), Some(&m)), EstimateError::TimeNotIncreasing { prev_s: 10.0, got_s: 9.5 });
+            assert_refused!(e, l, e.step(-1e300, &good_cond(), None), EstimateError::TimeNotIncreasing { .. });
+        },
+        |e, l| {
+            let (m, _) = good_meas().build::<8, 2>(&platform8_setup(0.0).h);
+            assert_refused!(e, l, e.step(9.5, &good_cond(), Some(&m)), EstimateError::TimeNotIncreasing { prev_s: 10.0, got_s: 9.5 });
+            assert_refused!(e, l, e.step(-1e300, &good_cond(), None), EstimateError::TimeNotIncreasing { .. });
+        },
+    );
+}
+
+#[test]
+fn non_finite_time_is_non_finite() {
+    for_every_estimator(
+        |e, l| {
+            for t in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                assert_refused!(e, l, e.step(t, &good_cond(), None), EstimateError::NonFinite { what: "time" });
+            }
+        },
+        |e, l| {
+            for t in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                assert_refused!(e, l, e.step(t, &good_cond(), None), EstimateError::NonFinite { what: "time" });
+            }
+        },
+    );
+}
+
+#[test]
+fn nan_measurement_is_non_finite() {
+    let bad = |fault| MeasSpec { fault: Some(fault), ..good_meas() };
+    for_every_estimator(
+        |e, l| {
+            let h = channel3_setup(0.0).h;
+            for v in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                let (m, _) = bad(MeasFault::ZNonFinite { idx: 0, value: v }).build::<3, 1>(&h);
+                assert_refused!(e, l, e.step(11.0, &good_cond(), Some(&m)), EstimateError::NonFinite { what: "measurement z" });
+                let (m, _) = bad(MeasFault::HNonFinite { idx: 2, value: v }).build::<3, 1>(&h);
+                assert_refused!(e, l, e.step(11.0, &good_cond(), Some(&m)), EstimateError::NonFinite { what: "measurement matrix H" });
+                let (m, _) = bad(MeasFault::RNonFinite { i: 0, j: 0, value: v }).build::<3, 1>(&h);
+                assert_refused!(e, l, e.step(11.0, &good_cond(), Some(&m)), EstimateError::NotPsd { what: "measurement covariance R" });
+            }
+        },
+        |e, l| {
+            let h = platform8_setup(0.0).h;
+            for v in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                let (m, _) = bad(MeasFault::ZNonFinite { idx: 1, value: v }).build::<8, 2>(&h);
+                assert_refused!(e, l, e.step(11.0, &good_cond(), Some(&m)), EstimateError::NonFinite { what: "measurement z" });
+                let (m, _) = bad(MeasFault::HNonFinite { idx: 7, value: v }).build::<8, 2>(&h);
+                assert_refused!(e, l, e.step(11.0, &good_cond(), Some(&m)), EstimateError::NonFinite { what: "measurement matrix H" });
+                let (m, _) = bad(MeasFault::RNonFinite { i: 0, j: 1, value: v }).build::<8, 2>(&h);
+                assert_refused!(e, l, e.step(11.0, &good_cond(), Some(&m)), EstimateError::NotPsd { what: "measurement covariance R" });
+            }
+        },
+    );
+}
+
+#[test]
+fn non_psd_r_is_not_psd() {
+    let bad = |fault| MeasSpec { fault: Some(fault), ..good_meas() };
+    for_every_estimator(
+        |e, l| {
+            let h = channel3_setup(0.0).h;
+            for f in [MeasFault::RNegativeDefinite, MeasFault::RIndefinite] {
+                let (m, _) = bad(f).build::<3, 1>(&h);
+                assert_refused!(e, l, e.step(11.0, &good_cond(), Some(&m)), EstimateError::NotPsd { what: "measurement covariance R" });
+            }
+        },
+        |e, l| {
+            let h = platform8_setup(0.0).h;
+            for f in [MeasFault::RNegativeDefinite, MeasFault::RIndefinite, MeasFault::RAsymmetric { delta: 0.5 }] {
+                let (m, _) = bad(f).build::<8, 2>(&h);
+                assert_refused!(e, l, e.step(11.0, &good_cond(), Some(&m)), EstimateError::NotPsd { what: "measurement covariance R" });
+            }
+        },
+    );
+}
+
+#[test]
+fn nan_or_polar_condition_is_a_model_error_for_platform8() {
+    for_every_estimator(
+        |_, _| {},
+        |e, l| {
+            let spec = CondSpec { lat: 0.9, vel_east: 100.0, vel_north: 20.0, accel_east: 0.0, accel_north: 0.0, fault: None };
+            for (field, (name, _)) in good_cond().fields().into_iter().enumerate() {
+                for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                    let c = CondSpec { fault: Some(CondFault::NonFinite { field, value: bad }), ..spec }.build();
+                    assert_refused!(e, l, e.step(11.0, &c, None), EstimateError::Model(ModelError::NonFiniteCondition { name: n, .. }) if n == name);
+                }
+            }
+            for lat in [std::f64::consts::FRAC_PI_2, -1.5707, 2.0] {
+                let c = FlightConditions { lat_rad: lat, ..good_cond() };
+                assert_refused!(e, l, e.step(11.0, &c, None), EstimateError::Model(ModelError::PolarLatitude { .. }));
+            }
+        },
+    );
+}
+
+#[test]
+fn bad_velocity_samples_are_refused_by_overload_windows() {
+    // the overload-windowed kinds order their samples; every kind that reads them rejects NaN
+    let s = platform8_setup(0.0);
+    for &kind in KINDS {
+        let mut e = build(&s, kind, Discretisation::Exact, s.prior.clone()).unwrap();
+        e.observe_velocity(1.0, [100.0, 0.0, 0.0]).unwrap();
+        let label = format!("{kind:?}");
+        if kind.orders_velocity() {
+            assert_refused!(e, label, e.observe_velocity(1.0, [100.0, 0.0, 0.0]), EstimateError::Window(_));
+            assert_refused!(e, label, e.observe_velocity(0.5, [100.0, 0.0, 0.0]), EstimateError::Window(_));
+        }
+        if !matches!(kind, Kind::Bank { overload_memory: false, .. }) {
+            assert_refused!(e, label, e.observe_velocity(2.0, [f64::NAN, 0.0, 0.0]), EstimateError::Window(_));
+            assert_refused!(e, label, e.observe_velocity(f64::NAN, [100.0, 0.0, 0.0]), EstimateError::Window(_));
+        }
+    }
+}
+
+#[test]
+fn non_psd_or_non_finite_prior_is_rejected_by_constructors() {
+    let s3 = channel3_setup(0.0);
+    let s8 = platform8_setup(0.0);
+    let mut indefinite3 = s3.prior.p;
+    indefinite3[(0, 1)] = 2.0 * (indefinite3[(0, 0)] * indefinite3[(1, 1)]).sqrt();
+    indefinite3[(1, 0)] = indefinite3[(0, 1)];
+    let mut negative8 = s8.prior.p;
+    negative8[(4, 4)] = -1e-4;
+    let mut asym8 = s8.prior.p;
+    asym8[(0, 1)] = 0.5;
+    let mut nan8 = s8.prior.p;
+    nan8[(2, 2)] = f64::NAN;
+    for &kind in KINDS {
+        for disc in DISCS {
+            for p in [indefinite3, -s3.prior.p] {
+                let r = build(&s3, kind, disc, Prior { p, ..s3.prior.clone() });
+                assert!(matches!(r, Err(EstimateError::NotPsd { what: "initial covariance P0" })), "{kind:?}: {:?}", r.err());
+            }
+            for p in [negative8, asym8, nan8] {
+                let r = build(&s8, kind, disc, Prior { p, ..s8.prior.clone() });
+                assert!(matches!(r, Err(EstimateError::NotPsd { what: "initial covariance P0" })), "{kind:?}: {:?}", r.err());
+            }
+            let r = build(&s8, kind, disc, Prior { t_s: f64::NAN, ..s8.prior.clone() });
+            assert!(matches!(r, Err(EstimateError::NonFinite { .. })), "{kind:?}: {:?}", r.err());
+            let mut x = s3.prior.x;
+            x[1] = f64::INFINITY;
+            let r = build(&s3, kind, disc, Prior { x, ..s3.prior.clone() });
+            assert!(matches!(r, Err(EstimateError::NonFinite { .. })), "{kind:?}: {:?}", r.err());
+        }
+    }
+}
