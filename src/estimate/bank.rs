@@ -324,7 +324,7 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Esti
             }
         }
         // report the innovation statistics of the mixture prior
-        let mut report = StepReport { t_s, dt_s: dt, measured: meas.is_some(), accepted: meas.is_some(), gated: false, innovation: SVector::zeros(), innovation_cov: SMatrix::zeros(), nis: f64::NAN, q_hat: None, window, overload: self.window.as_ref().and_then(|w| w.load_factor()), branch: None };
+        let mut report = StepReport { t_s, dt_s: dt, measured: meas.is_some(), accepted: meas.is_some(), gated: false, innovation: SVector::zeros(), innovation_cov: SMatrix::zeros(), nis: f64::NAN, q_hat: None, window, overload: self.window.as_ref().and_then(|w| w.load_factor()), branch: None, latched: false };
         if let Some(meas) = meas {
             let x_bar = phi * self.x;
             let mut p_bar = phi * self.p * phi.transpose();

@@ -114,6 +114,8 @@ pub struct StepReport<const M: usize> {
     pub overload: Option<f64>,
     /// Gain-switch branch of (3.1.31), for the seed's combined adaptive filter.
     pub branch: Option<GainBranch>,
+    /// The update copied the measurement (`max|I − HK| < 1e-6`): the estimate latched onto z.
+    pub latched: bool,
 }
 
 fn ser_vec<S: serde::Serializer, const M: usize>(v: &SVector<f64, M>, s: S) -> Result<S::Ok, S::Error> {
@@ -356,7 +358,7 @@ where
             self.x = x_bar;
             self.p = p;
             self.t_s = t_s;
-            return Ok(StepReport { t_s, dt_s: dt, measured: false, accepted: false, gated: false, innovation: SVector::zeros(), innovation_cov: SMatrix::zeros(), nis: f64::NAN, q_hat: None, window: Some(window), overload, branch: None });
+            return Ok(StepReport { t_s, dt_s: dt, measured: false, accepted: false, gated: false, innovation: SVector::zeros(), innovation_cov: SMatrix::zeros(), nis: f64::NAN, q_hat: None, window: Some(window), overload, branch: None, latched: false });
         };
         meas.validate()?;
         symmetrise(&mut p_bar);
@@ -374,7 +376,7 @@ where
         if !r_eff.iter().all(|v| v.is_finite()) {
             return Err(EstimateError::Diverged { what: "adaptive measurement noise" });
         }
-        let mut report = StepReport { t_s, dt_s: dt, measured: true, accepted: false, gated: false, innovation, innovation_cov: SMatrix::zeros(), nis: f64::NAN, q_hat: noise.q_hat, window: Some(window), overload, branch };
+        let mut report = StepReport { t_s, dt_s: dt, measured: true, accepted: false, gated: false, innovation, innovation_cov: SMatrix::zeros(), nis: f64::NAN, q_hat: noise.q_hat, window: Some(window), overload, branch, latched: false };
         if let Some(threshold) = self.gate_nis {
             let st = innovation_stats(&p_prior, &meas.h, &r_eff, &innovation)?;
             if st.nis > threshold {
@@ -390,6 +392,7 @@ where
         }
         let post = joseph_update(&x_bar, &p_prior, &innovation, &meas.h, &r_eff)?;
         report.accepted = true;
+        report.latched = (SMatrix::<f64, M, M>::identity() - meas.h * post.k).abs().max() < 1e-6;
         report.innovation_cov = post.s;
         report.nis = post.nis;
         self.adapter.commit(pending, Some(&post.k), branch);

@@ -57,8 +57,15 @@ pub struct EstimatorResult {
     pub nees_in_band_fraction: f64,
     pub half_std_step: BTreeMap<String, Option<usize>>,
     pub params: serde_json::Value,
+    /// Seed-literal adaptive filter: fraction of updates that copied the measurement
+    /// (max|I − HK| < 1e-6, i.e. x̂ = z on the measured components).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub latched_fraction: Option<f64>,
+    /// Fraction of updates in the (3.1.31) `prior` branch (R̂ = 0). In exact arithmetic this
+    /// equals the latched fraction; in floating point the branch can flip back once
+    /// HΦPΦᵀHᵀ has collapsed to rounding level against Ĉ, while the estimate still copies z.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub prior_branch_fraction: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub q_hat_median: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -210,6 +217,8 @@ struct RunRecord {
     q_hat: Vec<f64>,
     errors: u64,
     gated: u64,
+    latched: u64,
+    updates: u64,
     branches: Option<[u64; 2]>,
     params: serde_json::Value,
 }
@@ -282,7 +291,7 @@ where
     let one_run = |run: usize| -> RunOutput {
         let mut rng = ChaCha8Rng::seed_from_u64(seed_for_run(cfg.seed, run));
         let mut ests: Vec<Box<dyn Estimate<N, M>>> = specs.iter().map(|r| build::<Mdl, N, W, M>(r, &model, cfg, &prior, &q_true, &h, &schedule).expect("validated above")).collect();
-        let mut recs: Vec<RunRecord> = (0..ne).map(|_| RunRecord { sq_err: vec![0.0; steps * N], nees: vec![0.0; steps], p_diag: vec![0.0; steps * N], q_hat: Vec::new(), errors: 0, gated: 0, branches: None, params: serde_json::Value::Null }).collect();
+        let mut recs: Vec<RunRecord> = (0..ne).map(|_| RunRecord { sq_err: vec![0.0; steps * N], nees: vec![0.0; steps], p_diag: vec![0.0; steps * N], q_hat: Vec::new(), errors: 0, gated: 0, latched: 0, updates: 0, branches: None, params: serde_json::Value::Null }).collect();
         let mut x = SVector::<f64, N>::from_fn(|i, _| p0[(i, i)].sqrt() * normal(&mut rng));
         let mut true_sq = vec![0.0; N];
         let mut meas_sq = vec![0.0; M];
@@ -325,6 +334,10 @@ where
             for (e, rec) in ests.iter_mut().zip(recs.iter_mut()) {
                 match e.step(t, &cond, Some(&meas)) {
                     Ok(rep) => {
+                        if rep.accepted {
+                            rec.updates += 1;
+                            rec.latched += u64::from(rep.latched);
+                        }
                         if rep.gated {
                             rec.gated += 1;
                         }
@@ -364,6 +377,8 @@ where
     let mut q_hats: Vec<Vec<f64>> = vec![Vec::new(); ne];
     let mut errors = vec![0u64; ne];
     let mut gated = vec![0u64; ne];
+    let mut latched = vec![0u64; ne];
+    let mut updates = vec![0u64; ne];
     let mut branches: Vec<Option<[u64; 2]>> = vec![None; ne];
     let mut params = vec![serde_json::Value::Null; ne];
     let mut true_sq = vec![0.0; N];
@@ -394,6 +409,8 @@ where
                 q_hats[e].extend(rec.q_hat);
                 errors[e] += rec.errors;
                 gated[e] += rec.gated;
+                latched[e] += rec.latched;
+                updates[e] += rec.updates;
                 if let Some(b) = rec.branches {
                     let acc = branches[e].get_or_insert([0, 0]);
                     acc[0] += b[0];
@@ -448,10 +465,11 @@ where
             let pos = q.iter().filter(|v| **v > 0.0).count() as f64 / q.len() as f64;
             (Some(q[q.len() / 2]), Some(pos))
         };
-        let latched_fraction = branches[e].and_then(|b| {
+        let prior_branch_fraction = branches[e].and_then(|b| {
             let total = b[0] + b[1];
             (total > 0).then(|| b[1] as f64 / total as f64)
         });
+        let latched_fraction = prior_branch_fraction.map(|_| latched[e] as f64 / updates[e].max(1) as f64);
         let kn = build::<Mdl, N, W, M>(r, &model, cfg, &prior, &q_true, &h, &schedule).map(|b| b.knowledge()).map_err(|source| EvalError::Build { name: r.name.clone(), source })?;
         results.push(EstimatorResult {
             name: r.name.clone(),
@@ -466,6 +484,7 @@ where
             half_std_step,
             params: params[e].clone(),
             latched_fraction,
+            prior_branch_fraction,
             q_hat_median: q_med,
             q_hat_positive_fraction: q_pos,
             step_errors: errors[e],
@@ -567,8 +586,8 @@ impl Report {
                 let _ = write!(s, " {:>8.3}", e.rmse_vs_oracle[n]);
             }
             let _ = write!(s, " {:>7.3} {:>6.2} ", e.nees_mean, e.nees_in_band_fraction);
-            if let Some(l) = e.latched_fraction {
-                let _ = write!(s, " latched {:.1}%", 100.0 * l);
+            if let (Some(l), Some(b)) = (e.latched_fraction, e.prior_branch_fraction) {
+                let _ = write!(s, " latched {:.1}% (prior branch {:.1}%)", 100.0 * l, 100.0 * b);
             }
             if let Some(q) = e.q_hat_median {
                 let _ = write!(s, " q̂ median {:.3}", q);
