@@ -104,3 +104,29 @@ fn rejected_step_leaves_state_untouched() {
     assert!(matches!(kf.step(2.0, &FlightConditions::default(), Some(&neg_r)), Err(EstimateError::NotPsd { .. })));
     assert_eq!((*kf.state(), *kf.covariance(), kf.time_s()), (x, p, t));
 }
+
+/// The chi-square gate (off by default): an outlier beyond the threshold is refused — reported
+/// as gated, the state is the prediction — and the next good measurement is used.
+#[test]
+fn chi_square_gate_refuses_outliers() {
+    let threshold = nav_correction::stats::chi2_quantile(0.999, 1.0);
+    let adapter = FixedNoise::<1, 1>::new(Matrix1::new(0.01), None).unwrap();
+    let prior = Prior { t_s: 0.0, x: Vector1::new(0.0), p: Matrix1::new(1.0) };
+    let mut kf = Estimator::new("kf", RandomWalk, Discretisation::Exact, adapter, WindowSource::Fixed(1), prior).unwrap().with_gate(Some(threshold));
+    let m = |z: f64| Measurement { z: Vector1::new(z), h: Matrix1::new(1.0), r: Matrix1::new(1.0) };
+    let rep = kf.step(1.0, &FlightConditions::default(), Some(&m(0.5))).unwrap();
+    assert!(rep.accepted && !rep.gated);
+    let x_before = kf.state()[0];
+    let p_before = kf.covariance()[(0, 0)];
+    let rep = kf.step(2.0, &FlightConditions::default(), Some(&m(100.0))).unwrap();
+    assert!(rep.gated && !rep.accepted && rep.nis > threshold);
+    assert_eq!(kf.state()[0], x_before, "gated: the state is the (random-walk) prediction");
+    assert!((kf.covariance()[(0, 0)] - (p_before + 0.01)).abs() < 1e-15);
+    let rep = kf.step(3.0, &FlightConditions::default(), Some(&m(0.4))).unwrap();
+    assert!(rep.accepted);
+    // without a gate the outlier would have been taken
+    let adapter = FixedNoise::<1, 1>::new(Matrix1::new(0.01), None).unwrap();
+    let prior = Prior { t_s: 0.0, x: Vector1::new(0.0), p: Matrix1::new(1.0) };
+    let mut open = Estimator::new("kf", RandomWalk, Discretisation::Exact, adapter, WindowSource::Fixed(1), prior).unwrap();
+    assert!(open.step(1.0, &FlightConditions::default(), Some(&m(100.0))).unwrap().accepted);
+}

@@ -1,5 +1,7 @@
 //! `navc` — the nav_correction command line: `evaluate` (seeded Monte-Carlo comparison of
-//! estimators against an oracle).
+//! estimators against an oracle) and `bench` (ns per estimator step; see docs/benchmarks.md).
+
+mod bench;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
@@ -17,13 +19,16 @@ struct Cli {
 enum Command {
     /// Simulate a model with its true noise and compare estimators over seeded Monte-Carlo runs.
     Evaluate(EvaluateArgs),
+    /// Time one platform8 predict + 2-D update per estimator (see docs/benchmarks.md).
+    Bench(bench::BenchArgs),
 }
 
 #[derive(clap::Args, Debug)]
 struct EvaluateArgs {
-    /// Evaluation config (YAML), e.g. config/evaluate/channel3_low_noise.yaml.
+    /// Evaluation config (YAML), e.g. config/evaluate/channel3_high_noise.yaml. Default: the
+    /// embedded config/evaluate/channel3_low_noise.yaml.
     #[arg(long)]
-    config: String,
+    config: Option<String>,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     json: bool,
@@ -38,8 +43,17 @@ struct EvaluateArgs {
     threads: Option<usize>,
 }
 
+/// The default evaluation, compiled in so that `navc evaluate` runs anywhere.
+const EMBEDDED_CONFIG: &str = include_str!("../../../config/evaluate/channel3_low_noise.yaml");
+const EMBEDDED_NAME: &str = "(embedded) config/evaluate/channel3_low_noise.yaml";
+
 fn run_evaluate(args: &EvaluateArgs) -> Result<(), ExitCode> {
-    let mut cfg = EvalConfig::from_file(&args.config).map_err(|e| {
+    let parsed = match &args.config {
+        Some(path) => EvalConfig::from_file(path),
+        None => EvalConfig::from_yaml(EMBEDDED_CONFIG, EMBEDDED_NAME),
+    };
+    let name = args.config.as_deref().unwrap_or(EMBEDDED_NAME);
+    let mut cfg = parsed.map_err(|e| {
         eprintln!("navc evaluate: {e}");
         ExitCode::from(2)
     })?;
@@ -55,7 +69,7 @@ fn run_evaluate(args: &EvaluateArgs) -> Result<(), ExitCode> {
     }
     let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let report = evaluate(&cfg, threads).map_err(|e| {
-        eprintln!("navc evaluate: {}: {e}", args.config);
+        eprintln!("navc evaluate: {name}: {e}");
         ExitCode::from(2)
     })?;
     let out = if args.json {
@@ -81,6 +95,10 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match &cli.command {
         Command::Evaluate(a) => run_evaluate(a),
+        Command::Bench(a) => bench::run(a).map_err(|e| {
+            eprintln!("navc bench: {e:#}");
+            ExitCode::FAILURE
+        }),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,
