@@ -22,6 +22,9 @@
 //! - [`stats`] — chi-square quantiles and small statistics helpers.
 //! - `src/bin/navc.rs` — the CLI (`evaluate`, `bench`).
 
+// `!(x > y)` is how this crate says "not greater, or NaN": the NaN-aware form is the point.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod estimate;
 pub mod evaluate;
 pub mod model;

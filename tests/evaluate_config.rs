@@ -34,7 +34,7 @@ fn good_config_parses() {
 fn unknown_keys_name_their_path() {
     let e = err(&GOOD.replace("runs: 2", "runs: 2\nrusn: 3"));
     assert!(e.contains("rusn"), "{e}");
-    let e = err(&GOOD.replace("noise_std: { accel", "noise_std: { accel"). replace("measurement_std: [0.83]", "measurement_std: [0.83]\n  extra: 1"));
+    let e = err(&GOOD.replace("measurement_std: [0.83]", "measurement_std: [0.83]\n  extra: 1"));
     assert!(e.contains("truth") && e.contains("extra"), "{e}");
     let e = err(&GOOD.replace("    window: 5", "    window: 5\n    widnow: 3"));
     assert!(e.contains("estimators[0]") || e.contains("estimators"), "{e}");

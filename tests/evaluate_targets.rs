@@ -29,7 +29,10 @@ fn manoeuvre() -> &'static Report {
 }
 
 fn est<'a>(r: &'a Report, name: &str) -> &'a EstimatorResult {
-    r.estimators.iter().find(|e| e.name == name).unwrap_or_else(|| panic!("no estimator {name} in {:?}", r.estimators.iter().map(|e| &e.name).collect::<Vec<_>>()))
+    r.estimators
+        .iter()
+        .find(|e| e.name == name)
+        .unwrap_or_else(|| panic!("no estimator {name} in {:?}", r.estimators.iter().map(|e| &e.name).collect::<Vec<_>>()))
 }
 
 /// Best (smallest max(dv, phi) ratio) estimator with the given noise knowledge.
@@ -49,7 +52,13 @@ fn issue2_oracle_nees_inside_95_band() {
     for r in [low(), high(), manoeuvre()] {
         let o = est(r, "oracle_kf");
         assert!(o.knows_q && o.knows_r);
-        assert!(o.nees_mean >= r.anees_band[0] && o.nees_mean <= r.anees_band[1], "{}: oracle NEES {} outside {:?}", r.description, o.nees_mean, r.anees_band);
+        assert!(
+            o.nees_mean >= r.anees_band[0] && o.nees_mean <= r.anees_band[1],
+            "{}: oracle NEES {} outside {:?}",
+            r.description,
+            o.nees_mean,
+            r.anees_band
+        );
         assert!(o.nees_in_band_fraction > 0.85, "{}: {}", r.description, o.nees_in_band_fraction);
     }
 }

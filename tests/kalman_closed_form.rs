@@ -2,7 +2,10 @@
 //! defined here (the `ErrorModel` trait is open to users).
 
 use nalgebra::{Matrix1, SMatrix, Vector1};
-use nav_correction::estimate::{CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainBranch, GainRule, Measurement, NoiseAdapter, Prior, SeedAdaptive, WindowSource};
+use nav_correction::estimate::{
+    CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainBranch, GainRule, Measurement, NoiseAdapter, Prior, SeedAdaptive,
+    WindowSource,
+};
 use nav_correction::model::{Channel3, Channel3Params, Discretisation, ErrorModel, FlightConditions, ModelError};
 
 /// Scalar random walk x_k = x_{k−1} + w, w ~ N(0, q·dt).
@@ -112,7 +115,8 @@ fn chi_square_gate_refuses_outliers() {
     let threshold = nav_correction::stats::chi2_quantile(0.999, 1.0);
     let adapter = FixedNoise::<1, 1>::new(Matrix1::new(0.01), None).unwrap();
     let prior = Prior { t_s: 0.0, x: Vector1::new(0.0), p: Matrix1::new(1.0) };
-    let mut kf = Estimator::new("kf", RandomWalk, Discretisation::Exact, adapter, WindowSource::Fixed(1), prior).unwrap().with_gate(Some(threshold));
+    let mut kf =
+        Estimator::new("kf", RandomWalk, Discretisation::Exact, adapter, WindowSource::Fixed(1), prior).unwrap().with_gate(Some(threshold));
     let m = |z: f64| Measurement { z: Vector1::new(z), h: Matrix1::new(1.0), r: Matrix1::new(1.0) };
     let rep = kf.step(1.0, &FlightConditions::default(), Some(&m(0.5))).unwrap();
     assert!(rep.accepted && !rep.gated);

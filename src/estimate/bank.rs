@@ -16,8 +16,8 @@
 //! is corrected by the data.
 
 use super::kalman::{innovation_stats, joseph_update, symmetrise};
-use super::{EstimateError, Estimate, Measurement, NoiseKnowledge, Prior, StepReport, WindowSource};
-use crate::model::{group_count, transition, Discretisation, ErrorModel, FlightConditions};
+use super::{Estimate, EstimateError, Measurement, NoiseKnowledge, Prior, StepReport, WindowSource};
+use crate::model::{group_count, Discretisation, ErrorModel, FlightConditions};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
@@ -115,9 +115,20 @@ pub struct MovingBank<Mdl, const N: usize, const W: usize, const M: usize> {
 impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> MovingBank<Mdl, N, W, M> {
     /// `h_hint`: the measurement matrix, used only to seed `r` at `HP₀Hᵀ`. `window`: optional
     /// likelihood memory in steps (forgetting factor 1 − 1/N); None = infinite memory.
-    pub fn new(name: impl Into<String>, model: Mdl, disc: Discretisation, cfg: BankConfig, window: Option<WindowSource>, prior: Prior<N>, h_hint: &SMatrix<f64, M, N>, dt_hint_s: f64) -> Result<Self, EstimateError> {
+    #[allow(clippy::too_many_arguments)] // each argument is a distinct, required piece of the set-up
+    pub fn new(
+        name: impl Into<String>,
+        model: Mdl,
+        disc: Discretisation,
+        cfg: BankConfig,
+        window: Option<WindowSource>,
+        prior: Prior<N>,
+        h_hint: &SMatrix<f64, M, N>,
+        dt_hint_s: f64,
+    ) -> Result<Self, EstimateError> {
         prior.validate()?;
-        cfg.validate().map_err(|why| EstimateError::Window(super::window::WindowError::BadSetting { key: "bank", value: f64::NAN, why }))?;
+        cfg.validate()
+            .map_err(|why| EstimateError::Window(super::window::WindowError::BadSetting { key: "bank", value: f64::NAN, why }))?;
         if !(dt_hint_s.is_finite() && dt_hint_s > 0.0) {
             return Err(EstimateError::TimeNotIncreasing { prev_s: 0.0, got_s: dt_hint_s });
         }
@@ -182,7 +193,8 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Movi
         let mut out = Vec::new();
         for a in 0..self.axes {
             let mean_log: f64 = (0..self.members.len()).map(|i| self.weights[i] * self.log_value(i, a)).sum();
-            let name = if a < self.n_groups { names[(0..W).find(|&j| self.groups[j] == a).unwrap_or(0)].to_string() } else { "r".to_string() };
+            let name =
+                if a < self.n_groups { names[(0..W).find(|&j| self.groups[j] == a).unwrap_or(0)].to_string() } else { "r".to_string() };
             out.push((name, mean_log.exp()));
         }
         out
@@ -198,7 +210,13 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Movi
         let half = (p - 1) / 2;
         for a in 0..self.axes {
             let mean: f64 = (0..self.members.len()).map(|i| self.weights[i] * self.offset(i, a) as f64).sum();
-            let shift: i64 = if mean > self.cfg.recentre_cells { 1 } else if mean < -self.cfg.recentre_cells { -1 } else { 0 };
+            let shift: i64 = if mean > self.cfg.recentre_cells {
+                1
+            } else if mean < -self.cfg.recentre_cells {
+                -1
+            } else {
+                0
+            };
             if shift == 0 {
                 continue;
             }
@@ -267,23 +285,10 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Esti
         })
     }
     fn step(&mut self, t_s: f64, cond: &FlightConditions, meas: Option<&Measurement<N, M>>) -> Result<StepReport<M>, EstimateError> {
-        if !t_s.is_finite() {
-            return Err(EstimateError::NonFinite { what: "time" });
-        }
-        let dt = t_s - self.t_s;
-        if !(dt > 0.0) || !dt.is_finite() {
-            return Err(EstimateError::TimeNotIncreasing { prev_s: self.t_s, got_s: t_s });
-        }
-        self.model.check_conditions(cond)?;
-        let a = self.model.system_matrix(cond);
-        if !a.iter().all(|v| v.is_finite()) {
-            return Err(EstimateError::NonFinite { what: "system matrix A" });
-        }
-        let phi = transition(&a, dt, self.disc);
-        let g = self.model.noise_input(dt, self.disc);
         if let Some(m) = meas {
             m.validate()?;
         }
+        let (dt, phi, g) = super::discretise_step(&self.model, self.disc, self.t_s, t_s, super::DEFAULT_MAX_STEP_S, cond)?;
         // per-group G_g G_gᵀ
         let mut ggt = vec![SMatrix::<f64, N, N>::zeros(); self.n_groups];
         for j in 0..W {
@@ -297,11 +302,12 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Esti
             let m = &self.members[i];
             let x_bar = phi * m.x;
             let mut p_prior = phi * m.p * phi.transpose();
-            for grp in 0..self.n_groups {
-                p_prior += ggt[grp] * self.log_value(i, grp).exp();
+            for (grp, gg) in ggt.iter().enumerate() {
+                p_prior += gg * self.log_value(i, grp).exp();
             }
             symmetrise(&mut p_prior);
-            let r_member = if self.cfg.learn_r { Some(SMatrix::<f64, M, M>::identity() * self.log_value(i, self.n_groups).exp()) } else { None };
+            let r_member =
+                if self.cfg.learn_r { Some(SMatrix::<f64, M, M>::identity() * self.log_value(i, self.n_groups).exp()) } else { None };
             let out = &mut self.scratch[i];
             match meas {
                 None => {
@@ -324,13 +330,27 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Esti
             }
         }
         // report the innovation statistics of the mixture prior
-        let mut report = StepReport { t_s, dt_s: dt, measured: meas.is_some(), accepted: meas.is_some(), gated: false, innovation: SVector::zeros(), innovation_cov: SMatrix::zeros(), nis: f64::NAN, q_hat: None, window, overload: self.window.as_ref().and_then(|w| w.load_factor()), branch: None, latched: false };
+        let mut report = StepReport {
+            t_s,
+            dt_s: dt,
+            measured: meas.is_some(),
+            accepted: meas.is_some(),
+            gated: false,
+            innovation: SVector::zeros(),
+            innovation_cov: SMatrix::zeros(),
+            nis: f64::NAN,
+            q_hat: None,
+            window,
+            overload: self.window.as_ref().and_then(|w| w.load_factor()),
+            branch: None,
+            latched: false,
+        };
         if let Some(meas) = meas {
             let x_bar = phi * self.x;
             let mut p_bar = phi * self.p * phi.transpose();
             let i = best.1;
-            for grp in 0..self.n_groups {
-                p_bar += ggt[grp] * self.log_value(i, grp).exp();
+            for (grp, gg) in ggt.iter().enumerate() {
+                p_bar += gg * self.log_value(i, grp).exp();
             }
             let r = if self.cfg.learn_r { SMatrix::<f64, M, M>::identity() * self.log_value(i, self.n_groups).exp() } else { meas.r };
             report.innovation = meas.z - meas.h * x_bar;

@@ -28,6 +28,14 @@ impl<const W: usize> Jazwinski<W> {
     pub fn q_hat(&self) -> f64 {
         self.q_last
     }
+
+    fn gqgt<const N: usize>(&self, g: &SMatrix<f64, N, W>) -> SMatrix<f64, N, N> {
+        if (0..W).all(|i| (0..W).all(|j| i == j || self.q_shape[(i, j)] == 0.0)) {
+            super::kalman::gqgt_diag(g, &std::array::from_fn(|i| self.q_shape[(i, i)]))
+        } else {
+            g * self.q_shape * g.transpose()
+        }
+    }
 }
 
 /// The new per-step sample (None when the noise does not reach the measurement) and q̂.
@@ -45,10 +53,10 @@ impl<const N: usize, const W: usize, const M: usize> NoiseAdapter<N, W, M> for J
         serde_json::json!({ "q_shape_diag": (0..W).map(|i| self.q_shape[(i, i)]).collect::<Vec<_>>(), "capacity": self.capacity, "vector_form": "trace" })
     }
     fn process_noise_predict_only(&self, _t_s: f64, g: &SMatrix<f64, N, W>) -> SMatrix<f64, N, N> {
-        g * (self.q_shape * self.q_last) * g.transpose()
+        self.gqgt(g) * self.q_last
     }
     fn process_noise(&self, ctx: &PriorContext<N, W, M>) -> (ProcessNoise<N>, JazPending) {
-        let gqg = ctx.g * self.q_shape * ctx.g.transpose();
+        let gqg = self.gqgt(ctx.g);
         let den = (ctx.h * gqg * ctx.h.transpose()).trace();
         let sample = if den > 0.0 && den.is_finite() {
             let hph = (ctx.h * ctx.phi_p_phit * ctx.h.transpose()).trace();
@@ -68,7 +76,12 @@ impl<const N: usize, const W: usize, const M: usize> NoiseAdapter<N, W, M> for J
         };
         (ProcessNoise { qd: gqg * q_hat, q_hat: Some(q_hat) }, JazPending { sample, q_hat })
     }
-    fn measurement_noise(&self, _: &JazPending, _hph: &SMatrix<f64, M, M>, r_nominal: &SMatrix<f64, M, M>) -> (SMatrix<f64, M, M>, Option<GainBranch>) {
+    fn measurement_noise(
+        &self,
+        _: &JazPending,
+        _hph: &SMatrix<f64, M, M>,
+        r_nominal: &SMatrix<f64, M, M>,
+    ) -> (SMatrix<f64, M, M>, Option<GainBranch>) {
         (*r_nominal, None)
     }
     fn commit(&mut self, pending: JazPending, gain: Option<&SMatrix<f64, N, M>>, _: Option<GainBranch>) {

@@ -39,7 +39,16 @@ pub fn innovation_stats<const N: usize, const M: usize>(
     r: &SMatrix<f64, M, M>,
     innovation: &SVector<f64, M>,
 ) -> Result<InnovationStats<N, M>, EstimateError> {
-    let hp = h * p_prior;
+    innovation_stats_hp(h * p_prior, h, r, innovation)
+}
+
+/// [`innovation_stats`] from a precomputed `HP⁻`.
+pub fn innovation_stats_hp<const N: usize, const M: usize>(
+    hp: SMatrix<f64, M, N>,
+    h: &SMatrix<f64, M, N>,
+    r: &SMatrix<f64, M, M>,
+    innovation: &SVector<f64, M>,
+) -> Result<InnovationStats<N, M>, EstimateError> {
     let mut s = hp * h.transpose() + r;
     symmetrise(&mut s);
     let chol = s.cholesky().ok_or(EstimateError::InnovationCovarianceNotPd)?;
@@ -60,22 +69,38 @@ pub fn joseph_update<const N: usize, const M: usize>(
     h: &SMatrix<f64, M, N>,
     r: &SMatrix<f64, M, M>,
 ) -> Result<Posterior<N, M>, EstimateError> {
-    let InnovationStats { hp, s, s_inv, nis, log_det_s } = innovation_stats(p_prior, h, r, innovation)?;
+    joseph_update_hp(x_prior, p_prior, h * p_prior, innovation, h, r)
+}
+
+/// [`joseph_update`] from a precomputed `HP⁻` (the estimator needs `HP⁻Hᵀ` before the gain).
+pub fn joseph_update_hp<const N: usize, const M: usize>(
+    x_prior: &SVector<f64, N>,
+    p_prior: &SMatrix<f64, N, N>,
+    hp: SMatrix<f64, M, N>,
+    innovation: &SVector<f64, M>,
+    h: &SMatrix<f64, M, N>,
+    r: &SMatrix<f64, M, M>,
+) -> Result<Posterior<N, M>, EstimateError> {
+    let InnovationStats { hp, s, s_inv, nis, log_det_s } = innovation_stats_hp(hp, h, r, innovation)?;
     let k = hp.transpose() * s_inv;
     let x = x_prior + k * innovation;
     let a = p_prior - k * hp;
     let mut p = a - (a * h.transpose()) * k.transpose() + (k * r) * k.transpose();
     symmetrise(&mut p);
-    // A gain with HK = I (the seed's branch with R̂ = 0) zeroes the measured variance exactly in
-    // theory; rounding can leave −1e-17. That is zero, not divergence.
+    // A gain with HK = I (the seed's branch with R̂ = 0, or an R far below HP⁻Hᵀ) makes a measured
+    // state exactly known: its variance is zero in theory, rounding leaves ±1e-32 next to
+    // covariances of 1e-20, which is indefinite. A variance the update cut below 1e-12 of its
+    // prior is that zero: clear its row and column so P stays positive semi-definite.
     for i in 0..N {
-        let d = p[(i, i)];
-        if d < 0.0 && d >= -1e-9 * p_prior[(i, i)].abs() {
-            p[(i, i)] = 0.0;
+        if p[(i, i)] <= 1e-12 * p_prior[(i, i)].abs() {
+            for j in 0..N {
+                p[(i, j)] = 0.0;
+                p[(j, i)] = 0.0;
+            }
         }
     }
     check_covariance_result(&p)?;
-    if !x.iter().all(|v| v.is_finite()) {
+    if !all_finite(x.as_slice()) {
         return Err(EstimateError::Diverged { what: "state estimate" });
     }
     Ok(Posterior { x, p, k, s, nis, log_det_s })
@@ -92,18 +117,66 @@ pub fn symmetrise<const N: usize>(p: &mut SMatrix<f64, N, N>) {
     }
 }
 
+/// Every element finite. Scans the whole slice (no early exit) so that it vectorises: on the
+/// per-step path that is several times cheaper than `iter().all(..)`.
+#[inline]
+pub fn all_finite(values: &[f64]) -> bool {
+    values.iter().fold(true, |acc, v| acc & v.is_finite())
+}
+
 /// Cheap per-step health check of a propagated covariance: finite with a non-negative diagonal.
 pub fn check_covariance_result<const N: usize>(p: &SMatrix<f64, N, N>) -> Result<(), EstimateError> {
-    for i in 0..N {
-        let d = p[(i, i)];
-        if !d.is_finite() || d < 0.0 {
-            return Err(EstimateError::Diverged { what: "covariance" });
-        }
-    }
-    if !p.iter().all(|v| v.is_finite()) {
+    let diag_ok = (0..N).fold(true, |acc, i| acc & (p[(i, i)] >= 0.0));
+    if !diag_ok || !all_finite(p.as_slice()) {
         return Err(EstimateError::Diverged { what: "covariance" });
     }
     Ok(())
+}
+
+/// `ΦPΦᵀ` for symmetric P, computing one triangle of the second product: symmetric by
+/// construction.
+#[inline]
+pub fn sandwich<const N: usize>(phi: &SMatrix<f64, N, N>, p: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
+    let t = phi * p;
+    let mut out = SMatrix::<f64, N, N>::zeros();
+    for j in 0..N {
+        for i in 0..=j {
+            let mut acc = 0.0;
+            for k in 0..N {
+                acc += t[(i, k)] * phi[(j, k)];
+            }
+            out[(i, j)] = acc;
+            out[(j, i)] = acc;
+        }
+    }
+    out
+}
+
+/// `G·diag(q)·Gᵀ`, skipping the zeros of G (noise inputs are sparse: one or two states per
+/// channel). Symmetric by construction.
+#[inline]
+pub fn gqgt_diag<const N: usize, const W: usize>(g: &SMatrix<f64, N, W>, q: &[f64; W]) -> SMatrix<f64, N, N> {
+    let mut out = SMatrix::<f64, N, N>::zeros();
+    let mut idx = [0usize; N];
+    for j in 0..W {
+        if q[j] == 0.0 {
+            continue;
+        }
+        let mut n = 0;
+        for i in 0..N {
+            if g[(i, j)] != 0.0 {
+                idx[n] = i;
+                n += 1;
+            }
+        }
+        for &a in &idx[..n] {
+            let ga = q[j] * g[(a, j)];
+            for &b in &idx[..n] {
+                out[(a, b)] += ga * g[(b, j)];
+            }
+        }
+    }
+    out
 }
 
 /// Full check of a covariance supplied from outside (P₀, Q, R): finite, symmetric to 1e-9
@@ -155,7 +228,8 @@ mod tests {
     /// Scalar closed form: K = P/(P+R), P⁺ = PR/(P+R).
     #[test]
     fn scalar_update_closed_form() {
-        let post = joseph_update(&Vector1::new(1.0), &Matrix1::new(4.0), &Vector1::new(2.0), &Matrix1::new(1.0), &Matrix1::new(1.0)).unwrap();
+        let post =
+            joseph_update(&Vector1::new(1.0), &Matrix1::new(4.0), &Vector1::new(2.0), &Matrix1::new(1.0), &Matrix1::new(1.0)).unwrap();
         assert!((post.k[(0, 0)] - 0.8).abs() < 1e-15);
         assert!((post.x[0] - 2.6).abs() < 1e-15);
         assert!((post.p[(0, 0)] - 0.8).abs() < 1e-15);
@@ -178,6 +252,17 @@ mod tests {
     fn non_pd_innovation_covariance_is_an_error() {
         let e = joseph_update(&Vector1::new(0.0), &Matrix1::new(0.0), &Vector1::new(1.0), &Matrix1::new(1.0), &Matrix1::new(0.0));
         assert_eq!(e.unwrap_err(), EstimateError::InnovationCovarianceNotPd);
+    }
+
+    #[test]
+    fn structured_products_match_dense() {
+        let phi = nalgebra::Matrix3::new(1.0, 2.0, 0.0, 0.5, 1.0, 3.0, 0.0, -1.0, 1.0);
+        let p = nalgebra::Matrix3::new(2.0, 0.3, 0.1, 0.3, 1.0, -0.2, 0.1, -0.2, 0.5);
+        assert!((sandwich(&phi, &p) - phi * p * phi.transpose()).abs().max() < 1e-14);
+        let g = nalgebra::Matrix3x2::new(0.0, 1.0, 2.0, 0.0, 0.0, 3.0);
+        let q = [0.7, 0.2];
+        let dense = g * nalgebra::Matrix2::new(0.7, 0.0, 0.0, 0.2) * g.transpose();
+        assert!((gqgt_diag(&g, &q) - dense).abs().max() < 1e-15);
     }
 
     #[test]

@@ -24,7 +24,7 @@ pub use seed_adaptive::{CovarianceMemory, GainRule, SeedAdaptive};
 pub use window::{OverloadWindow, OverloadWindowConfig, WindowShape, WindowSource};
 
 use crate::model::{transition, Discretisation, ErrorModel, FlightConditions, ModelError};
-use kalman::{check_covariance_result, innovation_stats, is_psd, joseph_update, symmetrise};
+use kalman::{all_finite, check_covariance_result, gqgt_diag, innovation_stats_hp, is_psd, joseph_update_hp, sandwich, symmetrise};
 use nalgebra::{SMatrix, SVector};
 use serde::Serialize;
 use thiserror::Error;
@@ -36,6 +36,8 @@ pub enum EstimateError {
     NonFinite { what: &'static str },
     #[error("time {got_s} s does not follow the estimator time {prev_s} s (dt must be > 0)")]
     TimeNotIncreasing { prev_s: f64, got_s: f64 },
+    #[error("step of {dt_s} s is longer than the estimator's maximum {max_s} s")]
+    StepTooLong { dt_s: f64, max_s: f64 },
     #[error("{what} is not a symmetric positive semi-definite covariance")]
     NotPsd { what: &'static str },
     #[error("innovation covariance is not positive definite")]
@@ -67,10 +69,10 @@ pub struct Measurement<const N: usize, const M: usize> {
 impl<const N: usize, const M: usize> Measurement<N, M> {
     /// Finite z and H, PSD R.
     pub fn validate(&self) -> Result<(), EstimateError> {
-        if !self.z.iter().all(|v| v.is_finite()) {
+        if !all_finite(self.z.as_slice()) {
             return Err(EstimateError::NonFinite { what: "measurement z" });
         }
-        if !self.h.iter().all(|v| v.is_finite()) {
+        if !all_finite(self.h.as_slice()) {
             return Err(EstimateError::NonFinite { what: "measurement matrix H" });
         }
         if !is_psd(&self.r) {
@@ -179,7 +181,12 @@ pub trait NoiseAdapter<const N: usize, const W: usize, const M: usize> {
     /// Process noise for a step with a measurement.
     fn process_noise(&self, ctx: &PriorContext<N, W, M>) -> (ProcessNoise<N>, Self::Pending);
     /// Effective R for the gain, given `HP⁻Hᵀ`.
-    fn measurement_noise(&self, pending: &Self::Pending, hph: &SMatrix<f64, M, M>, r_nominal: &SMatrix<f64, M, M>) -> (SMatrix<f64, M, M>, Option<GainBranch>);
+    fn measurement_noise(
+        &self,
+        pending: &Self::Pending,
+        hph: &SMatrix<f64, M, M>,
+        r_nominal: &SMatrix<f64, M, M>,
+    ) -> (SMatrix<f64, M, M>, Option<GainBranch>);
     /// Record the step. `gain` is `None` when the measurement was gated.
     fn commit(&mut self, pending: Self::Pending, gain: Option<&SMatrix<f64, N, M>>, branch: Option<GainBranch>);
     fn branch_counts(&self) -> Option<[u64; 2]> {
@@ -192,6 +199,8 @@ pub trait NoiseAdapter<const N: usize, const W: usize, const M: usize> {
 #[derive(Clone, Debug, PartialEq)]
 pub struct FixedNoise<const W: usize, const M: usize> {
     q: SMatrix<f64, W, W>,
+    /// `Some(diag)` when Q is diagonal (the usual case): G Q Gᵀ then skips the zeros of G.
+    q_diag: Option<[f64; W]>,
     r_override: Option<SMatrix<f64, M, M>>,
     /// Known changes of Q: `(from_s, until_s, factor)` multiplies Q for steps ending in [from, until).
     schedule: Vec<(f64, f64, f64)>,
@@ -207,7 +216,9 @@ impl<const W: usize, const M: usize> FixedNoise<W, M> {
                 return Err(EstimateError::NotPsd { what: "configured R" });
             }
         }
-        Ok(FixedNoise { q, r_override, schedule: Vec::new() })
+        let is_diag = (0..W).all(|i| (0..W).all(|j| i == j || q[(i, j)] == 0.0));
+        let q_diag = is_diag.then(|| std::array::from_fn(|i| q[(i, i)]));
+        Ok(FixedNoise { q, q_diag, r_override, schedule: Vec::new() })
     }
 
     /// Q known to change over time (e.g. a planned manoeuvre, or an oracle that knows the truth).
@@ -224,6 +235,14 @@ impl<const W: usize, const M: usize> FixedNoise<W, M> {
     fn factor(&self, t_s: f64) -> f64 {
         self.schedule.iter().filter(|(a, b, _)| t_s >= *a && t_s < *b).map(|s| s.2).product()
     }
+
+    fn gqgt<const N: usize>(&self, g: &SMatrix<f64, N, W>, t_s: f64) -> SMatrix<f64, N, N> {
+        let f = if self.schedule.is_empty() { 1.0 } else { self.factor(t_s) };
+        match &self.q_diag {
+            Some(d) => gqgt_diag(g, &d.map(|v| v * f)),
+            None => g * (self.q * f) * g.transpose(),
+        }
+    }
 }
 
 impl<const N: usize, const W: usize, const M: usize> NoiseAdapter<N, W, M> for FixedNoise<W, M> {
@@ -235,17 +254,59 @@ impl<const N: usize, const W: usize, const M: usize> NoiseAdapter<N, W, M> for F
         serde_json::json!({ "q_diag": (0..W).map(|i| self.q[(i, i)]).collect::<Vec<_>>(), "r": if self.r_override.is_some() { "configured" } else { "measurement" }, "schedule": self.schedule })
     }
     fn process_noise_predict_only(&self, t_s: f64, g: &SMatrix<f64, N, W>) -> SMatrix<f64, N, N> {
-        g * (self.q * self.factor(t_s)) * g.transpose()
+        self.gqgt(g, t_s)
     }
     fn process_noise(&self, ctx: &PriorContext<N, W, M>) -> (ProcessNoise<N>, ()) {
-        let q = if self.schedule.is_empty() { self.q } else { self.q * self.factor(ctx.t_s) };
-        (ProcessNoise { qd: ctx.g * q * ctx.g.transpose(), q_hat: None }, ())
+        (ProcessNoise { qd: self.gqgt(ctx.g, ctx.t_s), q_hat: None }, ())
     }
-    fn measurement_noise(&self, _: &(), _hph: &SMatrix<f64, M, M>, r_nominal: &SMatrix<f64, M, M>) -> (SMatrix<f64, M, M>, Option<GainBranch>) {
+    fn measurement_noise(
+        &self,
+        _: &(),
+        _hph: &SMatrix<f64, M, M>,
+        r_nominal: &SMatrix<f64, M, M>,
+    ) -> (SMatrix<f64, M, M>, Option<GainBranch>) {
         (self.r_override.unwrap_or(*r_nominal), None)
     }
     fn commit(&mut self, _: (), _: Option<&SMatrix<f64, N, M>>, _: Option<GainBranch>) {}
 }
+
+/// `(dt, Φ, G_d)` for a step from `t_prev_s` to `t_s`, with time, conditions and the resulting
+/// matrices checked: the one place where a step's inputs are validated before discretisation.
+pub fn discretise_step<Mdl: ErrorModel<N, W>, const N: usize, const W: usize>(
+    model: &Mdl,
+    disc: Discretisation,
+    t_prev_s: f64,
+    t_s: f64,
+    max_dt_s: f64,
+    cond: &FlightConditions,
+) -> Result<(f64, SMatrix<f64, N, N>, SMatrix<f64, N, W>), EstimateError> {
+    if !t_s.is_finite() {
+        return Err(EstimateError::NonFinite { what: "time" });
+    }
+    let dt = t_s - t_prev_s;
+    if !(dt > 0.0) || !dt.is_finite() {
+        return Err(EstimateError::TimeNotIncreasing { prev_s: t_prev_s, got_s: t_s });
+    }
+    if dt > max_dt_s {
+        return Err(EstimateError::StepTooLong { dt_s: dt, max_s: max_dt_s });
+    }
+    model.check_conditions(cond)?;
+    let a = model.system_matrix(cond);
+    if !all_finite(a.as_slice()) {
+        return Err(EstimateError::NonFinite { what: "system matrix A" });
+    }
+    let phi = transition(&a, dt, disc);
+    let g = model.noise_input(dt, disc);
+    if !all_finite(phi.as_slice()) || !all_finite(g.as_slice()) {
+        return Err(EstimateError::NonFinite { what: "transition matrix" });
+    }
+    Ok((dt, phi, g))
+}
+
+/// Default longest step an estimator accepts, s. A linearised INS error model propagated blind
+/// for longer than this is not an estimate any more, and very long steps make ΦPΦᵀ lose its
+/// positive semi-definiteness to rounding. `with_max_step` changes it.
+pub const DEFAULT_MAX_STEP_S: f64 = 3600.0;
 
 /// Initial estimate and time.
 #[derive(Clone, Debug, PartialEq)]
@@ -280,6 +341,7 @@ pub struct Estimator<Mdl, A, const N: usize, const W: usize, const M: usize> {
     window: WindowSource,
     /// NIS above which a measurement is gated (None: no gate).
     gate_nis: Option<f64>,
+    max_dt_s: f64,
     x: SVector<f64, N>,
     p: SMatrix<f64, N, N>,
     t_s: f64,
@@ -290,17 +352,43 @@ where
     Mdl: ErrorModel<N, W>,
     A: NoiseAdapter<N, W, M>,
 {
-    pub fn new(name: impl Into<String>, model: Mdl, disc: Discretisation, adapter: A, window: WindowSource, prior: Prior<N>) -> Result<Self, EstimateError> {
+    pub fn new(
+        name: impl Into<String>,
+        model: Mdl,
+        disc: Discretisation,
+        adapter: A,
+        window: WindowSource,
+        prior: Prior<N>,
+    ) -> Result<Self, EstimateError> {
         prior.validate()?;
         if let WindowSource::Fixed(0) = window {
             return Err(EstimateError::Window(window::WindowError::BadSetting { key: "window", value: 0.0, why: "must be ≥ 1" }));
         }
-        Ok(Estimator { name: name.into(), model, disc, adapter, window, gate_nis: None, x: prior.x, p: prior.p, t_s: prior.t_s })
+        Ok(Estimator {
+            name: name.into(),
+            model,
+            disc,
+            adapter,
+            window,
+            gate_nis: None,
+            max_dt_s: DEFAULT_MAX_STEP_S,
+            x: prior.x,
+            p: prior.p,
+            t_s: prior.t_s,
+        })
     }
 
     /// Chi-square gate: measurements with NIS above `threshold` are refused (counted in the report).
     pub fn with_gate(mut self, threshold: Option<f64>) -> Self {
         self.gate_nis = threshold;
+        self
+    }
+
+    /// Longest accepted step, s (default [`DEFAULT_MAX_STEP_S`]); longer steps are `StepTooLong`.
+    pub fn with_max_step(mut self, max_dt_s: f64) -> Self {
+        if max_dt_s > 0.0 {
+            self.max_dt_s = max_dt_s;
+        }
         self
     }
 
@@ -319,38 +407,46 @@ where
 
     /// Φ and G_d for a step, with every input checked.
     pub fn discretise(&self, t_s: f64, cond: &FlightConditions) -> Result<(f64, SMatrix<f64, N, N>, SMatrix<f64, N, W>), EstimateError> {
-        if !t_s.is_finite() {
-            return Err(EstimateError::NonFinite { what: "time" });
-        }
-        let dt = t_s - self.t_s;
-        if !(dt > 0.0) || !dt.is_finite() {
-            return Err(EstimateError::TimeNotIncreasing { prev_s: self.t_s, got_s: t_s });
-        }
-        self.model.check_conditions(cond)?;
-        let a = self.model.system_matrix(cond);
-        if !a.iter().all(|v| v.is_finite()) {
-            return Err(EstimateError::NonFinite { what: "system matrix A" });
-        }
-        let phi = transition(&a, dt, self.disc);
-        let g = self.model.noise_input(dt, self.disc);
-        if !phi.iter().all(|v| v.is_finite()) || !g.iter().all(|v| v.is_finite()) {
-            return Err(EstimateError::NonFinite { what: "transition matrix" });
-        }
-        Ok((dt, phi, g))
+        discretise_step(&self.model, self.disc, self.t_s, t_s, self.max_dt_s, cond)
     }
 
     /// One step from a given transition (the benchmark and tests use this to bypass discretisation).
-    pub fn step_with(&mut self, t_s: f64, dt: f64, phi: &SMatrix<f64, N, N>, g: &SMatrix<f64, N, W>, meas: Option<&Measurement<N, M>>) -> Result<StepReport<M>, EstimateError> {
+    pub fn step_with(
+        &mut self,
+        t_s: f64,
+        dt: f64,
+        phi: &SMatrix<f64, N, N>,
+        g: &SMatrix<f64, N, W>,
+        meas: Option<&Measurement<N, M>>,
+    ) -> Result<StepReport<M>, EstimateError> {
+        if let Some(m) = meas {
+            m.validate()?;
+        }
+        self.step_validated(t_s, dt, phi, g, meas)
+    }
+
+    /// The step proper; the measurement has been validated.
+    fn step_validated(
+        &mut self,
+        t_s: f64,
+        dt: f64,
+        phi: &SMatrix<f64, N, N>,
+        g: &SMatrix<f64, N, W>,
+        meas: Option<&Measurement<N, M>>,
+    ) -> Result<StepReport<M>, EstimateError> {
         if !t_s.is_finite() || !(t_s > self.t_s) || !(dt > 0.0) || !dt.is_finite() {
             return Err(EstimateError::TimeNotIncreasing { prev_s: self.t_s, got_s: t_s });
         }
-        if !phi.iter().all(|v| v.is_finite()) || !g.iter().all(|v| v.is_finite()) {
+        if dt > self.max_dt_s {
+            return Err(EstimateError::StepTooLong { dt_s: dt, max_s: self.max_dt_s });
+        }
+        if !all_finite(phi.as_slice()) || !all_finite(g.as_slice()) {
             return Err(EstimateError::NonFinite { what: "transition matrix" });
         }
         let window = self.window.window_at(t_s).max(1);
         let overload = self.window.load_factor();
         let x_bar = phi * self.x;
-        let mut p_bar = phi * self.p * phi.transpose();
+        let p_bar = sandwich(phi, &self.p);
         let Some(meas) = meas else {
             let mut p = p_bar + self.adapter.process_noise_predict_only(t_s, g);
             symmetrise(&mut p);
@@ -358,27 +454,51 @@ where
             self.x = x_bar;
             self.p = p;
             self.t_s = t_s;
-            return Ok(StepReport { t_s, dt_s: dt, measured: false, accepted: false, gated: false, innovation: SVector::zeros(), innovation_cov: SMatrix::zeros(), nis: f64::NAN, q_hat: None, window: Some(window), overload, branch: None, latched: false });
+            return Ok(StepReport {
+                t_s,
+                dt_s: dt,
+                measured: false,
+                accepted: false,
+                gated: false,
+                innovation: SVector::zeros(),
+                innovation_cov: SMatrix::zeros(),
+                nis: f64::NAN,
+                q_hat: None,
+                window: Some(window),
+                overload,
+                branch: None,
+                latched: false,
+            });
         };
-        meas.validate()?;
-        symmetrise(&mut p_bar);
         let innovation = meas.z - meas.h * x_bar;
         let ctx = PriorContext { t_s, phi_p_phit: &p_bar, g, h: &meas.h, innovation: &innovation, r_nominal: &meas.r, window };
         let (noise, pending) = self.adapter.process_noise(&ctx);
-        if !noise.qd.iter().all(|v| v.is_finite()) {
-            return Err(EstimateError::Diverged { what: "adaptive process noise" });
-        }
         let mut p_prior = p_bar + noise.qd;
         symmetrise(&mut p_prior);
-        check_covariance_result(&p_prior)?;
-        let hph = meas.h * p_prior * meas.h.transpose();
+        check_covariance_result(&p_prior)?; // also catches a non-finite adaptive Q
+        let hp = meas.h * p_prior;
+        let hph = hp * meas.h.transpose();
         let (r_eff, branch) = self.adapter.measurement_noise(&pending, &hph, &meas.r);
-        if !r_eff.iter().all(|v| v.is_finite()) {
+        if !all_finite(r_eff.as_slice()) {
             return Err(EstimateError::Diverged { what: "adaptive measurement noise" });
         }
-        let mut report = StepReport { t_s, dt_s: dt, measured: true, accepted: false, gated: false, innovation, innovation_cov: SMatrix::zeros(), nis: f64::NAN, q_hat: noise.q_hat, window: Some(window), overload, branch, latched: false };
+        let mut report = StepReport {
+            t_s,
+            dt_s: dt,
+            measured: true,
+            accepted: false,
+            gated: false,
+            innovation,
+            innovation_cov: SMatrix::zeros(),
+            nis: f64::NAN,
+            q_hat: noise.q_hat,
+            window: Some(window),
+            overload,
+            branch,
+            latched: false,
+        };
         if let Some(threshold) = self.gate_nis {
-            let st = innovation_stats(&p_prior, &meas.h, &r_eff, &innovation)?;
+            let st = innovation_stats_hp(hp, &meas.h, &r_eff, &innovation)?;
             if st.nis > threshold {
                 report.gated = true;
                 report.innovation_cov = st.s;
@@ -390,7 +510,7 @@ where
                 return Ok(report);
             }
         }
-        let post = joseph_update(&x_bar, &p_prior, &innovation, &meas.h, &r_eff)?;
+        let post = joseph_update_hp(&x_bar, &p_prior, hp, &innovation, &meas.h, &r_eff)?;
         report.accepted = true;
         report.latched = (SMatrix::<f64, M, M>::identity() - meas.h * post.k).abs().max() < 1e-6;
         report.innovation_cov = post.s;
@@ -424,8 +544,12 @@ where
         })
     }
     fn step(&mut self, t_s: f64, cond: &FlightConditions, meas: Option<&Measurement<N, M>>) -> Result<StepReport<M>, EstimateError> {
+        // the measurement is checked first: a bad message is named as such whatever else is wrong
+        if let Some(m) = meas {
+            m.validate()?;
+        }
         let (dt, phi, g) = self.discretise(t_s, cond)?;
-        self.step_with(t_s, dt, &phi, &g, meas)
+        self.step_validated(t_s, dt, &phi, &g, meas)
     }
     fn observe_velocity(&mut self, t_s: f64, vel_enu_mps: [f64; 3]) -> Result<(), EstimateError> {
         Ok(self.window.observe_velocity(t_s, vel_enu_mps)?)

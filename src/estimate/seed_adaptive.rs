@@ -54,7 +54,16 @@ pub struct SeedAdaptive<const N: usize, const M: usize> {
 impl<const N: usize, const M: usize> SeedAdaptive<N, M> {
     /// `capacity`: the largest sliding window (ignored for `Growing`).
     pub fn new(memory: CovarianceMemory, rule: GainRule, capacity: usize) -> Self {
-        SeedAdaptive { memory, rule, capacity: capacity.max(1), outer: VecDeque::new(), sum: SMatrix::zeros(), count: 0, k_prev: SMatrix::zeros(), branches: [0, 0] }
+        SeedAdaptive {
+            memory,
+            rule,
+            capacity: capacity.max(1),
+            outer: VecDeque::new(),
+            sum: SMatrix::zeros(),
+            count: 0,
+            k_prev: SMatrix::zeros(),
+            branches: [0, 0],
+        }
     }
 
     fn c_hat(&self, current: &SMatrix<f64, M, M>, window: usize) -> SMatrix<f64, M, M> {
@@ -103,7 +112,12 @@ impl<const N: usize, const W: usize, const M: usize> NoiseAdapter<N, W, M> for S
         let qd = self.k_prev * c_hat * self.k_prev.transpose();
         (ProcessNoise { qd, q_hat: None }, SeedPending { c_hat, outer })
     }
-    fn measurement_noise(&self, pending: &SeedPending<M>, hph: &SMatrix<f64, M, M>, r_nominal: &SMatrix<f64, M, M>) -> (SMatrix<f64, M, M>, Option<GainBranch>) {
+    fn measurement_noise(
+        &self,
+        pending: &SeedPending<M>,
+        hph: &SMatrix<f64, M, M>,
+        r_nominal: &SMatrix<f64, M, M>,
+    ) -> (SMatrix<f64, M, M>, Option<GainBranch>) {
         let c = &pending.c_hat;
         match self.rule {
             GainRule::KnownR => (*r_nominal, None),

@@ -220,11 +220,8 @@ impl OverloadWindow {
                 }
             }
             WindowShape::Ramp { lo_excess, hi_excess } => {
-                let e = if self.mark_s.is_some_and(|m| t_s - m <= self.cfg.hold_s) {
-                    self.peak_excess
-                } else {
-                    (self.load_factor - 1.0).abs()
-                };
+                let e =
+                    if self.mark_s.is_some_and(|m| t_s - m <= self.cfg.hold_s) { self.peak_excess } else { (self.load_factor - 1.0).abs() };
                 let frac = ((e - lo_excess) / (hi_excess - lo_excess)).clamp(0.0, 1.0);
                 let n = hi as f64 - (hi - lo) as f64 * frac;
                 (n.round() as usize).clamp(lo, hi)
@@ -329,7 +326,12 @@ mod tests {
 
     #[test]
     fn ramp_is_monotone_and_bounded() {
-        let cfg = OverloadWindowConfig { shape: WindowShape::Ramp { lo_excess: 0.2, hi_excess: 2.0 }, hold_s: 0.0, filter_tau_s: 0.0, ..Default::default() };
+        let cfg = OverloadWindowConfig {
+            shape: WindowShape::Ramp { lo_excess: 0.2, hi_excess: 2.0 },
+            hold_s: 0.0,
+            filter_tau_s: 0.0,
+            ..Default::default()
+        };
         let mut prev = usize::MAX;
         for k in 0..40 {
             let n = 1.0 + 0.1 * k as f64;

@@ -110,11 +110,18 @@ pub enum ModelKind {
 impl ModelSpec {
     pub fn channel3(&self) -> Channel3Params {
         let d = Channel3Params::default();
-        Channel3Params { gravity_mps2: self.gravity_mps2.unwrap_or(d.gravity_mps2), earth_radius_m: self.earth_radius_m.unwrap_or(d.earth_radius_m), drift_markov_per_s: self.drift_markov_per_s.unwrap_or(d.drift_markov_per_s) }
+        Channel3Params {
+            gravity_mps2: self.gravity_mps2.unwrap_or(d.gravity_mps2),
+            earth_radius_m: self.earth_radius_m.unwrap_or(d.earth_radius_m),
+            drift_markov_per_s: self.drift_markov_per_s.unwrap_or(d.drift_markov_per_s),
+        }
     }
     pub fn test4(&self) -> Test4Params {
         let d = Test4Params::default();
-        Test4Params { gravity_mps2: self.gravity_mps2.unwrap_or(d.gravity_mps2), earth_radius_m: self.earth_radius_m.unwrap_or(d.earth_radius_m) }
+        Test4Params {
+            gravity_mps2: self.gravity_mps2.unwrap_or(d.gravity_mps2),
+            earth_radius_m: self.earth_radius_m.unwrap_or(d.earth_radius_m),
+        }
     }
     pub fn platform(&self) -> PlatformParams {
         let d = PlatformParams::default();
@@ -277,7 +284,10 @@ fn d_rule() -> GainRule {
 impl EstimatorSpec {
     pub fn explicit_name(&self) -> Option<&str> {
         match self {
-            EstimatorSpec::Kalman { name, .. } | EstimatorSpec::SeedAdaptive { name, .. } | EstimatorSpec::Jazwinski { name, .. } | EstimatorSpec::Bank { name, .. } => name.as_deref(),
+            EstimatorSpec::Kalman { name, .. }
+            | EstimatorSpec::SeedAdaptive { name, .. }
+            | EstimatorSpec::Jazwinski { name, .. }
+            | EstimatorSpec::Bank { name, .. } => name.as_deref(),
         }
     }
 }
@@ -288,7 +298,11 @@ impl EvalConfig {
         let de = serde_yaml_ng::Deserializer::from_str(text);
         let cfg: EvalConfig = serde_path_to_error::deserialize(de).map_err(|e| {
             let key = e.path().to_string();
-            ConfigError::Parse { path: path.to_string(), key: if key == "." { "(top level)".into() } else { key }, message: e.into_inner().to_string() }
+            ConfigError::Parse {
+                path: path.to_string(),
+                key: if key == "." { "(top level)".into() } else { key },
+                message: e.into_inner().to_string(),
+            }
         })?;
         cfg.validate(path)?;
         Ok(cfg)
@@ -312,7 +326,11 @@ impl EvalConfig {
         }
         let check_range = |key: String, r: &[usize; 2]| {
             if r[0] > r[1] || r[1] > self.steps || r[0] == 0 {
-                Err(ConfigError::Invalid { path: path.to_string(), key, message: format!("[{}, {}] must satisfy 1 ≤ start ≤ end ≤ steps ({})", r[0], r[1], self.steps) })
+                Err(ConfigError::Invalid {
+                    path: path.to_string(),
+                    key,
+                    message: format!("[{}, {}] must satisfy 1 ≤ start ≤ end ≤ steps ({})", r[0], r[1], self.steps),
+                })
             } else {
                 Ok(())
             }
@@ -398,7 +416,9 @@ impl EvalConfig {
                 _ => {}
             }
             let (window, overload) = match e {
-                EstimatorSpec::SeedAdaptive { window, overload_window, .. } | EstimatorSpec::Jazwinski { window, overload_window, .. } | EstimatorSpec::Bank { window, overload_window, .. } => (*window, overload_window.as_ref()),
+                EstimatorSpec::SeedAdaptive { window, overload_window, .. }
+                | EstimatorSpec::Jazwinski { window, overload_window, .. }
+                | EstimatorSpec::Bank { window, overload_window, .. } => (*window, overload_window.as_ref()),
                 _ => (None, None),
             };
             if window == Some(0) {

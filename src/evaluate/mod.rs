@@ -16,7 +16,8 @@ pub mod config;
 pub use config::{ConfigError, EstimatorSpec, EvalConfig, ManoeuvreSpec, ModelKind, ModelSpec, TruthSpec};
 
 use crate::estimate::{
-    BankConfig, CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainRule, Jazwinski, Measurement, MovingBank, OverloadWindow, Prior, SeedAdaptive, WindowSource,
+    BankConfig, CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainRule, Jazwinski, Measurement, MovingBank,
+    OverloadWindow, Prior, SeedAdaptive, WindowSource,
 };
 use crate::model::{transition, Channel3, ErrorModel, FlightConditions, Platform10, Platform8, Test4};
 use crate::stats::{anees_band, chi2_quantile};
@@ -106,9 +107,24 @@ struct Resolved {
 
 fn resolve(cfg: &EvalConfig) -> Vec<Resolved> {
     let mut out = vec![
-        Resolved { name: "oracle_kf".into(), kind: "kalman", spec: EstimatorSpec::Kalman { name: None, q_scale: 1.0, gate_probability: None }, oracle: true },
-        Resolved { name: "kf_q0.01".into(), kind: "kalman", spec: EstimatorSpec::Kalman { name: None, q_scale: 0.01, gate_probability: None }, oracle: false },
-        Resolved { name: "kf_q100".into(), kind: "kalman", spec: EstimatorSpec::Kalman { name: None, q_scale: 100.0, gate_probability: None }, oracle: false },
+        Resolved {
+            name: "oracle_kf".into(),
+            kind: "kalman",
+            spec: EstimatorSpec::Kalman { name: None, q_scale: 1.0, gate_probability: None },
+            oracle: true,
+        },
+        Resolved {
+            name: "kf_q0.01".into(),
+            kind: "kalman",
+            spec: EstimatorSpec::Kalman { name: None, q_scale: 0.01, gate_probability: None },
+            oracle: false,
+        },
+        Resolved {
+            name: "kf_q100".into(),
+            kind: "kalman",
+            spec: EstimatorSpec::Kalman { name: None, q_scale: 100.0, gate_probability: None },
+            oracle: false,
+        },
     ];
     for spec in &cfg.estimators {
         let (kind, default_name) = match spec {
@@ -126,7 +142,10 @@ fn resolve(cfg: &EvalConfig) -> Vec<Resolved> {
                 };
                 ("seed_adaptive", format!("seed_adaptive_{rule}_{mem}"))
             }
-            EstimatorSpec::Jazwinski { window, overload_window, .. } => ("jazwinski", if overload_window.is_some() { "jazwinski_overload".into() } else { format!("jazwinski_w{}", window.unwrap_or(1)) }),
+            EstimatorSpec::Jazwinski { window, overload_window, .. } => (
+                "jazwinski",
+                if overload_window.is_some() { "jazwinski_overload".into() } else { format!("jazwinski_w{}", window.unwrap_or(1)) },
+            ),
             EstimatorSpec::Bank { bank, window, overload_window, .. } => {
                 let mut n = String::from("bank");
                 if !bank.learn_r {
@@ -241,7 +260,12 @@ fn normal(rng: &mut ChaCha8Rng) -> f64 {
     StandardNormal.sample(rng)
 }
 
-fn run_model<Mdl, const N: usize, const W: usize, const M: usize>(cfg: &EvalConfig, model: Mdl, h: SMatrix<f64, M, N>, threads: usize) -> Result<Report, EvalError>
+fn run_model<Mdl, const N: usize, const W: usize, const M: usize>(
+    cfg: &EvalConfig,
+    model: Mdl,
+    h: SMatrix<f64, M, N>,
+    threads: usize,
+) -> Result<Report, EvalError>
 where
     Mdl: ErrorModel<N, W> + Clone + Send + Sync + 'static,
 {
@@ -251,7 +275,11 @@ where
     // true Q, P0, R from the name-keyed maps
     let mut q_true = SMatrix::<f64, W, W>::zeros();
     for (j, n) in noise_names.iter().enumerate() {
-        let v = cfg.truth.noise_std.get(*n).ok_or_else(|| invalid(format!("truth.noise_std.{n}"), format!("missing; {} needs {:?}", model.name(), noise_names)))?;
+        let v = cfg
+            .truth
+            .noise_std
+            .get(*n)
+            .ok_or_else(|| invalid(format!("truth.noise_std.{n}"), format!("missing; {} needs {:?}", model.name(), noise_names)))?;
         q_true[(j, j)] = v * v;
     }
     for k in cfg.truth.noise_std.keys() {
@@ -261,7 +289,10 @@ where
     }
     let mut p0 = SMatrix::<f64, N, N>::zeros();
     for (i, n) in state_names.iter().enumerate() {
-        let v = cfg.truth.initial_std.get(*n).ok_or_else(|| invalid(format!("truth.initial_std.{n}"), format!("missing; {} has states {:?}", model.name(), state_names)))?;
+        let v =
+            cfg.truth.initial_std.get(*n).ok_or_else(|| {
+                invalid(format!("truth.initial_std.{n}"), format!("missing; {} has states {:?}", model.name(), state_names))
+            })?;
         p0[(i, i)] = v * v;
     }
     for k in cfg.truth.initial_std.keys() {
@@ -276,12 +307,14 @@ where
     for i in 0..M {
         r_true[(i, i)] = cfg.truth.measurement_std[i].powi(2);
     }
-    let schedule: Vec<(f64, f64, f64)> = cfg.manoeuvre.iter().map(|m| (m.start_step as f64 * cfg.dt_s, m.end_step as f64 * cfg.dt_s, m.process_noise_factor)).collect();
+    let schedule: Vec<(f64, f64, f64)> =
+        cfg.manoeuvre.iter().map(|m| (m.start_step as f64 * cfg.dt_s, m.end_step as f64 * cfg.dt_s, m.process_noise_factor)).collect();
     let specs = resolve(cfg);
     let prior = Prior { t_s: 0.0, x: SVector::<f64, N>::zeros(), p: p0 };
     // build once to report configuration errors before spending time
     for r in &specs {
-        build::<Mdl, N, W, M>(r, &model, cfg, &prior, &q_true, &h, &schedule).map_err(|source| EvalError::Build { name: r.name.clone(), source })?;
+        build::<Mdl, N, W, M>(r, &model, cfg, &prior, &q_true, &h, &schedule)
+            .map_err(|source| EvalError::Build { name: r.name.clone(), source })?;
     }
     let gravity = cfg.model.gravity_mps2.unwrap_or(crate::model::GRAVITY_MPS2);
     let steps = cfg.steps;
@@ -290,8 +323,22 @@ where
 
     let one_run = |run: usize| -> RunOutput {
         let mut rng = ChaCha8Rng::seed_from_u64(seed_for_run(cfg.seed, run));
-        let mut ests: Vec<Box<dyn Estimate<N, M>>> = specs.iter().map(|r| build::<Mdl, N, W, M>(r, &model, cfg, &prior, &q_true, &h, &schedule).expect("validated above")).collect();
-        let mut recs: Vec<RunRecord> = (0..ne).map(|_| RunRecord { sq_err: vec![0.0; steps * N], nees: vec![0.0; steps], p_diag: vec![0.0; steps * N], q_hat: Vec::new(), errors: 0, gated: 0, latched: 0, updates: 0, branches: None, params: serde_json::Value::Null }).collect();
+        let mut ests: Vec<Box<dyn Estimate<N, M>>> =
+            specs.iter().map(|r| build::<Mdl, N, W, M>(r, &model, cfg, &prior, &q_true, &h, &schedule).expect("validated above")).collect();
+        let mut recs: Vec<RunRecord> = (0..ne)
+            .map(|_| RunRecord {
+                sq_err: vec![0.0; steps * N],
+                nees: vec![0.0; steps],
+                p_diag: vec![0.0; steps * N],
+                q_hat: Vec::new(),
+                errors: 0,
+                gated: 0,
+                latched: 0,
+                updates: 0,
+                branches: None,
+                params: serde_json::Value::Null,
+            })
+            .collect();
         let mut x = SVector::<f64, N>::from_fn(|i, _| p0[(i, i)].sqrt() * normal(&mut rng));
         let mut true_sq = vec![0.0; N];
         let mut meas_sq = vec![0.0; M];
@@ -420,11 +467,11 @@ where
                     params[e] = rec.params;
                 }
             }
-            for i in 0..N {
-                true_sq[i] += out.true_sq[i];
+            for (a, b) in true_sq.iter_mut().zip(&out.true_sq) {
+                *a += b;
             }
-            for i in 0..M {
-                meas_sq[i] += out.meas_sq[i];
+            for (a, b) in meas_sq.iter_mut().zip(&out.meas_sq) {
+                *a += b;
             }
         }
         run += chunk.len();
@@ -435,7 +482,11 @@ where
     let band = anees_band(N, cfg.runs, 0.05);
     let rmse_over = |e: usize, a: usize, b: usize| -> BTreeMap<String, f64> {
         let n = runs * (b - a + 1) as f64;
-        state_names.iter().enumerate().map(|(i, s)| (s.to_string(), ((a..=b).map(|k| sum_sq[e][(k - 1) * N + i]).sum::<f64>() / n).sqrt())).collect()
+        state_names
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (s.to_string(), ((a..=b).map(|k| sum_sq[e][(k - 1) * N + i]).sum::<f64>() / n).sqrt()))
+            .collect()
     };
     let oracle_rmse = rmse_over(0, lo, hi);
     let mut results = Vec::new();
@@ -470,7 +521,9 @@ where
             (total > 0).then(|| b[1] as f64 / total as f64)
         });
         let latched_fraction = prior_branch_fraction.map(|_| latched[e] as f64 / updates[e].max(1) as f64);
-        let kn = build::<Mdl, N, W, M>(r, &model, cfg, &prior, &q_true, &h, &schedule).map(|b| b.knowledge()).map_err(|source| EvalError::Build { name: r.name.clone(), source })?;
+        let kn = build::<Mdl, N, W, M>(r, &model, cfg, &prior, &q_true, &h, &schedule)
+            .map(|b| b.knowledge())
+            .map_err(|source| EvalError::Build { name: r.name.clone(), source })?;
         results.push(EstimatorResult {
             name: r.name.clone(),
             kind: r.kind.to_string(),
@@ -507,7 +560,11 @@ where
     })
 }
 
-fn window_source(window: Option<usize>, overload: Option<&crate::estimate::OverloadWindowConfig>, default: usize) -> Result<WindowSource, EstimateError> {
+fn window_source(
+    window: Option<usize>,
+    overload: Option<&crate::estimate::OverloadWindowConfig>,
+    default: usize,
+) -> Result<WindowSource, EstimateError> {
     Ok(match overload {
         Some(cfg) => WindowSource::Overload(OverloadWindow::new(*cfg)?),
         None => WindowSource::Fixed(window.unwrap_or(default)),
@@ -562,12 +619,22 @@ impl Report {
     pub fn table(&self) -> String {
         use std::fmt::Write;
         let mut s = String::new();
-        let _ = writeln!(s, "{} — {} runs × {} steps, dt = {} s, seed {}, RMSE over steps {}–{}", self.model, self.runs, self.steps, self.dt_s, self.seed, self.rmse_range[0], self.rmse_range[1]);
+        let _ = writeln!(
+            s,
+            "{} — {} runs × {} steps, dt = {} s, seed {}, RMSE over steps {}–{}",
+            self.model, self.runs, self.steps, self.dt_s, self.seed, self.rmse_range[0], self.rmse_range[1]
+        );
         if !self.description.is_empty() {
             let _ = writeln!(s, "{}", self.description);
         }
         let _ = writeln!(s, "true-state RMS: {}", fmt_map(&self.true_rms));
-        let _ = writeln!(s, "measurement error RMS: {:?}; 95% ANEES band [{:.3}, {:.3}]", self.measurement_error_rms.iter().map(|v| format!("{v:.4}")).collect::<Vec<_>>(), self.anees_band[0], self.anees_band[1]);
+        let _ = writeln!(
+            s,
+            "measurement error RMS: {:?}; 95% ANEES band [{:.3}, {:.3}]",
+            self.measurement_error_rms.iter().map(|v| format!("{v:.4}")).collect::<Vec<_>>(),
+            self.anees_band[0],
+            self.anees_band[1]
+        );
         let _ = write!(s, "{:<34} {:>2} {:>2}", "estimator", "Q", "R");
         for n in &self.state_names {
             let _ = write!(s, " {:>10}", n);
@@ -602,7 +669,16 @@ impl Report {
         }
         let _ = writeln!(s, "half-std steps (first step with std < ½ initial):");
         for e in &self.estimators {
-            let _ = writeln!(s, "  {:<32} {}", e.name, self.state_names.iter().map(|n| format!("{n}:{}", e.half_std_step[n].map_or("never".to_string(), |k| k.to_string()))).collect::<Vec<_>>().join(" "));
+            let _ = writeln!(
+                s,
+                "  {:<32} {}",
+                e.name,
+                self.state_names
+                    .iter()
+                    .map(|n| format!("{n}:{}", e.half_std_step[n].map_or("never".to_string(), |k| k.to_string())))
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            );
         }
         s
     }

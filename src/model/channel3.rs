@@ -31,11 +31,7 @@ pub struct Channel3Params {
 
 impl Default for Channel3Params {
     fn default() -> Self {
-        Channel3Params {
-            gravity_mps2: super::GRAVITY_MPS2,
-            earth_radius_m: super::EARTH_RADIUS_M,
-            drift_markov_per_s: 0.01 / 60.0,
-        }
+        Channel3Params { gravity_mps2: super::GRAVITY_MPS2, earth_radius_m: super::EARTH_RADIUS_M, drift_markov_per_s: 0.01 / 60.0 }
     }
 }
 
@@ -72,11 +68,13 @@ impl ErrorModel<3, 2> for Channel3 {
     }
     fn system_matrix(&self, _cond: &FlightConditions) -> SMatrix<f64, 3, 3> {
         let p = &self.p;
-        SMatrix::<f64, 3, 3>::new(
-            0.0, -p.gravity_mps2, 0.0,
-            1.0 / p.earth_radius_m, 0.0, 1.0,
-            0.0, 0.0, -p.drift_markov_per_s,
-        )
+        #[rustfmt::skip]
+        let a = SMatrix::<f64, 3, 3>::new(
+            0.0,                    -p.gravity_mps2, 0.0,
+            1.0 / p.earth_radius_m, 0.0,             1.0,
+            0.0,                    0.0,             -p.drift_markov_per_s,
+        );
+        a
     }
     fn noise_input(&self, dt_s: f64, method: Discretisation) -> SMatrix<f64, 3, 2> {
         let mut g = SMatrix::<f64, 3, 2>::zeros();

@@ -109,7 +109,7 @@ impl FlightConditions {
 }
 
 /// How `Φ = e^(A·dt)` is formed for one step.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Discretisation {
     /// The seed's `Φ = I + A·dt` (first order; Schuler loop grows, DIGEST T10) with the seed's
@@ -119,15 +119,10 @@ pub enum Discretisation {
     /// radius ρ: 3·10⁻⁷ for the Schuler loop at dt = 60 s),
     /// fast enough for per-step time-varying models.
     Taylor4,
-    /// Matrix exponential by scaling and squaring with a degree-16 Taylor core on
+    /// Matrix exponential by balancing, scaling and squaring with a degree-16 Taylor core on
     /// ‖A·dt/2ˢ‖₁ ≤ 1/4 (truncation < 1e-20 relative): exact to rounding.
+    #[default]
     Exact,
-}
-
-impl Default for Discretisation {
-    fn default() -> Self {
-        Discretisation::Exact
-    }
 }
 
 /// `Φ` for one step of length `dt_s` from the continuous system matrix. The caller has checked

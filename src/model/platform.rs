@@ -263,7 +263,7 @@ mod tests {
     #[test]
     fn polar_latitude_is_rejected() {
         let m = Platform8::new(PlatformParams::default()).unwrap();
-        let c = FlightConditions { lat_rad: 1.5707, ..Default::default() };
+        let c = FlightConditions { lat_rad: 89.95f64.to_radians(), ..Default::default() };
         assert!(matches!(m.check_conditions(&c), Err(ModelError::PolarLatitude { .. })));
     }
 }

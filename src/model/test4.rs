@@ -83,11 +83,12 @@ mod tests {
     fn first_order_phi_is_3_1_29() {
         let m = Test4::new(Test4Params::default()).unwrap();
         let phi = transition(&m.system_matrix(&FlightConditions::default()), 60.0, Discretisation::FirstOrder);
+        #[rustfmt::skip]
         let expect = SMatrix::<f64, 4, 4>::new(
-            1.0, 60.0, 0.0, 0.0,
-            0.0, 1.0, -9.81 * 60.0, 0.0,
-            0.0, 60.0 / 6.371e6, 1.0, 60.0,
-            0.0, 0.0, 0.0, 1.0,
+            1.0, 60.0,          0.0,          0.0,
+            0.0, 1.0,           -9.81 * 60.0, 0.0,
+            0.0, 60.0 / 6.371e6, 1.0,         60.0,
+            0.0, 0.0,           0.0,          1.0,
         );
         assert_eq!(phi, expect);
     }

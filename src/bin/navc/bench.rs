@@ -9,9 +9,11 @@
 //!   exactly like FilterPy's `predict()` + `update()` given F and Q = G Q Gᵀ;
 //! - `step`: the full step including `A(t)`, Φ and G for each [`Discretisation`].
 //!
-//! Method: per estimator and mode, warm-up batches, then `--batches` batches of `--steps` steps
-//! (the bank: `--steps / 10`), each batch starting from a fresh clone of the initial estimator made
-//! outside the timed region; the result is the median ns/step over batches and the min/max batch.
+//! Method: 0.2 s of untimed Kalman steps first; per estimator and mode, `--warmup` untimed
+//! batches, then `--batches` batches of `--steps` steps (the bank: `--steps / 10`), each batch
+//! starting from a fresh clone of the initial estimator made outside the timed region; the result
+//! is the median wall-clock ns/step over batches with the min/max batch, and the same statistics
+//! of the thread's CPU time (Linux).
 //! `--dump FILE` writes the exact inputs and our Kalman filter's x and P after each of the first
 //! `--dump-steps` steps, for `scripts/bench_filterpy.py` (FilterPy and bare numpy on the same
 //! inputs, timed in the same run by `scripts/bench.sh`).
@@ -19,10 +21,12 @@
 use anyhow::{bail, Context, Result};
 use nalgebra::{SMatrix, SVector};
 use nav_correction::estimate::{
-    BankConfig, CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainRule, Jazwinski, Measurement, MovingBank, NoiseAdapter, OverloadWindow, OverloadWindowConfig, Prior, SeedAdaptive,
-    WindowSource,
+    BankConfig, CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainRule, Jazwinski, Measurement, MovingBank,
+    NoiseAdapter, OverloadWindow, OverloadWindowConfig, Prior, SeedAdaptive, WindowSource,
 };
-use nav_correction::model::{transition, Discretisation, ErrorModel, FlightConditions, Platform8, PlatformParams, EARTH_RADIUS_M, GRAVITY_MPS2};
+use nav_correction::model::{
+    transition, Discretisation, ErrorModel, FlightConditions, Platform8, PlatformParams, EARTH_RADIUS_M, GRAVITY_MPS2,
+};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -92,6 +96,12 @@ struct Row {
     max_ns: f64,
     /// Median ns per step and per filter (= median_ns / filters).
     median_ns_per_filter: f64,
+    /// The same statistics of the thread's CPU time (Linux `CLOCK_THREAD_CPUTIME_ID`; absent
+    /// elsewhere): unlike wall time it does not count time the thread waited for a core.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    cpu_median_ns: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    cpu_min_ns: Option<f64>,
     /// Steps of the timed batches that returned an error (cheap early exits would flatter the time).
     errors: usize,
     /// The first error: `step k: message`.
@@ -181,21 +191,29 @@ fn setup(dt: f64, n_meas: usize, seed: u64) -> Result<Setup> {
     Ok(Setup { model, cond, dt, q, r, h, prior, phi, g, meas, scenario })
 }
 
-/// Per-batch ns/step of the timed batches, the error count and the first error.
+/// Per-batch wall and CPU ns/step of the timed batches, the error count and the first error.
 struct Timing {
     per_step: Vec<f64>,
+    cpu_per_step: Vec<f64>,
     errors: usize,
     first_error: Option<String>,
 }
 
 /// Timed batches of `steps` calls of `body(est, k)`; each batch starts from a clone of `proto`
 /// made outside the timed region. Errors are counted in the timed loop and described after it.
-fn time_batches<E: Clone>(proto: &E, warmup: usize, batches: usize, steps: usize, mut body: impl FnMut(&mut E, usize) -> Result<(), EstimateError>) -> Timing {
-    let mut t = Timing { per_step: Vec::with_capacity(batches), errors: 0, first_error: None };
+fn time_batches<E: Clone>(
+    proto: &E,
+    warmup: usize,
+    batches: usize,
+    steps: usize,
+    mut body: impl FnMut(&mut E, usize) -> Result<(), EstimateError>,
+) -> Timing {
+    let mut t = Timing { per_step: Vec::with_capacity(batches), cpu_per_step: Vec::with_capacity(batches), errors: 0, first_error: None };
     for b in 0..warmup + batches {
         let mut est = proto.clone();
         let mut failed = 0usize;
         let mut first: Option<(usize, EstimateError)> = None;
+        let cpu0 = thread_cpu_ns();
         let t0 = Instant::now();
         for k in 0..steps {
             if let Err(e) = body(&mut est, k) {
@@ -206,9 +224,13 @@ fn time_batches<E: Clone>(proto: &E, warmup: usize, batches: usize, steps: usize
             }
         }
         let ns = t0.elapsed().as_nanos() as f64;
+        let cpu = cpu0.zip(thread_cpu_ns()).map(|(a, b)| b.saturating_sub(a) as f64);
         black_box(&est);
         if b >= warmup {
             t.per_step.push(ns / steps as f64);
+            if let Some(c) = cpu {
+                t.cpu_per_step.push(c / steps as f64);
+            }
             t.errors += failed;
         }
         if t.first_error.is_none() {
@@ -218,11 +240,54 @@ fn time_batches<E: Clone>(proto: &E, warmup: usize, batches: usize, steps: usize
     t
 }
 
-fn summarise(estimator: &'static str, mode: &'static str, discretisation: Discretisation, filters: usize, steps: usize, timing: Timing) -> Row {
-    let Timing { per_step: mut v, errors, first_error } = timing;
-    v.sort_by(|a, b| a.total_cmp(b));
+fn median_sorted(v: &[f64]) -> f64 {
     let n = v.len();
-    let median = if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) };
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// CPU time consumed by the calling thread, ns (Linux, 64-bit: `clock_gettime(CLOCK_THREAD_CPUTIME_ID)`,
+/// the clock behind Python's `time.thread_time_ns`); None elsewhere or on failure.
+#[cfg(all(target_os = "linux", target_pointer_width = "64"))]
+fn thread_cpu_ns() -> Option<u64> {
+    #[repr(C)]
+    struct Timespec {
+        tv_sec: i64,
+        tv_nsec: i64,
+    }
+    extern "C" {
+        fn clock_gettime(clock_id: i32, tp: *mut Timespec) -> i32;
+    }
+    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+    let mut ts = Timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime (POSIX, in the libc std links) writes one timespec, whose layout on
+    // 64-bit Linux is two i64, through a valid exclusive pointer.
+    let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    (rc == 0 && ts.tv_sec >= 0 && ts.tv_nsec >= 0).then(|| ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64)
+}
+
+#[cfg(not(all(target_os = "linux", target_pointer_width = "64")))]
+fn thread_cpu_ns() -> Option<u64> {
+    None
+}
+
+fn summarise(
+    estimator: &'static str,
+    mode: &'static str,
+    discretisation: Discretisation,
+    filters: usize,
+    steps: usize,
+    timing: Timing,
+) -> Row {
+    let Timing { per_step: mut v, cpu_per_step: mut c, errors, first_error } = timing;
+    v.sort_by(|a, b| a.total_cmp(b));
+    c.sort_by(|a, b| a.total_cmp(b));
+    let n = v.len();
+    let median = median_sorted(&v);
+    let cpu_ok = c.len() == n;
     Row {
         estimator,
         mode,
@@ -234,6 +299,8 @@ fn summarise(estimator: &'static str, mode: &'static str, discretisation: Discre
         min_ns: v[0],
         max_ns: v[n - 1],
         median_ns_per_filter: median / filters as f64,
+        cpu_median_ns: cpu_ok.then(|| median_sorted(&c)),
+        cpu_min_ns: cpu_ok.then(|| c[0]),
         errors,
         first_error,
     }
@@ -261,13 +328,24 @@ impl Bench<'_> {
         self.only.is_none_or(|o| name.contains(o))
     }
 
-    fn estimator<A: NoiseAdapter<N, W, M>>(&self, name: &'static str, disc: Discretisation, adapter: A, window: WindowSource) -> Result<Estimator<Platform8, A, N, W, M>> {
+    fn estimator<A: NoiseAdapter<N, W, M>>(
+        &self,
+        name: &'static str,
+        disc: Discretisation,
+        adapter: A,
+        window: WindowSource,
+    ) -> Result<Estimator<Platform8, A, N, W, M>> {
         Ok(Estimator::new(name, self.s.model, disc, adapter, window, self.s.prior.clone())?)
     }
 
     /// Both modes of one single-filter estimator. `make(disc)` builds it; `gnss`: feed the
     /// (constant) GNSS velocity to the overload window every step, inside the timed loop.
-    fn single<A>(&mut self, name: &'static str, gnss: bool, make: impl Fn(&Self, Discretisation) -> Result<Estimator<Platform8, A, N, W, M>>) -> Result<()>
+    fn single<A>(
+        &mut self,
+        name: &'static str,
+        gnss: bool,
+        make: impl Fn(&Self, Discretisation) -> Result<Estimator<Platform8, A, N, W, M>>,
+    ) -> Result<()>
     where
         A: NoiseAdapter<N, W, M> + Clone,
     {
@@ -306,9 +384,12 @@ impl Bench<'_> {
         }
         let (s, p) = (self.s, self.plan);
         for disc in DISCS {
-            let proto = MovingBank::<Platform8, N, W, M>::new(name, s.model, disc, BankConfig::default(), None, s.prior.clone(), &s.h, s.dt)?;
+            let proto =
+                MovingBank::<Platform8, N, W, M>::new(name, s.model, disc, BankConfig::default(), None, s.prior.clone(), &s.h, s.dt)?;
             let members = proto.params()["members"].as_u64().context("bank params lack `members`")? as usize;
-            let timing = time_batches(&proto, p.warmup.min(1), p.batches, p.bank_steps, |e, k| black_box(e.step((k + 1) as f64 * s.dt, &s.cond, Some(&s.meas[k]))).map(drop));
+            let timing = time_batches(&proto, p.warmup.min(1), p.batches, p.bank_steps, |e, k| {
+                black_box(e.step((k + 1) as f64 * s.dt, &s.cond, Some(&s.meas[k]))).map(drop)
+            });
             self.rows.push(summarise(name, "step", disc, members, p.bank_steps, timing));
         }
         Ok(())
@@ -317,8 +398,22 @@ impl Bench<'_> {
     fn run_all(&mut self) -> Result<()> {
         let q = self.s.q;
         self.single("kalman", false, |b, d| b.estimator("kalman", d, FixedNoise::<W, M>::new(q, None)?, WindowSource::Fixed(1)))?;
-        self.single("seed_adaptive_known_r", false, |b, d| b.estimator("seed_adaptive_known_r", d, SeedAdaptive::<N, M>::new(CovarianceMemory::Growing, GainRule::KnownR, 1), WindowSource::Fixed(1)))?;
-        self.single("seed_adaptive_literal", false, |b, d| b.estimator("seed_adaptive_literal", d, SeedAdaptive::<N, M>::new(CovarianceMemory::Growing, GainRule::Literal, 1), WindowSource::Fixed(1)))?;
+        self.single("seed_adaptive_known_r", false, |b, d| {
+            b.estimator(
+                "seed_adaptive_known_r",
+                d,
+                SeedAdaptive::<N, M>::new(CovarianceMemory::Growing, GainRule::KnownR, 1),
+                WindowSource::Fixed(1),
+            )
+        })?;
+        self.single("seed_adaptive_literal", false, |b, d| {
+            b.estimator(
+                "seed_adaptive_literal",
+                d,
+                SeedAdaptive::<N, M>::new(CovarianceMemory::Growing, GainRule::Literal, 1),
+                WindowSource::Fixed(1),
+            )
+        })?;
         self.single("jazwinski_w1", false, |b, d| b.estimator("jazwinski_w1", d, Jazwinski::<W>::new(q, 1), WindowSource::Fixed(1)))?;
         self.single("jazwinski_w50", false, |b, d| b.estimator("jazwinski_w50", d, Jazwinski::<W>::new(q, 50), WindowSource::Fixed(50)))?;
         self.single("jazwinski_overload", true, |b, d| {
@@ -335,11 +430,19 @@ fn mat_rows<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> Vec<Vec<f
 
 /// Our `kalman` (FixedNoise, known Q and R) through `step_with` on the dumped Φ and G.
 fn dump(s: &Setup, steps: usize, path: &PathBuf) -> Result<()> {
-    let mut kf = Estimator::<Platform8, _, N, W, M>::new("kalman", s.model, Discretisation::Exact, FixedNoise::<W, M>::new(s.q, None)?, WindowSource::Fixed(1), s.prior.clone())?;
+    let mut kf = Estimator::<Platform8, _, N, W, M>::new(
+        "kalman",
+        s.model,
+        Discretisation::Exact,
+        FixedNoise::<W, M>::new(s.q, None)?,
+        WindowSource::Fixed(1),
+        s.prior.clone(),
+    )?;
     let mut xs = Vec::with_capacity(steps);
     let mut ps = Vec::with_capacity(steps);
     for k in 0..steps {
-        kf.step_with((k + 1) as f64 * s.dt, s.dt, &s.phi, &s.g, Some(&s.meas[k])).with_context(|| format!("our Kalman filter failed at dump step {k}"))?;
+        kf.step_with((k + 1) as f64 * s.dt, s.dt, &s.phi, &s.g, Some(&s.meas[k]))
+            .with_context(|| format!("our Kalman filter failed at dump step {k}"))?;
         xs.push(kf.state().iter().copied().collect::<Vec<_>>());
         ps.push(mat_rows(kf.covariance()));
     }
@@ -376,9 +479,12 @@ fn disc_name(d: Discretisation) -> &'static str {
     }
 }
 
-fn print_table(s: &Setup, plan: &Plan, rows: &[Row]) {
+fn table(s: &Setup, plan: &Plan, rows: &[Row]) -> String {
+    use std::fmt::Write as _;
+    let mut out = String::new();
     let sc = &s.scenario;
-    println!(
+    let _ = writeln!(
+        out,
         "navc bench: platform8 predict + 2-D update, dt = {} s, {} batches x {} steps (bank {}), median ns/step [min..max batch]{}",
         sc.dt_s,
         plan.batches,
@@ -386,10 +492,25 @@ fn print_table(s: &Setup, plan: &Plan, rows: &[Row]) {
         plan.bank_steps,
         if cfg!(debug_assertions) { "  (DEBUG BUILD: not representative)" } else { "" }
     );
-    println!("{:<24} {:<10} {:<12} {:>7} {:>11} {:>11} {:>11} {:>11} {:>6}", "estimator", "mode", "disc", "filters", "median ns", "min ns", "max ns", "ns/filter", "errors");
+    if let Some(l) = loadavg() {
+        let _ = writeln!(
+            out,
+            "load average {:.2} {:.2} {:.2} on {} cpus (shared machine: compare with a peer in the same run, scripts/bench.sh)",
+            l[0],
+            l[1],
+            l[2],
+            std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+        );
+    }
+    let _ = writeln!(
+        out,
+        "{:<24} {:<10} {:<12} {:>7} {:>11} {:>11} {:>11} {:>11} {:>11} {:>6}",
+        "estimator", "mode", "disc", "filters", "median ns", "min ns", "max ns", "ns/filter", "cpu med ns", "errors"
+    );
     for r in rows {
-        println!(
-            "{:<24} {:<10} {:<12} {:>7} {:>11.0} {:>11.0} {:>11.0} {:>11.0} {:>6}",
+        let _ = writeln!(
+            out,
+            "{:<24} {:<10} {:<12} {:>7} {:>11.0} {:>11.0} {:>11.0} {:>11.0} {:>11} {:>6}",
             r.estimator,
             r.mode,
             disc_name(r.discretisation),
@@ -398,16 +519,65 @@ fn print_table(s: &Setup, plan: &Plan, rows: &[Row]) {
             r.min_ns,
             r.max_ns,
             r.median_ns_per_filter,
+            r.cpu_median_ns.map_or("-".to_string(), |c| format!("{c:.0}")),
             r.errors
         );
     }
     for r in rows.iter().filter(|r| r.errors > 0) {
-        println!("note: {} {} {}: {} of the timed steps returned an error (first: {})", r.estimator, r.mode, disc_name(r.discretisation), r.errors, r.first_error.as_deref().unwrap_or("?"));
+        let _ = writeln!(
+            out,
+            "note: {} {} {}: {} of the timed steps returned an error (first: {})",
+            r.estimator,
+            r.mode,
+            disc_name(r.discretisation),
+            r.errors,
+            r.first_error.as_deref().unwrap_or("?")
+        );
     }
     if let Some(k) = rows.iter().find(|r| r.estimator == "kalman" && r.mode == "step_with") {
         let verdict = if k.median_ns <= TARGET_NS { "meets" } else { "misses" };
-        println!("kalman step_with: {:.0} ns/step {verdict} the {:.0} ns target (FilterPy comparison: scripts/bench.sh)", k.median_ns, TARGET_NS);
+        let _ = writeln!(
+            out,
+            "kalman step_with: {:.0} ns/step {verdict} the {:.0} ns target (FilterPy comparison: scripts/bench.sh)",
+            k.median_ns, TARGET_NS
+        );
     }
+    out
+}
+
+/// Print to stdout; a closed pipe (`navc bench | head`) ends quietly instead of panicking.
+fn print_stdout(text: &str) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    let _ = out.write_all(text.as_bytes()).and_then(|_| out.flush());
+}
+
+/// 1/5/15-minute load averages (Linux), recorded with the timings: the machine is shared.
+fn loadavg() -> Option<[f64; 3]> {
+    let text = std::fs::read_to_string("/proc/loadavg").ok()?;
+    let mut it = text.split_whitespace().map(|v| v.parse::<f64>().ok());
+    Some([it.next()??, it.next()??, it.next()??])
+}
+
+/// Untimed Kalman steps for about `seconds` before the first measurement, so that the first row
+/// is not the one that pays for a cold cache or a core still clocking up.
+fn spin_up(s: &Setup, seconds: f64) -> Result<()> {
+    let proto = Estimator::<Platform8, _, N, W, M>::new(
+        "kalman",
+        s.model,
+        Discretisation::Exact,
+        FixedNoise::<W, M>::new(s.q, None)?,
+        WindowSource::Fixed(1),
+        s.prior.clone(),
+    )?;
+    let t0 = Instant::now();
+    while t0.elapsed().as_secs_f64() < seconds {
+        let mut e = proto.clone();
+        for (k, m) in s.meas.iter().enumerate() {
+            let _ = black_box(e.step_with((k + 1) as f64 * s.dt, s.dt, &s.phi, &s.g, Some(m)));
+        }
+    }
+    Ok(())
 }
 
 /// `navc bench`.
@@ -424,6 +594,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     if let Some(path) = &args.dump {
         dump(&s, args.dump_steps.min(plan.steps), path)?;
     }
+    if !args.quick {
+        spin_up(&s, 0.2)?;
+    }
     let mut bench = Bench { s: &s, plan: &plan, rows: Vec::new(), only: args.only.as_deref() };
     bench.run_all()?;
     let rows = bench.rows;
@@ -436,15 +609,16 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             "version": env!("CARGO_PKG_VERSION"),
             "build": if cfg!(debug_assertions) { "debug" } else { "release" },
             "cpus": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+            "loadavg": loadavg(),
             "target_ns": TARGET_NS,
-            "method": { "warmup_batches": plan.warmup, "batches": plan.batches, "steps_per_batch": plan.steps, "bank_steps_per_batch": plan.bank_steps, "statistic": "median over batches of ns/step; min/max batch" },
+            "method": { "warmup_batches": plan.warmup, "batches": plan.batches, "steps_per_batch": plan.steps, "bank_steps_per_batch": plan.bank_steps, "statistic": "median over batches of wall-clock ns/step; min/max batch; cpu_*: the same of the thread's CPU time" },
             "scenario": s.scenario,
             "dump": args.dump.as_ref().map(|p| p.display().to_string()),
             "results": rows,
         });
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        print_stdout(&(serde_json::to_string_pretty(&out)? + "\n"));
     } else {
-        print_table(&s, &plan, &rows);
+        print_stdout(&table(&s, &plan, &rows));
     }
     Ok(())
 }
