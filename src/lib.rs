@@ -19,6 +19,8 @@
 //!   innovation window ([`estimate::window`]).
 //! - [`evaluate`] — seeded Monte-Carlo evaluation of estimators against an oracle on simulated
 //!   truth (`navc evaluate`), with its YAML config.
+//! - [`sim`] — the platform simulator (in progress): true INS error propagation by the full
+//!   model (1.3.1).
 //! - [`stats`] — chi-square quantiles and small statistics helpers.
 //! - `src/bin/navc.rs` — the CLI (`evaluate`, `bench`).
 
@@ -28,4 +30,5 @@
 pub mod estimate;
 pub mod evaluate;
 pub mod model;
+pub mod sim;
 pub mod stats;

@@ -1,0 +1,11 @@
+//! Platform simulator (issue 3, in progress): the true INS errors so far; trajectory, sensors,
+//! scenarios and the `navc simulate` log come next.
+//!
+//! Physics first: every accuracy claim above this module rests on the error propagation being
+//! right, so its tests reproduce the closed forms (Schuler period, the constant-drift path error
+//! (3.2.7), the accelerometer-bias oscillation) and check that the integration does not grow
+//! over 10 h.
+
+pub mod ins_errors;
+
+pub use ins_errors::{InsErrorParams, InsErrorState, InsErrors, KinematicSample};
