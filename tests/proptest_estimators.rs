@@ -15,16 +15,28 @@
 //! - the stored state and covariance are always finite, and after every accepted call P is
 //!   exactly symmetric and positive semi-definite (`is_psd`, and the smallest eigenvalue of the
 //!   correlation matrix `D^-½ P D^-½` is ≥ −1e-6);
-//! - a `Prior` with a non-PSD or non-finite P₀ is refused by `Estimator::new` and `MovingBank::new`.
+//! - a `Prior` with a non-PSD or non-finite P₀ is refused by `Estimator::new` and `MovingBank::new`;
+//! - plausible input (increasing times, sane conditions, z ~ 1 m/s, R ~ 0.1..10 (m/s)²) is accepted.
+//!
+//! When several ingredients of one call are bad, any of the errors naming them is accepted (the
+//! order of the core's checks is not part of the contract). Two allowances are deliberate:
+//! `channel3` does not read the flight conditions, so non-finite ones are not an error there; a
+//! `MovingBank` without an overload memory has no use for GNSS velocity and may ignore it. The
+//! `regression_*` tests replay minimal inputs the properties shrank to.
+
+// `!(x > y)` means "not greater, or NaN" here, as in the crate.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use nalgebra::{DMatrix, SMatrix, SVector};
 use nav_correction::estimate::kalman::is_psd;
 use nav_correction::estimate::{
-    BankConfig, CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainRule, Jazwinski, Measurement, MovingBank, OverloadWindow,
-    OverloadWindowConfig, Prior, SeedAdaptive, WindowSource,
+    BankConfig, CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainRule, Jazwinski, Measurement, MovingBank,
+    OverloadWindow, OverloadWindowConfig, Prior, SeedAdaptive, WindowSource,
 };
 use nav_correction::model::platform::MAX_ABS_LAT_RAD;
-use nav_correction::model::{Channel3, Channel3Params, Discretisation, ErrorModel, FlightConditions, ModelError, Platform8, PlatformParams, EARTH_RADIUS_M};
+use nav_correction::model::{
+    Channel3, Channel3Params, Discretisation, ErrorModel, FlightConditions, ModelError, Platform8, PlatformParams, EARTH_RADIUS_M,
+};
 use proptest::collection::vec;
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
@@ -160,7 +172,11 @@ fn platform8_setup(t0: f64) -> Setup<Platform8, 8, 5, 2> {
     Setup {
         model: Platform8::new(PlatformParams::default()).unwrap(),
         reads_conditions: true,
-        prior: Prior { t_s: t0, x: SVector::<f64, 8>::from_column_slice(&[0.2, -0.4, 1e-4, -3e-4, 2e-3, 1e-8, -1e-8, 2e-8]), p: SMatrix::from_diagonal(&d) },
+        prior: Prior {
+            t_s: t0,
+            x: SVector::<f64, 8>::from_column_slice(&[0.2, -0.4, 1e-4, -3e-4, 2e-3, 1e-8, -1e-8, 2e-8]),
+            p: SMatrix::from_diagonal(&d),
+        },
         q: SMatrix::<f64, 5, 5>::from_diagonal(&SVector::<f64, 5>::from_column_slice(&[1e-6, 1e-6, 1e-14, 1e-14, 1e-14])),
         h,
     }
@@ -215,9 +231,10 @@ fn check_stored<const N: usize, const M: usize>(e: &dyn Estimate<N, M>, ctx: &st
             prop_assert!(p[(i, j)] == p[(j, i)], "{ctx}: P not exactly symmetric at ({i},{j}): {:e} vs {:e}", p[(i, j)], p[(j, i)]);
         }
     }
-    prop_assert!(is_psd(p), "{ctx}: is_psd(P) is false; P = {p:e}");
     let lam = min_correlation_eigenvalue(p);
-    prop_assert!(lam >= -1e-6, "{ctx}: correlation matrix of P has eigenvalue {lam:e}; P = {p:e}");
+    let scale = p.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    prop_assert!(is_psd(p), "{ctx}: is_psd(P) is false (correlation eigenvalue {lam:e}, max |P_ij| {scale:e}); P = {p:e}");
+    prop_assert!(lam >= -1e-6, "{ctx}: correlation matrix of P has eigenvalue {lam:e} (max |P_ij| {scale:e}); P = {p:e}");
     Ok(())
 }
 
@@ -294,11 +311,23 @@ impl CondSpec {
 /// Adversarial twists of an otherwise plausible measurement.
 #[derive(Clone, Copy, Debug)]
 enum MeasFault {
-    ZNonFinite { idx: usize, value: f64 },
-    HNonFinite { idx: usize, value: f64 },
-    RNonFinite { i: usize, j: usize, value: f64 },
+    ZNonFinite {
+        idx: usize,
+        value: f64,
+    },
+    HNonFinite {
+        idx: usize,
+        value: f64,
+    },
+    RNonFinite {
+        i: usize,
+        j: usize,
+        value: f64,
+    },
     /// R[(0,1)] ≠ R[(1,0)] (for M = 1: R < 0).
-    RAsymmetric { delta: f64 },
+    RAsymmetric {
+        delta: f64,
+    },
     RNegativeDefinite,
     /// Positive diagonal, correlation 2 (for M = 1: R < 0).
     RIndefinite,
@@ -392,13 +421,55 @@ impl MeasSpec {
     }
 }
 
+/// An error a step may be refused with, given what was wrong with its input.
+#[derive(Clone, Copy, Debug)]
+enum Refusal {
+    NonFiniteTime,
+    TimeNotIncreasing {
+        prev_s: f64,
+        got_s: f64,
+    },
+    NonFiniteCondition,
+    PolarLatitude,
+    Measurement(MeasExpect),
+    /// A step too long to take (`StepTooLong`) or to discretise (non-finite Φ).
+    StepTooLongOrUnrepresentable {
+        dt_s: f64,
+    },
+}
+
+impl Refusal {
+    fn matches<T>(&self, res: &Result<T, EstimateError>) -> bool {
+        let Err(e) = res else { return false };
+        match *self {
+            Refusal::NonFiniteTime => matches!(e, EstimateError::NonFinite { what: "time" }),
+            Refusal::TimeNotIncreasing { prev_s, got_s } => {
+                matches!(e, EstimateError::TimeNotIncreasing { prev_s: p, got_s: g } if p.to_bits() == prev_s.to_bits() && g.to_bits() == got_s.to_bits())
+            }
+            Refusal::NonFiniteCondition => matches!(e, EstimateError::Model(ModelError::NonFiniteCondition { .. })),
+            Refusal::PolarLatitude => matches!(e, EstimateError::Model(ModelError::PolarLatitude { .. })),
+            Refusal::Measurement(MeasExpect::NonFiniteZ) => matches!(e, EstimateError::NonFinite { what: "measurement z" }),
+            Refusal::Measurement(MeasExpect::NonFiniteH) => matches!(e, EstimateError::NonFinite { what: "measurement matrix H" }),
+            Refusal::Measurement(MeasExpect::BadR) => matches!(e, EstimateError::NotPsd { what: "measurement covariance R" }),
+            Refusal::StepTooLongOrUnrepresentable { dt_s } => match e {
+                EstimateError::StepTooLong { dt_s: d, max_s } => d.to_bits() == dt_s.to_bits() && *max_s < dt_s,
+                EstimateError::NonFinite { what: "transition matrix" } => dt_s > 1e100,
+                _ => false,
+            },
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug)]
 enum VelSpec {
     /// Previous velocity plus a small change.
     Steady([f64; 3]),
     /// An arbitrary new velocity (a manoeuvre, as the load factor sees it).
     Jump([f64; 3]),
-    NonFinite { idx: usize, value: f64 },
+    NonFinite {
+        idx: usize,
+        value: f64,
+    },
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -419,7 +490,8 @@ fn time_spec() -> impl Strategy<Value = TimeSpec> {
         2 => Just(TimeSpec::Same),
         2 => (1e-6f64..1e3).prop_map(TimeSpec::Backward),
         2 => non_finite().prop_map(TimeSpec::Abs),
-        1 => prop_oneof![Just(1e300), Just(-1e300), Just(f64::MAX)].prop_map(TimeSpec::Abs),
+        // not f64::MAX: see `exact_discretisation_of_an_enormous_step_returns_promptly`
+        1 => prop_oneof![Just(1e300), Just(-1e300)].prop_map(TimeSpec::Abs),
     ]
 }
 
@@ -430,14 +502,9 @@ fn cond_spec() -> impl Strategy<Value = CondSpec> {
         1 => (0usize..8, non_finite()).prop_map(|(field, value)| Some(CondFault::NonFinite { field, value })),
         1 => prop_oneof![polar, Just(CondFault::Polar(std::f64::consts::FRAC_PI_2))].prop_map(Some),
     ];
-    (-1.55f64..1.55, -300.0f64..300.0, -300.0f64..300.0, -30.0f64..30.0, -30.0f64..30.0, fault).prop_map(|(lat, vel_east, vel_north, accel_east, accel_north, fault)| CondSpec {
-        lat,
-        vel_east,
-        vel_north,
-        accel_east,
-        accel_north,
-        fault,
-    })
+    (-1.55f64..1.55, -300.0f64..300.0, -300.0f64..300.0, -30.0f64..30.0, -30.0f64..30.0, fault).prop_map(
+        |(lat, vel_east, vel_north, accel_east, accel_north, fault)| CondSpec { lat, vel_east, vel_north, accel_east, accel_north, fault },
+    )
 }
 
 fn meas_fault() -> impl Strategy<Value = MeasFault> {
@@ -488,7 +555,12 @@ fn op() -> impl Strategy<Value = Op> {
 
 /// Runs `ops` through one estimator (`a`) and a twin (`b`) that is only shown the calls `a`
 /// accepted, checking every call.
-fn drive<Mdl, const N: usize, const W: usize, const M: usize>(s: &Setup<Mdl, N, W, M>, kind: Kind, disc: Discretisation, ops: &[Op]) -> Result<(), TestCaseError>
+fn drive<Mdl, const N: usize, const W: usize, const M: usize>(
+    s: &Setup<Mdl, N, W, M>,
+    kind: Kind,
+    disc: Discretisation,
+    ops: &[Op],
+) -> Result<(), TestCaseError>
 where
     Mdl: ErrorModel<N, W> + Clone + 'static,
 {
@@ -511,34 +583,35 @@ where
                 let meas_ref = built.as_ref().map(|(m, _)| m);
                 let res = a.step(t, &fc, meas_ref);
 
-                // the error the call must be refused with, checked in the core's order
+                // Every bad ingredient names an error the call may be refused with; when several
+                // are bad, the core may report any of them (its check order is not part of the
+                // contract).
                 let dt = t - cur;
+                let mut allowed: Vec<Refusal> = Vec::new();
                 if !t.is_finite() {
-                    prop_assert!(matches!(res, Err(EstimateError::NonFinite { what: "time" })), "{ctx}: t = {t}: expected NonFinite time, got {res:?}");
+                    allowed.push(Refusal::NonFiniteTime);
                 } else if !(dt > 0.0) {
-                    prop_assert!(
-                        matches!(res, Err(EstimateError::TimeNotIncreasing { prev_s, got_s }) if prev_s.to_bits() == cur.to_bits() && got_s.to_bits() == t.to_bits()),
-                        "{ctx}: t = {t} after {cur}: expected TimeNotIncreasing, got {res:?}"
-                    );
-                } else if s.reads_conditions && cond.fault.is_some() {
+                    allowed.push(Refusal::TimeNotIncreasing { prev_s: cur, got_s: t });
+                }
+                if s.reads_conditions {
                     match cond.fault {
-                        Some(CondFault::NonFinite { .. }) => {
-                            prop_assert!(matches!(res, Err(EstimateError::Model(ModelError::NonFiniteCondition { .. }))), "{ctx}: expected NonFiniteCondition, got {res:?}")
-                        }
-                        _ => prop_assert!(matches!(res, Err(EstimateError::Model(ModelError::PolarLatitude { .. }))), "{ctx}: expected PolarLatitude, got {res:?}"),
+                        Some(CondFault::NonFinite { .. }) => allowed.push(Refusal::NonFiniteCondition),
+                        Some(CondFault::Polar(_)) => allowed.push(Refusal::PolarLatitude),
+                        None => {}
                     }
-                } else if let Some((_, Some(expect))) = &built {
-                    // an astronomically long step (t jumped to ~1e300) may already fail to discretise
-                    if dt < 1e100 {
-                        let ok = match expect {
-                            MeasExpect::NonFiniteZ => matches!(res, Err(EstimateError::NonFinite { what: "measurement z" })),
-                            MeasExpect::NonFiniteH => matches!(res, Err(EstimateError::NonFinite { what: "measurement matrix H" })),
-                            MeasExpect::BadR => matches!(res, Err(EstimateError::NotPsd { what: "measurement covariance R" })),
-                        };
-                        prop_assert!(ok, "{ctx}: expected {expect:?}, got {res:?}");
-                    } else {
-                        prop_assert!(res.is_err(), "{ctx}: invalid measurement accepted: {res:?}");
+                }
+                if let Some((_, Some(expect))) = &built {
+                    allowed.push(Refusal::Measurement(*expect));
+                }
+                if !allowed.is_empty() {
+                    // a long step may legitimately be refused for its length before anything else
+                    if t.is_finite() && dt > 0.0 {
+                        allowed.push(Refusal::StepTooLongOrUnrepresentable { dt_s: dt });
                     }
+                    prop_assert!(
+                        allowed.iter().any(|a| a.matches(&res)),
+                        "{ctx}: t = {t} after {cur}: expected one of {allowed:?}, got {res:?}"
+                    );
                 }
 
                 match &res {
@@ -594,7 +667,12 @@ where
                 check_stored(a.as_ref(), &ctx)?;
             }
         }
-        prop_assert_eq!(&snapshot(a.as_ref()), &snapshot(b.as_ref()), "{}: estimator and its twin (which never saw the refused calls) differ", ctx);
+        prop_assert_eq!(
+            &snapshot(a.as_ref()),
+            &snapshot(b.as_ref()),
+            "{}: estimator and its twin (which never saw the refused calls) differ",
+            ctx
+        );
     }
     Ok(())
 }
@@ -604,6 +682,65 @@ fn proptest_config() -> ProptestConfig {
     ProptestConfig { cases: 64, failure_persistence: None, ..ProptestConfig::default() }
 }
 
+/// Runs `f` for every kind × discretisation and fails with the list of every estimator that
+/// failed (the first message in full, the others shortened), so one bug does not hide another.
+fn for_all_kinds(mut f: impl FnMut(Kind, Discretisation) -> Result<(), TestCaseError>) -> Result<(), TestCaseError> {
+    let mut failures = Vec::new();
+    for &kind in KINDS {
+        for disc in DISCS {
+            if let Err(e) = f(kind, disc) {
+                let msg = e.to_string();
+                failures.push(if failures.is_empty() { msg } else { msg.chars().take(400).collect() });
+            }
+        }
+    }
+    if failures.is_empty() {
+        Ok(())
+    } else {
+        Err(TestCaseError::fail(format!(
+            "{} of {} estimators failed:\n- {}",
+            failures.len(),
+            KINDS.len() * DISCS.len(),
+            failures.join("\n- ")
+        )))
+    }
+}
+
+/// A plausible step: dt, z, diag R, correlation of R, whether a measurement is offered.
+type PlausibleStep = (f64, f64, f64, f64, f64, f64, bool);
+
+fn run_plausible<Mdl, const N: usize, const W: usize, const M: usize>(
+    s: &Setup<Mdl, N, W, M>,
+    kind: Kind,
+    disc: Discretisation,
+    cond: &FlightConditions,
+    steps: &[PlausibleStep],
+) -> Result<(), TestCaseError>
+where
+    Mdl: ErrorModel<N, W> + Clone + 'static,
+{
+    let mut e = build(s, kind, disc, s.prior.clone()).map_err(|e| TestCaseError::fail(format!("build: {e}")))?;
+    let mut t = s.prior.t_s;
+    for (k, &(dt, z0, z1, r0, r1, rho, measured)) in steps.iter().enumerate() {
+        t += dt;
+        let (m, _) = MeasSpec { z: [z0, z1], r: [r0, r1], rho, h_pert: None, fault: None }.build::<N, M>(&s.h);
+        let ctx = format!("{}/{kind:?}/{disc:?} step #{k}", std::any::type_name::<Mdl>().rsplit("::").next().unwrap_or("?"));
+        let before = snapshot(e.as_ref());
+        let res = e.step(t, cond, measured.then_some(&m));
+        // (3.1.31) as printed, on a vector measurement: while Ĉ holds fewer than M innovations it
+        // is singular, and the innovation branch (S = Ĉ) may be refused
+        let literal_vector = M > 1 && matches!(kind, Kind::Seed { rule: GainRule::Literal, .. });
+        if literal_vector && matches!(res, Err(EstimateError::InnovationCovarianceNotPd)) {
+            prop_assert_eq!(snapshot(e.as_ref()), before, "{}: refused call changed the estimator", ctx);
+            t -= dt; // the step was not taken
+        } else {
+            prop_assert!(res.is_ok(), "{ctx}: plausible step refused: {res:?}");
+        }
+        check_stored(e.as_ref(), &ctx)?;
+    }
+    Ok(())
+}
+
 proptest! {
     #![proptest_config(proptest_config())]
 
@@ -611,22 +748,14 @@ proptest! {
     #[test]
     fn channel3_every_estimator_refuses_bad_input_untouched_and_keeps_p_symmetric_psd(t0 in -1e3f64..1e3, ops in vec(op(), 1..=60)) {
         let s = channel3_setup(t0);
-        for &kind in KINDS {
-            for disc in DISCS {
-                drive(&s, kind, disc, &ops)?;
-            }
-        }
+        for_all_kinds(|kind, disc| drive(&s, kind, disc, &ops))?;
     }
 
     /// platform8 (N=8, W=5, M=2), every kind × every discretisation, one random op sequence.
     #[test]
     fn platform8_every_estimator_refuses_bad_input_untouched_and_keeps_p_symmetric_psd(t0 in -1e3f64..1e3, ops in vec(op(), 1..=60)) {
         let s = platform8_setup(t0);
-        for &kind in KINDS {
-            for disc in DISCS {
-                drive(&s, kind, disc, &ops)?;
-            }
-        }
+        for_all_kinds(|kind, disc| drive(&s, kind, disc, &ops))?;
     }
 
     /// Only plausible input (increasing time, sane conditions and measurements): every step is
@@ -641,26 +770,10 @@ proptest! {
         let s3 = channel3_setup(t0);
         let s8 = platform8_setup(t0);
         let cond = FlightConditions::level(lat, 150.0, -40.0, EARTH_RADIUS_M);
-        for &kind in KINDS {
-            for disc in DISCS {
-                let mut e3 = build(&s3, kind, disc, s3.prior.clone()).unwrap();
-                let mut e8 = build(&s8, kind, disc, s8.prior.clone()).unwrap();
-                let mut t = t0;
-                for (k, &(dt, z0, z1, r0, r1, rho, measured)) in steps.iter().enumerate() {
-                    t += dt;
-                    let spec = MeasSpec { z: [z0, z1], r: [r0, r1], rho, h_pert: None, fault: None };
-                    let (m3, _) = spec.build::<3, 1>(&s3.h);
-                    let (m8, _) = spec.build::<8, 2>(&s8.h);
-                    let ctx = format!("{kind:?}/{disc:?} step #{k}");
-                    let r3 = e3.step(t, &cond, measured.then_some(&m3));
-                    prop_assert!(r3.is_ok(), "channel3 {ctx}: {r3:?}");
-                    check_stored(e3.as_ref(), &format!("channel3 {ctx}"))?;
-                    let r8 = e8.step(t, &cond, measured.then_some(&m8));
-                    prop_assert!(r8.is_ok(), "platform8 {ctx}: {r8:?}");
-                    check_stored(e8.as_ref(), &format!("platform8 {ctx}"))?;
-                }
-            }
-        }
+        for_all_kinds(|kind, disc| {
+            run_plausible(&s3, kind, disc, &cond, &steps)?;
+            run_plausible(&s8, kind, disc, &cond, &steps)
+        })?;
     }
 
     /// `is_psd` agrees with the eigenvalue test on random symmetric matrices of mixed scale, and
@@ -852,7 +965,7 @@ fn nan_or_polar_condition_is_a_model_error_for_platform8() {
                     assert_refused!(e, l, e.step(11.0, &c, None), EstimateError::Model(ModelError::NonFiniteCondition { name: n, .. }) if n == name);
                 }
             }
-            for lat in [std::f64::consts::FRAC_PI_2, -1.5707, 2.0] {
+            for lat in [std::f64::consts::FRAC_PI_2, -(MAX_ABS_LAT_RAD + 1e-6), 2.0, -10.0] {
                 let c = FlightConditions { lat_rad: lat, ..good_cond() };
                 assert_refused!(e, l, e.step(11.0, &c, None), EstimateError::Model(ModelError::PolarLatitude { .. }));
             }
@@ -910,4 +1023,165 @@ fn non_psd_or_non_finite_prior_is_rejected_by_constructors() {
             assert!(matches!(r, Err(EstimateError::NonFinite { .. })), "{kind:?}: {:?}", r.err());
         }
     }
+}
+
+/// Enormous but finite steps, predict-only and measured, for every kind and discretisation: each
+/// call returns promptly (no hang: an `expm` of ‖A·dt‖₁ = ∞ would square 2³¹ times) and is either
+/// refused with the estimator untouched, or accepted with P finite, symmetric and PSD.
+#[test]
+fn enormous_steps_are_refused_untouched_or_keep_p_finite_psd() {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let dts = [3600.0, 3600.5, 1e4, 1e7, 1e150, 1e300, f64::MAX];
+        let s3 = channel3_setup(0.0);
+        let s8 = platform8_setup(0.0);
+        let mut failures = Vec::new();
+        for &kind in KINDS {
+            for disc in DISCS {
+                for dt in dts {
+                    for measured in [false, true] {
+                        let label = format!("{kind:?}/{disc:?} dt={dt:e} measured={measured}");
+                        let mut e = build(&s3, kind, disc, s3.prior.clone()).unwrap();
+                        let (m, _) = good_meas().build::<3, 1>(&s3.h);
+                        let before = snapshot(e.as_ref());
+                        match e.step(dt, &good_cond(), measured.then_some(&m)) {
+                            Err(_) if snapshot(e.as_ref()) != before => failures.push(format!("channel3 {label}: refused but changed")),
+                            Err(_) => {}
+                            Ok(_) => {
+                                if let Err(f) = check_stored(e.as_ref(), &format!("channel3 {label}")) {
+                                    failures.push(f.to_string());
+                                }
+                            }
+                        }
+                        let mut e = build(&s8, kind, disc, s8.prior.clone()).unwrap();
+                        let (m, _) = good_meas().build::<8, 2>(&s8.h);
+                        let before = snapshot(e.as_ref());
+                        match e.step(dt, &good_cond(), measured.then_some(&m)) {
+                            Err(_) if snapshot(e.as_ref()) != before => failures.push(format!("platform8 {label}: refused but changed")),
+                            Err(_) => {}
+                            Ok(_) => {
+                                if let Err(f) = check_stored(e.as_ref(), &format!("platform8 {label}")) {
+                                    failures.push(f.to_string());
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let _ = tx.send(failures);
+    });
+    let failures =
+        rx.recv_timeout(std::time::Duration::from_secs(10)).expect("enormous steps did not return within 10 s (expm squaring loop?)");
+    assert!(failures.is_empty(), "{} failures:\n{}", failures.len(), failures.join("\n"));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Regressions: minimal inputs the property tests shrank to, replayed through the same driver
+// ---------------------------------------------------------------------------------------------
+
+fn level_cond() -> CondSpec {
+    CondSpec { lat: 0.0, vel_east: 0.0, vel_north: 0.0, accel_east: 0.0, accel_north: 0.0, fault: None }
+}
+
+fn meas(z: [f64; 2], r: [f64; 2], h_pert: Option<[f64; 6]>, fault: Option<MeasFault>) -> Option<MeasSpec> {
+    Some(MeasSpec { z, r, rho: 0.0, h_pert, fault })
+}
+
+fn step(dt: f64, meas: Option<MeasSpec>) -> Op {
+    Op::Step { t: TimeSpec::Forward(dt), cond: level_cond(), meas }
+}
+
+fn replay<Mdl, const N: usize, const W: usize, const M: usize>(s: &Setup<Mdl, N, W, M>, kind: Kind, disc: Discretisation, ops: &[Op])
+where
+    Mdl: ErrorModel<N, W> + Clone + 'static,
+{
+    if let Err(e) = drive(s, kind, disc, ops) {
+        panic!("{e}");
+    }
+}
+
+/// (3.1.31) on platform8's 2-vector measurement, first step: Ĉ = ννᵀ is rank 1, every Ĉᵢᵢ exceeds
+/// (HP⁻Hᵀ)ᵢᵢ, so the innovation branch takes S = Ĉ (singular) and R̂ = Ĉ − HP⁻Hᵀ (indefinite).
+/// When the Cholesky of that S succeeds by rounding the gain is enormous; the next step's
+/// (3.1.30) process noise K Ĉ Kᵀ then makes P ≈ 1e14 and indefinite.
+#[test]
+fn regression_literal_gain_switch_on_vector_measurement_keeps_p_psd() {
+    let s = platform8_setup(0.0);
+    for memory in [CovarianceMemory::Growing, CovarianceMemory::Sliding] {
+        replay(
+            &s,
+            Kind::Seed { memory, rule: GainRule::Literal },
+            Discretisation::FirstOrder,
+            &[step(1.0, meas([-2.0, 1.5], [0.1, 0.1], None, None)), step(10.0, None)],
+        );
+    }
+}
+
+/// One huge but finite innovation (z = 1e150 through a slightly perturbed H) enters the seed's
+/// Ĉ; three ordinary steps later (3.1.30)'s K Ĉ Kᵀ leaves an indefinite P of order 1e296.
+#[test]
+fn regression_huge_innovation_in_seed_adaptive_keeps_p_psd() {
+    let s = channel3_setup(0.0);
+    replay(
+        &s,
+        Kind::Seed { memory: CovarianceMemory::Growing, rule: GainRule::KnownR },
+        Discretisation::Taylor4,
+        &[
+            step(
+                92.38115800137196,
+                meas(
+                    [0.0, 0.0],
+                    [5.835613501286322, 0.1],
+                    Some([0.0, 0.0, 0.5904425332224572, 0.0, 0.0, 0.0]),
+                    Some(MeasFault::HugeZ(1e150)),
+                ),
+            ),
+            step(0.01, None),
+            step(0.01, meas([0.0, 0.0], [0.1, 0.1], None, None)),
+            step(0.01, meas([0.0, 0.0], [0.1, 0.1], None, None)),
+            step(0.01, None),
+        ],
+    );
+}
+
+/// One corrupted but finite velocity fix (1e10 m/s) through Jazwinski's single-step q̂ (3.1.40)
+/// makes q̂ and P enormous; four ordinary steps later the Joseph update leaves P indefinite.
+#[test]
+fn regression_huge_innovation_in_jazwinski_keeps_p_psd() {
+    let s = platform8_setup(0.0);
+    let ordinary = || meas([0.0, 0.0], [0.1, 0.1], None, None);
+    replay(
+        &s,
+        Kind::Jaz { window: JazWindow::One, gated: false },
+        Discretisation::Exact,
+        &[
+            step(10.0, meas([1e10, 1e10], [0.1, 0.1], None, None)),
+            step(100.0, None),
+            step(100.0, ordinary()),
+            step(30.0, ordinary()),
+            step(0.01, ordinary()),
+        ],
+    );
+}
+
+/// Two exact (R = 0) measurements of different combinations of δV and φ make P singular along a
+/// combination of states, which the per-state latch clean-up does not see; rounding leaves the
+/// correlation matrix with an eigenvalue of ≈ −3e-9, outside `is_psd`'s 1e-9 margin.
+#[test]
+fn regression_exact_measurements_of_state_combinations_keep_p_psd() {
+    let s = channel3_setup(0.0);
+    replay(
+        &s,
+        Kind::Jaz { window: JazWindow::Fifty, gated: false },
+        Discretisation::Exact,
+        &[
+            step(99.36556379013241, meas([0.0, 0.0], [0.1, 0.1], None, Some(MeasFault::RZero))),
+            step(0.01, meas([0.0, 0.0], [0.1, 0.1], None, None)),
+            step(
+                25.243752364708648,
+                meas([0.0, 0.0], [0.1, 0.1], Some([0.0, 0.7667804648799132, 0.0, 0.0, 0.0, 0.0]), Some(MeasFault::RZero)),
+            ),
+        ],
+    );
 }

@@ -311,6 +311,7 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Esti
             let out = &mut self.scratch[i];
             match meas {
                 None => {
+                    super::kalman::ensure_psd(&mut p_prior)?;
                     out.x = x_bar;
                     out.p = p_prior;
                     out.loglik = m.loglik;
@@ -344,6 +345,7 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Esti
             overload: self.window.as_ref().and_then(|w| w.load_factor()),
             branch: None,
             latched: false,
+            covariance_repaired: false,
         };
         if let Some(meas) = meas {
             let x_bar = phi * self.x;

@@ -21,6 +21,8 @@ pub struct Posterior<const N: usize, const M: usize> {
     pub nis: f64,
     /// `ln det S` (from the Cholesky factor), for likelihoods.
     pub log_det_s: f64,
+    /// P⁺ missed positive semi-definiteness by rounding and was projected back ([`ensure_psd`]).
+    pub repaired: bool,
 }
 
 /// `HP⁻`, `S`, `S⁻¹`, NIS and `ln det S` of one innovation.
@@ -99,11 +101,11 @@ pub fn joseph_update_hp<const N: usize, const M: usize>(
             }
         }
     }
-    check_covariance_result(&p)?;
+    let repaired = ensure_psd(&mut p)?;
     if !all_finite(x.as_slice()) {
         return Err(EstimateError::Diverged { what: "state estimate" });
     }
-    Ok(Posterior { x, p, k, s, nis, log_det_s })
+    Ok(Posterior { x, p, k, s, nis, log_det_s, repaired })
 }
 
 /// `(P + Pᵀ)/2` in place.
@@ -124,13 +126,62 @@ pub fn all_finite(values: &[f64]) -> bool {
     values.iter().fold(true, |acc, v| acc & v.is_finite())
 }
 
-/// Cheap per-step health check of a propagated covariance: finite with a non-negative diagonal.
+/// Health check of every covariance before it is committed: finite, symmetric, positive
+/// semi-definite ([`is_psd`]). A full check (a Cholesky factor of the correlation matrix, ~0.1 µs
+/// at N = 8) because adaptive noise terms fed by extreme innovations can leave P indefinite with a
+/// perfectly healthy diagonal; such a step is refused (`Diverged`) and rolled back.
 pub fn check_covariance_result<const N: usize>(p: &SMatrix<f64, N, N>) -> Result<(), EstimateError> {
+    if !is_psd(p) {
+        return Err(EstimateError::Diverged { what: "covariance" });
+    }
+    Ok(())
+}
+
+/// Cheap check of an intermediate covariance (the prior before its update, whose result gets
+/// the full check): finite with a non-negative diagonal.
+pub fn check_finite_diagonal<const N: usize>(p: &SMatrix<f64, N, N>) -> Result<(), EstimateError> {
     let diag_ok = (0..N).fold(true, |acc, i| acc & (p[(i, i)] >= 0.0));
     if !diag_ok || !all_finite(p.as_slice()) {
         return Err(EstimateError::Diverged { what: "covariance" });
     }
     Ok(())
+}
+
+/// Most negative correlation-matrix eigenvalue that [`ensure_psd`] treats as rounding.
+pub const PSD_REPAIR_TOLERANCE: f64 = 1e-6;
+
+/// Like [`check_covariance_result`], but a covariance that misses positive semi-definiteness by
+/// rounding only — the smallest eigenvalue of its correlation matrix in [−1e-6, 0) — is projected
+/// back onto the PSD cone (negative eigenvalues set to zero) instead of refused. This happens when
+/// a near-exact measurement collapses some directions of P by cancellation (the seed's latched
+/// (3.1.31) filter: |ρ| = 1 + 2.6e-7 between tilt and drift). Returns whether P was repaired.
+pub fn ensure_psd<const N: usize>(p: &mut SMatrix<f64, N, N>) -> Result<bool, EstimateError> {
+    if is_psd(p) {
+        return Ok(false);
+    }
+    let diverged = Err(EstimateError::Diverged { what: "covariance" });
+    if !all_finite(p.as_slice()) || (0..N).any(|i| p[(i, i)] < 0.0) {
+        return diverged;
+    }
+    // rare path: dynamic eigen-decomposition of the correlation matrix
+    let scale: Vec<f64> = (0..N).map(|i| p[(i, i)].sqrt()).collect();
+    let c = nalgebra::DMatrix::from_fn(N, N, |i, j| if scale[i] > 0.0 && scale[j] > 0.0 { p[(i, j)] / (scale[i] * scale[j]) } else { 0.0 });
+    let eig = c.symmetric_eigen();
+    if eig.eigenvalues.min() < -PSD_REPAIR_TOLERANCE {
+        return diverged;
+    }
+    let clipped = eig.eigenvalues.map(|v| v.max(0.0));
+    let c = &eig.eigenvectors * nalgebra::DMatrix::from_diagonal(&clipped) * eig.eigenvectors.transpose();
+    for i in 0..N {
+        for j in 0..N {
+            p[(i, j)] = c[(i, j)] * scale[i] * scale[j];
+        }
+    }
+    symmetrise(p);
+    if !is_psd(p) {
+        return diverged;
+    }
+    Ok(true)
 }
 
 /// `ΦPΦᵀ` for symmetric P, computing one triangle of the second product: symmetric by
@@ -183,7 +234,7 @@ pub fn gqgt_diag<const N: usize, const W: usize>(g: &SMatrix<f64, N, W>, q: &[f6
 /// relative, and positive semi-definite — tested scale-free on the correlation matrix
 /// (`D^-½ P D^-½ + 1e-9·I` must have a Cholesky factor; a zero-variance row must be all zero).
 pub fn is_psd<const N: usize>(p: &SMatrix<f64, N, N>) -> bool {
-    if !p.iter().all(|v| v.is_finite()) {
+    if !all_finite(p.as_slice()) {
         return false;
     }
     let mut scale = [0.0f64; N];
@@ -194,30 +245,45 @@ pub fn is_psd<const N: usize>(p: &SMatrix<f64, N, N>) -> bool {
         }
         scale[i] = d.sqrt();
     }
-    let mut c = SMatrix::<f64, N, N>::identity();
+    // correlation matrix (lower triangle, row-major in a stack array) with the symmetry check
+    let mut c = [[0.0f64; N]; N];
     for i in 0..N {
-        for j in 0..N {
+        for j in 0..i {
             let (a, b) = (p[(i, j)], p[(j, i)]);
-            let tol = 1e-9 * scale[i] * scale[j];
-            if (a - b).abs() > tol.max(f64::MIN_POSITIVE) && (a - b).abs() > 1e-300 {
+            let denom = scale[i] * scale[j];
+            if (a - b).abs() > (1e-9 * denom).max(1e-300) {
                 return false;
             }
-            if i != j {
-                let denom = scale[i] * scale[j];
-                if denom == 0.0 {
-                    if a != 0.0 {
-                        return false;
-                    }
-                } else {
-                    c[(i, j)] = a / denom;
+            if denom == 0.0 {
+                if a != 0.0 {
+                    return false;
                 }
+            } else {
+                c[i][j] = a / denom;
             }
         }
+        c[i][i] = 1.0 + 1e-9;
     }
-    for i in 0..N {
-        c[(i, i)] += 1e-9;
+    // in-place Cholesky of C + 1e-9·I: every pivot must be positive
+    for j in 0..N {
+        let mut d = c[j][j];
+        for k in 0..j {
+            d -= c[j][k] * c[j][k];
+        }
+        if !(d > 0.0) {
+            return false;
+        }
+        let l = d.sqrt();
+        c[j][j] = l;
+        for i in (j + 1)..N {
+            let mut v = c[i][j];
+            for k in 0..j {
+                v -= c[i][k] * c[j][k];
+            }
+            c[i][j] = v / l;
+        }
     }
-    c.cholesky().is_some()
+    true
 }
 
 #[cfg(test)]

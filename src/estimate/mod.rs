@@ -24,7 +24,9 @@ pub use seed_adaptive::{CovarianceMemory, GainRule, SeedAdaptive};
 pub use window::{OverloadWindow, OverloadWindowConfig, WindowShape, WindowSource};
 
 use crate::model::{transition, Discretisation, ErrorModel, FlightConditions, ModelError};
-use kalman::{all_finite, check_covariance_result, gqgt_diag, innovation_stats_hp, is_psd, joseph_update_hp, sandwich, symmetrise};
+use kalman::{
+    all_finite, check_finite_diagonal, ensure_psd, gqgt_diag, innovation_stats_hp, is_psd, joseph_update_hp, sandwich, symmetrise,
+};
 use nalgebra::{SMatrix, SVector};
 use serde::Serialize;
 use thiserror::Error;
@@ -118,6 +120,9 @@ pub struct StepReport<const M: usize> {
     pub branch: Option<GainBranch>,
     /// The update copied the measurement (`max|I − HK| < 1e-6`): the estimate latched onto z.
     pub latched: bool,
+    /// P⁺ missed positive semi-definiteness by rounding and was projected back
+    /// (`kalman::ensure_psd`, tolerance 1e-6 on the correlation eigenvalues).
+    pub covariance_repaired: bool,
 }
 
 fn ser_vec<S: serde::Serializer, const M: usize>(v: &SVector<f64, M>, s: S) -> Result<S::Ok, S::Error> {
@@ -450,7 +455,7 @@ where
         let Some(meas) = meas else {
             let mut p = p_bar + self.adapter.process_noise_predict_only(t_s, g);
             symmetrise(&mut p);
-            check_covariance_result(&p)?;
+            let repaired = ensure_psd(&mut p)?;
             self.x = x_bar;
             self.p = p;
             self.t_s = t_s;
@@ -468,6 +473,7 @@ where
                 overload,
                 branch: None,
                 latched: false,
+                covariance_repaired: repaired,
             });
         };
         let innovation = meas.z - meas.h * x_bar;
@@ -475,7 +481,7 @@ where
         let (noise, pending) = self.adapter.process_noise(&ctx);
         let mut p_prior = p_bar + noise.qd;
         symmetrise(&mut p_prior);
-        check_covariance_result(&p_prior)?; // also catches a non-finite adaptive Q
+        check_finite_diagonal(&p_prior)?; // also catches a non-finite adaptive Q; P⁺ gets the full check
         let hp = meas.h * p_prior;
         let hph = hp * meas.h.transpose();
         let (r_eff, branch) = self.adapter.measurement_noise(&pending, &hph, &meas.r);
@@ -496,16 +502,19 @@ where
             overload,
             branch,
             latched: false,
+            covariance_repaired: false,
         };
         if let Some(threshold) = self.gate_nis {
             let st = innovation_stats_hp(hp, &meas.h, &r_eff, &innovation)?;
             if st.nis > threshold {
+                let mut p_gated = p_prior;
+                report.covariance_repaired = ensure_psd(&mut p_gated)?;
                 report.gated = true;
                 report.innovation_cov = st.s;
                 report.nis = st.nis;
                 self.adapter.commit(pending, None, branch);
                 self.x = x_bar;
-                self.p = p_prior;
+                self.p = p_gated;
                 self.t_s = t_s;
                 return Ok(report);
             }
@@ -513,6 +522,7 @@ where
         let post = joseph_update_hp(&x_bar, &p_prior, hp, &innovation, &meas.h, &r_eff)?;
         report.accepted = true;
         report.latched = (SMatrix::<f64, M, M>::identity() - meas.h * post.k).abs().max() < 1e-6;
+        report.covariance_repaired = post.repaired;
         report.innovation_cov = post.s;
         report.nis = post.nis;
         self.adapter.commit(pending, Some(&post.k), branch);

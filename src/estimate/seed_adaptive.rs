@@ -122,8 +122,14 @@ impl<const N: usize, const W: usize, const M: usize> NoiseAdapter<N, W, M> for S
         match self.rule {
             GainRule::KnownR => (*r_nominal, None),
             GainRule::Literal => {
-                if (0..M).all(|i| c[(i, i)] > hph[(i, i)]) {
-                    (c - hph, Some(GainBranch::Innovation))
+                // For M = 1 this is the printed `Ĉ > HP⁻Hᵀ`. For M > 1 "greater" is read as a matrix
+                // inequality: the innovation branch needs R̂ = Ĉ − HP⁻Hᵀ positive semi-definite (a
+                // diagonal test alone accepts an indefinite R̂ and a singular S = Ĉ, e.g. the rank-1
+                // Ĉ = ννᵀ of the first step, whose gain is unbounded).
+                let r_hat = c - hph;
+                let greater = (0..M).all(|i| c[(i, i)] > hph[(i, i)]) && (M == 1 || super::kalman::is_psd(&r_hat));
+                if greater {
+                    (r_hat, Some(GainBranch::Innovation))
                 } else {
                     (SMatrix::zeros(), Some(GainBranch::Prior))
                 }

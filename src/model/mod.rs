@@ -190,6 +190,10 @@ fn balance<const N: usize>(x: &SMatrix<f64, N, N>) -> (SMatrix<f64, N, N>, [f64;
 
 fn expm_core<const N: usize>(x: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
     let norm1 = (0..N).map(|j| x.column(j).iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max);
+    if !norm1.is_finite() {
+        // nothing finite to compute; the callers check the result and refuse the step
+        return SMatrix::from_element(f64::NAN);
+    }
     let mut s = 0i32;
     if norm1 > 0.25 {
         s = (norm1 / 0.25).log2().ceil() as i32;
