@@ -56,7 +56,9 @@ fn riccati_steady_state_scalar() {
 /// HP⁻Hᵀ = HΦP⁺ΦᵀHᵀ + (HK)²Ĉ ≥ Ĉ, so it stays, and x̂_dv = z. In floating point the branch flips
 /// back when HΦP⁺ΦᵀHᵀ has collapsed to rounding level against Ĉ (HK = 1 − ε) — and the gain is
 /// then the same to rounding, so the estimate still copies z: that is what we assert on every
-/// later step, whichever branch the comparison picked.
+/// later step, whichever branch the comparison picked. As P collapses by cancellation a few
+/// updates leave it indefinite beyond rounding repair; they are refused (`Diverged`), counted,
+/// and must stay rare.
 #[test]
 fn issue2_seed_literal_branch_latches_for_good() {
     use rand::SeedableRng;
@@ -70,10 +72,19 @@ fn issue2_seed_literal_branch_latches_for_good() {
     let h = SMatrix::<f64, 1, 3>::new(1.0, 0.0, 0.0);
     let mut latched_at = None;
     let mut flips = 0usize;
+    let mut refused = 0usize;
     for k in 1..=600 {
         let z: f64 = 0.83 * <StandardNormal as Distribution<f64>>::sample(&StandardNormal, &mut rng);
         let meas = Measurement { z: Vector1::new(z), h, r: Matrix1::new(0.69) };
-        let rep = f.step(60.0 * k as f64, &FlightConditions::default(), Some(&meas)).unwrap();
+        let rep = match f.step(60.0 * k as f64, &FlightConditions::default(), Some(&meas)) {
+            Ok(rep) => rep,
+            // the collapsing P of the latched filter: a P⁺ indefinite beyond rounding is refused
+            Err(EstimateError::Diverged { .. }) if latched_at.is_some() => {
+                refused += 1;
+                continue;
+            }
+            Err(e) => panic!("step {k}: {e}"),
+        };
         match (rep.branch, latched_at) {
             (Some(GainBranch::Prior), None) => latched_at = Some(k),
             (Some(GainBranch::Innovation), Some(_)) => flips += 1,
@@ -87,8 +98,9 @@ fn issue2_seed_literal_branch_latches_for_good() {
     let at = latched_at.expect("the literal filter latches");
     let later = 600 - at + 1;
     let counts = <SeedAdaptive<3, 1> as NoiseAdapter<3, 2, 1>>::branch_counts(f.adapter()).unwrap();
-    assert_eq!(counts[1] as usize, later - flips);
-    eprintln!("latched at step {at}; {flips} rounding flips in {later} later steps");
+    assert_eq!(counts[1] as usize, later - flips - refused);
+    assert!(refused * 20 <= later, "{refused} refused steps of {later}");
+    eprintln!("latched at step {at}; {flips} rounding flips and {refused} refused (collapsed P) in {later} later steps");
 }
 
 #[test]

@@ -9,7 +9,9 @@
 
 pub mod gyro;
 pub mod ins_errors;
+pub mod sensors;
 pub mod trajectory;
+pub mod vibration;
 
 pub use ins_errors::{InsErrorParams, InsErrorState, InsErrors, KinematicSample};
 pub use trajectory::{Segment, StartSpec, Trajectory, TruthSample};
