@@ -258,6 +258,21 @@ impl InsErrors {
 
     /// Advance by `dt_s` under the kinematics of the step's mid-point.
     pub fn step<R: Rng + ?Sized>(&mut self, dt_s: f64, k: &KinematicSample, rng: &mut R) -> Result<&InsErrorState, InsErrorError> {
+        self.step_with_extra_drift(dt_s, k, [0.0; 3], rng)
+    }
+
+    /// [`InsErrors::step`] with an extra drift over the step (e.g. the nonlinear gyroscopic
+    /// drift of a vibrating platform, `sim::vibration`), rad/s.
+    pub fn step_with_extra_drift<R: Rng + ?Sized>(
+        &mut self,
+        dt_s: f64,
+        k: &KinematicSample,
+        extra_rps: [f64; 3],
+        rng: &mut R,
+    ) -> Result<&InsErrorState, InsErrorError> {
+        if !extra_rps.iter().all(|v| v.is_finite()) {
+            return Err(InsErrorError::BadKinematics { key: "extra_drift", value: f64::NAN, why: "must be finite" });
+        }
         if !(dt_s.is_finite() && dt_s > 0.0 && dt_s <= 10.0) {
             return Err(InsErrorError::BadStep { dt_s });
         }
@@ -269,7 +284,7 @@ impl InsErrors {
         let mut drift = [0.0; 3];
         for (i, d) in drift.iter_mut().enumerate() {
             let gsens: f64 = (0..3).map(|j| p.drift_g_sensitivity[i][j] * f[j]).sum();
-            *d = p.drift_constant_rps[i] + self.markov[i] + gsens;
+            *d = p.drift_constant_rps[i] + self.markov[i] + gsens + extra_rps[i];
         }
         // white accelerometer noise of PSD N² held over dt: variance N²/dt
         let accel: [f64; 2] = std::array::from_fn(|i| p.accel_bias_mps2[i] + p.accel_noise_mps2_per_rthz[i] / dt_s.sqrt() * normal());

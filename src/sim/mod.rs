@@ -1,6 +1,7 @@
-//! Platform simulator (issue 3, in progress): the true INS errors, the trajectory and the
-//! gyros' precession angles so far; DISS/GNSS sensors, scenarios and the `navc simulate` log
-//! come next.
+//! Platform simulator: scenario files ([`scenario`]), the trajectory ([`trajectory`]), the true
+//! INS errors by the full model (1.3.1) ([`ins_errors`]), the gyros' precession angles (2.2.1)
+//! ([`gyro`]), platform vibration (3.2) ([`vibration`]), DISS/GNSS sensors ([`sensors`]), the loop
+//! that ties them ([`simulator`]) and the versioned JSON Lines log with its reader ([`log`]).
 //!
 //! Physics first: every accuracy claim above this module rests on the error propagation being
 //! right, so its tests reproduce the closed forms (Schuler period, the constant-drift path error
@@ -9,9 +10,14 @@
 
 pub mod gyro;
 pub mod ins_errors;
+pub mod log;
+pub mod scenario;
 pub mod sensors;
+pub mod simulator;
 pub mod trajectory;
 pub mod vibration;
 
 pub use ins_errors::{InsErrorParams, InsErrorState, InsErrors, KinematicSample};
+pub use scenario::Scenario;
+pub use simulator::Simulator;
 pub use trajectory::{Segment, StartSpec, Trajectory, TruthSample};

@@ -1,5 +1,6 @@
 //! `navc` — the nav_correction command line: `evaluate` (seeded Monte-Carlo comparison of
-//! estimators against an oracle) and `bench` (ns per estimator step; see docs/benchmarks.md).
+//! estimators against an oracle), `simulate` (play a scenario into a log) and `bench` (ns per
+//! estimator step; see docs/benchmarks.md).
 
 mod bench;
 
@@ -21,6 +22,90 @@ enum Command {
     Evaluate(EvaluateArgs),
     /// Time one platform8 predict + 2-D update per estimator (see docs/benchmarks.md).
     Bench(bench::BenchArgs),
+    /// Play a scenario and write the log (truth, INS, precession angles, DISS, GNSS; JSON Lines).
+    Simulate(SimulateArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct SimulateArgs {
+    /// Scenario file, e.g. config/scenarios/manoeuvres.yaml.
+    #[arg(long)]
+    scenario: String,
+    /// Override the scenario's seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Override the simulated duration, s.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Override the truth rate, Hz.
+    #[arg(long)]
+    rate: Option<f64>,
+    /// Output log (JSON Lines; written to a temporary file and renamed when complete).
+    #[arg(long)]
+    out: std::path::PathBuf,
+}
+
+fn run_simulate(a: &SimulateArgs) -> Result<(), ExitCode> {
+    use nav_correction::sim::log::{LogHeader, LogWriter, SCHEMA, VERSION};
+    use nav_correction::sim::{Scenario, Simulator};
+    use std::io::IsTerminal;
+    let fail = |code: u8, msg: String| {
+        eprintln!("navc simulate: {msg}");
+        ExitCode::from(code)
+    };
+    let mut sc = Scenario::from_file(&a.scenario).map_err(|e| fail(2, e.to_string()))?;
+    if let Some(d) = a.duration {
+        sc.duration_s = Some(d);
+    }
+    if let Some(r) = a.rate {
+        sc.truth_rate_hz = r;
+    }
+    if let Some(s) = a.seed {
+        sc.seed = s;
+    }
+    sc.validate(&a.scenario).map_err(|e| fail(2, format!("after command-line overrides: {e}")))?;
+    let duration = sc.duration();
+    let mut sim = Simulator::new(&sc, sc.seed, duration, sc.truth_rate_hz).map_err(|e| fail(2, e.to_string()))?;
+    let header = LogHeader {
+        schema: SCHEMA.into(),
+        version: VERSION,
+        seed: sc.seed,
+        truth_rate_hz: sc.truth_rate_hz,
+        duration_s: duration,
+        scenario: serde_json::to_value(&sc).map_err(|e| fail(1, e.to_string()))?,
+    };
+    let mut w = LogWriter::create(&a.out, &header).map_err(|e| fail(1, e.to_string()))?;
+    let progress = std::io::stderr().is_terminal();
+    let total = sim.ticks().max(1);
+    let started = std::time::Instant::now();
+    let mut sink = |r| w.write(&r).map_err(|e| e.to_string());
+    loop {
+        match sim.step(&mut sink) {
+            Ok(true) => {}
+            Ok(false) => break,
+            Err(e) => return Err(fail(1, e.to_string())), // the writer's Drop removes the partial file
+        }
+        if progress && sim.tick_index() % 10_000 == 0 {
+            eprint!(
+                "\r{:5.1} % ({:.0} s of {:.0} s)",
+                100.0 * sim.tick_index() as f64 / total as f64,
+                sim.tick_index() as f64 / sc.truth_rate_hz,
+                duration
+            );
+        }
+    }
+    let records = w.finish().map_err(|e| fail(1, e.to_string()))?;
+    let wall = started.elapsed().as_secs_f64();
+    if progress {
+        eprintln!();
+    }
+    eprintln!(
+        "navc simulate: {} records, {duration:.0} s simulated in {wall:.2} s ({:.0}× real time) → {}",
+        records,
+        duration / wall.max(1e-9),
+        a.out.display()
+    );
+    Ok(())
 }
 
 #[derive(clap::Args, Debug)]
@@ -95,6 +180,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match &cli.command {
         Command::Evaluate(a) => run_evaluate(a),
+        Command::Simulate(a) => run_simulate(a),
         Command::Bench(a) => bench::run(a).map_err(|e| {
             eprintln!("navc bench: {e:#}");
             ExitCode::FAILURE

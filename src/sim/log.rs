@@ -1,0 +1,270 @@
+//! The simulator log: JSON Lines, self-describing and versioned (schema `nav_correction.simlog`,
+//! version 1). Line 1 is a [`LogHeader`] (schema, version, seed, rates, the full scenario);
+//! every further line is one [`Record`], `{"kind": …, …}`, in the order a live system would see
+//! them (sensor samples at their arrival time; each carries its measurement stamp).
+//!
+//! Record kinds (all SI, ENU, REP-103):
+//! - `truth` — true navigation ([`TruthSample`]) and the true INS errors ([`InsErrorState`]);
+//! - `ins` — the INS solution = truth + errors ([`InsSample`]);
+//! - `precession` — gyro precession angles δ, λ, ϑ after pick-off noise and quantisation;
+//! - `diss`, `gnss_velocity`, `gnss_fix` — external sensors (see `sim::sensors`).
+//!
+//! [`LogWriter`] streams to a temporary file beside the target and renames it into place on
+//! [`LogWriter::finish`], so a failed run leaves nothing half-written. [`LogReader`] checks the
+//! header and yields records one at a time (bounded memory).
+
+use super::ins_errors::InsErrorState;
+use super::trajectory::TruthSample;
+use serde::{Deserialize, Serialize};
+use std::fs::File;
+use std::io::{BufRead, BufReader, BufWriter, Write};
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+pub const SCHEMA: &str = "nav_correction.simlog";
+pub const VERSION: u32 = 1;
+
+#[derive(Debug, Error)]
+pub enum LogError {
+    #[error("{path}: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("{path}:{line}: {message}")]
+    Format { path: String, line: usize, message: String },
+}
+
+/// First line of every log.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LogHeader {
+    pub schema: String,
+    pub version: u32,
+    pub seed: u64,
+    pub truth_rate_hz: f64,
+    pub duration_s: f64,
+    /// The scenario as run (after command-line overrides), for replay and provenance.
+    pub scenario: serde_json::Value,
+}
+
+/// INS output at one instant: truth with the INS errors applied.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct InsSample {
+    pub t_s: f64,
+    pub lat_rad: f64,
+    pub lon_rad: f64,
+    pub alt_m: f64,
+    pub vel_enu_mps: [f64; 3],
+    pub specific_force_enu_mps2: [f64; 3],
+    pub roll_rad: f64,
+    pub pitch_rad: f64,
+    pub yaw_rad: f64,
+    /// Angular rate of the platform: the trihedron's plus the gyro drift, rad/s.
+    pub platform_rate_rps: [f64; 3],
+}
+
+/// Gyro pick-off output.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PrecessionSample {
+    pub t_s: f64,
+    /// δ, λ, ϑ, rad.
+    pub angles_rad: [f64; 3],
+}
+
+/// One log line after the header. Serialised with the variant name in `kind`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Record {
+    Truth {
+        nav: TruthSampleLog,
+        errors: InsErrorLog,
+    },
+    Ins(InsSample),
+    Precession(PrecessionSample),
+    /// External sensor samples, kept as JSON objects so the log reader does not depend on
+    /// every sensor type's layout (`sim::sensors` defines them).
+    Diss(serde_json::Value),
+    GnssVelocity(serde_json::Value),
+    GnssFix(serde_json::Value),
+}
+
+/// [`TruthSample`] as stored (same fields; owned for deserialisation).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TruthSampleLog {
+    pub t_s: f64,
+    pub lat_rad: f64,
+    pub lon_rad: f64,
+    pub alt_m: f64,
+    pub vel_enu_mps: [f64; 3],
+    pub accel_enu_mps2: [f64; 3],
+    pub specific_force_enu_mps2: [f64; 3],
+    pub roll_rad: f64,
+    pub pitch_rad: f64,
+    pub yaw_rad: f64,
+    pub trihedron_rate_rps: [f64; 3],
+    pub load_factor: f64,
+}
+
+impl From<&TruthSample> for TruthSampleLog {
+    fn from(t: &TruthSample) -> Self {
+        TruthSampleLog {
+            t_s: t.t_s,
+            lat_rad: t.lat_rad,
+            lon_rad: t.lon_rad,
+            alt_m: t.alt_m,
+            vel_enu_mps: t.vel_enu_mps,
+            accel_enu_mps2: t.accel_enu_mps2,
+            specific_force_enu_mps2: t.specific_force_enu_mps2,
+            roll_rad: t.roll_rad,
+            pitch_rad: t.pitch_rad,
+            yaw_rad: t.yaw_rad,
+            trihedron_rate_rps: t.trihedron_rate_rps,
+            load_factor: t.load_factor,
+        }
+    }
+}
+
+/// True INS error state as stored: `x` in the order of `ins_errors::STATE_NAMES`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct InsErrorLog {
+    pub x: [f64; 7],
+    pub drift_rps: [f64; 3],
+    pub accel_error_mps2: [f64; 2],
+}
+
+impl From<&InsErrorState> for InsErrorLog {
+    fn from(s: &InsErrorState) -> Self {
+        InsErrorLog { x: std::array::from_fn(|i| s.x[i]), drift_rps: s.drift_rps, accel_error_mps2: s.accel_error_mps2 }
+    }
+}
+
+/// Streaming writer.
+pub struct LogWriter {
+    out: BufWriter<File>,
+    tmp: PathBuf,
+    target: PathBuf,
+    line: Vec<u8>,
+    records: u64,
+}
+
+impl LogWriter {
+    pub fn create(target: &Path, header: &LogHeader) -> Result<Self, LogError> {
+        let io = |source| LogError::Io { path: target.display().to_string(), source };
+        // A device or pipe (e.g. /dev/null) is written directly: renaming a file over it would
+        // replace the device node.
+        let special = std::fs::metadata(target).map(|m| !m.is_file()).unwrap_or(false);
+        let (file, tmp) = if special {
+            (std::fs::OpenOptions::new().write(true).open(target).map_err(io)?, PathBuf::new())
+        } else {
+            let name = target.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_else(|| "log".into());
+            let tmp = target.with_file_name(format!(".{name}.partial"));
+            (File::create(&tmp).map_err(io)?, tmp)
+        };
+        let mut w = LogWriter {
+            out: BufWriter::with_capacity(1 << 20, file),
+            tmp,
+            target: target.to_path_buf(),
+            line: Vec::with_capacity(512),
+            records: 0,
+        };
+        w.write_json(header)?;
+        Ok(w)
+    }
+
+    fn write_json<T: Serialize>(&mut self, v: &T) -> Result<(), LogError> {
+        self.line.clear();
+        serde_json::to_writer(&mut self.line, v).map_err(|e| LogError::Format {
+            path: self.target.display().to_string(),
+            line: self.records as usize + 1,
+            message: e.to_string(),
+        })?;
+        self.line.push(b'\n');
+        self.out.write_all(&self.line).map_err(|source| LogError::Io { path: self.tmp.display().to_string(), source })
+    }
+
+    pub fn write(&mut self, r: &Record) -> Result<(), LogError> {
+        self.records += 1;
+        self.write_json(r)
+    }
+
+    pub fn records(&self) -> u64 {
+        self.records
+    }
+
+    /// Flush and move the finished log into place.
+    pub fn finish(mut self) -> Result<u64, LogError> {
+        let io = |p: &Path, source| LogError::Io { path: p.display().to_string(), source };
+        self.out.flush().map_err(|e| io(&self.target, e))?;
+        if self.tmp.as_os_str().is_empty() {
+            return Ok(self.records); // written straight to a device or pipe
+        }
+        self.out.get_ref().sync_all().map_err(|e| io(&self.tmp, e))?;
+        std::fs::rename(&self.tmp, &self.target).map_err(|e| io(&self.target, e))?;
+        let n = self.records;
+        self.tmp = PathBuf::new(); // nothing left to clean up
+        Ok(n)
+    }
+}
+
+impl Drop for LogWriter {
+    fn drop(&mut self) {
+        // an unfinished log is removed: nothing half-written stays behind
+        if !self.tmp.as_os_str().is_empty() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// Streaming reader.
+pub struct LogReader {
+    lines: std::io::Lines<BufReader<File>>,
+    path: String,
+    line: usize,
+    header: LogHeader,
+}
+
+impl LogReader {
+    pub fn open(path: &Path) -> Result<Self, LogError> {
+        let p = path.display().to_string();
+        let file = File::open(path).map_err(|source| LogError::Io { path: p.clone(), source })?;
+        let mut lines = BufReader::new(file).lines();
+        let first = lines
+            .next()
+            .ok_or_else(|| LogError::Format { path: p.clone(), line: 1, message: "empty log".into() })?
+            .map_err(|source| LogError::Io { path: p.clone(), source })?;
+        let header: LogHeader = serde_json::from_str(&first).map_err(|e| LogError::Format {
+            path: p.clone(),
+            line: 1,
+            message: format!("not a simulator log header: {e}"),
+        })?;
+        if header.schema != SCHEMA {
+            return Err(LogError::Format { path: p, line: 1, message: format!("schema `{}`, expected `{SCHEMA}`", header.schema) });
+        }
+        if header.version != VERSION {
+            return Err(LogError::Format {
+                path: p,
+                line: 1,
+                message: format!("version {} is not supported (this reader reads {VERSION})", header.version),
+            });
+        }
+        Ok(LogReader { lines, path: p, line: 1, header })
+    }
+
+    pub fn header(&self) -> &LogHeader {
+        &self.header
+    }
+}
+
+impl Iterator for LogReader {
+    type Item = Result<Record, LogError>;
+    fn next(&mut self) -> Option<Self::Item> {
+        let line = self.lines.next()?;
+        self.line += 1;
+        Some(match line {
+            Err(source) => Err(LogError::Io { path: self.path.clone(), source }),
+            Ok(text) => serde_json::from_str(&text).map_err(|e| LogError::Format {
+                path: self.path.clone(),
+                line: self.line,
+                message: e.to_string(),
+            }),
+        })
+    }
+}

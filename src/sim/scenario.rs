@@ -1,0 +1,106 @@
+//! Scenario files (`config/scenarios/*.yaml`): YAML, unknown keys rejected, every error names its
+//! key path. All quantities SI; see the shipped scenarios for annotated examples.
+
+use super::gyro::GyroParams;
+use super::ins_errors::InsErrorParams;
+use super::sensors::SensorParams;
+use super::trajectory::{Segment, StartSpec, Trajectory};
+use super::vibration::VibrationParams;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum ScenarioError {
+    #[error("cannot read {path}: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("{path}: at `{key}`: {message}")]
+    Parse { path: String, key: String, message: String },
+    #[error("{path}: {message}")]
+    Invalid { path: String, message: String },
+}
+
+/// A whole scenario.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Seed of every random draw (noise, Markov drifts); `--seed` overrides it.
+    pub seed: u64,
+    #[serde(default)]
+    pub description: String,
+    /// Simulated time, s. Default: the sum of the segment durations.
+    #[serde(default)]
+    pub duration_s: Option<f64>,
+    /// Truth / INS / precession rate, Hz. Default 100.
+    #[serde(default = "d_rate")]
+    pub truth_rate_hz: f64,
+    pub start: StartSpec,
+    pub segments: Vec<Segment>,
+    /// INS sensor errors (drifts, accelerometer errors, initial misalignment).
+    #[serde(default)]
+    pub ins_errors: InsErrorParams,
+    /// Gyro constants for the precession angles (2.2.1).
+    #[serde(default)]
+    pub gyro: GyroParams,
+    /// External sensors.
+    #[serde(default)]
+    pub sensors: SensorParams,
+    /// Angular vibration of the platform (3.2.3): adds the nonlinear drift of (3.2.6).
+    #[serde(default)]
+    pub vibration: Option<VibrationParams>,
+}
+
+fn d_rate() -> f64 {
+    100.0
+}
+
+impl Scenario {
+    pub fn from_yaml(text: &str, path: &str) -> Result<Self, ScenarioError> {
+        let de = serde_yaml_ng::Deserializer::from_str(text);
+        let s: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
+            let key = e.path().to_string();
+            ScenarioError::Parse {
+                path: path.to_string(),
+                key: if key == "." { "(top level)".into() } else { key },
+                message: e.into_inner().to_string(),
+            }
+        })?;
+        s.validate(path)?;
+        Ok(s)
+    }
+
+    pub fn from_file(path: &str) -> Result<Self, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io { path: path.to_string(), source })?;
+        Self::from_yaml(&text, path)
+    }
+
+    /// Simulated duration.
+    pub fn duration(&self) -> f64 {
+        self.duration_s.unwrap_or_else(|| self.segments.iter().map(|s| s.duration_s()).sum())
+    }
+
+    /// Every section checked; the message names the key path.
+    pub fn validate(&self, path: &str) -> Result<(), ScenarioError> {
+        let inv = |message: String| ScenarioError::Invalid { path: path.to_string(), message };
+        if !(self.truth_rate_hz.is_finite() && self.truth_rate_hz >= 1.0 && self.truth_rate_hz <= 1000.0) {
+            return Err(inv(format!("`truth_rate_hz` = {}: must be in [1, 1000]", self.truth_rate_hz)));
+        }
+        if let Some(d) = self.duration_s {
+            if !(d.is_finite() && d > 0.0 && d <= 48.0 * 3600.0) {
+                return Err(inv(format!("`duration_s` = {d}: must be in (0, 48 h]")));
+            }
+        }
+        Trajectory::new(&self.start, self.segments.clone()).map_err(|e| inv(e.to_string()))?;
+        self.ins_errors.validate().map_err(|e| inv(format!("ins_errors: {e}")))?;
+        let g = &self.gyro;
+        for (k, v) in [("gyro.inertia_kgm2", g.inertia_kgm2), ("gyro.angular_momentum", g.angular_momentum), ("gyro.damping", g.damping)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(inv(format!("`{k}` = {v}: must be finite and > 0")));
+            }
+        }
+        self.sensors.validate("sensors").map_err(|e| inv(e.to_string()))?;
+        if let Some(v) = &self.vibration {
+            v.validate().map_err(|e| inv(e.to_string()))?;
+        }
+        Ok(())
+    }
+}
