@@ -19,10 +19,11 @@
 //!   innovation window ([`estimate::window`]).
 //! - [`evaluate`] — seeded Monte-Carlo evaluation of estimators against an oracle on simulated
 //!   truth (`navc evaluate`), with its YAML config.
-//! - [`sim`] — the platform simulator (in progress): true INS error propagation by the full
-//!   model (1.3.1).
+//! - [`sim`] — the platform simulator: scenarios, trajectory, true INS errors by the full model
+//!   (1.3.1), gyro precession angles (2.2.1), platform vibration (3.2), DISS/GNSS sensors and the
+//!   versioned JSON Lines log (`navc simulate`).
 //! - [`stats`] — chi-square quantiles and small statistics helpers.
-//! - `src/bin/navc.rs` — the CLI (`evaluate`, `bench`).
+//! - `src/bin/navc/` — the CLI (`evaluate`, `simulate`, `bench`).
 
 // `!(x > y)` is how this crate says "not greater, or NaN": the NaN-aware form is the point.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
