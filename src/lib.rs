@@ -23,6 +23,7 @@
 //!   (1.3.1), gyro precession angles (2.2.1), platform vibration (3.2), DISS/GNSS sensors and the
 //!   versioned JSON Lines log (`navc simulate`).
 //! - [`stats`] — chi-square quantiles and small statistics helpers.
+//! - [`yaml`] — YAML parsing with key-path errors, shared by every config reader.
 //! - `src/bin/navc/` — the CLI (`evaluate`, `simulate`, `bench`).
 
 // `!(x > y)` is how this crate says "not greater, or NaN": the NaN-aware form is the point.
@@ -33,3 +34,4 @@ pub mod evaluate;
 pub mod model;
 pub mod sim;
 pub mod stats;
+pub mod yaml;

@@ -295,15 +295,8 @@ impl EstimatorSpec {
 impl EvalConfig {
     /// Parse YAML text; `path` only labels errors.
     pub fn from_yaml(text: &str, path: &str) -> Result<Self, ConfigError> {
-        let de = serde_yaml_ng::Deserializer::from_str(text);
-        let cfg: EvalConfig = serde_path_to_error::deserialize(de).map_err(|e| {
-            let key = e.path().to_string();
-            ConfigError::Parse {
-                path: path.to_string(),
-                key: if key == "." { "(top level)".into() } else { key },
-                message: e.into_inner().to_string(),
-            }
-        })?;
+        let cfg: EvalConfig =
+            crate::yaml::parse(text).map_err(|e| ConfigError::Parse { path: path.to_string(), key: e.key, message: e.message })?;
         cfg.validate(path)?;
         Ok(cfg)
     }

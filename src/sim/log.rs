@@ -74,7 +74,7 @@ pub struct PrecessionSample {
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Record {
     Truth {
-        nav: TruthSampleLog,
+        nav: TruthSample,
         errors: InsErrorLog,
     },
     Ins(InsSample),
@@ -84,42 +84,6 @@ pub enum Record {
     Diss(serde_json::Value),
     GnssVelocity(serde_json::Value),
     GnssFix(serde_json::Value),
-}
-
-/// [`TruthSample`] as stored (same fields; owned for deserialisation).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct TruthSampleLog {
-    pub t_s: f64,
-    pub lat_rad: f64,
-    pub lon_rad: f64,
-    pub alt_m: f64,
-    pub vel_enu_mps: [f64; 3],
-    pub accel_enu_mps2: [f64; 3],
-    pub specific_force_enu_mps2: [f64; 3],
-    pub roll_rad: f64,
-    pub pitch_rad: f64,
-    pub yaw_rad: f64,
-    pub trihedron_rate_rps: [f64; 3],
-    pub load_factor: f64,
-}
-
-impl From<&TruthSample> for TruthSampleLog {
-    fn from(t: &TruthSample) -> Self {
-        TruthSampleLog {
-            t_s: t.t_s,
-            lat_rad: t.lat_rad,
-            lon_rad: t.lon_rad,
-            alt_m: t.alt_m,
-            vel_enu_mps: t.vel_enu_mps,
-            accel_enu_mps2: t.accel_enu_mps2,
-            specific_force_enu_mps2: t.specific_force_enu_mps2,
-            roll_rad: t.roll_rad,
-            pitch_rad: t.pitch_rad,
-            yaw_rad: t.yaw_rad,
-            trihedron_rate_rps: t.trihedron_rate_rps,
-            load_factor: t.load_factor,
-        }
-    }
 }
 
 /// True INS error state as stored: `x` in the order of `ins_errors::STATE_NAMES`.

@@ -55,15 +55,8 @@ fn d_rate() -> f64 {
 
 impl Scenario {
     pub fn from_yaml(text: &str, path: &str) -> Result<Self, ScenarioError> {
-        let de = serde_yaml_ng::Deserializer::from_str(text);
-        let s: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
-            let key = e.path().to_string();
-            ScenarioError::Parse {
-                path: path.to_string(),
-                key: if key == "." { "(top level)".into() } else { key },
-                message: e.into_inner().to_string(),
-            }
-        })?;
+        let s: Scenario =
+            crate::yaml::parse(text).map_err(|e| ScenarioError::Parse { path: path.to_string(), key: e.key, message: e.message })?;
         s.validate(path)?;
         Ok(s)
     }

@@ -4,7 +4,7 @@
 
 use super::gyro::{PlatformMotion, PrecessionGyros};
 use super::ins_errors::{InsErrorError, InsErrors, KinematicSample, ALPHA, BETA, DLAT, DLON, DVX, DVY, PSI};
-use super::log::{InsErrorLog, InsSample, PrecessionSample, Record, TruthSampleLog};
+use super::log::{InsErrorLog, InsSample, PrecessionSample, Record};
 use super::scenario::Scenario;
 use super::sensors::{SensorError, SensorSample, Sensors};
 use super::trajectory::{Trajectory, TrajectoryError, TruthSample};
@@ -161,7 +161,7 @@ impl Simulator {
             platform_rate_rps: std::array::from_fn(|i| truth.trihedron_rate_rps[i] + st.drift_rps[i]),
         };
         let emit = |r: Record, sink: &mut dyn FnMut(Record) -> Result<(), String>| sink(r).map_err(SimError::Sink);
-        emit(Record::Truth { nav: TruthSampleLog::from(&truth), errors: InsErrorLog::from(&st) }, sink)?;
+        emit(Record::Truth { nav: truth, errors: InsErrorLog::from(&st) }, sink)?;
         emit(Record::Ins(ins), sink)?;
         emit(Record::Precession(PrecessionSample { t_s: truth.t_s, angles_rad: angles }), sink)?;
         for s in samples {

@@ -198,7 +198,7 @@ impl Segment {
 }
 
 /// True navigation at one instant.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TruthSample {
     pub t_s: f64,
     pub lat_rad: f64,
