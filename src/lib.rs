@@ -22,6 +22,8 @@
 //! - [`sim`] — the platform simulator: scenarios, trajectory, true INS errors by the full model
 //!   (1.3.1), gyro precession angles (2.2.1), platform vibration (3.2), DISS/GNSS sensors and the
 //!   versioned JSON Lines log (`navc simulate`).
+//! - [`pipeline`] — the per-message pipeline shared by the ROS node and `navc replay`: re-ordering
+//!   by stamp, aiding modes, GNSS/DISS measurements on `platform10`, corrected navigation.
 //! - [`stats`] — chi-square quantiles and small statistics helpers.
 //! - [`yaml`] — YAML parsing with key-path errors, shared by every config reader.
 //! - `src/bin/navc/` — the CLI (`evaluate`, `simulate`, `bench`).
@@ -32,6 +34,7 @@
 pub mod estimate;
 pub mod evaluate;
 pub mod model;
+pub mod pipeline;
 pub mod sim;
 pub mod stats;
 pub mod yaml;

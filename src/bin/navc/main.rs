@@ -24,6 +24,113 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Play a scenario and write the log (truth, INS, precession angles, DISS, GNSS; JSON Lines).
     Simulate(SimulateArgs),
+    /// Run a recorded log through the pipeline the node uses; write its outputs (JSON Lines).
+    Replay(ReplayArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct ReplayArgs {
+    /// Simulator log (`navc simulate --out`).
+    #[arg(long)]
+    log: std::path::PathBuf,
+    /// Pipeline settings (YAML, keys of `PipelineConfig`); default: all defaults.
+    #[arg(long)]
+    params: Option<String>,
+    /// Output (JSON Lines: corrected navigation, error estimates, mode changes).
+    #[arg(long)]
+    out: std::path::PathBuf,
+}
+
+fn run_replay(a: &ReplayArgs) -> Result<(), ExitCode> {
+    use nav_correction::pipeline::{Input, Output, Pipeline, PipelineConfig};
+    use nav_correction::sim::log::{LogReader, Record};
+    use std::io::Write;
+    let fail = |code: u8, msg: String| {
+        eprintln!("navc replay: {msg}");
+        ExitCode::from(code)
+    };
+    let cfg: PipelineConfig = match &a.params {
+        None => PipelineConfig::default(),
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| fail(2, format!("{p}: {e}")))?;
+            nav_correction::yaml::parse(&text).map_err(|e| fail(2, format!("{p}: at `{}`: {}", e.key, e.message)))?
+        }
+    };
+    let reader = LogReader::open(&a.log).map_err(|e| fail(2, e.to_string()))?;
+    let mut pipe = Pipeline::new(cfg, 0.0).map_err(|e| fail(2, e.to_string()))?;
+    let tmp = a.out.with_extension("partial");
+    let file = std::fs::File::create(&tmp).map_err(|e| fail(1, format!("{}: {e}", tmp.display())))?;
+    let mut w = std::io::BufWriter::new(file);
+    let mut truth: std::collections::VecDeque<(f64, [f64; 3])> = std::collections::VecDeque::new();
+    let (mut raw_sq, mut cor_sq, mut n) = (0.0, 0.0, 0u64);
+    let mut ins_vel: std::collections::VecDeque<(f64, [f64; 3])> = std::collections::VecDeque::new();
+    let mut write = |outs: Vec<Output>,
+                     truth: &mut std::collections::VecDeque<(f64, [f64; 3])>,
+                     ins_vel: &mut std::collections::VecDeque<(f64, [f64; 3])>|
+     -> Result<(), String> {
+        for o in outs {
+            if let Output::Corrected(c) = &o {
+                while truth.front().is_some_and(|t| t.0 < c.t_s - 1e-9) {
+                    truth.pop_front();
+                }
+                while ins_vel.front().is_some_and(|t| t.0 < c.t_s - 1e-9) {
+                    ins_vel.pop_front();
+                }
+                if let (Some(t), Some(i)) = (truth.front(), ins_vel.front()) {
+                    if (t.0 - c.t_s).abs() < 1e-9 && c.t_s > 60.0 {
+                        for k in 0..2 {
+                            raw_sq += (i.1[k] - t.1[k]).powi(2);
+                            cor_sq += (c.vel_enu_mps[k] - t.1[k]).powi(2);
+                        }
+                        n += 1;
+                    }
+                }
+            }
+            serde_json::to_writer(&mut w, &o).map_err(|e| e.to_string())?;
+            w.write_all(b"\n").map_err(|e| e.to_string())?;
+        }
+        Ok(())
+    };
+    for rec in reader {
+        let rec = rec.map_err(|e| fail(2, e.to_string()))?;
+        let input = match rec {
+            Record::Truth { nav, .. } => {
+                truth.push_back((nav.t_s, nav.vel_enu_mps));
+                continue;
+            }
+            Record::Ins(i) => {
+                ins_vel.push_back((i.t_s, i.vel_enu_mps));
+                Input::Ins(i)
+            }
+            Record::GnssVelocity(v) => {
+                Input::GnssVelocity(serde_json::from_value(v).map_err(|e| fail(2, format!("gnss_velocity record: {e}")))?)
+            }
+            Record::Diss(v) => Input::Diss(serde_json::from_value(v).map_err(|e| fail(2, format!("diss record: {e}")))?),
+            _ => continue,
+        };
+        let outs = pipe.push(input);
+        write(outs, &mut truth, &mut ins_vel).map_err(|e| fail(1, e))?;
+    }
+    let outs = pipe.flush();
+    write(outs, &mut truth, &mut ins_vel).map_err(|e| fail(1, e))?;
+    drop(write);
+    w.flush().map_err(|e| fail(1, e.to_string()))?;
+    drop(w);
+    std::fs::rename(&tmp, &a.out).map_err(|e| fail(1, e.to_string()))?;
+    let c = pipe.counters();
+    let rms = |s: f64| if n > 0 { (s / (2 * n) as f64).sqrt() } else { f64::NAN };
+    eprintln!(
+        "navc replay: {} ({}): horizontal velocity error RMS after 60 s: raw INS {:.4} m/s, corrected {:.4} m/s; inputs {} accepted, {} late, {} rejected; {} refused steps",
+        pipe.estimator_name(),
+        a.log.display(),
+        rms(raw_sq),
+        rms(cor_sq),
+        c.accepted,
+        c.late,
+        c.rejected_input,
+        c.refused_steps
+    );
+    Ok(())
 }
 
 #[derive(clap::Args, Debug)]
@@ -181,6 +288,7 @@ fn main() -> ExitCode {
     let r = match &cli.command {
         Command::Evaluate(a) => run_evaluate(a),
         Command::Simulate(a) => run_simulate(a),
+        Command::Replay(a) => run_replay(a),
         Command::Bench(a) => bench::run(a).map_err(|e| {
             eprintln!("navc bench: {e:#}");
             ExitCode::FAILURE

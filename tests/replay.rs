@@ -1,0 +1,158 @@
+//! The pipeline shared by the node and `navc replay` (issue 4's offline half): it corrects the INS
+//! against truth, re-orders within its lateness window, counts late and malformed inputs without
+//! harm, and replays to the same bytes.
+
+use nav_correction::pipeline::{Input, Output, Pipeline, PipelineConfig};
+use nav_correction::sim::log::Record;
+use nav_correction::sim::{Scenario, Simulator};
+use std::process::Command;
+
+fn scenario(name: &str) -> String {
+    format!("{}/config/scenarios/{name}.yaml", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Simulated inputs (arrival order) and the true horizontal velocity by stamp.
+fn flight(name: &str, duration_s: f64, rate_hz: f64) -> (Vec<Input>, Vec<(f64, [f64; 3])>) {
+    let sc = Scenario::from_file(&scenario(name)).unwrap();
+    let mut sim = Simulator::new(&sc, sc.seed, duration_s, rate_hz).unwrap();
+    let (mut inputs, mut truth) = (Vec::new(), Vec::new());
+    let mut sink = |r: Record| {
+        match r {
+            Record::Truth { nav, .. } => truth.push((nav.t_s, nav.vel_enu_mps)),
+            Record::Ins(i) => inputs.push(Input::Ins(i)),
+            Record::GnssVelocity(v) => inputs.push(Input::GnssVelocity(serde_json::from_value(v).unwrap())),
+            Record::Diss(v) => inputs.push(Input::Diss(serde_json::from_value(v).unwrap())),
+            _ => {}
+        }
+        Ok(())
+    };
+    while sim.step(&mut sink).unwrap() {}
+    (inputs, truth)
+}
+
+fn run(inputs: &[Input], cfg: PipelineConfig) -> (Vec<Output>, Pipeline) {
+    let mut p = Pipeline::new(cfg, 0.0).unwrap();
+    let mut out = Vec::new();
+    for i in inputs {
+        out.extend(p.push(i.clone()));
+    }
+    out.extend(p.flush());
+    (out, p)
+}
+
+/// RMS horizontal velocity error of raw INS and of the corrected output after `settle_s`.
+fn errors(inputs: &[Input], truth: &[(f64, [f64; 3])], out: &[Output], settle_s: f64) -> (f64, f64) {
+    let tv = |t: f64| truth.iter().find(|x| (x.0 - t).abs() < 1e-9).map(|x| x.1);
+    let (mut raw, mut cor, mut n) = (0.0, 0.0, 0.0);
+    for o in out {
+        if let Output::Corrected(c) = o {
+            if c.t_s < settle_s {
+                continue;
+            }
+            let Some(v) = tv(c.t_s) else { continue };
+            let ins = inputs.iter().find_map(|i| match i {
+                Input::Ins(s) if (s.t_s - c.t_s).abs() < 1e-9 => Some(s.vel_enu_mps),
+                _ => None,
+            });
+            let ins = ins.unwrap();
+            for k in 0..2 {
+                raw += (ins[k] - v[k]).powi(2);
+                cor += (c.vel_enu_mps[k] - v[k]).powi(2);
+            }
+            n += 2.0;
+        }
+    }
+    ((raw / n).sqrt(), (cor / n).sqrt())
+}
+
+#[test]
+fn issue4_pipeline_corrects_the_ins_on_the_manoeuvres_scenario() {
+    let (inputs, truth) = flight("manoeuvres", 600.0, 10.0);
+    let (out, p) = run(&inputs, PipelineConfig::default());
+    let (raw, cor) = errors(&inputs, &truth, &out, 60.0);
+    eprintln!("manoeuvres 600 s: raw INS {raw:.4} m/s, corrected {cor:.4} m/s; {:?}", p.counters());
+    assert!(cor < raw / 5.0, "corrected {cor} vs raw {raw}");
+    assert_eq!(p.counters().refused_steps, 0);
+    assert!(out.iter().any(|o| matches!(o, Output::Estimate(e) if e.source == "gnss")));
+}
+
+#[test]
+fn issue4_doppler_only_corrects_and_sees_the_azimuth() {
+    let (inputs, truth) = flight("doppler_only", 900.0, 10.0);
+    let (out, _) = run(&inputs, PipelineConfig::default());
+    let (raw, cor) = errors(&inputs, &truth, &out, 60.0);
+    eprintln!("doppler_only 900 s: raw INS {raw:.4} m/s, corrected {cor:.4} m/s");
+    assert!(cor < raw / 2.0, "corrected {cor} vs raw {raw}");
+    let last = out.iter().rev().find_map(|o| if let Output::Estimate(e) = o { Some(e) } else { None }).unwrap();
+    assert_eq!(last.source, "diss");
+    assert!(last.std[4] < 2e-3, "DISS rotated by the INS heading makes psi observable: std {}", last.std[4]);
+}
+
+#[test]
+fn issue4_out_of_order_within_the_window_changes_nothing_late_ones_are_counted() {
+    let (inputs, _) = flight("manoeuvres", 60.0, 20.0);
+    let (ordered, _) = run(&inputs, PipelineConfig::default());
+    // swap neighbours: stamps 50 ms apart arrive reversed, inside the 0.2 s window
+    let mut shuffled = inputs.clone();
+    for k in (0..shuffled.len() - 1).step_by(7) {
+        shuffled.swap(k, k + 1);
+    }
+    let (reordered, p) = run(&shuffled, PipelineConfig::default());
+    assert!(ordered == reordered, "re-ordering inside the window changed the outputs");
+    assert_eq!(p.counters().late, 0);
+    // an input far older than the window is late: counted and dropped, the rest unharmed
+    let mut late = inputs.clone();
+    let stale = late[10].clone();
+    late.insert(2000, stale);
+    let (out_late, p) = run(&late, PipelineConfig::default());
+    assert_eq!(p.counters().late, 1);
+    assert!(ordered == out_late, "a late input changed the outputs");
+}
+
+#[test]
+fn issue4_malformed_inputs_are_counted_and_harmless() {
+    let (inputs, _) = flight("manoeuvres", 60.0, 20.0);
+    let (clean, _) = run(&inputs, PipelineConfig::default());
+    let mut bad = inputs.clone();
+    let mut poisoned = Vec::new();
+    for (k, i) in inputs.iter().enumerate().step_by(97) {
+        let mut b = i.clone();
+        match &mut b {
+            Input::Ins(s) => s.vel_enu_mps[0] = f64::NAN,
+            Input::GnssVelocity(g) => g.covariance_m2ps2[0] = -1.0,
+            Input::Diss(d) => d.ground_speed_mps = f64::INFINITY,
+        }
+        poisoned.push((k + poisoned.len() + 1, b));
+    }
+    for (pos, b) in &poisoned {
+        bad.insert(*pos, b.clone());
+    }
+    let (out, p) = run(&bad, PipelineConfig::default());
+    assert_eq!(p.counters().rejected_input as usize, poisoned.len());
+    assert!(clean == out, "bad inputs must not touch the estimate");
+}
+
+#[test]
+fn issue4_replay_writes_the_same_bytes_twice() {
+    let d = std::env::temp_dir().join(format!("navc_replay_{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    let log = d.join("log.jsonl");
+    let navc = env!("CARGO_BIN_EXE_navc");
+    let o = Command::new(navc)
+        .args(["simulate", "--scenario", &scenario("manoeuvres"), "--duration", "120", "--rate", "20", "--out"])
+        .arg(&log)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut outs = Vec::new();
+    for k in 0..2 {
+        let out = d.join(format!("r{k}.jsonl"));
+        let o = Command::new(navc).args(["replay", "--log"]).arg(&log).arg("--out").arg(&out).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(String::from_utf8_lossy(&o.stderr).contains("corrected"));
+        outs.push(std::fs::read(&out).unwrap());
+    }
+    assert!(outs[0].len() > 10_000);
+    assert_eq!(outs[0], outs[1]);
+    let _ = std::fs::remove_dir_all(&d);
+}
