@@ -24,6 +24,7 @@
 //!   versioned JSON Lines log (`navc simulate`).
 //! - [`pipeline`] — the per-message pipeline shared by the ROS node and `navc replay`: re-ordering
 //!   by stamp, aiding modes, GNSS/DISS measurements on `platform10`, corrected navigation.
+//! - `ros` (feature `ros`) — ROS 2 message structs in `.msg` field order; the nodes follow.
 //! - [`stats`] — chi-square quantiles and small statistics helpers.
 //! - [`yaml`] — YAML parsing with key-path errors, shared by every config reader.
 //! - `src/bin/navc/` — the CLI (`evaluate`, `simulate`, `bench`).
@@ -35,6 +36,8 @@ pub mod estimate;
 pub mod evaluate;
 pub mod model;
 pub mod pipeline;
+#[cfg(feature = "ros")]
+pub mod ros;
 pub mod sim;
 pub mod stats;
 pub mod yaml;

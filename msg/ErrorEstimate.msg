@@ -1,0 +1,17 @@
+# The estimated INS errors after an update, with the estimator's own statistics.
+std_msgs/Header header
+string estimator            # kalman | seed_adaptive | jazwinski | bank
+string mode                 # ins_only | gnss | diss | gnss_diss
+string source               # the aid of this update: gnss | diss
+string[] state_names        # e.g. dvx dvy alpha beta psi ex ey ez dlat dlon
+float64[] values            # SI, in state_names order
+float64[] std_devs
+float64[] innovations       # z - H x, SI
+float64[] innovation_std_devs
+float64 nis                 # normalised innovation squared
+bool accepted
+bool gated
+float64 q_hat               # Jazwinski process-noise scale (NaN if none)
+uint32 window               # innovation window in use (0 if none)
+float64 overload            # GNSS-derived load factor behind the window (NaN if none)
+float64[] observability     # per-state observability degree when known (empty otherwise)
