@@ -255,6 +255,7 @@ pub struct Pipeline {
     mode: Mode,
     counters: Counters,
     r_earth: f64,
+    state_names: [&'static str; N],
 }
 
 fn finite(v: &[f64]) -> bool {
@@ -266,6 +267,7 @@ impl Pipeline {
         cfg.validate()?;
         let params = PlatformParams { drift_markov_per_s: cfg.drift_markov_per_s, ..Default::default() };
         let model = Platform10::new(params).map_err(|e| PipelineError::Config { key: "model".into(), why: e.to_string() })?;
+        let state_names = model.state_names();
         let sd = [
             cfg.initial_velocity_std_mps,
             cfg.initial_velocity_std_mps,
@@ -329,6 +331,7 @@ impl Pipeline {
             mode: Mode::InsOnly,
             counters: Counters::default(),
             r_earth,
+            state_names,
         })
     }
 
@@ -502,7 +505,7 @@ impl Pipeline {
                     estimator: self.est.name().to_string(),
                     mode: self.mode,
                     source,
-                    state_names: Platform10::new(PlatformParams::default()).map(|m| m.state_names()).unwrap_or([""; N]),
+                    state_names: self.state_names,
                     values: std::array::from_fn(|i| x[i]),
                     std: std::array::from_fn(|i| p[(i, i)].max(0.0).sqrt()),
                     report,

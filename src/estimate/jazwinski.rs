@@ -15,6 +15,8 @@ use std::collections::VecDeque;
 #[derive(Clone, Debug, PartialEq)]
 pub struct Jazwinski<const W: usize> {
     q_shape: SMatrix<f64, W, W>,
+    /// Diagonal of the shape, found once (G Q_s Gᵀ is formed every step).
+    q_shape_diag: Option<[f64; W]>,
     capacity: usize,
     samples: VecDeque<f64>,
     q_last: f64,
@@ -23,18 +25,20 @@ pub struct Jazwinski<const W: usize> {
 impl<const W: usize> Jazwinski<W> {
     /// `q_shape`: PSD W×W (checked by the caller's config validation); `capacity`: largest window.
     pub fn new(q_shape: SMatrix<f64, W, W>, capacity: usize) -> Self {
-        Jazwinski { q_shape, capacity: capacity.max(1), samples: VecDeque::new(), q_last: 0.0 }
+        Jazwinski {
+            q_shape,
+            q_shape_diag: super::kalman::diagonal_of(&q_shape),
+            capacity: capacity.max(1),
+            samples: VecDeque::new(),
+            q_last: 0.0,
+        }
     }
     pub fn q_hat(&self) -> f64 {
         self.q_last
     }
 
     fn gqgt<const N: usize>(&self, g: &SMatrix<f64, N, W>) -> SMatrix<f64, N, N> {
-        if (0..W).all(|i| (0..W).all(|j| i == j || self.q_shape[(i, j)] == 0.0)) {
-            super::kalman::gqgt_diag(g, &std::array::from_fn(|i| self.q_shape[(i, i)]))
-        } else {
-            g * self.q_shape * g.transpose()
-        }
+        super::kalman::gqgt(g, &self.q_shape, self.q_shape_diag.as_ref())
     }
 }
 

@@ -203,6 +203,26 @@ pub fn sandwich<const N: usize>(phi: &SMatrix<f64, N, N>, p: &SMatrix<f64, N, N>
     out
 }
 
+/// The diagonal of `q` when every off-diagonal element is zero (the usual noise covariance),
+/// so that [`gqgt`] can take the sparse path.
+pub fn diagonal_of<const W: usize>(q: &SMatrix<f64, W, W>) -> Option<[f64; W]> {
+    let is_diag = (0..W).all(|i| (0..W).all(|j| i == j || q[(i, j)] == 0.0));
+    is_diag.then(|| std::array::from_fn(|i| q[(i, i)]))
+}
+
+/// `G·Q·Gᵀ`: the sparse [`gqgt_diag`] when `q_diag` (from [`diagonal_of`]) is known, else dense.
+#[inline]
+pub fn gqgt<const N: usize, const W: usize>(
+    g: &SMatrix<f64, N, W>,
+    q: &SMatrix<f64, W, W>,
+    q_diag: Option<&[f64; W]>,
+) -> SMatrix<f64, N, N> {
+    match q_diag {
+        Some(d) => gqgt_diag(g, d),
+        None => g * q * g.transpose(),
+    }
+}
+
 /// `G·diag(q)·Gᵀ`, skipping the zeros of G (noise inputs are sparse: one or two states per
 /// channel). Symmetric by construction.
 #[inline]

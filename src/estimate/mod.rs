@@ -221,9 +221,7 @@ impl<const W: usize, const M: usize> FixedNoise<W, M> {
                 return Err(EstimateError::NotPsd { what: "configured R" });
             }
         }
-        let is_diag = (0..W).all(|i| (0..W).all(|j| i == j || q[(i, j)] == 0.0));
-        let q_diag = is_diag.then(|| std::array::from_fn(|i| q[(i, i)]));
-        Ok(FixedNoise { q, q_diag, r_override, schedule: Vec::new() })
+        Ok(FixedNoise { q, q_diag: kalman::diagonal_of(&q), r_override, schedule: Vec::new() })
     }
 
     /// Q known to change over time (e.g. a planned manoeuvre, or an oracle that knows the truth).
@@ -245,7 +243,7 @@ impl<const W: usize, const M: usize> FixedNoise<W, M> {
         let f = if self.schedule.is_empty() { 1.0 } else { self.factor(t_s) };
         match &self.q_diag {
             Some(d) => gqgt_diag(g, &d.map(|v| v * f)),
-            None => g * (self.q * f) * g.transpose(),
+            None => kalman::gqgt(g, &(self.q * f), None),
         }
     }
 }

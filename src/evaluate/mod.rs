@@ -312,9 +312,13 @@ where
     let specs = resolve(cfg);
     let prior = Prior { t_s: 0.0, x: SVector::<f64, N>::zeros(), p: p0 };
     // build once to report configuration errors before spending time
+    // build once: configuration errors surface before any run, and each estimator's noise
+    // knowledge is taken from here
+    let mut knowledge = Vec::with_capacity(specs.len());
     for r in &specs {
-        build::<Mdl, N, W, M>(r, &model, cfg, &prior, &q_true, &h, &schedule)
+        let e = build::<Mdl, N, W, M>(r, &model, cfg, &prior, &q_true, &h, &schedule)
             .map_err(|source| EvalError::Build { name: r.name.clone(), source })?;
+        knowledge.push(e.knowledge());
     }
     let gravity = cfg.model.gravity_mps2.unwrap_or(crate::model::GRAVITY_MPS2);
     let steps = cfg.steps;
@@ -521,9 +525,7 @@ where
             (total > 0).then(|| b[1] as f64 / total as f64)
         });
         let latched_fraction = prior_branch_fraction.map(|_| latched[e] as f64 / updates[e].max(1) as f64);
-        let kn = build::<Mdl, N, W, M>(r, &model, cfg, &prior, &q_true, &h, &schedule)
-            .map(|b| b.knowledge())
-            .map_err(|source| EvalError::Build { name: r.name.clone(), source })?;
+        let kn = knowledge[e];
         results.push(EstimatorResult {
             name: r.name.clone(),
             kind: r.kind.to_string(),
