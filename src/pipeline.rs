@@ -13,7 +13,8 @@
 //!   observable from Doppler (§4.7).
 //! The mode (GNSS, DISS, both, INS only) follows which aids are fresh; without aids the estimate
 //! is propagated (predict-only) once per `predict_period_s`. Every INS sample yields a corrected
-//! navigation output (INS minus the estimated errors).
+//! navigation output (INS minus the estimated errors) as soon as it arrives — not after the
+//! lateness window — so the node's latency is one step, not `lateness_s`.
 
 use crate::estimate::{
     BankConfig, Estimate, EstimateError, Estimator, FixedNoise, Jazwinski, Measurement, MovingBank, OverloadWindow, OverloadWindowConfig,
@@ -179,6 +180,10 @@ pub struct CorrectedNav {
     pub yaw_rad: f64,
     /// 1σ of the corrected east/north velocity, m/s.
     pub vel_std_mps: [f64; 2],
+    /// 1σ of the corrected east/north position, m.
+    pub pos_std_m: [f64; 2],
+    /// 1σ of the corrected roll, pitch, yaw, rad.
+    pub att_std_rad: [f64; 3],
 }
 
 /// The error estimate after an update.
@@ -262,11 +267,45 @@ fn finite(v: &[f64]) -> bool {
     v.iter().all(|x| x.is_finite())
 }
 
+fn model_of(cfg: &PipelineConfig) -> Result<(PlatformParams, Platform10), PipelineError> {
+    let params = PlatformParams { drift_markov_per_s: cfg.drift_markov_per_s, ..Default::default() };
+    let model = Platform10::new(params).map_err(|e| PipelineError::Config { key: "model".into(), why: e.to_string() })?;
+    Ok((params, model))
+}
+
+/// The estimator `cfg` names, started from `prior` (a fresh start or the running estimate).
+fn build_estimator(cfg: &PipelineConfig, model: Platform10, prior: Prior<N>) -> Result<Box<dyn Estimate<N, 2>>, PipelineError> {
+    let a2 = cfg.accel_noise_std_mps2.powi(2);
+    let d2 = cfg.drift_std_rps.powi(2);
+    let q = SMatrix::<f64, 5, 5>::from_diagonal(&nalgebra::Vector5::new(a2, a2, d2, d2, d2));
+    let window = || -> Result<WindowSource, PipelineError> {
+        Ok(match &cfg.overload_window {
+            Some(o) => WindowSource::Overload(OverloadWindow::new(*o).map_err(EstimateError::from)?),
+            None => WindowSource::Fixed(cfg.window),
+        })
+    };
+    Ok(match cfg.estimator {
+        EstimatorKind::Kalman => {
+            Box::new(Estimator::new("kalman", model, cfg.discretisation, FixedNoise::<5, 2>::new(q, None)?, WindowSource::Fixed(1), prior)?)
+        }
+        EstimatorKind::Jazwinski => {
+            Box::new(Estimator::new("jazwinski", model, cfg.discretisation, Jazwinski::<5>::new(q, cfg.window.max(50)), window()?, prior)?)
+        }
+        EstimatorKind::Bank => {
+            let mut h = SMatrix::<f64, 2, N>::zeros();
+            h[(0, DVX)] = 1.0;
+            h[(1, DVY)] = 1.0;
+            let bank = BankConfig { points: 3, learn_r: false, ..Default::default() };
+            let mem = cfg.overload_window.as_ref().map(|_| window()).transpose()?;
+            Box::new(MovingBank::<Platform10, N, 5, 2>::new("bank", model, cfg.discretisation, bank, mem, prior, &h, 0.2)?)
+        }
+    })
+}
+
 impl Pipeline {
     pub fn new(cfg: PipelineConfig, t0_s: f64) -> Result<Self, PipelineError> {
         cfg.validate()?;
-        let params = PlatformParams { drift_markov_per_s: cfg.drift_markov_per_s, ..Default::default() };
-        let model = Platform10::new(params).map_err(|e| PipelineError::Config { key: "model".into(), why: e.to_string() })?;
+        let (params, model) = model_of(&cfg)?;
         let state_names = model.state_names();
         let sd = [
             cfg.initial_velocity_std_mps,
@@ -281,41 +320,7 @@ impl Pipeline {
             cfg.initial_position_std_rad,
         ];
         let prior = Prior { t_s: t0_s, x: SVector::zeros(), p: SMatrix::from_diagonal(&SVector::<f64, N>::from_fn(|i, _| sd[i] * sd[i])) };
-        let a2 = cfg.accel_noise_std_mps2.powi(2);
-        let d2 = cfg.drift_std_rps.powi(2);
-        let q = SMatrix::<f64, 5, 5>::from_diagonal(&nalgebra::Vector5::new(a2, a2, d2, d2, d2));
-        let window = || -> Result<WindowSource, PipelineError> {
-            Ok(match &cfg.overload_window {
-                Some(o) => WindowSource::Overload(OverloadWindow::new(*o).map_err(EstimateError::from)?),
-                None => WindowSource::Fixed(cfg.window),
-            })
-        };
-        let est: Box<dyn Estimate<N, 2>> = match cfg.estimator {
-            EstimatorKind::Kalman => Box::new(Estimator::new(
-                "kalman",
-                model,
-                cfg.discretisation,
-                FixedNoise::<5, 2>::new(q, None)?,
-                WindowSource::Fixed(1),
-                prior,
-            )?),
-            EstimatorKind::Jazwinski => Box::new(Estimator::new(
-                "jazwinski",
-                model,
-                cfg.discretisation,
-                Jazwinski::<5>::new(q, cfg.window.max(50)),
-                window()?,
-                prior,
-            )?),
-            EstimatorKind::Bank => {
-                let mut h = SMatrix::<f64, 2, N>::zeros();
-                h[(0, DVX)] = 1.0;
-                h[(1, DVY)] = 1.0;
-                let bank = BankConfig { points: 3, learn_r: false, ..Default::default() };
-                let mem = cfg.overload_window.as_ref().map(|_| window()).transpose()?;
-                Box::new(MovingBank::<Platform10, N, 5, 2>::new("bank", model, cfg.discretisation, bank, mem, prior, &h, 0.2)?)
-            }
-        };
+        let est = build_estimator(&cfg, model, prior)?;
         let r_earth = params.earth_radius_m;
         Ok(Pipeline {
             cfg,
@@ -333,6 +338,27 @@ impl Pipeline {
             r_earth,
             state_names,
         })
+    }
+
+    /// Switch estimator or settings while running: the new estimator starts from the running
+    /// estimate (state, covariance, time), so a switch costs no re-convergence. On any error the
+    /// pipeline is left exactly as it was.
+    pub fn reconfigure(&mut self, cfg: PipelineConfig) -> Result<(), PipelineError> {
+        cfg.validate()?;
+        let (_, model) = model_of(&cfg)?;
+        let prior = Prior { t_s: self.est.time_s(), x: *self.est.state(), p: *self.est.covariance() };
+        self.est = build_estimator(&cfg, model, prior)?;
+        self.cfg = cfg;
+        Ok(())
+    }
+
+    pub fn config(&self) -> &PipelineConfig {
+        &self.cfg
+    }
+
+    /// Current aiding mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
     }
 
     pub fn counters(&self) -> Counters {
@@ -369,6 +395,10 @@ impl Pipeline {
             return Vec::new();
         }
         self.seq += 1;
+        let arrived_ins = match &input {
+            Input::Ins(i) => Some(*i),
+            _ => None,
+        };
         let rank = match &input {
             Input::Ins(_) => 0,
             Input::GnssVelocity(_) => 1,
@@ -384,6 +414,12 @@ impl Pipeline {
             let q = self.heap.pop().expect("peeked");
             self.released = q.stamp;
             self.process(q.input, &mut out);
+        }
+        // Corrected navigation goes out on arrival, with the estimate as it stands: waiting for the
+        // lateness window would delay it by `lateness_s`, while the errors move on the Schuler
+        // time scale (84 min) — the estimate a fraction of a second old is as good.
+        if let Some(ins) = arrived_ins {
+            out.push(Output::Corrected(self.correct(&ins)));
         }
         out
     }
@@ -434,7 +470,6 @@ impl Pipeline {
                 self.counters.refused_steps += 1;
             }
         }
-        out.push(Output::Corrected(self.correct(&ins)));
         self.prev_ins = Some(ins);
     }
 
@@ -520,6 +555,7 @@ impl Pipeline {
         let x = self.est.state();
         let p = self.est.covariance();
         let (cy, sy) = (ins.yaw_rad.cos(), ins.yaw_rad.sin());
+        let sd = |i: usize| p[(i, i)].max(0.0).sqrt();
         CorrectedNav {
             t_s: ins.t_s,
             mode: self.mode,
@@ -530,7 +566,14 @@ impl Pipeline {
             roll_rad: ins.roll_rad - (x[ALPHA] * cy + x[BETA] * sy),
             pitch_rad: ins.pitch_rad - (-x[ALPHA] * sy + x[BETA] * cy),
             yaw_rad: ins.yaw_rad - x[PSI],
-            vel_std_mps: [p[(DVX, DVX)].max(0.0).sqrt(), p[(DVY, DVY)].max(0.0).sqrt()],
+            vel_std_mps: [sd(DVX), sd(DVY)],
+            pos_std_m: [sd(DLON) * self.r_earth * ins.lat_rad.cos(), sd(DLAT) * self.r_earth],
+            // roll/pitch errors are the tilts rotated into the body axes (heading only)
+            att_std_rad: [
+                (p[(ALPHA, ALPHA)] * cy * cy + 2.0 * p[(ALPHA, BETA)] * cy * sy + p[(BETA, BETA)] * sy * sy).max(0.0).sqrt(),
+                (p[(ALPHA, ALPHA)] * sy * sy - 2.0 * p[(ALPHA, BETA)] * cy * sy + p[(BETA, BETA)] * cy * cy).max(0.0).sqrt(),
+                sd(PSI),
+            ],
         }
     }
 }

@@ -10,5 +10,6 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/DopplerVelocity.msg"
   "msg/CorrectedNavigation.msg"
   "msg/ErrorEstimate.msg"
+  "msg/SimTruth.msg"
   DEPENDENCIES std_msgs geometry_msgs)
 ament_package()

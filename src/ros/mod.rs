@@ -1,4 +1,50 @@
-//! Everything that touches ROS 2 (feature `ros`): message structs (one per `.msg` in `msg/`, in
-//! field order, serde-shaped for ros2-client's CDR) — the nodes come with issue 4.
+//! Everything that touches ROS 2 (feature `ros`): message structs (one per `.msg` in `msg/` plus
+//! the standard ones used, in field order, serde-shaped for ros2-client's CDR), the `ros2 run`
+//! command line and parameter files, the loopback-pinned DDS context, and the two nodes.
+//!
+//! Layout: `msg` (wire structs) · `args` (`--ros-args`, parameter files, remaps; pure) ·
+//! `settings` (typed, validated parameters) · `convert` (messages ↔ pipeline types; pure) ·
+//! `context` (participant, QoS, logging) · `nav_node` (nav_correction_node) · `sim_node`
+//! (platform_sim) · `main_support` (what both binaries' `main` share).
 
+pub mod args;
+pub mod context;
+pub mod convert;
+pub mod main_support;
 pub mod msg;
+pub mod nav_node;
+pub mod settings;
+pub mod sim_node;
+
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum RosError {
+    #[error(transparent)]
+    Args(#[from] args::ArgsError),
+    #[error("environment variable {var}: {why}")]
+    Env { var: &'static str, why: String },
+    #[error("DDS: {0}")]
+    Dds(String),
+    #[error("name: {0}")]
+    Name(String),
+    #[error("I/O: {0}")]
+    Io(String),
+    #[error(transparent)]
+    Pipeline(#[from] crate::pipeline::PipelineError),
+    #[error("scenario: {0}")]
+    Scenario(String),
+    #[error("simulator: {0}")]
+    Sim(String),
+}
+
+impl RosError {
+    /// Exit code: 2 for what the user can fix in arguments, files or environment, 1 otherwise.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            RosError::Args(_) | RosError::Env { .. } | RosError::Name(_) | RosError::Scenario(_) => 2,
+            RosError::Pipeline(crate::pipeline::PipelineError::Config { .. }) => 2,
+            _ => 1,
+        }
+    }
+}

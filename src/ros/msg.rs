@@ -117,9 +117,220 @@ pub struct ErrorEstimate {
     pub observability: Vec<f64>,
 }
 
+/// Fixed-size array longer than serde's derive supports (covariances of 36); CDR writes it as
+/// its elements with no length, as a tuple.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FixedArray<const L: usize>(pub [f64; L]);
+
+impl<const L: usize> Default for FixedArray<L> {
+    fn default() -> Self {
+        FixedArray([0.0; L])
+    }
+}
+
+impl<const L: usize> Serialize for FixedArray<L> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeTuple;
+        let mut t = s.serialize_tuple(L)?;
+        for v in &self.0 {
+            t.serialize_element(v)?;
+        }
+        t.end()
+    }
+}
+
+impl<'de, const L: usize> Deserialize<'de> for FixedArray<L> {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V<const L: usize>;
+        impl<'de, const L: usize> serde::de::Visitor<'de> for V<L> {
+            type Value = FixedArray<L>;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                write!(f, "{L} float64 values")
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+                let mut out = [0.0; L];
+                for (i, o) in out.iter_mut().enumerate() {
+                    *o = seq.next_element()?.ok_or_else(|| serde::de::Error::invalid_length(i, &self))?;
+                }
+                Ok(FixedArray(out))
+            }
+        }
+        d.deserialize_tuple(L, V::<L>)
+    }
+}
+
+/// std_msgs/String.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StringMsg {
+    pub data: String,
+}
+
+/// rosgraph_msgs/Clock.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Clock {
+    pub clock: Time,
+}
+
+/// geometry_msgs/Point.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Point {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+}
+
+/// geometry_msgs/Quaternion.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Quaternion {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+    pub w: f64,
+}
+
+impl Default for Quaternion {
+    fn default() -> Self {
+        Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 }
+    }
+}
+
+impl Quaternion {
+    /// From REP-103 roll, pitch, yaw (intrinsic Z-Y-X: body = Rz(yaw)·Ry(pitch)·Rx(roll)).
+    pub fn from_rpy(roll: f64, pitch: f64, yaw: f64) -> Quaternion {
+        let (sr, cr) = (0.5 * roll).sin_cos();
+        let (sp, cp) = (0.5 * pitch).sin_cos();
+        let (sy, cy) = (0.5 * yaw).sin_cos();
+        Quaternion {
+            w: cr * cp * cy + sr * sp * sy,
+            x: sr * cp * cy - cr * sp * sy,
+            y: cr * sp * cy + sr * cp * sy,
+            z: cr * cp * sy - sr * sp * cy,
+        }
+    }
+}
+
+/// geometry_msgs/Pose.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Pose {
+    pub position: Point,
+    pub orientation: Quaternion,
+}
+
+/// geometry_msgs/PoseWithCovariance.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PoseWithCovariance {
+    pub pose: Pose,
+    pub covariance: FixedArray<36>,
+}
+
+/// geometry_msgs/Twist.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Twist {
+    pub linear: Vector3,
+    pub angular: Vector3,
+}
+
+/// geometry_msgs/TwistWithCovariance.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TwistWithCovariance {
+    pub twist: Twist,
+    pub covariance: FixedArray<36>,
+}
+
+/// geometry_msgs/TwistWithCovarianceStamped.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TwistWithCovarianceStamped {
+    pub header: Header,
+    pub twist: TwistWithCovariance,
+}
+
+/// nav_msgs/Odometry.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Odometry {
+    pub header: Header,
+    pub child_frame_id: String,
+    pub pose: PoseWithCovariance,
+    pub twist: TwistWithCovariance,
+}
+
+/// sensor_msgs/NavSatStatus.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct NavSatStatus {
+    pub status: i8,
+    pub service: u16,
+}
+
+/// sensor_msgs/NavSatFix.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct NavSatFix {
+    pub header: Header,
+    pub status: NavSatStatus,
+    /// Degrees (the message's unit), unlike our radians.
+    pub latitude: f64,
+    pub longitude: f64,
+    pub altitude: f64,
+    pub position_covariance: [f64; 9],
+    pub position_covariance_type: u8,
+}
+
+/// diagnostic_msgs/KeyValue.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct KeyValue {
+    pub key: String,
+    pub value: String,
+}
+
+/// diagnostic_msgs/DiagnosticStatus (`level`: OK 0, WARN 1, ERROR 2, STALE 3).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct DiagnosticStatus {
+    pub level: u8,
+    pub name: String,
+    pub message: String,
+    pub hardware_id: String,
+    pub values: Vec<KeyValue>,
+}
+
+impl DiagnosticStatus {
+    pub const OK: u8 = 0;
+    pub const WARN: u8 = 1;
+    pub const ERROR: u8 = 2;
+    pub const STALE: u8 = 3;
+}
+
+/// diagnostic_msgs/DiagnosticArray.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct DiagnosticArray {
+    pub header: Header,
+    pub status: Vec<DiagnosticStatus>,
+}
+
+/// nav_correction_msgs/SimTruth.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SimTruth {
+    pub header: Header,
+    pub latitude: f64,
+    pub longitude: f64,
+    pub altitude: f64,
+    pub velocity: Vector3,
+    pub roll: f64,
+    pub pitch: f64,
+    pub yaw: f64,
+    pub load_factor: f64,
+    pub error_names: Vec<String>,
+    pub errors: Vec<f64>,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn quaternion_from_rpy_is_unit_and_matches_pure_yaw() {
+        let q = Quaternion::from_rpy(0.0, 0.0, std::f64::consts::FRAC_PI_2);
+        assert!((q.z - std::f64::consts::FRAC_1_SQRT_2).abs() < 1e-15 && (q.w - std::f64::consts::FRAC_1_SQRT_2).abs() < 1e-15);
+        let q = Quaternion::from_rpy(0.3, -0.2, 2.0);
+        assert!(((q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w) - 1.0).abs() < 1e-15);
+    }
 
     #[test]
     fn time_round_trips_and_refuses_what_does_not_fit() {

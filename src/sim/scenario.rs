@@ -53,7 +53,25 @@ fn d_rate() -> f64 {
     100.0
 }
 
+/// The scenarios of `config/scenarios/`, built in so a node can play them by name.
+pub const BUILTIN: &[(&str, &str)] = &[
+    ("cruise", include_str!("../../config/scenarios/cruise.yaml")),
+    ("manoeuvres", include_str!("../../config/scenarios/manoeuvres.yaml")),
+    ("gnss_outage", include_str!("../../config/scenarios/gnss_outage.yaml")),
+    ("doppler_only", include_str!("../../config/scenarios/doppler_only.yaml")),
+    ("autonomous", include_str!("../../config/scenarios/autonomous.yaml")),
+    ("vibration", include_str!("../../config/scenarios/vibration.yaml")),
+];
+
 impl Scenario {
+    /// A built-in scenario by name, else a scenario file by path.
+    pub fn builtin_or_file(name_or_path: &str) -> Result<Self, ScenarioError> {
+        match BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
+            Some((n, text)) => Self::from_yaml(text, &format!("(built-in {n})")),
+            None => Self::from_file(name_or_path),
+        }
+    }
+
     pub fn from_yaml(text: &str, path: &str) -> Result<Self, ScenarioError> {
         let s: Scenario =
             crate::yaml::parse(text).map_err(|e| ScenarioError::Parse { path: path.to_string(), key: e.key, message: e.message })?;

@@ -1,0 +1,262 @@
+//! Messages ↔ pipeline types. Pure functions, so the wire layer is tested without DDS.
+
+use super::msg::*;
+use crate::pipeline::{CorrectedNav, ErrorEstimate as PipeEstimate, Mode};
+use crate::sim::log::InsSample;
+use crate::sim::sensors::{DissSample, GnssVelocitySample};
+
+pub fn mode_name(m: Mode) -> &'static str {
+    match m {
+        Mode::InsOnly => "ins_only",
+        Mode::Gnss => "gnss",
+        Mode::Diss => "diss",
+        Mode::GnssDiss => "gnss_diss",
+    }
+}
+
+pub fn header(t_s: f64, frame_id: &str) -> Header {
+    Header { stamp: Time::from_secs_f64(t_s).unwrap_or_default(), frame_id: frame_id.to_string() }
+}
+
+fn v3(v: &Vector3) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+fn vec3(v: [f64; 3]) -> Vector3 {
+    Vector3 { x: v[0], y: v[1], z: v[2] }
+}
+
+pub fn ins_sample(m: &InsSolution) -> InsSample {
+    InsSample {
+        t_s: m.header.stamp.as_secs_f64(),
+        lat_rad: m.latitude,
+        lon_rad: m.longitude,
+        alt_m: m.altitude,
+        vel_enu_mps: v3(&m.velocity),
+        specific_force_enu_mps2: v3(&m.specific_force),
+        roll_rad: m.roll,
+        pitch_rad: m.pitch,
+        yaw_rad: m.yaw,
+        platform_rate_rps: v3(&m.platform_rate),
+    }
+}
+
+pub fn ins_msg(s: &InsSample, frame_id: &str) -> InsSolution {
+    InsSolution {
+        header: header(s.t_s, frame_id),
+        latitude: s.lat_rad,
+        longitude: s.lon_rad,
+        altitude: s.alt_m,
+        velocity: vec3(s.vel_enu_mps),
+        specific_force: vec3(s.specific_force_enu_mps2),
+        roll: s.roll_rad,
+        pitch: s.pitch_rad,
+        yaw: s.yaw_rad,
+        platform_rate: vec3(s.platform_rate_rps),
+    }
+}
+
+/// GNSS velocity: the linear 3×3 block of the 6×6 twist covariance (REP-103 ENU, row-major).
+pub fn gnss_sample(m: &TwistWithCovarianceStamped) -> GnssVelocitySample {
+    let c = &m.twist.covariance.0;
+    let stamp_s = m.header.stamp.as_secs_f64();
+    GnssVelocitySample {
+        stamp_s,
+        available_s: stamp_s,
+        vel_enu_mps: v3(&m.twist.twist.linear),
+        covariance_m2ps2: [c[0], c[1], c[2], c[6], c[7], c[8], c[12], c[13], c[14]],
+    }
+}
+
+/// Unknown twist covariance entries (angular rates, which GNSS does not give): a large variance
+/// rather than 0, which would claim certainty.
+pub const UNKNOWN_VARIANCE: f64 = 1e6;
+
+pub fn gnss_msg(s: &GnssVelocitySample, frame_id: &str) -> TwistWithCovarianceStamped {
+    let mut cov = [0.0; 36];
+    for r in 0..3 {
+        for c in 0..3 {
+            cov[r * 6 + c] = s.covariance_m2ps2[r * 3 + c];
+        }
+        cov[(r + 3) * 6 + r + 3] = UNKNOWN_VARIANCE;
+    }
+    TwistWithCovarianceStamped {
+        header: header(s.stamp_s, frame_id),
+        twist: TwistWithCovariance { twist: Twist { linear: vec3(s.vel_enu_mps), angular: Vector3::default() }, covariance: FixedArray(cov) },
+    }
+}
+
+/// DISS: variances in the message, standard deviations in the pipeline. A negative variance
+/// becomes NaN, which the pipeline refuses and counts.
+pub fn diss_sample(m: &DopplerVelocity) -> DissSample {
+    let sd = |v: f64| if v >= 0.0 { v.sqrt() } else { f64::NAN };
+    DissSample {
+        stamp_s: m.header.stamp.as_secs_f64(),
+        ground_speed_mps: m.ground_speed,
+        drift_angle_rad: m.drift_angle,
+        speed_std_mps: sd(m.ground_speed_variance),
+        drift_angle_std_rad: sd(m.drift_angle_variance),
+    }
+}
+
+pub fn diss_msg(s: &DissSample, frame_id: &str) -> DopplerVelocity {
+    DopplerVelocity {
+        header: header(s.stamp_s, frame_id),
+        ground_speed: s.ground_speed_mps,
+        drift_angle: s.drift_angle_rad,
+        ground_speed_variance: s.speed_std_mps.powi(2),
+        drift_angle_variance: s.drift_angle_std_rad.powi(2),
+    }
+}
+
+pub fn corrected_msg(c: &CorrectedNav, frame_id: &str) -> CorrectedNavigation {
+    CorrectedNavigation {
+        header: header(c.t_s, frame_id),
+        mode: mode_name(c.mode).to_string(),
+        latitude: c.lat_rad,
+        longitude: c.lon_rad,
+        altitude: c.alt_m,
+        velocity: vec3(c.vel_enu_mps),
+        roll: c.roll_rad,
+        pitch: c.pitch_rad,
+        yaw: c.yaw_rad,
+        velocity_covariance: [c.vel_std_mps[0].powi(2), 0.0, 0.0, c.vel_std_mps[1].powi(2)],
+    }
+}
+
+/// Body-from-ENU rotation for REP-103 roll, pitch, yaw (columns: body axes in ENU).
+fn rotation_enu_from_body(roll: f64, pitch: f64, yaw: f64) -> [[f64; 3]; 3] {
+    let (sr, cr) = roll.sin_cos();
+    let (sp, cp) = pitch.sin_cos();
+    let (sy, cy) = yaw.sin_cos();
+    [
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ]
+}
+
+/// nav_msgs/Odometry (REP-105): pose in `frame_id`, a local ENU frame with its origin at
+/// `origin` (lat, lon, alt; flat-earth about the origin, radius `r_earth_m`); twist in the body
+/// frame `child_frame_id`. Unknown covariance entries get [`UNKNOWN_VARIANCE`].
+pub fn odometry_msg(c: &CorrectedNav, origin: (f64, f64, f64), r_earth_m: f64, frame_id: &str, child_frame_id: &str) -> Odometry {
+    let east = (c.lon_rad - origin.1) * r_earth_m * origin.0.cos();
+    let north = (c.lat_rad - origin.0) * r_earth_m;
+    let up = c.alt_m - origin.2;
+    let mut pcov = [0.0; 36];
+    pcov[0] = c.pos_std_m[0].powi(2);
+    pcov[7] = c.pos_std_m[1].powi(2);
+    pcov[14] = UNKNOWN_VARIANCE;
+    for (i, s) in c.att_std_rad.iter().enumerate() {
+        pcov[(i + 3) * 7] = s.powi(2);
+    }
+    let rot = rotation_enu_from_body(c.roll_rad, c.pitch_rad, c.yaw_rad);
+    let v = c.vel_enu_mps;
+    let body: [f64; 3] = std::array::from_fn(|j| (0..3).map(|i| rot[i][j] * v[i]).sum());
+    // Σ_body = Rᵀ Σ_enu R with Σ_enu = diag(σe², σn², unknown)
+    let s_enu = [c.vel_std_mps[0].powi(2), c.vel_std_mps[1].powi(2), UNKNOWN_VARIANCE];
+    let mut tcov = [0.0; 36];
+    for a in 0..3 {
+        for b in 0..3 {
+            tcov[a * 6 + b] = (0..3).map(|i| rot[i][a] * s_enu[i] * rot[i][b]).sum();
+        }
+        tcov[(a + 3) * 7] = UNKNOWN_VARIANCE;
+    }
+    Odometry {
+        header: header(c.t_s, frame_id),
+        child_frame_id: child_frame_id.to_string(),
+        pose: PoseWithCovariance {
+            pose: Pose { position: Point { x: east, y: north, z: up }, orientation: Quaternion::from_rpy(c.roll_rad, c.pitch_rad, c.yaw_rad) },
+            covariance: FixedArray(pcov),
+        },
+        twist: TwistWithCovariance { twist: Twist { linear: vec3(body), angular: Vector3::default() }, covariance: FixedArray(tcov) },
+    }
+}
+
+pub fn estimate_msg(e: &PipeEstimate, frame_id: &str) -> ErrorEstimate {
+    let r = &e.report;
+    ErrorEstimate {
+        header: header(e.t_s, frame_id),
+        estimator: e.estimator.clone(),
+        mode: mode_name(e.mode).to_string(),
+        source: e.source.to_string(),
+        state_names: e.state_names.iter().map(|s| s.to_string()).collect(),
+        values: e.values.to_vec(),
+        std_devs: e.std.to_vec(),
+        innovations: r.innovation.iter().copied().collect(),
+        innovation_std_devs: (0..2).map(|i| r.innovation_cov[(i, i)].max(0.0).sqrt()).collect(),
+        nis: r.nis,
+        accepted: r.accepted,
+        gated: r.gated,
+        q_hat: r.q_hat.unwrap_or(f64::NAN),
+        window: r.window.unwrap_or(0) as u32,
+        overload: r.overload.unwrap_or(f64::NAN),
+        observability: Vec::new(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ins_round_trips_through_its_message() {
+        let s = InsSample {
+            t_s: 12.25,
+            lat_rad: 0.9,
+            lon_rad: 0.5,
+            alt_m: 1000.0,
+            vel_enu_mps: [100.0, 50.0, -1.0],
+            specific_force_enu_mps2: [0.1, 0.2, 9.8],
+            roll_rad: 0.1,
+            pitch_rad: 0.02,
+            yaw_rad: 1.0,
+            platform_rate_rps: [1e-5, 2e-5, 3e-5],
+        };
+        assert_eq!(ins_sample(&ins_msg(&s, "map")), s);
+    }
+
+    #[test]
+    fn gnss_covariance_block_round_trips() {
+        let s = GnssVelocitySample {
+            stamp_s: 3.5,
+            available_s: 3.5,
+            vel_enu_mps: [1.0, 2.0, 3.0],
+            covariance_m2ps2: [0.01, 0.001, 0.0, 0.001, 0.02, 0.0, 0.0, 0.0, 0.04],
+        };
+        let m = gnss_msg(&s, "map");
+        assert_eq!(m.twist.covariance.0[21], UNKNOWN_VARIANCE);
+        assert_eq!(gnss_sample(&m), s);
+    }
+
+    #[test]
+    fn odometry_twist_is_in_the_body_frame() {
+        // heading north (yaw = 90°), flying north at 100 m/s: body x forward = 100
+        let c = CorrectedNav {
+            t_s: 1.0,
+            mode: Mode::Gnss,
+            lat_rad: 0.5,
+            lon_rad: 0.1,
+            alt_m: 500.0,
+            vel_enu_mps: [0.0, 100.0, 0.0],
+            roll_rad: 0.0,
+            pitch_rad: 0.0,
+            yaw_rad: std::f64::consts::FRAC_PI_2,
+            vel_std_mps: [0.1, 0.2],
+            pos_std_m: [3.0, 4.0],
+            att_std_rad: [1e-4, 1e-4, 1e-3],
+        };
+        let o = odometry_msg(&c, (0.5, 0.1, 400.0), 6.371e6, "map", "base_link");
+        assert!((o.twist.twist.linear.x - 100.0).abs() < 1e-9 && o.twist.twist.linear.y.abs() < 1e-9);
+        // the north variance lands on body x
+        assert!((o.twist.covariance.0[0] - 0.04).abs() < 1e-12 && (o.twist.covariance.0[7] - 0.01).abs() < 1e-12);
+        assert_eq!(o.pose.pose.position.z, 100.0);
+        assert_eq!(o.pose.covariance.0[0], 9.0);
+    }
+
+    #[test]
+    fn negative_diss_variance_becomes_nan_for_the_pipeline_to_refuse() {
+        let m = DopplerVelocity { ground_speed_variance: -1.0, ..Default::default() };
+        assert!(diss_sample(&m).speed_std_mps.is_nan());
+    }
+}

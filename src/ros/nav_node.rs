@@ -1,0 +1,445 @@
+//! `nav_correction_node`: sensor topics in, the shared [`Pipeline`] in the middle, corrected
+//! navigation, error estimates and diagnostics out. One task handles every message in arrival
+//! order (the pipeline re-orders by stamp), so the node is as deterministic as its input.
+//!
+//! Runtime reconfiguration: `~/parameter_request` (std_msgs/String holding a YAML mapping of
+//! `filter.*` parameters, e.g. `{filter.estimator: jazwinski, filter.window: 20}`) switches the
+//! estimator and its window while running; the outcome goes to `~/parameter_result`
+//! (std_msgs/String, `ok: …` or `error: …`) and the next ErrorEstimate carries the new estimator.
+//! ros2-client's own parameter services use its "Enhanced" service mapping, which rmw_cyclonedds
+//! clients are not known to call, so they stay off (DESIGN.md).
+
+use super::args::{resolve, RosArgs};
+use super::context::{make_context, qos};
+use super::convert::*;
+use super::msg::*;
+use super::settings::NodeSettings;
+use super::RosError;
+use crate::pipeline::{Counters, Output, Pipeline};
+use futures::{FutureExt, StreamExt};
+use ros2_client::dds::{Node, Publisher, RosoutRaw};
+use ros2_client::{log::LogLevel, MessageTypeName, Name, NodeName, NodeOptions};
+use serde_yaml_ng::Value;
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+/// Per-input-topic bookkeeping for /diagnostics.
+#[derive(Clone, Debug, Default)]
+struct InputStats {
+    topic: String,
+    received: u64,
+    malformed: u64,
+    rejected: u64,
+    late: u64,
+    /// Node clock at the last message, s.
+    last_rx_s: Option<f64>,
+    /// Messages since the last diagnostics report (for a rate).
+    since_report: u64,
+}
+
+struct Publishers {
+    corrected: Publisher<CorrectedNavigation>,
+    odometry: Publisher<Odometry>,
+    estimate: Publisher<ErrorEstimate>,
+    diagnostics: Publisher<DiagnosticArray>,
+    param_result: Publisher<StringMsg>,
+}
+
+/// Inputs in the order of `InputStats` in [`NavNode::inputs`].
+const INS: usize = 0;
+const GNSS: usize = 1;
+const DISS: usize = 2;
+const PRECESSION: usize = 3;
+const FIX: usize = 4;
+
+pub struct NavNode {
+    node: Node,
+    name: String,
+    fqn: String,
+    settings: NodeSettings,
+    params: BTreeMap<String, Value>,
+    pipeline: Pipeline,
+    pubs: Publishers,
+    inputs: Vec<InputStats>,
+    sim_time_s: Option<f64>,
+    origin: Option<(f64, f64, f64)>,
+    r_earth_m: f64,
+    publish_failures: u64,
+    last_estimate: Option<(f64, f64, bool)>,
+    last_report: Instant,
+}
+
+fn system_now_s() -> f64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0)
+}
+
+impl NavNode {
+    fn now_s(&self) -> f64 {
+        if self.settings.use_sim_time {
+            self.sim_time_s.unwrap_or(0.0)
+        } else {
+            system_now_s()
+        }
+    }
+
+    fn say(&self, level: LogLevel, msg: &str) {
+        match level {
+            LogLevel::Debug => log::debug!(target: "nav_correction", "{msg}"),
+            LogLevel::Info => log::info!(target: "nav_correction", "{msg}"),
+            LogLevel::Warn => log::warn!(target: "nav_correction", "{msg}"),
+            _ => log::error!(target: "nav_correction", "{msg}"),
+        }
+        let stamp = ros2_client::builtin_interfaces::Time::from_nanos((self.now_s() * 1e9) as i64);
+        self.node.rosout_raw(stamp, level, &self.name, msg, file!(), "nav_node", line!());
+    }
+
+    fn publish<M: serde::Serialize>(failures: &mut u64, p: &Publisher<M>, m: M) {
+        if p.publish(m).is_err() {
+            *failures += 1;
+        }
+    }
+
+    /// One input through the pipeline; per-topic counters from the pipeline's deltas.
+    fn feed(&mut self, which: usize, input: crate::pipeline::Input) {
+        let before: Counters = self.pipeline.counters();
+        let now = self.now_s();
+        let st = &mut self.inputs[which];
+        st.received += 1;
+        st.since_report += 1;
+        st.last_rx_s = Some(now);
+        let outs = self.pipeline.push(input);
+        let after = self.pipeline.counters();
+        let st = &mut self.inputs[which];
+        st.rejected += after.rejected_input - before.rejected_input;
+        st.late += after.late - before.late;
+        let mut warn = None;
+        if after.rejected_input > before.rejected_input && st.rejected.is_power_of_two() {
+            warn = Some(format!("{}: rejected a message with non-finite or invalid values ({} so far)", st.topic, st.rejected));
+        }
+        if after.late > before.late && st.late.is_power_of_two() {
+            warn = Some(format!("{}: dropped a message older than the lateness window ({} so far)", st.topic, st.late));
+        }
+        if let Some(w) = warn {
+            self.say(LogLevel::Warn, &w);
+        }
+        self.emit(outs);
+    }
+
+    fn emit(&mut self, outs: Vec<Output>) {
+        let s = &self.settings;
+        for o in outs {
+            match o {
+                Output::Corrected(c) => {
+                    let origin = *self.origin.get_or_insert((c.lat_rad, c.lon_rad, c.alt_m));
+                    Self::publish(&mut self.publish_failures, &self.pubs.corrected, corrected_msg(&c, &s.frame_id));
+                    let odo = odometry_msg(&c, origin, self.r_earth_m, &s.frame_id, &s.child_frame_id);
+                    Self::publish(&mut self.publish_failures, &self.pubs.odometry, odo);
+                }
+                Output::Estimate(e) => {
+                    self.last_estimate = Some((e.t_s, e.report.nis, e.report.gated));
+                    Self::publish(&mut self.publish_failures, &self.pubs.estimate, estimate_msg(&e, &s.frame_id));
+                }
+                Output::Mode { t_s, mode } => {
+                    let msg = format!("mode → {} at t = {t_s:.3} s", mode_name(mode));
+                    self.say(LogLevel::Info, &msg);
+                }
+            }
+        }
+    }
+
+    fn malformed(&mut self, which: usize, e: &dyn std::fmt::Display) {
+        let st = &mut self.inputs[which];
+        st.received += 1;
+        st.malformed += 1;
+        if st.malformed.is_power_of_two() {
+            let msg = format!("{}: could not decode a message ({} so far): {e}", st.topic, st.malformed);
+            let _ = st;
+            self.say(LogLevel::Warn, &msg);
+        }
+    }
+
+    fn counted_only(&mut self, which: usize, stamp: &Time) {
+        let now = self.now_s();
+        let st = &mut self.inputs[which];
+        st.received += 1;
+        st.since_report += 1;
+        st.last_rx_s = Some(now);
+        let t = stamp.as_secs_f64();
+        if !t.is_finite() {
+            st.rejected += 1;
+        }
+    }
+
+    /// Apply a runtime parameter request; only `filter.*` can change while running.
+    fn on_parameter_request(&mut self, text: &str) {
+        let result = (|| -> Result<String, String> {
+            let v: Value = serde_yaml_ng::from_str(text).map_err(|e| format!("not YAML: {e}"))?;
+            let mut req = BTreeMap::new();
+            let Value::Mapping(m) = v else { return Err("expected a mapping of parameter names to values".into()) };
+            fn flat(prefix: &str, v: &Value, out: &mut BTreeMap<String, Value>) {
+                match v {
+                    Value::Mapping(m) => {
+                        for (k, v) in m {
+                            let k = k.as_str().unwrap_or("?");
+                            flat(&if prefix.is_empty() { k.to_string() } else { format!("{prefix}.{k}") }, v, out);
+                        }
+                    }
+                    _ => {
+                        out.insert(prefix.to_string(), v.clone());
+                    }
+                }
+            }
+            flat("", &Value::Mapping(m), &mut req);
+            if req.is_empty() {
+                return Err("empty request".into());
+            }
+            if let Some(k) = req.keys().find(|k| !k.starts_with("filter.")) {
+                return Err(format!("`{k}` cannot change while running (only filter.*); restart the node with it"));
+            }
+            let mut params = self.params.clone();
+            params.extend(req.clone());
+            let s = NodeSettings::from_params(&params).map_err(|e| e.to_string())?;
+            self.pipeline.reconfigure(s.filter.clone()).map_err(|e| e.to_string())?;
+            self.settings = s;
+            self.params = params;
+            Ok(req.iter().map(|(k, v)| format!("{k}={}", serde_yaml_ng::to_string(v).unwrap_or_default().trim())).collect::<Vec<_>>().join(", "))
+        })();
+        let msg = match result {
+            Ok(applied) => {
+                let m = format!("ok: {applied} (estimator now {})", self.pipeline.estimator_name());
+                self.say(LogLevel::Info, &format!("parameter request: {m}"));
+                m
+            }
+            Err(e) => {
+                let m = format!("error: {e}");
+                self.say(LogLevel::Warn, &format!("parameter request refused: {e}"));
+                m
+            }
+        };
+        Self::publish(&mut self.publish_failures, &self.pubs.param_result, StringMsg { data: msg });
+    }
+
+    fn diagnostics(&mut self) -> DiagnosticArray {
+        let now = self.now_s();
+        let dt = self.last_report.elapsed().as_secs_f64().max(1e-3);
+        self.last_report = Instant::now();
+        let timeout = self.settings.sensor_timeout_s;
+        let kv = |k: &str, v: String| KeyValue { key: k.to_string(), value: v };
+        let mut status = Vec::new();
+        for (i, st) in self.inputs.iter_mut().enumerate() {
+            if i == FIX && !self.settings.use_gnss_fix {
+                continue;
+            }
+            let age = st.last_rx_s.map(|t| now - t);
+            let (level, message) = match age {
+                None => (DiagnosticStatus::STALE, "no message yet".to_string()),
+                Some(a) if a > timeout => {
+                    (if i == INS { DiagnosticStatus::ERROR } else { DiagnosticStatus::WARN }, format!("stale: no message for {a:.1} s"))
+                }
+                Some(a) => (DiagnosticStatus::OK, format!("fresh ({a:.2} s)")),
+            };
+            let bad = st.malformed + st.rejected + st.late;
+            let (level, message) = if level == DiagnosticStatus::OK && bad > 0 {
+                (DiagnosticStatus::OK, format!("{message}; {} refused so far", bad))
+            } else {
+                (level, message)
+            };
+            status.push(DiagnosticStatus {
+                level,
+                name: format!("{}: input {}", self.name, st.topic),
+                message,
+                hardware_id: st.topic.clone(),
+                values: vec![
+                    kv("received", st.received.to_string()),
+                    kv("malformed", st.malformed.to_string()),
+                    kv("rejected", st.rejected.to_string()),
+                    kv("late", st.late.to_string()),
+                    kv("age_s", age.map(|a| format!("{a:.3}")).unwrap_or_else(|| "inf".into())),
+                    kv("rate_hz", format!("{:.1}", st.since_report as f64 / dt)),
+                ],
+            });
+            st.since_report = 0;
+        }
+        let c = self.pipeline.counters();
+        let (level, message) = if c.refused_steps > 0 {
+            (DiagnosticStatus::WARN, format!("{} refused estimator steps (state kept)", c.refused_steps))
+        } else {
+            (DiagnosticStatus::OK, "healthy".to_string())
+        };
+        let f = &self.settings.filter;
+        status.push(DiagnosticStatus {
+            level,
+            name: format!("{}: filter", self.name),
+            message,
+            hardware_id: self.fqn.clone(),
+            values: vec![
+                kv("estimator", self.pipeline.estimator_name().to_string()),
+                kv("mode", mode_name(self.pipeline.mode()).to_string()),
+                kv("window", f.window.to_string()),
+                kv("inputs_accepted", c.accepted.to_string()),
+                kv("late", c.late.to_string()),
+                kv("rejected_input", c.rejected_input.to_string()),
+                kv("refused_steps", c.refused_steps.to_string()),
+                kv("gated", c.gated.to_string()),
+                kv("last_nis", self.last_estimate.map(|e| format!("{:.3}", e.1)).unwrap_or_else(|| "none".into())),
+                kv("publish_failures", self.publish_failures.to_string()),
+            ],
+        });
+        DiagnosticArray { header: header(now, ""), status }
+    }
+}
+
+/// Run the node until SIGINT/SIGTERM.
+pub async fn run(args: RosArgs, name: String, namespace: String, settings: NodeSettings, params: BTreeMap<String, Value>) -> Result<(), RosError> {
+    let (ctx, domain, range) = make_context()?;
+    let fqn = super::args::fqn(&namespace, &name);
+    let mut node = ctx
+        .new_node(
+            NodeName::new(&namespace, &name).map_err(|e| RosError::Name(format!("{namespace}/{name}: {e}")))?,
+            NodeOptions::new().enable_rosout(args.rosout),
+        )
+        .map_err(|e| RosError::Dds(format!("node: {e}")))?;
+    let q = qos(settings.qos_depth);
+    let topic_name = |default: &str| args.remap(&name, &fqn, &resolve(&fqn, default));
+    let topic = |default: &str, pkg: &str, ty: &str| -> Result<(String, ros2_client::dds::rustdds::Topic), RosError> {
+        let n = topic_name(default);
+        let parsed = Name::parse(&n).map_err(|e| RosError::Name(format!("topic {n}: {e}")))?;
+        let t = node.create_topic(&parsed, MessageTypeName::new(pkg, ty), &q).map_err(|e| RosError::Dds(format!("topic {n}: {e}")))?;
+        Ok((n, t))
+    };
+    let (ins_n, ins_t) = topic("/ins/solution", "nav_correction_msgs", "InsSolution")?;
+    let (gnss_n, gnss_t) = topic("/gnss/velocity", "geometry_msgs", "TwistWithCovarianceStamped")?;
+    let (diss_n, diss_t) = topic("/doppler/velocity", "nav_correction_msgs", "DopplerVelocity")?;
+    let (prec_n, prec_t) = topic("/gyro/precession_angles", "nav_correction_msgs", "PrecessionAngles")?;
+    let (fix_n, fix_t) = topic("/gnss/fix", "sensor_msgs", "NavSatFix")?;
+    let (_, clock_t) = topic("/clock", "rosgraph_msgs", "Clock")?;
+    let (_, preq_t) = topic("~/parameter_request", "std_msgs", "String")?;
+    let (cor_n, cor_t) = topic("/nav/corrected", "nav_correction_msgs", "CorrectedNavigation")?;
+    let (odo_n, odo_t) = topic("/nav/odometry", "nav_msgs", "Odometry")?;
+    let (est_n, est_t) = topic("/nav/error_estimate", "nav_correction_msgs", "ErrorEstimate")?;
+    let (_, diag_t) = topic("/diagnostics", "diagnostic_msgs", "DiagnosticArray")?;
+    let (_, pres_t) = topic("~/parameter_result", "std_msgs", "String")?;
+
+    let dds = |what: &str, e: ros2_client::CreateError| RosError::Dds(format!("{what}: {e}"));
+    let qo = Some(q.clone());
+    let ins_sub = node.create_subscription::<InsSolution>(&ins_t, qo.clone()).map_err(|e| dds("subscription", e))?;
+    let gnss_sub = node.create_subscription::<TwistWithCovarianceStamped>(&gnss_t, qo.clone()).map_err(|e| dds("subscription", e))?;
+    let diss_sub = node.create_subscription::<DopplerVelocity>(&diss_t, qo.clone()).map_err(|e| dds("subscription", e))?;
+    let prec_sub = node.create_subscription::<PrecessionAngles>(&prec_t, qo.clone()).map_err(|e| dds("subscription", e))?;
+    let fix_sub = if settings.use_gnss_fix {
+        Some(node.create_subscription::<NavSatFix>(&fix_t, qo.clone()).map_err(|e| dds("subscription", e))?)
+    } else {
+        None
+    };
+    let clock_sub = if settings.use_sim_time {
+        Some(node.create_subscription::<Clock>(&clock_t, qo.clone()).map_err(|e| dds("subscription", e))?)
+    } else {
+        None
+    };
+    let preq_sub = node.create_subscription::<StringMsg>(&preq_t, qo.clone()).map_err(|e| dds("subscription", e))?;
+    let pubs = Publishers {
+        corrected: node.create_publisher(&cor_t, qo.clone()).map_err(|e| dds("publisher", e))?,
+        odometry: node.create_publisher(&odo_t, qo.clone()).map_err(|e| dds("publisher", e))?,
+        estimate: node.create_publisher(&est_t, qo.clone()).map_err(|e| dds("publisher", e))?,
+        diagnostics: node.create_publisher(&diag_t, qo.clone()).map_err(|e| dds("publisher", e))?,
+        param_result: node.create_publisher(&pres_t, qo.clone()).map_err(|e| dds("publisher", e))?,
+    };
+    let pipeline = Pipeline::new(settings.filter.clone(), 0.0)?;
+    let mk = |t: &str| InputStats { topic: t.to_string(), ..Default::default() };
+    let mut me = NavNode {
+        name: name.clone(),
+        fqn: fqn.clone(),
+        inputs: vec![mk(&ins_n), mk(&gnss_n), mk(&diss_n), mk(&prec_n), mk(&fix_n)],
+        settings,
+        params,
+        pipeline,
+        pubs,
+        sim_time_s: None,
+        origin: None,
+        r_earth_m: crate::model::PlatformParams::default().earth_radius_m,
+        publish_failures: 0,
+        last_estimate: None,
+        last_report: Instant::now(),
+        node,
+    };
+    me.say(
+        LogLevel::Info,
+        &format!(
+            "{fqn} up: domain {domain}, discovery {range:?}, estimator {}, qos reliable/volatile/keep-last {}, sim time {}; in: {ins_n} {gnss_n} {diss_n} {prec_n}{}; out: {cor_n} {odo_n} {est_n} /diagnostics",
+            me.pipeline.estimator_name(),
+            me.settings.qos_depth,
+            me.settings.use_sim_time,
+            if me.settings.use_gnss_fix { format!(" {fix_n}") } else { String::new() },
+        ),
+    );
+
+    let mut ins_s = Box::pin(ins_sub.async_stream());
+    let mut gnss_s = Box::pin(gnss_sub.async_stream());
+    let mut diss_s = Box::pin(diss_sub.async_stream());
+    let mut prec_s = Box::pin(prec_sub.async_stream());
+    let mut preq_s = Box::pin(preq_sub.async_stream());
+    let mut fix_s = fix_sub.as_ref().map(|s| s.async_stream().boxed());
+    let mut clock_s = clock_sub.as_ref().map(|s| s.async_stream().boxed());
+    let mut diag_timer = tokio::time::interval(Duration::from_secs_f64(me.settings.diagnostics_period_s));
+    diag_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).map_err(|e| RosError::Io(e.to_string()))?;
+    let mut sigint = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::interrupt()).map_err(|e| RosError::Io(e.to_string()))?;
+    async fn maybe<S: futures::Stream + Unpin>(s: &mut Option<S>) -> Option<S::Item> {
+        match s {
+            Some(s) => s.next().await,
+            None => std::future::pending().await,
+        }
+    }
+    loop {
+        futures::select_biased! {
+            _ = sigint.recv().fuse() => break,
+            _ = sigterm.recv().fuse() => break,
+            m = ins_s.select_next_some() => match m {
+                Ok((m, _)) => me.feed(INS, crate::pipeline::Input::Ins(ins_sample(&m))),
+                Err(e) => me.malformed(INS, &e),
+            },
+            m = gnss_s.select_next_some() => match m {
+                Ok((m, _)) => me.feed(GNSS, crate::pipeline::Input::GnssVelocity(gnss_sample(&m))),
+                Err(e) => me.malformed(GNSS, &e),
+            },
+            m = diss_s.select_next_some() => match m {
+                Ok((m, _)) => me.feed(DISS, crate::pipeline::Input::Diss(diss_sample(&m))),
+                Err(e) => me.malformed(DISS, &e),
+            },
+            m = prec_s.select_next_some() => match m {
+                // autonomous mode (a later issue) will use them; until then counted and timed
+                Ok((m, _)) => me.counted_only(PRECESSION, &m.header.stamp),
+                Err(e) => me.malformed(PRECESSION, &e),
+            },
+            m = maybe(&mut fix_s).fuse() => match m {
+                Some(Ok((m, _))) => me.counted_only(FIX, &m.header.stamp),
+                Some(Err(e)) => me.malformed(FIX, &e),
+                None => {}
+            },
+            m = maybe(&mut clock_s).fuse() => if let Some(Ok((c, _))) = m {
+                me.sim_time_s = Some(c.clock.as_secs_f64());
+            },
+            m = preq_s.select_next_some() => match m {
+                Ok((m, _)) => me.on_parameter_request(&m.data),
+                Err(e) => me.say(LogLevel::Warn, &format!("parameter request: could not decode: {e}")),
+            },
+            _ = diag_timer.tick().fuse() => {
+                let d = me.diagnostics();
+                NavNode::publish(&mut me.publish_failures, &me.pubs.diagnostics, d);
+            },
+        }
+    }
+    let c = me.pipeline.counters();
+    me.say(
+        LogLevel::Info,
+        &format!(
+            "shutting down: {} inputs accepted, {} late, {} rejected, {} malformed, {} refused steps",
+            c.accepted,
+            c.late,
+            c.rejected_input,
+            me.inputs.iter().map(|s| s.malformed).sum::<u64>(),
+            c.refused_steps
+        ),
+    );
+    Ok(())
+}

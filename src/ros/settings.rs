@@ -1,0 +1,208 @@
+//! The nodes' parameters as typed settings. Every key is documented here with its default and
+//! unit (and annotated in `config/*.yaml`); unknown keys are refused, and every error names the
+//! parameter (`filter.estimator`).
+
+use super::args::{nest, ArgsError};
+use crate::pipeline::PipelineConfig;
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+use serde_yaml_ng::Value;
+use std::collections::BTreeMap;
+
+/// `nav_correction_node` parameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NodeSettings {
+    /// Follow `/clock` (rosgraph_msgs/Clock) instead of the system clock. Default false.
+    pub use_sim_time: bool,
+    /// Keep-last depth of every endpoint (all reliable, volatile). Default 10.
+    pub qos_depth: u32,
+    /// Frame of the published navigation (REP-105 world-fixed ENU). Default `map`.
+    pub frame_id: String,
+    /// Body frame of `/nav/odometry`'s twist. Default `base_link`.
+    pub child_frame_id: String,
+    /// `/diagnostics` period, s. Default 1.0.
+    pub diagnostics_period_s: f64,
+    /// A sensor with no message for this long (node clock) is reported stale, s. Default 2.0.
+    pub sensor_timeout_s: f64,
+    /// Subscribe `/gnss/fix` (sensor_msgs/NavSatFix): freshness and counters in `/diagnostics`.
+    /// Default false.
+    pub use_gnss_fix: bool,
+    /// The estimation pipeline (shared with `navc replay`); see `PipelineConfig` for every key.
+    pub filter: PipelineConfig,
+}
+
+impl Default for NodeSettings {
+    fn default() -> Self {
+        NodeSettings {
+            use_sim_time: false,
+            qos_depth: 10,
+            frame_id: "map".into(),
+            child_frame_id: "base_link".into(),
+            diagnostics_period_s: 1.0,
+            sensor_timeout_s: 2.0,
+            use_gnss_fix: false,
+            filter: PipelineConfig::default(),
+        }
+    }
+}
+
+/// `platform_sim` parameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimSettings {
+    /// Accepted for launch-file symmetry; the simulator is the clock source. Default false.
+    pub use_sim_time: bool,
+    /// A built-in scenario name (`cruise`, `manoeuvres`, `gnss_outage`, `doppler_only`,
+    /// `autonomous`, `vibration`) or a scenario file path. Default `manoeuvres`.
+    pub scenario: String,
+    /// Overrides the scenario's seed. Default: the scenario's.
+    pub seed: Option<u64>,
+    /// Simulated time, s. Default: the scenario's.
+    pub duration_s: Option<f64>,
+    /// Simulated seconds per wall second (1 = real time). Default 1.0; (0, 10000].
+    pub rate_factor: f64,
+    /// Truth and INS rate, Hz. Default: the scenario's (100).
+    pub truth_rate_hz: Option<f64>,
+    /// Publish `/sim/truth` every this many truth ticks (the INS goes out every tick). Default 1.
+    pub truth_decimation: u32,
+    /// Keep-last depth of every endpoint (all reliable, volatile). Default 10.
+    pub qos_depth: u32,
+    /// Header frame of the sensor topics. Default `map` (ENU); DISS uses `child_frame_id`.
+    pub frame_id: String,
+    /// Body frame (DISS). Default `base_link`.
+    pub child_frame_id: String,
+    /// Before playing, wait up to this long for a subscriber of `/ins/solution`, s (wall).
+    /// Default 10.0; 0 = do not wait.
+    pub wait_for_subscriber_s: f64,
+    /// Wall time to keep publishing `/clock` after the scenario ends, so late readers drain, s.
+    /// Default 0.5.
+    pub linger_s: f64,
+}
+
+impl Default for SimSettings {
+    fn default() -> Self {
+        SimSettings {
+            use_sim_time: false,
+            scenario: "manoeuvres".into(),
+            seed: None,
+            duration_s: None,
+            rate_factor: 1.0,
+            truth_rate_hz: None,
+            truth_decimation: 1,
+            qos_depth: 10,
+            frame_id: "map".into(),
+            child_frame_id: "base_link".into(),
+            wait_for_subscriber_s: 10.0,
+            linger_s: 0.5,
+        }
+    }
+}
+
+fn positive(name: &str, v: f64) -> Result<(), ArgsError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(ArgsError::Param { name: name.into(), why: format!("must be finite and > 0 (got {v})") })
+    }
+}
+
+fn depth(d: u32) -> Result<(), ArgsError> {
+    if (1..=10_000).contains(&d) {
+        Ok(())
+    } else {
+        Err(ArgsError::Param { name: "qos_depth".into(), why: format!("must be in 1..=10000 (got {d})") })
+    }
+}
+
+/// Deserialise flat dotted parameters into `T`, naming the parameter of the first error.
+pub fn from_params<T: DeserializeOwned>(params: &BTreeMap<String, Value>) -> Result<T, ArgsError> {
+    let v = nest(params)?;
+    serde_path_to_error::deserialize(v).map_err(|e| {
+        let path = e.path().to_string();
+        ArgsError::Param { name: if path == "." { "(all)".into() } else { path }, why: e.into_inner().to_string() }
+    })
+}
+
+impl NodeSettings {
+    pub fn from_params(params: &BTreeMap<String, Value>) -> Result<Self, ArgsError> {
+        let s: NodeSettings = from_params(params)?;
+        s.validate()?;
+        Ok(s)
+    }
+
+    pub fn validate(&self) -> Result<(), ArgsError> {
+        depth(self.qos_depth)?;
+        positive("diagnostics_period_s", self.diagnostics_period_s)?;
+        positive("sensor_timeout_s", self.sensor_timeout_s)?;
+        self.filter.validate().map_err(|e| match e {
+            crate::pipeline::PipelineError::Config { key, why } => ArgsError::Param { name: format!("filter.{key}"), why },
+            other => ArgsError::Param { name: "filter".into(), why: other.to_string() },
+        })
+    }
+}
+
+impl SimSettings {
+    pub fn from_params(params: &BTreeMap<String, Value>) -> Result<Self, ArgsError> {
+        let s: SimSettings = from_params(params)?;
+        depth(s.qos_depth)?;
+        positive("rate_factor", s.rate_factor)?;
+        if s.rate_factor > 10_000.0 {
+            return Err(ArgsError::Param { name: "rate_factor".into(), why: "must be ≤ 10000".into() });
+        }
+        if let Some(d) = s.duration_s {
+            positive("duration_s", d)?;
+        }
+        if let Some(r) = s.truth_rate_hz {
+            positive("truth_rate_hz", r)?;
+        }
+        if s.truth_decimation == 0 {
+            return Err(ArgsError::Param { name: "truth_decimation".into(), why: "must be ≥ 1".into() });
+        }
+        for (k, v) in [("wait_for_subscriber_s", s.wait_for_subscriber_s), ("linger_s", s.linger_s)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(ArgsError::Param { name: k.into(), why: "must be finite and ≥ 0".into() });
+            }
+        }
+        Ok(s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params(yaml: &str) -> BTreeMap<String, Value> {
+        let mut m = BTreeMap::new();
+        super::super::args::params_from_file_text(yaml, "t.yaml", "/nav_correction_node", &mut m).unwrap();
+        m
+    }
+
+    #[test]
+    fn defaults_and_nested_filter_keys() {
+        let s = NodeSettings::from_params(&BTreeMap::new()).unwrap();
+        assert_eq!(s, NodeSettings::default());
+        let s = NodeSettings::from_params(&params(
+            "nav_correction_node:\n  ros__parameters:\n    qos_depth: 20\n    filter:\n      estimator: jazwinski\n      window: 30\n",
+        ))
+        .unwrap();
+        assert_eq!(s.qos_depth, 20);
+        assert_eq!(s.filter.estimator, crate::pipeline::EstimatorKind::Jazwinski);
+        assert_eq!(s.filter.window, 30);
+    }
+
+    #[test]
+    fn errors_name_the_parameter() {
+        let e = NodeSettings::from_params(&params("/**:\n  ros__parameters:\n    filter:\n      estimatr: bank\n")).unwrap_err();
+        assert!(matches!(&e, ArgsError::Param { name, .. } if name == "filter.estimatr" || name == "filter"), "{e}");
+        assert!(e.to_string().contains("estimatr"), "{e}");
+        let e = NodeSettings::from_params(&params("/**:\n  ros__parameters:\n    filter:\n      estimator: best\n")).unwrap_err();
+        assert!(matches!(&e, ArgsError::Param { name, .. } if name == "filter.estimator"), "{e}");
+        let e = NodeSettings::from_params(&params("/**:\n  ros__parameters:\n    qos_depth: 0\n")).unwrap_err();
+        assert!(matches!(&e, ArgsError::Param { name, .. } if name == "qos_depth"), "{e}");
+        let e = NodeSettings::from_params(&params("/**:\n  ros__parameters:\n    filter:\n      lateness_s: -1.0\n")).unwrap_err();
+        assert!(matches!(&e, ArgsError::Param { name, .. } if name == "filter.lateness_s"), "{e}");
+        let e = SimSettings::from_params(&params("/**:\n  ros__parameters:\n    rate_factor: 0\n")).unwrap_err();
+        assert!(matches!(&e, ArgsError::Param { name, .. } if name == "rate_factor"), "{e}");
+    }
+}

@@ -1,0 +1,269 @@
+//! `platform_sim`: plays a scenario of the simulator library onto the sensor topics at a rate
+//! factor, with `/sim/truth` and `/clock`. Sim time starts at 0 and every header stamp is sim
+//! time, so a node with `use_sim_time: true` sees one consistent clock.
+//!
+//! GNSS velocity goes out when it becomes available (`stamp + latency`), stamped with its
+//! measurement time, as a real receiver's would: the node's lateness window must cover it.
+
+use super::args::{resolve, RosArgs};
+use super::context::{make_context, qos};
+use super::convert::*;
+use super::msg::*;
+use super::settings::SimSettings;
+use super::RosError;
+use crate::sim::log::Record;
+use crate::sim::sensors::{DissSample, GnssFixSample, GnssVelocitySample};
+use crate::sim::{Scenario, Simulator};
+use futures::{FutureExt, StreamExt};
+use ros2_client::dds::rustdds::dds::statusevents::{DomainParticipantStatusEvent, StatusEvented};
+use ros2_client::dds::Publisher;
+use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions};
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+
+const ERROR_NAMES: [&str; 12] =
+    ["dvx", "dvy", "alpha", "beta", "psi", "dlat", "dlon", "drift_x", "drift_y", "drift_z", "accel_err_x", "accel_err_y"];
+
+struct Pubs {
+    ins: Publisher<InsSolution>,
+    prec: Publisher<PrecessionAngles>,
+    diss: Publisher<DopplerVelocity>,
+    gnss: Publisher<TwistWithCovarianceStamped>,
+    fix: Publisher<NavSatFix>,
+    truth: Publisher<SimTruth>,
+    clock: Publisher<Clock>,
+}
+
+#[derive(Default, Debug)]
+struct Sent {
+    ins: u64,
+    prec: u64,
+    diss: u64,
+    gnss: u64,
+    fix: u64,
+    truth: u64,
+    failed: u64,
+}
+
+fn send<M: serde::Serialize>(p: &Publisher<M>, m: M, n: &mut u64, failed: &mut u64) {
+    match p.publish(m) {
+        Ok(()) => *n += 1,
+        Err(_) => *failed += 1,
+    }
+}
+
+pub async fn run(args: RosArgs, name: String, namespace: String, s: SimSettings) -> Result<(), RosError> {
+    let sc = Scenario::builtin_or_file(&s.scenario).map_err(|e| RosError::Scenario(e.to_string()))?;
+    let seed = s.seed.unwrap_or(sc.seed);
+    let duration = s.duration_s.unwrap_or_else(|| sc.duration());
+    let rate = s.truth_rate_hz.unwrap_or(sc.truth_rate_hz);
+    let mut sim = Simulator::new(&sc, seed, duration, rate).map_err(|e| RosError::Sim(e.to_string()))?;
+
+    let (ctx, domain, range) = make_context()?;
+    // listen before any endpoint exists so no match event is missed
+    let status = ctx.domain_participant().status_listener();
+    let mut status_s = Box::pin(status.as_async_status_stream());
+    let fqn = super::args::fqn(&namespace, &name);
+    let mut node = ctx
+        .new_node(
+            NodeName::new(&namespace, &name).map_err(|e| RosError::Name(format!("{namespace}/{name}: {e}")))?,
+            NodeOptions::new().enable_rosout(args.rosout),
+        )
+        .map_err(|e| RosError::Dds(format!("node: {e}")))?;
+    let q = qos(s.qos_depth);
+    let publisher = |default: &str, pkg: &str, ty: &str| -> Result<(String, ros2_client::dds::rustdds::Topic), RosError> {
+        let n = args.remap(&name, &fqn, &resolve(&fqn, default));
+        let parsed = Name::parse(&n).map_err(|e| RosError::Name(format!("topic {n}: {e}")))?;
+        let t = node.create_topic(&parsed, MessageTypeName::new(pkg, ty), &q).map_err(|e| RosError::Dds(format!("topic {n}: {e}")))?;
+        Ok((n, t))
+    };
+    let (ins_n, ins_t) = publisher("/ins/solution", "nav_correction_msgs", "InsSolution")?;
+    let (_, prec_t) = publisher("/gyro/precession_angles", "nav_correction_msgs", "PrecessionAngles")?;
+    let (_, diss_t) = publisher("/doppler/velocity", "nav_correction_msgs", "DopplerVelocity")?;
+    let (_, gnss_t) = publisher("/gnss/velocity", "geometry_msgs", "TwistWithCovarianceStamped")?;
+    let (_, fix_t) = publisher("/gnss/fix", "sensor_msgs", "NavSatFix")?;
+    let (_, truth_t) = publisher("/sim/truth", "nav_correction_msgs", "SimTruth")?;
+    let (_, clock_t) = publisher("/clock", "rosgraph_msgs", "Clock")?;
+    let dds = |e: ros2_client::CreateError| RosError::Dds(format!("publisher: {e}"));
+    let qo = Some(q.clone());
+    let pubs = Pubs {
+        ins: node.create_publisher(&ins_t, qo.clone()).map_err(dds)?,
+        prec: node.create_publisher(&prec_t, qo.clone()).map_err(dds)?,
+        diss: node.create_publisher(&diss_t, qo.clone()).map_err(dds)?,
+        gnss: node.create_publisher(&gnss_t, qo.clone()).map_err(dds)?,
+        fix: node.create_publisher(&fix_t, qo.clone()).map_err(dds)?,
+        truth: node.create_publisher(&truth_t, qo.clone()).map_err(dds)?,
+        clock: node.create_publisher(&clock_t, qo.clone()).map_err(dds)?,
+    };
+    log::info!(
+        target: "platform_sim",
+        "{fqn}: scenario `{}` (seed {seed}), {duration:.1} s at {rate} Hz, rate factor {}, domain {domain}, discovery {range:?}",
+        s.scenario,
+        s.rate_factor
+    );
+    let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).map_err(|e| RosError::Io(e.to_string()))?;
+    let mut sigint = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::interrupt()).map_err(|e| RosError::Io(e.to_string()))?;
+
+    if s.wait_for_subscriber_s > 0.0 {
+        let ins_guid = pubs.ins.guid();
+        let deadline = tokio::time::sleep(Duration::from_secs_f64(s.wait_for_subscriber_s)).fuse();
+        futures::pin_mut!(deadline);
+        loop {
+            futures::select_biased! {
+                _ = sigint.recv().fuse() => return Ok(()),
+                _ = sigterm.recv().fuse() => return Ok(()),
+                _ = deadline => {
+                    log::warn!(target: "platform_sim", "no subscriber of {ins_n} after {} s; playing anyway", s.wait_for_subscriber_s);
+                    break;
+                }
+                ev = status_s.next().fuse() => match ev {
+                    Some(DomainParticipantStatusEvent::RemoteReaderMatched { local_writer, .. }) if local_writer == ins_guid => {
+                        log::info!(target: "platform_sim", "{ins_n} has a subscriber; playing");
+                        // let the other topics' matches land too
+                        tokio::time::sleep(Duration::from_millis(200)).await;
+                        break;
+                    }
+                    Some(_) => {}
+                    None => break,
+                },
+            }
+        }
+    }
+
+    let mut sent = Sent::default();
+    let mut gnss_queue: VecDeque<GnssVelocitySample> = VecDeque::new();
+    let mut records: Vec<Record> = Vec::new();
+    let start = Instant::now();
+    let (frame, body) = (s.frame_id.as_str(), s.child_frame_id.as_str());
+    let mut interrupted = false;
+    loop {
+        records.clear();
+        let more = sim.step(&mut |r| {
+            records.push(r);
+            Ok(())
+        });
+        match more {
+            Ok(true) => {}
+            Ok(false) => break,
+            Err(e) => return Err(RosError::Sim(e.to_string())),
+        }
+        let tick = sim.tick_index();
+        let t = tick as f64 / rate;
+        let target = start + Duration::from_secs_f64(t / s.rate_factor);
+        let stop = if target > Instant::now() + Duration::from_micros(500) {
+            futures::select_biased! {
+                _ = sigint.recv().fuse() => true,
+                _ = sigterm.recv().fuse() => true,
+                _ = tokio::time::sleep_until(target.into()).fuse() => false,
+            }
+        } else {
+            // behind schedule: let the runtime see signals now and then
+            if tick % 64 == 0 {
+                tokio::task::yield_now().await;
+            }
+            sigint.recv().now_or_never().is_some() || sigterm.recv().now_or_never().is_some()
+        };
+        if stop {
+            interrupted = true;
+            break;
+        }
+        let stamp = Time::from_secs_f64(t).unwrap_or_default();
+        send(&pubs.clock, Clock { clock: stamp }, &mut 0, &mut sent.failed);
+        for r in records.drain(..) {
+            match r {
+                Record::Truth { nav, errors } => {
+                    if tick % s.truth_decimation as u64 != 0 {
+                        continue;
+                    }
+                    let mut e = Vec::with_capacity(12);
+                    e.extend_from_slice(&errors.x);
+                    e.extend_from_slice(&errors.drift_rps);
+                    e.extend_from_slice(&errors.accel_error_mps2);
+                    let m = SimTruth {
+                        header: header(nav.t_s, frame),
+                        latitude: nav.lat_rad,
+                        longitude: nav.lon_rad,
+                        altitude: nav.alt_m,
+                        velocity: Vector3 { x: nav.vel_enu_mps[0], y: nav.vel_enu_mps[1], z: nav.vel_enu_mps[2] },
+                        roll: nav.roll_rad,
+                        pitch: nav.pitch_rad,
+                        yaw: nav.yaw_rad,
+                        load_factor: nav.load_factor,
+                        error_names: ERROR_NAMES.iter().map(|s| s.to_string()).collect(),
+                        errors: e,
+                    };
+                    send(&pubs.truth, m, &mut sent.truth, &mut sent.failed);
+                }
+                Record::Ins(i) => send(&pubs.ins, ins_msg(&i, frame), &mut sent.ins, &mut sent.failed),
+                Record::Precession(p) => {
+                    let m = PrecessionAngles {
+                        header: header(p.t_s, body),
+                        delta: p.angles_rad[0],
+                        lambda_angle: p.angles_rad[1],
+                        theta: p.angles_rad[2],
+                    };
+                    send(&pubs.prec, m, &mut sent.prec, &mut sent.failed)
+                }
+                Record::Diss(v) => match serde_json::from_value::<DissSample>(v) {
+                    Ok(d) => send(&pubs.diss, diss_msg(&d, body), &mut sent.diss, &mut sent.failed),
+                    Err(e) => return Err(RosError::Sim(format!("diss sample: {e}"))),
+                },
+                Record::GnssVelocity(v) => match serde_json::from_value::<GnssVelocitySample>(v) {
+                    Ok(g) => gnss_queue.push_back(g),
+                    Err(e) => return Err(RosError::Sim(format!("gnss sample: {e}"))),
+                },
+                Record::GnssFix(v) => match serde_json::from_value::<GnssFixSample>(v) {
+                    Ok(f) => {
+                        let m = NavSatFix {
+                            header: header(f.stamp_s, frame),
+                            status: NavSatStatus { status: 0, service: 1 },
+                            latitude: f.lat_rad.to_degrees(),
+                            longitude: f.lon_rad.to_degrees(),
+                            altitude: f.alt_m,
+                            position_covariance: f.position_covariance_m2,
+                            position_covariance_type: f.position_covariance_type,
+                        };
+                        send(&pubs.fix, m, &mut sent.fix, &mut sent.failed)
+                    }
+                    Err(e) => return Err(RosError::Sim(format!("gnss fix sample: {e}"))),
+                },
+            }
+        }
+        while gnss_queue.front().is_some_and(|g| g.available_s <= t + 1e-9) {
+            let g = gnss_queue.pop_front().expect("front");
+            send(&pubs.gnss, gnss_msg(&g, frame), &mut sent.gnss, &mut sent.failed);
+        }
+    }
+    if !interrupted {
+        // keep the clock ticking a moment so subscribers drain and time-outs can be seen
+        let t_end = sim.tick_index() as f64 / rate;
+        let linger_end = Instant::now() + Duration::from_secs_f64(s.linger_s);
+        let mut k = 0u64;
+        while Instant::now() < linger_end {
+            k += 1;
+            let t = t_end + k as f64 * 0.05 * s.rate_factor;
+            send(&pubs.clock, Clock { clock: Time::from_secs_f64(t).unwrap_or_default() }, &mut 0, &mut sent.failed);
+            futures::select_biased! {
+                _ = sigint.recv().fuse() => break,
+                _ = sigterm.recv().fuse() => break,
+                _ = tokio::time::sleep(Duration::from_millis(50)).fuse() => {}
+            }
+        }
+    }
+    let wall = start.elapsed().as_secs_f64();
+    log::info!(
+        target: "platform_sim",
+        "{} at {:.1} s sim / {wall:.2} s wall ({:.1}× real time): sent ins {} precession {} diss {} gnss {} fix {} truth {}; {} publish failures",
+        if interrupted { "interrupted" } else { "done" },
+        sim.tick_index() as f64 / rate,
+        sim.tick_index() as f64 / rate / wall.max(1e-9),
+        sent.ins,
+        sent.prec,
+        sent.diss,
+        sent.gnss,
+        sent.fix,
+        sent.truth,
+        sent.failed
+    );
+    Ok(())
+}
