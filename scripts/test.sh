@@ -14,11 +14,14 @@ echo "== pip install -r scripts/requirements.txt"
 echo "== cargo test --no-default-features (estimation core alone, no middleware)"
 cargo test --no-default-features
 
-echo "== cargo test (default features)"
-cargo test
+echo "== cargo test --release (default features: the ROS layer too; also builds the release binaries)"
+# Release, because the Python suites run the nodes at kHz message rates next to their Python peers
+# on two cores: a debug RustDDS costs ~6x the CPU and the end-to-end test would measure the build.
+cargo test --release
 
-echo "== pytest tests/python"
-export NAVC_BIN="$PWD/target/debug/navc"
+echo "== pytest tests/python (each DDS test in its own network namespace)"
+export NAVC_BIN="$PWD/target/release/navc"
+export NAVC_BIN_DIR="$PWD/target/release"
 set +e
 "$PY" -m pytest -q tests/python
 rc=$?

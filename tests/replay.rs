@@ -156,3 +156,51 @@ fn issue4_replay_writes_the_same_bytes_twice() {
     assert_eq!(outs[0], outs[1]);
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn issue4_reconfigure_switches_estimator_from_the_running_estimate_and_refuses_bad_settings() {
+    use nav_correction::pipeline::EstimatorKind;
+    let (inputs, truth) = flight("manoeuvres", 120.0, 20.0);
+    let half = inputs.len() / 2;
+    let mut p = Pipeline::new(PipelineConfig::default(), 0.0).unwrap();
+    let mut out = Vec::new();
+    for i in &inputs[..half] {
+        out.extend(p.push(i.clone()));
+    }
+    let last_kalman = out.iter().rev().find_map(|o| if let Output::Estimate(e) = o { Some(e.clone()) } else { None }).unwrap();
+    // a refused switch leaves everything as it was
+    let bad = PipelineConfig { estimator: EstimatorKind::Jazwinski, window: 0, ..Default::default() };
+    assert!(p.reconfigure(bad).is_err());
+    assert_eq!(p.estimator_name(), "kalman");
+    p.reconfigure(PipelineConfig { estimator: EstimatorKind::Jazwinski, window: 20, ..Default::default() }).unwrap();
+    assert_eq!(p.estimator_name(), "jazwinski");
+    let mut after = Vec::new();
+    for i in &inputs[half..] {
+        after.extend(p.push(i.clone()));
+    }
+    after.extend(p.flush());
+    let first_jaz = after.iter().find_map(|o| if let Output::Estimate(e) = o { Some(e.clone()) } else { None }).unwrap();
+    assert_eq!(first_jaz.estimator, "jazwinski");
+    // it started from the running estimate, not from the prior: the slow states (tilts, azimuth,
+    // drifts, position) carry straight over; velocity σ is nowhere near the prior's 1 m/s (the
+    // velocity estimate itself moves, as Jazwinski's first q̂ comes from a single innovation)
+    for k in 2..10 {
+        let scale = last_kalman.std[k];
+        assert!((first_jaz.values[k] - last_kalman.values[k]).abs() < 0.2 * scale, "state {k}: {:?} vs {:?}", first_jaz.values, last_kalman.values);
+    }
+    for k in 0..2 {
+        assert!(first_jaz.std[k] < 0.2, "velocity σ {} looks like a restart from the prior", first_jaz.std[k]);
+    }
+    // and the switch costs nothing: after it, the pipeline corrects as well as one that ran
+    // Jazwinski all along (Jazwinski itself trails Kalman here: q̂ is noise-limited, docs/estimation.md)
+    let (raw, cor) = errors(&inputs[half..], &truth, &after, 0.0);
+    let (kal, _) = run(&inputs, PipelineConfig::default());
+    let t_half = inputs[half].stamp_s();
+    let kal_after: Vec<Output> = kal.into_iter().filter(|o| matches!(o, Output::Corrected(c) if c.t_s >= t_half)).collect();
+    let (_, cor_kalman) = errors(&inputs[half..], &truth, &kal_after, 0.0);
+    let (jz, _) = run(&inputs, PipelineConfig { estimator: EstimatorKind::Jazwinski, window: 20, ..Default::default() });
+    let jz_after: Vec<Output> = jz.into_iter().filter(|o| matches!(o, Output::Corrected(c) if c.t_s >= t_half)).collect();
+    let (_, cor_jz) = errors(&inputs[half..], &truth, &jz_after, 0.0);
+    eprintln!("after the switch: raw {raw:.4}, jazwinski {cor:.4}, kalman unswitched {cor_kalman:.4}, jazwinski throughout {cor_jz:.4} m/s");
+    assert!(cor < raw && cor < 1.1 * cor_jz, "after the switch: jazwinski {cor} vs raw {raw}, kalman {cor_kalman}, jazwinski throughout {cor_jz}");
+}

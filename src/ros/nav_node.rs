@@ -391,7 +391,9 @@ pub async fn run(args: RosArgs, name: String, namespace: String, settings: NodeS
         }
     }
     loop {
-        futures::select_biased! {
+        // unbiased: at kHz INS rates a biased select would starve the 10 Hz aids until they fall
+        // out of the lateness window
+        futures::select! {
             _ = sigint.recv().fuse() => break,
             _ = sigterm.recv().fuse() => break,
             m = ins_s.select_next_some() => match m {

@@ -234,6 +234,7 @@ pub async fn run(args: RosArgs, name: String, namespace: String, s: SimSettings)
             send(&pubs.gnss, gnss_msg(&g, frame), &mut sent.gnss, &mut sent.failed);
         }
     }
+    let wall = start.elapsed().as_secs_f64();
     if !interrupted {
         // keep the clock ticking a moment so subscribers drain and time-outs can be seen
         let t_end = sim.tick_index() as f64 / rate;
@@ -250,7 +251,6 @@ pub async fn run(args: RosArgs, name: String, namespace: String, s: SimSettings)
             }
         }
     }
-    let wall = start.elapsed().as_secs_f64();
     log::info!(
         target: "platform_sim",
         "{} at {:.1} s sim / {wall:.2} s wall ({:.1}× real time): sent ins {} precession {} diss {} gnss {} fix {} truth {}; {} publish failures",

@@ -1,0 +1,276 @@
+"""Shared pieces of the node integration tests: binaries, node processes, log playback, collectors.
+
+Everything here runs inside the child that `navros.hermetic.run_in_netns` forks into a fresh network
+namespace, so the node, the simulator and the Python peers see only `lo`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from typing import Dict, List, Optional
+
+import navros
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+BIN_DIR = os.environ.get("NAVC_BIN_DIR") or os.path.join(ROOT, "target", "release")
+
+
+def binary(name: str) -> str:
+    path = os.path.join(BIN_DIR, name)
+    if not os.path.exists(path):
+        raise RuntimeError(f"{path} missing: build it first (cargo build --bins) or set NAVC_BIN_DIR")
+    return path
+
+
+_STARTED: List["NodeProcess"] = []
+
+
+def reaped(fn):
+    """Run a test body and kill whatever node processes it left running, even when it fails (the
+    hermetic child exits with os._exit, so atexit handlers would not run)."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(*a, **kw):
+        try:
+            return fn(*a, **kw)
+        finally:
+            for p in _STARTED:
+                if p.proc.poll() is None:
+                    p.proc.kill()
+                    p.proc.wait()
+            _STARTED.clear()
+    return wrapper
+
+
+class NodeProcess:
+    """A Rust node as a subprocess; stderr goes to a file we can read back."""
+
+    def __init__(self, exe: str, ros_args: List[str], env: Optional[Dict[str, str]] = None):
+        self.log = tempfile.NamedTemporaryFile(prefix=os.path.basename(exe) + "-", suffix=".log", delete=False)
+        e = dict(os.environ)
+        e.update(env or {})
+        self.proc = subprocess.Popen([binary(exe), "--ros-args", *ros_args], stdout=self.log, stderr=subprocess.STDOUT, env=e)
+        _STARTED.append(self)
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def stop(self, sig=signal.SIGINT, timeout_s: float = 5.0) -> float:
+        """Signal and wait; returns the seconds it took to exit."""
+        t0 = time.monotonic()
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+                raise AssertionError(f"{self.proc.args[0]} did not exit within {timeout_s} s of {sig!r}:\n{self.output()}")
+        return time.monotonic() - t0
+
+    def output(self) -> str:
+        with open(self.log.name, encoding="utf-8", errors="replace") as f:
+            return f.read()
+
+
+def stamp_of(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def time_msg(t: float):
+    Time = navros.get_message("builtin_interfaces/msg/Time")
+    sec = math.floor(t)
+    ns = int(round((t - sec) * 1e9))
+    if ns >= 1_000_000_000:
+        sec, ns = sec + 1, ns - 1_000_000_000
+    return Time(sec=int(sec), nanosec=ns)
+
+
+def header(t: float, frame: str):
+    Header = navros.get_message("std_msgs/msg/Header")
+    return Header(stamp=time_msg(t), frame_id=frame)
+
+
+def vec3(v):
+    V = navros.get_message("geometry_msgs/msg/Vector3")
+    return V(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+
+
+def ins_msg(r: dict, t: Optional[float] = None):
+    Ins = navros.get_message("nav_correction_msgs/msg/InsSolution")
+    return Ins(header=header(r["t_s"] if t is None else t, "map"), latitude=r["lat_rad"], longitude=r["lon_rad"], altitude=r["alt_m"],
+               velocity=vec3(r["vel_enu_mps"]), specific_force=vec3(r["specific_force_enu_mps2"]), roll=r["roll_rad"],
+               pitch=r["pitch_rad"], yaw=r["yaw_rad"], platform_rate=vec3(r["platform_rate_rps"]))
+
+
+def gnss_msg(r: dict, t: Optional[float] = None):
+    Tw = navros.get_message("geometry_msgs/msg/TwistWithCovarianceStamped")
+    m = Tw()
+    m.header = header(r["stamp_s"] if t is None else t, "map")
+    m.twist.twist.linear = vec3(r["vel_enu_mps"])
+    cov = [0.0] * 36
+    c = r["covariance_m2ps2"]
+    for i in range(3):
+        for j in range(3):
+            cov[i * 6 + j] = c[i * 3 + j]
+        cov[(i + 3) * 7] = 1e6
+    m.twist.covariance = cov
+    return m
+
+
+def diss_msg(r: dict, t: Optional[float] = None):
+    D = navros.get_message("nav_correction_msgs/msg/DopplerVelocity")
+    return D(header=header(r["stamp_s"] if t is None else t, "base_link"), ground_speed=r["ground_speed_mps"],
+             drift_angle=r["drift_angle_rad"], ground_speed_variance=r["speed_std_mps"] ** 2,
+             drift_angle_variance=r["drift_angle_std_rad"] ** 2)
+
+
+def precession_msg(r: dict):
+    P = navros.get_message("nav_correction_msgs/msg/PrecessionAngles")
+    a = r["angles_rad"]
+    return P(header=header(r["t_s"], "base_link"), delta=a[0], lambda_angle=a[1], theta=a[2])
+
+
+def simulate(duration_s: float, scenario_overrides: Optional[dict] = None, scenario: str = "manoeuvres") -> str:
+    """A simulator log (`navc simulate`) of `scenario` with overrides merged into its YAML; returns the path."""
+    import yaml
+    with open(os.path.join(ROOT, "config", "scenarios", f"{scenario}.yaml"), encoding="utf-8") as f:
+        sc = yaml.safe_load(f)
+
+    def merge(a, b):
+        for k, v in b.items():
+            if isinstance(v, dict) and isinstance(a.get(k), dict):
+                merge(a[k], v)
+            else:
+                a[k] = v
+
+    merge(sc, scenario_overrides or {})
+    d = tempfile.mkdtemp(prefix="navc-test-")
+    path = os.path.join(d, "scenario.yaml")
+    with open(path, "w", encoding="utf-8") as f:
+        yaml.safe_dump(sc, f)
+    out = os.path.join(d, "log.jsonl")
+    navc = binary("navc")
+    subprocess.run([navc, "simulate", "--scenario", path, "--duration", str(duration_s), "--out", out], check=True,
+                   capture_output=True)
+    return out
+
+
+def read_log(path: str) -> List[dict]:
+    with open(path, encoding="utf-8") as f:
+        next(f)  # header
+        return [json.loads(line) for line in f]
+
+
+class Collector:
+    """Subscriptions to the node's outputs, keeping every message with its arrival time."""
+
+    def __init__(self, node, topics: Dict[str, str], depth: int = 100):
+        self.msgs: Dict[str, list] = {t: [] for t in topics}
+        self.subs = [node.create_subscription(ty, t, self._cb(t), qos_depth=depth) for t, ty in topics.items()]
+
+    def _cb(self, topic):
+        def cb(m):
+            self.msgs[topic].append((time.monotonic(), m))
+        return cb
+
+    def count(self, topic: str) -> int:
+        return len(self.msgs[topic])
+
+    def last(self, topic: str):
+        return self.msgs[topic][-1][1] if self.msgs[topic] else None
+
+
+OUTPUTS = {
+    "/nav/corrected": "nav_correction_msgs/msg/CorrectedNavigation",
+    "/nav/odometry": "nav_msgs/msg/Odometry",
+    "/nav/error_estimate": "nav_correction_msgs/msg/ErrorEstimate",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+}
+
+
+class Player:
+    """Plays simulator-log records onto the sensor topics at `rate_factor` × the log's time."""
+
+    def __init__(self, node, depth: int = 50, prefix: str = ""):
+        self.pub = {
+            "ins": node.create_publisher("nav_correction_msgs/msg/InsSolution", prefix + "/ins/solution", qos_depth=depth),
+            "gnss_velocity": node.create_publisher("geometry_msgs/msg/TwistWithCovarianceStamped", "/gnss/velocity", qos_depth=depth),
+            "diss": node.create_publisher("nav_correction_msgs/msg/DopplerVelocity", "/doppler/velocity", qos_depth=depth),
+            "precession": node.create_publisher("nav_correction_msgs/msg/PrecessionAngles", "/gyro/precession_angles", qos_depth=depth),
+        }
+        self.sent = {k: 0 for k in self.pub}
+
+    def wait_matched(self, node, timeout_s: float = 15.0) -> bool:
+        return navros.spin_until(node, lambda: all(p.get_subscription_count() > 0 for p in self.pub.values()), timeout_s)
+
+    def message(self, r: dict):
+        k = r["kind"]
+        if k == "ins":
+            return ins_msg(r)
+        if k == "gnss_velocity":
+            return gnss_msg(r)
+        if k == "diss":
+            return diss_msg(r)
+        if k == "precession":
+            return precession_msg(r)
+        return None
+
+    def play(self, node, records: List[dict], rate_factor: float, on_tick=None, t_from: float = -1.0, t_to: float = 1e18):
+        """Publish records whose time is in [t_from, t_to); GNSS goes out at its availability time."""
+        start = time.monotonic()
+        t_first = None
+        for r in records:
+            k = r["kind"]
+            if k not in self.pub:
+                continue
+            t = r.get("t_s", r.get("stamp_s"))
+            if t < t_from or t >= t_to:
+                continue
+            t_avail = r.get("available_s", t)
+            if t_first is None:
+                t_first = t_avail
+            due = start + (t_avail - t_first) / rate_factor
+            while True:
+                now = time.monotonic()
+                if now >= due:
+                    break
+                navros.spin_once(node, timeout_sec=min(due - now, 0.005))
+            m = self.message(r)
+            self.pub[k].publish(m)
+            self.sent[k] += 1
+            if on_tick is not None and k == "ins":
+                on_tick(t)
+        navros.spin_once(node, timeout_sec=0.0)
+
+
+def horizontal_errors(corrected: list, ins_by_stamp: Dict[float, list], truth_by_stamp: Dict[float, list], settle_s: float):
+    """RMS horizontal velocity error of raw INS and of the node's output against truth, by stamp."""
+    raw = cor = 0.0
+    n = 0
+    for _, m in corrected:
+        t = round(stamp_of(m), 6)
+        if t < settle_s or t not in truth_by_stamp or t not in ins_by_stamp:
+            continue
+        tv, iv = truth_by_stamp[t], ins_by_stamp[t]
+        raw += (iv[0] - tv[0]) ** 2 + (iv[1] - tv[1]) ** 2
+        cor += (m.velocity.x - tv[0]) ** 2 + (m.velocity.y - tv[1]) ** 2
+        n += 1
+    if n == 0:
+        return float("nan"), float("nan"), 0
+    return math.sqrt(raw / (2 * n)), math.sqrt(cor / (2 * n)), n
+
+
+def diag_values(arr, name_suffix: str) -> Dict[str, str]:
+    for s in arr.status:
+        if s.name.endswith(name_suffix):
+            return {kv.key: kv.value for kv in s.values}
+    raise KeyError(f"no diagnostics status ending in {name_suffix!r}: {[s.name for s in arr.status]}")

@@ -1,0 +1,397 @@
+"""Issue 4: nav_correction_node and platform_sim over real DDS, fed and watched from Python.
+
+Each test runs in its own network namespace with only `lo` up (`run_in_netns`), so it is hermetic and
+cannot see other DDS processes. Inputs come from the simulator library (`navc simulate`) played at
+rate by Python publishers; accuracy is judged against the simulator's truth.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import pytest
+
+import navros
+from navros.hermetic import run_in_netns
+import nodekit as nk
+
+# the scenario with a visible INS error: initial velocity error and misalignment
+BIG_ERRORS = {"ins_errors": {"initial_velocity_error_mps": [0.8, -0.6], "initial_angles_rad": [3e-4, -2e-4, 2e-3]}}
+
+
+def _truth_and_ins(records):
+    truth = {round(r["nav"]["t_s"], 6): r["nav"]["vel_enu_mps"] for r in records if r["kind"] == "truth"}
+    ins = {round(r["t_s"], 6): r["vel_enu_mps"] for r in records if r["kind"] == "ins"}
+    return truth, ins
+
+
+def _start_node(extra=(), env=None):
+    return nk.NodeProcess("nav_correction_node", ["-p", "diagnostics_period_s:=0.5", *extra], env=env)
+
+
+# ------------------------------------------------------------------------------------------------
+@nk.reaped
+def _outputs_case():
+    records = nk.read_log(nk.simulate(40.0, BIG_ERRORS))
+    truth, ins = _truth_and_ins(records)
+    node_proc = _start_node()
+    navros.init()
+    try:
+        node = navros.create_node("probe")
+        col = nk.Collector(node, nk.OUTPUTS)
+        player = nk.Player(node)
+        assert player.wait_matched(node), "node's subscriptions never matched:\n" + node_proc.output()
+        navros.spin_until(node, lambda: all(p.get_publisher_count() > 0 for p in col.subs), 10.0)
+        t0 = time.monotonic()
+        player.play(node, records, rate_factor=4.0)
+        play_wall = time.monotonic() - t0
+        navros.spin_until(node, lambda: col.count("/nav/corrected") >= player.sent["ins"], 5.0)
+        n_diag = col.count("/diagnostics")
+        navros.spin_until(node, lambda: col.count("/diagnostics") >= n_diag + 2, 3.0)
+        assert node_proc.alive(), node_proc.output()
+        stop_s = node_proc.stop()
+    finally:
+        navros.shutdown()
+    cor = col.msgs["/nav/corrected"]
+    odo = col.msgs["/nav/odometry"]
+    est = col.msgs["/nav/error_estimate"]
+    raw_rms, cor_rms, n = nk.horizontal_errors(cor, ins, truth, settle_s=10.0)
+    last_est = est[-1][1]
+    diag = col.last("/diagnostics")
+    ins_diag = nk.diag_values(diag, "input /ins/solution")
+    filt = nk.diag_values(diag, "filter")
+    stamps = [nk.stamp_of(m) for _, m in cor]
+    rate = (len(cor) - 1) / (cor[-1][0] - cor[0][0])
+    return dict(sent=player.sent, n_cor=len(cor), n_odo=len(odo), n_est=len(est), raw=raw_rms, cor=cor_rms, n=n,
+                frames=(cor[0][1].header.frame_id, odo[0][1].header.frame_id, odo[0][1].child_frame_id),
+                mode=cor[-1][1].mode, est_names=list(last_est.state_names), est_estimator=last_est.estimator,
+                est_len=(len(last_est.values), len(last_est.std_devs), len(last_est.innovations)), nis=last_est.nis,
+                monotonic=all(b > a for a, b in zip(stamps, stamps[1:])), ins_stamps=sorted(ins)[:3], first_stamps=stamps[:3],
+                rate=rate, play_wall=play_wall, ins_diag=ins_diag, filt=filt, stop_s=stop_s,
+                quat=odo[-1][1].pose.pose.orientation, cov=list(cor[-1][1].velocity_covariance))
+
+
+def test_issue4_node_outputs_types_frames_stamps_rates_and_beats_raw_ins():
+    r = run_in_netns(_outputs_case, timeout_s=120)
+    # every INS message produced one corrected navigation and one odometry, stamped with its stamp
+    assert r["n_cor"] == r["sent"]["ins"] and r["n_odo"] == r["sent"]["ins"], r
+    assert r["first_stamps"] == pytest.approx(r["ins_stamps"], abs=1e-6)
+    assert r["monotonic"]
+    # 40 s of log at 4× real time: the INS rate (100 Hz) × 4
+    assert 300 < r["rate"] < 480, r["rate"]
+    assert r["frames"] == ("map", "map", "base_link")
+    assert r["mode"] == "gnss_diss"
+    q = r["quat"]
+    assert abs(q.x ** 2 + q.y ** 2 + q.z ** 2 + q.w ** 2 - 1) < 1e-9
+    assert r["cov"][0] > 0 and r["cov"][3] > 0
+    # one error estimate per aiding update (GNSS 10 Hz + DISS 10 Hz)
+    assert r["n_est"] >= 0.95 * (r["sent"]["gnss_velocity"] + r["sent"]["diss"]), r
+    assert r["est_names"] == ["dvx", "dvy", "alpha", "beta", "psi", "ex", "ey", "ez", "dlat", "dlon"]
+    assert r["est_len"] == (10, 10, 2) and r["est_estimator"] == "kalman" and math.isfinite(r["nis"])
+    # diagnostics count what came in; nothing was refused
+    assert int(r["ins_diag"]["received"]) == r["sent"]["ins"]
+    assert r["ins_diag"]["malformed"] == "0" and r["ins_diag"]["rejected"] == "0"
+    assert r["filt"]["estimator"] == "kalman" and r["filt"]["refused_steps"] == "0"
+    # the point of it all: corrected beats raw INS against truth
+    print(f"\nhorizontal velocity RMS after 10 s: raw INS {r['raw']:.4f} m/s, corrected {r['cor']:.4f} m/s over {r['n']} samples")
+    assert r["n"] > 200
+    assert r["cor"] < 0.1 and r["cor"] < 0.25 * r["raw"], r
+    assert r["stop_s"] < 1.0, f"SIGINT exit took {r['stop_s']:.3f} s"
+
+
+# ------------------------------------------------------------------------------------------------
+@nk.reaped
+def _switch_case():
+    records = nk.read_log(nk.simulate(30.0, BIG_ERRORS))
+    node_proc = _start_node()
+    navros.init()
+    try:
+        node = navros.create_node("probe")
+        col = nk.Collector(node, {"/nav/error_estimate": nk.OUTPUTS["/nav/error_estimate"],
+                                  "/nav_correction_node/parameter_result": "std_msgs/msg/String",
+                                  "/diagnostics": nk.OUTPUTS["/diagnostics"]})
+        String = navros.get_message("std_msgs/msg/String")
+        req = node.create_publisher(String, "/nav_correction_node/parameter_request", qos_depth=10)
+        player = nk.Player(node)
+        assert player.wait_matched(node), node_proc.output()
+        navros.spin_until(node, lambda: req.get_subscription_count() > 0, 10.0)
+        results = col.msgs["/nav_correction_node/parameter_result"]
+        steps = [("filter.estimator: jazwinski\nfilter.window: 20", 10.0),
+                 ("{filter: {estimator: nonsense}}", 15.0),
+                 ("qos_depth: 3", 18.0),
+                 ("filter.estimator: bank", 21.0)]
+        marks = []
+        t_prev = 0.0
+        for text, t_at in steps:
+            player.play(node, records, rate_factor=5.0, t_from=t_prev, t_to=t_at)
+            n_before = len(results)
+            req.publish(String(data=text))
+            assert navros.spin_until(node, lambda: len(results) > n_before, 5.0), f"no parameter_result for {text!r}"
+            marks.append((t_at, results[-1][1].data))
+            t_prev = t_at
+        player.play(node, records, rate_factor=5.0, t_from=t_prev)
+        navros.spin_until(node, lambda: False, 1.2)
+        alive = node_proc.alive()
+        node_proc.stop()
+    finally:
+        navros.shutdown()
+    by_time = [(nk.stamp_of(m), m.estimator) for _, m in col.msgs["/nav/error_estimate"]]
+    filt = nk.diag_values(col.last("/diagnostics"), "filter")
+    return dict(marks=marks, by_time=by_time, alive=alive, filt=filt)
+
+
+def test_issue4_estimator_switch_while_running_shows_in_error_estimate():
+    r = run_in_netns(_switch_case, timeout_s=120)
+    (t1, ok1), (_, bad), (_, restart), (t3, ok3) = r["marks"]
+    assert ok1.startswith("ok:") and "jazwinski" in ok1, ok1
+    assert bad.startswith("error:") and "filter.estimator" in bad, bad
+    assert restart.startswith("error:") and "qos_depth" in restart, restart
+    assert ok3.startswith("ok:") and "bank" in ok3, ok3
+    est = r["by_time"]
+
+    def names(lo, hi):
+        return {e for t, e in est if lo <= t < hi}
+
+    # the lateness window (0.2 s) and the request's flight time blur the edges by well under 1 s
+    assert names(0, t1 - 1) == {"kalman"}
+    assert names(t1 + 1, t3 - 1) == {"jazwinski"}, "the refused requests must not change the estimator"
+    assert names(t3 + 1, 1e9) == {"bank"}
+    assert r["alive"] and r["filt"]["estimator"] == "bank"
+
+
+# ------------------------------------------------------------------------------------------------
+@nk.reaped
+def _remap_params_case(params_file):
+    records = nk.read_log(nk.simulate(12.0, BIG_ERRORS))
+    node_proc = nk.NodeProcess("nav_correction_node", ["--params-file", params_file, "-r", "/ins/solution:=/aircraft/ins",
+                                                       "-r", "__node:=navc2", "-r", "__ns:=/fleet", "-r", "/nav/corrected:=corrected"])
+    navros.init()
+    try:
+        node = navros.create_node("probe")
+        col = nk.Collector(node, {"/fleet/corrected": nk.OUTPUTS["/nav/corrected"], "/nav/error_estimate": nk.OUTPUTS["/nav/error_estimate"],
+                                  "/diagnostics": nk.OUTPUTS["/diagnostics"]})
+        player = nk.Player(node, prefix="/aircraft")
+        player.pub["ins"] = node.create_publisher("nav_correction_msgs/msg/InsSolution", "/aircraft/ins", qos_depth=50)
+        assert player.wait_matched(node), node_proc.output()
+        player.play(node, records, rate_factor=4.0)
+        navros.spin_until(node, lambda: col.count("/fleet/corrected") >= player.sent["ins"], 5.0)
+        n_diag = col.count("/diagnostics")
+        navros.spin_until(node, lambda: col.count("/diagnostics") > n_diag, 3.0)
+        node_proc.stop()
+    finally:
+        navros.shutdown()
+    diag = col.last("/diagnostics")
+    return dict(sent=player.sent["ins"], n_cor=col.count("/fleet/corrected"), est=col.last("/nav/error_estimate").estimator,
+                names=[s.name for s in diag.status], log=node_proc.output())
+
+
+def test_issue4_remaps_node_name_namespace_and_parameter_file():
+    with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as f:
+        f.write("/**:\n  ros__parameters:\n    qos_depth: 20\n/fleet/navc2:\n  ros__parameters:\n    diagnostics_period_s: 0.5\n"
+                "    filter:\n      estimator: bank\nnav_correction_node:\n  ros__parameters:\n    filter:\n      estimator: jazwinski\n")
+    r = run_in_netns(_remap_params_case, f.name, timeout_s=90)
+    assert r["n_cor"] == r["sent"] > 0, r
+    assert r["est"] == "bank", "the section for /fleet/navc2 applies, the one for /nav_correction_node does not"
+    assert "navc2: input /aircraft/ins" in r["names"], r["names"]
+    assert "keep-last 20" in r["log"] and "/fleet/navc2 up" in r["log"]
+
+
+@pytest.mark.parametrize("args, key", [
+    (["-p", "filter.estimator:=best"], "filter.estimator"),
+    (["-p", "filter.lateness_s:=-1"], "filter.lateness_s"),
+    (["-p", "qos_depth:=0"], "qos_depth"),
+    (["-p", "no_such_key:=1"], "no_such_key"),
+    (["--params-file", "/nonexistent.yaml"], "/nonexistent.yaml"),
+    (["--bogus"], "--bogus"),
+])
+def test_issue4_bad_parameters_exit_2_naming_the_key(args, key):
+    p = subprocess.run([nk.binary("nav_correction_node"), "--ros-args", *args], capture_output=True, text=True, timeout=20)
+    assert p.returncode == 2, (p.returncode, p.stderr)
+    assert key in p.stderr, p.stderr
+
+
+# ------------------------------------------------------------------------------------------------
+@nk.reaped
+def _bad_input_case():
+    from cyclonedds.idl import make_idl_struct
+
+    records = nk.read_log(nk.simulate(40.0, BIG_ERRORS))
+    truth, ins = _truth_and_ins(records)
+    node_proc = _start_node()
+    navros.init()
+    # a writer of the InsSolution type name whose payload is only a header: bytes the node cannot
+    # decode. It lives in its own participant (one participant holds one type per topic).
+    from cyclonedds.domain import DomainParticipant
+    from cyclonedds.topic import Topic
+    from cyclonedds.pub import DataWriter
+    from cyclonedds.qos import Qos, Policy
+    Time = navros.get_message("builtin_interfaces/msg/Time")
+    Header = navros.get_message("std_msgs/msg/Header")
+
+    Truncated = make_idl_struct("Truncated", "nav_correction_msgs::msg::dds_::InsSolution_", {"header": Header})
+
+    try:
+        node = navros.create_node("probe")
+        col = nk.Collector(node, nk.OUTPUTS)
+        player = nk.Player(node)
+        assert player.wait_matched(node), node_proc.output()
+        dp = DomainParticipant(int(os.environ.get("ROS_DOMAIN_ID", "0")))
+        qos = Qos(Policy.Reliability.Reliable(max_blocking_time=1_000_000_000), Policy.Durability.Volatile,
+                  Policy.History.KeepLast(10), Policy.DataRepresentation(use_cdrv0_representation=True))
+        bad = DataWriter(dp, Topic(dp, "rt/ins/solution", Truncated), qos=qos)
+        deadline = time.monotonic() + 10
+        while bad.get_matched_subscriptions() == [] and time.monotonic() < deadline:
+            navros.spin_once(node, timeout_sec=0.05)
+        player.play(node, records, rate_factor=5.0, t_to=12.0)
+        ins_recs = [r for r in records if r["kind"] == "ins"]
+        gnss_recs = [r for r in records if r["kind"] == "gnss_velocity"]
+        # NaN-valued INS and GNSS, a negative DISS variance
+        nan_ins = dict(ins_recs[1250]); nan_ins["vel_enu_mps"] = [float("nan"), 1.0, 0.0]; nan_ins["t_s"] = 12.005
+        player.pub["ins"].publish(nk.ins_msg(nan_ins))
+        nan_gnss = dict(gnss_recs[120]); nan_gnss["vel_enu_mps"] = [float("inf"), 0.0, 0.0]; nan_gnss["stamp_s"] = 12.006
+        player.pub["gnss_velocity"].publish(nk.gnss_msg(nan_gnss))
+        # out of order: a GNSS sample 5 s in the past (beyond the 0.2 s lateness window)
+        player.pub["gnss_velocity"].publish(nk.gnss_msg(gnss_recs[70]))
+        # undecodable bytes
+        for _ in range(3):
+            bad.write(Truncated(header=Header(stamp=Time(sec=12, nanosec=7_000_000), frame_id="map")))
+        navros.spin_until(node, lambda: False, 0.3)
+        player.play(node, records, rate_factor=5.0, t_from=12.0, t_to=20.0)
+        # the GNSS publisher dies (its participant goes away) and a new one returns 3 s of log later
+        navros.shutdown()
+        navros.init()
+        node = navros.create_node("probe2")
+        col2 = nk.Collector(node, nk.OUTPUTS)
+        player2 = nk.Player(node)
+        assert player2.wait_matched(node), node_proc.output()
+        player2.play(node, records, rate_factor=5.0, t_from=23.0)
+        navros.spin_until(node, lambda: False, 0.3)
+        n_diag = col2.count("/diagnostics")
+        navros.spin_until(node, lambda: col2.count("/diagnostics") >= n_diag + 2, 3.0)
+        alive = node_proc.alive()
+        stop_s = node_proc.stop()
+    finally:
+        navros.shutdown()
+    raw_rms, cor_rms, n = nk.horizontal_errors(col2.msgs["/nav/corrected"], ins, truth, settle_s=25.0)
+    diag = col2.last("/diagnostics")
+    vals = [v for _, m in col.msgs["/nav/corrected"] + col2.msgs["/nav/corrected"] for v in (m.velocity.x, m.velocity.y)]
+    return dict(alive=alive, stop_s=stop_s, raw=raw_rms, cor=cor_rms, n=n, all_finite=all(math.isfinite(v) for v in vals),
+                ins=nk.diag_values(diag, "input /ins/solution"), gnss=nk.diag_values(diag, "input /gnss/velocity"),
+                filt=nk.diag_values(diag, "filter"), log=node_proc.output())
+
+
+def test_issue4_malformed_nan_out_of_order_and_a_dying_publisher_do_no_harm():
+    r = run_in_netns(_bad_input_case, timeout_s=150)
+    assert r["alive"], r["log"]
+    assert int(r["ins"]["malformed"]) == 3, r["ins"]
+    assert int(r["ins"]["rejected"]) == 1 and int(r["gnss"]["rejected"]) == 1, (r["ins"], r["gnss"])
+    assert int(r["gnss"]["late"]) >= 1, r["gnss"]
+    assert r["filt"]["refused_steps"] == "0"
+    assert "could not decode" in r["log"] and "rejected a message" in r["log"] and "older than the lateness window" in r["log"]
+    # the estimate is unharmed: no NaN ever went out and the corrected velocity still beats raw INS
+    assert r["all_finite"]
+    print(f"\nafter the bad inputs and the publisher's return: raw INS {r['raw']:.4f} m/s, corrected {r['cor']:.4f} m/s")
+    assert r["n"] > 100 and r["cor"] < 0.1 and r["cor"] < 0.25 * r["raw"], r
+    assert r["stop_s"] < 1.0
+
+
+# ------------------------------------------------------------------------------------------------
+@nk.reaped
+def _sigterm_case():
+    node_proc = _start_node()
+    navros.init()
+    try:
+        node = navros.create_node("probe")
+        col = nk.Collector(node, {"/diagnostics": nk.OUTPUTS["/diagnostics"]})
+        assert navros.spin_until(node, lambda: col.count("/diagnostics") > 0, 10.0), node_proc.output()
+        import signal
+        stop_s = node_proc.stop(signal.SIGTERM)
+        rc = node_proc.proc.returncode
+    finally:
+        navros.shutdown()
+    return dict(stop_s=stop_s, rc=rc, stale=col.last("/diagnostics").status[0].level)
+
+
+def test_issue4_sigterm_exits_cleanly_within_1s_and_reports_stale_inputs():
+    r = run_in_netns(_sigterm_case, timeout_s=60)
+    assert r["rc"] == 0 and r["stop_s"] < 1.0, r
+    Status = None
+    assert r["stale"] == 3  # DiagnosticStatus.STALE: no INS message yet
+
+
+# ------------------------------------------------------------------------------------------------
+@nk.reaped
+def _end_to_end_case(duration_s, rate_factor):
+    from navros.launch import launch
+    desc = {"launch": [
+        {"node": {"executable": nk.binary("nav_correction_node"), "name": "nav_correction_node",
+                  "parameters": [os.path.join(nk.ROOT, "config", "demo.yaml")]}},
+        {"node": {"executable": nk.binary("platform_sim"), "name": "platform_sim",
+                  "parameters": [os.path.join(nk.ROOT, "config", "demo.yaml"), {"duration_s": duration_s, "rate_factor": rate_factor}]}},
+    ]}
+    navros.init()
+    logf = tempfile.NamedTemporaryFile("w+", suffix=".launch.log", delete=False)
+    h = None
+    try:
+        node = navros.create_node("judge")
+        # The judge reads the error estimate (20 Hz) against the truth (10 Hz), not the 2 kHz
+        # corrected stream: corrected − truth = (INS − x̂) − truth = e_true − x̂ exactly, and a Python
+        # subscriber at 2 kHz would take the CPU the two nodes need on this 2-core machine.
+        # (test_issue4_node_outputs_* checks one /nav/corrected per INS message.)
+        col = nk.Collector(node, {"/nav/error_estimate": nk.OUTPUTS["/nav/error_estimate"], "/sim/truth": "nav_correction_msgs/msg/SimTruth",
+                                  "/diagnostics": nk.OUTPUTS["/diagnostics"]}, depth=1000)
+        h = launch(desc, shutdown_timeout=3.0, out=logf)
+        t0 = time.monotonic()
+        sim_done = lambda: h.returncodes.get("platform_sim") is not None
+        navros.spin_until(node, sim_done, duration_s / rate_factor + 30.0)
+        wall = time.monotonic() - t0
+        n_diag = col.count("/diagnostics")
+        navros.spin_until(node, lambda: col.count("/diagnostics") > n_diag, 3.0)
+        rc = h.stop()
+    finally:
+        if h is not None and h.running():
+            h.stop()
+        navros.shutdown()
+    logf.seek(0)
+    truth = {round(nk.stamp_of(m), 4): (m.errors[0], m.errors[1]) for _, m in col.msgs["/sim/truth"]}
+    assert list(col.msgs["/sim/truth"][0][1].error_names[:2]) == ["dvx", "dvy"]
+    raw = cor = 0.0
+    n = 0
+    for _, e in col.msgs["/nav/error_estimate"]:
+        t = round(nk.stamp_of(e), 4)
+        if t < 60.0 or t not in truth:
+            continue
+        ex, ey = truth[t]
+        raw += ex ** 2 + ey ** 2
+        cor += (ex - e.values[0]) ** 2 + (ey - e.values[1]) ** 2
+        n += 1
+    diag = col.last("/diagnostics")
+    return dict(raw=math.sqrt(raw / (2 * n)) if n else float("nan"), cor=math.sqrt(cor / (2 * n)) if n else float("nan"), n=n, wall=wall,
+                rc=rc, codes=h.returncodes, n_truth=len(truth), diag_stamp=nk.stamp_of(diag) if diag else None,
+                ins=nk.diag_values(diag, "input /ins/solution") if diag else None,
+                filt=nk.diag_values(diag, "filter") if diag else None, log=logf.read())
+
+
+def test_issue4_platform_sim_and_node_end_to_end_on_manoeuvres_at_20x():
+    duration_s, rate_factor = 400.0, 20.0
+    r = run_in_netns(_end_to_end_case, duration_s, rate_factor, timeout_s=180)
+    print(f"\nmanoeuvres {duration_s:.0f} s at {rate_factor:.0f}×: {r['wall']:.1f} s wall; horizontal velocity RMS after 60 s: "
+          f"raw INS {r['raw']:.4f} m/s, corrected {r['cor']:.4f} m/s over {r['n']} samples; late {r['filt'] and r['filt']['late']}")
+    assert r["codes"].get("platform_sim") == 0, r["log"][-3000:]
+    # every INS message reached the node (100 Hz × 400 s); truth at 10 Hz; almost nothing late
+    assert int(r["ins"]["received"]) == duration_s * 100, r["ins"]
+    assert r["n_truth"] >= 0.999 * duration_s * 10, r["n_truth"]
+    assert int(r["filt"]["late"]) <= 0.001 * duration_s * 120, r["filt"]
+    # it really ran at the rate factor (20×: 20 s for 400 s, plus start-up)
+    assert r["wall"] < duration_s / rate_factor * 1.5 + 5, r["wall"]
+    # the node followed /clock: its diagnostics are stamped in sim time
+    assert r["diag_stamp"] is not None and 0 < r["diag_stamp"] <= duration_s + 60
+    # both aids at 10 Hz, each update matched to a truth sample
+    assert r["n"] > 0.9 * (duration_s - 60) * 10, r["n"]
+    assert r["cor"] < 0.1 and r["cor"] < 0.5 * r["raw"], r
+    assert "mode → gnss_diss" in r["log"]
