@@ -1,0 +1,306 @@
+"""`ros2`-shaped command line: topic list / echo / pub / hz, and launch.
+
+Why: users of the node inspect it with `ros2 topic ...` habits; on a machine without ROS 2 this
+gives the same commands and output shapes over the navros harness (Cyclone backend, loopback-pinned
+by default). Run as `scripts/navros_cli topic echo /nav/corrected`; `scripts/navros_cli hermetic -- CMD...`
+runs CMD in a private network namespace (same as `python3 -m navros.hermetic -- CMD`).
+
+Discovery (`topic list`, echo without TYPE) reads Cyclone's builtin DCPSPublication and
+DCPSSubscription topics, so it sees any DDS peer that uses ROS 2 names (`rt/...`,
+`pkg::msg::dds_::Type_`), including the Rust nodes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from typing import Dict, List, Optional, Set, Tuple
+
+
+def _navros():
+    import navros
+    return navros
+
+
+# ---------------------------------------------------------------------------------------------
+# discovery
+
+
+def _discover(node, spin_time: float) -> Dict[str, Set[str]]:
+    """topic name -> set of ROS type names seen in publications and subscriptions."""
+    from cyclonedds.builtin import (BuiltinDataReader, BuiltinTopicDcpsPublication,
+                                    BuiltinTopicDcpsSubscription)
+    from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState
+    from .msgs import ros_type_from_dds
+
+    dp = node.context.participant
+    readers = [BuiltinDataReader(dp, BuiltinTopicDcpsPublication),
+               BuiltinDataReader(dp, BuiltinTopicDcpsSubscription)]
+    mask = SampleState.Any | ViewState.Any | InstanceState.Alive
+    found: Dict[str, Set[str]] = {}
+    deadline = time.monotonic() + spin_time
+    while True:
+        for r in readers:
+            for s in r.read(N=10000, condition=ReadCondition(r, mask)):
+                name = getattr(s, "topic_name", None)
+                if not name or not name.startswith("rt/"):
+                    continue
+                typ = ros_type_from_dds(s.type_name) or s.type_name
+                found.setdefault(name[2:], set()).add(typ)
+        if time.monotonic() >= deadline:
+            return found
+        time.sleep(min(0.1, max(0.0, deadline - time.monotonic())))
+
+
+def _publication_type(node, topic: str, timeout: float) -> Optional[str]:
+    from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsPublication
+    from .msgs import ros_type_from_dds
+    r = BuiltinDataReader(node.context.participant, BuiltinTopicDcpsPublication)
+    want = "rt" + topic
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for s in r.read(N=10000):
+            if getattr(s, "topic_name", None) == want:
+                t = ros_type_from_dds(s.type_name)
+                if t:
+                    return t
+        time.sleep(0.05)
+    return None
+
+
+def _start(name: str):
+    navros = _navros()
+    import os
+    os.environ.setdefault("NAVROS_BACKEND", "cyclonedds")
+    navros.init()
+    return navros, navros.create_node(name)
+
+
+def _abs(topic: str) -> str:
+    return topic if topic.startswith("/") else "/" + topic
+
+
+# ---------------------------------------------------------------------------------------------
+# commands
+
+
+def cmd_list(a) -> int:
+    navros, node = _start("_navros_topic_list")
+    try:
+        found = _discover(node, a.spin_time)
+        for name in sorted(found):
+            if a.show_types:
+                print(f"{name} [{', '.join(sorted(found[name]))}]")
+            else:
+                print(name)
+        sys.stdout.flush()
+    finally:
+        navros.shutdown()
+    return 0
+
+
+def _resolve_type(navros, node, topic: str, typ: Optional[str], timeout: float):
+    if typ is None:
+        typ = _publication_type(node, topic, timeout)
+        if typ is None:
+            print(f"WARNING: topic [{topic}] does not appear to be published yet; "
+                  f"give its type explicitly", file=sys.stderr)
+            return None
+    return navros.get_message(typ)
+
+
+def cmd_echo(a) -> int:
+    from .msgs import message_to_yaml
+    navros, node = _start("_navros_topic_echo")
+    topic = _abs(a.topic)
+    try:
+        cls = _resolve_type(navros, node, topic, a.type, a.timeout if a.timeout else 30.0)
+        if cls is None:
+            return 1
+        count = 1 if a.once else a.times
+        got = [0]
+        def on_msg(msg):
+            if count and got[0] >= count:
+                return
+            got[0] += 1
+            sys.stdout.write(message_to_yaml(msg) + "---\n")
+            sys.stdout.flush()
+        node.create_subscription(cls, topic, on_msg, qos_depth=a.qos_depth)
+        deadline = time.monotonic() + a.timeout if a.timeout else None
+        while not count or got[0] < count:
+            if deadline is not None and time.monotonic() >= deadline:
+                return 0 if got[0] else 1
+            navros.spin_once(node, 0.2)
+        return 0
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        navros.shutdown()
+
+
+def _parse_values(text: str):
+    import yaml
+    values = yaml.safe_load(text) if text.strip() else {}
+    if values is None:
+        values = {}
+    if not isinstance(values, dict):
+        raise SystemExit(f"error: the message values must be a YAML mapping, got {text!r}")
+    return values
+
+
+def cmd_pub(a) -> int:
+    from .msgs import set_message_fields
+    values = _parse_values(a.values)
+    navros, node = _start("_navros_topic_pub")
+    topic = _abs(a.topic)
+    try:
+        cls = navros.get_message(a.type)
+        times = 1 if a.once else a.times
+        wait_subs = a.wait_matching_subscriptions
+        if wait_subs is None:
+            wait_subs = 1 if times else 0
+        pub = node.create_publisher(cls, topic, qos_depth=a.qos_depth)
+        if wait_subs:
+            print(f"Waiting for at least {wait_subs} matching subscription(s)...", flush=True)
+            while pub.get_subscription_count() < wait_subs:
+                time.sleep(0.05)
+        print("publisher: beginning loop", flush=True)
+        period = 1.0 / a.rate if a.rate > 0 else None
+        n = 0
+        next_t = time.monotonic()
+        while not times or n < times:
+            msg = cls()
+            set_message_fields(msg, values, expand_header_auto=True, expand_time_now=True)
+            pub.publish(msg)
+            n += 1
+            print(f"publishing #{n}: {msg!r}\n", flush=True)
+            if times and n >= times:
+                break
+            if period is None:
+                break
+            next_t += period
+            time.sleep(max(0.0, next_t - time.monotonic()))
+        pub.wait_for_acknowledgments(a.keep_alive if a.keep_alive > 0 else 0.1)
+        return 0
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        navros.shutdown()
+
+
+def _hz_line(stamps: List[float]) -> Optional[str]:
+    if len(stamps) < 2:
+        return None
+    d = [b - a for a, b in zip(stamps, stamps[1:])]
+    mean = sum(d) / len(d)
+    if mean <= 0:
+        return None
+    std = math.sqrt(sum((x - mean) ** 2 for x in d) / len(d))
+    return (f"average rate: {1.0 / mean:.3f}\n"
+            f"\tmin: {min(d):.3f}s max: {max(d):.3f}s std dev: {std:.5f}s window: {len(stamps)}")
+
+
+def cmd_hz(a) -> int:
+    navros, node = _start("_navros_topic_hz")
+    topic = _abs(a.topic)
+    try:
+        cls = _resolve_type(navros, node, topic, a.type, 30.0)
+        if cls is None:
+            return 1
+        stamps: List[float] = []
+        def on_msg(_msg):
+            stamps.append(time.monotonic())
+            if len(stamps) > a.window + 1:
+                del stamps[: len(stamps) - a.window - 1]
+        node.create_subscription(cls, topic, on_msg, qos_depth=max(10, a.window))
+        start = time.monotonic()
+        next_print = start + 1.0
+        while True:
+            now = time.monotonic()
+            if a.duration and now - start >= a.duration:
+                break
+            navros.spin_once(node, max(0.0, min(next_print - now, 0.1)))
+            if time.monotonic() >= next_print:
+                next_print += 1.0
+                line = _hz_line(stamps[-(a.window + 1):] if len(stamps) > a.window else stamps)
+                print(line if line else "no new messages", flush=True)
+        return 0
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        navros.shutdown()
+
+
+def cmd_launch(a) -> int:
+    from . import launch
+    return launch.main_from_args(a)
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="navros_cli", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="cmd", required=True)
+
+    topic = sub.add_parser("topic", help="topic tools").add_subparsers(dest="topic_cmd", required=True)
+
+    ls = topic.add_parser("list", help="list discovered topics")
+    ls.add_argument("-t", "--show-types", action="store_true")
+    ls.add_argument("--spin-time", type=float, default=1.5)
+    ls.set_defaults(func=cmd_list)
+
+    echo = topic.add_parser("echo", help="print messages of a topic")
+    echo.add_argument("topic")
+    echo.add_argument("type", nargs="?")
+    echo.add_argument("--once", action="store_true")
+    echo.add_argument("-n", "--times", type=int, default=0)
+    echo.add_argument("--timeout", type=float, default=0.0,
+                      help="give up after S seconds (exit 1 if nothing arrived)")
+    echo.add_argument("--qos-depth", type=int, default=10)
+    echo.set_defaults(func=cmd_echo)
+
+    pub = topic.add_parser("pub", help="publish messages")
+    pub.add_argument("topic")
+    pub.add_argument("type")
+    pub.add_argument("values", nargs="?", default="{}")
+    pub.add_argument("-r", "--rate", type=float, default=1.0)
+    pub.add_argument("-1", "--once", action="store_true")
+    pub.add_argument("-t", "--times", type=int, default=0)
+    pub.add_argument("-w", "--wait-matching-subscriptions", type=int, default=None)
+    pub.add_argument("--keep-alive", type=float, default=1.0,
+                     help="after the last message, wait up to S s for acknowledgments")
+    pub.add_argument("--qos-depth", type=int, default=10)
+    pub.set_defaults(func=cmd_pub)
+
+    hz = topic.add_parser("hz", help="print the publishing rate")
+    hz.add_argument("topic")
+    hz.add_argument("type", nargs="?")
+    hz.add_argument("-w", "--window", type=int, default=10000)
+    hz.add_argument("--duration", type=float, default=0.0, help="stop after S seconds")
+    hz.set_defaults(func=cmd_hz)
+
+    he = sub.add_parser("hermetic", help="run CMD in a fresh network namespace with lo up")
+    he.add_argument("command", nargs=argparse.REMAINDER)
+    he.set_defaults(func=lambda a: __import__("navros.hermetic").hermetic.main(a.command))
+
+    la = sub.add_parser("launch", help="start processes from a YAML launch description")
+    la.add_argument("file")
+    la.add_argument("launch_args", nargs="*", help="name:=value launch arguments")
+    la.add_argument("--shutdown-timeout", type=float, default=5.0)
+    la.set_defaults(func=cmd_launch)
+    return p
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    a = build_parser().parse_args(argv)
+    try:
+        return int(a.func(a) or 0)
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,147 @@
+"""Run DDS code in a private network namespace so tests are hermetic and send nothing off-host.
+
+Why: a DDS test must neither see other DDS processes on the machine nor leak packets. A fresh net
+namespace (unshare CLONE_NEWNET, needs root or CAP_SYS_ADMIN) holds only `lo`, which we bring up.
+If unshare is refused we fall back to the loopback-pinned Cyclone config (navros.netconfig) with a
+test-unique ROS_DOMAIN_ID and print a notice -- never to the open network.
+
+Python:  run_in_netns(fn, *args, timeout_s=60, **kw) -> fn's return value (must pickle); an
+         exception in fn is re-raised in the caller with the child's traceback.
+CLI:     python3 -m navros.hermetic -- CMD ARGS...   (runs CMD in a fresh namespace, lo up)
+
+No Cyclone participant may exist in the calling process before the fork: a participant's threads
+and sockets do not survive fork.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import fcntl
+import multiprocessing
+import os
+import pickle
+import socket
+import struct
+import sys
+import traceback
+from typing import Any, Callable
+
+CLONE_NEWNET = 0x40000000
+_SIOCGIFFLAGS = 0x8913
+_SIOCSIFFLAGS = 0x8914
+_IFF_UP = 0x1
+
+
+class HermeticError(RuntimeError):
+    """The function failed in the child; the message carries the child's traceback."""
+
+
+def _libc():
+    return ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+
+
+def unshare_net() -> None:
+    """Move this process into a new network namespace and bring `lo` up. Raises OSError."""
+    if _libc().unshare(CLONE_NEWNET) != 0:
+        err = ctypes.get_errno()
+        raise OSError(err, f"unshare(CLONE_NEWNET): {os.strerror(err)}")
+    _lo_up()
+
+
+def _lo_up() -> None:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        ifr = struct.pack("16sh14x", b"lo", 0)
+        flags = struct.unpack("16sh14x", fcntl.ioctl(s, _SIOCGIFFLAGS, ifr))[1]
+        fcntl.ioctl(s, _SIOCSIFFLAGS, struct.pack("16sh14x", b"lo", flags | _IFF_UP))
+    finally:
+        s.close()
+
+
+def isolate(notice_stream=None) -> str:
+    """Isolate the current process: net namespace if allowed, else loopback pin + unique domain.
+
+    Returns 'netns' or 'loopback'. Must run before any Cyclone participant is created.
+    """
+    from . import netconfig
+    try:
+        unshare_net()
+        return "netns"
+    except OSError as e:
+        dom = 100 + os.getpid() % 100
+        os.environ["ROS_DOMAIN_ID"] = str(dom)
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        os.environ["CYCLONEDDS_URI"] = netconfig.LOOPBACK_XML  # whatever was set: loopback only
+        print(f"navros.hermetic: NOTICE: no private network namespace ({e}); running "
+              f"loopback-pinned on ROS_DOMAIN_ID={dom} instead (not hermetic against other "
+              f"DDS processes on this host on that domain)",
+              file=notice_stream or sys.stderr, flush=True)
+        return "loopback"
+
+
+def _child(conn, fn, args, kw):
+    try:
+        isolate()
+        result = fn(*args, **kw)
+        try:
+            payload = pickle.dumps(("ok", result))
+        except Exception as e:  # unpicklable return value
+            payload = pickle.dumps(("err", f"return value of {fn!r} does not pickle: {e!r}"))
+    except BaseException:
+        payload = pickle.dumps(("err", traceback.format_exc()))
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except Exception:
+        pass
+    conn.send_bytes(payload)
+    conn.close()
+
+
+def run_in_netns(fn: Callable[..., Any], *args, timeout_s: float = 60.0, **kw) -> Any:
+    """Run fn(*args, **kw) in a forked child inside a fresh network namespace; return its value."""
+    ctx = multiprocessing.get_context("fork")
+    parent, child = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_child, args=(child, fn, args, kw), daemon=True)
+    proc.start()
+    child.close()
+    try:
+        if not parent.poll(timeout_s):
+            raise TimeoutError(f"{getattr(fn, '__name__', fn)} did not finish within {timeout_s} s")
+        try:
+            status, value = pickle.loads(parent.recv_bytes())
+        except EOFError:
+            proc.join(5)
+            raise HermeticError(f"child died without a result (exit code {proc.exitcode})")
+    finally:
+        if proc.is_alive():
+            proc.join(5)
+        if proc.is_alive():
+            proc.kill()
+            proc.join(5)
+        parent.close()
+    if status == "ok":
+        return value
+    raise HermeticError(f"in network namespace:\n{value}")
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] == "--":
+        argv = argv[1:]
+    if not argv:
+        print("usage: python3 -m navros.hermetic -- CMD [ARGS...]", file=sys.stderr)
+        return 2
+    mode = isolate()
+    if os.environ.get("NAVROS_DEBUG"):
+        print(f"navros.hermetic: isolation={mode}", file=sys.stderr)
+    try:
+        os.execvp(argv[0], argv)
+    except OSError as e:
+        print(f"navros.hermetic: cannot run {argv[0]}: {e}", file=sys.stderr)
+        return 127
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,697 @@
+"""ROS 2 message classes built at run time from .msg text, serialisable by Cyclone DDS.
+
+Why: without a ROS 2 install there is no rosidl generator, yet a DDS peer only sees the wire
+format, which the .msg field list fixes completely. So we parse .msg syntax and build
+`cyclonedds.idl.IdlStruct` dataclasses with the ROS 2 type name `<pkg>::msg::dds_::<Type>_`,
+unkeyed, fields in .msg order -- the same bytes rmw_cyclonedds_cpp and ros2-client put on the wire.
+
+Classes behave like rclpy's generated messages where it matters for tests: `Msg()` gives defaults,
+`Msg(field=value)` sets fields, constants are class attributes, `get_fields_and_field_types()`.
+Differences from rclpy: numeric arrays are plain lists (rclpy: numpy/array.array), and `byte`
+fields and constants are ints (rclpy: 1-byte `bytes`); compare against the class constants
+(`DiagnosticStatus.WARN`) and code runs unchanged on both.
+
+Sources: the embedded standard definitions (`navros.stdmsgs`) and package `nav_correction_msgs`
+from the repo's `msg/*.msg` (override the folder with env NAVROS_MSG_PATH; several folders may be
+given separated by `:`; a folder `<dir>/<pkg>/msg/*.msg` is also recognised).
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import os
+import re
+import time
+from typing import Any, Dict, List, Optional, Tuple
+
+from . import stdmsgs
+
+OUR_PACKAGE = "nav_correction_msgs"
+
+# .msg primitive -> (cyclonedds type name in cyclonedds.idl.types or builtin, default, IDL name)
+PRIMITIVES = {
+    "bool": ("bool", False, "boolean"),
+    "byte": ("byte", 0, "octet"),
+    "char": ("uint8", 0, "uint8"),
+    "int8": ("int8", 0, "int8"),
+    "uint8": ("uint8", 0, "uint8"),
+    "int16": ("int16", 0, "int16"),
+    "uint16": ("uint16", 0, "uint16"),
+    "int32": ("int32", 0, "int32"),
+    "uint32": ("uint32", 0, "uint32"),
+    "int64": ("int64", 0, "int64"),
+    "uint64": ("uint64", 0, "uint64"),
+    "float32": ("float32", 0.0, "float"),
+    "float64": ("float64", 0.0, "double"),
+    "string": ("str", "", "string"),
+    "wstring": ("wstr", "", "wstring"),
+}
+_INT_RANGES = {
+    "int8": (-2**7, 2**7 - 1), "uint8": (0, 255), "byte": (0, 255), "char": (0, 255),
+    "int16": (-2**15, 2**15 - 1), "uint16": (0, 2**16 - 1),
+    "int32": (-2**31, 2**31 - 1), "uint32": (0, 2**32 - 1),
+    "int64": (-2**63, 2**63 - 1), "uint64": (0, 2**64 - 1),
+}
+
+
+class MsgParseError(ValueError):
+    pass
+
+
+@dataclasses.dataclass
+class FieldType:
+    """A parsed .msg type: base (primitive name or 'pkg/Type'), string bound, array shape."""
+    base: str
+    string_bound: Optional[int] = None
+    is_array: bool = False
+    array_size: Optional[int] = None  # fixed size T[N]
+    array_bound: Optional[int] = None  # bounded T[<=N]
+
+    @property
+    def is_primitive(self) -> bool:
+        return self.base in PRIMITIVES
+
+    @property
+    def is_fixed_array(self) -> bool:
+        return self.is_array and self.array_size is not None
+
+    def element_rosidl(self) -> str:
+        if self.is_primitive:
+            name = PRIMITIVES[self.base][2]
+            if self.base in ("string", "wstring") and self.string_bound is not None:
+                return f"{name}<{self.string_bound}>"
+            return name
+        return self.base
+
+    def rosidl(self) -> str:
+        """Type string as rclpy's get_fields_and_field_types() gives it."""
+        el = self.element_rosidl()
+        if not self.is_array:
+            return el
+        if self.array_size is not None:
+            return f"{el}[{self.array_size}]"
+        if self.array_bound is not None:
+            return f"sequence<{el}, {self.array_bound}>"
+        return f"sequence<{el}>"
+
+
+@dataclasses.dataclass
+class Field:
+    name: str
+    type: FieldType
+    default: Any = None  # parsed default value, None if not given
+
+
+@dataclasses.dataclass
+class Constant:
+    name: str
+    type: FieldType
+    value: Any
+
+
+@dataclasses.dataclass
+class MsgSpec:
+    package: str
+    name: str
+    fields: List[Field]
+    constants: List[Constant]
+
+
+_TYPE_RE = re.compile(
+    r"^(?P<base>[A-Za-z][A-Za-z0-9_]*(?:/[A-Za-z][A-Za-z0-9_]*)?)"
+    r"(?:<=(?P<sbound>\d+))?"
+    r"(?P<arr>\[(?P<abound><=)?(?P<asize>\d*)\])?$")
+_CONST_RE = re.compile(r"^(?P<type>\S+)\s+(?P<name>[A-Za-z][A-Za-z0-9_]*)\s*=\s*(?P<value>.*)$")
+_FIELD_RE = re.compile(r"^(?P<type>\S+)\s+(?P<name>[A-Za-z][A-Za-z0-9_]*)(?:\s+(?P<default>.*))?$")
+
+
+def _strip_comment(line: str) -> str:
+    """Remove a trailing '# comment', ignoring '#' inside quoted strings."""
+    quote = None
+    for i, ch in enumerate(line):
+        if quote:
+            if ch == quote:
+                quote = None
+        elif ch in "'\"":
+            quote = ch
+        elif ch == "#":
+            return line[:i]
+    return line
+
+
+def parse_type(text: str, package: str) -> FieldType:
+    m = _TYPE_RE.match(text)
+    if not m:
+        raise MsgParseError(f"bad type {text!r}")
+    base = m.group("base")
+    if base == "Header":
+        base = "std_msgs/Header"
+    elif base not in PRIMITIVES and "/" not in base:
+        base = f"{package}/{base}"
+    ft = FieldType(base=base)
+    if m.group("sbound"):
+        if base not in ("string", "wstring"):
+            raise MsgParseError(f"only strings take <=N: {text!r}")
+        ft.string_bound = int(m.group("sbound"))
+    if m.group("arr"):
+        ft.is_array = True
+        size = m.group("asize")
+        if m.group("abound"):
+            if not size:
+                raise MsgParseError(f"bounded array needs a bound: {text!r}")
+            ft.array_bound = int(size)
+        elif size:
+            ft.array_size = int(size)
+    return ft
+
+
+def _parse_scalar(base: str, text: str) -> Any:
+    text = text.strip()
+    if base == "bool":
+        low = text.lower()
+        if low in ("true", "1"):
+            return True
+        if low in ("false", "0"):
+            return False
+        raise MsgParseError(f"bad bool {text!r}")
+    if base in _INT_RANGES:
+        v = int(text, 0)
+        lo, hi = _INT_RANGES[base]
+        if not lo <= v <= hi:
+            raise MsgParseError(f"{v} out of range for {base}")
+        return v
+    if base in ("float32", "float64"):
+        return float(text)
+    if base in ("string", "wstring"):
+        if len(text) >= 2 and text[0] == text[-1] and text[0] in "'\"":
+            inner = text[1:-1]
+            return inner.replace("\\" + text[0], text[0])
+        return text
+    raise MsgParseError(f"type {base} cannot have a value")
+
+
+def _split_array_literal(text: str) -> List[str]:
+    text = text.strip()
+    if not (text.startswith("[") and text.endswith("]")):
+        raise MsgParseError(f"array value must be [..]: {text!r}")
+    inner = text[1:-1].strip()
+    if not inner:
+        return []
+    items, cur, quote = [], "", None
+    for ch in inner:
+        if quote:
+            cur += ch
+            if ch == quote:
+                quote = None
+        elif ch in "'\"":
+            quote = ch
+            cur += ch
+        elif ch == ",":
+            items.append(cur)
+            cur = ""
+        else:
+            cur += ch
+    items.append(cur)
+    return [s.strip() for s in items]
+
+
+def parse_value(ft: FieldType, text: str) -> Any:
+    if not ft.is_primitive:
+        raise MsgParseError(f"non-primitive {ft.base} cannot have a default value")
+    if ft.is_array:
+        vals = [_parse_scalar(ft.base, s) for s in _split_array_literal(text)]
+        if ft.array_size is not None and len(vals) != ft.array_size:
+            raise MsgParseError(f"default needs {ft.array_size} values, got {len(vals)}")
+        if ft.array_bound is not None and len(vals) > ft.array_bound:
+            raise MsgParseError(f"default exceeds bound {ft.array_bound}")
+        return vals
+    v = _parse_scalar(ft.base, text)
+    if ft.string_bound is not None and len(v) > ft.string_bound:
+        raise MsgParseError(f"default exceeds string bound {ft.string_bound}")
+    return v
+
+
+def parse_msg(text: str, package: str, name: str) -> MsgSpec:
+    """Parse .msg text into a MsgSpec (fields in order, constants)."""
+    fields: List[Field] = []
+    constants: List[Constant] = []
+    for lineno, raw in enumerate(text.splitlines(), 1):
+        line = raw.strip()
+        if not line or line.startswith("#"):
+            continue
+        # String constants/defaults keep '#' only when quoted; everything else loses the comment.
+        line = _strip_comment(line).strip()
+        if not line:
+            continue
+        try:
+            cm = _CONST_RE.match(line)
+            if cm:
+                ft = parse_type(cm.group("type"), package)
+                if ft.is_array or not ft.is_primitive:
+                    raise MsgParseError("constants must be primitive scalars")
+                value_text = cm.group("value")
+                if ft.base not in ("string", "wstring"):
+                    value_text = value_text.strip()
+                constants.append(Constant(cm.group("name"), ft, parse_value(ft, value_text)))
+                continue
+            fm = _FIELD_RE.match(line)
+            if not fm:
+                raise MsgParseError(f"cannot parse {line!r}")
+            ft = parse_type(fm.group("type"), package)
+            default = fm.group("default")
+            fields.append(Field(fm.group("name"), ft,
+                                parse_value(ft, default) if default is not None else None))
+        except (MsgParseError, ValueError) as e:
+            raise MsgParseError(f"{package}/{name}.msg:{lineno}: {e}") from None
+    names = [f.name for f in fields]
+    if len(set(names)) != len(names):
+        raise MsgParseError(f"{package}/{name}: duplicate field names")
+    return MsgSpec(package, name, fields, constants)
+
+
+# ---------------------------------------------------------------------------------------------
+# Class construction
+
+
+def dds_type_name(ros_type: str) -> str:
+    """'pkg/msg/Type' or 'pkg/Type' -> 'pkg::msg::dds_::Type_'."""
+    pkg, name = _split_type(ros_type)
+    return f"{pkg}::msg::dds_::{name}_"
+
+
+def ros_type_from_dds(dds_name: str) -> Optional[str]:
+    """'pkg::msg::dds_::Type_' -> 'pkg/msg/Type' (None if not a ROS 2 type name)."""
+    m = re.match(r"^(\w+)::(msg|srv|action)::dds_::(\w+)_$", dds_name)
+    if not m:
+        return None
+    return f"{m.group(1)}/{m.group(2)}/{m.group(3)}"
+
+
+def _split_type(ros_type: str) -> Tuple[str, str]:
+    parts = ros_type.strip().split("/")
+    if len(parts) == 3 and parts[1] == "msg":
+        return parts[0], parts[2]
+    if len(parts) == 2:
+        return parts[0], parts[1]
+    raise ValueError(f"bad message type {ros_type!r} (want pkg/msg/Type)")
+
+
+def _default_msg_dirs() -> List[str]:
+    env = os.environ.get("NAVROS_MSG_PATH")
+    if env:
+        return [d for d in env.split(os.pathsep) if d]
+    here = os.path.dirname(os.path.abspath(__file__))
+    return [os.path.normpath(os.path.join(here, "..", "..", "msg"))]
+
+
+class _Registry:
+    def __init__(self):
+        self._texts: Dict[str, str] = {}
+        self._classes: Dict[str, type] = {}
+        self._loaded_dirs: Optional[List[str]] = None
+
+    def _load_dirs(self):
+        dirs = _default_msg_dirs()
+        if self._loaded_dirs == dirs:
+            return
+        self._loaded_dirs = dirs
+        for d in dirs:
+            if not os.path.isdir(d):
+                continue
+            for entry in sorted(os.listdir(d)):
+                p = os.path.join(d, entry)
+                if entry.endswith(".msg"):
+                    with open(p, encoding="utf-8") as f:
+                        self._texts.setdefault(f"{OUR_PACKAGE}/{entry[:-4]}", f.read())
+                elif os.path.isdir(os.path.join(p, "msg")):
+                    for m in sorted(os.listdir(os.path.join(p, "msg"))):
+                        if m.endswith(".msg"):
+                            with open(os.path.join(p, "msg", m), encoding="utf-8") as f:
+                                self._texts.setdefault(f"{entry}/{m[:-4]}", f.read())
+
+    def texts(self) -> Dict[str, str]:
+        self._load_dirs()
+        merged = dict(stdmsgs.DEFINITIONS)
+        for k, v in self._texts.items():
+            merged.setdefault(k, v)
+        return merged
+
+    def known_types(self) -> List[str]:
+        return sorted(f"{k.split('/')[0]}/msg/{k.split('/')[1]}" for k in self.texts())
+
+    def register(self, ros_type: str, text: str):
+        pkg, name = _split_type(ros_type)
+        self._texts[f"{pkg}/{name}"] = text
+        self._classes.pop(f"{pkg}/{name}", None)
+
+    def get(self, ros_type: str, _stack=()) -> type:
+        pkg, name = _split_type(ros_type)
+        key = f"{pkg}/{name}"
+        if key in self._classes:
+            return self._classes[key]
+        if key in _stack:
+            raise MsgParseError(f"recursive message definition: {' -> '.join(_stack + (key,))}")
+        texts = self.texts()
+        if key not in texts:
+            raise LookupError(f"unknown message type {pkg}/msg/{name} "
+                              f"(known: {', '.join(self.known_types())})")
+        spec = parse_msg(texts[key], pkg, name)
+        nested = {}
+        for f in spec.fields:
+            if not f.type.is_primitive:
+                nested[f.type.base] = self.get(f.type.base, _stack + (key,))
+        cls = _build_class(spec, nested)
+        self._classes[key] = cls
+        return cls
+
+
+_REGISTRY = _Registry()
+
+
+def _idl_element(ft: FieldType, nested: Dict[str, type]):
+    from cyclonedds.idl import types as t
+    if not ft.is_primitive:
+        return nested[ft.base]
+    tname = PRIMITIVES[ft.base][0]
+    if tname == "bool":
+        return bool
+    if tname == "str":
+        return t.bounded_str[ft.string_bound] if ft.string_bound is not None else str
+    if tname == "wstr":
+        raise NotImplementedError("wstring fields are not supported by the Cyclone backend")
+    return getattr(t, tname)
+
+
+def _idl_type(ft: FieldType, nested: Dict[str, type]):
+    from cyclonedds.idl import types as t
+    el = _idl_element(ft, nested)
+    if not ft.is_array:
+        return el
+    if ft.array_size is not None:
+        return t.array[el, ft.array_size]
+    if ft.array_bound is not None:
+        return t.sequence[el, ft.array_bound]
+    return t.sequence[el]
+
+
+def _default_factory(f: Field, nested: Dict[str, type]):
+    ft = f.type
+    if f.default is not None:
+        d = f.default
+        return (lambda: list(d)) if ft.is_array else (lambda: d)
+    if ft.is_array:
+        if ft.array_size is None:
+            return list
+        n = ft.array_size
+        if ft.is_primitive:
+            zero = PRIMITIVES[ft.base][1]
+            return lambda: [zero] * n
+        sub = nested[ft.base]
+        return lambda: [sub() for _ in range(n)]
+    if ft.is_primitive:
+        zero = PRIMITIVES[ft.base][1]
+        return lambda: zero
+    return nested[ft.base]
+
+
+def _rebuild(ros_type: str, values: dict):
+    cls = get_message(ros_type)
+    msg = cls()
+    set_message_fields(msg, values)
+    return msg
+
+
+class _MsgMixin:
+    """Methods shared by every generated message class."""
+
+    @classmethod
+    def get_fields_and_field_types(cls) -> Dict[str, str]:
+        return {f.name: f.type.rosidl() for f in cls._navros_spec.fields}
+
+    def __reduce__(self):
+        return (_rebuild, (self._navros_type, dict(message_to_ordereddict(self))))
+
+    def __repr__(self):
+        inner = ", ".join(f"{f.name}={getattr(self, f.name)!r}" for f in self._navros_spec.fields)
+        return f"{self._navros_spec.package}.msg.{self._navros_spec.name}({inner})"
+
+
+def _build_class(spec: MsgSpec, nested: Dict[str, type]) -> type:
+    from cyclonedds.idl import IdlMeta, IdlStruct
+    typename = f"{spec.package}::msg::dds_::{spec.name}_"
+    bases = (IdlStruct,)  # no mixin base: the XTypes builder treats every base as a struct
+    ns = IdlMeta.__prepare__(spec.name, bases, typename=typename)
+    for attr in ("get_fields_and_field_types", "__reduce__", "__repr__"):
+        ns[attr] = _MsgMixin.__dict__[attr]
+    if not spec.fields:
+        # rosidl gives an empty message one uint8 member so the struct is valid IDL.
+        spec = MsgSpec(spec.package, spec.name,
+                       [Field("structure_needs_at_least_one_member", FieldType("uint8"))],
+                       spec.constants)
+    for f in spec.fields:
+        ns["__annotations__"][f.name] = _idl_type(f.type, nested)
+        ns[f.name] = dataclasses.field(default_factory=_default_factory(f, nested))
+    ns["__module__"] = f"{spec.package}.msg"
+    ns["__qualname__"] = spec.name
+    cls = IdlMeta(spec.name, bases, ns, typename=typename)
+    cls = dataclasses.dataclass(cls, repr=False)
+    cls._navros_spec = spec
+    cls._navros_type = f"{spec.package}/msg/{spec.name}"
+    cls._navros_dds_type = typename
+    cls._navros_nested = dict(nested)
+    for c in spec.constants:
+        setattr(cls, c.name, c.value)
+    return cls
+
+
+# ---------------------------------------------------------------------------------------------
+# rosidl_runtime_py-shaped helpers
+
+
+def get_message(identifier: str) -> type:
+    """Message class for 'pkg/msg/Type' (or 'pkg/Type'), like rosidl_runtime_py's get_message."""
+    return _REGISTRY.get(identifier)
+
+
+def register_message(identifier: str, msg_text: str) -> None:
+    """Add (or replace) a definition at run time, e.g. for tests of an extra package."""
+    _REGISTRY.register(identifier, msg_text)
+
+
+def known_message_types() -> List[str]:
+    return _REGISTRY.known_types()
+
+
+def is_message(obj: Any) -> bool:
+    return hasattr(obj, "get_fields_and_field_types") and not isinstance(obj, type)
+
+
+def message_type_name(msg_or_cls: Any) -> str:
+    """'pkg/msg/Type' of a message instance or class (ours or rclpy's)."""
+    cls = msg_or_cls if isinstance(msg_or_cls, type) else type(msg_or_cls)
+    if hasattr(cls, "_navros_type"):
+        return cls._navros_type
+    mod = cls.__module__.split(".")  # rclpy: pkg.msg._type
+    return f"{mod[0]}/msg/{cls.__name__}"
+
+
+def _convert_value(v: Any) -> Any:
+    if is_message(v):
+        return message_to_ordereddict(v)
+    if isinstance(v, (list, tuple)) or type(v).__name__ in ("ndarray", "array"):
+        return [_convert_value(x) for x in v]
+    if type(v).__module__ == "numpy":
+        return v.item()
+    return v
+
+
+def message_to_ordereddict(msg: Any) -> "collections.OrderedDict[str, Any]":
+    """Fields in definition order, nested messages as OrderedDicts, arrays as lists."""
+    out = collections.OrderedDict()
+    for name in msg.get_fields_and_field_types():
+        out[name] = _convert_value(getattr(msg, name))
+    return out
+
+
+def _field_types_of(msg: Any) -> Dict[str, str]:
+    return msg.get_fields_and_field_types()
+
+
+def _time_now_msg(msg_time_cls):
+    ns = time.time_ns()
+    t = msg_time_cls()
+    t.sec = ns // 1_000_000_000
+    t.nanosec = ns % 1_000_000_000
+    return t
+
+
+def _coerce_primitive(typ: str, v: Any, current: Any = None) -> Any:
+    base = typ.split("<")[0]
+    if base in ("octet", "char") or (base == "uint8" and isinstance(current, bytes)):
+        want_bytes = isinstance(current, (bytes, bytearray))  # rclpy: byte fields are bytes
+        if isinstance(v, (bytes, bytearray)):
+            return bytes(v) if want_bytes else v[0]
+        return bytes([int(v)]) if want_bytes else int(v)
+    if base in ("double", "float"):
+        if isinstance(v, bool):
+            raise TypeError(f"expected a number, got {v!r}")
+        return float(v)
+    if base == "boolean":
+        if isinstance(v, str):
+            low = v.lower()
+            if low in ("true", "false"):
+                return low == "true"
+        return bool(v)
+    if base in ("string", "wstring"):
+        return v if isinstance(v, str) else str(v)
+    if isinstance(v, float):
+        if not v.is_integer():
+            raise TypeError(f"expected an integer for {typ}, got {v!r}")
+        return int(v)
+    return v if isinstance(v, (bytes, bytearray)) else int(v)
+
+
+def set_message_fields(msg: Any, values: Dict[str, Any], expand_header_auto: bool = False,
+                       expand_time_now: bool = False) -> None:
+    """Set fields of msg from a (nested) dict, like rosidl_runtime_py.set_message_fields.
+
+    With expand_time_now, a builtin_interfaces/Time field given as 'now' gets the current time;
+    with expand_header_auto, a std_msgs/Header field given as 'auto' gets stamp=now.
+    """
+    types = _field_types_of(msg)
+    if not isinstance(values, dict):
+        raise TypeError(f"{message_type_name(msg)}: expected a mapping of fields, got {values!r}")
+    for name, value in values.items():
+        if name not in types:
+            raise AttributeError(f"{message_type_name(msg)} has no field {name!r} "
+                                 f"(fields: {', '.join(types)})")
+        typ = types[name]
+        current = getattr(msg, name)
+        if is_message(current):
+            cls = type(current)
+            tname = message_type_name(cls)
+            if isinstance(value, str) and value in ("now", "auto"):
+                if tname == "builtin_interfaces/msg/Time" and (expand_time_now or value == "now"):
+                    setattr(msg, name, _time_now_msg(cls))
+                    continue
+                if tname == "std_msgs/msg/Header" and (expand_header_auto or value == "auto"):
+                    h = cls()
+                    h.stamp = _time_now_msg(type(h.stamp))
+                    setattr(msg, name, h)
+                    continue
+            if is_message(value):
+                setattr(msg, name, value)
+                continue
+            sub = cls()
+            set_message_fields(sub, value, expand_header_auto, expand_time_now)
+            setattr(msg, name, sub)
+            continue
+        el_typ = re.sub(r"^sequence<(.*?)(, \d+)?>$", r"\1", typ)
+        el_typ = re.sub(r"\[\d+\]$", "", el_typ)
+        is_seq = el_typ != typ
+        if is_seq:
+            if not isinstance(value, (list, tuple)):
+                raise TypeError(f"field {name!r} ({typ}) needs a list, got {value!r}")
+            if "/" in el_typ:
+                sub_cls = _nested_class(msg, name, el_typ)
+                items = []
+                for item in value:
+                    if is_message(item):
+                        items.append(item)
+                    else:
+                        m = sub_cls()
+                        set_message_fields(m, item, expand_header_auto, expand_time_now)
+                        items.append(m)
+                value = items
+            else:
+                sample = current[0] if len(current) else None
+                value = [_coerce_primitive(el_typ, x, sample) for x in value]
+            m = re.search(r"\[(\d+)\]$", typ)
+            if m and len(value) != int(m.group(1)):
+                raise ValueError(f"field {name!r} needs exactly {m.group(1)} values")
+            setattr(msg, name, value)
+        else:
+            setattr(msg, name, _coerce_primitive(typ, value, current))
+
+
+def _nested_class(msg: Any, field: str, el_typ: str) -> type:
+    cls = type(msg)
+    if hasattr(cls, "_navros_spec"):
+        for f in cls._navros_spec.fields:
+            if f.name == field:
+                return cls._navros_nested[f.type.base]
+    # rclpy message: element type 'pkg/Type'
+    pkg, name = el_typ.split("/")
+    import importlib
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+# ---------------------------------------------------------------------------------------------
+# Text form of `ros2 topic echo`
+
+
+def _yaml_dumper():
+    import yaml
+
+    class _Dumper(yaml.SafeDumper):
+        pass
+
+    def _repr_od(dumper, data):
+        return dumper.represent_mapping("tag:yaml.org,2002:map", data.items())
+
+    _Dumper.add_representer(collections.OrderedDict, _repr_od)
+    return _Dumper
+
+
+def message_to_yaml(msg: Any) -> str:
+    """The text `ros2 topic echo` prints for one message (without the '---' line).
+
+    ros2cli does yaml.dump(message_to_ordereddict(msg), allow_unicode=True, width=sys.maxsize);
+    we do the same when PyYAML is installed, else a small emitter with the same shape.
+    """
+    od = message_to_ordereddict(msg)
+    try:
+        import yaml
+    except ImportError:
+        return "".join(_emit(od, 0))
+    import sys
+    return yaml.dump(od, Dumper=_yaml_dumper(), allow_unicode=True, width=sys.maxsize,
+                     default_flow_style=False, sort_keys=False)
+
+
+def _scalar_text(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        if v != v:
+            return ".nan"
+        if v in (float("inf"), float("-inf")):
+            return ".inf" if v > 0 else "-.inf"
+        return repr(v)
+    if isinstance(v, str):
+        return v if v else "''"
+    return str(v)
+
+
+def _emit(obj: Any, indent: int):
+    pad = " " * indent
+    for k, v in obj.items():
+        if isinstance(v, dict):
+            yield f"{pad}{k}:\n" if v else f"{pad}{k}: {{}}\n"
+            yield from _emit(v, indent + 2)
+        elif isinstance(v, list):
+            if not v:
+                yield f"{pad}{k}: []\n"
+                continue
+            yield f"{pad}{k}:\n"
+            for item in v:
+                if isinstance(item, dict):
+                    lines = list(_emit(item, indent + 2))
+                    if lines:
+                        lines[0] = pad + "- " + lines[0][indent + 2:]
+                    yield from lines
+                else:
+                    yield f"{pad}- {_scalar_text(item)}\n"
+        else:
+            yield f"{pad}{k}: {_scalar_text(v)}\n"
