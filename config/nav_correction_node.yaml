@@ -11,6 +11,7 @@ nav_correction_node:
     diagnostics_period_s: 1.0    # /diagnostics period, s (wall clock)
     sensor_timeout_s: 2.0        # an input silent this long is reported stale, s (node clock)
     use_gnss_fix: false          # subscribe /gnss/fix (freshness and counters in /diagnostics)
+    time_jump_reset_s: 10.0      # INS stamp this far behind the estimator's time = source restarted: start over, s (0 = never)
     filter:                      # the estimation pipeline, shared with `navc replay`
       estimator: kalman          # kalman | jazwinski | bank   (switchable at run time, see docs/ros.md)
       window: 50                 # Jazwinski innovation window, samples (>= 1; Jazwinski uses max(window, 50) for q̂ memory)
@@ -20,6 +21,7 @@ nav_correction_node:
       aid_timeout_s: 2.0         # an aid older than this (by stamp) no longer sets the mode, s
       use_gnss: true             # use /gnss/velocity updates
       use_diss: true             # use /doppler/velocity updates
+      diss_scale_factor_std: 1.0e-3  # DISS ground-speed scale-factor 1σ (not a state: added to the along-track noise as (σ·V)^2)
       predict_period_s: 1.0      # INS-only: propagate the estimate this often, s
       accel_noise_std_mps2: 0.002    # process noise: accelerometer white noise, m/s^2
       drift_std_rps: 1.7e-7          # process noise: gyro Markov drift, rad/s

@@ -32,6 +32,9 @@ use thiserror::Error;
 
 const N: usize = 10;
 
+/// Inputs held for re-ordering at most (aids piling up while no INS arrives are shed beyond it).
+const MAX_QUEUED: usize = 10_000;
+
 #[derive(Debug, Error)]
 pub enum PipelineError {
     #[error("pipeline setting `{key}`: {why}")]
@@ -66,6 +69,9 @@ pub struct PipelineConfig {
     pub aid_timeout_s: f64,
     pub use_gnss: bool,
     pub use_diss: bool,
+    /// 1σ of the DISS ground-speed scale-factor error (not estimated: added to the along-track
+    /// noise as (σ·V)²), dimensionless. Default 1e-3 (0.1 %).
+    pub diss_scale_factor_std: f64,
     /// Predict-only period without aids, s. Default 1.
     pub predict_period_s: f64,
     /// Accelerometer noise held over a filter step, m/s² (the model's noise convention). Default 2e-3.
@@ -93,6 +99,7 @@ impl Default for PipelineConfig {
             aid_timeout_s: 2.0,
             use_gnss: true,
             use_diss: true,
+            diss_scale_factor_std: 1e-3,
             predict_period_s: 1.0,
             accel_noise_std_mps2: 2e-3,
             drift_std_rps: 1.7e-7,
@@ -111,6 +118,7 @@ impl PipelineConfig {
         let bad = |key: &str, why: &str| Err(PipelineError::Config { key: key.into(), why: why.into() });
         for (k, v) in [
             ("lateness_s", self.lateness_s),
+            ("diss_scale_factor_std", self.diss_scale_factor_std),
             ("aid_timeout_s", self.aid_timeout_s),
             ("accel_noise_std_mps2", self.accel_noise_std_mps2),
             ("drift_std_rps", self.drift_std_rps),
@@ -261,6 +269,8 @@ pub struct Pipeline {
     counters: Counters,
     r_earth: f64,
     state_names: [&'static str; N],
+    /// The estimator's clock has been set to the first input's stamp.
+    anchored: bool,
 }
 
 fn finite(v: &[f64]) -> bool {
@@ -303,7 +313,10 @@ fn build_estimator(cfg: &PipelineConfig, model: Platform10, prior: Prior<N>) -> 
 }
 
 impl Pipeline {
-    pub fn new(cfg: PipelineConfig, t0_s: f64) -> Result<Self, PipelineError> {
+    /// The estimator's clock starts at the stamp of the first input released to it, whatever the
+    /// time base (sim time from 0, or wall-clock epoch stamps).
+    pub fn new(cfg: PipelineConfig) -> Result<Self, PipelineError> {
+        let t0_s = 0.0;
         cfg.validate()?;
         let (params, model) = model_of(&cfg)?;
         let state_names = model.state_names();
@@ -337,6 +350,7 @@ impl Pipeline {
             counters: Counters::default(),
             r_earth,
             state_names,
+            anchored: false,
         })
     }
 
@@ -350,6 +364,20 @@ impl Pipeline {
         self.est = build_estimator(&cfg, model, prior)?;
         self.cfg = cfg;
         Ok(())
+    }
+
+    /// Start over (a time jump backwards, a new flight): queue, estimate and modes from scratch;
+    /// the counters are kept.
+    pub fn reset(&mut self) -> Result<(), PipelineError> {
+        let counters = self.counters;
+        *self = Pipeline::new(self.cfg.clone())?;
+        self.counters = counters;
+        Ok(())
+    }
+
+    /// The newest stamp released to the estimator (−∞ before the first).
+    pub fn released_s(&self) -> f64 {
+        self.released
     }
 
     pub fn config(&self) -> &PipelineConfig {
@@ -392,7 +420,12 @@ impl Pipeline {
         }
         if stamp <= self.released {
             self.counters.late += 1;
-            return Vec::new();
+            // too late for the estimator, not for the user: the INS sample is still corrected
+            // with the estimate as it stands
+            return match &input {
+                Input::Ins(i) => vec![Output::Corrected(self.correct(i))],
+                _ => Vec::new(),
+            };
         }
         self.seq += 1;
         let arrived_ins = match &input {
@@ -405,8 +438,19 @@ impl Pipeline {
             Input::Diss(_) => 2,
         };
         self.heap.push(Queued { stamp, rank, seq: self.seq, input });
-        self.newest = self.newest.max(stamp);
+        // The INS stream drives the release: aids wait for the INS sample after them anyway, and a
+        // stalled INS stream (a backlog in the middleware) must delay the aids, not make the INS
+        // samples late when they arrive.
         let mut out = Vec::new();
+        if rank == 0 {
+            self.newest = self.newest.max(stamp);
+        } else if self.heap.len() > MAX_QUEUED {
+            // no INS for a long while: shed the oldest queued input rather than grow without bound
+            if let Some(q) = self.heap.pop() {
+                self.released = q.stamp;
+                self.counters.late += 1;
+            }
+        }
         while let Some(top) = self.heap.peek() {
             if top.stamp > self.newest - self.cfg.lateness_s {
                 break;
@@ -435,6 +479,15 @@ impl Pipeline {
     }
 
     fn process(&mut self, input: Input, out: &mut Vec<Output>) {
+        if !self.anchored {
+            // nothing has happened yet: the same prior, at the first stamp
+            // (built the same way at construction, so this cannot fail; if it did, the old clock stays)
+            let prior = Prior { t_s: input.stamp_s(), x: *self.est.state(), p: *self.est.covariance() };
+            if let Ok(est) = model_of(&self.cfg).and_then(|(_, model)| build_estimator(&self.cfg, model, prior)) {
+                self.est = est;
+            }
+            self.anchored = true;
+        }
         self.counters.accepted += 1;
         match input {
             Input::Ins(ins) => self.on_ins(ins, out),
@@ -513,7 +566,10 @@ impl Pipeline {
                 h[(1, PSI)] = -v[0];
                 let track = ins.yaw_rad + d.drift_angle_rad;
                 let (ct, st) = (track.cos(), track.sin());
-                let (s_along, s_cross) = (d.speed_std_mps.powi(2), (d.ground_speed_mps * d.drift_angle_std_rad).powi(2));
+                // the DISS scale-factor error is not a state: its along-track share enters as noise
+                // so that the covariance stays honest about it
+                let s_along = d.speed_std_mps.powi(2) + (self.cfg.diss_scale_factor_std * d.ground_speed_mps).powi(2);
+                let s_cross = (d.ground_speed_mps * d.drift_angle_std_rad).powi(2);
                 let r = SMatrix::<f64, 2, 2>::new(
                     s_along * ct * ct + s_cross * st * st,
                     (s_along - s_cross) * ct * st,

@@ -31,7 +31,7 @@ fn flight(name: &str, duration_s: f64, rate_hz: f64) -> (Vec<Input>, Vec<(f64, [
 }
 
 fn run(inputs: &[Input], cfg: PipelineConfig) -> (Vec<Output>, Pipeline) {
-    let mut p = Pipeline::new(cfg, 0.0).unwrap();
+    let mut p = Pipeline::new(cfg).unwrap();
     let mut out = Vec::new();
     for i in inputs {
         out.extend(p.push(i.clone()));
@@ -102,10 +102,16 @@ fn issue4_out_of_order_within_the_window_changes_nothing_late_ones_are_counted()
     assert_eq!(p.counters().late, 0);
     // an input far older than the window is late: counted and dropped, the rest unharmed
     let mut late = inputs.clone();
-    let stale = late[10].clone();
-    late.insert(2000, stale);
-    let (out_late, p) = run(&late, PipelineConfig::default());
+    let stale = late.iter().skip(10).find(|i| matches!(i, Input::Ins(_))).unwrap().clone();
+    late.insert(2000, stale.clone());
+    let (mut out_late, p) = run(&late, PipelineConfig::default());
     assert_eq!(p.counters().late, 1);
+    // a late INS sample is still corrected (one extra output), but the estimator never sees it
+    if matches!(stale, Input::Ins(_)) {
+        let k = ordered.iter().zip(&out_late).position(|(a, b)| a != b).expect("the extra output");
+        assert!(matches!(&out_late[k], Output::Corrected(c) if c.t_s == stale.stamp_s()));
+        out_late.remove(k);
+    }
     assert!(ordered == out_late, "a late input changed the outputs");
 }
 
@@ -162,7 +168,7 @@ fn issue4_reconfigure_switches_estimator_from_the_running_estimate_and_refuses_b
     use nav_correction::pipeline::EstimatorKind;
     let (inputs, truth) = flight("manoeuvres", 120.0, 20.0);
     let half = inputs.len() / 2;
-    let mut p = Pipeline::new(PipelineConfig::default(), 0.0).unwrap();
+    let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
     let mut out = Vec::new();
     for i in &inputs[..half] {
         out.extend(p.push(i.clone()));

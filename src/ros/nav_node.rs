@@ -35,6 +35,21 @@ struct InputStats {
     last_rx_s: Option<f64>,
     /// Messages since the last diagnostics report (for a rate).
     since_report: u64,
+    /// Samples a publisher sent that never reached us (gaps in its sequence numbers: a reader
+    /// queue overflowed, or the publisher restarted mid-stream is not counted).
+    lost: u64,
+    last_seq: std::collections::HashMap<ros2_client::Gid, i64>,
+}
+
+impl InputStats {
+    fn sequence(&mut self, info: &ros2_client::MessageInfo) {
+        let seq = info.sequence_number();
+        if let Some(prev) = self.last_seq.insert(info.publisher_gid(), seq) {
+            if seq > prev + 1 {
+                self.lost += (seq - prev - 1) as u64;
+            }
+        }
+    }
 }
 
 struct Publishers {
@@ -65,8 +80,11 @@ pub struct NavNode {
     origin: Option<(f64, f64, f64)>,
     r_earth_m: f64,
     publish_failures: u64,
+    /// Estimator restarts after time jumps.
+    resets: u64,
     last_estimate: Option<(f64, f64, bool)>,
     last_report: Instant,
+    last_report_node_s: Option<f64>,
 }
 
 fn system_now_s() -> f64 {
@@ -100,7 +118,25 @@ impl NavNode {
     }
 
     /// One input through the pipeline; per-topic counters from the pipeline's deltas.
-    fn feed(&mut self, which: usize, input: crate::pipeline::Input) {
+    fn feed(&mut self, which: usize, input: crate::pipeline::Input, info: &ros2_client::MessageInfo) {
+        self.inputs[which].sequence(info);
+        // an INS stamp far behind what was released: the source restarted (a new flight, a replay
+        // from the start) — start over rather than drop everything as late forever
+        let stamp = input.stamp_s();
+        let jump = self.settings.time_jump_reset_s;
+        if which == INS && jump > 0.0 && stamp.is_finite() && stamp < self.pipeline.released_s() - jump {
+            let msg = format!(
+                "{}: time jumped back by {:.3} s (stamp {stamp:.3} after {:.3}): restarting the estimator",
+                self.inputs[INS].topic,
+                self.pipeline.released_s() - stamp,
+                self.pipeline.released_s()
+            );
+            if self.pipeline.reset().is_ok() {
+                self.resets += 1;
+                self.origin = None;
+                self.say(LogLevel::Warn, &msg);
+            }
+        }
         let before: Counters = self.pipeline.counters();
         let now = self.now_s();
         let st = &mut self.inputs[which];
@@ -118,6 +154,12 @@ impl NavNode {
         }
         if after.late > before.late && st.late.is_power_of_two() {
             warn = Some(format!("{}: dropped a message older than the lateness window ({} so far)", st.topic, st.late));
+        }
+        if after.refused_steps > before.refused_steps && after.refused_steps.is_power_of_two() {
+            warn = Some(format!(
+                "the estimator refused a step ({} so far; state kept) — non-finite numbers or a gap over the maximum step",
+                after.refused_steps
+            ));
         }
         if let Some(w) = warn {
             self.say(LogLevel::Warn, &w);
@@ -158,9 +200,10 @@ impl NavNode {
         }
     }
 
-    fn counted_only(&mut self, which: usize, stamp: &Time) {
+    fn counted_only(&mut self, which: usize, stamp: &Time, info: &ros2_client::MessageInfo) {
         let now = self.now_s();
         let st = &mut self.inputs[which];
+        st.sequence(info);
         st.received += 1;
         st.since_report += 1;
         st.last_rx_s = Some(now);
@@ -221,8 +264,12 @@ impl NavNode {
 
     fn diagnostics(&mut self) -> DiagnosticArray {
         let now = self.now_s();
-        let dt = self.last_report.elapsed().as_secs_f64().max(1e-3);
+        // rates per second of the node's clock (sim time under use_sim_time), wall time if it stood still
+        let wall_dt = self.last_report.elapsed().as_secs_f64().max(1e-3);
         self.last_report = Instant::now();
+        let node_dt = self.last_report_node_s.map(|t| now - t).unwrap_or(0.0);
+        self.last_report_node_s = Some(now);
+        let dt = if node_dt > 1e-3 { node_dt } else { wall_dt };
         let timeout = self.settings.sensor_timeout_s;
         let kv = |k: &str, v: String| KeyValue { key: k.to_string(), value: v };
         let mut status = Vec::new();
@@ -238,7 +285,7 @@ impl NavNode {
                 }
                 Some(a) => (DiagnosticStatus::OK, format!("fresh ({a:.2} s)")),
             };
-            let bad = st.malformed + st.rejected + st.late;
+            let bad = st.malformed + st.rejected + st.late + st.lost;
             let (level, message) = if level == DiagnosticStatus::OK && bad > 0 {
                 (DiagnosticStatus::OK, format!("{message}; {} refused so far", bad))
             } else {
@@ -254,6 +301,7 @@ impl NavNode {
                     kv("malformed", st.malformed.to_string()),
                     kv("rejected", st.rejected.to_string()),
                     kv("late", st.late.to_string()),
+                    kv("lost", st.lost.to_string()),
                     kv("age_s", age.map(|a| format!("{a:.3}")).unwrap_or_else(|| "inf".into())),
                     kv("rate_hz", format!("{:.1}", st.since_report as f64 / dt)),
                 ],
@@ -283,6 +331,7 @@ impl NavNode {
                 kv("gated", c.gated.to_string()),
                 kv("last_nis", self.last_estimate.map(|e| format!("{:.3}", e.1)).unwrap_or_else(|| "none".into())),
                 kv("publish_failures", self.publish_failures.to_string()),
+                kv("resets", self.resets.to_string()),
             ],
         });
         DiagnosticArray { header: header(now, ""), status }
@@ -344,7 +393,7 @@ pub async fn run(args: RosArgs, name: String, namespace: String, settings: NodeS
         diagnostics: node.create_publisher(&diag_t, qo.clone()).map_err(|e| dds("publisher", e))?,
         param_result: node.create_publisher(&pres_t, qo.clone()).map_err(|e| dds("publisher", e))?,
     };
-    let pipeline = Pipeline::new(settings.filter.clone(), 0.0)?;
+    let pipeline = Pipeline::new(settings.filter.clone())?;
     let mk = |t: &str| InputStats { topic: t.to_string(), ..Default::default() };
     let mut me = NavNode {
         name: name.clone(),
@@ -358,8 +407,10 @@ pub async fn run(args: RosArgs, name: String, namespace: String, settings: NodeS
         origin: None,
         r_earth_m: crate::model::PlatformParams::default().earth_radius_m,
         publish_failures: 0,
+        resets: 0,
         last_estimate: None,
         last_report: Instant::now(),
+        last_report_node_s: None,
         node,
     };
     me.say(
@@ -397,24 +448,24 @@ pub async fn run(args: RosArgs, name: String, namespace: String, settings: NodeS
             _ = sigint.recv().fuse() => break,
             _ = sigterm.recv().fuse() => break,
             m = ins_s.select_next_some() => match m {
-                Ok((m, _)) => me.feed(INS, crate::pipeline::Input::Ins(ins_sample(&m))),
+                Ok((m, info)) => me.feed(INS, crate::pipeline::Input::Ins(ins_sample(&m)), &info),
                 Err(e) => me.malformed(INS, &e),
             },
             m = gnss_s.select_next_some() => match m {
-                Ok((m, _)) => me.feed(GNSS, crate::pipeline::Input::GnssVelocity(gnss_sample(&m))),
+                Ok((m, info)) => me.feed(GNSS, crate::pipeline::Input::GnssVelocity(gnss_sample(&m)), &info),
                 Err(e) => me.malformed(GNSS, &e),
             },
             m = diss_s.select_next_some() => match m {
-                Ok((m, _)) => me.feed(DISS, crate::pipeline::Input::Diss(diss_sample(&m))),
+                Ok((m, info)) => me.feed(DISS, crate::pipeline::Input::Diss(diss_sample(&m)), &info),
                 Err(e) => me.malformed(DISS, &e),
             },
             m = prec_s.select_next_some() => match m {
                 // autonomous mode (a later issue) will use them; until then counted and timed
-                Ok((m, _)) => me.counted_only(PRECESSION, &m.header.stamp),
+                Ok((m, info)) => me.counted_only(PRECESSION, &m.header.stamp, &info),
                 Err(e) => me.malformed(PRECESSION, &e),
             },
             m = maybe(&mut fix_s).fuse() => match m {
-                Some(Ok((m, _))) => me.counted_only(FIX, &m.header.stamp),
+                Some(Ok((m, info))) => me.counted_only(FIX, &m.header.stamp, &info),
                 Some(Err(e)) => me.malformed(FIX, &e),
                 None => {}
             },

@@ -28,6 +28,10 @@ pub struct NodeSettings {
     /// Subscribe `/gnss/fix` (sensor_msgs/NavSatFix): freshness and counters in `/diagnostics`.
     /// Default false.
     pub use_gnss_fix: bool,
+    /// An INS stamp this far behind what the estimator has already used means the source
+    /// restarted: the estimator starts over (logged, counted as `resets`), s. Default 10.0;
+    /// 0 = never (such messages are then dropped as late).
+    pub time_jump_reset_s: f64,
     /// The estimation pipeline (shared with `navc replay`); see `PipelineConfig` for every key.
     pub filter: PipelineConfig,
 }
@@ -42,6 +46,7 @@ impl Default for NodeSettings {
             diagnostics_period_s: 1.0,
             sensor_timeout_s: 2.0,
             use_gnss_fix: false,
+            time_jump_reset_s: 10.0,
             filter: PipelineConfig::default(),
         }
     }
@@ -135,6 +140,9 @@ impl NodeSettings {
         depth(self.qos_depth)?;
         positive("diagnostics_period_s", self.diagnostics_period_s)?;
         positive("sensor_timeout_s", self.sensor_timeout_s)?;
+        if !(self.time_jump_reset_s.is_finite() && self.time_jump_reset_s >= 0.0) {
+            return Err(ArgsError::Param { name: "time_jump_reset_s".into(), why: "must be finite and ≥ 0".into() });
+        }
         self.filter.validate().map_err(|e| match e {
             crate::pipeline::PipelineError::Config { key, why } => ArgsError::Param { name: format!("filter.{key}"), why },
             other => ArgsError::Param { name: "filter".into(), why: other.to_string() },

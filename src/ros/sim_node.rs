@@ -236,14 +236,12 @@ pub async fn run(args: RosArgs, name: String, namespace: String, s: SimSettings)
     }
     let wall = start.elapsed().as_secs_f64();
     if !interrupted {
-        // keep the clock ticking a moment so subscribers drain and time-outs can be seen
-        let t_end = sim.tick_index() as f64 / rate;
+        // keep /clock alive a moment at the final time (frozen, as a simulator that has stopped):
+        // late readers drain, and nothing downstream sees time run on without data
+        let t_end = Time::from_secs_f64(sim.tick_index() as f64 / rate).unwrap_or_default();
         let linger_end = Instant::now() + Duration::from_secs_f64(s.linger_s);
-        let mut k = 0u64;
         while Instant::now() < linger_end {
-            k += 1;
-            let t = t_end + k as f64 * 0.05 * s.rate_factor;
-            send(&pubs.clock, Clock { clock: Time::from_secs_f64(t).unwrap_or_default() }, &mut 0, &mut sent.failed);
+            send(&pubs.clock, Clock { clock: t_end }, &mut 0, &mut sent.failed);
             futures::select_biased! {
                 _ = sigint.recv().fuse() => break,
                 _ = sigterm.recv().fuse() => break,

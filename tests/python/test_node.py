@@ -43,7 +43,7 @@ def _outputs_case():
     navros.init()
     try:
         node = navros.create_node("probe")
-        col = nk.Collector(node, nk.OUTPUTS)
+        col = nk.Collector(node, {**nk.OUTPUTS, "/rosout": "rcl_interfaces/msg/Log"})
         player = nk.Player(node)
         assert player.wait_matched(node), "node's subscriptions never matched:\n" + node_proc.output()
         navros.spin_until(node, lambda: all(p.get_publisher_count() > 0 for p in col.subs), 10.0)
@@ -73,7 +73,8 @@ def _outputs_case():
                 est_len=(len(last_est.values), len(last_est.std_devs), len(last_est.innovations)), nis=last_est.nis,
                 monotonic=all(b > a for a, b in zip(stamps, stamps[1:])), ins_stamps=sorted(ins)[:3], first_stamps=stamps[:3],
                 rate=rate, play_wall=play_wall, ins_diag=ins_diag, filt=filt, stop_s=stop_s,
-                quat=odo[-1][1].pose.pose.orientation, cov=list(cor[-1][1].velocity_covariance))
+                quat=odo[-1][1].pose.pose.orientation, cov=list(cor[-1][1].velocity_covariance),
+                rosout=[(m.name, m.msg) for _, m in col.msgs["/rosout"]])
 
 
 def test_issue4_node_outputs_types_frames_stamps_rates_and_beats_raw_ins():
@@ -102,6 +103,8 @@ def test_issue4_node_outputs_types_frames_stamps_rates_and_beats_raw_ins():
     assert r["n"] > 200
     assert r["cor"] < 0.1 and r["cor"] < 0.25 * r["raw"], r
     assert r["stop_s"] < 1.0, f"SIGINT exit took {r['stop_s']:.3f} s"
+    # logs reach /rosout too, under the node's name
+    assert any(n == "nav_correction_node" and "mode → gnss" in m for n, m in r["rosout"]), r["rosout"][:5]
 
 
 # ------------------------------------------------------------------------------------------------
@@ -395,3 +398,111 @@ def test_issue4_platform_sim_and_node_end_to_end_on_manoeuvres_at_20x():
     assert r["n"] > 0.9 * (duration_s - 60) * 10, r["n"]
     assert r["cor"] < 0.1 and r["cor"] < 0.5 * r["raw"], r
     assert "mode → gnss_diss" in r["log"]
+
+
+# ------------------------------------------------------------------------------------------------
+ECHO_TOPICS = ["/nav/corrected", "/nav/odometry", "/nav/error_estimate", "/diagnostics", "/sim/truth", "/ins/solution",
+               "/gnss/velocity", "/doppler/velocity", "/gyro/precession_angles", "/gnss/fix", "/clock"]
+
+
+@nk.reaped
+def _echo_case():
+    from navros.launch import launch
+    env = dict(os.environ, PYTHONPATH=os.path.join(nk.ROOT, "scripts"))
+    demo = os.path.join(nk.ROOT, "config", "demo.yaml")
+    desc = {"launch": [
+        {"node": {"executable": nk.binary("nav_correction_node"), "name": "nav_correction_node", "parameters": [demo]}},
+        {"node": {"executable": nk.binary("platform_sim"), "name": "platform_sim",
+                  "parameters": [demo, {"duration_s": 120.0, "rate_factor": 5.0, "wait_for_subscriber_s": 10.0}]}},
+    ]}
+    cli = os.path.join(nk.ROOT, "scripts", "navros_cli")
+    echoes = {t: subprocess.Popen([sys.executable, cli, "topic", "echo", t, "--once", "--timeout", "30"], stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE, text=True, env=env) for t in ECHO_TOPICS}
+    time.sleep(1.0)  # let the echoes discover first: they need the publishers' types
+    logf = tempfile.NamedTemporaryFile("w+", suffix=".launch.log", delete=False)
+    h = launch(desc, shutdown_timeout=3.0, out=logf)
+    try:
+        out = {}
+        for t, p in echoes.items():
+            o, e = p.communicate(timeout=40)
+            out[t] = (p.returncode, o, e)
+        hz = subprocess.run([sys.executable, cli, "topic", "hz", "/nav/corrected", "--duration", "3"], capture_output=True, text=True,
+                            env=env, timeout=30)
+        listing = subprocess.run([sys.executable, cli, "topic", "list", "-t"], capture_output=True, text=True, env=env, timeout=30)
+    finally:
+        h.stop()
+    return dict(out=out, hz=hz.stdout, listing=listing.stdout)
+
+
+def test_issue4_topic_echo_hz_and_list_of_every_node_topic():
+    r = run_in_netns(_echo_case, timeout_s=120)
+    for t in ECHO_TOPICS:
+        rc, o, e = r["out"][t]
+        assert rc == 0 and o.rstrip().endswith("---"), f"{t}: rc {rc}\n{o}\n{e}"
+        if t != "/clock":
+            assert "header:\n  stamp:\n    sec: " in o, f"{t}:\n{o}"
+    assert "mode: gnss" in r["out"]["/nav/corrected"][1]
+    assert "state_names:\n- dvx\n- dvy" in r["out"]["/nav/error_estimate"][1]
+    assert "child_frame_id: base_link" in r["out"]["/nav/odometry"][1]
+    # 100 Hz INS at 5× real time → 500 Hz of corrected navigation
+    rates = [float(l.split(":")[1]) for l in r["hz"].splitlines() if l.startswith("average rate:")]
+    assert rates and 400 < rates[-1] < 600, r["hz"]
+    for line in ["/nav/corrected [nav_correction_msgs/msg/CorrectedNavigation]", "/nav/odometry [nav_msgs/msg/Odometry]",
+                 "/diagnostics [diagnostic_msgs/msg/DiagnosticArray]", "/sim/truth [nav_correction_msgs/msg/SimTruth]",
+                 "/clock [rosgraph_msgs/msg/Clock]"]:
+        assert line in r["listing"], r["listing"]
+
+
+# ------------------------------------------------------------------------------------------------
+def _add_dummy_interface():
+    """A second interface with an address and the default route, IPv6 off (no kernel chatter), so
+    anything the processes send off loopback lands in its TX counter. A veth pair whose both ends
+    stay in this private namespace (the kernel here has no `dummy` driver): nothing can leave it."""
+    for cmd in (["ip", "link", "add", "navc0", "type", "veth", "peer", "name", "navc1"],
+                ["sh", "-c", "echo 1 > /proc/sys/net/ipv6/conf/navc0/disable_ipv6; echo 1 > /proc/sys/net/ipv6/conf/navc1/disable_ipv6"],
+                ["ip", "addr", "add", "10.213.0.1/24", "dev", "navc0"],
+                ["ip", "link", "set", "navc1", "up"],
+                ["ip", "link", "set", "navc0", "up", "multicast", "on"],
+                ["ip", "route", "add", "default", "dev", "navc0"],
+                ["ip", "route", "add", "224.0.0.0/4", "dev", "navc0"]):
+        subprocess.run(cmd, check=True, capture_output=True)
+
+
+def _tx_packets(dev="navc0") -> int:
+    # /proc/net/dev is per network namespace (/sys/class/net would show the host's)
+    with open("/proc/net/dev") as f:
+        for line in f:
+            name, _, rest = line.partition(":")
+            if name.strip() == dev:
+                return int(rest.split()[9])  # receive: 8 fields, then transmit bytes, packets
+    raise KeyError(dev)
+
+
+@nk.reaped
+def _loopback_case(widen: bool):
+    _add_dummy_interface()
+    env = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"} if widen else {}
+    before = _tx_packets()
+    node_proc = nk.NodeProcess("nav_correction_node", [], env=env)
+    sim = nk.NodeProcess("platform_sim", ["-p", "duration_s:=20.0", "-p", "rate_factor:=10.0", "-p", "wait_for_subscriber_s:=5.0"], env=env)
+    if widen:
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
+    navros.init()
+    try:
+        node = navros.create_node("probe")
+        col = nk.Collector(node, {"/nav/corrected": nk.OUTPUTS["/nav/corrected"]})
+        navros.spin_until(node, lambda: sim.proc.poll() is not None, 30.0)
+        node_proc.stop()
+    finally:
+        navros.shutdown()
+    return dict(tx=_tx_packets() - before, n_cor=col.count("/nav/corrected"), sim_rc=sim.proc.returncode, log=node_proc.output())
+
+
+def test_issue4_nothing_leaves_loopback_even_with_another_interface_up():
+    r = run_in_netns(_loopback_case, False, timeout_s=90)
+    assert r["sim_rc"] == 0 and r["n_cor"] > 1000, r
+    assert r["tx"] == 0, f"{r['tx']} packets left through navc0 with default settings"
+    assert "discovery Localhost" in r["log"]
+    # control: the counter does see traffic when discovery is widened on purpose
+    w = run_in_netns(_loopback_case, True, timeout_s=90)
+    assert w["tx"] > 0, "the detector saw nothing even with ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET"

@@ -57,7 +57,7 @@ fn run_replay(a: &ReplayArgs) -> Result<(), ExitCode> {
         }
     };
     let reader = LogReader::open(&a.log).map_err(|e| fail(2, e.to_string()))?;
-    let mut pipe = Pipeline::new(cfg, 0.0).map_err(|e| fail(2, e.to_string()))?;
+    let mut pipe = Pipeline::new(cfg).map_err(|e| fail(2, e.to_string()))?;
     let tmp = a.out.with_extension("partial");
     let file = std::fs::File::create(&tmp).map_err(|e| fail(1, format!("{}: {e}", tmp.display())))?;
     let mut w = std::io::BufWriter::new(file);
