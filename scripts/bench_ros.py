@@ -815,10 +815,11 @@ def _diag_counters(d):
     out = {}
     for name, st in d.items():
         if name.endswith(": filter"):
-            for k in ("late", "rejected_input", "refused_steps", "publish_failures", "inputs_accepted", "mode"):
+            for k in ("late", "rejected_input", "refused_steps", "publish_failures", "inputs_accepted", "mode", "resets",
+                      "ins_to_corrected_p50_us", "ins_to_corrected_p99_us", "ins_to_corrected_max_us"):
                 out[k] = st.get(k)
         elif "/ins/solution" in name:
-            for k in ("received", "malformed", "rejected", "late"):
+            for k in ("received", "malformed", "rejected", "late", "lost"):
                 out["ins_" + k] = st.get(k)
     return out
 
@@ -1065,6 +1066,11 @@ def report_text(R: dict) -> str:
             L.append(f"    targets: median <= 0.3 ms {'MET' if ok_med else 'MISSED'}; "
                      f"p99 <= 2 ms {'MET' if ok_p99 else 'MISSED'}")
         L.append(f"  duplicates {lat['duplicates']}; discovery match {lat['discovery_match_s']:.2f} s")
+        dc = _diag_counters(lat.get("diagnostics_last")) or {}
+        if dc.get("ins_to_corrected_p50_us") is not None:
+            L.append(f"  node-internal share (RustDDS datagram received -> /nav/corrected and /nav/odometry published, "
+                     f"the node's own /diagnostics over its last 1 s period): p50 {dc['ins_to_corrected_p50_us']} us, "
+                     f"p99 {dc['ins_to_corrected_p99_us']} us, max {dc['ins_to_corrected_max_us']} us")
         L.append("")
     for key, title in (("ramp", "2. INS rate ramp"), ("ramp_retry", "2b. first lossy rate again, deeper queues"),
                        ("ramp_echo", "2c. reference: the same senders and counter around the Python echo peer "

@@ -210,3 +210,42 @@ fn issue4_reconfigure_switches_estimator_from_the_running_estimate_and_refuses_b
     eprintln!("after the switch: raw {raw:.4}, jazwinski {cor:.4}, kalman unswitched {cor_kalman:.4}, jazwinski throughout {cor_jz:.4} m/s");
     assert!(cor < raw && cor < 1.1 * cor_jz, "after the switch: jazwinski {cor} vs raw {raw}, kalman {cor_kalman}, jazwinski throughout {cor_jz}");
 }
+
+#[test]
+fn issue4_wall_clock_stamps_work_like_sim_time() {
+    // regression (found by the ROS benchmark): the estimator's clock started at 0, so the first
+    // step to an epoch stamp (~1.8e9 s) exceeded the maximum step and every update was refused
+    let (inputs, _) = flight("manoeuvres", 30.0, 20.0);
+    let epoch = 1.8e9;
+    let shifted: Vec<Input> = inputs
+        .iter()
+        .map(|i| match i.clone() {
+            Input::Ins(mut s) => {
+                s.t_s += epoch;
+                Input::Ins(s)
+            }
+            Input::GnssVelocity(mut g) => {
+                g.stamp_s += epoch;
+                g.available_s += epoch;
+                Input::GnssVelocity(g)
+            }
+            Input::Diss(mut d) => {
+                d.stamp_s += epoch;
+                Input::Diss(d)
+            }
+        })
+        .collect();
+    let (a, pa) = run(&inputs, PipelineConfig::default());
+    let (b, pb) = run(&shifted, PipelineConfig::default());
+    assert_eq!(pb.counters().refused_steps, 0);
+    let est = |o: &[Output]| o.iter().filter_map(|x| if let Output::Estimate(e) = x { Some(e.values) } else { None }).collect::<Vec<_>>();
+    let (ea, eb) = (est(&a), est(&b));
+    // at 1.8e9 s a stamp keeps ~2e-7 s of resolution, so an aid stamped with an INS sample may tie
+    // differently: one update more or less, the same estimate
+    assert!(!eb.is_empty() && ea.len().abs_diff(eb.len()) <= 1, "{} vs {}", ea.len(), eb.len());
+    assert_eq!(pa.counters().late, pb.counters().late);
+    let (x, y) = (ea.last().unwrap(), eb.last().unwrap());
+    for k in 0..2 {
+        assert!((x[k] - y[k]).abs() < 2e-3, "{x:?} vs {y:?}");
+    }
+}

@@ -85,6 +85,8 @@ pub struct NavNode {
     last_estimate: Option<(f64, f64, bool)>,
     last_report: Instant,
     last_report_node_s: Option<f64>,
+    /// INS received → corrected published, µs, since the last diagnostics report.
+    ins_latency_us: Vec<f64>,
 }
 
 fn system_now_s() -> f64 {
@@ -165,6 +167,15 @@ impl NavNode {
             self.say(LogLevel::Warn, &w);
         }
         self.emit(outs);
+        // the node's own share of the latency: datagram received by RustDDS → outputs published
+        if which == INS {
+            if let Some(rx) = info.received_timestamp() {
+                let now_ns = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos() as i64).unwrap_or(0);
+                if self.ins_latency_us.len() < 100_000 {
+                    self.ins_latency_us.push((now_ns - rx.to_nanos()) as f64 * 1e-3);
+                }
+            }
+        }
     }
 
     fn emit(&mut self, outs: Vec<Output>) {
@@ -308,6 +319,16 @@ impl NavNode {
             });
             st.since_report = 0;
         }
+        let lat = std::mem::take(&mut self.ins_latency_us);
+        let pct = |v: &mut Vec<f64>, q: f64| -> String {
+            if v.is_empty() {
+                return "none".into();
+            }
+            v.sort_by(|a, b| a.total_cmp(b));
+            format!("{:.1}", v[((v.len() - 1) as f64 * q).round() as usize])
+        };
+        let mut lat = lat;
+        let (lat50, lat99, latmax) = (pct(&mut lat, 0.5), pct(&mut lat, 0.99), pct(&mut lat, 1.0));
         let c = self.pipeline.counters();
         let (level, message) = if c.refused_steps > 0 {
             (DiagnosticStatus::WARN, format!("{} refused estimator steps (state kept)", c.refused_steps))
@@ -332,6 +353,9 @@ impl NavNode {
                 kv("last_nis", self.last_estimate.map(|e| format!("{:.3}", e.1)).unwrap_or_else(|| "none".into())),
                 kv("publish_failures", self.publish_failures.to_string()),
                 kv("resets", self.resets.to_string()),
+                kv("ins_to_corrected_p50_us", lat50),
+                kv("ins_to_corrected_p99_us", lat99),
+                kv("ins_to_corrected_max_us", latmax),
             ],
         });
         DiagnosticArray { header: header(now, ""), status }
@@ -411,6 +435,7 @@ pub async fn run(args: RosArgs, name: String, namespace: String, settings: NodeS
         last_estimate: None,
         last_report: Instant::now(),
         last_report_node_s: None,
+        ins_latency_us: Vec::new(),
         node,
     };
     me.say(

@@ -506,3 +506,39 @@ def test_issue4_nothing_leaves_loopback_even_with_another_interface_up():
     # control: the counter does see traffic when discovery is widened on purpose
     w = run_in_netns(_loopback_case, True, timeout_s=90)
     assert w["tx"] > 0, "the detector saw nothing even with ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET"
+
+
+# ------------------------------------------------------------------------------------------------
+@nk.reaped
+def _time_jump_case():
+    records = nk.read_log(nk.simulate(25.0, BIG_ERRORS))
+    truth, ins = _truth_and_ins(records)
+    node_proc = _start_node()
+    navros.init()
+    try:
+        node = navros.create_node("probe")
+        col = nk.Collector(node, nk.OUTPUTS)
+        player = nk.Player(node)
+        assert player.wait_matched(node), node_proc.output()
+        player.play(node, records, rate_factor=5.0, t_to=15.0)
+        n_first = col.count("/nav/corrected")
+        # the source restarts: the same flight again from its beginning
+        player.play(node, records, rate_factor=5.0)
+        navros.spin_until(node, lambda: False, 0.3)
+        n_diag = col.count("/diagnostics")
+        navros.spin_until(node, lambda: col.count("/diagnostics") >= n_diag + 2, 3.0)
+        node_proc.stop()
+    finally:
+        navros.shutdown()
+    second = col.msgs["/nav/corrected"][n_first:]
+    raw, cor, n = nk.horizontal_errors(second, ins, truth, settle_s=10.0)
+    return dict(filt=nk.diag_values(col.last("/diagnostics"), "filter"), raw=raw, cor=cor, n=n, log=node_proc.output(),
+                n_second=len(second), sent=player.sent["ins"])
+
+
+def test_issue4_a_source_restarting_from_time_zero_restarts_the_estimator():
+    r = run_in_netns(_time_jump_case, timeout_s=90)
+    assert r["filt"]["resets"] == "1", r["filt"]
+    assert "time jumped back" in r["log"], r["log"][-2000:]
+    # after the restart it corrects again, as the first time
+    assert r["n"] > 100 and r["cor"] < 0.1 and r["cor"] < 0.25 * r["raw"], r
