@@ -27,7 +27,11 @@ impl Time {
         i32::try_from(sec).ok().map(|sec| Time { sec, nanosec })
     }
 
+    /// Seconds; NaN when `nanosec` is out of its range [0, 1e9) (a malformed stamp).
     pub fn as_secs_f64(&self) -> f64 {
+        if self.nanosec >= 1_000_000_000 {
+            return f64::NAN;
+        }
         self.sec as f64 + self.nanosec as f64 * 1e-9
     }
 }
@@ -340,5 +344,6 @@ mod tests {
         assert_eq!(Time::from_secs_f64(0.9999999999).unwrap(), Time { sec: 1, nanosec: 0 });
         assert!(Time::from_secs_f64(f64::NAN).is_none());
         assert!(Time::from_secs_f64(3e9).is_none());
+        assert!(Time { sec: 1, nanosec: 1_000_000_000 }.as_secs_f64().is_nan(), "an out-of-range nanosec is a malformed stamp");
     }
 }

@@ -495,7 +495,10 @@ pub async fn run(args: RosArgs, name: String, namespace: String, settings: NodeS
                 None => {}
             },
             m = maybe(&mut clock_s).fuse() => if let Some(Ok((c, _))) = m {
-                me.sim_time_s = Some(c.clock.as_secs_f64());
+                let t = c.clock.as_secs_f64();
+                if t.is_finite() {
+                    me.sim_time_s = Some(t);
+                }
             },
             m = preq_s.select_next_some() => match m {
                 Ok((m, _)) => me.on_parameter_request(&m.data),

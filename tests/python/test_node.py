@@ -542,3 +542,27 @@ def test_issue4_a_source_restarting_from_time_zero_restarts_the_estimator():
     assert "time jumped back" in r["log"], r["log"][-2000:]
     # after the restart it corrects again, as the first time
     assert r["n"] > 100 and r["cor"] < 0.1 and r["cor"] < 0.25 * r["raw"], r
+
+
+# ------------------------------------------------------------------------------------------------
+@nk.reaped
+def _domain_case():
+    node_proc = nk.NodeProcess("nav_correction_node", ["-p", "diagnostics_period_s:=0.2"], env={"ROS_DOMAIN_ID": "7"})
+    seen = {}
+    for domain in (0, 7):
+        navros.init(domain_id=domain)
+        try:
+            node = navros.create_node("probe")
+            col = nk.Collector(node, {"/diagnostics": nk.OUTPUTS["/diagnostics"]})
+            navros.spin_until(node, lambda: col.count("/diagnostics") > 0, 4.0)
+            seen[domain] = col.count("/diagnostics")
+        finally:
+            navros.shutdown()
+    node_proc.stop()
+    return dict(seen=seen, log=node_proc.output())
+
+
+def test_issue4_ros_domain_id_is_honoured():
+    r = run_in_netns(_domain_case, timeout_s=60)
+    assert "domain 7" in r["log"], r["log"]
+    assert r["seen"][0] == 0 and r["seen"][7] > 0, r["seen"]
