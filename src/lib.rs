@@ -17,6 +17,9 @@
 //!   that plug into it (fixed Q/R, the seed's adaptive filter (3.1.30)–(3.1.32), Jazwinski
 //!   (3.1.38)–(3.1.41)), the noise-agnostic moving-bank estimator, and the overload-driven
 //!   innovation window ([`estimate::window`]).
+//! - [`analysis`] — observability and controllability (ch. 4): rank tests, Cramer and modal
+//!   criteria with numerical degrees, the numerical observability degree, stripped and
+//!   covariance-based degrees, det S², LQR (`navc analyze`; live in the node).
 //! - [`evaluate`] — seeded Monte-Carlo evaluation of estimators against an oracle on simulated
 //!   truth (`navc evaluate`), with its YAML config.
 //! - [`sim`] — the platform simulator: scenarios, trajectory, true INS errors by the full model
@@ -32,6 +35,7 @@
 // `!(x > y)` is how this crate says "not greater, or NaN": the NaN-aware form is the point.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod analysis;
 pub mod estimate;
 pub mod evaluate;
 pub mod model;

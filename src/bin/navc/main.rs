@@ -2,6 +2,7 @@
 //! estimators against an oracle), `simulate` (play a scenario into a log) and `bench` (ns per
 //! estimator step; see docs/benchmarks.md).
 
+mod analyze;
 mod bench;
 
 use anyhow::Context;
@@ -26,6 +27,8 @@ enum Command {
     Simulate(SimulateArgs),
     /// Run a recorded log through the pipeline the node uses; write its outputs (JSON Lines).
     Replay(ReplayArgs),
+    /// Observability / controllability analysis and LQR (monograph ch. 4; docs/analysis.md).
+    Analyze(analyze::AnalyzeArgs),
 }
 
 #[derive(clap::Args, Debug)]
@@ -289,6 +292,7 @@ fn main() -> ExitCode {
         Command::Evaluate(a) => run_evaluate(a),
         Command::Simulate(a) => run_simulate(a),
         Command::Replay(a) => run_replay(a),
+        Command::Analyze(a) => analyze::run(a),
         Command::Bench(a) => bench::run(a).map_err(|e| {
             eprintln!("navc bench: {e:#}");
             ExitCode::FAILURE

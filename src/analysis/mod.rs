@@ -1,0 +1,35 @@
+//! Observability and controllability analysis (monograph ch. 4.1–4.5; DIGEST §8–§11): Kalman rank
+//! tests with a numerically honest rank, the adjoint system, the Cramer-determinant and canonical
+//! (modal) criteria with numerical degrees, the numerical observability degree of discrete models,
+//! piecewise-constant (stripped) observability and a covariance-based degree, the det S² model
+//! selection criterion, and LQR with a controllability-degree parameter study. Pure and
+//! synchronous, on `nalgebra::DMatrix` (any size); every entry point validates its input and
+//! returns [`AnalysisError`] rather than panicking.
+//!
+//! Layout: `criteria` (rank tests, adjoint, Cramer, modal degrees) · `degree` (numerical
+//! observability degree (4.3.x), stripped observability matrix, covariance degree, det S²) ·
+//! `lqr` (continuous and discrete Riccati, Bryson weights, the lateral model (4.4.1), sweeps) ·
+//! `live` (the sliding-window observability degree the node publishes).
+
+pub mod criteria;
+pub mod degree;
+pub mod live;
+pub mod lqr;
+
+use thiserror::Error;
+
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum AnalysisError {
+    #[error("{what}: expected {expected}, got {got}")]
+    Dimension { what: String, expected: String, got: String },
+    #[error("{what}: non-finite entry (NaN or infinite)")]
+    NonFinite { what: String },
+    #[error("{what}: singular or ill-conditioned ({detail})")]
+    Singular { what: String, detail: String },
+    #[error("{what}: repeated eigenvalues ({detail}); the canonical criterion needs distinct ones (Jordan form) — use the rank test")]
+    RepeatedEigenvalues { what: String, detail: String },
+    #[error("{what}: {detail}")]
+    Invalid { what: String, detail: String },
+    #[error("{what}: did not converge ({detail})")]
+    NoConvergence { what: String, detail: String },
+}

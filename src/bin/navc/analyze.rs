@@ -1,0 +1,34 @@
+//! `navc analyze observability|controllability|lqr` — the analysis tools of ch. 4 on the models
+//! (channel3, test4, platform8, platform10, lateral), as tables or `--json`.
+
+#[path = "analyze_lqr.rs"]
+mod analyze_lqr;
+#[path = "analyze_obs.rs"]
+mod analyze_obs;
+
+use clap::Subcommand;
+use std::process::ExitCode;
+
+#[derive(clap::Args, Debug)]
+pub struct AnalyzeArgs {
+    #[command(subcommand)]
+    pub what: AnalyzeWhat,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum AnalyzeWhat {
+    /// Rank tests, Cramer and modal criteria, numerical observability degrees.
+    Observability(analyze_obs::ObsArgs),
+    /// Rank test, Cramer and modal criteria, degrees of controllability.
+    Controllability(analyze_obs::CtrlArgs),
+    /// LQR (continuous / discrete Riccati) and the controllability-degree parameter sweep.
+    Lqr(analyze_lqr::LqrArgs),
+}
+
+pub fn run(a: &AnalyzeArgs) -> Result<(), ExitCode> {
+    match &a.what {
+        AnalyzeWhat::Observability(o) => analyze_obs::run_observability(o),
+        AnalyzeWhat::Controllability(c) => analyze_obs::run_controllability(c),
+        AnalyzeWhat::Lqr(l) => analyze_lqr::run(l),
+    }
+}
