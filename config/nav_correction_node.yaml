@@ -21,6 +21,8 @@ nav_correction_node:
       aid_timeout_s: 2.0         # an aid older than this (by stamp) no longer sets the mode, s
       use_gnss: true             # use /gnss/velocity updates
       use_diss: true             # use /doppler/velocity updates
+      observability_window_s: 10.0   # fading time constant of the live observability degree in ErrorEstimate, s (0 = off)
+      freeze_below_degree: 0.0   # leave states with a live degree below this out of the update (0..1; 0 = off)
       diss_scale_factor_std: 1.0e-3  # DISS ground-speed scale-factor 1σ (not a state: added to the along-track noise as (σ·V)^2)
       predict_period_s: 1.0      # INS-only: propagate the estimate this often, s
       accel_noise_std_mps2: 0.002    # process noise: accelerometer white noise, m/s^2

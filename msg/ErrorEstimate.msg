@@ -14,4 +14,5 @@ bool gated
 float64 q_hat               # Jazwinski process-noise scale (NaN if none)
 uint32 window               # innovation window in use (0 if none)
 float64 overload            # GNSS-derived load factor behind the window (NaN if none)
-float64[] observability     # per-state observability degree when known (empty otherwise)
+float64[] observability     # per-state live observability degree 0..1 (state_names order; empty when off)
+bool[] frozen               # states left out of this update (freeze_below_degree; all false when off)

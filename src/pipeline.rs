@@ -21,7 +21,8 @@ use crate::estimate::{
     Prior, StepReport, WindowSource,
 };
 use crate::model::platform::{ALPHA, BETA, DLAT, DLON, DVX, DVY, PSI};
-use crate::model::{Discretisation, ErrorModel, FlightConditions, Platform10, PlatformParams};
+use crate::analysis::live::LiveObservability;
+use crate::model::{transition, Discretisation, ErrorModel, FlightConditions, Platform10, PlatformParams};
 use crate::sim::log::InsSample;
 use crate::sim::sensors::{DissSample, GnssVelocitySample};
 use nalgebra::{SMatrix, SVector};
@@ -69,6 +70,12 @@ pub struct PipelineConfig {
     pub aid_timeout_s: f64,
     pub use_gnss: bool,
     pub use_diss: bool,
+    /// Fading time constant of the live observability degree published with every estimate, s
+    /// (`analysis::live`); 0 = off (the degrees are then empty). Default 10 (rises within a turn, fades within a minute of level flight).
+    pub observability_window_s: f64,
+    /// Freeze (leave out of the update, Schmidt-style) every state whose live observability
+    /// degree is below this, 0–1; 0 = off. Default 0 (monograph 4.5; needs the degree on).
+    pub freeze_below_degree: f64,
     /// 1σ of the DISS ground-speed scale-factor error (not estimated: added to the along-track
     /// noise as (σ·V)²), dimensionless. Default 1e-3 (0.1 %).
     pub diss_scale_factor_std: f64,
@@ -100,6 +107,8 @@ impl Default for PipelineConfig {
             use_gnss: true,
             use_diss: true,
             diss_scale_factor_std: 1e-3,
+            observability_window_s: 10.0,
+            freeze_below_degree: 0.0,
             predict_period_s: 1.0,
             accel_noise_std_mps2: 2e-3,
             drift_std_rps: 1.7e-7,
@@ -138,6 +147,15 @@ impl PipelineConfig {
         }
         if self.window == 0 {
             return bad("window", "must be ≥ 1");
+        }
+        if !(self.observability_window_s.is_finite() && self.observability_window_s >= 0.0) {
+            return bad("observability_window_s", "must be finite and ≥ 0");
+        }
+        if !(0.0..1.0).contains(&self.freeze_below_degree) {
+            return bad("freeze_below_degree", "must be in [0, 1)");
+        }
+        if self.freeze_below_degree > 0.0 && self.observability_window_s == 0.0 {
+            return bad("freeze_below_degree", "needs the live degree: set observability_window_s > 0");
         }
         if let Some(o) = &self.overload_window {
             o.validate().map_err(|e| PipelineError::Config { key: "overload_window".into(), why: e.to_string() })?;
@@ -206,6 +224,10 @@ pub struct ErrorEstimate {
     pub values: [f64; N],
     pub std: [f64; N],
     pub report: StepReport<2>,
+    /// Live observability degree per state (0–1, `analysis::live`), when on.
+    pub observability: Option<[f64; N]>,
+    /// States left out of this update (`freeze_below_degree`).
+    pub frozen: [bool; N],
 }
 
 /// Counters for diagnostics.
@@ -271,10 +293,34 @@ pub struct Pipeline {
     state_names: [&'static str; N],
     /// The estimator's clock has been set to the first input's stamp.
     anchored: bool,
+    model: Platform10,
+    live: Option<LiveObservability<N>>,
+    /// Time of the last update the live degree saw.
+    live_t: f64,
 }
 
 fn finite(v: &[f64]) -> bool {
     v.iter().all(|x| x.is_finite())
+}
+
+fn live_of(cfg: &PipelineConfig, sd: &[f64; N]) -> Option<LiveObservability<N>> {
+    (cfg.observability_window_s > 0.0)
+        .then(|| LiveObservability::new(&SVector::<f64, N>::from_fn(|i, _| sd[i] * sd[i]), cfg.observability_window_s))
+}
+
+fn initial_std(cfg: &PipelineConfig) -> [f64; N] {
+    [
+        cfg.initial_velocity_std_mps,
+        cfg.initial_velocity_std_mps,
+        cfg.initial_tilt_std_rad,
+        cfg.initial_tilt_std_rad,
+        cfg.initial_azimuth_std_rad,
+        cfg.initial_drift_std_rps,
+        cfg.initial_drift_std_rps,
+        cfg.initial_drift_std_rps,
+        cfg.initial_position_std_rad,
+        cfg.initial_position_std_rad,
+    ]
 }
 
 fn model_of(cfg: &PipelineConfig) -> Result<(PlatformParams, Platform10), PipelineError> {
@@ -320,20 +366,10 @@ impl Pipeline {
         cfg.validate()?;
         let (params, model) = model_of(&cfg)?;
         let state_names = model.state_names();
-        let sd = [
-            cfg.initial_velocity_std_mps,
-            cfg.initial_velocity_std_mps,
-            cfg.initial_tilt_std_rad,
-            cfg.initial_tilt_std_rad,
-            cfg.initial_azimuth_std_rad,
-            cfg.initial_drift_std_rps,
-            cfg.initial_drift_std_rps,
-            cfg.initial_drift_std_rps,
-            cfg.initial_position_std_rad,
-            cfg.initial_position_std_rad,
-        ];
+        let sd = initial_std(&cfg);
         let prior = Prior { t_s: t0_s, x: SVector::zeros(), p: SMatrix::from_diagonal(&SVector::<f64, N>::from_fn(|i, _| sd[i] * sd[i])) };
         let est = build_estimator(&cfg, model, prior)?;
+        let live = live_of(&cfg, &sd);
         let r_earth = params.earth_radius_m;
         Ok(Pipeline {
             cfg,
@@ -351,6 +387,9 @@ impl Pipeline {
             r_earth,
             state_names,
             anchored: false,
+            model,
+            live,
+            live_t: f64::NAN,
         })
     }
 
@@ -362,6 +401,11 @@ impl Pipeline {
         let (_, model) = model_of(&cfg)?;
         let prior = Prior { t_s: self.est.time_s(), x: *self.est.state(), p: *self.est.covariance() };
         self.est = build_estimator(&cfg, model, prior)?;
+        if cfg.observability_window_s != self.cfg.observability_window_s {
+            self.live = live_of(&cfg, &initial_std(&cfg));
+            self.live_t = f64::NAN;
+        }
+        self.model = model;
         self.cfg = cfg;
         Ok(())
     }
@@ -584,6 +628,27 @@ impl Pipeline {
         // two aids with one stamp: the second is applied 1 µs later (the model barely moves)
         let t = if ins.t_s <= self.est.time_s() { self.est.time_s() + 1e-6 } else { ins.t_s };
         let cond = self.conditions(ins);
+        // the live degree over the fading window, this measurement included; it also picks the
+        // states to freeze for this update
+        let mut frozen = [false; N];
+        let observability = match &mut self.live {
+            Some(live) => {
+                let dt = if self.live_t.is_finite() { (t - self.live_t).max(0.0) } else { 0.0 };
+                if dt > 0.0 {
+                    let a = self.model.system_matrix(&cond);
+                    live.propagate(&transition(&(-a), dt, self.cfg.discretisation), dt);
+                }
+                self.live_t = t;
+                live.add(&h, &r);
+                let d = live.degrees();
+                if self.cfg.freeze_below_degree > 0.0 {
+                    frozen = std::array::from_fn(|i| d[i] < self.cfg.freeze_below_degree);
+                }
+                Some(d)
+            }
+            None => None,
+        };
+        self.est.set_frozen(frozen.iter().any(|&f| f).then_some(frozen));
         match self.est.step(t, &cond, Some(&Measurement { z, h, r })) {
             Ok(report) => {
                 if report.gated {
@@ -600,6 +665,8 @@ impl Pipeline {
                     values: std::array::from_fn(|i| x[i]),
                     std: std::array::from_fn(|i| p[(i, i)].max(0.0).sqrt()),
                     report,
+                    observability,
+                    frozen,
                 }));
             }
             Err(_) => self.counters.refused_steps += 1,

@@ -249,3 +249,70 @@ fn issue4_wall_clock_stamps_work_like_sim_time() {
         assert!((x[k] - y[k]).abs() < 2e-3, "{x:?} vs {y:?}");
     }
 }
+
+/// Mean live degree of `state` over estimates with stamps in [from, to).
+fn mean_degree(out: &[Output], state: usize, from: f64, to: f64) -> f64 {
+    let v: Vec<f64> = out
+        .iter()
+        .filter_map(|o| match o {
+            Output::Estimate(e) if e.t_s >= from && e.t_s < to => e.observability.map(|d| d[state]),
+            _ => None,
+        })
+        .collect();
+    assert!(!v.is_empty(), "no estimates in [{from}, {to})");
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+#[test]
+fn issue5_live_azimuth_degree_rises_in_turns_and_falls_in_level_flight() {
+    // GNSS velocity only: ψ then enters the velocity errors only through the horizontal
+    // acceleration (with DISS rotated by the heading it is observable all the time)
+    let (inputs, _) = flight("manoeuvres", 900.0, 10.0);
+    let cfg = PipelineConfig { use_diss: false, ..Default::default() };
+    let (out, _) = run(&inputs, cfg);
+    const PSI: usize = 4;
+    let level = mean_degree(&out, PSI, 300.0, 600.0);
+    let turn = mean_degree(&out, PSI, 630.0, 720.0);
+    let after = mean_degree(&out, PSI, 840.0, 900.0);
+    eprintln!("live ψ degree: level flight {level:.3}, 30° banked turn {turn:.3}, 2 min after the turn {after:.3}");
+    assert!(level < 0.05 && turn > 0.9 && after < 0.1, "level {level}, turn {turn}, after {after}");
+    // the velocity errors are measured directly: always near 1
+    assert!(mean_degree(&out, 0, 300.0, 900.0) > 0.99);
+}
+
+#[test]
+fn issue5_freezing_weakly_observable_states_reports_them_and_keeps_correcting() {
+    let (inputs, truth) = flight("manoeuvres", 900.0, 10.0);
+    let base = PipelineConfig { use_diss: false, ..Default::default() };
+    let (free, _) = run(&inputs, base.clone());
+    let (out, p) = run(&inputs, PipelineConfig { freeze_below_degree: 0.5, ..base });
+    assert_eq!(p.counters().refused_steps, 0);
+    const PSI: usize = 4;
+    let frozen_at = |t0: f64, t1: f64| {
+        out.iter()
+            .filter_map(|o| match o {
+                Output::Estimate(e) if e.t_s >= t0 && e.t_s < t1 => Some(e.frozen[PSI]),
+                _ => None,
+            })
+            .collect::<Vec<bool>>()
+    };
+    assert!(frozen_at(300.0, 600.0).iter().all(|&f| f), "ψ is frozen in level flight");
+    assert!(frozen_at(630.0, 720.0).iter().all(|&f| !f), "and free in the turn");
+    // a frozen state's estimate is not moved by the update: between two level-flight updates ψ
+    // changes only through the dynamics, far less than without freezing
+    let psi_track = |o: &[Output]| {
+        o.iter()
+            .filter_map(|x| match x {
+                Output::Estimate(e) if e.t_s >= 300.0 && e.t_s < 600.0 => Some(e.values[PSI]),
+                _ => None,
+            })
+            .collect::<Vec<f64>>()
+    };
+    let wander = |v: &[f64]| v.windows(2).map(|w| (w[1] - w[0]).abs()).sum::<f64>();
+    let (w_frozen, w_free) = (wander(&psi_track(&out)), wander(&psi_track(&free)));
+    assert!(w_frozen < 0.2 * w_free, "ψ moved {w_frozen} frozen vs {w_free} free");
+    let (raw, cor) = errors(&inputs, &truth, &out, 60.0);
+    assert!(cor < raw / 5.0, "with freezing: corrected {cor} vs raw {raw}");
+    // no degree, no freezing: refused as a setting
+    assert!(Pipeline::new(PipelineConfig { freeze_below_degree: 0.5, observability_window_s: 0.0, ..Default::default() }).is_err());
+}

@@ -15,7 +15,7 @@
 //! `injection_fraction·P₀` per step into the state that group drives; `r` starts at `HP₀Hᵀ`) and
 //! is corrected by the data.
 
-use super::kalman::{innovation_stats, joseph_update, symmetrise};
+use super::kalman::{innovation_stats, joseph_update_masked_hp, symmetrise};
 use super::{Estimate, EstimateError, Measurement, NoiseKnowledge, Prior, StepReport, WindowSource};
 use crate::model::{group_count, Discretisation, ErrorModel, FlightConditions};
 use nalgebra::{SMatrix, SVector};
@@ -110,6 +110,7 @@ pub struct MovingBank<Mdl, const N: usize, const W: usize, const M: usize> {
     p: SMatrix<f64, N, N>,
     t_s: f64,
     moves: u64,
+    frozen: Option<[bool; N]>,
 }
 
 impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> MovingBank<Mdl, N, W, M> {
@@ -174,6 +175,7 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Movi
             p: prior.p,
             t_s: prior.t_s,
             moves: 0,
+            frozen: None,
         })
     }
 
@@ -319,7 +321,7 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Esti
                 Some(meas) => {
                     let r = r_member.unwrap_or(meas.r);
                     let innovation = meas.z - meas.h * x_bar;
-                    let post = joseph_update(&x_bar, &p_prior, &innovation, &meas.h, &r)?;
+                    let post = joseph_update_masked_hp(&x_bar, &p_prior, meas.h * p_prior, &innovation, &meas.h, &r, self.frozen.as_ref())?;
                     let log_det = post.log_det_s;
                     out.x = post.x;
                     out.p = post.p;
@@ -375,6 +377,9 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Esti
             Some(w) => Ok(w.observe_velocity(t_s, vel_enu_mps)?),
             None => Ok(()),
         }
+    }
+    fn set_frozen(&mut self, frozen: Option<[bool; N]>) {
+        self.frozen = frozen.filter(|f| f.iter().any(|&x| x));
     }
     fn state(&self) -> &SVector<f64, N> {
         &self.x

@@ -83,8 +83,29 @@ pub fn joseph_update_hp<const N: usize, const M: usize>(
     h: &SMatrix<f64, M, N>,
     r: &SMatrix<f64, M, M>,
 ) -> Result<Posterior<N, M>, EstimateError> {
+    joseph_update_masked_hp(x_prior, p_prior, hp, innovation, h, r, None)
+}
+
+/// The one update, with an optional set of **frozen** states whose gain rows are zeroed (monograph
+/// 4.5: leave weakly observable components out of the update). The frozen states keep their
+/// estimate; their variance and correlations still follow the Joseph form, which is exact for any
+/// gain, so P stays the true covariance of the (suboptimal) estimate — the Schmidt "consider" update.
+pub fn joseph_update_masked_hp<const N: usize, const M: usize>(
+    x_prior: &SVector<f64, N>,
+    p_prior: &SMatrix<f64, N, N>,
+    hp: SMatrix<f64, M, N>,
+    innovation: &SVector<f64, M>,
+    h: &SMatrix<f64, M, N>,
+    r: &SMatrix<f64, M, M>,
+    frozen: Option<&[bool; N]>,
+) -> Result<Posterior<N, M>, EstimateError> {
     let InnovationStats { hp, s, s_inv, nis, log_det_s } = innovation_stats_hp(hp, h, r, innovation)?;
-    let k = hp.transpose() * s_inv;
+    let mut k = hp.transpose() * s_inv;
+    if let Some(f) = frozen {
+        for (i, _) in f.iter().enumerate().filter(|(_, &fz)| fz) {
+            k.row_mut(i).fill(0.0);
+        }
+    }
     let x = x_prior + k * innovation;
     let a = p_prior - k * hp;
     let mut p = a - (a * h.transpose()) * k.transpose() + (k * r) * k.transpose();

@@ -25,7 +25,7 @@ pub use window::{OverloadWindow, OverloadWindowConfig, WindowShape, WindowSource
 
 use crate::model::{transition, Discretisation, ErrorModel, FlightConditions, ModelError};
 use kalman::{
-    all_finite, check_finite_diagonal, ensure_psd, gqgt_diag, innovation_stats_hp, is_psd, joseph_update_hp, sandwich, symmetrise,
+    all_finite, check_finite_diagonal, ensure_psd, gqgt_diag, innovation_stats_hp, is_psd, joseph_update_masked_hp, sandwich, symmetrise,
 };
 use nalgebra::{SMatrix, SVector};
 use serde::Serialize;
@@ -150,6 +150,8 @@ pub trait Estimate<const N: usize, const M: usize> {
     fn branch_counts(&self) -> Option<[u64; 2]> {
         None
     }
+    /// States left out of the following updates (their gain rows zeroed), or `None` for all in.
+    fn set_frozen(&mut self, frozen: Option<[bool; N]>);
 }
 
 /// What an adapter is shown before it picks the process noise.
@@ -348,6 +350,7 @@ pub struct Estimator<Mdl, A, const N: usize, const W: usize, const M: usize> {
     x: SVector<f64, N>,
     p: SMatrix<f64, N, N>,
     t_s: f64,
+    frozen: Option<[bool; N]>,
 }
 
 impl<Mdl, A, const N: usize, const W: usize, const M: usize> Estimator<Mdl, A, N, W, M>
@@ -378,6 +381,7 @@ where
             x: prior.x,
             p: prior.p,
             t_s: prior.t_s,
+            frozen: None,
         })
     }
 
@@ -517,7 +521,7 @@ where
                 return Ok(report);
             }
         }
-        let post = joseph_update_hp(&x_bar, &p_prior, hp, &innovation, &meas.h, &r_eff)?;
+        let post = joseph_update_masked_hp(&x_bar, &p_prior, hp, &innovation, &meas.h, &r_eff, self.frozen.as_ref())?;
         report.accepted = true;
         report.latched = (SMatrix::<f64, M, M>::identity() - meas.h * post.k).abs().max() < 1e-6;
         report.covariance_repaired = post.repaired;
@@ -561,6 +565,9 @@ where
     }
     fn observe_velocity(&mut self, t_s: f64, vel_enu_mps: [f64; 3]) -> Result<(), EstimateError> {
         Ok(self.window.observe_velocity(t_s, vel_enu_mps)?)
+    }
+    fn set_frozen(&mut self, frozen: Option<[bool; N]>) {
+        self.frozen = frozen.filter(|f| f.iter().any(|&x| x));
     }
     fn state(&self) -> &SVector<f64, N> {
         &self.x

@@ -191,7 +191,8 @@ pub fn estimate_msg(e: &PipeEstimate, frame_id: &str) -> ErrorEstimate {
         q_hat: r.q_hat.unwrap_or(f64::NAN),
         window: r.window.unwrap_or(0) as u32,
         overload: r.overload.unwrap_or(f64::NAN),
-        observability: Vec::new(),
+        observability: e.observability.map(|d| d.to_vec()).unwrap_or_default(),
+        frozen: e.frozen.to_vec(),
     }
 }
 

@@ -119,6 +119,7 @@ pub struct ErrorEstimate {
     pub window: u32,
     pub overload: f64,
     pub observability: Vec<f64>,
+    pub frozen: Vec<bool>,
 }
 
 /// Fixed-size array longer than serde's derive supports (covariances of 36); CDR writes it as

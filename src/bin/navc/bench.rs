@@ -49,6 +49,9 @@ pub struct BenchArgs {
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// Instead: the cost of the live observability degree in the pipeline (docs/analysis.md).
+    #[arg(long)]
+    pub live_observability: bool,
     /// Write the exact inputs (F, G, Q, Qd, H, R, P0, x0, z) and our Kalman filter's x and P after
     /// each of the first `--dump-steps` steps to FILE (read by scripts/bench_filterpy.py).
     #[arg(long, value_name = "FILE")]
@@ -582,6 +585,9 @@ fn spin_up(s: &Setup, seconds: f64) -> Result<()> {
 
 /// `navc bench`.
 pub fn run(args: &BenchArgs) -> Result<()> {
+    if args.live_observability {
+        return super::bench_live::run(args.json, if args.quick { 1 } else { 7 });
+    }
     let plan = if args.quick {
         Plan { warmup: 1, batches: 3, steps: args.steps.min(200), bank_steps: 20 }
     } else {

@@ -4,6 +4,7 @@
 
 mod analyze;
 mod bench;
+mod bench_live;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
