@@ -566,3 +566,48 @@ def test_issue4_ros_domain_id_is_honoured():
     r = run_in_netns(_domain_case, timeout_s=60)
     assert "domain 7" in r["log"], r["log"]
     assert r["seen"][0] == 0 and r["seen"][7] > 0, r["seen"]
+
+
+# ------------------------------------------------------------------------------------------------
+@nk.reaped
+def _live_degree_case(duration_s, rate_factor):
+    from navros.launch import launch
+    demo = os.path.join(nk.ROOT, "config", "demo.yaml")
+    desc = {"launch": [
+        {"node": {"executable": nk.binary("nav_correction_node"), "name": "nav_correction_node",
+                  "parameters": [demo, {"filter": {"use_diss": False}}]}},
+        {"node": {"executable": nk.binary("platform_sim"), "name": "platform_sim",
+                  "parameters": [demo, {"duration_s": duration_s, "rate_factor": rate_factor}]}},
+    ]}
+    navros.init()
+    h = None
+    logf = tempfile.NamedTemporaryFile("w+", suffix=".launch.log", delete=False)
+    try:
+        node = navros.create_node("judge")
+        col = nk.Collector(node, {"/nav/error_estimate": nk.OUTPUTS["/nav/error_estimate"]}, depth=1000)
+        h = launch(desc, shutdown_timeout=3.0, out=logf)
+        navros.spin_until(node, lambda: h.returncodes.get("platform_sim") is not None, duration_s / rate_factor + 30.0)
+        navros.spin_until(node, lambda: False, 0.5)
+        h.stop()
+    finally:
+        if h is not None and h.running():
+            h.stop()
+        navros.shutdown()
+    est = [(nk.stamp_of(m), list(m.observability), list(m.frozen)) for _, m in col.msgs["/nav/error_estimate"]]
+    names = list(col.msgs["/nav/error_estimate"][-1][1].state_names)
+    return dict(est=est, names=names)
+
+
+def test_issue5_published_azimuth_degree_rises_in_turns_and_falls_in_level_flight():
+    r = run_in_netns(_live_degree_case, 900.0, 30.0, timeout_s=150)
+    psi = r["names"].index("psi")
+
+    def mean(t0, t1):
+        v = [d[psi] for t, d, _ in r["est"] if t0 <= t < t1]
+        assert v, (t0, t1)
+        return sum(v) / len(v)
+
+    assert all(len(d) == 10 and len(f) == 10 and not any(f) for _, d, f in r["est"])
+    level, turn, after = mean(300, 600), mean(630, 720), mean(840, 900)
+    print(f"\n/nav/error_estimate ψ degree: level {level:.3f}, turn {turn:.3f}, after {after:.3f}")
+    assert level < 0.05 and turn > 0.9 and after < 0.1, (level, turn, after)
