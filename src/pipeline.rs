@@ -11,6 +11,7 @@
 //! - DISS: the body-frame ground speed and drift angle rotated with the INS heading, so the
 //!   azimuth error enters: `z = [δVx + ψ V_N, δVy − ψ V_E] + v` — this is what makes ψ
 //!   observable from Doppler (§4.7).
+//!
 //! The mode (GNSS, DISS, both, INS only) follows which aids are fresh; without aids the estimate
 //! is propagated (predict-only) once per `predict_period_s`. Every INS sample yields a corrected
 //! navigation output (INS minus the estimated errors) as soon as it arrives — not after the
