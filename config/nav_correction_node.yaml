@@ -10,7 +10,7 @@ nav_correction_node:
     child_frame_id: base_link    # /nav/odometry twist frame (body)
     diagnostics_period_s: 1.0    # /diagnostics period, s (wall clock)
     sensor_timeout_s: 2.0        # an input silent this long is reported stale, s (node clock)
-    use_gnss_fix: false          # subscribe /gnss/fix (freshness and counters in /diagnostics)
+    use_gnss_fix: false          # subscribe /gnss/fix and fuse it (position fixes correct dlat/dlon); sets filter.use_gnss_fix
     time_jump_reset_s: 10.0      # INS stamp this far behind the estimator's time = source restarted: start over, s (0 = never)
     filter:                      # the estimation pipeline, shared with `navc replay`
       estimator: kalman          # kalman | jazwinski | bank   (switchable at run time, see docs/ros.md)
@@ -21,6 +21,7 @@ nav_correction_node:
       aid_timeout_s: 2.0         # an aid older than this (by stamp) no longer sets the mode, s
       use_gnss: true             # use /gnss/velocity updates
       use_diss: true             # use /doppler/velocity updates
+      use_gnss_fix: false        # set by the node's use_gnss_fix (setting it alone is refused)
       observability_window_s: 10.0   # fading time constant of the live observability degree in ErrorEstimate, s (0 = off)
       freeze_below_degree: 0.0   # leave states with a live degree below this out of the update (0..1; 0 = off)
       diss_scale_factor_std: 1.0e-3  # DISS ground-speed scale-factor 1σ (not a state: added to the along-track noise as (σ·V)^2)

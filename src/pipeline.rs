@@ -25,7 +25,7 @@ use crate::model::platform::{ALPHA, BETA, DLAT, DLON, DVX, DVY, PSI};
 use crate::analysis::live::LiveObservability;
 use crate::model::{transition, Discretisation, ErrorModel, FlightConditions, Platform10, PlatformParams};
 use crate::sim::log::InsSample;
-use crate::sim::sensors::{DissSample, GnssVelocitySample};
+use crate::sim::sensors::{DissSample, GnssFixSample, GnssVelocitySample};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
@@ -71,6 +71,9 @@ pub struct PipelineConfig {
     pub aid_timeout_s: f64,
     pub use_gnss: bool,
     pub use_diss: bool,
+    /// Use GNSS position fixes (`Input::GnssFix`, the node's `/gnss/fix`): they correct the
+    /// latitude/longitude errors, which velocity aiding leaves to drift. Default false.
+    pub use_gnss_fix: bool,
     /// Fading time constant of the live observability degree published with every estimate, s
     /// (`analysis::live`); 0 = off (the degrees are then empty). Default 10 (rises within a turn, fades within a minute of level flight).
     pub observability_window_s: f64,
@@ -108,6 +111,7 @@ impl Default for PipelineConfig {
             use_gnss: true,
             use_diss: true,
             diss_scale_factor_std: 1e-3,
+            use_gnss_fix: false,
             observability_window_s: 10.0,
             freeze_below_degree: 0.0,
             predict_period_s: 1.0,
@@ -171,6 +175,8 @@ pub enum Input {
     Ins(InsSample),
     GnssVelocity(GnssVelocitySample),
     Diss(DissSample),
+    /// A GNSS position fix (used when `use_gnss_fix`): corrects the latitude/longitude errors.
+    GnssFix(GnssFixSample),
 }
 
 impl Input {
@@ -179,6 +185,7 @@ impl Input {
             Input::Ins(i) => i.t_s,
             Input::GnssVelocity(g) => g.stamp_s,
             Input::Diss(d) => d.stamp_s,
+            Input::GnssFix(f) => f.stamp_s,
         }
     }
 }
@@ -458,6 +465,13 @@ impl Pipeline {
                 Input::Diss(d) => {
                     finite(&[d.ground_speed_mps, d.drift_angle_rad, d.speed_std_mps, d.drift_angle_std_rad]) && d.speed_std_mps > 0.0
                 }
+                Input::GnssFix(f) => {
+                    finite(&[f.lat_rad, f.lon_rad, f.alt_m])
+                        && finite(&f.position_covariance_m2)
+                        && f.position_covariance_m2[0] > 0.0
+                        && f.position_covariance_m2[4] > 0.0
+                        && f.lat_rad.abs() < 1.5
+                }
             };
         if !ok {
             self.counters.rejected_input += 1;
@@ -481,6 +495,7 @@ impl Pipeline {
             Input::Ins(_) => 0,
             Input::GnssVelocity(_) => 1,
             Input::Diss(_) => 2,
+            Input::GnssFix(_) => 3,
         };
         self.heap.push(Queued { stamp, rank, seq: self.seq, input });
         // The INS stream drives the release: aids wait for the INS sample after them anyway, and a
@@ -622,6 +637,22 @@ impl Pipeline {
                     s_along * st * st + s_cross * ct * ct,
                 );
                 (SVector::<f64, 2>::new(ins.vel_enu_mps[0] - v[0], ins.vel_enu_mps[1] - v[1]), r, "diss")
+            }
+            Input::GnssFix(f) => {
+                if !self.cfg.use_gnss_fix {
+                    return;
+                }
+                // z = INS position − fix, as latitude/longitude errors (rad); R from the ENU
+                // covariance (m²) over the radii of the sphere the model uses
+                h[(0, DVX)] = 0.0;
+                h[(1, DVY)] = 0.0;
+                h[(0, DLAT)] = 1.0;
+                h[(1, DLON)] = 1.0;
+                let (rn, re) = (self.r_earth, self.r_earth * ins.lat_rad.cos());
+                let c = &f.position_covariance_m2;
+                let r = SMatrix::<f64, 2, 2>::new(c[4] / (rn * rn), c[1] / (rn * re), c[3] / (rn * re), c[0] / (re * re));
+                let dlon = (ins.lon_rad - f.lon_rad + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
+                (SVector::<f64, 2>::new(ins.lat_rad - f.lat_rad, dlon), r, "gnss_fix")
             }
             Input::Ins(_) => return,
         };

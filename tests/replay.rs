@@ -127,6 +127,7 @@ fn issue4_malformed_inputs_are_counted_and_harmless() {
             Input::Ins(s) => s.vel_enu_mps[0] = f64::NAN,
             Input::GnssVelocity(g) => g.covariance_m2ps2[0] = -1.0,
             Input::Diss(d) => d.ground_speed_mps = f64::INFINITY,
+            Input::GnssFix(f) => f.lat_rad = f64::NAN,
         }
         poisoned.push((k + poisoned.len() + 1, b));
     }
@@ -233,6 +234,10 @@ fn issue4_wall_clock_stamps_work_like_sim_time() {
                 d.stamp_s += epoch;
                 Input::Diss(d)
             }
+            Input::GnssFix(mut f) => {
+                f.stamp_s += epoch;
+                Input::GnssFix(f)
+            }
         })
         .collect();
     let (a, pa) = run(&inputs, PipelineConfig::default());
@@ -315,4 +320,63 @@ fn issue5_freezing_weakly_observable_states_reports_them_and_keeps_correcting() 
     assert!(cor < raw / 5.0, "with freezing: corrected {cor} vs raw {raw}");
     // no degree, no freezing: refused as a setting
     assert!(Pipeline::new(PipelineConfig { freeze_below_degree: 0.5, observability_window_s: 0.0, ..Default::default() }).is_err());
+}
+
+#[test]
+fn issue4_gnss_fixes_correct_the_position_errors_velocity_aiding_leaves_to_drift() {
+    let sc = Scenario::from_file(&scenario("manoeuvres")).unwrap();
+    let mut sim = Simulator::new(&sc, sc.seed, 900.0, 10.0).unwrap();
+    let (mut inputs, mut truth) = (Vec::new(), Vec::new());
+    let mut sink = |r: Record| {
+        match r {
+            Record::Truth { nav, .. } => truth.push((nav.t_s, nav.lat_rad, nav.lon_rad)),
+            Record::Ins(i) => inputs.push(Input::Ins(i)),
+            Record::GnssVelocity(v) => inputs.push(Input::GnssVelocity(serde_json::from_value(v).unwrap())),
+            Record::Diss(v) => inputs.push(Input::Diss(serde_json::from_value(v).unwrap())),
+            Record::GnssFix(v) => inputs.push(Input::GnssFix(serde_json::from_value(v).unwrap())),
+            _ => {}
+        }
+        Ok(())
+    };
+    while sim.step(&mut sink).unwrap() {}
+    let r = 6.371e6;
+    let pos_rms = |out: &[Output], raw: bool| {
+        let (mut s, mut n) = (0.0, 0.0);
+        for o in out {
+            if let Output::Corrected(c) = o {
+                if c.t_s < 300.0 {
+                    continue;
+                }
+                let Some(t) = truth.iter().find(|t| (t.0 - c.t_s).abs() < 1e-9) else { continue };
+                let (lat, lon) = if raw {
+                    let i = inputs.iter().find_map(|i| match i {
+                        Input::Ins(s) if (s.t_s - c.t_s).abs() < 1e-9 => Some((s.lat_rad, s.lon_rad)),
+                        _ => None,
+                    });
+                    i.unwrap()
+                } else {
+                    (c.lat_rad, c.lon_rad)
+                };
+                s += ((lat - t.1) * r).powi(2) + ((lon - t.2) * r * t.1.cos()).powi(2);
+                n += 1.0;
+            }
+        }
+        (s / n).sqrt()
+    };
+    let (without, _) = run(&inputs, PipelineConfig::default());
+    let (with, p) = run(&inputs, PipelineConfig { use_gnss_fix: true, ..Default::default() });
+    let (raw, cor_vel_only, cor_fix) = (pos_rms(&without, true), pos_rms(&without, false), pos_rms(&with, false));
+    eprintln!("horizontal position RMS after 300 s: raw INS {raw:.1} m, velocity aiding {cor_vel_only:.1} m, + GNSS fixes {cor_fix:.2} m");
+    assert_eq!(p.counters().refused_steps, 0);
+    // 2 m fixes at 1 Hz: the corrected position is at the metre level
+    assert!(cor_fix < 3.0 && cor_fix < 0.5 * cor_vel_only && cor_vel_only < 0.1 * raw, "{raw} {cor_vel_only} {cor_fix}");
+    assert!(with.iter().any(|o| matches!(o, Output::Estimate(e) if e.source == "gnss_fix")));
+    // a fix with an unknown covariance is refused and counted, the estimate untouched
+    let mut bad = inputs.clone();
+    let k = bad.iter().position(|i| matches!(i, Input::GnssFix(_))).unwrap();
+    if let Input::GnssFix(f) = &mut bad[k] {
+        f.position_covariance_m2 = [0.0; 9];
+    }
+    let (_, pb) = run(&bad, PipelineConfig { use_gnss_fix: true, ..Default::default() });
+    assert_eq!(pb.counters().rejected_input, 1);
 }

@@ -3,7 +3,7 @@
 use super::msg::*;
 use crate::pipeline::{CorrectedNav, ErrorEstimate as PipeEstimate, Mode};
 use crate::sim::log::InsSample;
-use crate::sim::sensors::{DissSample, GnssVelocitySample};
+use crate::sim::sensors::{DissSample, GnssFixSample, GnssVelocitySample};
 
 pub fn mode_name(m: Mode) -> &'static str {
     match m {
@@ -106,6 +106,21 @@ pub fn diss_msg(s: &DissSample, frame_id: &str) -> DopplerVelocity {
         drift_angle: s.drift_angle_rad,
         ground_speed_variance: s.speed_std_mps.powi(2),
         drift_angle_variance: s.drift_angle_std_rad.powi(2),
+    }
+}
+
+/// NavSatFix (degrees) → a position fix (radians). No fix (`status` < 0) or an unknown
+/// covariance (type 0) gives NaN, which the pipeline refuses and counts.
+pub fn fix_sample(m: &NavSatFix) -> GnssFixSample {
+    let usable = m.status.status >= 0 && m.position_covariance_type > 0;
+    let nan_if = |v: f64| if usable { v } else { f64::NAN };
+    GnssFixSample {
+        stamp_s: m.header.stamp.as_secs_f64(),
+        lat_rad: nan_if(m.latitude.to_radians()),
+        lon_rad: m.longitude.to_radians(),
+        alt_m: m.altitude,
+        position_covariance_m2: m.position_covariance,
+        position_covariance_type: m.position_covariance_type,
     }
 }
 
@@ -253,6 +268,21 @@ mod tests {
         assert!((o.twist.covariance.0[0] - 0.04).abs() < 1e-12 && (o.twist.covariance.0[7] - 0.01).abs() < 1e-12);
         assert_eq!(o.pose.pose.position.z, 100.0);
         assert_eq!(o.pose.covariance.0[0], 9.0);
+    }
+
+    #[test]
+    fn navsatfix_degrees_become_radians_and_unusable_fixes_nan() {
+        let mut m = NavSatFix { latitude: 55.75, longitude: 37.62, altitude: 150.0, position_covariance_type: 2, ..Default::default() };
+        m.position_covariance[0] = 4.0;
+        m.position_covariance[4] = 4.0;
+        let f = fix_sample(&m);
+        assert!((f.lat_rad - 55.75f64.to_radians()).abs() < 1e-15 && (f.lon_rad - 37.62f64.to_radians()).abs() < 1e-15);
+        assert_eq!(f.position_covariance_m2[0], 4.0);
+        m.status.status = -1; // STATUS_NO_FIX
+        assert!(fix_sample(&m).lat_rad.is_nan());
+        m.status.status = 0;
+        m.position_covariance_type = 0; // COVARIANCE_TYPE_UNKNOWN
+        assert!(fix_sample(&m).lat_rad.is_nan());
     }
 
     #[test]

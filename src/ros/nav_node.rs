@@ -253,7 +253,8 @@ impl NavNode {
             let mut params = self.params.clone();
             params.extend(req.clone());
             let s = NodeSettings::from_params(&params).map_err(|e| e.to_string())?;
-            self.pipeline.reconfigure(s.filter.clone()).map_err(|e| e.to_string())?;
+            let filter = crate::pipeline::PipelineConfig { use_gnss_fix: s.use_gnss_fix, ..s.filter.clone() };
+            self.pipeline.reconfigure(filter).map_err(|e| e.to_string())?;
             self.settings = s;
             self.params = params;
             Ok(req.iter().map(|(k, v)| format!("{k}={}", serde_yaml_ng::to_string(v).unwrap_or_default().trim())).collect::<Vec<_>>().join(", "))
@@ -417,7 +418,8 @@ pub async fn run(args: RosArgs, name: String, namespace: String, settings: NodeS
         diagnostics: node.create_publisher(&diag_t, qo.clone()).map_err(|e| dds("publisher", e))?,
         param_result: node.create_publisher(&pres_t, qo.clone()).map_err(|e| dds("publisher", e))?,
     };
-    let pipeline = Pipeline::new(settings.filter.clone())?;
+    // one knob: subscribing /gnss/fix means fusing it
+    let pipeline = Pipeline::new(crate::pipeline::PipelineConfig { use_gnss_fix: settings.use_gnss_fix, ..settings.filter.clone() })?;
     let mk = |t: &str| InputStats { topic: t.to_string(), ..Default::default() };
     let mut me = NavNode {
         name: name.clone(),
@@ -490,7 +492,7 @@ pub async fn run(args: RosArgs, name: String, namespace: String, settings: NodeS
                 Err(e) => me.malformed(PRECESSION, &e),
             },
             m = maybe(&mut fix_s).fuse() => match m {
-                Some(Ok((m, info))) => me.counted_only(FIX, &m.header.stamp, &info),
+                Some(Ok((m, info))) => me.feed(FIX, crate::pipeline::Input::GnssFix(fix_sample(&m)), &info),
                 Some(Err(e)) => me.malformed(FIX, &e),
                 None => {}
             },

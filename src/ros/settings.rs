@@ -25,8 +25,8 @@ pub struct NodeSettings {
     pub diagnostics_period_s: f64,
     /// A sensor with no message for this long (node clock) is reported stale, s. Default 2.0.
     pub sensor_timeout_s: f64,
-    /// Subscribe `/gnss/fix` (sensor_msgs/NavSatFix): freshness and counters in `/diagnostics`.
-    /// Default false.
+    /// Subscribe `/gnss/fix` (sensor_msgs/NavSatFix) and fuse it: position fixes correct the
+    /// latitude/longitude errors (sets `filter.use_gnss_fix`). Default false.
     pub use_gnss_fix: bool,
     /// An INS stamp this far behind what the estimator has already used means the source
     /// restarted: the estimator starts over (logged, counted as `resets`), s. Default 10.0;
@@ -140,6 +140,12 @@ impl NodeSettings {
         depth(self.qos_depth)?;
         positive("diagnostics_period_s", self.diagnostics_period_s)?;
         positive("sensor_timeout_s", self.sensor_timeout_s)?;
+        if self.filter.use_gnss_fix && !self.use_gnss_fix {
+            return Err(ArgsError::Param {
+                name: "filter.use_gnss_fix".into(),
+                why: "the node fuses fixes when it subscribes them: set use_gnss_fix: true instead".into(),
+            });
+        }
         if !(self.time_jump_reset_s.is_finite() && self.time_jump_reset_s >= 0.0) {
             return Err(ArgsError::Param { name: "time_jump_reset_s".into(), why: "must be finite and ≥ 0".into() });
         }

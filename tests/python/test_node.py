@@ -611,3 +611,41 @@ def test_issue5_published_azimuth_degree_rises_in_turns_and_falls_in_level_fligh
     level, turn, after = mean(300, 600), mean(630, 720), mean(840, 900)
     print(f"\n/nav/error_estimate ψ degree: level {level:.3f}, turn {turn:.3f}, after {after:.3f}")
     assert level < 0.05 and turn > 0.9 and after < 0.1, (level, turn, after)
+
+
+# ------------------------------------------------------------------------------------------------
+@nk.reaped
+def _fix_case():
+    from navros.launch import launch
+    demo = os.path.join(nk.ROOT, "config", "demo.yaml")
+    desc = {"launch": [
+        {"node": {"executable": nk.binary("nav_correction_node"), "name": "nav_correction_node",
+                  "parameters": [demo, {"use_gnss_fix": True, "diagnostics_period_s": 0.25}]}},
+        {"node": {"executable": nk.binary("platform_sim"), "name": "platform_sim", "parameters": [demo, {"duration_s": 120.0}]}},
+    ]}
+    navros.init()
+    h = None
+    logf = tempfile.NamedTemporaryFile("w+", suffix=".launch.log", delete=False)
+    try:
+        node = navros.create_node("judge")
+        col = nk.Collector(node, {"/nav/error_estimate": nk.OUTPUTS["/nav/error_estimate"], "/diagnostics": nk.OUTPUTS["/diagnostics"]},
+                           depth=1000)
+        h = launch(desc, shutdown_timeout=3.0, out=logf)
+        navros.spin_until(node, lambda: h.returncodes.get("platform_sim") is not None, 60.0)
+        navros.spin_until(node, lambda: False, 0.3)
+        h.stop()
+    finally:
+        if h is not None and h.running():
+            h.stop()
+        navros.shutdown()
+    sources = [m.source for _, m in col.msgs["/nav/error_estimate"]]
+    # the last report from while the fixes still came in (the sim's clock freezes at the end)
+    fix_diag = [nk.diag_values(m, "input /gnss/fix") for _, m in col.msgs["/diagnostics"]]
+    return dict(n_fix=sources.count("gnss_fix"), fix_diag=fix_diag[-1] if fix_diag else None)
+
+
+def test_issue4_gnss_fixes_are_fused_when_configured():
+    r = run_in_netns(_fix_case, timeout_s=90)
+    # 1 Hz fixes over 120 s
+    assert r["n_fix"] >= 110, r
+    assert r["fix_diag"] is not None and int(r["fix_diag"]["received"]) >= 110 and r["fix_diag"]["rejected"] == "0", r

@@ -110,6 +110,7 @@ fn run_replay(a: &ReplayArgs) -> Result<(), ExitCode> {
                 Input::GnssVelocity(serde_json::from_value(v).map_err(|e| fail(2, format!("gnss_velocity record: {e}")))?)
             }
             Record::Diss(v) => Input::Diss(serde_json::from_value(v).map_err(|e| fail(2, format!("diss record: {e}")))?),
+            Record::GnssFix(v) => Input::GnssFix(serde_json::from_value(v).map_err(|e| fail(2, format!("gnss_fix record: {e}")))?),
             _ => continue,
         };
         let outs = pipe.push(input);
