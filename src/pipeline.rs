@@ -17,12 +17,12 @@
 //! navigation output (INS minus the estimated errors) as soon as it arrives — not after the
 //! lateness window — so the node's latency is one step, not `lateness_s`.
 
+use crate::analysis::live::LiveObservability;
 use crate::estimate::{
     BankConfig, Estimate, EstimateError, Estimator, FixedNoise, Jazwinski, Measurement, MovingBank, OverloadWindow, OverloadWindowConfig,
     Prior, StepReport, WindowSource,
 };
 use crate::model::platform::{ALPHA, BETA, DLAT, DLON, DVX, DVY, PSI};
-use crate::analysis::live::LiveObservability;
 use crate::model::{transition, Discretisation, ErrorModel, FlightConditions, Platform10, PlatformParams};
 use crate::sim::log::InsSample;
 use crate::sim::sensors::{DissSample, GnssFixSample, GnssVelocitySample};

@@ -127,7 +127,10 @@ fn issue4_every_msg_file_has_a_struct_and_the_cmake_lists_them_all() {
         .filter(|n| n.ends_with(".msg"))
         .collect();
     names.sort();
-    assert_eq!(names, ["CorrectedNavigation.msg", "DopplerVelocity.msg", "ErrorEstimate.msg", "InsSolution.msg", "PrecessionAngles.msg", "SimTruth.msg"]);
+    assert_eq!(
+        names,
+        ["CorrectedNavigation.msg", "DopplerVelocity.msg", "ErrorEstimate.msg", "InsSolution.msg", "PrecessionAngles.msg", "SimTruth.msg"]
+    );
     let cmake = std::fs::read_to_string(format!("{dir}/package/CMakeLists.txt")).unwrap();
     for n in &names {
         assert!(cmake.contains(&format!("\"msg/{n}\"")), "CMakeLists.txt misses {n}");

@@ -193,7 +193,12 @@ fn issue4_reconfigure_switches_estimator_from_the_running_estimate_and_refuses_b
     // velocity estimate itself moves, as Jazwinski's first q̂ comes from a single innovation)
     for k in 2..10 {
         let scale = last_kalman.std[k];
-        assert!((first_jaz.values[k] - last_kalman.values[k]).abs() < 0.2 * scale, "state {k}: {:?} vs {:?}", first_jaz.values, last_kalman.values);
+        assert!(
+            (first_jaz.values[k] - last_kalman.values[k]).abs() < 0.2 * scale,
+            "state {k}: {:?} vs {:?}",
+            first_jaz.values,
+            last_kalman.values
+        );
     }
     for k in 0..2 {
         assert!(first_jaz.std[k] < 0.2, "velocity σ {} looks like a restart from the prior", first_jaz.std[k]);
@@ -208,8 +213,13 @@ fn issue4_reconfigure_switches_estimator_from_the_running_estimate_and_refuses_b
     let (jz, _) = run(&inputs, PipelineConfig { estimator: EstimatorKind::Jazwinski, window: 20, ..Default::default() });
     let jz_after: Vec<Output> = jz.into_iter().filter(|o| matches!(o, Output::Corrected(c) if c.t_s >= t_half)).collect();
     let (_, cor_jz) = errors(&inputs[half..], &truth, &jz_after, 0.0);
-    eprintln!("after the switch: raw {raw:.4}, jazwinski {cor:.4}, kalman unswitched {cor_kalman:.4}, jazwinski throughout {cor_jz:.4} m/s");
-    assert!(cor < raw && cor < 1.1 * cor_jz, "after the switch: jazwinski {cor} vs raw {raw}, kalman {cor_kalman}, jazwinski throughout {cor_jz}");
+    eprintln!(
+        "after the switch: raw {raw:.4}, jazwinski {cor:.4}, kalman unswitched {cor_kalman:.4}, jazwinski throughout {cor_jz:.4} m/s"
+    );
+    assert!(
+        cor < raw && cor < 1.1 * cor_jz,
+        "after the switch: jazwinski {cor} vs raw {raw}, kalman {cor_kalman}, jazwinski throughout {cor_jz}"
+    );
 }
 
 #[test]

@@ -45,13 +45,7 @@ fn shape(m: &DMatrix<f64>) -> String {
     format!("{}×{}", m.nrows(), m.ncols())
 }
 
-fn check_finite(what: &str, m: &DMatrix<f64>) -> Res<()> {
-    if m.iter().all(|v| v.is_finite()) {
-        Ok(())
-    } else {
-        Err(AnalysisError::NonFinite { what: what.into() })
-    }
-}
+use super::criteria::check_finite;
 
 fn check_shape(what: &str, m: &DMatrix<f64>, rows: usize, cols: usize) -> Res<()> {
     if m.nrows() == rows && m.ncols() == cols {
@@ -1035,27 +1029,21 @@ fn unknown_param(name: &str) -> AnalysisError {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Controllability: Kalman rank (local; criteria.rs has the general one) and the modal degree
+// Controllability: Kalman rank (balanced, for the sweep; criteria.rs has the scaled report) and the modal degree
 
-/// Kalman controllability matrix [B, AB, …, A^{n−1}B].
+/// Kalman controllability matrix [B, AB, …, A^{n−1}B]: [`super::criteria::controllability_matrix`],
+/// with at least one input required.
 pub fn controllability_matrix(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Res<DMatrix<f64>> {
-    let n = a.nrows();
-    if n == 0 || a.ncols() != n {
-        return Err(AnalysisError::Dimension { what: "A".into(), expected: "square, non-empty".into(), got: shape(a) });
-    }
-    if b.nrows() != n || b.ncols() == 0 {
-        return Err(AnalysisError::Dimension { what: "B".into(), expected: format!("{n}×m with m ≥ 1"), got: shape(b) });
+    if b.ncols() == 0 || a.nrows() == 0 {
+        return Err(AnalysisError::Dimension {
+            what: "A, B".into(),
+            expected: "non-empty, m ≥ 1 inputs".into(),
+            got: format!("{} and {}", shape(a), shape(b)),
+        });
     }
     check_finite("A", a)?;
     check_finite("B", b)?;
-    let m = b.ncols();
-    let mut c = DMatrix::<f64>::zeros(n, n * m);
-    let mut blk = b.clone();
-    for k in 0..n {
-        c.view_mut((0, k * m), (n, m)).copy_from(&blk);
-        blk = a * blk;
-    }
-    Ok(c)
+    super::criteria::controllability_matrix(a, b)
 }
 
 /// Rank of the controllability matrix after balancing (rows to unit max, then columns to unit norm —

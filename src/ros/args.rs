@@ -139,9 +139,7 @@ impl RosArgs {
 }
 
 fn valid_node_name(s: &str) -> Result<String, ArgsError> {
-    let ok = !s.is_empty()
-        && !s.starts_with(|c: char| c.is_ascii_digit())
-        && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+    let ok = !s.is_empty() && !s.starts_with(|c: char| c.is_ascii_digit()) && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
     if ok {
         Ok(s.to_string())
     } else {
@@ -153,7 +151,9 @@ fn valid_namespace(s: &str) -> Result<String, ArgsError> {
     let ns = if s.starts_with('/') { s.to_string() } else { format!("/{s}") };
     let ns = if ns.len() > 1 { ns.trim_end_matches('/').to_string() } else { ns };
     let ok = ns == "/"
-        || ns[1..].split('/').all(|t| !t.is_empty() && !t.starts_with(|c: char| c.is_ascii_digit()) && t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'));
+        || ns[1..].split('/').all(|t| {
+            !t.is_empty() && !t.starts_with(|c: char| c.is_ascii_digit()) && t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+        });
     if ok {
         Ok(ns)
     } else {
@@ -207,7 +207,9 @@ fn flatten(prefix: &str, v: &Value, out: &mut BTreeMap<String, Value>, path: &st
     match v {
         Value::Mapping(m) => {
             for (k, v) in m {
-                let k = k.as_str().ok_or_else(|| ArgsError::ParamFile { path: path.into(), why: format!("non-string key under `{prefix}`") })?;
+                let k = k
+                    .as_str()
+                    .ok_or_else(|| ArgsError::ParamFile { path: path.into(), why: format!("non-string key under `{prefix}`") })?;
                 let name = if prefix.is_empty() { k.to_string() } else { format!("{prefix}.{k}") };
                 flatten(&name, v, out, path)?;
             }
@@ -250,7 +252,8 @@ pub fn params_from_file_text(text: &str, path: &str, node_fqn: &str, out: &mut B
                     flatten("", v, out, path)?;
                 }
             } else {
-                let sub = if key.is_empty() { k.to_string() } else { format!("{}/{}", key.trim_end_matches('/'), k.trim_start_matches('/')) };
+                let sub =
+                    if key.is_empty() { k.to_string() } else { format!("{}/{}", key.trim_end_matches('/'), k.trim_start_matches('/')) };
                 walk(&sub, v, node_fqn, path, out, matched)?;
             }
         }
@@ -290,7 +293,12 @@ pub fn nest(params: &BTreeMap<String, Value>) -> Result<Value, ArgsError> {
                 let e = cur.entry(key).or_insert_with(|| Value::Mapping(Default::default()));
                 cur = match e {
                     Value::Mapping(m) => m,
-                    _ => return Err(ArgsError::Param { name: name.clone(), why: format!("`{}` is a value, not a group", parts[..=i].join(".")) }),
+                    _ => {
+                        return Err(ArgsError::Param {
+                            name: name.clone(),
+                            why: format!("`{}` is a value, not a group", parts[..=i].join(".")),
+                        })
+                    }
                 };
             }
         }

@@ -82,7 +82,10 @@ pub fn gnss_msg(s: &GnssVelocitySample, frame_id: &str) -> TwistWithCovarianceSt
     }
     TwistWithCovarianceStamped {
         header: header(s.stamp_s, frame_id),
-        twist: TwistWithCovariance { twist: Twist { linear: vec3(s.vel_enu_mps), angular: Vector3::default() }, covariance: FixedArray(cov) },
+        twist: TwistWithCovariance {
+            twist: Twist { linear: vec3(s.vel_enu_mps), angular: Vector3::default() },
+            covariance: FixedArray(cov),
+        },
     }
 }
 
@@ -181,7 +184,10 @@ pub fn odometry_msg(c: &CorrectedNav, origin: (f64, f64, f64), r_earth_m: f64, f
         header: header(c.t_s, frame_id),
         child_frame_id: child_frame_id.to_string(),
         pose: PoseWithCovariance {
-            pose: Pose { position: Point { x: east, y: north, z: up }, orientation: Quaternion::from_rpy(c.roll_rad, c.pitch_rad, c.yaw_rad) },
+            pose: Pose {
+                position: Point { x: east, y: north, z: up },
+                orientation: Quaternion::from_rpy(c.roll_rad, c.pitch_rad, c.yaw_rad),
+            },
             covariance: FixedArray(pcov),
         },
         twist: TwistWithCovariance { twist: Twist { linear: vec3(body), angular: Vector3::default() }, covariance: FixedArray(tcov) },

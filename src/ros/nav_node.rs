@@ -257,7 +257,11 @@ impl NavNode {
             self.pipeline.reconfigure(filter).map_err(|e| e.to_string())?;
             self.settings = s;
             self.params = params;
-            Ok(req.iter().map(|(k, v)| format!("{k}={}", serde_yaml_ng::to_string(v).unwrap_or_default().trim())).collect::<Vec<_>>().join(", "))
+            Ok(req
+                .iter()
+                .map(|(k, v)| format!("{k}={}", serde_yaml_ng::to_string(v).unwrap_or_default().trim()))
+                .collect::<Vec<_>>()
+                .join(", "))
         })();
         let msg = match result {
             Ok(applied) => {
@@ -364,7 +368,13 @@ impl NavNode {
 }
 
 /// Run the node until SIGINT/SIGTERM.
-pub async fn run(args: RosArgs, name: String, namespace: String, settings: NodeSettings, params: BTreeMap<String, Value>) -> Result<(), RosError> {
+pub async fn run(
+    args: RosArgs,
+    name: String,
+    namespace: String,
+    settings: NodeSettings,
+    params: BTreeMap<String, Value>,
+) -> Result<(), RosError> {
     let (ctx, domain, range) = make_context()?;
     let fqn = super::args::fqn(&namespace, &name);
     let mut node = ctx

@@ -75,13 +75,12 @@ pub fn run(json: bool, rounds: usize) -> Result<()> {
             })
         );
     } else {
-        println!("live observability degree (analysis::live), 600 s of manoeuvres at 100 Hz INS, {updates} aiding updates, {rounds} rounds");
+        println!(
+            "live observability degree (analysis::live), 600 s of manoeuvres at 100 Hz INS, {updates} aiding updates, {rounds} rounds"
+        );
         println!("  pipeline with the degree {:.1} ms, without {:.1} ms (medians)", m_on * 1e3, m_off * 1e3);
         println!("  cost {per_update_us:.2} µs per update = {:.1} % of the pipeline", share * 100.0);
-        println!(
-            "  at 100 Hz INS + 20 updates/s: {per_second_us:.0} µs of CPU per second = {:.3} % of one core",
-            per_second_us / 1e4
-        );
+        println!("  at 100 Hz INS + 20 updates/s: {per_second_us:.0} µs of CPU per second = {:.3} % of one core", per_second_us / 1e4);
     }
     Ok(())
 }
