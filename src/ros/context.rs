@@ -78,6 +78,30 @@ pub fn qos(depth: u32) -> QosProfile {
         .history(History::KeepLast { depth: depth as usize })
 }
 
+/// The node `namespace`/`name` on `ctx`, with /rosout as `args` say.
+pub fn new_node(ctx: &Context, args: &super::args::RosArgs, namespace: &str, name: &str) -> Result<ros2_client::dds::Node, RosError> {
+    let node_name = ros2_client::NodeName::new(namespace, name).map_err(|e| RosError::Name(format!("{namespace}/{name}: {e}")))?;
+    ctx.new_node(node_name, ros2_client::NodeOptions::new().enable_rosout(args.rosout)).map_err(|e| RosError::Dds(format!("node: {e}")))
+}
+
+/// The DDS topic for `default` (`/abs`, `rel` or `~/x`) after the node's remaps: its final name
+/// and the topic, typed `pkg/msg/ty`, with the QoS every endpoint uses.
+pub fn topic(
+    node: &ros2_client::dds::Node,
+    args: &super::args::RosArgs,
+    node_name: &str,
+    fqn: &str,
+    default: &str,
+    (pkg, ty): (&str, &str),
+    q: &QosProfile,
+) -> Result<(String, ros2_client::dds::rustdds::Topic), RosError> {
+    let n = args.remap(node_name, fqn, &super::args::resolve(fqn, default));
+    let parsed = ros2_client::Name::parse(&n).map_err(|e| RosError::Name(format!("topic {n}: {e}")))?;
+    let t =
+        node.create_topic(&parsed, ros2_client::MessageTypeName::new(pkg, ty), q).map_err(|e| RosError::Dds(format!("topic {n}: {e}")))?;
+    Ok((n, t))
+}
+
 /// stderr logger: ours at `level`; RustDDS/ros2-client at error only (their warnings on loopback
 /// are per-datagram chatter such as "Message size = …"), or at `level` when it is debug.
 struct StderrLogger {

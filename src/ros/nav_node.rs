@@ -9,8 +9,8 @@
 //! ros2-client's own parameter services use its "Enhanced" service mapping, which rmw_cyclonedds
 //! clients are not known to call, so they stay off (DESIGN.md).
 
-use super::args::{resolve, RosArgs};
-use super::context::{make_context, qos};
+use super::args::RosArgs;
+use super::context::{self, make_context, new_node, qos};
 use super::convert::*;
 use super::msg::*;
 use super::settings::NodeSettings;
@@ -18,7 +18,7 @@ use super::RosError;
 use crate::pipeline::{Counters, Output, Pipeline};
 use futures::{FutureExt, StreamExt};
 use ros2_client::dds::{Node, Publisher, RosoutRaw};
-use ros2_client::{log::LogLevel, MessageTypeName, Name, NodeName, NodeOptions};
+use ros2_client::log::LogLevel;
 use serde_yaml_ng::Value;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -377,20 +377,9 @@ pub async fn run(
 ) -> Result<(), RosError> {
     let (ctx, domain, range) = make_context()?;
     let fqn = super::args::fqn(&namespace, &name);
-    let mut node = ctx
-        .new_node(
-            NodeName::new(&namespace, &name).map_err(|e| RosError::Name(format!("{namespace}/{name}: {e}")))?,
-            NodeOptions::new().enable_rosout(args.rosout),
-        )
-        .map_err(|e| RosError::Dds(format!("node: {e}")))?;
+    let mut node = new_node(&ctx, &args, &namespace, &name)?;
     let q = qos(settings.qos_depth);
-    let topic_name = |default: &str| args.remap(&name, &fqn, &resolve(&fqn, default));
-    let topic = |default: &str, pkg: &str, ty: &str| -> Result<(String, ros2_client::dds::rustdds::Topic), RosError> {
-        let n = topic_name(default);
-        let parsed = Name::parse(&n).map_err(|e| RosError::Name(format!("topic {n}: {e}")))?;
-        let t = node.create_topic(&parsed, MessageTypeName::new(pkg, ty), &q).map_err(|e| RosError::Dds(format!("topic {n}: {e}")))?;
-        Ok((n, t))
-    };
+    let topic = |default: &str, pkg: &str, ty: &str| context::topic(&node, &args, &name, &fqn, default, (pkg, ty), &q);
     let (ins_n, ins_t) = topic("/ins/solution", "nav_correction_msgs", "InsSolution")?;
     let (gnss_n, gnss_t) = topic("/gnss/velocity", "geometry_msgs", "TwistWithCovarianceStamped")?;
     let (diss_n, diss_t) = topic("/doppler/velocity", "nav_correction_msgs", "DopplerVelocity")?;

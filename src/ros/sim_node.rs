@@ -5,8 +5,8 @@
 //! GNSS velocity goes out when it becomes available (`stamp + latency`), stamped with its
 //! measurement time, as a real receiver's would: the node's lateness window must cover it.
 
-use super::args::{resolve, RosArgs};
-use super::context::{make_context, qos};
+use super::args::RosArgs;
+use super::context::{self, make_context, new_node, qos};
 use super::convert::*;
 use super::msg::*;
 use super::settings::SimSettings;
@@ -17,7 +17,6 @@ use crate::sim::{Scenario, Simulator};
 use futures::{FutureExt, StreamExt};
 use ros2_client::dds::rustdds::dds::statusevents::{DomainParticipantStatusEvent, StatusEvented};
 use ros2_client::dds::Publisher;
-use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions};
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
@@ -64,19 +63,9 @@ pub async fn run(args: RosArgs, name: String, namespace: String, s: SimSettings)
     let status = ctx.domain_participant().status_listener();
     let mut status_s = Box::pin(status.as_async_status_stream());
     let fqn = super::args::fqn(&namespace, &name);
-    let mut node = ctx
-        .new_node(
-            NodeName::new(&namespace, &name).map_err(|e| RosError::Name(format!("{namespace}/{name}: {e}")))?,
-            NodeOptions::new().enable_rosout(args.rosout),
-        )
-        .map_err(|e| RosError::Dds(format!("node: {e}")))?;
+    let mut node = new_node(&ctx, &args, &namespace, &name)?;
     let q = qos(s.qos_depth);
-    let publisher = |default: &str, pkg: &str, ty: &str| -> Result<(String, ros2_client::dds::rustdds::Topic), RosError> {
-        let n = args.remap(&name, &fqn, &resolve(&fqn, default));
-        let parsed = Name::parse(&n).map_err(|e| RosError::Name(format!("topic {n}: {e}")))?;
-        let t = node.create_topic(&parsed, MessageTypeName::new(pkg, ty), &q).map_err(|e| RosError::Dds(format!("topic {n}: {e}")))?;
-        Ok((n, t))
-    };
+    let publisher = |default: &str, pkg: &str, ty: &str| context::topic(&node, &args, &name, &fqn, default, (pkg, ty), &q);
     let (ins_n, ins_t) = publisher("/ins/solution", "nav_correction_msgs", "InsSolution")?;
     let (_, prec_t) = publisher("/gyro/precession_angles", "nav_correction_msgs", "PrecessionAngles")?;
     let (_, diss_t) = publisher("/doppler/velocity", "nav_correction_msgs", "DopplerVelocity")?;

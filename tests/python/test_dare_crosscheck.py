@@ -31,21 +31,7 @@ ROOT = Path(__file__).resolve().parents[2]
 REL_TOL = 1e-9
 
 
-def _navc_binary():
-    if os.environ.get("NAVC_BIN"):
-        p = Path(os.environ["NAVC_BIN"])
-        if not p.is_file():
-            pytest.fail(f"NAVC_BIN={p} does not exist")
-        return p
-    target = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
-    if not target.is_absolute():
-        target = ROOT / target
-    for profile in ("release", "debug"):
-        p = target / profile / "navc"
-        if p.is_file():
-            return p
-    pytest.skip(f"no navc binary (NAVC_BIN unset, none under {target}/release or {target}/debug): "
-                "build it with `cargo build --no-default-features --bin navc`")
+from binaries import navc_binary as _navc_binary  # noqa: E402
 
 
 def _navc(*args: str) -> dict:

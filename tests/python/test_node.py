@@ -418,7 +418,8 @@ def _echo_case():
     cli = os.path.join(nk.ROOT, "scripts", "navros_cli")
     echoes = {t: subprocess.Popen([sys.executable, cli, "topic", "echo", t, "--once", "--timeout", "30"], stdout=subprocess.PIPE,
                                   stderr=subprocess.PIPE, text=True, env=env) for t in ECHO_TOPICS}
-    time.sleep(1.0)  # let the echoes discover first: they need the publishers' types
+    # no head start needed: every topic keeps publishing for the whole 24 s run, and each echo
+    # takes the first message it sees after discovering the publisher's type
     logf = tempfile.NamedTemporaryFile("w+", suffix=".launch.log", delete=False)
     h = launch(desc, shutdown_timeout=3.0, out=logf)
     try:
@@ -479,14 +480,12 @@ def _tx_packets(dev="navc0") -> int:
 
 
 @nk.reaped
-def _loopback_case(widen: bool):
+def _loopback_case():
+    import socket
     _add_dummy_interface()
-    env = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"} if widen else {}
     before = _tx_packets()
-    node_proc = nk.NodeProcess("nav_correction_node", [], env=env)
-    sim = nk.NodeProcess("platform_sim", ["-p", "duration_s:=20.0", "-p", "rate_factor:=10.0", "-p", "wait_for_subscriber_s:=5.0"], env=env)
-    if widen:
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
+    node_proc = nk.NodeProcess("nav_correction_node", [])
+    sim = nk.NodeProcess("platform_sim", ["-p", "duration_s:=20.0", "-p", "rate_factor:=10.0", "-p", "wait_for_subscriber_s:=5.0"])
     navros.init()
     try:
         node = navros.create_node("probe")
@@ -495,17 +494,21 @@ def _loopback_case(widen: bool):
         node_proc.stop()
     finally:
         navros.shutdown()
-    return dict(tx=_tx_packets() - before, n_cor=col.count("/nav/corrected"), sim_rc=sim.proc.returncode, log=node_proc.output())
+    tx = _tx_packets() - before
+    # control, with no DDS involved: one datagram to the veth's subnet is counted (it stays in
+    # this private namespace: the other end is navc1, here too)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as so:
+        so.sendto(b"control", ("10.213.0.2", 9))
+    control = _tx_packets() - before - tx
+    return dict(tx=tx, control=control, n_cor=col.count("/nav/corrected"), sim_rc=sim.proc.returncode, log=node_proc.output())
 
 
 def test_issue4_nothing_leaves_loopback_even_with_another_interface_up():
-    r = run_in_netns(_loopback_case, False, timeout_s=90)
+    r = run_in_netns(_loopback_case, timeout_s=90)
     assert r["sim_rc"] == 0 and r["n_cor"] > 1000, r
+    assert r["control"] >= 1, "the TX counter missed a datagram sent through navc0: the check would see nothing"
     assert r["tx"] == 0, f"{r['tx']} packets left through navc0 with default settings"
     assert "discovery Localhost" in r["log"]
-    # control: the counter does see traffic when discovery is widened on purpose
-    w = run_in_netns(_loopback_case, True, timeout_s=90)
-    assert w["tx"] > 0, "the detector saw nothing even with ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET"
 
 
 # ------------------------------------------------------------------------------------------------
