@@ -35,9 +35,11 @@
 // `!(x > y)` is how this crate says "not greater, or NaN": the NaN-aware form is the point.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod aid;
 pub mod analysis;
 pub mod estimate;
 pub mod evaluate;
+pub mod measure;
 pub mod model;
 pub mod pipeline;
 #[cfg(feature = "ros")]

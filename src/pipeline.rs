@@ -1,41 +1,52 @@
 //! The synchronous per-message pipeline shared by the ROS node and `navc replay`: what is tested
 //! offline is what flies.
 //!
-//! Inputs are INS solutions, GNSS velocities and DISS samples, each with its measurement stamp.
-//! They are re-ordered by stamp within a bounded lateness window (an input older than what was
-//! already released is counted late and dropped); aiding measurements wait for the INS sample
-//! at or after their stamp so that the INS velocity is interpolated to the measurement time.
-//! The estimator runs the `platform10` error model (velocity errors, platform angles, drifts,
-//! latitude/longitude errors) with z = V_INS − V_aid (horizontal ENU):
-//! - GNSS: `z = [δVx, δVy] + v`, R from the message's covariance;
-//! - DISS: the body-frame ground speed and drift angle rotated with the INS heading, so the
-//!   azimuth error enters: `z = [δVx + ψ V_N, δVy − ψ V_E] + v` — this is what makes ψ
-//!   observable from Doppler (§4.7).
+//! **Inputs** ([`Input`], from [`crate::measure`]) are INS solutions and aiding samples, each with
+//! its measurement stamp. **Aiding sources** ([`crate::aid`]) validate, form and gate their own
+//! measurements of the `platform11` error state (velocity errors, platform angles, drifts,
+//! latitude/longitude errors, DISS scale factor) and keep their own status.
 //!
-//! The mode (GNSS, DISS, both, INS only) follows which aids are fresh; without aids the estimate
-//! is propagated (predict-only) once per `predict_period_s`. Every INS sample yields a corrected
-//! navigation output (INS minus the estimated errors) as soon as it arrives — not after the
-//! lateness window — so the node's latency is one step, not `lateness_s`.
+//! **Delayed fusion horizon** (after PX4 EKF2): the estimator runs `max_latency_s` behind the
+//! newest INS stamp. Inputs wait in a stamp-ordered buffer until they fall behind the horizon, so
+//! an aid that arrives up to `max_latency_s` after its stamp is fused at its own stamp, with the
+//! INS solution interpolated to that stamp. An aid older than the horizon is dropped, counted,
+//! and named once in a notice that says which setting to raise. Every INS sample still yields a
+//! corrected output *on arrival*: the delayed estimate propagated to the INS stamp through the
+//! error model (state and covariance), so the output's latency is one step, not the horizon.
+//!
+//! **Time faults.** INS stamps define the time base. An INS stamp more than `max_gap_s` ahead of
+//! the newest or `time_jump_s` behind it is *off the base*: it is held, and if
+//! `time_jump_confirm_samples` consecutive INS samples agree on the new base (a source restarted,
+//! sim time → wall time) the estimator restarts on it (a [`Output::Reset`]); if the old base
+//! resumes first, the held samples were outliers and are dropped, counted. The estimator's clock
+//! starts at the first released INS stamp (aids never anchor it). Exact duplicates (same source,
+//! same stamp) are taken once. INS samples outside the physical bounds of
+//! [`crate::measure::ins_bounds`] never reach the estimator or an output.
+//!
+//! **Mode** (GNSS, DISS, both, INS only) follows which aids were *fused* (not merely received)
+//! within `aid_timeout_s`; without aids the estimate is propagated once per `predict_period_s`.
 
+use crate::aid::{self, Aid, AidStatus, Build, Rejection, SharedEstimate, UpdateReport, N, W};
 use crate::analysis::live::LiveObservability;
-use crate::estimate::{
-    BankConfig, Estimate, EstimateError, Estimator, FixedNoise, Jazwinski, Measurement, MovingBank, OverloadWindow, OverloadWindowConfig,
-    Prior, StepReport, WindowSource,
-};
+use crate::estimate::{AdaptiveParams, BankParams, EstimateError, EstimatorKind, EstimatorSpec, JazwinskiParams, KalmanParams, Prior};
+use crate::measure::{wrap_pi, InsSample};
 use crate::model::platform::{ALPHA, BETA, DLAT, DLON, DVX, DVY, PSI};
-use crate::model::{transition, Discretisation, ErrorModel, FlightConditions, Platform10, PlatformParams};
-use crate::sim::log::InsSample;
-use crate::sim::sensors::{DissSample, GnssFixSample, GnssVelocitySample};
+use crate::model::{transition, Discretisation, ErrorModel, FlightConditions, Platform11, PlatformParams};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, VecDeque};
 use thiserror::Error;
 
-const N: usize = 10;
+pub use crate::aid::diss::DissConfig;
+pub use crate::aid::gnss_fix::GnssFixConfig;
+pub use crate::aid::gnss_velocity::GnssVelocityConfig;
+pub use crate::measure::Input;
 
-/// Inputs held for re-ordering at most (aids piling up while no INS arrives are shed beyond it).
-const MAX_QUEUED: usize = 10_000;
+/// Inputs held in the buffer at most (aids piling up while no INS arrives are shed beyond it).
+const MAX_QUEUED: usize = 100_000;
+/// Recent stamps remembered per source for duplicate detection.
+const RECENT: usize = 32;
 
 #[derive(Debug, Error)]
 pub enum PipelineError {
@@ -45,47 +56,42 @@ pub enum PipelineError {
     Estimate(#[from] EstimateError),
 }
 
-/// Which estimator runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum EstimatorKind {
-    Kalman,
-    Jazwinski,
-    Bank,
-}
-
-/// Pipeline settings (SI). Every key has a default.
+/// Pipeline settings (SI). Every key has a default; see `config/nav_correction_node.yaml`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PipelineConfig {
-    /// `kalman` (configured Q), `jazwinski` (q̂ × configured Q shape) or `bank` (learns Q). Default kalman.
+    /// `kalman` | `adaptive` | `jazwinski` | `bank`; each takes its parameters from its own key
+    /// below. Default kalman.
     pub estimator: EstimatorKind,
-    /// Jazwinski window, samples (ignored with `overload_window`). Default 50.
-    pub window: usize,
-    /// Overload-driven window for Jazwinski / the bank's memory. Default none.
-    pub overload_window: Option<OverloadWindowConfig>,
+    pub kalman: KalmanParams,
+    pub adaptive: AdaptiveParams,
+    pub jazwinski: JazwinskiParams,
+    pub bank: BankParams,
     pub discretisation: Discretisation,
-    /// Re-ordering window: inputs are processed once the newest stamp is this much later, s. Default 0.2.
-    pub lateness_s: f64,
-    /// An aid is fresh for this long after its last sample, s. Default 2.
+    /// Fusion horizon: the estimator runs this far behind the newest INS stamp, and an aid that
+    /// arrives up to this late (after its stamp) is fused at its stamp, s. Default 1.0.
+    pub max_latency_s: f64,
+    /// Longest INS gap bridged by prediction, s; a stamp further ahead is a new time base
+    /// (confirmed, then a restart). Default 300.
+    pub max_gap_s: f64,
+    /// An INS stamp this far behind the newest is off the time base, s (within it: late). Default 10.
+    pub time_jump_s: f64,
+    /// Consecutive off-base INS samples that confirm a new time base. Default 5.
+    pub time_jump_confirm_samples: usize,
+    /// An aid not fused for this long (by stamp) no longer sets the mode, s. Default 2.
     pub aid_timeout_s: f64,
-    pub use_gnss: bool,
-    pub use_diss: bool,
-    /// Use GNSS position fixes (`Input::GnssFix`, the node's `/gnss/fix`): they correct the
-    /// latitude/longitude errors, which velocity aiding leaves to drift. Default false.
-    pub use_gnss_fix: bool,
+    pub gnss_velocity: GnssVelocityConfig,
+    pub diss: DissConfig,
+    pub gnss_fix: GnssFixConfig,
     /// Fading time constant of the live observability degree published with every estimate, s
-    /// (`analysis::live`); 0 = off (the degrees are then empty). Default 10 (rises within a turn, fades within a minute of level flight).
+    /// (`analysis::live`); 0 = off. Default 10.
     pub observability_window_s: f64,
     /// Freeze (leave out of the update, Schmidt-style) every state whose live observability
     /// degree is below this, 0–1; 0 = off. Default 0 (monograph 4.5; needs the degree on).
     pub freeze_below_degree: f64,
-    /// 1σ of the DISS ground-speed scale-factor error (not estimated: added to the along-track
-    /// noise as (σ·V)²), dimensionless. Default 1e-3 (0.1 %).
-    pub diss_scale_factor_std: f64,
     /// Predict-only period without aids, s. Default 1.
     pub predict_period_s: f64,
-    /// Accelerometer noise held over a filter step, m/s² (the model's noise convention). Default 2e-3.
+    /// Accelerometer noise held over a filter step, m/s². Default 2e-3.
     pub accel_noise_std_mps2: f64,
     /// Stationary RMS of the Markov gyro drift, rad/s. Default 1.7e-7 (0.035 °/h).
     pub drift_std_rps: f64,
@@ -103,15 +109,19 @@ impl Default for PipelineConfig {
     fn default() -> Self {
         PipelineConfig {
             estimator: EstimatorKind::Kalman,
-            window: 50,
-            overload_window: None,
+            kalman: KalmanParams::default(),
+            adaptive: AdaptiveParams::default(),
+            jazwinski: JazwinskiParams::default(),
+            bank: BankParams::default(),
             discretisation: Discretisation::Taylor4,
-            lateness_s: 0.2,
+            max_latency_s: 1.0,
+            max_gap_s: 300.0,
+            time_jump_s: 10.0,
+            time_jump_confirm_samples: 5,
             aid_timeout_s: 2.0,
-            use_gnss: true,
-            use_diss: true,
-            diss_scale_factor_std: 1e-3,
-            use_gnss_fix: false,
+            gnss_velocity: GnssVelocityConfig::default(),
+            diss: DissConfig::default(),
+            gnss_fix: GnssFixConfig::default(),
             observability_window_s: 10.0,
             freeze_below_degree: 0.0,
             predict_period_s: 1.0,
@@ -128,11 +138,20 @@ impl Default for PipelineConfig {
 }
 
 impl PipelineConfig {
+    /// The estimator `estimator` names, with its parameters.
+    pub fn spec(&self) -> EstimatorSpec {
+        match self.estimator {
+            EstimatorKind::Kalman => EstimatorSpec::Kalman(self.kalman),
+            EstimatorKind::Adaptive => EstimatorSpec::Adaptive(self.adaptive),
+            EstimatorKind::Jazwinski => EstimatorSpec::Jazwinski(self.jazwinski),
+            EstimatorKind::Bank => EstimatorSpec::Bank(self.bank),
+        }
+    }
+
     pub fn validate(&self) -> Result<(), PipelineError> {
         let bad = |key: &str, why: &str| Err(PipelineError::Config { key: key.into(), why: why.into() });
         for (k, v) in [
-            ("lateness_s", self.lateness_s),
-            ("diss_scale_factor_std", self.diss_scale_factor_std),
+            ("max_latency_s", self.max_latency_s),
             ("aid_timeout_s", self.aid_timeout_s),
             ("accel_noise_std_mps2", self.accel_noise_std_mps2),
             ("drift_std_rps", self.drift_std_rps),
@@ -147,11 +166,19 @@ impl PipelineConfig {
                 return bad(k, "must be finite and ≥ 0");
             }
         }
-        if !(self.predict_period_s.is_finite() && self.predict_period_s > 0.0) {
-            return bad("predict_period_s", "must be finite and > 0");
+        for (k, v) in [("predict_period_s", self.predict_period_s), ("max_gap_s", self.max_gap_s), ("time_jump_s", self.time_jump_s)] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(k, "must be finite and > 0");
+            }
         }
-        if self.window == 0 {
-            return bad("window", "must be ≥ 1");
+        if self.max_gap_s > crate::estimate::DEFAULT_MAX_STEP_S {
+            return bad("max_gap_s", "must not exceed the estimator's longest step (3600 s)");
+        }
+        if self.time_jump_s <= self.max_latency_s {
+            return bad("time_jump_s", "must exceed max_latency_s (a late sample is not a time jump)");
+        }
+        if self.time_jump_confirm_samples == 0 {
+            return bad("time_jump_confirm_samples", "must be ≥ 1");
         }
         if !(self.observability_window_s.is_finite() && self.observability_window_s >= 0.0) {
             return bad("observability_window_s", "must be finite and ≥ 0");
@@ -162,35 +189,52 @@ impl PipelineConfig {
         if self.freeze_below_degree > 0.0 && self.observability_window_s == 0.0 {
             return bad("freeze_below_degree", "needs the live degree: set observability_window_s > 0");
         }
-        if let Some(o) = &self.overload_window {
-            o.validate().map_err(|e| PipelineError::Config { key: "overload_window".into(), why: e.to_string() })?;
+        let keyed = |r: Result<(), (String, String)>| r.map_err(|(key, why)| PipelineError::Config { key, why });
+        // every estimator's parameters, not only the running one's: a run-time switch must not
+        // be the first to find a bad value
+        for spec in [
+            EstimatorSpec::Kalman(self.kalman),
+            EstimatorSpec::Adaptive(self.adaptive),
+            EstimatorSpec::Jazwinski(self.jazwinski),
+            EstimatorSpec::Bank(self.bank),
+        ] {
+            keyed(spec.validate(spec.kind().name()))?;
         }
+        keyed(self.gnss_velocity.validate("gnss_velocity"))?;
+        keyed(self.diss.validate("diss"))?;
+        keyed(self.gnss_fix.validate("gnss_fix"))?;
         Ok(())
     }
-}
 
-/// One input message.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Input {
-    Ins(InsSample),
-    GnssVelocity(GnssVelocitySample),
-    Diss(DissSample),
-    /// A GNSS position fix (used when `use_gnss_fix`): corrects the latitude/longitude errors.
-    GnssFix(GnssFixSample),
-}
+    fn initial_std(&self) -> [f64; N] {
+        [
+            self.initial_velocity_std_mps,
+            self.initial_velocity_std_mps,
+            self.initial_tilt_std_rad,
+            self.initial_tilt_std_rad,
+            self.initial_azimuth_std_rad,
+            self.initial_drift_std_rps,
+            self.initial_drift_std_rps,
+            self.initial_drift_std_rps,
+            self.initial_position_std_rad,
+            self.initial_position_std_rad,
+            self.diss.scale_factor_std,
+        ]
+    }
 
-impl Input {
-    pub fn stamp_s(&self) -> f64 {
-        match self {
-            Input::Ins(i) => i.t_s,
-            Input::GnssVelocity(g) => g.stamp_s,
-            Input::Diss(d) => d.stamp_s,
-            Input::GnssFix(f) => f.stamp_s,
-        }
+    fn q(&self) -> SMatrix<f64, W, W> {
+        let a2 = self.accel_noise_std_mps2.powi(2);
+        let d2 = self.drift_std_rps.powi(2);
+        SMatrix::<f64, W, W>::from_diagonal(&nalgebra::Vector5::new(a2, a2, d2, d2, d2))
+    }
+
+    fn model(&self) -> Result<Platform11, PipelineError> {
+        let params = PlatformParams { drift_markov_per_s: self.drift_markov_per_s, ..Default::default() };
+        Platform11::new(params).map_err(|e| PipelineError::Config { key: "drift_markov_per_s".into(), why: e.to_string() })
     }
 }
 
-/// Aiding mode, from which aids are fresh.
+/// Aiding mode, from which aids were fused recently.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Mode {
@@ -200,12 +244,24 @@ pub enum Mode {
     GnssDiss,
 }
 
+impl Mode {
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::InsOnly => "ins_only",
+            Mode::Gnss => "gnss",
+            Mode::Diss => "diss",
+            Mode::GnssDiss => "gnss_diss",
+        }
+    }
+}
+
 /// Corrected navigation at an INS sample.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct CorrectedNav {
     pub t_s: f64,
     pub mode: Mode,
     pub lat_rad: f64,
+    /// [−π, π).
     pub lon_rad: f64,
     pub alt_m: f64,
     pub vel_enu_mps: [f64; 3],
@@ -220,32 +276,48 @@ pub struct CorrectedNav {
     pub att_std_rad: [f64; 3],
 }
 
-/// The error estimate after an update.
+/// The error estimate after an update (fused or gated).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ErrorEstimate {
     pub t_s: f64,
     pub estimator: String,
     pub mode: Mode,
-    /// `gnss` or `diss`: the aid of this update.
+    /// The aid of this update (`gnss_velocity`, `diss`, `gnss_fix`).
     pub source: &'static str,
     pub state_names: [&'static str; N],
     pub values: [f64; N],
     pub std: [f64; N],
-    pub report: StepReport<2>,
-    /// Live observability degree per state (0–1, `analysis::live`), when on.
-    pub observability: Option<[f64; N]>,
-    /// States left out of this update (`freeze_below_degree`).
-    pub frozen: [bool; N],
+    pub report: UpdateReport,
 }
 
-/// Counters for diagnostics.
+/// Counters for diagnostics (per-source counts are in each [`AidStatus`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
 pub struct Counters {
+    /// Inputs taken into the buffer.
     pub accepted: u64,
+    /// Inputs older than the fusion horizon (INS: still corrected, not used).
     pub late: u64,
+    /// Inputs refused as invalid (INS outside its bounds, aids that do not validate).
     pub rejected_input: u64,
+    /// Steps the estimator refused (its state kept).
     pub refused_steps: u64,
     pub gated: u64,
+    /// Exact duplicates (same source and stamp) dropped.
+    pub duplicates: u64,
+    /// Off-base INS samples that turned out to be outliers, and aids stamped far off the base.
+    pub time_outliers: u64,
+    /// Estimator restarts on a new time base.
+    pub resets: u64,
+    /// Fused updates.
+    pub fused: u64,
+}
+
+/// Severity of a notice.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Level {
+    Info,
+    Warn,
 }
 
 /// What one input produced.
@@ -254,12 +326,26 @@ pub struct Counters {
 pub enum Output {
     Corrected(CorrectedNav),
     Estimate(ErrorEstimate),
-    Mode { t_s: f64, mode: Mode },
+    Mode {
+        t_s: f64,
+        mode: Mode,
+    },
+    /// The estimator restarted (a new time base).
+    Reset {
+        t_s: f64,
+        reason: String,
+    },
+    /// Something worth a log line.
+    Notice {
+        t_s: f64,
+        level: Level,
+        text: String,
+    },
 }
 
 struct Queued {
     stamp: f64,
-    /// Tie-break at equal stamps, independent of arrival: INS, then GNSS, then DISS.
+    /// Tie-break at equal stamps, independent of arrival: INS first, then the aids in order.
     rank: u8,
     seq: u64,
     input: Input,
@@ -277,38 +363,47 @@ impl PartialOrd for Queued {
     }
 }
 impl Ord for Queued {
-    // min-heap by (stamp, arrival order)
+    // min-heap by (stamp, rank, arrival order)
     fn cmp(&self, o: &Self) -> Ordering {
         o.stamp.total_cmp(&self.stamp).then(o.rank.cmp(&self.rank)).then(o.seq.cmp(&self.seq))
     }
 }
 
+fn remember(recent: &mut VecDeque<f64>, stamp: f64) -> bool {
+    if recent.contains(&stamp) {
+        return false;
+    }
+    if recent.len() == RECENT {
+        recent.pop_front();
+    }
+    recent.push_back(stamp);
+    true
+}
+
 /// The pipeline.
 pub struct Pipeline {
     cfg: PipelineConfig,
-    est: Box<dyn Estimate<N, 2>>,
+    build: Build,
+    shared: SharedEstimate,
+    aids: Vec<Box<dyn Aid>>,
+    /// The slot whose noise model predicts between updates (the last one that fused).
+    predictor: usize,
     heap: BinaryHeap<Queued>,
     seq: u64,
-    newest: f64,
+    newest_ins: f64,
     released: f64,
     prev_ins: Option<InsSample>,
-    pending_aids: VecDeque<Input>,
-    last_gnss: f64,
-    last_diss: f64,
+    pending_aids: VecDeque<(usize, Input)>,
+    anchored: bool,
     mode: Mode,
     counters: Counters,
-    r_earth: f64,
+    recent_ins: VecDeque<f64>,
+    recent_aid: Vec<VecDeque<f64>>,
+    /// Off-base INS samples waiting for confirmation.
+    candidates: Vec<InsSample>,
+    warned_late: Vec<bool>,
     state_names: [&'static str; N],
-    /// The estimator's clock has been set to the first input's stamp.
-    anchored: bool,
-    model: Platform10,
-    live: Option<LiveObservability<N>>,
-    /// Time of the last update the live degree saw.
-    live_t: f64,
-}
-
-fn finite(v: &[f64]) -> bool {
-    v.iter().all(|x| x.is_finite())
+    q: SMatrix<f64, W, W>,
 }
 
 fn live_of(cfg: &PipelineConfig, sd: &[f64; N]) -> Option<LiveObservability<N>> {
@@ -316,114 +411,88 @@ fn live_of(cfg: &PipelineConfig, sd: &[f64; N]) -> Option<LiveObservability<N>> 
         .then(|| LiveObservability::new(&SVector::<f64, N>::from_fn(|i, _| sd[i] * sd[i]), cfg.observability_window_s))
 }
 
-fn initial_std(cfg: &PipelineConfig) -> [f64; N] {
-    [
-        cfg.initial_velocity_std_mps,
-        cfg.initial_velocity_std_mps,
-        cfg.initial_tilt_std_rad,
-        cfg.initial_tilt_std_rad,
-        cfg.initial_azimuth_std_rad,
-        cfg.initial_drift_std_rps,
-        cfg.initial_drift_std_rps,
-        cfg.initial_drift_std_rps,
-        cfg.initial_position_std_rad,
-        cfg.initial_position_std_rad,
-    ]
-}
-
-fn model_of(cfg: &PipelineConfig) -> Result<(PlatformParams, Platform10), PipelineError> {
-    let params = PlatformParams { drift_markov_per_s: cfg.drift_markov_per_s, ..Default::default() };
-    let model = Platform10::new(params).map_err(|e| PipelineError::Config { key: "model".into(), why: e.to_string() })?;
-    Ok((params, model))
-}
-
-/// The estimator `cfg` names, started from `prior` (a fresh start or the running estimate).
-fn build_estimator(cfg: &PipelineConfig, model: Platform10, prior: Prior<N>) -> Result<Box<dyn Estimate<N, 2>>, PipelineError> {
-    let a2 = cfg.accel_noise_std_mps2.powi(2);
-    let d2 = cfg.drift_std_rps.powi(2);
-    let q = SMatrix::<f64, 5, 5>::from_diagonal(&nalgebra::Vector5::new(a2, a2, d2, d2, d2));
-    let window = || -> Result<WindowSource, PipelineError> {
-        Ok(match &cfg.overload_window {
-            Some(o) => WindowSource::Overload(OverloadWindow::new(*o).map_err(EstimateError::from)?),
-            None => WindowSource::Fixed(cfg.window),
-        })
-    };
-    Ok(match cfg.estimator {
-        EstimatorKind::Kalman => {
-            Box::new(Estimator::new("kalman", model, cfg.discretisation, FixedNoise::<5, 2>::new(q, None)?, WindowSource::Fixed(1), prior)?)
-        }
-        EstimatorKind::Jazwinski => {
-            Box::new(Estimator::new("jazwinski", model, cfg.discretisation, Jazwinski::<5>::new(q, cfg.window.max(50)), window()?, prior)?)
-        }
-        EstimatorKind::Bank => {
-            let mut h = SMatrix::<f64, 2, N>::zeros();
-            h[(0, DVX)] = 1.0;
-            h[(1, DVY)] = 1.0;
-            let bank = BankConfig { points: 3, learn_r: false, ..Default::default() };
-            let mem = cfg.overload_window.as_ref().map(|_| window()).transpose()?;
-            Box::new(MovingBank::<Platform10, N, 5, 2>::new("bank", model, cfg.discretisation, bank, mem, prior, &h, 0.2)?)
-        }
-    })
-}
-
 impl Pipeline {
-    /// The estimator's clock starts at the stamp of the first input released to it, whatever the
-    /// time base (sim time from 0, or wall-clock epoch stamps).
     pub fn new(cfg: PipelineConfig) -> Result<Self, PipelineError> {
-        let t0_s = 0.0;
         cfg.validate()?;
-        let (params, model) = model_of(&cfg)?;
-        let state_names = model.state_names();
-        let sd = initial_std(&cfg);
-        let prior = Prior { t_s: t0_s, x: SVector::zeros(), p: SMatrix::from_diagonal(&SVector::<f64, N>::from_fn(|i, _| sd[i] * sd[i])) };
-        let est = build_estimator(&cfg, model, prior)?;
-        let live = live_of(&cfg, &sd);
-        let r_earth = params.earth_radius_m;
+        let model = cfg.model()?;
+        let sd = cfg.initial_std();
+        let prior = Prior { t_s: 0.0, x: SVector::zeros(), p: SMatrix::from_diagonal(&SVector::<f64, N>::from_fn(|i, _| sd[i] * sd[i])) };
+        let build = Build { model, disc: cfg.discretisation, prior: prior.clone(), q: cfg.q() };
+        let aids = aid::build_aids(&cfg, &cfg.spec(), &build)?;
+        let shared = SharedEstimate {
+            estimate: prior,
+            live: live_of(&cfg, &sd),
+            live_t_s: f64::NAN,
+            freeze_below_degree: cfg.freeze_below_degree,
+            disc: cfg.discretisation,
+            model,
+            initial_var: sd.map(|s| s * s),
+        };
+        let n = aids.len();
         Ok(Pipeline {
+            q: cfg.q(),
+            state_names: model.state_names(),
             cfg,
-            est,
+            build,
+            shared,
+            aids,
+            predictor: 0,
             heap: BinaryHeap::new(),
             seq: 0,
-            newest: f64::NEG_INFINITY,
+            newest_ins: f64::NEG_INFINITY,
             released: f64::NEG_INFINITY,
             prev_ins: None,
             pending_aids: VecDeque::new(),
-            last_gnss: f64::NEG_INFINITY,
-            last_diss: f64::NEG_INFINITY,
+            anchored: false,
             mode: Mode::InsOnly,
             counters: Counters::default(),
-            r_earth,
-            state_names,
-            anchored: false,
-            model,
-            live,
-            live_t: f64::NAN,
+            recent_ins: VecDeque::new(),
+            recent_aid: vec![VecDeque::new(); n],
+            candidates: Vec::new(),
+            warned_late: vec![false; n],
         })
     }
 
-    /// Switch estimator or settings while running: the new estimator starts from the running
+    /// Switch estimator or settings while running: the new estimators start from the running
     /// estimate (state, covariance, time), so a switch costs no re-convergence. On any error the
     /// pipeline is left exactly as it was.
     pub fn reconfigure(&mut self, cfg: PipelineConfig) -> Result<(), PipelineError> {
         cfg.validate()?;
-        let (_, model) = model_of(&cfg)?;
-        let prior = Prior { t_s: self.est.time_s(), x: *self.est.state(), p: *self.est.covariance() };
-        self.est = build_estimator(&cfg, model, prior)?;
-        if cfg.observability_window_s != self.cfg.observability_window_s {
-            self.live = live_of(&cfg, &initial_std(&cfg));
-            self.live_t = f64::NAN;
+        let model = cfg.model()?;
+        let build = Build { model, disc: cfg.discretisation, prior: self.shared.estimate.clone(), q: cfg.q() };
+        let mut aids = aid::build_aids(&cfg, &cfg.spec(), &build)?;
+        for (new, old) in aids.iter_mut().zip(&self.aids) {
+            let enabled = new.status().enabled;
+            *new.status_mut() = old.status().clone();
+            new.status_mut().enabled = enabled;
         }
-        self.model = model;
+        if cfg.observability_window_s != self.cfg.observability_window_s {
+            self.shared.live = live_of(&cfg, &cfg.initial_std());
+            self.shared.live_t_s = f64::NAN;
+        }
+        self.shared.freeze_below_degree = cfg.freeze_below_degree;
+        self.shared.disc = cfg.discretisation;
+        self.shared.model = model;
+        self.q = cfg.q();
+        self.aids = aids;
+        self.build = build;
         self.cfg = cfg;
         Ok(())
     }
 
-    /// Start over (a time jump backwards, a new flight): queue, estimate and modes from scratch;
-    /// the counters are kept.
+    /// Start over on a new time base: buffer, estimate and modes from scratch; the counters and
+    /// the sources' cumulative counts are kept.
     pub fn reset(&mut self) -> Result<(), PipelineError> {
         let counters = self.counters;
+        let statuses: Vec<AidStatus> = self.aids.iter().map(|a| a.status().clone()).collect();
         *self = Pipeline::new(self.cfg.clone())?;
         self.counters = counters;
+        for (a, mut s) in self.aids.iter_mut().zip(statuses) {
+            s.last_fused_s = f64::NEG_INFINITY;
+            s.consecutive_rejections = 0;
+            s.rejecting_since_s = f64::NAN;
+            *a.status_mut() = s;
+        }
         Ok(())
     }
 
@@ -432,11 +501,15 @@ impl Pipeline {
         self.released
     }
 
+    /// The estimator's time (the fusion horizon), s.
+    pub fn estimate_time_s(&self) -> f64 {
+        self.shared.estimate.t_s
+    }
+
     pub fn config(&self) -> &PipelineConfig {
         &self.cfg
     }
 
-    /// Current aiding mode.
     pub fn mode(&self) -> Mode {
         self.mode
     }
@@ -445,118 +518,218 @@ impl Pipeline {
         self.counters
     }
 
+    /// Every aid source's status, in a fixed order.
+    pub fn aid_statuses(&self) -> impl Iterator<Item = &AidStatus> {
+        self.aids.iter().map(|a| a.status())
+    }
+
     pub fn estimator_name(&self) -> &str {
-        self.est.name()
+        self.aids[self.predictor].estimator_name()
+    }
+
+    /// The current estimate at the fusion horizon.
+    pub fn estimate(&self) -> &Prior<N> {
+        &self.shared.estimate
+    }
+
+    pub fn state_names(&self) -> [&'static str; N] {
+        self.state_names
     }
 
     /// Offer one input; returns what became ready.
     pub fn push(&mut self, input: Input) -> Vec<Output> {
-        let stamp = input.stamp_s();
-        let ok = stamp.is_finite()
-            && match &input {
-                Input::Ins(i) => {
-                    finite(&[i.lat_rad, i.lon_rad, i.alt_m, i.roll_rad, i.pitch_rad, i.yaw_rad])
-                        && finite(&i.vel_enu_mps)
-                        && finite(&i.specific_force_enu_mps2)
-                }
-                Input::GnssVelocity(g) => {
-                    finite(&g.vel_enu_mps) && finite(&g.covariance_m2ps2) && g.covariance_m2ps2[0] > 0.0 && g.covariance_m2ps2[4] > 0.0
-                }
-                Input::Diss(d) => {
-                    finite(&[d.ground_speed_mps, d.drift_angle_rad, d.speed_std_mps, d.drift_angle_std_rad]) && d.speed_std_mps > 0.0
-                }
-                Input::GnssFix(f) => {
-                    finite(&[f.lat_rad, f.lon_rad, f.alt_m])
-                        && finite(&f.position_covariance_m2)
-                        && f.position_covariance_m2[0] > 0.0
-                        && f.position_covariance_m2[4] > 0.0
-                        && f.lat_rad.abs() < 1.5
-                }
-            };
-        if !ok {
+        let mut out = Vec::new();
+        match input {
+            Input::Ins(ins) => self.push_ins(ins, &mut out),
+            Input::Precession(_) => {
+                // the autonomous mode's source (a later issue); until then not used
+            }
+            aid => self.push_aid(aid, &mut out),
+        }
+        out
+    }
+
+    fn on_base(&self, stamp: f64) -> bool {
+        !self.newest_ins.is_finite() || (stamp <= self.newest_ins + self.cfg.max_gap_s && stamp >= self.newest_ins - self.cfg.time_jump_s)
+    }
+
+    fn push_ins(&mut self, ins: InsSample, out: &mut Vec<Output>) {
+        if let Err(e) = ins.check() {
             self.counters.rejected_input += 1;
-            return Vec::new();
+            if self.counters.rejected_input.is_power_of_two() {
+                out.push(Output::Notice {
+                    t_s: ins.t_s,
+                    level: Level::Warn,
+                    text: format!("INS sample refused: {} {} ({} so far)", e.field, e.why, self.counters.rejected_input),
+                });
+            }
+            return;
+        }
+        let stamp = ins.t_s;
+        if !self.on_base(stamp) {
+            self.candidates.push(ins);
+            let n = self.candidates.len();
+            // a new base: consecutive samples, increasing, within the gap of each other
+            let consistent = self.candidates.windows(2).all(|w| w[1].t_s > w[0].t_s && w[1].t_s - w[0].t_s <= self.cfg.max_gap_s);
+            if !consistent {
+                // the held ones disagree among themselves: keep only the newest as a start
+                self.counters.time_outliers += (n - 1) as u64;
+                self.candidates.drain(..n - 1);
+            } else if n >= self.cfg.time_jump_confirm_samples {
+                let held = std::mem::take(&mut self.candidates);
+                let reason = format!(
+                    "INS time base changed: {} samples from {:.3} s after {:.3} s (jump {:+.3} s): estimator restarted",
+                    held.len(),
+                    held[0].t_s,
+                    self.newest_ins,
+                    held[0].t_s - self.newest_ins
+                );
+                if self.reset().is_ok() {
+                    self.counters.resets += 1;
+                    out.push(Output::Reset { t_s: held[0].t_s, reason });
+                }
+                for h in held {
+                    self.push_ins(h, out);
+                }
+            }
+            return;
+        }
+        if !self.candidates.is_empty() {
+            let n = self.candidates.len() as u64;
+            self.counters.time_outliers += n;
+            out.push(Output::Notice {
+                t_s: stamp,
+                level: Level::Warn,
+                text: format!(
+                    "dropped {n} INS sample(s) stamped off the time base (first {:.3} s, base {:.3} s): outliers",
+                    self.candidates[0].t_s, self.newest_ins
+                ),
+            });
+            self.candidates.clear();
+        }
+        if !remember(&mut self.recent_ins, stamp) {
+            self.counters.duplicates += 1;
+            return;
         }
         if stamp <= self.released {
             self.counters.late += 1;
-            // too late for the estimator, not for the user: the INS sample is still corrected
-            // with the estimate as it stands
-            return match &input {
-                Input::Ins(i) => vec![Output::Corrected(self.correct(i))],
-                _ => Vec::new(),
-            };
+            // too late for the estimator, not for the user: corrected with the estimate as it stands
+            out.push(Output::Corrected(self.correct(&ins)));
+            return;
         }
-        self.seq += 1;
-        let arrived_ins = match &input {
-            Input::Ins(i) => Some(*i),
-            _ => None,
+        self.counters.accepted += 1;
+        self.enqueue(stamp, 0, Input::Ins(ins));
+        self.newest_ins = self.newest_ins.max(stamp);
+        self.release(out);
+        out.push(Output::Corrected(self.correct(&ins)));
+    }
+
+    fn push_aid(&mut self, input: Input, out: &mut Vec<Output>) {
+        let Some(i) = self.aids.iter().position(|a| a.accepts(&input)) else { return };
+        let stamp = input.stamp_s();
+        let reject = |me: &mut Self, why: Rejection| {
+            me.aids[i].status_mut().received += 1;
+            me.aids[i].status_mut().reject(why);
         };
-        let rank = match &input {
-            Input::Ins(_) => 0,
-            Input::GnssVelocity(_) => 1,
-            Input::Diss(_) => 2,
-            Input::GnssFix(_) => 3,
-        };
-        self.heap.push(Queued { stamp, rank, seq: self.seq, input });
-        // The INS stream drives the release: aids wait for the INS sample after them anyway, and a
-        // stalled INS stream (a backlog in the middleware) must delay the aids, not make the INS
-        // samples late when they arrive.
-        let mut out = Vec::new();
-        if rank == 0 {
-            self.newest = self.newest.max(stamp);
-        } else if self.heap.len() > MAX_QUEUED {
+        if !stamp.is_finite() {
+            self.counters.rejected_input += 1;
+            return reject(self, Rejection::Invalid("stamp is not finite".into()));
+        }
+        if !self.aids[i].status().enabled {
+            return reject(self, Rejection::Disabled);
+        }
+        if self.newest_ins.is_finite() && stamp > self.newest_ins + self.cfg.max_gap_s {
+            self.counters.time_outliers += 1;
+            return reject(self, Rejection::Invalid(format!("stamp {stamp:.3} s is far ahead of the INS ({:.3} s)", self.newest_ins)));
+        }
+        if stamp <= self.released {
+            self.counters.late += 1;
+            reject(self, Rejection::Late);
+            if !self.warned_late[i] && stamp >= self.released - self.cfg.time_jump_s {
+                self.warned_late[i] = true;
+                out.push(Output::Notice {
+                    t_s: stamp,
+                    level: Level::Warn,
+                    text: format!(
+                        "{}: a sample arrived {:.3} s after the fusion horizon (max_latency_s = {} s) and was dropped; raise filter.max_latency_s if the receiver is this slow",
+                        self.aids[i].name(),
+                        self.released - stamp,
+                        self.cfg.max_latency_s
+                    ),
+                });
+            }
+            return;
+        }
+        if !remember(&mut self.recent_aid[i], stamp) {
+            self.counters.duplicates += 1;
+            return reject(self, Rejection::Duplicate);
+        }
+        self.counters.accepted += 1;
+        self.enqueue(stamp, 1 + i as u8, input);
+        if self.heap.len() > MAX_QUEUED {
             // no INS for a long while: shed the oldest queued input rather than grow without bound
             if let Some(q) = self.heap.pop() {
                 self.released = q.stamp;
                 self.counters.late += 1;
             }
         }
+    }
+
+    fn enqueue(&mut self, stamp: f64, rank: u8, input: Input) {
+        self.seq += 1;
+        self.heap.push(Queued { stamp, rank, seq: self.seq, input });
+    }
+
+    /// Process what fell behind the horizon. The INS stream drives it: aids wait for the INS
+    /// sample after them anyway, and a stalled INS stream must delay the aids, not make the INS
+    /// samples late when they arrive.
+    fn release(&mut self, out: &mut Vec<Output>) {
         while let Some(top) = self.heap.peek() {
-            if top.stamp > self.newest - self.cfg.lateness_s {
+            if top.stamp > self.newest_ins - self.cfg.max_latency_s {
                 break;
             }
             let q = self.heap.pop().expect("peeked");
             self.released = q.stamp;
-            self.process(q.input, &mut out);
+            self.process(q.rank, q.input, out);
         }
-        // Corrected navigation goes out on arrival, with the estimate as it stands: waiting for the
-        // lateness window would delay it by `lateness_s`, while the errors move on the Schuler
-        // time scale (84 min) — the estimate a fraction of a second old is as good.
-        if let Some(ins) = arrived_ins {
-            out.push(Output::Corrected(self.correct(&ins)));
-        }
-        out
     }
 
-    /// Process everything still queued (end of a replay).
+    /// Process everything still buffered (end of a replay).
     pub fn flush(&mut self) -> Vec<Output> {
         let mut out = Vec::new();
         while let Some(q) = self.heap.pop() {
             self.released = q.stamp;
-            self.process(q.input, &mut out);
+            self.process(q.rank, q.input, &mut out);
         }
         out
     }
 
-    fn process(&mut self, input: Input, out: &mut Vec<Output>) {
-        if !self.anchored {
-            // nothing has happened yet: the same prior, at the first stamp
-            // (built the same way at construction, so this cannot fail; if it did, the old clock stays)
-            let prior = Prior { t_s: input.stamp_s(), x: *self.est.state(), p: *self.est.covariance() };
-            if let Ok(est) = model_of(&self.cfg).and_then(|(_, model)| build_estimator(&self.cfg, model, prior)) {
-                self.est = est;
-            }
-            self.anchored = true;
-        }
-        self.counters.accepted += 1;
+    fn process(&mut self, rank: u8, input: Input, out: &mut Vec<Output>) {
         match input {
-            Input::Ins(ins) => self.on_ins(ins, out),
-            aid => self.pending_aids.push_back(aid),
+            Input::Ins(ins) => {
+                if !self.anchored {
+                    // the estimator's clock starts at the first INS stamp, whatever the time base
+                    self.shared.estimate.t_s = ins.t_s;
+                    self.anchored = true;
+                }
+                self.on_ins(ins, out);
+            }
+            aid => {
+                let i = (rank - 1) as usize;
+                if !self.anchored {
+                    // before the first INS: nothing to measure against
+                    self.counters.late += 1;
+                    self.aids[i].status_mut().received += 1;
+                    self.aids[i].status_mut().reject(Rejection::Late);
+                } else {
+                    self.pending_aids.push_back((i, aid));
+                }
+            }
         }
     }
 
     fn conditions(&self, ins: &InsSample) -> FlightConditions {
-        let mut c = FlightConditions::level(ins.lat_rad, ins.vel_enu_mps[0], ins.vel_enu_mps[1], self.r_earth);
+        let mut c = FlightConditions::level(ins.lat_rad, ins.vel_enu_mps[0], ins.vel_enu_mps[1], self.build.model_radius());
         c.accel_east_mps2 = ins.specific_force_enu_mps2[0];
         c.accel_north_mps2 = ins.specific_force_enu_mps2[1];
         c
@@ -564,31 +737,70 @@ impl Pipeline {
 
     fn on_ins(&mut self, ins: InsSample, out: &mut Vec<Output>) {
         // aids stamped up to this INS sample: interpolate the INS between the previous and this one
-        while let Some(aid) = self.pending_aids.front() {
+        while let Some((_, aid)) = self.pending_aids.front() {
             if aid.stamp_s() > ins.t_s {
                 break;
             }
-            let aid = self.pending_aids.pop_front().expect("front");
+            let (i, aid) = self.pending_aids.pop_front().expect("front");
             let t = aid.stamp_s();
             let at = match &self.prev_ins {
-                Some(p) if p.t_s < ins.t_s && t >= p.t_s => interpolate(p, &ins, t),
-                _ => ins,
+                Some(p) if p.t_s < ins.t_s && t >= p.t_s => p.interpolate(&ins, t),
+                _ => InsSample { t_s: t, ..ins },
             };
-            self.update(aid, &at, out);
+            self.fuse(i, aid, &at, out);
         }
         self.set_mode(ins.t_s, out);
-        if self.mode == Mode::InsOnly && ins.t_s - self.est.time_s() >= self.cfg.predict_period_s {
+        if self.mode == Mode::InsOnly && ins.t_s - self.shared.estimate.t_s >= self.cfg.predict_period_s {
             let cond = self.conditions(&ins);
-            if self.est.step(ins.t_s, &cond, None).is_err() {
+            if self.aids[self.predictor].predict(&mut self.shared, ins.t_s, &cond).is_err() {
                 self.counters.refused_steps += 1;
             }
         }
         self.prev_ins = Some(ins);
     }
 
+    fn fuse(&mut self, i: usize, input: Input, at: &InsSample, out: &mut Vec<Output>) {
+        if let Some((t, v)) = self.aids[i].overload_velocity(&input) {
+            for a in self.aids.iter_mut() {
+                a.observe_velocity(t, v);
+            }
+        }
+        // two aids with one stamp: the second is applied 1 µs later (the model barely moves)
+        let now = self.shared.estimate.t_s;
+        let t = if at.t_s <= now { now + 1e-6 } else { at.t_s };
+        let cond = self.conditions(at);
+        match self.aids[i].fuse(&mut self.shared, &input, at, t, &cond) {
+            Ok(report) => {
+                if report.fused {
+                    self.counters.fused += 1;
+                    self.predictor = i;
+                } else if report.gated {
+                    self.counters.gated += 1;
+                }
+                self.set_mode(at.t_s, out);
+                let e = &self.shared.estimate;
+                out.push(Output::Estimate(ErrorEstimate {
+                    t_s: t,
+                    estimator: self.aids[i].estimator_name().to_string(),
+                    mode: self.mode,
+                    source: report.source,
+                    state_names: self.state_names,
+                    values: std::array::from_fn(|k| e.x[k]),
+                    std: std::array::from_fn(|k| e.p[(k, k)].max(0.0).sqrt()),
+                    report,
+                }));
+            }
+            Err(Rejection::Refused(_)) => self.counters.refused_steps += 1,
+            Err(Rejection::Invalid(_)) => self.counters.rejected_input += 1,
+            Err(_) => {}
+        }
+    }
+
     fn set_mode(&mut self, t: f64, out: &mut Vec<Output>) {
-        let fresh = |last: f64| t - last <= self.cfg.aid_timeout_s;
-        let mode = match (self.cfg.use_gnss && fresh(self.last_gnss), self.cfg.use_diss && fresh(self.last_diss)) {
+        let fresh = |name: &str| {
+            self.aids.iter().any(|a| a.name() == name && a.status().enabled && t - a.status().last_fused_s <= self.cfg.aid_timeout_s)
+        };
+        let mode = match (fresh("gnss_velocity"), fresh("diss")) {
             (true, true) => Mode::GnssDiss,
             (true, false) => Mode::Gnss,
             (false, true) => Mode::Diss,
@@ -600,129 +812,48 @@ impl Pipeline {
         }
     }
 
-    fn update(&mut self, aid: Input, ins: &InsSample, out: &mut Vec<Output>) {
-        let mut h = SMatrix::<f64, 2, N>::zeros();
-        h[(0, DVX)] = 1.0;
-        h[(1, DVY)] = 1.0;
-        let (z, r, source) = match aid {
-            Input::GnssVelocity(g) => {
-                if !self.cfg.use_gnss {
-                    return;
-                }
-                self.last_gnss = g.stamp_s;
-                let _ = self.est.observe_velocity(g.stamp_s, g.vel_enu_mps);
-                let c = &g.covariance_m2ps2;
-                let z = SVector::<f64, 2>::new(ins.vel_enu_mps[0] - g.vel_enu_mps[0], ins.vel_enu_mps[1] - g.vel_enu_mps[1]);
-                (z, SMatrix::<f64, 2, 2>::new(c[0], c[1], c[3], c[4]), "gnss")
-            }
-            Input::Diss(d) => {
-                if !self.cfg.use_diss {
-                    return;
-                }
-                self.last_diss = d.stamp_s;
-                let v = d.velocity_enu_mps(ins.yaw_rad);
-                // the INS heading rotates the Doppler velocity: its azimuth error ψ enters z
-                h[(0, PSI)] = v[1];
-                h[(1, PSI)] = -v[0];
-                let track = ins.yaw_rad + d.drift_angle_rad;
-                let (ct, st) = (track.cos(), track.sin());
-                // the DISS scale-factor error is not a state: its along-track share enters as noise
-                // so that the covariance stays honest about it
-                let s_along = d.speed_std_mps.powi(2) + (self.cfg.diss_scale_factor_std * d.ground_speed_mps).powi(2);
-                let s_cross = (d.ground_speed_mps * d.drift_angle_std_rad).powi(2);
-                let r = SMatrix::<f64, 2, 2>::new(
-                    s_along * ct * ct + s_cross * st * st,
-                    (s_along - s_cross) * ct * st,
-                    (s_along - s_cross) * ct * st,
-                    s_along * st * st + s_cross * ct * ct,
-                );
-                (SVector::<f64, 2>::new(ins.vel_enu_mps[0] - v[0], ins.vel_enu_mps[1] - v[1]), r, "diss")
-            }
-            Input::GnssFix(f) => {
-                if !self.cfg.use_gnss_fix {
-                    return;
-                }
-                // z = INS position − fix, as latitude/longitude errors (rad); R from the ENU
-                // covariance (m²) over the radii of the sphere the model uses
-                h[(0, DVX)] = 0.0;
-                h[(1, DVY)] = 0.0;
-                h[(0, DLAT)] = 1.0;
-                h[(1, DLON)] = 1.0;
-                let (rn, re) = (self.r_earth, self.r_earth * ins.lat_rad.cos());
-                let c = &f.position_covariance_m2;
-                let r = SMatrix::<f64, 2, 2>::new(c[4] / (rn * rn), c[1] / (rn * re), c[3] / (rn * re), c[0] / (re * re));
-                let dlon = (ins.lon_rad - f.lon_rad + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
-                (SVector::<f64, 2>::new(ins.lat_rad - f.lat_rad, dlon), r, "gnss_fix")
-            }
-            Input::Ins(_) => return,
-        };
-        self.set_mode(ins.t_s, out);
-        // two aids with one stamp: the second is applied 1 µs later (the model barely moves)
-        let t = if ins.t_s <= self.est.time_s() { self.est.time_s() + 1e-6 } else { ins.t_s };
+    /// The estimate propagated from the horizon to `t_s` through the error model (no update):
+    /// what the output predictor publishes.
+    fn propagated(&self, ins: &InsSample) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
+        let e = &self.shared.estimate;
+        let dt = ins.t_s - e.t_s;
+        if !(dt > 0.0 && dt <= self.cfg.max_gap_s) || !self.anchored {
+            return (e.x, e.p);
+        }
         let cond = self.conditions(ins);
-        // the live degree over the fading window, this measurement included; it also picks the
-        // states to freeze for this update
-        let mut frozen = [false; N];
-        let observability = match &mut self.live {
-            Some(live) => {
-                let dt = if self.live_t.is_finite() { (t - self.live_t).max(0.0) } else { 0.0 };
-                if dt > 0.0 {
-                    let a = self.model.system_matrix(&cond);
-                    live.propagate(&transition(&(-a), dt, self.cfg.discretisation), dt);
-                }
-                self.live_t = t;
-                live.add(&h, &r);
-                let d = live.degrees();
-                if self.cfg.freeze_below_degree > 0.0 {
-                    frozen = std::array::from_fn(|i| d[i] < self.cfg.freeze_below_degree);
-                }
-                Some(d)
-            }
-            None => None,
-        };
-        self.est.set_frozen(frozen.iter().any(|&f| f).then_some(frozen));
-        match self.est.step(t, &cond, Some(&Measurement { z, h, r })) {
-            Ok(report) => {
-                if report.gated {
-                    self.counters.gated += 1;
-                }
-                let x = self.est.state();
-                let p = self.est.covariance();
-                out.push(Output::Estimate(ErrorEstimate {
-                    t_s: t,
-                    estimator: self.est.name().to_string(),
-                    mode: self.mode,
-                    source,
-                    state_names: self.state_names,
-                    values: std::array::from_fn(|i| x[i]),
-                    std: std::array::from_fn(|i| p[(i, i)].max(0.0).sqrt()),
-                    report,
-                    observability,
-                    frozen,
-                }));
-            }
-            Err(_) => self.counters.refused_steps += 1,
+        if self.shared.model.check_conditions(&cond).is_err() {
+            return (e.x, e.p);
+        }
+        let a = self.shared.model.system_matrix(&cond);
+        let phi = transition(&a, dt, self.cfg.discretisation);
+        let g = self.shared.model.noise_input(dt, self.cfg.discretisation);
+        let x = phi * e.x;
+        let p = phi * e.p * phi.transpose() + g * self.q * g.transpose();
+        if x.iter().all(|v| v.is_finite()) && p.iter().all(|v| v.is_finite()) {
+            (x, p)
+        } else {
+            (e.x, e.p)
         }
     }
 
-    /// INS minus the estimated errors.
+    /// INS minus the estimated errors, at the INS stamp.
     fn correct(&self, ins: &InsSample) -> CorrectedNav {
-        let x = self.est.state();
-        let p = self.est.covariance();
+        let (x, p) = self.propagated(ins);
         let (cy, sy) = (ins.yaw_rad.cos(), ins.yaw_rad.sin());
         let sd = |i: usize| p[(i, i)].max(0.0).sqrt();
+        let r = self.build.model_radius();
         CorrectedNav {
             t_s: ins.t_s,
             mode: self.mode,
             lat_rad: ins.lat_rad - x[DLAT],
-            lon_rad: ins.lon_rad - x[DLON],
+            lon_rad: wrap_pi(ins.lon_rad - x[DLON]),
             alt_m: ins.alt_m,
             vel_enu_mps: [ins.vel_enu_mps[0] - x[DVX], ins.vel_enu_mps[1] - x[DVY], ins.vel_enu_mps[2]],
             roll_rad: ins.roll_rad - (x[ALPHA] * cy + x[BETA] * sy),
             pitch_rad: ins.pitch_rad - (-x[ALPHA] * sy + x[BETA] * cy),
             yaw_rad: ins.yaw_rad - x[PSI],
             vel_std_mps: [sd(DVX), sd(DVY)],
-            pos_std_m: [sd(DLON) * self.r_earth * ins.lat_rad.cos(), sd(DLAT) * self.r_earth],
+            pos_std_m: [sd(DLON) * r * ins.lat_rad.cos(), sd(DLAT) * r],
             // roll/pitch errors are the tilts rotated into the body axes (heading only)
             att_std_rad: [
                 (p[(ALPHA, ALPHA)] * cy * cy + 2.0 * p[(ALPHA, BETA)] * cy * sy + p[(BETA, BETA)] * sy * sy).max(0.0).sqrt(),
@@ -733,22 +864,8 @@ impl Pipeline {
     }
 }
 
-/// Linear interpolation of the INS solution to `t` between `a` and `b`.
-fn interpolate(a: &InsSample, b: &InsSample, t: f64) -> InsSample {
-    let f = ((t - a.t_s) / (b.t_s - a.t_s)).clamp(0.0, 1.0);
-    let l = |x: f64, y: f64| x + (y - x) * f;
-    let l3 = |x: [f64; 3], y: [f64; 3]| std::array::from_fn(|i| l(x[i], y[i]));
-    let dyaw = (b.yaw_rad - a.yaw_rad + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
-    InsSample {
-        t_s: t,
-        lat_rad: l(a.lat_rad, b.lat_rad),
-        lon_rad: l(a.lon_rad, b.lon_rad),
-        alt_m: l(a.alt_m, b.alt_m),
-        vel_enu_mps: l3(a.vel_enu_mps, b.vel_enu_mps),
-        specific_force_enu_mps2: l3(a.specific_force_enu_mps2, b.specific_force_enu_mps2),
-        roll_rad: l(a.roll_rad, b.roll_rad),
-        pitch_rad: l(a.pitch_rad, b.pitch_rad),
-        yaw_rad: a.yaw_rad + dyaw * f,
-        platform_rate_rps: l3(a.platform_rate_rps, b.platform_rate_rps),
+impl Build {
+    fn model_radius(&self) -> f64 {
+        PlatformParams::default().earth_radius_m
     }
 }

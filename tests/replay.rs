@@ -1,8 +1,8 @@
 //! The pipeline shared by the node and `navc replay` (issue 4's offline half): it corrects the INS
-//! against truth, re-orders within its lateness window, counts late and malformed inputs without
+//! against truth, re-orders within its fusion horizon, counts late and malformed inputs without
 //! harm, and replays to the same bytes.
 
-use nav_correction::pipeline::{Input, Output, Pipeline, PipelineConfig};
+use nav_correction::pipeline::{DissConfig, GnssFixConfig, Input, Output, Pipeline, PipelineConfig};
 use nav_correction::sim::log::Record;
 use nav_correction::sim::{Scenario, Simulator};
 use std::process::Command;
@@ -17,12 +17,11 @@ fn flight(name: &str, duration_s: f64, rate_hz: f64) -> (Vec<Input>, Vec<(f64, [
     let mut sim = Simulator::new(&sc, sc.seed, duration_s, rate_hz).unwrap();
     let (mut inputs, mut truth) = (Vec::new(), Vec::new());
     let mut sink = |r: Record| {
-        match r {
-            Record::Truth { nav, .. } => truth.push((nav.t_s, nav.vel_enu_mps)),
-            Record::Ins(i) => inputs.push(Input::Ins(i)),
-            Record::GnssVelocity(v) => inputs.push(Input::GnssVelocity(serde_json::from_value(v).unwrap())),
-            Record::Diss(v) => inputs.push(Input::Diss(serde_json::from_value(v).unwrap())),
-            _ => {}
+        if let Record::Truth { nav, .. } = &r {
+            truth.push((nav.t_s, nav.vel_enu_mps));
+        }
+        if let Some(i @ (Input::Ins(_) | Input::GnssVelocity(_) | Input::Diss(_))) = r.input() {
+            inputs.push(i);
         }
         Ok(())
     };
@@ -73,7 +72,7 @@ fn issue4_pipeline_corrects_the_ins_on_the_manoeuvres_scenario() {
     eprintln!("manoeuvres 600 s: raw INS {raw:.4} m/s, corrected {cor:.4} m/s; {:?}", p.counters());
     assert!(cor < raw / 5.0, "corrected {cor} vs raw {raw}");
     assert_eq!(p.counters().refused_steps, 0);
-    assert!(out.iter().any(|o| matches!(o, Output::Estimate(e) if e.source == "gnss")));
+    assert!(out.iter().any(|o| matches!(o, Output::Estimate(e) if e.source == "gnss_velocity")));
 }
 
 #[test]
@@ -92,26 +91,27 @@ fn issue4_doppler_only_corrects_and_sees_the_azimuth() {
 fn issue4_out_of_order_within_the_window_changes_nothing_late_ones_are_counted() {
     let (inputs, _) = flight("manoeuvres", 60.0, 20.0);
     let (ordered, _) = run(&inputs, PipelineConfig::default());
-    // swap neighbours: stamps 50 ms apart arrive reversed, inside the 0.2 s window
+    // swap neighbours: stamps 50 ms apart arrive reversed, inside the horizon
     let mut shuffled = inputs.clone();
     for k in (0..shuffled.len() - 1).step_by(7) {
         shuffled.swap(k, k + 1);
     }
     let (reordered, p) = run(&shuffled, PipelineConfig::default());
-    assert!(ordered == reordered, "re-ordering inside the window changed the outputs");
+    assert!(ordered == reordered, "re-ordering inside the horizon changed the outputs");
     assert_eq!(p.counters().late, 0);
-    // an input far older than the window is late: counted and dropped, the rest unharmed
+    // an INS sample 3 s older than the newest (beyond the 1 s horizon, not a time jump) is late:
+    // counted, still corrected (one extra output), never seen by the estimator
+    let at = 2000;
+    let newest = inputs[..at].iter().filter(|i| matches!(i, Input::Ins(_))).map(|i| i.stamp_s()).fold(f64::MIN, f64::max);
+    let Input::Ins(mut stale) = *inputs.iter().find(|i| matches!(i, Input::Ins(s) if s.t_s >= newest - 3.0)).unwrap() else { panic!() };
+    stale.t_s += 1e-4; // not a duplicate of the one already seen
     let mut late = inputs.clone();
-    let stale = late.iter().skip(10).find(|i| matches!(i, Input::Ins(_))).unwrap().clone();
-    late.insert(2000, stale.clone());
+    late.insert(at, Input::Ins(stale));
     let (mut out_late, p) = run(&late, PipelineConfig::default());
     assert_eq!(p.counters().late, 1);
-    // a late INS sample is still corrected (one extra output), but the estimator never sees it
-    if matches!(stale, Input::Ins(_)) {
-        let k = ordered.iter().zip(&out_late).position(|(a, b)| a != b).expect("the extra output");
-        assert!(matches!(&out_late[k], Output::Corrected(c) if c.t_s == stale.stamp_s()));
-        out_late.remove(k);
-    }
+    let k = ordered.iter().zip(&out_late).position(|(a, b)| a != b).expect("the extra output");
+    assert!(matches!(&out_late[k], Output::Corrected(c) if c.t_s == stale.t_s));
+    out_late.remove(k);
     assert!(ordered == out_late, "a late input changed the outputs");
 }
 
@@ -122,12 +122,19 @@ fn issue4_malformed_inputs_are_counted_and_harmless() {
     let mut bad = inputs.clone();
     let mut poisoned = Vec::new();
     for (k, i) in inputs.iter().enumerate().step_by(97) {
-        let mut b = i.clone();
+        let mut b = *i;
+        // (a stamp of its own: a copy with the original's stamp would be a duplicate, dropped as such)
         match &mut b {
             Input::Ins(s) => s.vel_enu_mps[0] = f64::NAN,
-            Input::GnssVelocity(g) => g.covariance_m2ps2[0] = -1.0,
-            Input::Diss(d) => d.ground_speed_mps = f64::INFINITY,
-            Input::GnssFix(f) => f.lat_rad = f64::NAN,
+            Input::GnssVelocity(g) => {
+                g.covariance_m2ps2[0] = -1.0;
+                g.stamp_s += 1e-3;
+            }
+            Input::Diss(d) => {
+                d.ground_speed_mps = f64::INFINITY;
+                d.stamp_s += 1e-3;
+            }
+            _ => unreachable!("the flight has INS, GNSS velocity and DISS only"),
         }
         poisoned.push((k + poisoned.len() + 1, b));
     }
@@ -136,7 +143,13 @@ fn issue4_malformed_inputs_are_counted_and_harmless() {
     }
     let (out, p) = run(&bad, PipelineConfig::default());
     assert_eq!(p.counters().rejected_input as usize, poisoned.len());
-    assert!(clean == out, "bad inputs must not touch the estimate");
+    // the refusals are reported (notices); everything else is as without them
+    assert!(out.iter().any(|o| matches!(o, Output::Notice { text, .. } if text.contains("INS sample refused: velocity.x not finite"))));
+    let out: Vec<Output> = out.into_iter().filter(|o| !matches!(o, Output::Notice { .. })).collect();
+    if let Some(k) = clean.iter().zip(&out).position(|(a, b)| a != b) {
+        panic!("bad inputs must not touch the estimate: output {k} differs:\n{:?}\n{:?}", clean[k], out[k]);
+    }
+    assert_eq!(clean.len(), out.len());
 }
 
 #[test]
@@ -166,7 +179,12 @@ fn issue4_replay_writes_the_same_bytes_twice() {
 
 #[test]
 fn issue4_reconfigure_switches_estimator_from_the_running_estimate_and_refuses_bad_settings() {
-    use nav_correction::pipeline::EstimatorKind;
+    use nav_correction::estimate::{EstimatorKind, JazwinskiParams};
+    let jaz = |window| PipelineConfig {
+        estimator: EstimatorKind::Jazwinski,
+        jazwinski: JazwinskiParams { window, overload_window: None },
+        ..Default::default()
+    };
     let (inputs, truth) = flight("manoeuvres", 120.0, 20.0);
     let half = inputs.len() / 2;
     let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
@@ -176,10 +194,10 @@ fn issue4_reconfigure_switches_estimator_from_the_running_estimate_and_refuses_b
     }
     let last_kalman = out.iter().rev().find_map(|o| if let Output::Estimate(e) = o { Some(e.clone()) } else { None }).unwrap();
     // a refused switch leaves everything as it was
-    let bad = PipelineConfig { estimator: EstimatorKind::Jazwinski, window: 0, ..Default::default() };
+    let bad = jaz(0);
     assert!(p.reconfigure(bad).is_err());
     assert_eq!(p.estimator_name(), "kalman");
-    p.reconfigure(PipelineConfig { estimator: EstimatorKind::Jazwinski, window: 20, ..Default::default() }).unwrap();
+    p.reconfigure(jaz(20)).unwrap();
     assert_eq!(p.estimator_name(), "jazwinski");
     let mut after = Vec::new();
     for i in &inputs[half..] {
@@ -210,7 +228,7 @@ fn issue4_reconfigure_switches_estimator_from_the_running_estimate_and_refuses_b
     let t_half = inputs[half].stamp_s();
     let kal_after: Vec<Output> = kal.into_iter().filter(|o| matches!(o, Output::Corrected(c) if c.t_s >= t_half)).collect();
     let (_, cor_kalman) = errors(&inputs[half..], &truth, &kal_after, 0.0);
-    let (jz, _) = run(&inputs, PipelineConfig { estimator: EstimatorKind::Jazwinski, window: 20, ..Default::default() });
+    let (jz, _) = run(&inputs, jaz(20));
     let jz_after: Vec<Output> = jz.into_iter().filter(|o| matches!(o, Output::Corrected(c) if c.t_s >= t_half)).collect();
     let (_, cor_jz) = errors(&inputs[half..], &truth, &jz_after, 0.0);
     eprintln!(
@@ -237,17 +255,13 @@ fn issue4_wall_clock_stamps_work_like_sim_time() {
             }
             Input::GnssVelocity(mut g) => {
                 g.stamp_s += epoch;
-                g.available_s += epoch;
                 Input::GnssVelocity(g)
             }
             Input::Diss(mut d) => {
                 d.stamp_s += epoch;
                 Input::Diss(d)
             }
-            Input::GnssFix(mut f) => {
-                f.stamp_s += epoch;
-                Input::GnssFix(f)
-            }
+            other => other,
         })
         .collect();
     let (a, pa) = run(&inputs, PipelineConfig::default());
@@ -270,7 +284,7 @@ fn mean_degree(out: &[Output], state: usize, from: f64, to: f64) -> f64 {
     let v: Vec<f64> = out
         .iter()
         .filter_map(|o| match o {
-            Output::Estimate(e) if e.t_s >= from && e.t_s < to => e.observability.map(|d| d[state]),
+            Output::Estimate(e) if e.t_s >= from && e.t_s < to => e.report.observability.map(|d| d[state]),
             _ => None,
         })
         .collect();
@@ -283,7 +297,7 @@ fn issue5_live_azimuth_degree_rises_in_turns_and_falls_in_level_flight() {
     // GNSS velocity only: ψ then enters the velocity errors only through the horizontal
     // acceleration (with DISS rotated by the heading it is observable all the time)
     let (inputs, _) = flight("manoeuvres", 900.0, 10.0);
-    let cfg = PipelineConfig { use_diss: false, ..Default::default() };
+    let cfg = PipelineConfig { diss: DissConfig { enabled: false, ..Default::default() }, ..Default::default() };
     let (out, _) = run(&inputs, cfg);
     const PSI: usize = 4;
     let level = mean_degree(&out, PSI, 300.0, 600.0);
@@ -298,7 +312,7 @@ fn issue5_live_azimuth_degree_rises_in_turns_and_falls_in_level_flight() {
 #[test]
 fn issue5_freezing_weakly_observable_states_reports_them_and_keeps_correcting() {
     let (inputs, truth) = flight("manoeuvres", 900.0, 10.0);
-    let base = PipelineConfig { use_diss: false, ..Default::default() };
+    let base = PipelineConfig { diss: DissConfig { enabled: false, ..Default::default() }, ..Default::default() };
     let (free, _) = run(&inputs, base.clone());
     let (out, p) = run(&inputs, PipelineConfig { freeze_below_degree: 0.5, ..base });
     assert_eq!(p.counters().refused_steps, 0);
@@ -306,7 +320,7 @@ fn issue5_freezing_weakly_observable_states_reports_them_and_keeps_correcting() 
     let frozen_at = |t0: f64, t1: f64| {
         out.iter()
             .filter_map(|o| match o {
-                Output::Estimate(e) if e.t_s >= t0 && e.t_s < t1 => Some(e.frozen[PSI]),
+                Output::Estimate(e) if e.t_s >= t0 && e.t_s < t1 => Some(e.report.frozen[PSI]),
                 _ => None,
             })
             .collect::<Vec<bool>>()
@@ -338,13 +352,11 @@ fn issue4_gnss_fixes_correct_the_position_errors_velocity_aiding_leaves_to_drift
     let mut sim = Simulator::new(&sc, sc.seed, 900.0, 10.0).unwrap();
     let (mut inputs, mut truth) = (Vec::new(), Vec::new());
     let mut sink = |r: Record| {
-        match r {
-            Record::Truth { nav, .. } => truth.push((nav.t_s, nav.lat_rad, nav.lon_rad)),
-            Record::Ins(i) => inputs.push(Input::Ins(i)),
-            Record::GnssVelocity(v) => inputs.push(Input::GnssVelocity(serde_json::from_value(v).unwrap())),
-            Record::Diss(v) => inputs.push(Input::Diss(serde_json::from_value(v).unwrap())),
-            Record::GnssFix(v) => inputs.push(Input::GnssFix(serde_json::from_value(v).unwrap())),
-            _ => {}
+        if let Record::Truth { nav, .. } = &r {
+            truth.push((nav.t_s, nav.lat_rad, nav.lon_rad));
+        }
+        if let Some(i @ (Input::Ins(_) | Input::GnssVelocity(_) | Input::Diss(_) | Input::GnssFix(_))) = r.input() {
+            inputs.push(i);
         }
         Ok(())
     };
@@ -374,7 +386,7 @@ fn issue4_gnss_fixes_correct_the_position_errors_velocity_aiding_leaves_to_drift
         (s / n).sqrt()
     };
     let (without, _) = run(&inputs, PipelineConfig::default());
-    let (with, p) = run(&inputs, PipelineConfig { use_gnss_fix: true, ..Default::default() });
+    let (with, p) = run(&inputs, PipelineConfig { gnss_fix: GnssFixConfig { enabled: true, ..Default::default() }, ..Default::default() });
     let (raw, cor_vel_only, cor_fix) = (pos_rms(&without, true), pos_rms(&without, false), pos_rms(&with, false));
     eprintln!("horizontal position RMS after 300 s: raw INS {raw:.1} m, velocity aiding {cor_vel_only:.1} m, + GNSS fixes {cor_fix:.2} m");
     assert_eq!(p.counters().refused_steps, 0);
@@ -387,6 +399,6 @@ fn issue4_gnss_fixes_correct_the_position_errors_velocity_aiding_leaves_to_drift
     if let Input::GnssFix(f) = &mut bad[k] {
         f.position_covariance_m2 = [0.0; 9];
     }
-    let (_, pb) = run(&bad, PipelineConfig { use_gnss_fix: true, ..Default::default() });
+    let (_, pb) = run(&bad, PipelineConfig { gnss_fix: GnssFixConfig { enabled: true, ..Default::default() }, ..Default::default() });
     assert_eq!(pb.counters().rejected_input, 1);
 }

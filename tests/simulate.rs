@@ -47,7 +47,7 @@ fn issue3_gnss_outage_exactly_where_the_scenario_puts_it() {
     let (mut stamps, mut truth, mut ins, mut diss) = (Vec::new(), 0usize, 0usize, 0usize);
     for r in reader {
         match r.unwrap() {
-            Record::GnssVelocity(v) => stamps.push(v["stamp_s"].as_f64().unwrap()),
+            Record::GnssVelocity(v) => stamps.push(v.stamp_s),
             Record::Truth { .. } => truth += 1,
             Record::Ins(_) => ins += 1,
             Record::Diss(_) => diss += 1,

@@ -111,6 +111,8 @@ pub struct MovingBank<Mdl, const N: usize, const W: usize, const M: usize> {
     t_s: f64,
     moves: u64,
     frozen: Option<[bool; N]>,
+    /// NIS above which a measurement is gated (judged on the most probable member's prior).
+    gate_nis: Option<f64>,
 }
 
 impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> MovingBank<Mdl, N, W, M> {
@@ -176,7 +178,14 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Movi
             t_s: prior.t_s,
             moves: 0,
             frozen: None,
+            gate_nis: None,
         })
+    }
+
+    /// Chi-square gate on the NIS of the most probable member's prior (`None`: no gate).
+    pub fn with_gate(mut self, threshold: Option<f64>) -> Self {
+        self.gate_nis = threshold;
+        self
     }
 
     fn offset(&self, index: usize, axis: usize) -> i64 {
@@ -299,6 +308,24 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Esti
         }
         let window = self.window.as_ref().map(|w| w.window_at(t_s).max(1));
         let forget = window.map_or(1.0, |n| 1.0 - 1.0 / n as f64);
+        // the gate judges the measurement before any member sees it: a gated one is a prediction
+        let mut gated = None;
+        if let (Some(threshold), Some(m)) = (self.gate_nis, meas) {
+            let i = (0..self.weights.len()).fold(0, |b, i| if self.weights[i] > self.weights[b] { i } else { b });
+            let x_bar = phi * self.x;
+            let mut p_bar = phi * self.p * phi.transpose();
+            for (grp, gg) in ggt.iter().enumerate() {
+                p_bar += gg * self.log_value(i, grp).exp();
+            }
+            let r = if self.cfg.learn_r { SMatrix::<f64, M, M>::identity() * self.log_value(i, self.n_groups).exp() } else { m.r };
+            let innovation = m.z - m.h * x_bar;
+            let st = innovation_stats(&p_bar, &m.h, &r, &innovation)?;
+            if st.nis > threshold {
+                gated = Some((innovation, st.s, st.nis));
+            }
+        }
+        let offered = meas.is_some();
+        let meas = if gated.is_some() { None } else { meas };
         let mut best = (f64::NEG_INFINITY, 0usize);
         for i in 0..self.members.len() {
             let m = &self.members[i];
@@ -336,9 +363,9 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Esti
         let mut report = StepReport {
             t_s,
             dt_s: dt,
-            measured: meas.is_some(),
+            measured: offered,
             accepted: meas.is_some(),
-            gated: false,
+            gated: gated.is_some(),
             innovation: SVector::zeros(),
             innovation_cov: SMatrix::zeros(),
             nis: f64::NAN,
@@ -363,6 +390,11 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Esti
                 report.nis = st.nis;
             }
         }
+        if let Some((innovation, s, nis)) = gated {
+            report.innovation = innovation;
+            report.innovation_cov = s;
+            report.nis = nis;
+        }
         std::mem::swap(&mut self.members, &mut self.scratch);
         self.t_s = t_s;
         self.reweight();
@@ -380,6 +412,19 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Esti
     }
     fn set_frozen(&mut self, frozen: Option<[bool; N]>) {
         self.frozen = frozen.filter(|f| f.iter().any(|&x| x));
+    }
+    fn set_estimate(&mut self, prior: &Prior<N>) -> Result<(), EstimateError> {
+        prior.validate()?;
+        // every member restarts from the shared estimate (a GPB1-style collapse); the grid and
+        // its weights — what the bank has learned about the noise — are kept
+        for m in self.members.iter_mut() {
+            m.x = prior.x;
+            m.p = prior.p;
+        }
+        self.x = prior.x;
+        self.p = prior.p;
+        self.t_s = prior.t_s;
+        Ok(())
     }
     fn state(&self) -> &SVector<f64, N> {
         &self.x

@@ -15,11 +15,13 @@
 pub mod bank;
 pub mod jazwinski;
 pub mod kalman;
+pub mod registry;
 pub mod seed_adaptive;
 pub mod window;
 
 pub use bank::{BankConfig, MovingBank};
 pub use jazwinski::Jazwinski;
+pub use registry::{AdaptiveParams, BankParams, BuildContext, EstimatorKind, EstimatorSpec, JazwinskiParams, KalmanParams};
 pub use seed_adaptive::{CovarianceMemory, GainRule, SeedAdaptive};
 pub use window::{OverloadWindow, OverloadWindowConfig, WindowShape, WindowSource};
 
@@ -152,6 +154,10 @@ pub trait Estimate<const N: usize, const M: usize> {
     }
     /// States left out of the following updates (their gain rows zeroed), or `None` for all in.
     fn set_frozen(&mut self, frozen: Option<[bool; N]>);
+    /// Take over an estimate (time, state, covariance) from elsewhere — another estimator of the
+    /// same state fed by another measurement, or a restart — keeping what the estimator has
+    /// learned about the noise. Refused (nothing changed) when the estimate is not valid.
+    fn set_estimate(&mut self, estimate: &Prior<N>) -> Result<(), EstimateError>;
 }
 
 /// What an adapter is shown before it picks the process noise.
@@ -507,9 +513,13 @@ where
             covariance_repaired: false,
         };
         if let Some(threshold) = self.gate_nis {
-            let st = innovation_stats_hp(hp, &meas.h, &r_eff, &innovation)?;
+            // judged against the prior *before* this innovation adapted the noise: an adaptive
+            // filter would otherwise inflate Q or R until any outlier looks plausible
+            let mut p_nominal = p_bar + self.adapter.process_noise_predict_only(t_s, g);
+            symmetrise(&mut p_nominal);
+            let st = innovation_stats_hp(meas.h * p_nominal, &meas.h, &meas.r, &innovation)?;
             if st.nis > threshold {
-                let mut p_gated = p_prior;
+                let mut p_gated = p_nominal;
                 report.covariance_repaired = ensure_psd(&mut p_gated)?;
                 report.gated = true;
                 report.innovation_cov = st.s;
@@ -568,6 +578,13 @@ where
     }
     fn set_frozen(&mut self, frozen: Option<[bool; N]>) {
         self.frozen = frozen.filter(|f| f.iter().any(|&x| x));
+    }
+    fn set_estimate(&mut self, estimate: &Prior<N>) -> Result<(), EstimateError> {
+        estimate.validate()?;
+        self.x = estimate.x;
+        self.p = estimate.p;
+        self.t_s = estimate.t_s;
+        Ok(())
     }
     fn state(&self) -> &SVector<f64, N> {
         &self.x

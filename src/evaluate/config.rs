@@ -3,7 +3,7 @@
 //! All quantities are SI (m, s, rad, m/s); the shipped files show the seed's minute-based values
 //! in comments beside the conversions. See `config/evaluate/*.yaml` for annotated examples.
 
-use crate::estimate::{BankConfig, CovarianceMemory, GainRule, OverloadWindowConfig};
+use crate::estimate::{registry, BankConfig, CovarianceMemory, GainRule, OverloadWindowConfig};
 use crate::model::{Channel3Params, Discretisation, PlatformParams, Test4Params};
 
 use serde::{Deserialize, Serialize};
@@ -230,14 +230,16 @@ pub enum EstimatorSpec {
         #[serde(default)]
         gate_probability: Option<f64>,
     },
-    /// The seed's adaptive filter (3.1.30) with (3.1.32) [known R] or (3.1.31) [neither].
+    /// The seed's adaptive filter (3.1.30) with (3.1.32) [known R] or (3.1.31) [neither]
+    /// (`kind: adaptive`; `seed_adaptive` is the older name).
+    #[serde(alias = "adaptive")]
     SeedAdaptive {
         #[serde(default)]
         name: Option<String>,
-        #[serde(default = "d_memory")]
-        memory: CovarianceMemory,
-        #[serde(default = "d_rule")]
-        gain_rule: GainRule,
+        #[serde(default)]
+        memory: Option<CovarianceMemory>,
+        #[serde(default)]
+        gain_rule: Option<GainRule>,
         /// Window for `memory: sliding`, samples. Default 50.
         #[serde(default)]
         window: Option<usize>,
@@ -274,14 +276,32 @@ pub enum EstimatorSpec {
 fn d_one() -> f64 {
     1.0
 }
-fn d_memory() -> CovarianceMemory {
-    CovarianceMemory::Growing
-}
-fn d_rule() -> GainRule {
-    GainRule::Literal
-}
 
 impl EstimatorSpec {
+    /// The registry's spec: what is not given takes the registry's one set of defaults.
+    pub fn registry_spec(&self) -> registry::EstimatorSpec {
+        use registry::{AdaptiveParams, BankParams, JazwinskiParams, KalmanParams};
+        match *self {
+            EstimatorSpec::Kalman { q_scale, .. } => registry::EstimatorSpec::Kalman(KalmanParams { q_scale }),
+            EstimatorSpec::SeedAdaptive { memory, gain_rule, window, overload_window, .. } => {
+                let d = AdaptiveParams::default();
+                registry::EstimatorSpec::Adaptive(AdaptiveParams {
+                    memory: memory.unwrap_or(d.memory),
+                    gain_rule: gain_rule.unwrap_or(d.gain_rule),
+                    window: window.unwrap_or(d.window),
+                    overload_window,
+                })
+            }
+            EstimatorSpec::Jazwinski { window, overload_window, .. } => registry::EstimatorSpec::Jazwinski(JazwinskiParams {
+                window: window.unwrap_or(JazwinskiParams::default().window),
+                overload_window,
+            }),
+            EstimatorSpec::Bank { bank, window, overload_window, .. } => {
+                registry::EstimatorSpec::Bank(BankParams { bank, window, overload_window })
+            }
+        }
+    }
+
     pub fn explicit_name(&self) -> Option<&str> {
         match self {
             EstimatorSpec::Kalman { name, .. }

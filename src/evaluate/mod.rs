@@ -15,10 +15,7 @@ pub mod config;
 
 pub use config::{ConfigError, EstimatorSpec, EvalConfig, ManoeuvreSpec, ModelKind, ModelSpec, TruthSpec};
 
-use crate::estimate::{
-    BankConfig, CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainRule, Jazwinski, Measurement, MovingBank,
-    OverloadWindow, Prior, SeedAdaptive, WindowSource,
-};
+use crate::estimate::{CovarianceMemory, Estimate, EstimateError, GainRule, Measurement, Prior};
 use crate::model::{transition, Channel3, ErrorModel, FlightConditions, Platform10, Platform8, Test4};
 use crate::stats::{anees_band, chi2_quantile};
 use nalgebra::{SMatrix, SVector};
@@ -130,21 +127,25 @@ fn resolve(cfg: &EvalConfig) -> Vec<Resolved> {
         let (kind, default_name) = match spec {
             EstimatorSpec::Kalman { q_scale, .. } => ("kalman", format!("kf_q{q_scale}")),
             EstimatorSpec::SeedAdaptive { memory, gain_rule, window, overload_window, .. } => {
-                let rule = match gain_rule {
+                let rule = match gain_rule.unwrap_or(crate::estimate::AdaptiveParams::default().gain_rule) {
                     GainRule::KnownR => "known_r",
                     GainRule::Literal => "3_1_31",
                     GainRule::PerComponent => "per_component",
                 };
                 let mem = match (memory, window, overload_window) {
-                    (CovarianceMemory::Growing, _, _) => "growing".to_string(),
-                    (CovarianceMemory::Sliding, _, Some(_)) => "overload".to_string(),
-                    (CovarianceMemory::Sliding, w, None) => format!("w{}", w.unwrap_or(50)),
+                    (Some(CovarianceMemory::Growing), _, _) => "growing".to_string(),
+                    (_, _, Some(_)) => "overload".to_string(),
+                    (_, w, None) => format!("w{}", w.unwrap_or(50)),
                 };
                 ("seed_adaptive", format!("seed_adaptive_{rule}_{mem}"))
             }
             EstimatorSpec::Jazwinski { window, overload_window, .. } => (
                 "jazwinski",
-                if overload_window.is_some() { "jazwinski_overload".into() } else { format!("jazwinski_w{}", window.unwrap_or(1)) },
+                if overload_window.is_some() {
+                    "jazwinski_overload".into()
+                } else {
+                    format!("jazwinski_w{}", window.unwrap_or(crate::estimate::JazwinskiParams::default().window))
+                },
             ),
             EstimatorSpec::Bank { bank, window, overload_window, .. } => {
                 let mut n = String::from("bank");
@@ -562,17 +563,6 @@ where
     })
 }
 
-fn window_source(
-    window: Option<usize>,
-    overload: Option<&crate::estimate::OverloadWindowConfig>,
-    default: usize,
-) -> Result<WindowSource, EstimateError> {
-    Ok(match overload {
-        Some(cfg) => WindowSource::Overload(OverloadWindow::new(*cfg)?),
-        None => WindowSource::Fixed(window.unwrap_or(default)),
-    })
-}
-
 fn build<Mdl, const N: usize, const W: usize, const M: usize>(
     r: &Resolved,
     model: &Mdl,
@@ -585,35 +575,24 @@ fn build<Mdl, const N: usize, const W: usize, const M: usize>(
 where
     Mdl: ErrorModel<N, W> + Clone + 'static,
 {
-    let disc = cfg.discretisation;
-    Ok(match &r.spec {
-        EstimatorSpec::Kalman { q_scale, gate_probability, .. } => {
-            let mut adapter = FixedNoise::<W, M>::new(q_true * *q_scale, None)?;
-            if r.oracle {
-                adapter = adapter.with_schedule(schedule.to_vec())?;
-            }
-            let gate = gate_probability.map(|p| chi2_quantile(p, M as f64));
-            Box::new(Estimator::new(r.name.clone(), model.clone(), disc, adapter, WindowSource::Fixed(1), prior.clone())?.with_gate(gate))
-        }
-        EstimatorSpec::SeedAdaptive { memory, gain_rule, window, overload_window, .. } => {
-            let src = window_source(*window, overload_window.as_ref(), 50)?;
-            let adapter = SeedAdaptive::<N, M>::new(*memory, *gain_rule, src.max_window());
-            Box::new(Estimator::new(r.name.clone(), model.clone(), disc, adapter, src, prior.clone())?)
-        }
-        EstimatorSpec::Jazwinski { window, overload_window, .. } => {
-            let src = window_source(*window, overload_window.as_ref(), 1)?;
-            let adapter = Jazwinski::<W>::new(*q_true, src.max_window());
-            Box::new(Estimator::new(r.name.clone(), model.clone(), disc, adapter, src, prior.clone())?)
-        }
-        EstimatorSpec::Bank { bank, window, overload_window, .. } => {
-            let src = match (window, overload_window) {
-                (None, None) => None,
-                (w, o) => Some(window_source(*w, o.as_ref(), 1)?),
-            };
-            let bank: BankConfig = *bank;
-            Box::new(MovingBank::<Mdl, N, W, M>::new(r.name.clone(), model.clone(), disc, bank, src, prior.clone(), h, cfg.dt_s)?)
-        }
-    })
+    let gate = match r.spec {
+        EstimatorSpec::Kalman { gate_probability, .. } => gate_probability.map(|p| chi2_quantile(p, M as f64)),
+        _ => None,
+    };
+    crate::estimate::registry::build(
+        &r.spec.registry_spec(),
+        crate::estimate::BuildContext {
+            name: r.name.clone(),
+            model,
+            disc: cfg.discretisation,
+            prior: prior.clone(),
+            q: *q_true,
+            h: *h,
+            dt_hint_s: cfg.dt_s,
+            gate_nis: gate,
+            q_schedule: if r.oracle { schedule.to_vec() } else { Vec::new() },
+        },
+    )
 }
 
 impl Report {

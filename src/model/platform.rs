@@ -219,6 +219,52 @@ impl ErrorModel<10, 5> for Platform10 {
     }
 }
 
+/// State index of the DISS ground-speed scale-factor error in [`Platform11`] (dimensionless).
+pub const DISS_SCALE: usize = 10;
+
+/// `platform10` plus the DISS ground-speed scale-factor error `k` as a random constant
+/// (`k̇ = 0`): the Doppler meter's along-track error is `k·V`, a bias that white measurement
+/// noise cannot represent, so it is estimated (observable wherever GNSS and DISS overlap, or in
+/// turns) and its uncertainty stays in the published covariance where it is not.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Platform11 {
+    inner: Platform10,
+}
+
+impl Platform11 {
+    pub fn new(p: PlatformParams) -> Result<Self, ModelError> {
+        Ok(Platform11 { inner: Platform10::new(p)? })
+    }
+}
+
+impl ErrorModel<11, 5> for Platform11 {
+    fn name(&self) -> &'static str {
+        "platform11"
+    }
+    fn state_names(&self) -> [&'static str; 11] {
+        ["dvx", "dvy", "alpha", "beta", "psi", "ex", "ey", "ez", "dlat", "dlon", "diss_k"]
+    }
+    fn noise_names(&self) -> [&'static str; 5] {
+        PLATFORM_NOISE
+    }
+    fn noise_groups(&self) -> [usize; 5] {
+        [0, 0, 1, 1, 1]
+    }
+    fn system_matrix(&self, c: &FlightConditions) -> SMatrix<f64, 11, 11> {
+        let mut a = SMatrix::<f64, 11, 11>::zeros();
+        a.fixed_view_mut::<10, 10>(0, 0).copy_from(&self.inner.system_matrix(c));
+        a
+    }
+    fn noise_input(&self, dt_s: f64, method: Discretisation) -> SMatrix<f64, 11, 5> {
+        let mut g = SMatrix::<f64, 11, 5>::zeros();
+        g.fixed_view_mut::<10, 5>(0, 0).copy_from(&self.inner.noise_input(dt_s, method));
+        g
+    }
+    fn check_conditions(&self, cond: &FlightConditions) -> Result<(), ModelError> {
+        check_lat(cond)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,17 +1,11 @@
 //! Messages ↔ pipeline types. Pure functions, so the wire layer is tested without DDS.
 
 use super::msg::*;
+use crate::measure::{DissSample, GnssFixSample, GnssVelocitySample, InsSample};
 use crate::pipeline::{CorrectedNav, ErrorEstimate as PipeEstimate, Mode};
-use crate::sim::log::InsSample;
-use crate::sim::sensors::{DissSample, GnssFixSample, GnssVelocitySample};
 
 pub fn mode_name(m: Mode) -> &'static str {
-    match m {
-        Mode::InsOnly => "ins_only",
-        Mode::Gnss => "gnss",
-        Mode::Diss => "diss",
-        Mode::GnssDiss => "gnss_diss",
-    }
+    m.name()
 }
 
 pub fn header(t_s: f64, frame_id: &str) -> Header {
@@ -62,7 +56,6 @@ pub fn gnss_sample(m: &TwistWithCovarianceStamped) -> GnssVelocitySample {
     let stamp_s = m.header.stamp.as_secs_f64();
     GnssVelocitySample {
         stamp_s,
-        available_s: stamp_s,
         vel_enu_mps: v3(&m.twist.twist.linear),
         covariance_m2ps2: [c[0], c[1], c[2], c[6], c[7], c[8], c[12], c[13], c[14]],
     }
@@ -205,15 +198,15 @@ pub fn estimate_msg(e: &PipeEstimate, frame_id: &str) -> ErrorEstimate {
         values: e.values.to_vec(),
         std_devs: e.std.to_vec(),
         innovations: r.innovation.iter().copied().collect(),
-        innovation_std_devs: (0..2).map(|i| r.innovation_cov[(i, i)].max(0.0).sqrt()).collect(),
+        innovation_std_devs: r.innovation_std.clone(),
         nis: r.nis,
-        accepted: r.accepted,
+        accepted: r.fused,
         gated: r.gated,
         q_hat: r.q_hat.unwrap_or(f64::NAN),
         window: r.window.unwrap_or(0) as u32,
         overload: r.overload.unwrap_or(f64::NAN),
-        observability: e.observability.map(|d| d.to_vec()).unwrap_or_default(),
-        frozen: e.frozen.to_vec(),
+        observability: r.observability.map(|d| d.to_vec()).unwrap_or_default(),
+        frozen: r.frozen.to_vec(),
     }
 }
 
@@ -242,7 +235,6 @@ mod tests {
     fn gnss_covariance_block_round_trips() {
         let s = GnssVelocitySample {
             stamp_s: 3.5,
-            available_s: 3.5,
             vel_enu_mps: [1.0, 2.0, 3.0],
             covariance_m2ps2: [0.01, 0.001, 0.0, 0.001, 0.02, 0.0, 0.0, 0.0, 0.04],
         };

@@ -20,7 +20,7 @@ use futures::{FutureExt, StreamExt};
 use ros2_client::dds::{Node, Publisher, RosoutRaw};
 use ros2_client::log::LogLevel;
 use serde_yaml_ng::Value;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::time::{Duration, Instant};
 
 /// Per-input-topic bookkeeping for /diagnostics.
@@ -35,10 +35,18 @@ struct InputStats {
     last_rx_s: Option<f64>,
     /// Messages since the last diagnostics report (for a rate).
     since_report: u64,
-    /// Samples a publisher sent that never reached us (gaps in its sequence numbers: a reader
-    /// queue overflowed, or the publisher restarted mid-stream is not counted).
+    /// Samples a publisher sent that never reached us (gaps in its sequence numbers: a writer
+    /// history or reader queue overflowed; a publisher restarting mid-stream is not counted).
     lost: u64,
     last_seq: std::collections::HashMap<ros2_client::Gid, i64>,
+    /// Every publisher seen on the topic, with the wall time of its last sample.
+    publishers: std::collections::HashMap<ros2_client::Gid, Instant>,
+    /// The publisher the node follows (policy: the first; another only after it fell silent).
+    followed: Option<ros2_client::Gid>,
+    /// Samples from publishers not followed, dropped.
+    ignored: u64,
+    /// Publisher switches after the followed one fell silent.
+    switches: u64,
 }
 
 impl InputStats {
@@ -49,6 +57,55 @@ impl InputStats {
                 self.lost += (seq - prev - 1) as u64;
             }
         }
+    }
+
+    /// Two sources on one input topic corrupt the estimate (two INS clocks, two receivers'
+    /// samples with one stamp). Policy: follow one publisher — the first seen — and drop the
+    /// others' samples (counted, reported); follow another only when the followed one has been
+    /// silent for `silence`. Returns whether this sample is from the followed publisher.
+    fn admit(&mut self, info: &ros2_client::MessageInfo, silence: Duration) -> (bool, Option<String>) {
+        let gid = info.publisher_gid();
+        let now = Instant::now();
+        self.publishers.insert(gid, now);
+        match self.followed {
+            Some(f) if f == gid => (true, None),
+            Some(f) => {
+                let silent = self.publishers.get(&f).is_none_or(|t| now.duration_since(*t) > silence);
+                if silent {
+                    self.followed = Some(gid);
+                    self.switches += 1;
+                    (
+                        true,
+                        Some(format!(
+                            "{}: the followed publisher fell silent; now following another ({} publishers seen)",
+                            self.topic,
+                            self.publishers.len()
+                        )),
+                    )
+                } else {
+                    self.ignored += 1;
+                    let note = self.ignored.is_power_of_two().then(|| {
+                        format!(
+                            "{}: {} publishers on one input topic; following the first, ignoring the others ({} samples so far)",
+                            self.topic,
+                            self.active(silence),
+                            self.ignored
+                        )
+                    });
+                    (false, note)
+                }
+            }
+            None => {
+                self.followed = Some(gid);
+                (true, None)
+            }
+        }
+    }
+
+    /// Publishers heard from within `window`.
+    fn active(&self, window: Duration) -> usize {
+        let now = Instant::now();
+        self.publishers.values().filter(|t| now.duration_since(**t) <= window).count()
     }
 }
 
@@ -80,14 +137,22 @@ pub struct NavNode {
     origin: Option<(f64, f64, f64)>,
     r_earth_m: f64,
     publish_failures: u64,
-    /// Estimator restarts after time jumps.
-    resets: u64,
     last_estimate: Option<(f64, f64, bool)>,
     last_report: Instant,
     last_report_node_s: Option<f64>,
-    /// INS received → corrected published, µs, since the last diagnostics report.
-    ins_latency_us: Vec<f64>,
+    /// INS received → corrected published, µs: the last `LATENCY_WINDOW` samples.
+    ins_latency_us: VecDeque<f64>,
+    /// Pipeline counters at the last diagnostics report (for the filter's health over the period).
+    counters_at_report: Counters,
+    /// Wall time of the last estimator restart.
+    last_reset: Option<Instant>,
 }
+
+/// INS latencies kept for the percentiles in /diagnostics (a rolling window, so the figures are
+/// there at any rate, not only when a message fell in the last period).
+const LATENCY_WINDOW: usize = 4096;
+/// Consecutive rejections of one source that turn its status to WARN.
+const REJECTIONS_WARN: u64 = 5;
 
 fn system_now_s() -> f64 {
     std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0)
@@ -121,60 +186,56 @@ impl NavNode {
 
     /// One input through the pipeline; per-topic counters from the pipeline's deltas.
     fn feed(&mut self, which: usize, input: crate::pipeline::Input, info: &ros2_client::MessageInfo) {
+        let taken = Instant::now();
         self.inputs[which].sequence(info);
-        // an INS stamp far behind what was released: the source restarted (a new flight, a replay
-        // from the start) — start over rather than drop everything as late forever
-        let stamp = input.stamp_s();
-        let jump = self.settings.time_jump_reset_s;
-        if which == INS && jump > 0.0 && stamp.is_finite() && stamp < self.pipeline.released_s() - jump {
-            let msg = format!(
-                "{}: time jumped back by {:.3} s (stamp {stamp:.3} after {:.3}): restarting the estimator",
-                self.inputs[INS].topic,
-                self.pipeline.released_s() - stamp,
-                self.pipeline.released_s()
-            );
-            if self.pipeline.reset().is_ok() {
-                self.resets += 1;
-                self.origin = None;
-                self.say(LogLevel::Warn, &msg);
-            }
-        }
-        let before: Counters = self.pipeline.counters();
         let now = self.now_s();
+        let silence = Duration::from_secs_f64(self.settings.publisher_timeout_s);
         let st = &mut self.inputs[which];
         st.received += 1;
         st.since_report += 1;
         st.last_rx_s = Some(now);
+        let (admitted, note) = st.admit(info, silence);
+        if let Some(n) = note {
+            self.say(LogLevel::Warn, &n);
+        }
+        if !admitted {
+            return;
+        }
+        let before: Counters = self.pipeline.counters();
         let outs = self.pipeline.push(input);
         let after = self.pipeline.counters();
         let st = &mut self.inputs[which];
-        st.rejected += after.rejected_input - before.rejected_input;
+        st.rejected += after.rejected_input - before.rejected_input + after.time_outliers - before.time_outliers;
         st.late += after.late - before.late;
         let mut warn = None;
         if after.rejected_input > before.rejected_input && st.rejected.is_power_of_two() {
             warn = Some(format!("{}: rejected a message with non-finite or invalid values ({} so far)", st.topic, st.rejected));
         }
         if after.late > before.late && st.late.is_power_of_two() {
-            warn = Some(format!("{}: dropped a message older than the lateness window ({} so far)", st.topic, st.late));
+            warn = Some(format!(
+                "{}: dropped a message older than the fusion horizon (filter.max_latency_s = {} s; {} so far)",
+                st.topic, self.settings.filter.max_latency_s, st.late
+            ));
         }
         if after.refused_steps > before.refused_steps && after.refused_steps.is_power_of_two() {
-            warn = Some(format!(
-                "the estimator refused a step ({} so far; state kept) — non-finite numbers or a gap over the maximum step",
-                after.refused_steps
-            ));
+            warn = Some(format!("the estimator refused a step ({} so far; state kept)", after.refused_steps));
         }
         if let Some(w) = warn {
             self.say(LogLevel::Warn, &w);
         }
         self.emit(outs);
-        // the node's own share of the latency: datagram received by RustDDS → outputs published
+        // the node's own share of the latency: datagram received by RustDDS (or, without that
+        // stamp, the message taken from the reader) → outputs published
         if which == INS {
-            if let Some(rx) = info.received_timestamp() {
-                let now_ns = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos() as i64).unwrap_or(0);
-                if self.ins_latency_us.len() < 100_000 {
-                    self.ins_latency_us.push((now_ns - rx.to_nanos()) as f64 * 1e-3);
-                }
+            let now_ns = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos() as i64).unwrap_or(0);
+            let us = match info.received_timestamp() {
+                Some(rx) if now_ns >= rx.to_nanos() => (now_ns - rx.to_nanos()) as f64 * 1e-3,
+                _ => taken.elapsed().as_secs_f64() * 1e6,
+            };
+            if self.ins_latency_us.len() == LATENCY_WINDOW {
+                self.ins_latency_us.pop_front();
             }
+            self.ins_latency_us.push_back(us);
         }
     }
 
@@ -195,6 +256,14 @@ impl NavNode {
                 Output::Mode { t_s, mode } => {
                     let msg = format!("mode → {} at t = {t_s:.3} s", mode_name(mode));
                     self.say(LogLevel::Info, &msg);
+                }
+                Output::Reset { t_s, reason } => {
+                    self.origin = None;
+                    self.last_reset = Some(Instant::now());
+                    self.say(LogLevel::Warn, &format!("{}: {reason} (t = {t_s:.3} s)", self.inputs[INS].topic));
+                }
+                Output::Notice { level, text, .. } => {
+                    self.say(if level == crate::pipeline::Level::Warn { LogLevel::Warn } else { LogLevel::Info }, &text);
                 }
             }
         }
@@ -253,8 +322,10 @@ impl NavNode {
             let mut params = self.params.clone();
             params.extend(req.clone());
             let s = NodeSettings::from_params(&params).map_err(|e| e.to_string())?;
-            let filter = crate::pipeline::PipelineConfig { use_gnss_fix: s.use_gnss_fix, ..s.filter.clone() };
-            self.pipeline.reconfigure(filter).map_err(|e| e.to_string())?;
+            if s.filter.gnss_fix.enabled != self.settings.filter.gnss_fix.enabled {
+                return Err("`filter.gnss_fix.enabled` decides the subscription of /gnss/fix: restart the node to change it".into());
+            }
+            self.pipeline.reconfigure(s.filter.clone()).map_err(|e| e.to_string())?;
             self.settings = s;
             self.params = params;
             Ok(req
@@ -287,26 +358,44 @@ impl NavNode {
         self.last_report_node_s = Some(now);
         let dt = if node_dt > 1e-3 { node_dt } else { wall_dt };
         let timeout = self.settings.sensor_timeout_s;
+        let window = Duration::from_secs_f64(timeout);
         let kv = |k: &str, v: String| KeyValue { key: k.to_string(), value: v };
+        let (ok, warn, error, stale) = (DiagnosticStatus::OK, DiagnosticStatus::WARN, DiagnosticStatus::ERROR, DiagnosticStatus::STALE);
         let mut status = Vec::new();
+        // what makes the filter's own status other than healthy, worst first
+        let mut problems: Vec<(u8, String)> = Vec::new();
         for (i, st) in self.inputs.iter_mut().enumerate() {
-            if i == FIX && !self.settings.use_gnss_fix {
+            if i == FIX && !self.settings.filter.gnss_fix.enabled {
                 continue;
             }
             let age = st.last_rx_s.map(|t| now - t);
-            let (level, message) = match age {
-                None => (DiagnosticStatus::STALE, "no message yet".to_string()),
-                Some(a) if a > timeout => {
-                    (if i == INS { DiagnosticStatus::ERROR } else { DiagnosticStatus::WARN }, format!("stale: no message for {a:.1} s"))
-                }
-                Some(a) => (DiagnosticStatus::OK, format!("fresh ({a:.2} s)")),
+            let active = st.active(window);
+            let (level, mut message) = match age {
+                None => (stale, "no message yet".to_string()),
+                Some(a) if a > timeout => (if i == INS { error } else { warn }, format!("stale: no message for {a:.1} s")),
+                Some(a) => (ok, format!("fresh ({a:.2} s)")),
             };
-            let bad = st.malformed + st.rejected + st.late + st.lost;
-            let (level, message) = if level == DiagnosticStatus::OK && bad > 0 {
-                (DiagnosticStatus::OK, format!("{message}; {} refused so far", bad))
+            let level = if level == ok && active > 1 {
+                message =
+                    format!("{message}; {active} publishers on this topic: following one, ignoring {} samples of the others", st.ignored);
+                warn
             } else {
-                (level, message)
+                level
             };
+            if i == INS {
+                match age {
+                    Some(a) if a > timeout => problems.push((error, format!("no INS for {a:.1} s: nothing to correct"))),
+                    None => problems.push((error, "no INS yet".into())),
+                    _ => {}
+                }
+                if active > 1 {
+                    problems.push((warn, format!("{active} INS publishers on {}", st.topic)));
+                }
+            }
+            let bad = st.malformed + st.rejected + st.late + st.lost;
+            if level == ok && bad > 0 {
+                message = format!("{message}; {bad} refused so far");
+            }
             status.push(DiagnosticStatus {
                 level,
                 name: format!("{}: input {}", self.name, st.topic),
@@ -318,29 +407,116 @@ impl NavNode {
                     kv("rejected", st.rejected.to_string()),
                     kv("late", st.late.to_string()),
                     kv("lost", st.lost.to_string()),
+                    kv("publishers", active.to_string()),
+                    kv("ignored", st.ignored.to_string()),
+                    kv("publisher_switches", st.switches.to_string()),
                     kv("age_s", age.map(|a| format!("{a:.3}")).unwrap_or_else(|| "inf".into())),
                     kv("rate_hz", format!("{:.1}", st.since_report as f64 / dt)),
                 ],
             });
             st.since_report = 0;
         }
-        let lat = std::mem::take(&mut self.ins_latency_us);
-        let pct = |v: &mut Vec<f64>, q: f64| -> String {
-            if v.is_empty() {
+        // one status per aid source (PX4's aid-source status): what it fused, what it rejected, why
+        let horizon = self.pipeline.estimate_time_s();
+        for a in self.pipeline.aid_statuses() {
+            if !a.enabled {
+                continue;
+            }
+            let (level, message) = if a.received == 0 {
+                (stale, "no sample yet".to_string())
+            } else if a.consecutive_rejections >= REJECTIONS_WARN {
+                let why = a.last_rejection.as_ref().map(|r| r.describe()).unwrap_or_default();
+                problems.push((warn, format!("{} rejected {} samples in a row ({why})", a.name, a.consecutive_rejections)));
+                (warn, format!("rejecting: {} in a row, last {why}", a.consecutive_rejections))
+            } else if a.fused == 0 {
+                (warn, "nothing fused yet".to_string())
+            } else {
+                (ok, format!("fusing (last fused {:.2} s behind the horizon)", (horizon - a.last_fused_s).max(0.0)))
+            };
+            let last = a.last.as_ref();
+            let list =
+                |v: Option<&Vec<f64>>| v.map(|v| v.iter().map(|x| format!("{x:.4e}")).collect::<Vec<_>>().join(",")).unwrap_or_default();
+            status.push(DiagnosticStatus {
+                level,
+                name: format!("{}: aid {}", self.name, a.name),
+                message,
+                hardware_id: a.name.to_string(),
+                values: vec![
+                    kv("received", a.received.to_string()),
+                    kv("fused", a.fused.to_string()),
+                    kv("rejected_gate", a.rejected_gate.to_string()),
+                    kv("rejected_invalid", a.rejected_invalid.to_string()),
+                    kv("refused", a.refused.to_string()),
+                    kv("late", a.late.to_string()),
+                    kv("duplicate", a.duplicate.to_string()),
+                    kv("floored", a.floored.to_string()),
+                    kv("gate_resets", a.gate_resets.to_string()),
+                    kv("consecutive_rejections", a.consecutive_rejections.to_string()),
+                    kv("last_fused_s", if a.last_fused_s.is_finite() { format!("{:.3}", a.last_fused_s) } else { "never".into() }),
+                    kv("test_ratio", last.map(|l| format!("{:.3}", l.test_ratio)).unwrap_or_else(|| "none".into())),
+                    kv("nis", last.map(|l| format!("{:.3}", l.nis)).unwrap_or_else(|| "none".into())),
+                    kv("innovation", list(last.map(|l| &l.innovation))),
+                    kv("innovation_var", list(last.map(|l| &l.innovation_var))),
+                    kv("last_rejection", a.last_rejection.as_ref().map(|r| r.describe()).unwrap_or_else(|| "none".into())),
+                ],
+            });
+        }
+        let lat: Vec<f64> = self.ins_latency_us.iter().copied().collect();
+        let mut lat = lat;
+        lat.sort_by(|a, b| a.total_cmp(b));
+        let pct = |q: f64| -> String {
+            if lat.is_empty() {
                 return "none".into();
             }
-            v.sort_by(|a, b| a.total_cmp(b));
-            format!("{:.1}", v[((v.len() - 1) as f64 * q).round() as usize])
+            format!("{:.1}", lat[((lat.len() - 1) as f64 * q).round() as usize])
         };
-        let mut lat = lat;
-        let (lat50, lat99, latmax) = (pct(&mut lat, 0.5), pct(&mut lat, 0.99), pct(&mut lat, 1.0));
+        let (lat50, lat99, latmax) = (pct(0.5), pct(0.99), pct(1.0));
         let c = self.pipeline.counters();
-        let (level, message) = if c.refused_steps > 0 {
-            (DiagnosticStatus::WARN, format!("{} refused estimator steps (state kept)", c.refused_steps))
-        } else {
-            (DiagnosticStatus::OK, "healthy".to_string())
+        let p = self.counters_at_report;
+        self.counters_at_report = c;
+        if c.refused_steps > p.refused_steps && c.fused == p.fused {
+            problems.push((
+                error,
+                format!("every update refused in the last period ({} steps; state kept)", c.refused_steps - p.refused_steps),
+            ));
+        } else if c.refused_steps > p.refused_steps {
+            problems.push((warn, format!("{} estimator steps refused in the last period (state kept)", c.refused_steps - p.refused_steps)));
+        }
+        if c.time_outliers > p.time_outliers {
+            problems.push((
+                warn,
+                format!("{} inputs stamped off the INS time base dropped in the last period", c.time_outliers - p.time_outliers),
+            ));
+        }
+        if self.last_reset.is_some_and(|t| t.elapsed() < Duration::from_secs(10)) {
+            problems.push((warn, "estimator restarted on a new INS time base within the last 10 s".into()));
+        }
+        // the mode must name only aids that are being fused
+        let mode = self.pipeline.mode();
+        let fresh = |name: &str| {
+            self.pipeline.aid_statuses().any(|a| a.name == name && horizon - a.last_fused_s <= self.settings.filter.aid_timeout_s + 1e-6)
         };
+        let claims = match mode {
+            crate::pipeline::Mode::Gnss => vec!["gnss_velocity"],
+            crate::pipeline::Mode::Diss => vec!["diss"],
+            crate::pipeline::Mode::GnssDiss => vec!["gnss_velocity", "diss"],
+            crate::pipeline::Mode::InsOnly => vec![],
+        };
+        for name in claims {
+            if !fresh(name) {
+                problems.push((warn, format!("mode {} claims {name}, which has not been fused within aid_timeout_s", mode_name(mode))));
+            }
+        }
+        problems.sort_by(|a, b| b.0.cmp(&a.0));
+        let level = problems.first().map_or(ok, |p| p.0);
+        let message =
+            if problems.is_empty() { "healthy".to_string() } else { problems.iter().map(|p| p.1.clone()).collect::<Vec<_>>().join("; ") };
         let f = &self.settings.filter;
+        let window = match f.estimator {
+            crate::estimate::EstimatorKind::Jazwinski => f.jazwinski.window.to_string(),
+            crate::estimate::EstimatorKind::Adaptive => f.adaptive.window.to_string(),
+            _ => "none".into(),
+        };
         status.push(DiagnosticStatus {
             level,
             name: format!("{}: filter", self.name),
@@ -348,16 +524,20 @@ impl NavNode {
             hardware_id: self.fqn.clone(),
             values: vec![
                 kv("estimator", self.pipeline.estimator_name().to_string()),
-                kv("mode", mode_name(self.pipeline.mode()).to_string()),
-                kv("window", f.window.to_string()),
+                kv("mode", mode_name(mode).to_string()),
+                kv("window", window),
                 kv("inputs_accepted", c.accepted.to_string()),
+                kv("fused", c.fused.to_string()),
                 kv("late", c.late.to_string()),
                 kv("rejected_input", c.rejected_input.to_string()),
                 kv("refused_steps", c.refused_steps.to_string()),
                 kv("gated", c.gated.to_string()),
+                kv("duplicates", c.duplicates.to_string()),
+                kv("time_outliers", c.time_outliers.to_string()),
+                kv("resets", c.resets.to_string()),
+                kv("estimate_time_s", format!("{horizon:.3}")),
                 kv("last_nis", self.last_estimate.map(|e| format!("{:.3}", e.1)).unwrap_or_else(|| "none".into())),
                 kv("publish_failures", self.publish_failures.to_string()),
-                kv("resets", self.resets.to_string()),
                 kv("ins_to_corrected_p50_us", lat50),
                 kv("ins_to_corrected_p99_us", lat99),
                 kv("ins_to_corrected_max_us", latmax),
@@ -399,7 +579,7 @@ pub async fn run(
     let gnss_sub = node.create_subscription::<TwistWithCovarianceStamped>(&gnss_t, qo.clone()).map_err(|e| dds("subscription", e))?;
     let diss_sub = node.create_subscription::<DopplerVelocity>(&diss_t, qo.clone()).map_err(|e| dds("subscription", e))?;
     let prec_sub = node.create_subscription::<PrecessionAngles>(&prec_t, qo.clone()).map_err(|e| dds("subscription", e))?;
-    let fix_sub = if settings.use_gnss_fix {
+    let fix_sub = if settings.filter.gnss_fix.enabled {
         Some(node.create_subscription::<NavSatFix>(&fix_t, qo.clone()).map_err(|e| dds("subscription", e))?)
     } else {
         None
@@ -417,8 +597,7 @@ pub async fn run(
         diagnostics: node.create_publisher(&diag_t, qo.clone()).map_err(|e| dds("publisher", e))?,
         param_result: node.create_publisher(&pres_t, qo.clone()).map_err(|e| dds("publisher", e))?,
     };
-    // one knob: subscribing /gnss/fix means fusing it
-    let pipeline = Pipeline::new(crate::pipeline::PipelineConfig { use_gnss_fix: settings.use_gnss_fix, ..settings.filter.clone() })?;
+    let pipeline = Pipeline::new(settings.filter.clone())?;
     let mk = |t: &str| InputStats { topic: t.to_string(), ..Default::default() };
     let mut me = NavNode {
         name: name.clone(),
@@ -432,11 +611,12 @@ pub async fn run(
         origin: None,
         r_earth_m: crate::model::PlatformParams::default().earth_radius_m,
         publish_failures: 0,
-        resets: 0,
         last_estimate: None,
         last_report: Instant::now(),
         last_report_node_s: None,
-        ins_latency_us: Vec::new(),
+        ins_latency_us: VecDeque::with_capacity(LATENCY_WINDOW),
+        counters_at_report: Counters::default(),
+        last_reset: None,
         node,
     };
     me.say(
@@ -446,7 +626,7 @@ pub async fn run(
             me.pipeline.estimator_name(),
             me.settings.qos_depth,
             me.settings.use_sim_time,
-            if me.settings.use_gnss_fix { format!(" {fix_n}") } else { String::new() },
+            if me.settings.filter.gnss_fix.enabled { format!(" {fix_n}") } else { String::new() },
         ),
     );
 

@@ -25,14 +25,13 @@ pub struct NodeSettings {
     pub diagnostics_period_s: f64,
     /// A sensor with no message for this long (node clock) is reported stale, s. Default 2.0.
     pub sensor_timeout_s: f64,
-    /// Subscribe `/gnss/fix` (sensor_msgs/NavSatFix) and fuse it: position fixes correct the
-    /// latitude/longitude errors (sets `filter.use_gnss_fix`). Default false.
-    pub use_gnss_fix: bool,
-    /// An INS stamp this far behind what the estimator has already used means the source
-    /// restarted: the estimator starts over (logged, counted as `resets`), s. Default 10.0;
-    /// 0 = never (such messages are then dropped as late).
-    pub time_jump_reset_s: f64,
+    /// Two publishers on one input topic: the node follows the first and ignores the others'
+    /// samples (counted, WARN in /diagnostics); it follows another only once the followed one has
+    /// been silent this long, s (wall clock). Default 0.5.
+    pub publisher_timeout_s: f64,
     /// The estimation pipeline (shared with `navc replay`); see `PipelineConfig` for every key.
+    /// `/gnss/fix` is subscribed exactly when `filter.gnss_fix.enabled`; time jumps (a source
+    /// restarting, sim → wall time) are `filter.max_gap_s` / `filter.time_jump_s`.
     pub filter: PipelineConfig,
 }
 
@@ -45,8 +44,7 @@ impl Default for NodeSettings {
             child_frame_id: "base_link".into(),
             diagnostics_period_s: 1.0,
             sensor_timeout_s: 2.0,
-            use_gnss_fix: false,
-            time_jump_reset_s: 10.0,
+            publisher_timeout_s: 0.5,
             filter: PipelineConfig::default(),
         }
     }
@@ -140,15 +138,7 @@ impl NodeSettings {
         depth(self.qos_depth)?;
         positive("diagnostics_period_s", self.diagnostics_period_s)?;
         positive("sensor_timeout_s", self.sensor_timeout_s)?;
-        if self.filter.use_gnss_fix && !self.use_gnss_fix {
-            return Err(ArgsError::Param {
-                name: "filter.use_gnss_fix".into(),
-                why: "the node fuses fixes when it subscribes them: set use_gnss_fix: true instead".into(),
-            });
-        }
-        if !(self.time_jump_reset_s.is_finite() && self.time_jump_reset_s >= 0.0) {
-            return Err(ArgsError::Param { name: "time_jump_reset_s".into(), why: "must be finite and ≥ 0".into() });
-        }
+        positive("publisher_timeout_s", self.publisher_timeout_s)?;
         self.filter.validate().map_err(|e| match e {
             crate::pipeline::PipelineError::Config { key, why } => ArgsError::Param { name: format!("filter.{key}"), why },
             other => ArgsError::Param { name: "filter".into(), why: other.to_string() },
@@ -197,12 +187,12 @@ mod tests {
         let s = NodeSettings::from_params(&BTreeMap::new()).unwrap();
         assert_eq!(s, NodeSettings::default());
         let s = NodeSettings::from_params(&params(
-            "nav_correction_node:\n  ros__parameters:\n    qos_depth: 20\n    filter:\n      estimator: jazwinski\n      window: 30\n",
+            "nav_correction_node:\n  ros__parameters:\n    qos_depth: 20\n    filter:\n      estimator: jazwinski\n      jazwinski:\n        window: 30\n",
         ))
         .unwrap();
         assert_eq!(s.qos_depth, 20);
-        assert_eq!(s.filter.estimator, crate::pipeline::EstimatorKind::Jazwinski);
-        assert_eq!(s.filter.window, 30);
+        assert_eq!(s.filter.estimator, crate::estimate::EstimatorKind::Jazwinski);
+        assert_eq!(s.filter.jazwinski.window, 30);
     }
 
     #[test]
@@ -214,8 +204,21 @@ mod tests {
         assert!(matches!(&e, ArgsError::Param { name, .. } if name == "filter.estimator"), "{e}");
         let e = NodeSettings::from_params(&params("/**:\n  ros__parameters:\n    qos_depth: 0\n")).unwrap_err();
         assert!(matches!(&e, ArgsError::Param { name, .. } if name == "qos_depth"), "{e}");
-        let e = NodeSettings::from_params(&params("/**:\n  ros__parameters:\n    filter:\n      lateness_s: -1.0\n")).unwrap_err();
-        assert!(matches!(&e, ArgsError::Param { name, .. } if name == "filter.lateness_s"), "{e}");
+        let e = NodeSettings::from_params(&params("/**:\n  ros__parameters:\n    filter:\n      max_latency_s: -1.0\n")).unwrap_err();
+        assert!(matches!(&e, ArgsError::Param { name, .. } if name == "filter.max_latency_s"), "{e}");
+        let e =
+            NodeSettings::from_params(&params("/**:\n  ros__parameters:\n    filter:\n      jazwinski:\n        window: 0\n")).unwrap_err();
+        assert!(matches!(&e, ArgsError::Param { name, .. } if name == "filter.jazwinski.window"), "{e}");
+        let e = NodeSettings::from_params(&params(
+            "/**:\n  ros__parameters:\n    filter:\n      estimator: jazwinski\n      jazwinski:\n        window: 0\n",
+        ))
+        .unwrap_err();
+        assert!(matches!(&e, ArgsError::Param { name, .. } if name == "filter.jazwinski.window"), "{e}");
+        let e = NodeSettings::from_params(&params(
+            "/**:\n  ros__parameters:\n    filter:\n      gnss_velocity:\n        gate_probability: 1.5\n",
+        ))
+        .unwrap_err();
+        assert!(matches!(&e, ArgsError::Param { name, .. } if name == "filter.gnss_velocity.gate_probability"), "{e}");
         let e = SimSettings::from_params(&params("/**:\n  ros__parameters:\n    rate_factor: 0\n")).unwrap_err();
         assert!(matches!(&e, ArgsError::Param { name, .. } if name == "rate_factor"), "{e}");
     }

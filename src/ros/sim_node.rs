@@ -12,7 +12,7 @@ use super::msg::*;
 use super::settings::SimSettings;
 use super::RosError;
 use crate::sim::log::Record;
-use crate::sim::sensors::{DissSample, GnssFixSample, GnssVelocitySample};
+use crate::sim::sensors::LatentGnssVelocity;
 use crate::sim::{Scenario, Simulator};
 use futures::{FutureExt, StreamExt};
 use ros2_client::dds::rustdds::dds::statusevents::{DomainParticipantStatusEvent, StatusEvented};
@@ -120,7 +120,7 @@ pub async fn run(args: RosArgs, name: String, namespace: String, s: SimSettings)
     }
 
     let mut sent = Sent::default();
-    let mut gnss_queue: VecDeque<GnssVelocitySample> = VecDeque::new();
+    let mut gnss_queue: VecDeque<LatentGnssVelocity> = VecDeque::new();
     let mut records: Vec<Record> = Vec::new();
     let start = Instant::now();
     let (frame, body) = (s.frame_id.as_str(), s.child_frame_id.as_str());
@@ -193,34 +193,25 @@ pub async fn run(args: RosArgs, name: String, namespace: String, s: SimSettings)
                     };
                     send(&pubs.prec, m, &mut sent.prec, &mut sent.failed)
                 }
-                Record::Diss(v) => match serde_json::from_value::<DissSample>(v) {
-                    Ok(d) => send(&pubs.diss, diss_msg(&d, body), &mut sent.diss, &mut sent.failed),
-                    Err(e) => return Err(RosError::Sim(format!("diss sample: {e}"))),
-                },
-                Record::GnssVelocity(v) => match serde_json::from_value::<GnssVelocitySample>(v) {
-                    Ok(g) => gnss_queue.push_back(g),
-                    Err(e) => return Err(RosError::Sim(format!("gnss sample: {e}"))),
-                },
-                Record::GnssFix(v) => match serde_json::from_value::<GnssFixSample>(v) {
-                    Ok(f) => {
-                        let m = NavSatFix {
-                            header: header(f.stamp_s, frame),
-                            status: NavSatStatus { status: 0, service: 1 },
-                            latitude: f.lat_rad.to_degrees(),
-                            longitude: f.lon_rad.to_degrees(),
-                            altitude: f.alt_m,
-                            position_covariance: f.position_covariance_m2,
-                            position_covariance_type: f.position_covariance_type,
-                        };
-                        send(&pubs.fix, m, &mut sent.fix, &mut sent.failed)
-                    }
-                    Err(e) => return Err(RosError::Sim(format!("gnss fix sample: {e}"))),
-                },
+                Record::Diss(d) => send(&pubs.diss, diss_msg(&d, body), &mut sent.diss, &mut sent.failed),
+                Record::GnssVelocity(g) => gnss_queue.push_back(g),
+                Record::GnssFix(f) => {
+                    let m = NavSatFix {
+                        header: header(f.stamp_s, frame),
+                        status: NavSatStatus { status: 0, service: 1 },
+                        latitude: f.lat_rad.to_degrees(),
+                        longitude: f.lon_rad.to_degrees(),
+                        altitude: f.alt_m,
+                        position_covariance: f.position_covariance_m2,
+                        position_covariance_type: f.position_covariance_type,
+                    };
+                    send(&pubs.fix, m, &mut sent.fix, &mut sent.failed)
+                }
             }
         }
         while gnss_queue.front().is_some_and(|g| g.available_s <= t + 1e-9) {
             let g = gnss_queue.pop_front().expect("front");
-            send(&pubs.gnss, gnss_msg(&g, frame), &mut sent.gnss, &mut sent.failed);
+            send(&pubs.gnss, gnss_msg(&g.sample, frame), &mut sent.gnss, &mut sent.failed);
         }
     }
     let wall = start.elapsed().as_secs_f64();

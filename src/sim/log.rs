@@ -14,7 +14,9 @@
 //! header and yields records one at a time (bounded memory).
 
 use super::ins_errors::InsErrorState;
+use super::sensors::LatentGnssVelocity;
 use super::trajectory::TruthSample;
+use crate::measure::{DissSample, GnssFixSample, Input};
 use serde::{Deserialize, Serialize};
 use std::fs::File;
 use std::io::{BufRead, BufReader, BufWriter, Write};
@@ -45,29 +47,7 @@ pub struct LogHeader {
     pub scenario: serde_json::Value,
 }
 
-/// INS output at one instant: truth with the INS errors applied.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct InsSample {
-    pub t_s: f64,
-    pub lat_rad: f64,
-    pub lon_rad: f64,
-    pub alt_m: f64,
-    pub vel_enu_mps: [f64; 3],
-    pub specific_force_enu_mps2: [f64; 3],
-    pub roll_rad: f64,
-    pub pitch_rad: f64,
-    pub yaw_rad: f64,
-    /// Angular rate of the platform: the trihedron's plus the gyro drift, rad/s.
-    pub platform_rate_rps: [f64; 3],
-}
-
-/// Gyro pick-off output.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct PrecessionSample {
-    pub t_s: f64,
-    /// δ, λ, ϑ, rad.
-    pub angles_rad: [f64; 3],
-}
+pub use crate::measure::{InsSample, PrecessionSample};
 
 /// One log line after the header. Serialised with the variant name in `kind`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -79,11 +59,25 @@ pub enum Record {
     },
     Ins(InsSample),
     Precession(PrecessionSample),
-    /// External sensor samples, kept as JSON objects so the log reader does not depend on
-    /// every sensor type's layout (`sim::sensors` defines them).
-    Diss(serde_json::Value),
-    GnssVelocity(serde_json::Value),
-    GnssFix(serde_json::Value),
+    Diss(DissSample),
+    /// With its `available_s` (the simulator's release time); lines are in arrival order anyway.
+    GnssVelocity(LatentGnssVelocity),
+    GnssFix(GnssFixSample),
+}
+
+impl Record {
+    /// The pipeline input this record carries (truth carries none): the one conversion from a
+    /// log record to an input, shared by `navc replay`, the benchmarks and the tests.
+    pub fn input(&self) -> Option<Input> {
+        Some(match self {
+            Record::Truth { .. } => return None,
+            Record::Ins(i) => Input::Ins(*i),
+            Record::Precession(p) => Input::Precession(*p),
+            Record::Diss(d) => Input::Diss(*d),
+            Record::GnssVelocity(g) => Input::GnssVelocity(g.sample),
+            Record::GnssFix(f) => Input::GnssFix(*f),
+        })
+    }
 }
 
 /// True INS error state as stored: `x` in the order of `ins_errors::STATE_NAMES`.

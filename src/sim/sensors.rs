@@ -19,8 +19,8 @@
 //! - **GNSS fix** (NavSatFix-like): latitude/longitude/altitude with white north/east/up noise in
 //!   metres converted on the sphere of radius `R + alt` (`R` = 6.371e6 m): `Δφ = n_N/(R + h)`,
 //!   `Δλ = n_E/((R + h) cos φ)`, `Δh = n_U`; the ENU position covariance is row-major, m², with
-//!   NavSatFix's `COVARIANCE_TYPE_DIAGONAL_KNOWN` (2). Longitude is not wrapped (the truth's is
-//!   not either).
+//!   NavSatFix's `COVARIANCE_TYPE_DIAGONAL_KNOWN` (2). Longitude is wrapped to [−π, π), as
+//!   the truth's is.
 //! - **Pick-off** of the precession angles δ, λ, ϑ: white noise added, then rounded to the nearest
 //!   multiple of the quantum ([`PickoffParams::apply`]).
 //!
@@ -365,55 +365,23 @@ pub fn drift_angle_rad(truth: &TruthSample, wind_enu_mps: [f64; 2]) -> f64 {
     wrap_pi(track - body_yaw_rad(truth, wind_enu_mps))
 }
 
-/// One DISS measurement.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct DissSample {
-    /// Measurement time, s.
-    pub stamp_s: f64,
-    /// Ground speed (scale factor and noise included), m/s.
-    pub ground_speed_mps: f64,
-    /// Drift angle = track − body heading, (−π, π], rad.
-    pub drift_angle_rad: f64,
-    /// The configured noise levels (for a message covariance), m/s and rad.
-    pub speed_std_mps: f64,
-    pub drift_angle_std_rad: f64,
-}
+pub use crate::measure::{DissSample, GnssFixSample, GnssVelocitySample};
 
-impl DissSample {
-    /// Horizontal ground velocity (east, north) implied by this sample for a body heading
-    /// (REP-103 yaw), m/s: `V·(cos(ψ + β), sin(ψ + β))`.
-    pub fn velocity_enu_mps(&self, heading_rad: f64) -> [f64; 2] {
-        let track = heading_rad + self.drift_angle_rad;
-        [self.ground_speed_mps * track.cos(), self.ground_speed_mps * track.sin()]
-    }
-}
-
-/// One GNSS velocity measurement.
+/// A GNSS velocity sample with the time it becomes available (`stamp_s + latency_s`): the
+/// simulator's release schedule, not part of the measurement (the pipeline never sees it).
+/// Serialised flat (`stamp_s`, …, `available_s`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct GnssVelocitySample {
-    /// Measurement time, s.
-    pub stamp_s: f64,
-    /// When it becomes available: `stamp_s + latency_s`, s.
+pub struct LatentGnssVelocity {
+    #[serde(flatten)]
+    pub sample: GnssVelocitySample,
     pub available_s: f64,
-    /// ENU velocity, m/s.
-    pub vel_enu_mps: [f64; 3],
-    /// 3×3 ENU velocity covariance, row-major, (m/s)² (diagonal: the configured noise).
-    pub covariance_m2ps2: [f64; 9],
 }
 
-/// One GNSS fix (NavSatFix-like).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct GnssFixSample {
-    /// Measurement time, s.
-    pub stamp_s: f64,
-    pub lat_rad: f64,
-    pub lon_rad: f64,
-    /// Altitude above the sphere, m.
-    pub alt_m: f64,
-    /// 3×3 ENU position covariance, row-major, m² (NavSatFix layout).
-    pub position_covariance_m2: [f64; 9],
-    /// NavSatFix covariance type: always [`COVARIANCE_TYPE_DIAGONAL_KNOWN`].
-    pub position_covariance_type: u8,
+impl std::ops::Deref for LatentGnssVelocity {
+    type Target = GnssVelocitySample;
+    fn deref(&self) -> &GnssVelocitySample {
+        &self.sample
+    }
 }
 
 /// Any sensor output; serialised with a `sensor` tag (`diss`, `gnss_velocity`, `gnss_fix`).
@@ -421,7 +389,7 @@ pub struct GnssFixSample {
 #[serde(tag = "sensor", rename_all = "snake_case")]
 pub enum SensorSample {
     Diss(DissSample),
-    GnssVelocity(GnssVelocitySample),
+    GnssVelocity(LatentGnssVelocity),
     GnssFix(GnssFixSample),
 }
 
@@ -483,7 +451,7 @@ pub struct Sensors {
     diss: Schedule,
     gnss_velocity: Schedule,
     gnss_fix: Schedule,
-    pending: VecDeque<GnssVelocitySample>,
+    pending: VecDeque<LatentGnssVelocity>,
     last_t_s: Option<f64>,
 }
 
@@ -593,11 +561,9 @@ impl Sensors {
                     for i in 0..3 {
                         cov[4 * i] = sd[i] * sd[i];
                     }
-                    self.pending.push_back(GnssVelocitySample {
-                        stamp_s: stamp,
+                    self.pending.push_back(LatentGnssVelocity {
+                        sample: GnssVelocitySample { stamp_s: stamp, vel_enu_mps: vel, covariance_m2ps2: cov },
                         available_s: stamp + g.latency_s,
-                        vel_enu_mps: vel,
-                        covariance_m2ps2: cov,
                     });
                 }
             }
@@ -626,7 +592,7 @@ impl Sensors {
                     out.push(SensorSample::GnssFix(GnssFixSample {
                         stamp_s: stamp,
                         lat_rad: truth.lat_rad + n_north / r,
-                        lon_rad: truth.lon_rad + n_east / (r * truth.lat_rad.cos()),
+                        lon_rad: crate::measure::wrap_pi(truth.lon_rad + n_east / (r * truth.lat_rad.cos())),
                         alt_m: truth.alt_m + n_up,
                         position_covariance_m2: cov,
                         position_covariance_type: COVARIANCE_TYPE_DIAGONAL_KNOWN,

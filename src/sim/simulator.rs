@@ -146,7 +146,7 @@ impl Simulator {
         let ins = InsSample {
             t_s: truth.t_s,
             lat_rad: truth.lat_rad + st.x[DLAT],
-            lon_rad: truth.lon_rad + st.x[DLON],
+            lon_rad: crate::measure::wrap_pi(truth.lon_rad + st.x[DLON]),
             alt_m: truth.alt_m,
             vel_enu_mps: [truth.vel_enu_mps[0] + st.x[DVX], truth.vel_enu_mps[1] + st.x[DVY], truth.vel_enu_mps[2]],
             specific_force_enu_mps2: [
@@ -166,9 +166,9 @@ impl Simulator {
         emit(Record::Precession(PrecessionSample { t_s: truth.t_s, angles_rad: angles }), sink)?;
         for s in samples {
             let r = match s {
-                SensorSample::Diss(d) => Record::Diss(serde_json::to_value(d).map_err(|e| SimError::Sink(e.to_string()))?),
-                SensorSample::GnssVelocity(g) => Record::GnssVelocity(serde_json::to_value(g).map_err(|e| SimError::Sink(e.to_string()))?),
-                SensorSample::GnssFix(g) => Record::GnssFix(serde_json::to_value(g).map_err(|e| SimError::Sink(e.to_string()))?),
+                SensorSample::Diss(d) => Record::Diss(d),
+                SensorSample::GnssVelocity(g) => Record::GnssVelocity(g),
+                SensorSample::GnssFix(g) => Record::GnssFix(g),
             };
             emit(r, sink)?;
         }

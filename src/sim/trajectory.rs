@@ -374,7 +374,8 @@ impl Trajectory {
         TruthSample {
             t_s: self.t_s,
             lat_rad: s.lat,
-            lon_rad: s.lon,
+            // the state integrates longitude continuously; what leaves the simulator is in [−π, π)
+            lon_rad: crate::measure::wrap_pi(s.lon),
             alt_m: s.alt,
             vel_enu_mps: v,
             accel_enu_mps2: a,

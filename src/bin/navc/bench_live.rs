@@ -15,11 +15,8 @@ fn flight() -> Result<Vec<Input>> {
     let mut sim = Simulator::new(&sc, sc.seed, 600.0, 100.0).context("simulator")?;
     let mut inputs = Vec::new();
     let mut sink = |r: Record| {
-        match r {
-            Record::Ins(i) => inputs.push(Input::Ins(i)),
-            Record::GnssVelocity(v) => inputs.push(Input::GnssVelocity(serde_json::from_value(v).map_err(|e| e.to_string())?)),
-            Record::Diss(v) => inputs.push(Input::Diss(serde_json::from_value(v).map_err(|e| e.to_string())?)),
-            _ => {}
+        if let Some(i @ (Input::Ins(_) | Input::GnssVelocity(_) | Input::Diss(_))) = r.input() {
+            inputs.push(i);
         }
         Ok(())
     };

@@ -97,22 +97,14 @@ fn run_replay(a: &ReplayArgs) -> Result<(), ExitCode> {
     };
     for rec in reader {
         let rec = rec.map_err(|e| fail(2, e.to_string()))?;
-        let input = match rec {
-            Record::Truth { nav, .. } => {
-                truth.push_back((nav.t_s, nav.vel_enu_mps));
-                continue;
-            }
-            Record::Ins(i) => {
-                ins_vel.push_back((i.t_s, i.vel_enu_mps));
-                Input::Ins(i)
-            }
-            Record::GnssVelocity(v) => {
-                Input::GnssVelocity(serde_json::from_value(v).map_err(|e| fail(2, format!("gnss_velocity record: {e}")))?)
-            }
-            Record::Diss(v) => Input::Diss(serde_json::from_value(v).map_err(|e| fail(2, format!("diss record: {e}")))?),
-            Record::GnssFix(v) => Input::GnssFix(serde_json::from_value(v).map_err(|e| fail(2, format!("gnss_fix record: {e}")))?),
-            _ => continue,
-        };
+        if let Record::Truth { nav, .. } = &rec {
+            truth.push_back((nav.t_s, nav.vel_enu_mps));
+            continue;
+        }
+        let Some(input) = rec.input() else { continue };
+        if let Input::Ins(i) = &input {
+            ins_vel.push_back((i.t_s, i.vel_enu_mps));
+        }
         let outs = pipe.push(input);
         write(outs, &mut truth, &mut ins_vel).map_err(|e| fail(1, e))?;
     }
@@ -125,7 +117,7 @@ fn run_replay(a: &ReplayArgs) -> Result<(), ExitCode> {
     let c = pipe.counters();
     let rms = |s: f64| if n > 0 { (s / (2 * n) as f64).sqrt() } else { f64::NAN };
     eprintln!(
-        "navc replay: {} ({}): horizontal velocity error RMS after 60 s: raw INS {:.4} m/s, corrected {:.4} m/s; inputs {} accepted, {} late, {} rejected; {} refused steps",
+        "navc replay: {} ({}): horizontal velocity error RMS after 60 s: raw INS {:.4} m/s, corrected {:.4} m/s; inputs {} accepted, {} late, {} rejected, {} duplicates, {} time outliers; {} refused steps, {} resets",
         pipe.estimator_name(),
         a.log.display(),
         rms(raw_sq),
@@ -133,8 +125,27 @@ fn run_replay(a: &ReplayArgs) -> Result<(), ExitCode> {
         c.accepted,
         c.late,
         c.rejected_input,
-        c.refused_steps
+        c.duplicates,
+        c.time_outliers,
+        c.refused_steps,
+        c.resets
     );
+    for s in pipe.aid_statuses().filter(|s| s.received > 0) {
+        eprintln!(
+            "  {:<14} received {:>7}  fused {:>7} ({:.2} %)  gated {:>5}  invalid {:>5}  late {:>5}  duplicate {:>4}  refused {:>4}  floored {:>5}  lock-out recoveries {}",
+            s.name,
+            s.received,
+            s.fused,
+            100.0 * s.fused as f64 / s.received as f64,
+            s.rejected_gate,
+            s.rejected_invalid,
+            s.late,
+            s.duplicate,
+            s.refused,
+            s.floored,
+            s.gate_resets
+        );
+    }
     Ok(())
 }
 
