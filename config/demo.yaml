@@ -1,12 +1,12 @@
 # Demo and end-to-end parameters: the manoeuvres scenario at 20× real time on sim time.
-# At 20× a wall-clock delivery jitter of 10 ms is 0.2 s of sim time, so the re-ordering window is
-# widened to 1 s of sim time (= 50 ms wall).
-# Depth 100: at 20× the INS stream is 2 kHz, and a keep-last reader that falls 10 samples behind
-# during a scheduling hiccup would lose samples even over reliable transport.
+# At 20× a wall-clock delivery jitter of 10 ms is 0.2 s of sim time; the node's fusion horizon
+# (filter.max_latency_s, default 1 s of sim time = 50 ms wall) absorbs it.
+# Depth 1000: at 20× the INS stream is 2 kHz; RustDDS keeps max(64, depth) unread samples per
+# reader, so 1000 rides out a 0.5 s stall of the node under CPU contention (docs/ros.md).
 /**:
   ros__parameters:
     use_sim_time: true
-    qos_depth: 100
+    qos_depth: 1000
 platform_sim:
   ros__parameters:
     scenario: manoeuvres
@@ -16,4 +16,3 @@ nav_correction_node:
   ros__parameters:
     filter:
       estimator: kalman
-      lateness_s: 1.0

@@ -5,30 +5,61 @@
 nav_correction_node:
   ros__parameters:
     use_sim_time: false          # follow /clock (rosgraph_msgs/Clock) instead of the system clock
-    qos_depth: 10                # keep-last depth of every endpoint; all reliable + volatile (1..10000)
+    qos_depth: 1000              # keep-last depth of every endpoint; all reliable + volatile (1..10000); RustDDS keeps max(64, depth)
+                                 # unread samples per reader, so this is how long the node may stall without losing input (0.5 s at 2 kHz)
     frame_id: map                # header frame of /nav/corrected and /nav/odometry (REP-105 ENU)
     child_frame_id: base_link    # /nav/odometry twist frame (body)
     diagnostics_period_s: 1.0    # /diagnostics period, s (wall clock)
     sensor_timeout_s: 2.0        # an input silent this long is reported stale, s (node clock)
-    use_gnss_fix: false          # subscribe /gnss/fix and fuse it (position fixes correct dlat/dlon); sets filter.use_gnss_fix
-    time_jump_reset_s: 10.0      # INS stamp this far behind the estimator's time = source restarted: start over, s (0 = never)
-    filter:                      # the estimation pipeline, shared with `navc replay`
-      estimator: kalman          # kalman | jazwinski | bank   (switchable at run time, see docs/ros.md)
-      window: 50                 # Jazwinski innovation window, samples (>= 1; Jazwinski uses max(window, 50) for q̂ memory)
-      overload_window: null      # or {n_min: 3, n_max: 50, shape: {kind: switch, on_excess: 0.5, off_excess: 0.3}, hold_s: 120, filter_tau_s: 2, gravity_mps2: 9.81}
+    publisher_timeout_s: 0.5     # two publishers on one input topic: follow the first, ignore the others (counted, WARN);
+                                 # follow another only after the followed one is silent this long, s (wall clock)
+    filter:                      # the estimation pipeline, shared with `navc replay` (src/pipeline.rs)
+      estimator: kalman          # kalman | adaptive | jazwinski | bank  (switchable at run time, see docs/ros.md); parameters below
+      kalman:
+        q_scale: 1.0             # multiplies the configured Q (accel/drift noise below)
+      adaptive:                  # the seed's adaptive filter (3.1.30)-(3.1.32)
+        memory: sliding          # growing (the seed's 1/k mean) | sliding (the last `window` innovations)
+        gain_rule: known_r       # known_r (3.1.32) | literal (3.1.31 as printed; latches) | per_component (DIGEST T24)
+        window: 50               # sliding window, samples (>= 1)
+        overload_window: null    # or {n_min: 3, n_max: 50, shape: {kind: switch, on_excess: 0.5, off_excess: 0.3}, hold_s: 120, filter_tau_s: 2, gravity_mps2: 9.81}
+      jazwinski:                 # (3.1.38)-(3.1.41): q̂ × the configured Q shape
+        window: 50               # innovation window, samples (>= 1; 1 = the single-step 3.1.40)
+        overload_window: null    # as for adaptive
+      bank:                      # moving-bank multiple-model filter (learns Q, and R if bank.learn_r)
+        bank: {points: 5, ratio: 1.5, learn_r: true, recentre_cells: 0.5, injection_fraction: 0.02}
+        window: null             # likelihood memory, steps (null = infinite)
+        overload_window: null
       discretisation: taylor4    # first_order | taylor4 | exact  (Φ = e^(A·dt))
-      lateness_s: 0.2            # re-ordering window by header stamp, s; older inputs are counted late and dropped
-      aid_timeout_s: 2.0         # an aid older than this (by stamp) no longer sets the mode, s
-      use_gnss: true             # use /gnss/velocity updates
-      use_diss: true             # use /doppler/velocity updates
-      use_gnss_fix: false        # set by the node's use_gnss_fix (setting it alone is refused)
+      max_latency_s: 1.0         # fusion horizon: the estimator runs this far behind the newest INS stamp; an aid arriving up to this
+                                 # late (after its stamp) is fused at its stamp; older ones are dropped, counted, warned about once, s
+      max_gap_s: 300.0           # longest INS gap bridged by prediction; a stamp further ahead is a new time base (confirmed, then restart), s
+      time_jump_s: 10.0          # an INS stamp this far behind the newest is off the time base (within it: late), s (> max_latency_s)
+      time_jump_confirm_samples: 5  # consecutive off-base INS samples that confirm a new time base (fewer: dropped as outliers)
+      aid_timeout_s: 2.0         # an aid not fused for this long (by stamp) no longer sets the mode, s
+      gnss_velocity:             # /gnss/velocity: z = V_INS − V_GNSS (east, north)
+        enabled: true
+        gate_probability: 0.9999 # chi-square gate on the NIS (dof 2: NIS > 18.4 rejected); null = no gate
+        gate_recovery_s: 30.0    # after this long of rejecting every sample, the measured states get their prior σ back (lock-out), s; 0 = never
+        min_std_mps: 0.01        # floor of the stated per-axis 1σ, m/s (an overconfident receiver is taken at this)
+      diss:                      # /doppler/velocity: ground speed + drift angle rotated by the INS heading (sees ψ); scale factor k estimated
+        enabled: true
+        gate_probability: 0.9999
+        gate_recovery_s: 30.0
+        scale_factor_std: 1.0e-3 # prior 1σ of the ground-speed scale-factor error k (a state), dimensionless
+        scale_factor_min_degree: 0.5  # k is estimated while its live observability degree is >= this; below it k is a consider state
+        min_speed_std_mps: 0.01  # floor of the stated ground-speed 1σ, m/s
+        min_drift_angle_std_rad: 1.0e-4  # floor of the stated drift-angle 1σ, rad
+      gnss_fix:                  # /gnss/fix (sensor_msgs/NavSatFix): subscribed and fused only when enabled; corrects dlat/dlon
+        enabled: false
+        gate_probability: 0.9999
+        gate_recovery_s: 30.0
+        min_horizontal_std_m: 0.5  # floor of the stated horizontal 1σ, m
       observability_window_s: 10.0   # fading time constant of the live observability degree in ErrorEstimate, s (0 = off)
       freeze_below_degree: 0.0   # leave states with a live degree below this out of the update (0..1; 0 = off)
-      diss_scale_factor_std: 1.0e-3  # DISS ground-speed scale-factor 1σ (not a state: added to the along-track noise as (σ·V)^2)
       predict_period_s: 1.0      # INS-only: propagate the estimate this often, s
       accel_noise_std_mps2: 0.002    # process noise: accelerometer white noise, m/s^2
       drift_std_rps: 1.7e-7          # process noise: gyro Markov drift, rad/s
-      drift_markov_per_s: 1.6667e-4  # gyro drift Markov rate (1/correlation time), 1/s
+      drift_markov_per_s: 1.6666666666666666e-4  # gyro drift Markov rate (1/correlation time = 100 min), 1/s
       initial_velocity_std_mps: 1.0  # prior 1σ of the velocity errors, m/s
       initial_tilt_std_rad: 3.0e-4   # prior 1σ of the tilts α, β, rad
       initial_azimuth_std_rad: 2.0e-3  # prior 1σ of the azimuth error ψ, rad

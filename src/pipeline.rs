@@ -427,6 +427,7 @@ impl Pipeline {
             disc: cfg.discretisation,
             model,
             initial_var: sd.map(|s| s * s),
+            accel_std_mps2: cfg.accel_noise_std_mps2,
         };
         let n = aids.len();
         Ok(Pipeline {
@@ -471,6 +472,7 @@ impl Pipeline {
             self.shared.live_t_s = f64::NAN;
         }
         self.shared.freeze_below_degree = cfg.freeze_below_degree;
+        self.shared.accel_std_mps2 = cfg.accel_noise_std_mps2;
         self.shared.disc = cfg.discretisation;
         self.shared.model = model;
         self.q = cfg.q();
@@ -629,7 +631,7 @@ impl Pipeline {
         let stamp = input.stamp_s();
         let reject = |me: &mut Self, why: Rejection| {
             me.aids[i].status_mut().received += 1;
-            me.aids[i].status_mut().reject(why);
+            me.aids[i].status_mut().reject(why, stamp);
         };
         if !stamp.is_finite() {
             self.counters.rejected_input += 1;
@@ -637,6 +639,10 @@ impl Pipeline {
         }
         if !self.aids[i].status().enabled {
             return reject(self, Rejection::Disabled);
+        }
+        if let Err(why) = self.aids[i].check(&input) {
+            self.counters.rejected_input += 1;
+            return reject(self, Rejection::Invalid(why));
         }
         if self.newest_ins.is_finite() && stamp > self.newest_ins + self.cfg.max_gap_s {
             self.counters.time_outliers += 1;
@@ -720,7 +726,7 @@ impl Pipeline {
                     // before the first INS: nothing to measure against
                     self.counters.late += 1;
                     self.aids[i].status_mut().received += 1;
-                    self.aids[i].status_mut().reject(Rejection::Late);
+                    self.aids[i].status_mut().reject(Rejection::Late, aid.stamp_s());
                 } else {
                     self.pending_aids.push_back((i, aid));
                 }

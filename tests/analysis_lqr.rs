@@ -231,7 +231,7 @@ fn issue5_lateral_uncontrollable_exactly_when_a3a5_eq_a2a6() {
     by_a3.a3_mps2_per_rad = a2 * base.a6_per_s2 / base.a5_per_s2;
     for p in [by_a6, by_a3] {
         let (a, b) = p.matrices().unwrap();
-        let (rank, sv) = controllability_rank(&a, &b, 1e-10).unwrap();
+        let (rank, sv) = balanced_controllability_rank(&a, &b, 1e-10).unwrap();
         assert_eq!(rank, 3, "{sv:?}");
         assert!(sv[3] < 1e-12);
         let w = bryson_weights(&LATERAL_X_MAX, None, &LATERAL_U_MAX, LATERAL_HORIZON_S).unwrap();
@@ -245,7 +245,7 @@ fn issue5_lateral_uncontrollable_exactly_when_a3a5_eq_a2a6() {
         let mut d = p;
         d.a6_per_s2 *= 1.001;
         let (a, b) = d.matrices().unwrap();
-        assert_eq!(controllability_rank(&a, &b, 1e-10).unwrap().0, 4);
+        assert_eq!(balanced_controllability_rank(&a, &b, 1e-10).unwrap().0, 4);
         assert!(solve_care(&a, &b, &w.q, &w.r).is_ok());
     }
     // and only then: a grid of other parameter values keeps rank 4
@@ -256,7 +256,7 @@ fn issue5_lateral_uncontrollable_exactly_when_a3a5_eq_a2a6() {
             p.a6_per_s2 = a6;
             let [_, a2, a3, _, a5, a6] = p.coefficients();
             let (a, b) = p.matrices().unwrap();
-            let full = controllability_rank(&a, &b, 1e-10).unwrap().0 == 4;
+            let full = balanced_controllability_rank(&a, &b, 1e-10).unwrap().0 == 4;
             assert_eq!(full, (a3 * a5 - a2 * a6).abs() > 1e-9 * (a2 * a6).abs(), "P={thrust} a6={a6}");
         }
     }
@@ -377,7 +377,7 @@ fn issue5_bad_inputs_are_errors() {
     assert!(discretize_zoh(&a, &b, f64::NAN).is_err());
     assert!(discretize_zoh(&nan, &b, 0.1).is_err());
     assert!(riccati_recursion(&a, &b, &q, &r, &q, RiccatiSign::Corrected, 10, f64::NAN).is_err());
-    assert!(controllability_rank(&a, &m(3, 1, &[1.0, 2.0, 3.0]), 1e-10).is_err());
+    assert!(balanced_controllability_rank(&a, &m(3, 1, &[1.0, 2.0, 3.0]), 1e-10).is_err());
     assert!(eigenvalues("x", &nan).is_err());
 }
 
@@ -408,7 +408,7 @@ proptest! {
         let mr = mat(mi, mi, &vr);
         let r = &mr * mr.transpose() + DMatrix::identity(mi, mi);
         // a generic B makes (A, B) controllable; skip the measure-zero near-uncontrollable draws honestly
-        let (rank, sv) = controllability_rank(&a, &b, 1e-10).unwrap();
+        let (rank, sv) = balanced_controllability_rank(&a, &b, 1e-10).unwrap();
         let weakest = sv.iter().cloned().fold(1.0, f64::min);
         prop_assume!(rank == n && weakest > 1e-6);
         // Nearly uncontrollable draws (balanced σ_min < 1e-3) have ‖Γ‖ up to ~1e8 and a residual floor of
@@ -454,7 +454,7 @@ proptest! {
         let _ = riccati_recursion(&a, &b, &q, &r, &q, RiccatiSign::Printed, 50, 1e-12);
         let _ = dare_by_recursion(&a, &b, &q, &r, 1e-12, 50);
         let _ = discretize_zoh(&a, &b, dt);
-        let _ = controllability_rank(&a, &b, 1e-10);
+        let _ = balanced_controllability_rank(&a, &b, 1e-10);
         let _ = modal_controllability(&a, &b, 0);
         let _ = eigenvalues("A", &a);
         let _ = bryson_weights(&v[..na], None, &v[..nb], dt);

@@ -101,7 +101,7 @@ impl SourceModel<2> for Diss {
         h[(1, DVY)] = 1.0;
         h
     }
-    fn form(&self, input: &Input, ins: &InsSample, _earth_radius_m: f64) -> Result<Formed<2>, String> {
+    fn check(&self, input: &Input) -> Result<(), String> {
         let Input::Diss(d) = input else { return Err("not a DISS sample".into()) };
         if !(d.ground_speed_mps.is_finite() && d.ground_speed_mps >= 0.0 && d.ground_speed_mps <= ins_bounds::MAX_ABS_VEL_MPS) {
             return Err(format!("ground speed {} m/s is outside [0, {}]", d.ground_speed_mps, ins_bounds::MAX_ABS_VEL_MPS));
@@ -113,6 +113,11 @@ impl SourceModel<2> for Diss {
         if !(d.speed_std_mps.is_finite() && d.speed_std_mps > 0.0 && d.drift_angle_std_rad.is_finite() && d.drift_angle_std_rad > 0.0) {
             return Err("the stated ground-speed and drift-angle variances must be finite and > 0".into());
         }
+        Ok(())
+    }
+    fn form(&self, input: &Input, ins: &InsSample, _earth_radius_m: f64) -> Result<Formed<2>, String> {
+        self.check(input)?;
+        let Input::Diss(d) = input else { return Err("not a DISS sample".into()) };
         let floored = d.speed_std_mps < self.cfg.min_speed_std_mps || d.drift_angle_std_rad < self.cfg.min_drift_angle_std_rad;
         let s_speed = d.speed_std_mps.max(self.cfg.min_speed_std_mps);
         let s_drift = d.drift_angle_std_rad.max(self.cfg.min_drift_angle_std_rad);

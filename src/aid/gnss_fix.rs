@@ -72,7 +72,7 @@ impl SourceModel<2> for GnssFix {
         h[(1, DLON)] = 1.0;
         h
     }
-    fn form(&self, input: &Input, ins: &InsSample, earth_radius_m: f64) -> Result<Formed<2>, String> {
+    fn check(&self, input: &Input) -> Result<(), String> {
         let Input::GnssFix(f) = input else { return Err("not a GNSS fix".into()) };
         if !(f.lat_rad.is_finite() && f.lat_rad.abs() <= ins_bounds::MAX_ABS_LAT_RAD) {
             return Err(format!("latitude {} rad is not finite or beyond ±89.5°", f.lat_rad));
@@ -83,6 +83,13 @@ impl SourceModel<2> for GnssFix {
         if f.position_covariance_type == 0 {
             return Err("position covariance type is UNKNOWN (0): nothing to weight the fix by".into());
         }
+        let c = &f.position_covariance_m2;
+        checked_cov(SMatrix::<f64, 2, 2>::new(c[0], c[1], c[3], c[4]), "the east/north position covariance")?;
+        Ok(())
+    }
+    fn form(&self, input: &Input, ins: &InsSample, earth_radius_m: f64) -> Result<Formed<2>, String> {
+        self.check(input)?;
+        let Input::GnssFix(f) = input else { return Err("not a GNSS fix".into()) };
         let c = &f.position_covariance_m2;
         // ENU east/north block → (north, east) order of (dlat, dlon)
         let mut enu = checked_cov(SMatrix::<f64, 2, 2>::new(c[0], c[1], c[3], c[4]), "the east/north position covariance")?;

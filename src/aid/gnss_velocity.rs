@@ -72,7 +72,7 @@ impl SourceModel<2> for GnssVelocity {
             _ => None,
         }
     }
-    fn form(&self, input: &Input, ins: &InsSample, _earth_radius_m: f64) -> Result<Formed<2>, String> {
+    fn check(&self, input: &Input) -> Result<(), String> {
         let Input::GnssVelocity(g) = input else { return Err("not a GNSS velocity".into()) };
         for (i, v) in g.vel_enu_mps.iter().enumerate() {
             if !v.is_finite() {
@@ -82,6 +82,13 @@ impl SourceModel<2> for GnssVelocity {
                 return Err(format!("velocity[{i}] = {v} m/s is beyond {} m/s", ins_bounds::MAX_ABS_VEL_MPS));
             }
         }
+        let c = &g.covariance_m2ps2;
+        checked_cov(SMatrix::<f64, 2, 2>::new(c[0], c[1], c[3], c[4]), "the east/north velocity covariance")?;
+        Ok(())
+    }
+    fn form(&self, input: &Input, ins: &InsSample, _earth_radius_m: f64) -> Result<Formed<2>, String> {
+        self.check(input)?;
+        let Input::GnssVelocity(g) = input else { return Err("not a GNSS velocity".into()) };
         let c = &g.covariance_m2ps2;
         let mut r = checked_cov(SMatrix::<f64, 2, 2>::new(c[0], c[1], c[3], c[4]), "the east/north velocity covariance")?;
         let floored = floor_cov(&mut r, self.cfg.min_std_mps.powi(2));

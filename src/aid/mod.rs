@@ -166,15 +166,38 @@ impl AidStatus {
         }
     }
 
-    /// Record a rejection that is not about the estimate (late, duplicate, invalid, disabled).
-    pub fn reject(&mut self, why: Rejection) {
-        match &why {
-            Rejection::Invalid(_) => self.rejected_invalid += 1,
-            Rejection::Late => self.late += 1,
-            Rejection::Duplicate => self.duplicate += 1,
-            Rejection::Gated => self.rejected_gate += 1,
-            Rejection::Refused(_) => self.refused += 1,
-            Rejection::Disabled => {}
+    /// Record a rejection of the sample stamped `stamp_s`. Invalid, gated and refused samples
+    /// make a run of rejections (what turns the source's status to WARN, and what a lock-out
+    /// recovery measures); late, duplicate and disabled ones say nothing about the sensor.
+    pub fn reject(&mut self, why: Rejection, stamp_s: f64) {
+        let run = match &why {
+            Rejection::Invalid(_) => {
+                self.rejected_invalid += 1;
+                true
+            }
+            Rejection::Gated => {
+                self.rejected_gate += 1;
+                true
+            }
+            Rejection::Refused(_) => {
+                self.refused += 1;
+                true
+            }
+            Rejection::Late => {
+                self.late += 1;
+                false
+            }
+            Rejection::Duplicate => {
+                self.duplicate += 1;
+                false
+            }
+            Rejection::Disabled => false,
+        };
+        if run {
+            self.consecutive_rejections += 1;
+            if self.consecutive_rejections == 1 {
+                self.rejecting_since_s = stamp_s;
+            }
         }
         self.last_rejection = Some(why);
     }
@@ -193,7 +216,11 @@ pub trait SourceModel<const M: usize> {
     fn name(&self) -> &'static str;
     /// Whether `input` is this source's.
     fn accepts(&self, input: &Input) -> bool;
-    /// Validate and form the measurement. `Err` carries why the sample is unusable.
+    /// Validate the sample by itself (finite, in range, a usable covariance) — on arrival, so a
+    /// bad message is refused and counted when it comes, not later at the fusion horizon.
+    fn check(&self, input: &Input) -> Result<(), String>;
+    /// Form the measurement of a checked sample against the INS at its stamp. `Err` carries why
+    /// it is unusable after all.
     fn form(&self, input: &Input, ins: &InsSample, earth_radius_m: f64) -> Result<Formed<M>, String>;
     /// A typical H (the bank sizes its R grid from it).
     fn typical_h(&self) -> SMatrix<f64, M, N>;
@@ -221,8 +248,10 @@ pub struct SharedEstimate {
     pub freeze_below_degree: f64,
     pub disc: Discretisation,
     pub model: Platform11,
-    /// The prior's diagonal (what a lock-out recovery restores).
+    /// The prior's diagonal (the most a lock-out recovery restores).
     pub initial_var: [f64; N],
+    /// Accelerometer noise of the model, m/s² (the recovery's growth bound).
+    pub accel_std_mps2: f64,
 }
 
 /// The result of a fusion attempt, dimension-erased for outputs.
@@ -250,6 +279,8 @@ pub struct UpdateReport {
 pub trait Aid {
     fn name(&self) -> &'static str;
     fn accepts(&self, input: &Input) -> bool;
+    /// [`SourceModel::check`].
+    fn check(&self, input: &Input) -> Result<(), String>;
     fn status(&self) -> &AidStatus;
     fn status_mut(&mut self) -> &mut AidStatus;
     /// Fuse one sample at `t_s` (> the shared estimate's time) with the INS solution at its
@@ -288,13 +319,15 @@ pub struct AidSlot<S, const M: usize> {
     gate: GateConfig,
     est: Box<dyn Estimate<N, M>>,
     status: AidStatus,
+    /// Standard deviations after the last fused sample (what a lock-out recovery widens from).
+    last_fused_sd: Option<[f64; N]>,
 }
 
 impl<S: SourceModel<M>, const M: usize> AidSlot<S, M> {
     pub fn new(source: S, gate: GateConfig, enabled: bool, spec: &EstimatorSpec, cx: &Build) -> Result<Self, EstimateError> {
         let est = Self::estimator(&source, &gate, spec, cx)?;
         let status = AidStatus::new(source.name(), enabled);
-        Ok(AidSlot { source, gate, est, status })
+        Ok(AidSlot { source, gate, est, status, last_fused_sd: None })
     }
 
     fn estimator(source: &S, gate: &GateConfig, spec: &EstimatorSpec, cx: &Build) -> Result<Box<dyn Estimate<N, M>>, EstimateError> {
@@ -343,6 +376,9 @@ impl<S: SourceModel<M>, const M: usize> Aid for AidSlot<S, M> {
     fn accepts(&self, input: &Input) -> bool {
         self.source.accepts(input)
     }
+    fn check(&self, input: &Input) -> Result<(), String> {
+        self.source.check(input)
+    }
     fn status(&self) -> &AidStatus {
         &self.status
     }
@@ -380,8 +416,9 @@ impl<S: SourceModel<M>, const M: usize> Aid for AidSlot<S, M> {
         cond: &FlightConditions,
     ) -> Result<UpdateReport, Rejection> {
         self.status.received += 1;
+        let stamp = input.stamp_s();
         if !self.status.enabled {
-            self.status.reject(Rejection::Disabled);
+            self.status.reject(Rejection::Disabled, stamp);
             return Err(Rejection::Disabled);
         }
         let earth = shared.model_radius();
@@ -389,23 +426,27 @@ impl<S: SourceModel<M>, const M: usize> Aid for AidSlot<S, M> {
             Ok(f) => f,
             Err(why) => {
                 let r = Rejection::Invalid(why);
-                self.status.reject(r.clone());
+                self.status.reject(r.clone(), stamp);
                 return Err(r);
             }
         };
         if formed.floored {
             self.status.floored += 1;
         }
-        let stamp = input.stamp_s();
         // a lock-out: everything from this source rejected for longer than the recovery time
         let mut start = shared.estimate.clone();
         let recovered = self.gate.gate_recovery_s > 0.0
             && self.status.consecutive_rejections > 0
             && stamp - self.status.rejecting_since_s >= self.gate.gate_recovery_s;
         if recovered {
+            // widen only to what the INS error could physically have grown to since the last
+            // fused sample: a sensor drifting away faster than that stays rejected (a GNSS ramp),
+            // while an estimate that was merely overconfident is let back in
+            let since = (stamp - self.status.last_fused_s).max(0.0);
+            let sd0 = self.last_fused_sd.unwrap_or_else(|| std::array::from_fn(|i| shared.initial_var[i].sqrt()));
             for i in 0..N {
                 if formed.meas.h.column(i).iter().any(|v| *v != 0.0) {
-                    let v = start.p[(i, i)].max(shared.initial_var[i]);
+                    let v = start.p[(i, i)].max(shared.plausible_sd(i, &sd0, since).powi(2));
                     for j in 0..N {
                         start.p[(i, j)] = 0.0;
                         start.p[(j, i)] = 0.0;
@@ -430,11 +471,7 @@ impl<S: SourceModel<M>, const M: usize> Aid for AidSlot<S, M> {
         }
         let refused = |s: &mut AidStatus, e: EstimateError| {
             let r = Rejection::Refused(e.to_string());
-            s.reject(r.clone());
-            s.consecutive_rejections += 1;
-            if s.consecutive_rejections == 1 {
-                s.rejecting_since_s = stamp;
-            }
+            s.reject(r.clone(), stamp);
             r
         };
         if let Err(e) = self.est.set_estimate(&start) {
@@ -457,6 +494,7 @@ impl<S: SourceModel<M>, const M: usize> Aid for AidSlot<S, M> {
         // the prediction to t_s is taken either way; the measurement only when it passed the gate
         shared.estimate = Prior { t_s, x: *self.est.state(), p: *self.est.covariance() };
         if report.accepted {
+            self.last_fused_sd = Some(std::array::from_fn(|i| shared.estimate.p[(i, i)].max(0.0).sqrt()));
             self.status.fused += 1;
             self.status.last_fused_s = stamp;
             self.status.consecutive_rejections = 0;
@@ -466,11 +504,7 @@ impl<S: SourceModel<M>, const M: usize> Aid for AidSlot<S, M> {
             }
             Ok(out)
         } else {
-            self.status.reject(Rejection::Gated);
-            self.status.consecutive_rejections += 1;
-            if self.status.consecutive_rejections == 1 {
-                self.status.rejecting_since_s = stamp;
-            }
+            self.status.reject(Rejection::Gated, stamp);
             Ok(out)
         }
     }
@@ -479,6 +513,24 @@ impl<S: SourceModel<M>, const M: usize> Aid for AidSlot<S, M> {
 impl SharedEstimate {
     fn model_radius(&self) -> f64 {
         crate::model::PlatformParams::default().earth_radius_m
+    }
+
+    /// How far (1σ) state `i` can have drifted in `t_s` from standard deviations `sd0` by the
+    /// physics of a platform INS: velocity errors grow with `g·tilt + accelerometer error`, tilts
+    /// and azimuth with the gyro drift, position with the velocity error; drifts and the DISS
+    /// scale factor are constants. Capped at the prior's σ.
+    pub fn plausible_sd(&self, i: usize, sd0: &[f64; N], t_s: f64) -> f64 {
+        use crate::model::platform::*;
+        const G: f64 = 9.80665;
+        let init = |k: usize| self.initial_var[k].sqrt();
+        let dv = G * init(ALPHA).max(init(BETA)) * t_s + self.accel_std_mps2 * t_s;
+        let grown = match i {
+            DVX | DVY => sd0[i] + dv,
+            ALPHA | BETA | PSI => sd0[i] + init(EX).max(init(EY)).max(init(EZ)) * t_s,
+            DLAT | DLON => sd0[i] + (sd0[DVX].max(sd0[DVY]) * t_s + 0.5 * dv * t_s) / self.model_radius(),
+            _ => sd0[i],
+        };
+        grown.min(init(i)).max(sd0[i])
     }
 
     /// Add one measurement to the live observability degree (propagated to `t_s`).

@@ -1049,7 +1049,7 @@ pub fn controllability_matrix(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Res<DMatrix
 /// Rank of the controllability matrix after balancing (rows to unit max, then columns to unit norm —
 /// a state and input/derivative rescaling, so the rank is the system's), with singular values
 /// relative to the largest; a singular value counts if > `rel_tol` (e.g. 1e-10).
-pub fn controllability_rank(a: &DMatrix<f64>, b: &DMatrix<f64>, rel_tol: f64) -> Res<(usize, Vec<f64>)> {
+pub fn balanced_controllability_rank(a: &DMatrix<f64>, b: &DMatrix<f64>, rel_tol: f64) -> Res<(usize, Vec<f64>)> {
     let mut c = controllability_matrix(a, b)?;
     for mut row in c.row_iter_mut() {
         let s = row.iter().fold(0.0f64, |m, v| m.max(v.abs()));
@@ -1262,7 +1262,7 @@ pub fn sweep(
             Design::Continuous => hurwitz(&ol),
             Design::Discrete { .. } => schur_stable(&ol),
         };
-        let (controllability_rank, _) = controllability_rank(&a, &b, 1e-10)?;
+        let (controllability_rank, _) = balanced_controllability_rank(&a, &b, 1e-10)?;
         let modal = modal_controllability(&a, &b, state).map(|m| SweepModal {
             mode: m.eigenvalues[m.dominant_mode],
             b_star_abs: m.b_star_norm[m.dominant_mode],

@@ -63,7 +63,11 @@ pub fn make_context() -> Result<(Context, u16, DiscoveryRange), RosError> {
     if range == DiscoveryRange::Localhost {
         b = b.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
     }
-    let dp = b.build().map_err(|e| RosError::Dds(format!("domain participant (domain {domain}): {e}")))?;
+    // RustDDS's threads inherit the mask of the thread that builds the participant: with SIGINT and
+    // SIGTERM blocked there, a signal never lands on them (mio returns EINTR without retrying and
+    // RustDDS then ends that thread's loop: DDS I/O would stop silently, or teardown would hang)
+    let dp =
+        with_termination_signals_blocked(|| b.build()).map_err(|e| RosError::Dds(format!("domain participant (domain {domain}): {e}")))?;
     let ctx = Context::from_domain_participant(dp).map_err(|e| RosError::Dds(format!("context: {e}")))?;
     Ok((ctx, domain, range))
 }
@@ -165,5 +169,22 @@ mod tests {
         assert_eq!(domain_id(envmap(&[("ROS_DOMAIN_ID", "42")])).unwrap(), 42);
         assert!(domain_id(envmap(&[("ROS_DOMAIN_ID", "233")])).is_err());
         assert!(domain_id(envmap(&[("ROS_DOMAIN_ID", "x")])).is_err());
+    }
+}
+
+/// Run `f` with SIGINT and SIGTERM blocked on this thread (threads it spawns inherit the mask).
+fn with_termination_signals_blocked<T>(f: impl FnOnce() -> T) -> T {
+    // SAFETY: POSIX signal-set calls on stack values owned here; the old mask is restored.
+    unsafe {
+        let mut set: libc::sigset_t = std::mem::zeroed();
+        let mut old: libc::sigset_t = std::mem::zeroed();
+        libc::sigemptyset(&mut set);
+        libc::sigaddset(&mut set, libc::SIGINT);
+        libc::sigaddset(&mut set, libc::SIGTERM);
+        libc::pthread_sigmask(libc::SIG_BLOCK, &set, &mut old);
+        let r = f();
+        // a signal that arrived meanwhile is delivered now, to this thread
+        libc::pthread_sigmask(libc::SIG_SETMASK, &old, std::ptr::null_mut());
+        r
     }
 }

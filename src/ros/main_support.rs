@@ -33,3 +33,44 @@ pub fn startup(default_name: &str, argv: Vec<String>) -> Result<Startup, RosErro
 pub fn runtime() -> Result<tokio::runtime::Runtime, RosError> {
     tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(|e| RosError::Io(format!("tokio runtime: {e}")))
 }
+
+/// After the node's loop: exit within `deadline`, or at once on another SIGINT/SIGTERM, however
+/// RustDDS's teardown goes. Its participant drop joins two threads without a time limit and its
+/// endpoint drops make blocking sends to discovery; one of those once hung for 40 minutes after
+/// ROS 2 tools had queried the node. Everything the node had to publish is out by now; a forced
+/// exit only skips the discovery disposes (peers then drop the node when its lease ends).
+pub fn arm_exit_watchdog(deadline: std::time::Duration) {
+    let spawned = std::thread::Builder::new().name("exit-watchdog".into()).spawn(move || {
+        let code = match tokio::runtime::Builder::new_current_thread().enable_all().build() {
+            Ok(rt) => rt.block_on(async move {
+                use tokio::signal::unix::{signal, SignalKind};
+                let (Ok(mut int), Ok(mut term)) = (signal(SignalKind::interrupt()), signal(SignalKind::terminate())) else {
+                    tokio::time::sleep(deadline).await;
+                    return 0;
+                };
+                tokio::select! {
+                    _ = tokio::time::sleep(deadline) => {
+                        log::warn!(target: "nav_correction", "teardown did not finish within {deadline:?}; exiting anyway");
+                        0
+                    }
+                    _ = int.recv() => {
+                        log::warn!(target: "nav_correction", "second SIGINT during teardown; exiting now");
+                        130
+                    }
+                    _ = term.recv() => {
+                        log::warn!(target: "nav_correction", "SIGTERM during teardown; exiting now");
+                        143
+                    }
+                }
+            }),
+            Err(_) => {
+                std::thread::sleep(deadline);
+                0
+            }
+        };
+        std::process::exit(code);
+    });
+    if spawned.is_err() {
+        log::error!(target: "nav_correction", "could not start the exit watchdog");
+    }
+}

@@ -691,6 +691,8 @@ pub async fn run(
             },
         }
     }
+    // everything is published: whatever RustDDS's drop does from here, exit within 1 s
+    super::main_support::arm_exit_watchdog(Duration::from_secs(1));
     let c = me.pipeline.counters();
     me.say(
         LogLevel::Info,

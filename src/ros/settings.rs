@@ -15,7 +15,10 @@ use std::collections::BTreeMap;
 pub struct NodeSettings {
     /// Follow `/clock` (rosgraph_msgs/Clock) instead of the system clock. Default false.
     pub use_sim_time: bool,
-    /// Keep-last depth of every endpoint (all reliable, volatile). Default 10.
+    /// Keep-last depth of every endpoint (all reliable, volatile). Default 1000: RustDDS acks a
+    /// sample on arrival and keeps at most max(64, depth) unread ones per topic, evicting the
+    /// oldest, so the depth is how long the node may stall (CPU contention) without losing input
+    /// — 0.5 s at 2 kHz; it is a cap, not a delay (docs/ros.md).
     pub qos_depth: u32,
     /// Frame of the published navigation (REP-105 world-fixed ENU). Default `map`.
     pub frame_id: String,
@@ -39,7 +42,7 @@ impl Default for NodeSettings {
     fn default() -> Self {
         NodeSettings {
             use_sim_time: false,
-            qos_depth: 10,
+            qos_depth: 1000,
             frame_id: "map".into(),
             child_frame_id: "base_link".into(),
             diagnostics_period_s: 1.0,
@@ -193,6 +196,28 @@ mod tests {
         assert_eq!(s.qos_depth, 20);
         assert_eq!(s.filter.estimator, crate::estimate::EstimatorKind::Jazwinski);
         assert_eq!(s.filter.jazwinski.window, 30);
+    }
+
+    #[test]
+    fn issue9_the_annotated_parameter_file_is_exactly_the_defaults() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/nav_correction_node.yaml");
+        let text = std::fs::read_to_string(path).unwrap();
+        let mut m = BTreeMap::new();
+        super::super::args::params_from_file_text(&text, path, "/nav_correction_node", &mut m).unwrap();
+        assert_eq!(
+            NodeSettings::from_params(&m).unwrap(),
+            NodeSettings::default(),
+            "config/nav_correction_node.yaml drifted from the defaults"
+        );
+        // and it names every key: the parameter count equals the defaults' leaf count
+        let defaults = serde_yaml_ng::to_value(NodeSettings::default()).unwrap();
+        fn leaves(v: &Value) -> usize {
+            match v {
+                Value::Mapping(m) => m.values().map(leaves).sum(),
+                _ => 1,
+            }
+        }
+        assert_eq!(m.len(), leaves(&defaults), "keys in the file: {:?}", m.keys().collect::<Vec<_>>());
     }
 
     #[test]

@@ -243,5 +243,7 @@ pub async fn run(args: RosArgs, name: String, namespace: String, s: SimSettings)
         sent.truth,
         sent.failed
     );
+    // the same bounded teardown as the node's
+    super::main_support::arm_exit_watchdog(Duration::from_secs(1));
     Ok(())
 }

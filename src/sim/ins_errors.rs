@@ -27,13 +27,20 @@ use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-pub const DVX: usize = 0;
-pub const DVY: usize = 1;
-pub const ALPHA: usize = 2;
-pub const BETA: usize = 3;
-pub const PSI: usize = 4;
-pub const DLAT: usize = 5;
-pub const DLON: usize = 6;
+/// Indices of the *true* INS error state (7 states, (1.3.1)) — not the estimator's layout
+/// (`model::platform`, where the latitude error is state 8): kept in a module of their own so
+/// the two are never confused by a bare name.
+pub mod truth_idx {
+    pub const DVX: usize = 0;
+    pub const DVY: usize = 1;
+    pub const ALPHA: usize = 2;
+    pub const BETA: usize = 3;
+    pub const PSI: usize = 4;
+    pub const DLAT: usize = 5;
+    pub const DLON: usize = 6;
+}
+use truth_idx::*;
+
 /// State names in order.
 pub const STATE_NAMES: [&str; 7] = ["dvx", "dvy", "alpha", "beta", "psi", "dlat", "dlon"];
 

@@ -3,7 +3,8 @@
 //! the ROS node) in arrival order. Deterministic for a seed; memory does not grow with duration.
 
 use super::gyro::{PlatformMotion, PrecessionGyros};
-use super::ins_errors::{InsErrorError, InsErrors, KinematicSample, ALPHA, BETA, DLAT, DLON, DVX, DVY, PSI};
+use super::ins_errors::truth_idx::{ALPHA, BETA, DLAT, DLON, DVX, DVY, PSI};
+use super::ins_errors::{InsErrorError, InsErrors, KinematicSample};
 use super::log::{InsErrorLog, InsSample, PrecessionSample, Record};
 use super::scenario::Scenario;
 use super::sensors::{SensorError, SensorSample, Sensors};

@@ -92,8 +92,8 @@ def test_issue4_node_outputs_types_frames_stamps_rates_and_beats_raw_ins():
     assert r["cov"][0] > 0 and r["cov"][3] > 0
     # one error estimate per aiding update (GNSS 10 Hz + DISS 10 Hz)
     assert r["n_est"] >= 0.95 * (r["sent"]["gnss_velocity"] + r["sent"]["diss"]), r
-    assert r["est_names"] == ["dvx", "dvy", "alpha", "beta", "psi", "ex", "ey", "ez", "dlat", "dlon"]
-    assert r["est_len"] == (10, 10, 2) and r["est_estimator"] == "kalman" and math.isfinite(r["nis"])
+    assert r["est_names"] == ["dvx", "dvy", "alpha", "beta", "psi", "ex", "ey", "ez", "dlat", "dlon", "diss_k"]
+    assert r["est_len"] == (11, 11, 2) and r["est_estimator"] == "kalman" and math.isfinite(r["nis"])
     # diagnostics count what came in; nothing was refused
     assert int(r["ins_diag"]["received"]) == r["sent"]["ins"]
     assert r["ins_diag"]["malformed"] == "0" and r["ins_diag"]["rejected"] == "0"
@@ -124,7 +124,7 @@ def _switch_case():
         assert player.wait_matched(node), node_proc.output()
         navros.spin_until(node, lambda: req.get_subscription_count() > 0, 10.0)
         results = col.msgs["/nav_correction_node/parameter_result"]
-        steps = [("filter.estimator: jazwinski\nfilter.window: 20", 10.0),
+        steps = [("filter.estimator: jazwinski\nfilter.jazwinski.window: 20", 10.0),
                  ("{filter: {estimator: nonsense}}", 15.0),
                  ("qos_depth: 3", 18.0),
                  ("filter.estimator: bank", 21.0)]
@@ -160,9 +160,10 @@ def test_issue4_estimator_switch_while_running_shows_in_error_estimate():
     def names(lo, hi):
         return {e for t, e in est if lo <= t < hi}
 
-    # the lateness window (0.2 s) and the request's flight time blur the edges by well under 1 s
-    assert names(0, t1 - 1) == {"kalman"}
-    assert names(t1 + 1, t3 - 1) == {"jazwinski"}, "the refused requests must not change the estimator"
+    # the estimator runs at the fusion horizon (1 s behind the newest INS), and the request's flight
+    # time blurs the edges by well under 1 s more
+    assert names(0, t1 - 2) == {"kalman"}
+    assert names(t1 + 1, t3 - 2) == {"jazwinski"}, "the refused requests must not change the estimator"
     assert names(t3 + 1, 1e9) == {"bank"}
     assert r["alive"] and r["filt"]["estimator"] == "bank"
 
@@ -206,7 +207,7 @@ def test_issue4_remaps_node_name_namespace_and_parameter_file():
 
 @pytest.mark.parametrize("args, key", [
     (["-p", "filter.estimator:=best"], "filter.estimator"),
-    (["-p", "filter.lateness_s:=-1"], "filter.lateness_s"),
+    (["-p", "filter.max_latency_s:=-1"], "filter.max_latency_s"),
     (["-p", "qos_depth:=0"], "qos_depth"),
     (["-p", "no_such_key:=1"], "no_such_key"),
     (["--params-file", "/nonexistent.yaml"], "/nonexistent.yaml"),
@@ -258,7 +259,7 @@ def _bad_input_case():
         player.pub["ins"].publish(nk.ins_msg(nan_ins))
         nan_gnss = dict(gnss_recs[120]); nan_gnss["vel_enu_mps"] = [float("inf"), 0.0, 0.0]; nan_gnss["stamp_s"] = 12.006
         player.pub["gnss_velocity"].publish(nk.gnss_msg(nan_gnss))
-        # out of order: a GNSS sample 5 s in the past (beyond the 0.2 s lateness window)
+        # out of order: a GNSS sample 5 s in the past (beyond the 1 s fusion horizon)
         player.pub["gnss_velocity"].publish(nk.gnss_msg(gnss_recs[70]))
         # undecodable bytes
         for _ in range(3):
@@ -295,7 +296,7 @@ def test_issue4_malformed_nan_out_of_order_and_a_dying_publisher_do_no_harm():
     assert int(r["ins"]["rejected"]) == 1 and int(r["gnss"]["rejected"]) == 1, (r["ins"], r["gnss"])
     assert int(r["gnss"]["late"]) >= 1, r["gnss"]
     assert r["filt"]["refused_steps"] == "0"
-    assert "could not decode" in r["log"] and "rejected a message" in r["log"] and "older than the lateness window" in r["log"]
+    assert "could not decode" in r["log"] and "rejected a message" in r["log"] and "older than the fusion horizon" in r["log"]
     # the estimate is unharmed: no NaN ever went out and the corrected velocity still beats raw INS
     assert r["all_finite"]
     print(f"\nafter the bad inputs and the publisher's return: raw INS {r['raw']:.4f} m/s, corrected {r['cor']:.4f} m/s")
@@ -542,7 +543,7 @@ def _time_jump_case():
 def test_issue4_a_source_restarting_from_time_zero_restarts_the_estimator():
     r = run_in_netns(_time_jump_case, timeout_s=90)
     assert r["filt"]["resets"] == "1", r["filt"]
-    assert "time jumped back" in r["log"], r["log"][-2000:]
+    assert "INS time base changed" in r["log"], r["log"][-2000:]
     # after the restart it corrects again, as the first time
     assert r["n"] > 100 and r["cor"] < 0.1 and r["cor"] < 0.25 * r["raw"], r
 
@@ -578,7 +579,7 @@ def _live_degree_case(duration_s, rate_factor):
     demo = os.path.join(nk.ROOT, "config", "demo.yaml")
     desc = {"launch": [
         {"node": {"executable": nk.binary("nav_correction_node"), "name": "nav_correction_node",
-                  "parameters": [demo, {"filter": {"use_diss": False}}]}},
+                  "parameters": [demo, {"filter": {"diss": {"enabled": False}}}]}},
         {"node": {"executable": nk.binary("platform_sim"), "name": "platform_sim",
                   "parameters": [demo, {"duration_s": duration_s, "rate_factor": rate_factor}]}},
     ]}
@@ -610,7 +611,7 @@ def test_issue5_published_azimuth_degree_rises_in_turns_and_falls_in_level_fligh
         assert v, (t0, t1)
         return sum(v) / len(v)
 
-    assert all(len(d) == 10 and len(f) == 10 and not any(f) for _, d, f in r["est"])
+    assert all(len(d) == 11 and len(f) == 11 and not any(f) for _, d, f in r["est"])
     level, turn, after = mean(300, 600), mean(630, 720), mean(840, 900)
     print(f"\n/nav/error_estimate ψ degree: level {level:.3f}, turn {turn:.3f}, after {after:.3f}")
     assert level < 0.05 and turn > 0.9 and after < 0.1, (level, turn, after)
@@ -623,7 +624,7 @@ def _fix_case():
     demo = os.path.join(nk.ROOT, "config", "demo.yaml")
     desc = {"launch": [
         {"node": {"executable": nk.binary("nav_correction_node"), "name": "nav_correction_node",
-                  "parameters": [demo, {"use_gnss_fix": True, "diagnostics_period_s": 0.25}]}},
+                  "parameters": [demo, {"filter": {"gnss_fix": {"enabled": True}}, "diagnostics_period_s": 0.25}]}},
         {"node": {"executable": nk.binary("platform_sim"), "name": "platform_sim", "parameters": [demo, {"duration_s": 120.0}]}},
     ]}
     navros.init()

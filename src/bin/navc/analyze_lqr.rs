@@ -267,7 +267,7 @@ pub fn run(args: &LqrArgs) -> Result<(), ExitCode> {
         json!({"eigenvalues": eigs_json(&ol), "stability": ol_st.as_str(),
                (if sys.discrete { "spectral_radius" } else { "max_real_part" }): ol_margin}),
     );
-    let (rank, sv) = lqr::controllability_rank(&sys.a, &sys.b, 1e-10).map_err(analysis)?;
+    let (rank, sv) = lqr::balanced_controllability_rank(&sys.a, &sys.b, 1e-10).map_err(analysis)?;
     doc.insert("controllability".into(), json!({"rank": rank, "n": n, "relative_singular_values": sv, "tolerance": 1e-10}));
 
     let (gamma, gain, cl, residual, method, iters) = if sys.discrete {
