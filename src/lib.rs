@@ -11,12 +11,12 @@
 //!
 //! ## Layout
 //!
-//! - [`model`] — INS error models (`channel3`, `test4`, `platform8`, `platform10`) in SI units
+//! - [`model`] — INS error models (`channel3`, `test4`, `platform8`, `platform10`, `platform11`) in SI units
 //!   and their discretisation (first order, Taylor-4, exact matrix exponential).
 //! - [`estimate`] — the one Joseph-form Kalman update ([`estimate::kalman`]), the noise adapters
 //!   that plug into it (fixed Q/R, the seed's adaptive filter (3.1.30)–(3.1.32), Jazwinski
-//!   (3.1.38)–(3.1.41)), the noise-agnostic moving-bank estimator, and the overload-driven
-//!   innovation window ([`estimate::window`]).
+//!   (3.1.38)–(3.1.41)), the noise-agnostic moving-bank estimator, the overload-driven
+//!   innovation window ([`estimate::window`]) and the one registry ([`estimate::registry`]).
 //! - [`analysis`] — observability and controllability (ch. 4): rank tests, Cramer and modal
 //!   criteria with numerical degrees, the numerical observability degree, stripped and
 //!   covariance-based degrees, det S², LQR (`navc analyze`; live in the node).
@@ -25,12 +25,20 @@
 //! - [`sim`] — the platform simulator: scenarios, trajectory, true INS errors by the full model
 //!   (1.3.1), gyro precession angles (2.2.1), platform vibration (3.2), DISS/GNSS sensors and the
 //!   versioned JSON Lines log (`navc simulate`).
-//! - [`pipeline`] — the per-message pipeline shared by the ROS node and `navc replay`: re-ordering
-//!   by stamp, aiding modes, GNSS/DISS measurements on `platform10`, corrected navigation.
-//! - `ros` (feature `ros`) — ROS 2 message structs in `.msg` field order; the nodes follow.
+//! - [`measure`] — the typed inputs below everything (INS, GNSS velocity and fix, DISS,
+//!   precession angles) and the INS physical bounds; the simulator, the log, the pipeline and the
+//!   ROS conversion all use them.
+//! - [`aid`] — aiding sources, one module each (GNSS velocity, DISS, GNSS fix): validation,
+//!   measurement of any dimension on `platform11`, chi-square gate, covariance floors, lock-out
+//!   recovery, per-source status.
+//! - [`pipeline`] — the per-message pipeline shared by the ROS node and `navc replay`: a delayed
+//!   fusion horizon (late aids fused at their stamps, output predicted to each INS stamp),
+//!   time-base changes and outlier stamps, duplicates, modes, corrected navigation.
+//! - `ros` (feature `ros`) — ROS 2 message structs in `.msg` field order, parameters, the
+//!   loopback-pinned context and the two nodes.
 //! - [`stats`] — chi-square quantiles and small statistics helpers.
 //! - [`yaml`] — YAML parsing with key-path errors, shared by every config reader.
-//! - `src/bin/navc/` — the CLI (`evaluate`, `simulate`, `bench`).
+//! - `src/bin/navc/` — the CLI (`evaluate`, `simulate`, `replay`, `analyze`, `bench`).
 
 // `!(x > y)` is how this crate says "not greater, or NaN": the NaN-aware form is the point.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]

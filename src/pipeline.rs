@@ -525,7 +525,7 @@ impl Pipeline {
         self.aids.iter().map(|a| a.status())
     }
 
-    pub fn estimator_name(&self) -> &str {
+    pub fn estimator_name(&self) -> String {
         self.aids[self.predictor].estimator_name()
     }
 
@@ -787,7 +787,7 @@ impl Pipeline {
                 let e = &self.shared.estimate;
                 out.push(Output::Estimate(ErrorEstimate {
                     t_s: t,
-                    estimator: self.aids[i].estimator_name().to_string(),
+                    estimator: self.aids[i].estimator_name(),
                     mode: self.mode,
                     source: report.source,
                     state_names: self.state_names,

@@ -4,9 +4,10 @@
 //!
 //! A source ([`SourceModel`]) validates a sample and forms `z`, `H`, `R` of its own dimension
 //! `M` against the INS solution at the sample's stamp. [`AidSlot`] wraps it with an estimator of
-//! that dimension from the one registry (so an adaptive estimator adapts to *this* source's
-//! innovations), the gate and the [`AidStatus`]; behind the object-safe [`Aid`] the pipeline
-//! holds slots of any dimension in one list. The estimate itself ([`SharedEstimate`]) belongs to
+//! that dimension from the one registry (its own, so that an adaptive estimator adapts to this
+//! source's innovations; the bank's is shared, see [`build_aids`]), its own gate and its
+//! [`AidStatus`]; behind the object-safe [`Aid`] the pipeline holds slots of any dimension in one
+//! list. The estimate itself ([`SharedEstimate`]) belongs to
 //! the pipeline: a slot takes it over, fuses, and hands it back. A rejected sample — invalid,
 //! gated, refused by the estimator — never changes it.
 //!
@@ -26,6 +27,8 @@ use crate::measure::{Input, InsSample};
 use crate::model::{transition, Discretisation, ErrorModel, FlightConditions, Platform11};
 use nalgebra::SMatrix;
 use serde::{Deserialize, Serialize};
+use std::cell::RefCell;
+use std::rc::Rc;
 
 /// State dimension of the pipeline's model.
 pub const N: usize = 11;
@@ -299,9 +302,7 @@ pub trait Aid {
     /// Feed a GNSS velocity to the estimator's overload-driven window.
     fn observe_velocity(&mut self, t_s: f64, vel_enu_mps: [f64; 3]);
     fn overload_velocity(&self, input: &Input) -> Option<(f64, [f64; 3])>;
-    fn estimator_name(&self) -> &str;
-    /// Rebuild the estimator from another spec, keeping the status.
-    fn rebuild(&mut self, spec: &EstimatorSpec, cx: &Build) -> Result<(), EstimateError>;
+    fn estimator_name(&self) -> String;
 }
 
 /// What building a slot's estimator needs besides the source.
@@ -313,38 +314,50 @@ pub struct Build {
     pub q: SMatrix<f64, W, W>,
 }
 
-/// A source, its estimator, its gate and its status.
+/// An estimator of measurement dimension `M`, owned by one source or shared by several of that
+/// dimension ([`build_aids`] says which).
+pub type SharedEstimator<const M: usize> = Rc<RefCell<Box<dyn Estimate<N, M>>>>;
+
+/// Build the shared estimator of dimension `M` (`h`: a typical measurement of that dimension).
+pub fn shared_estimator<const M: usize>(
+    spec: &EstimatorSpec,
+    cx: &Build,
+    h: SMatrix<f64, M, N>,
+) -> Result<SharedEstimator<M>, EstimateError> {
+    let est = registry::build(
+        spec,
+        BuildContext {
+            name: spec.kind().name().to_string(),
+            model: &cx.model,
+            disc: cx.disc,
+            prior: cx.prior.clone(),
+            q: cx.q,
+            h,
+            dt_hint_s: 1.0,
+            gate_nis: None,
+            q_schedule: Vec::new(),
+        },
+    )?;
+    Ok(Rc::new(RefCell::new(est)))
+}
+
+/// A source, its (shared) estimator, its gate and its status.
 pub struct AidSlot<S, const M: usize> {
     source: S,
     gate: GateConfig,
-    est: Box<dyn Estimate<N, M>>,
+    est: SharedEstimator<M>,
+    /// The first slot of an estimator feeds its overload window (once per velocity sample).
+    owner: bool,
     status: AidStatus,
     /// Standard deviations after the last fused sample (what a lock-out recovery widens from).
     last_fused_sd: Option<[f64; N]>,
 }
 
 impl<S: SourceModel<M>, const M: usize> AidSlot<S, M> {
-    pub fn new(source: S, gate: GateConfig, enabled: bool, spec: &EstimatorSpec, cx: &Build) -> Result<Self, EstimateError> {
-        let est = Self::estimator(&source, &gate, spec, cx)?;
+    pub fn new(source: S, gate: GateConfig, enabled: bool, est: &SharedEstimator<M>) -> Self {
         let status = AidStatus::new(source.name(), enabled);
-        Ok(AidSlot { source, gate, est, status, last_fused_sd: None })
-    }
-
-    fn estimator(source: &S, gate: &GateConfig, spec: &EstimatorSpec, cx: &Build) -> Result<Box<dyn Estimate<N, M>>, EstimateError> {
-        registry::build(
-            spec,
-            BuildContext {
-                name: spec.kind().name().to_string(),
-                model: &cx.model,
-                disc: cx.disc,
-                prior: cx.prior.clone(),
-                q: cx.q,
-                h: source.typical_h(),
-                dt_hint_s: 1.0,
-                gate_nis: gate.threshold(M),
-                q_schedule: Vec::new(),
-            },
-        )
+        let owner = Rc::strong_count(est) == 1;
+        AidSlot { source, gate, est: Rc::clone(est), owner, status, last_fused_sd: None }
     }
 
     fn update_report(&self, r: &StepReport<M>, observability: Option<[f64; N]>, frozen: [bool; N], recovered: bool) -> UpdateReport {
@@ -385,25 +398,24 @@ impl<S: SourceModel<M>, const M: usize> Aid for AidSlot<S, M> {
     fn status_mut(&mut self) -> &mut AidStatus {
         &mut self.status
     }
-    fn estimator_name(&self) -> &str {
-        self.est.name()
+    fn estimator_name(&self) -> String {
+        self.est.borrow().name().to_string()
     }
     fn overload_velocity(&self, input: &Input) -> Option<(f64, [f64; 3])> {
         self.source.velocity_for_overload(input)
     }
     fn observe_velocity(&mut self, t_s: f64, vel_enu_mps: [f64; 3]) {
         // a bad velocity only costs the window its overload estimate; the fusion judges the sample
-        let _ = self.est.observe_velocity(t_s, vel_enu_mps);
-    }
-    fn rebuild(&mut self, spec: &EstimatorSpec, cx: &Build) -> Result<(), EstimateError> {
-        self.est = Self::estimator(&self.source, &self.gate, spec, cx)?;
-        Ok(())
+        if self.owner {
+            let _ = self.est.borrow_mut().observe_velocity(t_s, vel_enu_mps);
+        }
     }
 
     fn predict(&mut self, shared: &mut SharedEstimate, t_s: f64, cond: &FlightConditions) -> Result<(), EstimateError> {
-        self.est.set_estimate(&shared.estimate)?;
-        self.est.step(t_s, cond, None)?;
-        shared.estimate = Prior { t_s, x: *self.est.state(), p: *self.est.covariance() };
+        let mut est = self.est.borrow_mut();
+        est.set_estimate(&shared.estimate)?;
+        est.step(t_s, cond, None)?;
+        shared.estimate = Prior { t_s, x: *est.state(), p: *est.covariance() };
         Ok(())
     }
 
@@ -474,14 +486,18 @@ impl<S: SourceModel<M>, const M: usize> Aid for AidSlot<S, M> {
             s.reject(r.clone(), stamp);
             r
         };
-        if let Err(e) = self.est.set_estimate(&start) {
+        let mut est = self.est.borrow_mut();
+        if let Err(e) = est.set_estimate(&start) {
             return Err(refused(&mut self.status, e));
         }
-        self.est.set_frozen(frozen.iter().any(|&f| f).then_some(frozen));
-        let report = match self.est.step(t_s, cond, Some(&formed.meas)) {
+        est.set_frozen(frozen.iter().any(|&f| f).then_some(frozen));
+        est.set_gate(self.gate.threshold(M));
+        let report = match est.step(t_s, cond, Some(&formed.meas)) {
             Ok(r) => r,
             Err(e) => return Err(refused(&mut self.status, e)),
         };
+        let after = Prior { t_s, x: *est.state(), p: *est.covariance() };
+        drop(est);
         let out = self.update_report(&report, observability, frozen, recovered);
         self.status.last = Some(LastSample {
             stamp_s: stamp,
@@ -492,7 +508,7 @@ impl<S: SourceModel<M>, const M: usize> Aid for AidSlot<S, M> {
             fused: report.accepted,
         });
         // the prediction to t_s is taken either way; the measurement only when it passed the gate
-        shared.estimate = Prior { t_s, x: *self.est.state(), p: *self.est.covariance() };
+        shared.estimate = after;
         if report.accepted {
             self.last_fused_sd = Some(std::array::from_fn(|i| shared.estimate.p[(i, i)].max(0.0).sqrt()));
             self.status.fused += 1;
@@ -554,18 +570,30 @@ impl SharedEstimate {
 }
 
 /// The sources of the pipeline, in a fixed order (the order of their status in diagnostics).
+///
+/// Which estimator a source gets: its own, for the estimators whose adaptation is about the
+/// measurement (`kalman`; `adaptive`, whose Ĉ is this source's innovation covariance; `jazwinski`,
+/// whose q̂ window would otherwise take the DISS samples' ill-conditioned q̂ into GNSS updates —
+/// measured in docs/pipeline.md); one shared by every source of a dimension for the `bank`, whose
+/// grid learns the INS's Q and must see every update.
 pub fn build_aids(cfg: &crate::pipeline::PipelineConfig, spec: &EstimatorSpec, cx: &Build) -> Result<Vec<Box<dyn Aid>>, EstimateError> {
-    Ok(vec![
-        Box::new(AidSlot::new(
-            gnss_velocity::GnssVelocity::new(cfg.gnss_velocity),
-            cfg.gnss_velocity.gate(),
-            cfg.gnss_velocity.enabled,
-            spec,
-            cx,
-        )?),
-        Box::new(AidSlot::new(diss::Diss::new(cfg.diss), cfg.diss.gate(), cfg.diss.enabled, spec, cx)?),
-        Box::new(AidSlot::new(gnss_fix::GnssFix::new(cfg.gnss_fix), cfg.gnss_fix.gate(), cfg.gnss_fix.enabled, spec, cx)?),
-    ])
+    let gnss = gnss_velocity::GnssVelocity::new(cfg.gnss_velocity);
+    let diss = diss::Diss::new(cfg.diss);
+    let fix = gnss_fix::GnssFix::new(cfg.gnss_fix);
+    let shared = matches!(spec, EstimatorSpec::Bank(_)).then(|| shared_estimator::<2>(spec, cx, gnss.typical_h())).transpose()?;
+    let own = |h: SMatrix<f64, 2, N>| -> Result<SharedEstimator<2>, EstimateError> {
+        match &shared {
+            Some(e) => Ok(Rc::clone(e)),
+            None => shared_estimator::<2>(spec, cx, h),
+        }
+    };
+    let (e_gnss, e_diss, e_fix) = (own(gnss.typical_h())?, own(diss.typical_h())?, own(fix.typical_h())?);
+    let slots: Vec<Box<dyn Aid>> = vec![
+        Box::new(AidSlot::new(gnss, cfg.gnss_velocity.gate(), cfg.gnss_velocity.enabled, &e_gnss)),
+        Box::new(AidSlot::new(diss, cfg.diss.gate(), cfg.diss.enabled, &e_diss)),
+        Box::new(AidSlot::new(fix, cfg.gnss_fix.gate(), cfg.gnss_fix.enabled, &e_fix)),
+    ];
+    Ok(slots)
 }
 
 /// Symmetric 2×2 (or M×M) covariance from a row-major block, checked positive definite.

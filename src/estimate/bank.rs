@@ -413,7 +413,13 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Esti
     fn set_frozen(&mut self, frozen: Option<[bool; N]>) {
         self.frozen = frozen.filter(|f| f.iter().any(|&x| x));
     }
+    fn set_gate(&mut self, threshold: Option<f64>) {
+        self.gate_nis = threshold;
+    }
     fn set_estimate(&mut self, prior: &Prior<N>) -> Result<(), EstimateError> {
+        if prior.t_s == self.t_s && prior.x == self.x && prior.p == self.p {
+            return Ok(()); // its own output handed back: keep the members as they are
+        }
         prior.validate()?;
         // every member restarts from the shared estimate (a GPB1-style collapse); the grid and
         // its weights — what the bank has learned about the noise — are kept

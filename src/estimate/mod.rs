@@ -158,6 +158,9 @@ pub trait Estimate<const N: usize, const M: usize> {
     /// same state fed by another measurement, or a restart — keeping what the estimator has
     /// learned about the noise. Refused (nothing changed) when the estimate is not valid.
     fn set_estimate(&mut self, estimate: &Prior<N>) -> Result<(), EstimateError>;
+    /// The chi-square gate on the NIS for the following steps (`None`: no gate): one estimator
+    /// may serve several sources, each with its own gate.
+    fn set_gate(&mut self, threshold: Option<f64>);
 }
 
 /// What an adapter is shown before it picks the process noise.
@@ -578,6 +581,9 @@ where
     }
     fn set_frozen(&mut self, frozen: Option<[bool; N]>) {
         self.frozen = frozen.filter(|f| f.iter().any(|&x| x));
+    }
+    fn set_gate(&mut self, threshold: Option<f64>) {
+        self.gate_nis = threshold;
     }
     fn set_estimate(&mut self, estimate: &Prior<N>) -> Result<(), EstimateError> {
         estimate.validate()?;

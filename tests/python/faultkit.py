@@ -192,7 +192,8 @@ def summarise(col: nk.Collector) -> dict:
         res["odo"] = [(w, m.header.stamp.sec, m.header.stamp.nanosec, m.twist.twist.linear.x, m.twist.twist.linear.y,
                        m.twist.twist.linear.z) for w, m in col.msgs["/nav/odometry"]]
     if "/nav/error_estimate" in col.msgs:
-        res["est"] = [(w, nk.stamp_of(m), m.source, bool(m.accepted), bool(m.gated), m.nis, m.mode)
+        # (wall, stamp, source, accepted, gated, nis, mode, σ dvx, σ dvy)
+        res["est"] = [(w, nk.stamp_of(m), m.source, bool(m.accepted), bool(m.gated), m.nis, m.mode, m.std_devs[0], m.std_devs[1])
                       for w, m in col.msgs["/nav/error_estimate"]]
     if "/diagnostics" in col.msgs:
         res["diag"] = [(w, diag_summary(m)) for w, m in col.msgs["/diagnostics"]]
