@@ -1,16 +1,16 @@
 # The estimated INS errors after an update, with the estimator's own statistics.
 std_msgs/Header header
-string estimator            # kalman | seed_adaptive | jazwinski | bank
+string estimator            # kalman | adaptive | jazwinski | bank
 string mode                 # ins_only | gnss | diss | gnss_diss
-string source               # the aid of this update: gnss | diss
-string[] state_names        # e.g. dvx dvy alpha beta psi ex ey ez dlat dlon
+string source               # the aid of this update: gnss_velocity | diss | gnss_fix
+string[] state_names        # dvx dvy alpha beta psi ex ey ez dlat dlon diss_k (diss_k: DISS scale-factor error)
 float64[] values            # SI, in state_names order
 float64[] std_devs
 float64[] innovations       # z - H x, SI
 float64[] innovation_std_devs
 float64 nis                 # normalised innovation squared
-bool accepted
-bool gated
+bool accepted               # fused
+bool gated                  # rejected by the source's chi-square gate (the state is the prediction)
 float64 q_hat               # Jazwinski process-noise scale (NaN if none)
 uint32 window               # innovation window in use (0 if none)
 float64 overload            # GNSS-derived load factor behind the window (NaN if none)

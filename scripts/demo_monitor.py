@@ -454,7 +454,7 @@ class LaunchOutput:
     late drops, refused inputs and warnings. With quiet=True only warnings/errors are echoed."""
 
     WARN_RE = re.compile(r"\[(WARN|WARNING|ERROR|FATAL)\]")
-    LATE_RE = re.compile(r"dropped a message older than the lateness window \((\d+) so far\)")
+    LATE_RE = re.compile(r"dropped a message older than the fusion horizon \([^;]*; (\d+) so far\)")
 
     def __init__(self, log_path: str, quiet: bool):
         self.f = open(log_path, "w", encoding="utf-8")
@@ -608,7 +608,7 @@ def main(argv=None) -> int:
     p.add_argument("--quiet-nodes", action="store_true", help="echo only warnings from the nodes")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a nav_correction_node parameter for this run, e.g. "
-                        "--set filter.use_diss=false (written to OUT/params.yaml)")
+                        "--set filter.diss.enabled=false (written to OUT/params.yaml)")
     p.add_argument("--launch-arg", action="append", default=[], metavar="NAME:=VALUE",
                    help="extra launch argument for the launch description (e.g. node_qos_depth:=100)")
     p.add_argument("--slow-decode", action="store_true",

@@ -339,6 +339,17 @@ fn issue9_a_slow_gnss_ramp_is_followed_only_as_far_as_the_gate_allows() {
         // the gate admits is followed. A ramp slower than the filter's velocity-error uncertainty
         // grows is indistinguishable from a true error until the gate sees it: what is followed is
         // bounded by the gate's width on the innovation (√18.4 σ) plus the filter's own drift.
+        // regression (found over DDS): a failed lock-out recovery must not leave the widened
+        // covariance behind, nor widen again on every rejected sample
+        let sd_max = out
+            .iter()
+            .filter_map(|o| match o {
+                Output::Corrected(c) if c.t_s >= t0 && c.t_s < t1 + 20.0 => Some(c.vel_std_mps[0].max(c.vel_std_mps[1])),
+                _ => None,
+            })
+            .fold(0.0, f64::max);
+        eprintln!("  largest published velocity σ during the fault {sd_max:.4} m/s");
+        assert!(sd_max < 0.1, "σ widened to {sd_max} m/s");
         assert!(caught.is_finite(), "the ramp was never caught");
         assert!(peak < 2.0, "ramp over {ramp_s} s: followed to {peak} m/s (raw INS error RMS {raw_rms})");
     }

@@ -116,7 +116,6 @@ impl SourceModel<2> for Diss {
         Ok(())
     }
     fn form(&self, input: &Input, ins: &InsSample, _earth_radius_m: f64) -> Result<Formed<2>, String> {
-        self.check(input)?;
         let Input::Diss(d) = input else { return Err("not a DISS sample".into()) };
         let floored = d.speed_std_mps < self.cfg.min_speed_std_mps || d.drift_angle_std_rad < self.cfg.min_drift_angle_std_rad;
         let s_speed = d.speed_std_mps.max(self.cfg.min_speed_std_mps);

@@ -88,7 +88,6 @@ impl SourceModel<2> for GnssFix {
         Ok(())
     }
     fn form(&self, input: &Input, ins: &InsSample, earth_radius_m: f64) -> Result<Formed<2>, String> {
-        self.check(input)?;
         let Input::GnssFix(f) = input else { return Err("not a GNSS fix".into()) };
         let c = &f.position_covariance_m2;
         // ENU east/north block → (north, east) order of (dlat, dlon)

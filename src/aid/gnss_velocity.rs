@@ -87,7 +87,6 @@ impl SourceModel<2> for GnssVelocity {
         Ok(())
     }
     fn form(&self, input: &Input, ins: &InsSample, _earth_radius_m: f64) -> Result<Formed<2>, String> {
-        self.check(input)?;
         let Input::GnssVelocity(g) = input else { return Err("not a GNSS velocity".into()) };
         let c = &g.covariance_m2ps2;
         let mut r = checked_cov(SMatrix::<f64, 2, 2>::new(c[0], c[1], c[3], c[4]), "the east/north velocity covariance")?;

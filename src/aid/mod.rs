@@ -222,8 +222,8 @@ pub trait SourceModel<const M: usize> {
     /// Validate the sample by itself (finite, in range, a usable covariance) — on arrival, so a
     /// bad message is refused and counted when it comes, not later at the fusion horizon.
     fn check(&self, input: &Input) -> Result<(), String>;
-    /// Form the measurement of a checked sample against the INS at its stamp. `Err` carries why
-    /// it is unusable after all.
+    /// Form the measurement of a sample that passed [`SourceModel::check`] against the INS at
+    /// its stamp. `Err` carries why it is unusable after all.
     fn form(&self, input: &Input, ins: &InsSample, earth_radius_m: f64) -> Result<Formed<M>, String>;
     /// A typical H (the bank sizes its R grid from it).
     fn typical_h(&self) -> SMatrix<f64, M, N>;
@@ -348,6 +348,8 @@ pub struct AidSlot<S, const M: usize> {
     est: SharedEstimator<M>,
     /// The first slot of an estimator feeds its overload window (once per velocity sample).
     owner: bool,
+    /// The gate's NIS threshold, computed once (the chi-square quantile is not cheap).
+    threshold: Option<f64>,
     status: AidStatus,
     /// Standard deviations after the last fused sample (what a lock-out recovery widens from).
     last_fused_sd: Option<[f64; N]>,
@@ -357,11 +359,11 @@ impl<S: SourceModel<M>, const M: usize> AidSlot<S, M> {
     pub fn new(source: S, gate: GateConfig, enabled: bool, est: &SharedEstimator<M>) -> Self {
         let status = AidStatus::new(source.name(), enabled);
         let owner = Rc::strong_count(est) == 1;
-        AidSlot { source, gate, est: Rc::clone(est), owner, status, last_fused_sd: None }
+        AidSlot { source, threshold: gate.threshold(M), gate, est: Rc::clone(est), owner, status, last_fused_sd: None }
     }
 
     fn update_report(&self, r: &StepReport<M>, observability: Option<[f64; N]>, frozen: [bool; N], recovered: bool) -> UpdateReport {
-        let thr = self.gate.threshold(M);
+        let thr = self.threshold;
         UpdateReport {
             source: self.source.name(),
             t_s: r.t_s,
@@ -491,12 +493,23 @@ impl<S: SourceModel<M>, const M: usize> Aid for AidSlot<S, M> {
             return Err(refused(&mut self.status, e));
         }
         est.set_frozen(frozen.iter().any(|&f| f).then_some(frozen));
-        est.set_gate(self.gate.threshold(M));
+        est.set_gate(self.threshold);
         let report = match est.step(t_s, cond, Some(&formed.meas)) {
             Ok(r) => r,
             Err(e) => return Err(refused(&mut self.status, e)),
         };
-        let after = Prior { t_s, x: *est.state(), p: *est.covariance() };
+        let mut after = Prior { t_s, x: *est.state(), p: *est.covariance() };
+        let failed_recovery = recovered && !report.accepted;
+        if failed_recovery {
+            // the widened covariance was only a question to the gate: the answer was no, so the
+            // estimate goes on unwidened (a plain prediction to t_s), and the next attempt comes
+            // after another gate_recovery_s of rejections, not on every sample
+            if est.set_estimate(&shared.estimate).is_ok() && est.step(t_s, cond, None).is_ok() {
+                after = Prior { t_s, x: *est.state(), p: *est.covariance() };
+            } else {
+                after = shared.estimate.clone();
+            }
+        }
         drop(est);
         let out = self.update_report(&report, observability, frozen, recovered);
         self.status.last = Some(LastSample {
@@ -521,6 +534,9 @@ impl<S: SourceModel<M>, const M: usize> Aid for AidSlot<S, M> {
             Ok(out)
         } else {
             self.status.reject(Rejection::Gated, stamp);
+            if failed_recovery {
+                self.status.rejecting_since_s = stamp;
+            }
             Ok(out)
         }
     }
@@ -614,6 +630,11 @@ pub(crate) fn checked_cov<const M: usize>(c: SMatrix<f64, M, M>, what: &str) -> 
 /// overconfident receiver must not collapse the filter. Returns whether anything was raised.
 pub(crate) fn floor_cov<const M: usize>(c: &mut SMatrix<f64, M, M>, floor: f64) -> bool {
     if floor <= 0.0 {
+        return false;
+    }
+    // the usual case first, without an eigen-decomposition: c − floor·I positive definite means
+    // every eigenvalue is above the floor already
+    if (*c - SMatrix::<f64, M, M>::identity() * floor).cholesky().is_some() {
         return false;
     }
     // dynamic for the eigen-decomposition (nalgebra's static one needs a typenum dimension)

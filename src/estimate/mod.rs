@@ -586,6 +586,9 @@ where
         self.gate_nis = threshold;
     }
     fn set_estimate(&mut self, estimate: &Prior<N>) -> Result<(), EstimateError> {
+        if estimate.t_s == self.t_s && estimate.x == self.x && estimate.p == self.p {
+            return Ok(()); // its own output handed back
+        }
         estimate.validate()?;
         self.x = estimate.x;
         self.p = estimate.p;

@@ -113,7 +113,8 @@ def message(r: dict):
 
 
 class Marks:
-    """Wall time at which the player published the record of each log time (INS only)."""
+    """System time (time.time(), the clock the node stamps /diagnostics with when use_sim_time is
+    false) at which the player published the record of each log time (INS only)."""
 
     def __init__(self):
         self.t: List[float] = []
@@ -158,7 +159,7 @@ def play(node, pubs: dict, records, rate_factor: float, edit: Optional[Callable]
             navros.spin_once(node, timeout_sec=min(due - now, 0.005))
         items = edit(r) if edit is not None else [(k, r)]
         if marks is not None and k == "ins":
-            marks.add(t, time.monotonic())
+            marks.add(t, time.time())
         for pk, m in items:
             if isinstance(m, dict):
                 m = message(m)
@@ -196,7 +197,9 @@ def summarise(col: nk.Collector) -> dict:
         res["est"] = [(w, nk.stamp_of(m), m.source, bool(m.accepted), bool(m.gated), m.nis, m.mode, m.std_devs[0], m.std_devs[1])
                       for w, m in col.msgs["/nav/error_estimate"]]
     if "/diagnostics" in col.msgs:
-        res["diag"] = [(w, diag_summary(m)) for w, m in col.msgs["/diagnostics"]]
+        # by the report's header stamp: when the node made it (its system clock; arrival in the
+        # probe can lag while the player is busy publishing)
+        res["diag"] = [(nk.stamp_of(m), diag_summary(m)) for _, m in col.msgs["/diagnostics"]]
     return res
 
 
@@ -316,6 +319,7 @@ def ival(res, name: str, k: str) -> int:
 
 
 def diags_between(res, wall0: float, wall1: float) -> List[Dict[str, tuple]]:
+    """The /diagnostics reports the node made between two system times (see Marks)."""
     return [d for w, d in res["diag"] if wall0 <= w <= wall1]
 
 

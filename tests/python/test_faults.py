@@ -205,7 +205,7 @@ def test_issue9_gnss_velocity_step_is_gated_and_gnss_fused_again_after(step_mps)
         out[name] = dict(during=fk.window(errs, t0, t1), after=fk.window(errs, t0), fused_after=_first_fused_after(r, "gnss_velocity", t1),
                          settle=_settled_after(errs, t1, 0.1), end=fk.window(errs, 35.0), aid=fk.values(r, "aid gnss_velocity"),
                          diss=fk.values(r, "aid diss"), warn=[d["aid gnss_velocity"] for w, d in r["diag"]
-                                                             if d["aid gnss_velocity"][0] != fk.OK])
+                                                             if d["aid gnss_velocity"][0] == fk.WARN])
     g, u = out["gated"], out["ungated"]
     for name, o in out.items():
         print(f"\nGNSS east +{step_mps} m/s for {t1 - t0:.0f} s ({name}): rejected_gate {o['aid']['rejected_gate']}/{n_fault}, "
@@ -215,7 +215,7 @@ def test_issue9_gnss_velocity_step_is_gated_and_gnss_fused_again_after(step_mps)
     assert int(g["aid"]["rejected_gate"]) >= 0.8 * n_fault, g["aid"]
     assert g["during"]["cor_peak"] < 0.5, g["during"]
     assert g["fused_after"] <= 3.0, g["fused_after"]
-    assert g["warn"] and "rejecting" in g["warn"][0][1], "the gating never showed in the aid status"
+    assert any("rejecting" in m and "gated" in m for _, m, _ in g["warn"]), "the gating never showed in the aid status"
     assert g["after"]["cor_peak"] < u["after"]["cor_peak"], (g["after"], u["after"])
 
 
@@ -308,7 +308,7 @@ def test_issue9_diss_invalid_samples_are_rejected_and_a_speed_step_is_gated():
           f"{inv['cor_peak']:.4f}. Ground speed +20 m/s, {n_step} samples: rejected_gate {aid['rejected_gate']}, peak error "
           f"{stp['cor_peak']:.4f} m/s; {len(warn)} aid WARN reports (e.g. {warn[:1]})")
     assert int(din["rejected"]) == n_invalid and int(aid["rejected_invalid"]) == n_invalid, (din, aid)
-    assert inv["cor"] < 0.1 and inv_worst < 0.1, inv
+    assert inv["cor_peak"] < 0.1, inv
     assert int(aid["rejected_gate"]) >= 0.8 * n_step, aid
     assert stp["cor_peak"] < 0.5, stp
     assert any("invalid" in m for m in warn) and any("gated" in m for m in warn), warn
@@ -628,9 +628,8 @@ def _ins_stops_case(records):
         pubs = fk.sensor_pubs(node)
         assert fk.wait_matched(node, pubs, col), node_proc.output()
         fk.play(node, pubs, records, 5.0, t_to=10.0)
-        t_stop = time.monotonic()
-        navros.spin_until(node, lambda: any(w >= t_stop + 3.0 for w, _ in col.msgs["/diagnostics"][-1:])
-                          and sum(w >= t_stop + 3.0 for w, _ in col.msgs["/diagnostics"]) >= 3, 10.0)
+        t_stop = time.time()  # the clock of the reports' stamps (use_sim_time false)
+        navros.spin_until(node, lambda: sum(nk.stamp_of(m) >= t_stop + 3.0 for _, m in col.msgs["/diagnostics"]) >= 3, 10.0)
         alive = node_proc.alive()
         node_proc.stop()
     finally:
