@@ -401,6 +401,9 @@ pub struct Pipeline {
     recent_aid: Vec<VecDeque<f64>>,
     /// Off-base INS samples waiting for confirmation.
     candidates: Vec<InsSample>,
+    /// Accepted INS samples not yet released, in arrival order (≈ stamp order): the output
+    /// predictor's view of the flight between the horizon and now.
+    ins_window: VecDeque<InsSample>,
     warned_late: Vec<bool>,
     state_names: [&'static str; N],
     q: SMatrix<f64, W, W>,
@@ -450,6 +453,7 @@ impl Pipeline {
             recent_ins: VecDeque::new(),
             recent_aid: vec![VecDeque::new(); n],
             candidates: Vec::new(),
+            ins_window: VecDeque::new(),
             warned_late: vec![false; n],
         })
     }
@@ -621,8 +625,12 @@ impl Pipeline {
         }
         self.counters.accepted += 1;
         self.enqueue(stamp, 0, Input::Ins(ins));
+        self.ins_window.push_back(ins);
         self.newest_ins = self.newest_ins.max(stamp);
         self.release(out);
+        while self.ins_window.front().is_some_and(|s| s.t_s <= self.released) {
+            self.ins_window.pop_front();
+        }
         out.push(Output::Corrected(self.correct(&ins)));
     }
 
@@ -818,22 +826,52 @@ impl Pipeline {
         }
     }
 
-    /// The estimate propagated from the horizon to `t_s` through the error model (no update):
-    /// what the output predictor publishes.
+    /// The estimate propagated from the horizon to the INS stamp through the error model (no
+    /// update): what the output predictor publishes. A(t) changes within the horizon — across a
+    /// 6 g turn reversal the specific force flips sign inside a second, and an A taken at either
+    /// end alone mispredicts the velocity error by 0.15 m/s — so the state goes through two
+    /// segments, horizon → the buffered INS nearest the middle → this INS, each with the mean A
+    /// of its ends (mat-vec Taylor series: cheap), and the covariance through one step with A's
+    /// Simpson mean.
     fn propagated(&self, ins: &InsSample) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
         let e = &self.shared.estimate;
         let dt = ins.t_s - e.t_s;
         if !(dt > 0.0 && dt <= self.cfg.max_gap_s) || !self.anchored {
             return (e.x, e.p);
         }
-        let cond = self.conditions(ins);
-        if self.shared.model.check_conditions(&cond).is_err() {
-            return (e.x, e.p);
-        }
-        let a = self.shared.model.system_matrix(&cond);
-        let phi = transition(&a, dt, self.cfg.discretisation);
-        let g = self.shared.model.noise_input(dt, self.cfg.discretisation);
-        let x = phi * e.x;
+        let model = &self.shared.model;
+        let a_of = |s: &InsSample| {
+            let c = self.conditions(s);
+            model.check_conditions(&c).is_ok().then(|| model.system_matrix(&c))
+        };
+        let Some(a_now) = a_of(ins) else { return (e.x, e.p) };
+        let a_h = self.prev_ins.as_ref().and_then(a_of).unwrap_or(a_now);
+        let t_mid = e.t_s + 0.5 * dt;
+        let k = self.ins_window.partition_point(|s| s.t_s < t_mid);
+        let mid = [k.checked_sub(1), Some(k)]
+            .into_iter()
+            .flatten()
+            .filter_map(|i| self.ins_window.get(i))
+            .filter(|s| s.t_s > e.t_s && s.t_s < ins.t_s)
+            .min_by(|a, b| (a.t_s - t_mid).abs().total_cmp(&(b.t_s - t_mid).abs()));
+        let (tm, a_mid) = match mid.and_then(|s| a_of(s).map(|a| (s.t_s, a))) {
+            Some(m) => m,
+            None => (t_mid, (a_h + a_now) * 0.5),
+        };
+        let series = |a: &SMatrix<f64, N, N>, h: f64, x: SVector<f64, N>| {
+            // e^(A h) x by Taylor-4 in mat-vec form
+            let mut term = x;
+            let mut sum = x;
+            for n in 1..=4 {
+                term = a * term * (h / n as f64);
+                sum += term;
+            }
+            sum
+        };
+        let x = series(&((a_mid + a_now) * 0.5), ins.t_s - tm, series(&((a_h + a_mid) * 0.5), tm - e.t_s, e.x));
+        let a_cov = (a_h + a_mid * 4.0 + a_now) / 6.0;
+        let phi = transition(&a_cov, dt, self.cfg.discretisation);
+        let g = model.noise_input(dt, self.cfg.discretisation);
         let p = phi * e.p * phi.transpose() + g * self.q * g.transpose();
         if x.iter().all(|v| v.is_finite()) && p.iter().all(|v| v.is_finite()) {
             (x, p)

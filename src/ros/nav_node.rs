@@ -282,11 +282,14 @@ impl NavNode {
 
     fn counted_only(&mut self, which: usize, stamp: &Time, info: &ros2_client::MessageInfo) {
         let now = self.now_s();
+        let silence = Duration::from_secs_f64(self.settings.publisher_timeout_s);
         let st = &mut self.inputs[which];
         st.sequence(info);
         st.received += 1;
         st.since_report += 1;
         st.last_rx_s = Some(now);
+        // publishers are tracked (and reported) here too, though nothing is fused yet
+        let _ = st.admit(info, silence);
         let t = stamp.as_secs_f64();
         if !t.is_finite() {
             st.rejected += 1;
