@@ -19,8 +19,8 @@ Three measurements, each against a freshly started `target/release/nav_correctio
              rate with qos_depth 100 on a fresh node (is it buffering or capacity?), and runs the
              same sender and counter around the Python echo peer at 1000 Hz as a reference.
              On 2 cores one Python sender tops out at ~5-6.5 kHz while the counter also runs; two
-             senders (--senders 2) drift apart by more than the node's 0.2 s lateness window when
-             they fall behind, so the node rightly drops the late ones: use one.
+             senders (--senders 2) are two publishers on one topic, and the node follows the first
+             and ignores the other (its policy since issue 9, docs/ros.md): use one.
 3. resources node VmRSS/VmHWM (/proc/PID/status) and CPU (utime+stime of /proc/PID/stat over the
              window, % of one core) at 100 Hz INS + 10 Hz GNSS + 10 Hz DISS + 100 Hz precession
              angles for 30 s.

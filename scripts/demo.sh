@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The main job: the simulator and the navigation-correction node over real DDS, scored against truth.
 #
-#   scripts/demo.sh [--duration S] [--estimator kalman|jazwinski|bank] [--out DIR] [--quiet-nodes]
+#   scripts/demo.sh [--duration S] [--estimator kalman|adaptive|jazwinski|bank] [--out DIR] [--quiet-nodes]
 #
 # 1. pip-installs scripts/requirements.txt (quietly);
 # 2. builds the release binaries if they are missing or older than the sources

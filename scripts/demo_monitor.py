@@ -18,7 +18,7 @@ Exit status: 0 when the corrected horizontal-velocity RMS (after the settle time
 INS one; 1 when it is not; 2 when the run produced nothing to judge (no data, a node died, time-out);
 130 when interrupted.
 
-    python3 scripts/demo_monitor.py [--duration S] [--estimator kalman|jazwinski|bank] [--out DIR]
+    python3 scripts/demo_monitor.py [--duration S] [--estimator kalman|adaptive|jazwinski|bank] [--out DIR]
 """
 
 from __future__ import annotations
@@ -593,7 +593,7 @@ def main(argv=None) -> int:
     p.add_argument("--duration", type=float, default=None,
                    help="simulated seconds (default: the scenario's, 3600 s for manoeuvres)")
     p.add_argument("--estimator", default=None,
-                   help="kalman | jazwinski | bank (default: the parameter file's, kalman)")
+                   help="kalman | adaptive | jazwinski | bank (default: the parameter file's, kalman)")
     p.add_argument("--qos-depth", type=int, default=1000,
                    help="keep-last depth of both nodes' endpoints (launch arg qos_depth)")
     p.add_argument("--launch", default=os.path.join(REPO, "config/launch/demo.yaml"))
