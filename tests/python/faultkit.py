@@ -134,39 +134,11 @@ class Marks:
 
 def play(node, pubs: dict, records, rate_factor: float, edit: Optional[Callable] = None, t_from: float = -1.0, t_to: float = 1e18,
          kinds: Iterable[str] = ("ins", "gnss_velocity", "diss"), marks: Optional[Marks] = None, sent: Optional[dict] = None) -> dict:
-    """Publish the records of `kinds` with log time in [t_from, t_to) at `rate_factor` × real time,
-    scheduled on the log's availability time (GNSS at its latency). `edit(r)` returns what to
-    publish instead: a list of (publisher key, record dict or message); [] drops the record."""
-    kinds = set(kinds)
-    sent = {} if sent is None else sent
-    start = time.monotonic()
-    t_first = None
-    for r in records:
-        k = r["kind"]
-        if k not in kinds:
-            continue
-        t = stamp_of(r)
-        if t < t_from or t >= t_to:
-            continue
-        t_avail = r.get("available_s", t)
-        if t_first is None:
-            t_first = t_avail
-        due = start + (t_avail - t_first) / rate_factor
-        while True:
-            now = time.monotonic()
-            if now >= due:
-                break
-            navros.spin_once(node, timeout_sec=min(due - now, 0.005))
-        items = edit(r) if edit is not None else [(k, r)]
-        if marks is not None and k == "ins":
-            marks.add(t, time.time())
-        for pk, m in items:
-            if isinstance(m, dict):
-                m = message(m)
-            pubs[pk].publish(m)
-            sent[pk] = sent.get(pk, 0) + 1
-    navros.spin_once(node, timeout_sec=0.0)
-    return sent
+    """nodekit.play_records with the sensor publishers of `sensor_pubs`; `marks` records the
+    system time at which each INS record went out."""
+    before = (lambda k, t: marks.add(t, time.time()) if k == "ins" else None) if marks is not None else None
+    return nk.play_records(node, pubs, records, rate_factor, edit=edit, t_from=t_from, t_to=t_to, kinds=kinds, sent=sent,
+                           build=message, before_publish=before)
 
 
 def level_of(s) -> int:

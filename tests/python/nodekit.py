@@ -226,30 +226,51 @@ class Player:
 
     def play(self, node, records: List[dict], rate_factor: float, on_tick=None, t_from: float = -1.0, t_to: float = 1e18):
         """Publish records whose time is in [t_from, t_to); GNSS goes out at its availability time."""
-        start = time.monotonic()
-        t_first = None
-        for r in records:
-            k = r["kind"]
-            if k not in self.pub:
-                continue
-            t = r.get("t_s", r.get("stamp_s"))
-            if t < t_from or t >= t_to:
-                continue
-            t_avail = r.get("available_s", t)
-            if t_first is None:
-                t_first = t_avail
-            due = start + (t_avail - t_first) / rate_factor
-            while True:
-                now = time.monotonic()
-                if now >= due:
-                    break
-                navros.spin_once(node, timeout_sec=min(due - now, 0.005))
-            m = self.message(r)
-            self.pub[k].publish(m)
-            self.sent[k] += 1
-            if on_tick is not None and k == "ins":
-                on_tick(t)
-        navros.spin_once(node, timeout_sec=0.0)
+        after = (lambda k, t: on_tick(t) if k == "ins" else None) if on_tick is not None else None
+        play_records(node, self.pub, records, rate_factor, t_from=t_from, t_to=t_to, sent=self.sent, build=self.message,
+                     after_publish=after)
+
+
+def play_records(node, pubs: dict, records, rate_factor: float, edit=None, t_from: float = -1.0, t_to: float = 1e18,
+                 kinds=None, sent: Optional[dict] = None, build=None, before_publish=None, after_publish=None) -> dict:
+    """The one player: publish the records of `kinds` (default: every kind in `pubs`) whose log
+    time is in [t_from, t_to) at `rate_factor` × real time, scheduled on the log's availability
+    time (GNSS at its latency). `edit(r)` returns what to publish instead: a list of
+    (publisher key, record dict or message); [] drops the record. `build(r)` turns a record dict
+    into its message; `before_publish(kind, t)` / `after_publish(kind, t)` are called around each
+    record's publishing. Returns the counts sent per publisher key."""
+    kinds = set(pubs) if kinds is None else set(kinds)
+    sent = {} if sent is None else sent
+    start = time.monotonic()
+    t_first = None
+    for r in records:
+        k = r["kind"]
+        if k not in kinds:
+            continue
+        t = r["t_s"] if "t_s" in r else r["stamp_s"]
+        if t < t_from or t >= t_to:
+            continue
+        t_avail = r.get("available_s", t)
+        if t_first is None:
+            t_first = t_avail
+        due = start + (t_avail - t_first) / rate_factor
+        while True:
+            now = time.monotonic()
+            if now >= due:
+                break
+            navros.spin_once(node, timeout_sec=min(due - now, 0.005))
+        items = edit(r) if edit is not None else [(k, r)]
+        if before_publish is not None:
+            before_publish(k, t)
+        for pk, m in items:
+            if isinstance(m, dict):
+                m = build(m)
+            pubs[pk].publish(m)
+            sent[pk] = sent.get(pk, 0) + 1
+        if after_publish is not None:
+            after_publish(k, t)
+    navros.spin_once(node, timeout_sec=0.0)
+    return sent
 
 
 def horizontal_errors(corrected: list, ins_by_stamp: Dict[float, list], truth_by_stamp: Dict[float, list], settle_s: float):
