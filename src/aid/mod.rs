@@ -173,29 +173,15 @@ impl AidStatus {
     /// make a run of rejections (what turns the source's status to WARN, and what a lock-out
     /// recovery measures); late, duplicate and disabled ones say nothing about the sensor.
     pub fn reject(&mut self, why: Rejection, stamp_s: f64) {
-        let run = match &why {
-            Rejection::Invalid(_) => {
-                self.rejected_invalid += 1;
-                true
-            }
-            Rejection::Gated => {
-                self.rejected_gate += 1;
-                true
-            }
-            Rejection::Refused(_) => {
-                self.refused += 1;
-                true
-            }
-            Rejection::Late => {
-                self.late += 1;
-                false
-            }
-            Rejection::Duplicate => {
-                self.duplicate += 1;
-                false
-            }
-            Rejection::Disabled => false,
-        };
+        match &why {
+            Rejection::Invalid(_) => self.rejected_invalid += 1,
+            Rejection::Gated => self.rejected_gate += 1,
+            Rejection::Refused(_) => self.refused += 1,
+            Rejection::Late => self.late += 1,
+            Rejection::Duplicate => self.duplicate += 1,
+            Rejection::Disabled => {}
+        }
+        let run = matches!(why, Rejection::Invalid(_) | Rejection::Gated | Rejection::Refused(_));
         if run {
             self.consecutive_rejections += 1;
             if self.consecutive_rejections == 1 {
