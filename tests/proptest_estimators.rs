@@ -1185,3 +1185,355 @@ fn regression_exact_measurements_of_state_combinations_keep_p_psd() {
         ],
     );
 }
+
+/// Found by the property suite during issue 9 (its minimal failing input, verbatim): a bank that
+/// learns R takes z = 1e100 in a 2.4 g turn at 63° S; its members absorb it with different gains
+/// and spread so far apart that at op 22 the mixture covariance reaches ≈ 1e163 with a
+/// correlation eigenvalue of −∞. The bank now refuses such a step (state kept) instead of storing
+/// a meaningless estimate.
+#[test]
+fn regression_issue9_huge_innovation_in_a_learning_bank_keeps_p_psd() {
+    let s = platform8_setup(-337.3748721035422);
+    for overload_memory in [false, true] {
+        replay(
+            &s,
+            Kind::Bank { learn_r: true, overload_memory },
+            Discretisation::Taylor4,
+            &[
+                Op::Step {
+                    t: TimeSpec::Forward(10.661463223137122),
+                    cond: CondSpec {
+                        lat: 1.4094220326264282,
+                        vel_east: 119.57980687651872,
+                        vel_north: 229.28159454289735,
+                        accel_east: 17.044405608218348,
+                        accel_north: 28.155364921182787,
+                        fault: None,
+                    },
+                    meas: Some(MeasSpec { z: [0.0, 0.0], r: [0.1, 0.1], rho: 0.0, h_pert: None, fault: None }),
+                },
+                Op::Step {
+                    t: TimeSpec::Forward(53.72071207017879),
+                    cond: CondSpec {
+                        lat: -1.2730863842231372,
+                        vel_east: 112.22043183615641,
+                        vel_north: 14.016625764756004,
+                        accel_east: 20.549862102986502,
+                        accel_north: 24.931994001380804,
+                        fault: None,
+                    },
+                    meas: Some(MeasSpec { z: [0.0, 0.0], r: [0.1, 0.1], rho: 0.0, h_pert: None, fault: None }),
+                },
+                Op::Step {
+                    t: TimeSpec::Forward(108.47732372085873),
+                    cond: CondSpec {
+                        lat: -1.1058241971740588,
+                        vel_east: -282.1592390227053,
+                        vel_north: -134.31531183088725,
+                        accel_east: -24.05157660163,
+                        accel_north: 2.300000402748205,
+                        fault: None,
+                    },
+                    meas: Some(MeasSpec { z: [0.0, 0.0], r: [0.1, 0.1], rho: 0.0, h_pert: None, fault: Some(MeasFault::HugeZ(1e100)) }),
+                },
+                Op::Step {
+                    t: TimeSpec::Forward(82.85313070116172),
+                    cond: CondSpec {
+                        lat: -0.3106977291383182,
+                        vel_east: 164.08838505734875,
+                        vel_north: 158.5304005350603,
+                        accel_east: -22.292130542877732,
+                        accel_north: 10.994637853930794,
+                        fault: None,
+                    },
+                    meas: None,
+                },
+                Op::Step {
+                    t: TimeSpec::Forward(83.6561130099093),
+                    cond: CondSpec {
+                        lat: -1.1976689522000084,
+                        vel_east: -51.1922535150924,
+                        vel_north: 148.57415679788528,
+                        accel_east: 17.666635774903472,
+                        accel_north: 29.678092571235698,
+                        fault: None,
+                    },
+                    meas: Some(MeasSpec { z: [0.0, 0.0], r: [0.1, 0.1], rho: 0.0, h_pert: None, fault: None }),
+                },
+                Op::Step {
+                    t: TimeSpec::Forward(77.0989442994659),
+                    cond: CondSpec {
+                        lat: 0.7842479223003729,
+                        vel_east: 158.25204014283372,
+                        vel_north: 3.378698274109207,
+                        accel_east: -27.265035865864345,
+                        accel_north: 15.489945827890743,
+                        fault: None,
+                    },
+                    meas: Some(MeasSpec { z: [0.0, 0.0], r: [0.1, 0.1], rho: 0.0, h_pert: None, fault: None }),
+                },
+                Op::Step {
+                    t: TimeSpec::Forward(93.97080027782701),
+                    cond: CondSpec {
+                        lat: -1.3342345863972813,
+                        vel_east: -15.443227478009463,
+                        vel_north: -165.44317048320846,
+                        accel_east: 26.54129978906287,
+                        accel_north: -1.247103013340393,
+                        fault: None,
+                    },
+                    meas: Some(MeasSpec { z: [0.0, 0.0], r: [0.1, 0.1], rho: 0.0, h_pert: None, fault: None }),
+                },
+                Op::Step {
+                    t: TimeSpec::Forward(37.4725602022765),
+                    cond: CondSpec {
+                        lat: -0.7062524071290016,
+                        vel_east: 153.90204574136646,
+                        vel_north: -57.9703369010163,
+                        accel_east: -7.680235443895119,
+                        accel_north: -17.019909422351134,
+                        fault: None,
+                    },
+                    meas: Some(MeasSpec { z: [0.0, 0.0], r: [0.1, 0.1], rho: 0.0, h_pert: None, fault: None }),
+                },
+                Op::Step {
+                    t: TimeSpec::Forward(5.210619832689276),
+                    cond: CondSpec {
+                        lat: -1.2395753738240327,
+                        vel_east: -204.93380031472498,
+                        vel_north: -170.89795422485668,
+                        accel_east: -0.4809302633902954,
+                        accel_north: 13.151245986728041,
+                        fault: None,
+                    },
+                    meas: Some(MeasSpec { z: [0.0, 0.0], r: [0.1, 0.1], rho: 0.0, h_pert: None, fault: None }),
+                },
+                Op::Step {
+                    t: TimeSpec::Forward(35.066999747270536),
+                    cond: CondSpec {
+                        lat: 1.3195225594177296,
+                        vel_east: 139.65632207064758,
+                        vel_north: 30.458685165731985,
+                        accel_east: 6.412102848301263,
+                        accel_north: 21.853498583438434,
+                        fault: None,
+                    },
+                    meas: None,
+                },
+                Op::Step {
+                    t: TimeSpec::Forward(53.38788118718273),
+                    cond: CondSpec {
+                        lat: -0.9034781081005063,
+                        vel_east: 163.23504074643606,
+                        vel_north: -158.24015308175626,
+                        accel_east: 1.1132632321448002,
+                        accel_north: -21.694631337358114,
+                        fault: None,
+                    },
+                    meas: None,
+                },
+                Op::Step {
+                    t: TimeSpec::Forward(32.580197125207874),
+                    cond: CondSpec {
+                        lat: 1.1741294529230062,
+                        vel_east: 205.26915791301258,
+                        vel_north: 211.90773371058094,
+                        accel_east: -5.421652064165643,
+                        accel_north: 25.127182248783328,
+                        fault: None,
+                    },
+                    meas: None,
+                },
+                Op::Step {
+                    t: TimeSpec::Forward(113.49046391270981),
+                    cond: CondSpec {
+                        lat: 0.6637632561189727,
+                        vel_east: 197.97585909308881,
+                        vel_north: 98.60288772506395,
+                        accel_east: -21.174195079738656,
+                        accel_north: -10.006400555423086,
+                        fault: None,
+                    },
+                    meas: None,
+                },
+                Op::Step {
+                    t: TimeSpec::Forward(41.4133306131648),
+                    cond: CondSpec {
+                        lat: 0.963423269541638,
+                        vel_east: -40.40327754427737,
+                        vel_north: -107.91904801303197,
+                        accel_east: -14.458964143491038,
+                        accel_north: -8.941463682169712,
+                        fault: None,
+                    },
+                    meas: Some(MeasSpec {
+                        z: [1.057088611871014, 2.159075698873463],
+                        r: [5.7330706667097475, 7.017857645276482],
+                        rho: 0.20690936585252695,
+                        h_pert: None,
+                        fault: None,
+                    }),
+                },
+                Op::Step {
+                    t: TimeSpec::Forward(35.49671300550964),
+                    cond: CondSpec {
+                        lat: 1.2199952520167354,
+                        vel_east: -109.33966945138843,
+                        vel_north: -91.37047080179957,
+                        accel_east: -26.26614189801263,
+                        accel_north: 28.735143959872026,
+                        fault: None,
+                    },
+                    meas: Some(MeasSpec {
+                        z: [1.4213825635104274, 1.2647639357567413],
+                        r: [1.7342714133333605, 3.7428084868246483],
+                        rho: -0.013548817912141731,
+                        h_pert: Some([
+                            -0.4117148322602125,
+                            0.7611793483276408,
+                            -0.47266877632952026,
+                            -0.7733228560808193,
+                            -0.9181400874006621,
+                            0.8816858379500621,
+                        ]),
+                        fault: None,
+                    }),
+                },
+                Op::Step {
+                    t: TimeSpec::Forward(111.88873764491768),
+                    cond: CondSpec {
+                        lat: 0.7873395396151402,
+                        vel_east: -142.00738308788098,
+                        vel_north: 255.29655657915004,
+                        accel_east: -20.147321542066432,
+                        accel_north: 1.7200399482629383,
+                        fault: None,
+                    },
+                    meas: Some(MeasSpec {
+                        z: [2.767610859784606, 0.40221340882408324],
+                        r: [6.614705366414845, 9.1802290221614],
+                        rho: 0.8191187469257116,
+                        h_pert: Some([
+                            -0.03802489813194857,
+                            0.148786314572162,
+                            -0.3070310421301821,
+                            -0.40386546943927387,
+                            0.3387215899108954,
+                            -0.6438765289794011,
+                        ]),
+                        fault: Some(MeasFault::RZeroHZero),
+                    }),
+                },
+                Op::Step {
+                    t: TimeSpec::Forward(2.299853066736091),
+                    cond: CondSpec {
+                        lat: -0.2854027066639601,
+                        vel_east: 200.28242504047958,
+                        vel_north: -26.565322411940503,
+                        accel_east: -19.839910016025698,
+                        accel_north: -1.6592374194865216,
+                        fault: None,
+                    },
+                    meas: None,
+                },
+                Op::Step {
+                    t: TimeSpec::Forward(57.31403565280157),
+                    cond: CondSpec {
+                        lat: -1.4012569079127277,
+                        vel_east: -97.37400307870617,
+                        vel_north: 222.2465316403427,
+                        accel_east: -25.492374919329595,
+                        accel_north: 18.73390004105378,
+                        fault: None,
+                    },
+                    meas: Some(MeasSpec {
+                        z: [-1.5940574558819034, 2.9080444510197414],
+                        r: [2.0724860611996854, 7.211254571237889],
+                        rho: -0.08044971243092675,
+                        h_pert: None,
+                        fault: None,
+                    }),
+                },
+                Op::Step {
+                    t: TimeSpec::Forward(35.89939449922449),
+                    cond: CondSpec {
+                        lat: -0.8845512026383193,
+                        vel_east: 183.92538056045694,
+                        vel_north: 93.21872267741216,
+                        accel_east: 7.795152125553721,
+                        accel_north: 26.334065022886787,
+                        fault: None,
+                    },
+                    meas: None,
+                },
+                Op::Step {
+                    t: TimeSpec::Forward(0.5140451620212468),
+                    cond: CondSpec {
+                        lat: 0.3789570832826183,
+                        vel_east: -291.0819726141598,
+                        vel_north: 91.5542885229549,
+                        accel_east: -22.12724798726246,
+                        accel_north: -24.07422693030777,
+                        fault: None,
+                    },
+                    meas: Some(MeasSpec {
+                        z: [-1.650153679358003, -2.4194976962266974],
+                        r: [8.155309518462271, 7.8324757354248025],
+                        rho: 0.13240845871790888,
+                        h_pert: None,
+                        fault: Some(MeasFault::HugeR(1e100)),
+                    }),
+                },
+                Op::Step {
+                    t: TimeSpec::Forward(89.13592681448453),
+                    cond: CondSpec {
+                        lat: -0.6589982178250939,
+                        vel_east: -174.6565165923202,
+                        vel_north: 77.03872615573891,
+                        accel_east: -7.632925498675836,
+                        accel_north: 11.115657246348869,
+                        fault: None,
+                    },
+                    meas: Some(MeasSpec {
+                        z: [2.12239046357809, 2.9409706648901],
+                        r: [8.802562803659297, 1.7963196733937297],
+                        rho: 0.5584145597838157,
+                        h_pert: Some([
+                            -0.6174353962699178,
+                            -0.7454012204749357,
+                            0.2849580432105612,
+                            0.41011190245277956,
+                            0.9743144905111778,
+                            -0.05748271245040907,
+                        ]),
+                        fault: None,
+                    }),
+                },
+                Op::Step {
+                    t: TimeSpec::Forward(19.033313809176132),
+                    cond: CondSpec {
+                        lat: -0.11577356967570604,
+                        vel_east: -14.555163956591112,
+                        vel_north: 1.9257336408631875,
+                        accel_east: -23.959682240905696,
+                        accel_north: 21.91510354632387,
+                        fault: None,
+                    },
+                    meas: None,
+                },
+                Op::Step {
+                    t: TimeSpec::Forward(15.032454193144277),
+                    cond: CondSpec {
+                        lat: -0.26922109924490417,
+                        vel_east: -64.35501134950891,
+                        vel_north: 88.74729858509313,
+                        accel_east: 28.018713262581425,
+                        accel_north: 6.63147952829529,
+                        fault: None,
+                    },
+                    meas: None,
+                },
+            ],
+        );
+    }
+}

@@ -277,6 +277,29 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Movi
     }
 }
 
+/// A mixture estimate worth keeping: finite, |x| ≤ 1e25 and variances ≤ 1e50 in SI (no INS error
+/// is anywhere near), positive semi-definite, and a correlation matrix whose eigenvalues are not
+/// below the repair tolerance.
+fn mixture_sane<const N: usize>(x: &SVector<f64, N>, p: &SMatrix<f64, N, N>) -> bool {
+    if !(x.iter().all(|v| v.is_finite() && v.abs() <= 1e25) && p.iter().all(|v| v.is_finite())) {
+        return false;
+    }
+    if (0..N).any(|i| !(p[(i, i)] >= 0.0 && p[(i, i)] <= 1e50)) || !super::kalman::is_psd(p) {
+        return false;
+    }
+    let s: Vec<f64> = (0..N).map(|i| p[(i, i)].sqrt()).collect();
+    let c = nalgebra::DMatrix::from_fn(N, N, |i, j| {
+        if i == j {
+            1.0
+        } else if s[i] > 0.0 && s[j] > 0.0 {
+            p[(i, j)] / (s[i] * s[j])
+        } else {
+            0.0
+        }
+    });
+    c.symmetric_eigen().eigenvalues.iter().all(|l| l.is_finite() && *l >= -super::kalman::PSD_REPAIR_TOLERANCE)
+}
+
 impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Estimate<N, M> for MovingBank<Mdl, N, W, M> {
     fn name(&self) -> &str {
         &self.name
@@ -395,6 +418,11 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Esti
             report.innovation_cov = s;
             report.nis = nis;
         }
+        // the commit is transactional: members that took a wild innovation can spread so far
+        // apart that the mixture covariance is numerically meaningless (found by the property
+        // suite: z = 1e100 with a learned R gave |P| ≈ 1e163 with a correlation eigenvalue of −∞);
+        // such a step is refused and the bank left exactly as it was
+        let saved = (self.members.clone(), self.weights.clone(), self.centre.clone(), self.moves, self.x, self.p, self.t_s);
         std::mem::swap(&mut self.members, &mut self.scratch);
         self.t_s = t_s;
         self.reweight();
@@ -402,6 +430,10 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Esti
             self.recentre();
         }
         self.mix();
+        if !mixture_sane(&self.x, &self.p) {
+            (self.members, self.weights, self.centre, self.moves, self.x, self.p, self.t_s) = saved;
+            return Err(EstimateError::Diverged { what: "the bank's mixture estimate (beyond any physical INS error)" });
+        }
         Ok(report)
     }
     fn observe_velocity(&mut self, t_s: f64, vel_enu_mps: [f64; 3]) -> Result<(), EstimateError> {
