@@ -29,16 +29,11 @@ OK, WARN, ERROR, STALE = 0, 1, 2, 3
 # ------------------------------------------------------------------------------------------------
 # binaries and flights (pytest process)
 
-def wait_for_binaries(names=("navc", "nav_correction_node", "platform_sim"), timeout_s: float = 180.0) -> None:
-    """The binaries may be rebuilt while the tests run (cargo replaces them): wait until all exist."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        missing = [n for n in names if not os.path.exists(os.path.join(nk.BIN_DIR, n))]
-        if not missing:
-            return
-        if time.monotonic() > deadline:
-            raise RuntimeError(f"{missing} missing under {nk.BIN_DIR} for {timeout_s} s: build them (cargo build --release)")
-        time.sleep(1.0)
+def wait_for_binaries(names=("navc", "nav_correction_node", "platform_sim")) -> None:
+    """The binaries must be built (scripts/test.sh builds them): say which one is missing."""
+    missing = [n for n in names if not os.path.exists(os.path.join(nk.BIN_DIR, n))]
+    if missing:
+        raise RuntimeError(f"{missing} missing under {nk.BIN_DIR}: build them (cargo build --release)")
 
 
 @functools.lru_cache(maxsize=None)
