@@ -743,7 +743,7 @@ impl Pipeline {
     }
 
     fn conditions(&self, ins: &InsSample) -> FlightConditions {
-        let mut c = FlightConditions::level(ins.lat_rad, ins.vel_enu_mps[0], ins.vel_enu_mps[1], self.build.model_radius());
+        let mut c = FlightConditions::level(ins.lat_rad, ins.vel_enu_mps[0], ins.vel_enu_mps[1], self.shared.model.earth_radius_m());
         c.accel_east_mps2 = ins.specific_force_enu_mps2[0];
         c.accel_north_mps2 = ins.specific_force_enu_mps2[1];
         c
@@ -885,7 +885,7 @@ impl Pipeline {
         let (x, p) = self.propagated(ins);
         let (cy, sy) = (ins.yaw_rad.cos(), ins.yaw_rad.sin());
         let sd = |i: usize| p[(i, i)].max(0.0).sqrt();
-        let r = self.build.model_radius();
+        let r = self.shared.model.earth_radius_m();
         CorrectedNav {
             t_s: ins.t_s,
             mode: self.mode,
@@ -905,11 +905,5 @@ impl Pipeline {
                 sd(PSI),
             ],
         }
-    }
-}
-
-impl Build {
-    fn model_radius(&self) -> f64 {
-        PlatformParams::default().earth_radius_m
     }
 }

@@ -421,7 +421,7 @@ impl<S: SourceModel<M>, const M: usize> Aid for AidSlot<S, M> {
             self.status.reject(Rejection::Disabled, stamp);
             return Err(Rejection::Disabled);
         }
-        let earth = shared.model_radius();
+        let earth = shared.model.earth_radius_m();
         let formed = match self.source.form(input, ins, earth) {
             Ok(f) => f,
             Err(why) => {
@@ -434,11 +434,12 @@ impl<S: SourceModel<M>, const M: usize> Aid for AidSlot<S, M> {
             self.status.floored += 1;
         }
         // a lock-out: everything from this source rejected for longer than the recovery time
-        let mut start = shared.estimate.clone();
         let recovered = self.gate.gate_recovery_s > 0.0
             && self.status.consecutive_rejections > 0
             && stamp - self.status.rejecting_since_s >= self.gate.gate_recovery_s;
+        let mut widened = None;
         if recovered {
+            let mut start = shared.estimate.clone();
             // widen only to what the INS error could physically have grown to since the last
             // fused sample: a sensor drifting away faster than that stays rejected (a GNSS ramp),
             // while an estimate that was merely overconfident is let back in
@@ -454,6 +455,7 @@ impl<S: SourceModel<M>, const M: usize> Aid for AidSlot<S, M> {
                     start.p[(i, i)] = v;
                 }
             }
+            widened = Some(start);
         }
         // the live degree over the fading window, this measurement included; it picks the states
         // to freeze for this update
@@ -475,7 +477,7 @@ impl<S: SourceModel<M>, const M: usize> Aid for AidSlot<S, M> {
             r
         };
         let mut est = self.est.borrow_mut();
-        if let Err(e) = est.set_estimate(&start) {
+        if let Err(e) = est.set_estimate(widened.as_ref().unwrap_or(&shared.estimate)) {
             return Err(refused(&mut self.status, e));
         }
         est.set_frozen(frozen.iter().any(|&f| f).then_some(frozen));
@@ -529,10 +531,6 @@ impl<S: SourceModel<M>, const M: usize> Aid for AidSlot<S, M> {
 }
 
 impl SharedEstimate {
-    fn model_radius(&self) -> f64 {
-        crate::model::PlatformParams::default().earth_radius_m
-    }
-
     /// How far (1σ) state `i` can have drifted in `t_s` from standard deviations `sd0` by the
     /// physics of a platform INS: velocity errors grow with `g·tilt + accelerometer error`, tilts
     /// and azimuth with the gyro drift, position with the velocity error; drifts and the DISS
@@ -545,7 +543,7 @@ impl SharedEstimate {
         let grown = match i {
             DVX | DVY => sd0[i] + dv,
             ALPHA | BETA | PSI => sd0[i] + init(EX).max(init(EY)).max(init(EZ)) * t_s,
-            DLAT | DLON => sd0[i] + (sd0[DVX].max(sd0[DVY]) * t_s + 0.5 * dv * t_s) / self.model_radius(),
+            DLAT | DLON => sd0[i] + (sd0[DVX].max(sd0[DVY]) * t_s + 0.5 * dv * t_s) / self.model.earth_radius_m(),
             _ => sd0[i],
         };
         grown.min(init(i)).max(sd0[i])

@@ -198,17 +198,6 @@ impl Input {
             Input::Precession(p) => p.t_s,
         }
     }
-
-    /// The input's name in logs and diagnostics.
-    pub fn source(&self) -> &'static str {
-        match self {
-            Input::Ins(_) => "ins",
-            Input::GnssVelocity(_) => "gnss_velocity",
-            Input::Diss(_) => "diss",
-            Input::GnssFix(_) => "gnss_fix",
-            Input::Precession(_) => "precession",
-        }
-    }
 }
 
 #[cfg(test)]

@@ -178,6 +178,10 @@ impl Platform10 {
         p.validate()?;
         Ok(Platform10 { p })
     }
+
+    pub fn params(&self) -> &PlatformParams {
+        &self.p
+    }
 }
 
 impl ErrorModel<10, 5> for Platform10 {
@@ -234,6 +238,11 @@ pub struct Platform11 {
 impl Platform11 {
     pub fn new(p: PlatformParams) -> Result<Self, ModelError> {
         Ok(Platform11 { inner: Platform10::new(p)? })
+    }
+
+    /// The sphere the model's position errors are measured on, m.
+    pub fn earth_radius_m(&self) -> f64 {
+        self.inner.params().earth_radius_m
     }
 }
 

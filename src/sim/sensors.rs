@@ -109,8 +109,9 @@ fn normal<R: Rng + ?Sized>(rng: &mut R) -> f64 {
     <StandardNormal as Distribution<f64>>::sample(&StandardNormal, rng)
 }
 
-/// Wraps an angle to (−π, π].
-pub fn wrap_pi(x: f64) -> f64 {
+/// Wraps an angle to (−π, π] — the drift angle's documented range; longitudes use
+/// `measure::wrap_pi`, [−π, π).
+pub fn wrap_pi_inclusive(x: f64) -> f64 {
     let y = x.rem_euclid(2.0 * PI);
     if y > PI {
         y - 2.0 * PI
@@ -362,7 +363,7 @@ pub fn body_yaw_rad(truth: &TruthSample, wind_enu_mps: [f64; 2]) -> f64 {
 /// True drift angle: ground track − body heading, wrapped to (−π, π], rad.
 pub fn drift_angle_rad(truth: &TruthSample, wind_enu_mps: [f64; 2]) -> f64 {
     let track = truth.vel_enu_mps[1].atan2(truth.vel_enu_mps[0]);
-    wrap_pi(track - body_yaw_rad(truth, wind_enu_mps))
+    wrap_pi_inclusive(track - body_yaw_rad(truth, wind_enu_mps))
 }
 
 pub use crate::measure::{DissSample, GnssFixSample, GnssVelocitySample};
@@ -543,7 +544,7 @@ impl Sensors {
                     out.push(SensorSample::Diss(DissSample {
                         stamp_s: stamp,
                         ground_speed_mps: (1.0 + d.scale_factor_error) * speed + d.speed_noise_std_mps * n_speed,
-                        drift_angle_rad: wrap_pi(drift + d.drift_angle_noise_std_rad * n_drift),
+                        drift_angle_rad: wrap_pi_inclusive(drift + d.drift_angle_noise_std_rad * n_drift),
                         speed_std_mps: d.speed_noise_std_mps,
                         drift_angle_std_rad: d.drift_angle_noise_std_rad,
                     }));
