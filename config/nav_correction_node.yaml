@@ -54,6 +54,31 @@ nav_correction_node:
         gate_probability: 0.9999
         gate_recovery_s: 30.0
         min_horizontal_std_m: 0.5  # floor of the stated horizontal 1σ, m
+      autonomous:                # no external velocity → correct from the precession angles (/gyro/precession_angles)
+        enabled: true
+        after_s: 2.0             # no GNSS velocity or DISS fused for this long (by stamp) → autonomous, s
+        stale_s: 0.5             # precession angles with no usable sample for this long are stale, s
+        estimator: kalman        # kalman | adaptive | jazwinski | bank (parameters from the keys above); kalman: see docs/autonomous.md
+        fuse_period_s: 1.0       # one reconstructed sample fused per this period, s
+        approximation: second    # first (2.2.3) | second (2.2.4)
+        angle_std_rad: 1.0e-6    # stated 1σ of a reconstructed platform angle, rad
+        gate_probability: 0.9999 # chi-square gate, dof 3 (null = none)
+        gate_recovery_s: 30.0    # a gated run this long re-seats the pick-off reference, s (0 = never)
+        formation:               # platform angles from the precession angles, online
+          gyro:                  # the gyros' constants (hardware data)
+            inertia_kgm2: 0.001  # J, inertia about the precession axis, kg·m²
+            angular_momentum: 1.0  # H, kg·m²/s
+            damping: 0.1         # h, viscous damping, N·m·s
+          axes:                  # gyro channel → platform axis (DIGEST T16: from the hardware)
+            gyro_of_axis: [0, 1, 2]   # channel (0 δ, 1 λ, 2 ϑ) of α (east), β (north), ψ (azimuth)
+            sign_of_axis: [1.0, 1.0, 1.0]  # ±1 per axis
+          bandwidth_hz: 5.0      # differentiator bandwidth, Hz; the pick-offs must come at ≥ 2× this
+          stuck_samples: 50      # this many bit-identical samples in a row = a stuck pick-off
+          max_gap_s: 1.0         # a longer gap restarts the formation (and re-seats the reference), s
+      compensation:              # the systematic drift from nonlinear gyroscopic moments (§3.2), from the precession angles
+        enabled: true
+        lowpass_s: 10.0          # low-pass of the instantaneous drifts β̇δ, α̇λ, s
+        apply: output            # output (correct the INS by the model's response) | filter_input (known drift input to the estimator)
       observability_window_s: 10.0   # fading time constant of the live observability degree in ErrorEstimate, s (0 = off)
       freeze_below_degree: 0.0   # leave states with a live degree below this out of the update (0..1; 0 = off)
       predict_period_s: 1.0      # INS-only: propagate the estimate this often, s

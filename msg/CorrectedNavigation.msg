@@ -1,6 +1,6 @@
 # INS solution minus the estimated errors.
 std_msgs/Header header
-string mode                 # ins_only | gnss | diss | gnss_diss
+string mode                 # ins_only | gnss | diss | gnss_diss | autonomous
 float64 latitude            # rad
 float64 longitude           # rad
 float64 altitude            # m

@@ -1,8 +1,8 @@
 # The estimated INS errors after an update, with the estimator's own statistics.
 std_msgs/Header header
 string estimator            # kalman | adaptive | jazwinski | bank
-string mode                 # ins_only | gnss | diss | gnss_diss
-string source               # the aid of this update: gnss_velocity | diss | gnss_fix
+string mode                 # ins_only | gnss | diss | gnss_diss | autonomous
+string source               # the aid of this update: gnss_velocity | diss | gnss_fix | precession
 string[] state_names        # dvx dvy alpha beta psi ex ey ez dlat dlon diss_k (diss_k: DISS scale-factor error)
 float64[] values            # SI, in state_names order
 float64[] std_devs
@@ -16,3 +16,5 @@ uint32 window               # innovation window in use (0 if none)
 float64 overload            # GNSS-derived load factor behind the window (NaN if none)
 float64[] observability     # per-state live observability degree 0..1 (state_names order; empty when off)
 bool[] frozen               # states left out of this update (freeze_below_degree; all false when off)
+string mode_reason          # why the node is in this mode (e.g. "no external velocity for 2.0 s; precession angles fresh")
+float64 mode_time_s         # time in this mode at this update, s

@@ -45,6 +45,7 @@
 
 pub mod aid;
 pub mod analysis;
+pub mod compensation;
 pub mod estimate;
 pub mod evaluate;
 pub mod measure;

@@ -28,8 +28,10 @@
 
 use crate::aid::{self, Aid, AidStatus, Build, Rejection, SharedEstimate, UpdateReport, N, W};
 use crate::analysis::live::LiveObservability;
+use crate::compensation::{Apply, Compensator};
 use crate::estimate::{AdaptiveParams, BankParams, EstimateError, EstimatorKind, EstimatorSpec, JazwinskiParams, KalmanParams, Prior};
-use crate::measure::{wrap_pi, InsSample};
+use crate::measure::precession::{FormationError, Reconstructor};
+use crate::measure::{wrap_pi, InsSample, PlatformAngleSample, PrecessionSample};
 use crate::model::platform::{ALPHA, BETA, DLAT, DLON, DVX, DVY, PSI};
 use crate::model::{transition, Discretisation, ErrorModel, FlightConditions, Platform11, PlatformParams};
 use nalgebra::{SMatrix, SVector};
@@ -41,6 +43,8 @@ use thiserror::Error;
 pub use crate::aid::diss::DissConfig;
 pub use crate::aid::gnss_fix::GnssFixConfig;
 pub use crate::aid::gnss_velocity::GnssVelocityConfig;
+pub use crate::aid::precession::AutonomousConfig;
+pub use crate::compensation::CompensationConfig;
 pub use crate::measure::Input;
 
 /// Inputs held in the buffer at most (aids piling up while no INS arrives are shed beyond it).
@@ -83,6 +87,10 @@ pub struct PipelineConfig {
     pub gnss_velocity: GnssVelocityConfig,
     pub diss: DissConfig,
     pub gnss_fix: GnssFixConfig,
+    /// The autonomous mode: correction from the precession angles when external velocity is gone.
+    pub autonomous: AutonomousConfig,
+    /// Compensation of the systematic nonlinear gyroscopic drift (§3.2).
+    pub compensation: CompensationConfig,
     /// Fading time constant of the live observability degree published with every estimate, s
     /// (`analysis::live`); 0 = off. Default 10.
     pub observability_window_s: f64,
@@ -122,6 +130,8 @@ impl Default for PipelineConfig {
             gnss_velocity: GnssVelocityConfig::default(),
             diss: DissConfig::default(),
             gnss_fix: GnssFixConfig::default(),
+            autonomous: AutonomousConfig::default(),
+            compensation: CompensationConfig::default(),
             observability_window_s: 10.0,
             freeze_below_degree: 0.0,
             predict_period_s: 1.0,
@@ -140,7 +150,12 @@ impl Default for PipelineConfig {
 impl PipelineConfig {
     /// The estimator `estimator` names, with its parameters.
     pub fn spec(&self) -> EstimatorSpec {
-        match self.estimator {
+        self.spec_of(self.estimator)
+    }
+
+    /// The estimator `kind` with its parameters from this configuration.
+    pub fn spec_of(&self, kind: EstimatorKind) -> EstimatorSpec {
+        match kind {
             EstimatorKind::Kalman => EstimatorSpec::Kalman(self.kalman),
             EstimatorKind::Adaptive => EstimatorSpec::Adaptive(self.adaptive),
             EstimatorKind::Jazwinski => EstimatorSpec::Jazwinski(self.jazwinski),
@@ -203,6 +218,8 @@ impl PipelineConfig {
         keyed(self.gnss_velocity.validate("gnss_velocity"))?;
         keyed(self.diss.validate("diss"))?;
         keyed(self.gnss_fix.validate("gnss_fix"))?;
+        keyed(self.autonomous.validate("autonomous"))?;
+        keyed(self.compensation.validate("compensation"))?;
         Ok(())
     }
 
@@ -242,6 +259,8 @@ pub enum Mode {
     Gnss,
     Diss,
     GnssDiss,
+    /// No external velocity: corrected from the precession angles.
+    Autonomous,
 }
 
 impl Mode {
@@ -251,6 +270,7 @@ impl Mode {
             Mode::Gnss => "gnss",
             Mode::Diss => "diss",
             Mode::GnssDiss => "gnss_diss",
+            Mode::Autonomous => "autonomous",
         }
     }
 }
@@ -282,7 +302,11 @@ pub struct ErrorEstimate {
     pub t_s: f64,
     pub estimator: String,
     pub mode: Mode,
-    /// The aid of this update (`gnss_velocity`, `diss`, `gnss_fix`).
+    /// Why the pipeline is in this mode.
+    pub mode_reason: String,
+    /// Time in this mode, s.
+    pub mode_time_s: f64,
+    /// The aid of this update (`gnss_velocity`, `diss`, `gnss_fix`, `precession`).
     pub source: &'static str,
     pub state_names: [&'static str; N],
     pub values: [f64; N],
@@ -329,6 +353,7 @@ pub enum Output {
     Mode {
         t_s: f64,
         mode: Mode,
+        reason: String,
     },
     /// The estimator restarted (a new time base).
     Reset {
@@ -407,6 +432,19 @@ pub struct Pipeline {
     warned_late: Vec<bool>,
     state_names: [&'static str; N],
     q: SMatrix<f64, W, W>,
+    /// Online formation of the platform angles from the precession angles (arrival order).
+    recon: Reconstructor,
+    compensator: Compensator,
+    /// Index of the autonomous source in `aids`.
+    auto_idx: usize,
+    /// Precession: stamp of the last formed sample, the last refusal (stamp, why), the next
+    /// stamp a formed sample is queued for fusion.
+    precession_formed_s: f64,
+    precession_error: Option<(f64, String)>,
+    next_angles_s: f64,
+    mode_since_s: f64,
+    mode_reason: String,
+    first_ins_s: f64,
 }
 
 fn live_of(cfg: &PipelineConfig, sd: &[f64; N]) -> Option<LiveObservability<N>> {
@@ -433,7 +471,17 @@ impl Pipeline {
             accel_std_mps2: cfg.accel_noise_std_mps2,
         };
         let n = aids.len();
+        let auto_idx = aids.iter().position(|a| a.name() == "precession").expect("the autonomous source is built");
         Ok(Pipeline {
+            recon: Reconstructor::new(cfg.autonomous.formation),
+            compensator: Compensator::new(cfg.compensation, cfg.autonomous.formation.axes),
+            auto_idx,
+            precession_formed_s: f64::NEG_INFINITY,
+            precession_error: None,
+            next_angles_s: f64::NEG_INFINITY,
+            mode_since_s: f64::NAN,
+            mode_reason: "no aid fused yet".into(),
+            first_ins_s: f64::NAN,
             q: cfg.q(),
             state_names: model.state_names(),
             cfg,
@@ -474,6 +522,16 @@ impl Pipeline {
         if cfg.observability_window_s != self.cfg.observability_window_s {
             self.shared.live = live_of(&cfg, &cfg.initial_std());
             self.shared.live_t_s = f64::NAN;
+        }
+        if cfg.autonomous.formation != self.cfg.autonomous.formation {
+            self.recon = Reconstructor::new(cfg.autonomous.formation);
+        }
+        if cfg.compensation != self.cfg.compensation || cfg.autonomous.formation.axes != self.cfg.autonomous.formation.axes {
+            self.compensator = Compensator::new(cfg.compensation, cfg.autonomous.formation.axes);
+        }
+        let auto = self.mode == Mode::Autonomous;
+        if let Some(a) = aids[self.auto_idx].as_autonomous() {
+            a.set_active(auto);
         }
         self.shared.freeze_below_degree = cfg.freeze_below_degree;
         self.shared.accel_std_mps2 = cfg.accel_noise_std_mps2;
@@ -547,8 +605,13 @@ impl Pipeline {
         let mut out = Vec::new();
         match input {
             Input::Ins(ins) => self.push_ins(ins, &mut out),
-            Input::Precession(_) => {
-                // the autonomous mode's source (a later issue); until then not used
+            Input::Precession(p) => self.push_precession(p, &mut out),
+            Input::PlatformAngles(a) => {
+                // formed here, never taken from outside
+                self.counters.rejected_input += 1;
+                let st = self.aids[self.auto_idx].status_mut();
+                st.received += 1;
+                st.reject(Rejection::Invalid("platform angles are formed by the pipeline, not an input".into()), a.t_s);
             }
             aid => self.push_aid(aid, &mut out),
         }
@@ -571,6 +634,13 @@ impl Pipeline {
             }
             return;
         }
+        // the compact compensation corrects the INS before anything else sees it
+        let ins = if self.cfg.compensation.enabled && self.cfg.compensation.apply == Apply::Output && self.compensator.time_s().is_finite()
+        {
+            remove_errors(&ins, self.compensator.response())
+        } else {
+            ins
+        };
         let stamp = ins.t_s;
         if !self.on_base(stamp) {
             self.candidates.push(ins);
@@ -725,6 +795,7 @@ impl Pipeline {
                     // the estimator's clock starts at the first INS stamp, whatever the time base
                     self.shared.estimate.t_s = ins.t_s;
                     self.anchored = true;
+                    self.first_ins_s = ins.t_s;
                 }
                 self.on_ins(ins, out);
             }
@@ -764,8 +835,9 @@ impl Pipeline {
             self.fuse(i, aid, &at, out);
         }
         self.set_mode(ins.t_s, out);
-        if self.mode == Mode::InsOnly && ins.t_s - self.shared.estimate.t_s >= self.cfg.predict_period_s {
+        if matches!(self.mode, Mode::InsOnly | Mode::Autonomous) && ins.t_s - self.shared.estimate.t_s >= self.cfg.predict_period_s {
             let cond = self.conditions(&ins);
+            self.apply_known_input(ins.t_s, &cond);
             if self.aids[self.predictor].predict(&mut self.shared, ins.t_s, &cond).is_err() {
                 self.counters.refused_steps += 1;
             }
@@ -783,6 +855,7 @@ impl Pipeline {
         let now = self.shared.estimate.t_s;
         let t = if at.t_s <= now { now + 1e-6 } else { at.t_s };
         let cond = self.conditions(at);
+        self.apply_known_input(t, &cond);
         match self.aids[i].fuse(&mut self.shared, &input, at, t, &cond) {
             Ok(report) => {
                 if report.fused {
@@ -797,6 +870,8 @@ impl Pipeline {
                     t_s: t,
                     estimator: self.aids[i].estimator_name(),
                     mode: self.mode,
+                    mode_reason: self.mode_reason.clone(),
+                    mode_time_s: t - self.mode_since_s,
                     source: report.source,
                     state_names: self.state_names,
                     values: std::array::from_fn(|k| e.x[k]),
@@ -810,19 +885,150 @@ impl Pipeline {
         }
     }
 
+    /// The mode machine: aided (GNSS and/or DISS fused within `aid_timeout_s`) → autonomous (no
+    /// external velocity fused for `autonomous.after_s`, precession angles fresh) → aided again;
+    /// INS only when neither (with the reason). By stamp, so node and replay agree.
     fn set_mode(&mut self, t: f64, out: &mut Vec<Output>) {
-        let fresh = |name: &str| {
-            self.aids.iter().any(|a| a.name() == name && a.status().enabled && t - a.status().last_fused_s <= self.cfg.aid_timeout_s)
+        let last = |name: &str| {
+            self.aids.iter().find(|a| a.name() == name && a.status().enabled).map_or(f64::NEG_INFINITY, |a| a.status().last_fused_s)
         };
-        let mode = match (fresh("gnss_velocity"), fresh("diss")) {
-            (true, true) => Mode::GnssDiss,
-            (true, false) => Mode::Gnss,
-            (false, true) => Mode::Diss,
-            (false, false) => Mode::InsOnly,
+        let (g, d) = (last("gnss_velocity"), last("diss"));
+        let fresh = |l: f64| t - l <= self.cfg.aid_timeout_s;
+        let ac = &self.cfg.autonomous;
+        let (mode, reason) = match (fresh(g), fresh(d)) {
+            (true, true) => (Mode::GnssDiss, "GNSS velocity and DISS fused".to_string()),
+            (true, false) => (Mode::Gnss, "GNSS velocity fused".to_string()),
+            (false, true) => (Mode::Diss, "DISS fused".to_string()),
+            (false, false) => {
+                let since = t - g.max(d).max(self.first_ins_s);
+                if !ac.enabled || !self.aids[self.auto_idx].status().enabled {
+                    (Mode::InsOnly, format!("no external velocity for {since:.1} s; autonomous mode disabled"))
+                } else if self.precession_formed_s < t - ac.stale_s {
+                    let why = match &self.precession_error {
+                        Some((_, why)) => format!("refused: {why}"),
+                        None if self.precession_formed_s == f64::NEG_INFINITY => "never received".to_string(),
+                        None => format!("stale ({:.2} s old, stale_s = {} s)", t - self.precession_formed_s, ac.stale_s),
+                    };
+                    (Mode::InsOnly, format!("no external velocity for {since:.1} s; precession angles {why}"))
+                } else if since < ac.after_s {
+                    (Mode::InsOnly, format!("external velocity lost {since:.1} s ago; autonomous after {} s", ac.after_s))
+                } else {
+                    (Mode::Autonomous, format!("no external velocity for {since:.1} s; precession angles fresh"))
+                }
+            }
         };
         if mode != self.mode {
+            let auto = mode == Mode::Autonomous;
+            if let Some(a) = self.aids[self.auto_idx].as_autonomous() {
+                a.set_active(auto);
+            }
+            if auto {
+                self.predictor = self.auto_idx;
+            } else if self.predictor == self.auto_idx {
+                self.predictor = 0;
+            }
             self.mode = mode;
-            out.push(Output::Mode { t_s: t, mode });
+            self.mode_since_s = t;
+            self.mode_reason = reason.clone();
+            out.push(Output::Mode { t_s: t, mode, reason });
+        }
+    }
+
+    /// Why the pipeline is in its mode, and since when (stamp, s).
+    pub fn mode_reason(&self) -> (&str, f64) {
+        (&self.mode_reason, self.mode_since_s)
+    }
+
+    /// The compensation's systematic drift estimate on (α, β, ψ), rad/s, and its forced response.
+    pub fn compensation(&self) -> &Compensator {
+        &self.compensator
+    }
+
+    /// The online formation of the platform angles.
+    pub fn formation(&self) -> &Reconstructor {
+        &self.recon
+    }
+
+    /// `filter_input` compensation: the known drift's effect over the estimator step to `t`.
+    fn apply_known_input(&mut self, t: f64, cond: &FlightConditions) {
+        let c = &self.cfg.compensation;
+        if !(c.enabled && c.apply == Apply::FilterInput && self.compensator.time_s().is_finite()) {
+            return;
+        }
+        let dt = t - self.shared.estimate.t_s;
+        if dt > 0.0 && self.shared.model.check_conditions(cond).is_ok() {
+            let a = self.shared.model.system_matrix(cond);
+            self.shared.estimate.x += crate::compensation::known_input(&a, self.compensator.drift_rps(), dt);
+        }
+    }
+
+    /// A precession sample, in arrival order: the formation (and the compensation) take it now;
+    /// one formed sample per `fuse_period_s` goes to the autonomous source at its stamp.
+    fn push_precession(&mut self, p: PrecessionSample, out: &mut Vec<Output>) {
+        let i = self.auto_idx;
+        let reject = |me: &mut Self, why: Rejection| {
+            let st = me.aids[i].status_mut();
+            st.received += 1;
+            st.reject(why, p.t_s);
+        };
+        let used = self.aids[i].status().enabled || self.cfg.compensation.enabled;
+        if !used {
+            return reject(self, Rejection::Disabled);
+        }
+        if p.t_s.is_finite() && self.newest_ins.is_finite() && p.t_s > self.newest_ins + self.cfg.max_gap_s {
+            self.counters.time_outliers += 1;
+            return reject(self, Rejection::Invalid(format!("stamp {:.3} s is far ahead of the INS ({:.3} s)", p.t_s, self.newest_ins)));
+        }
+        match self.recon.push(p.t_s, p.angles_rad) {
+            Err(FormationError::NotIncreasing { t_s, previous_s }) if t_s == previous_s => {
+                self.counters.duplicates += 1;
+                reject(self, Rejection::Duplicate);
+            }
+            Err(e) => {
+                self.counters.rejected_input += 1;
+                let why = e.to_string();
+                if self.precession_error.is_none() {
+                    out.push(Output::Notice { t_s: p.t_s, level: Level::Warn, text: format!("precession angles refused: {why}") });
+                }
+                self.precession_error = Some((p.t_s, why.clone()));
+                reject(self, Rejection::Invalid(why));
+            }
+            Ok(f) => {
+                if let Some((since, _)) = self.precession_error.take() {
+                    out.push(Output::Notice {
+                        t_s: f.t_s,
+                        level: Level::Info,
+                        text: format!("precession angles usable again (refused from {since:.3} s)"),
+                    });
+                }
+                self.precession_formed_s = f.t_s;
+                let cond = self.ins_window.back().or(self.prev_ins.as_ref()).map(|s| self.conditions(s));
+                if self.cfg.compensation.enabled {
+                    if let Some(c) = cond.filter(|c| self.shared.model.check_conditions(c).is_ok()) {
+                        let a = self.shared.model.system_matrix(&c);
+                        self.compensator.update(f.t_s, f.nonlinear_drift_rps, &a);
+                    }
+                }
+                let ac = &self.cfg.autonomous;
+                // the differentiator settles in ≈ 3/ω_c
+                let settle = 3.0 / (2.0 * std::f64::consts::PI * ac.formation.bandwidth_hz);
+                if self.aids[i].status().enabled && f.age_s >= settle && f.t_s >= self.next_angles_s {
+                    self.next_angles_s = f.t_s + ac.fuse_period_s - 1e-9;
+                    let mut z = match ac.approximation {
+                        crate::aid::precession::Approximation::First => f.first_rad,
+                        crate::aid::precession::Approximation::Second => f.second_rad,
+                    };
+                    if self.cfg.compensation.enabled && self.cfg.compensation.apply == Apply::Output {
+                        // the estimator sees the compensated INS: its angles lack the forced part
+                        let r = self.compensator.response();
+                        for (k, zk) in z.iter_mut().enumerate() {
+                            *zk -= r[ALPHA + k];
+                        }
+                    }
+                    let sample = PlatformAngleSample { t_s: f.t_s, angles_rad: z, std_rad: ac.angle_std_rad, epoch: self.recon.restarts };
+                    self.push_aid(Input::PlatformAngles(sample), out);
+                }
+            }
         }
     }
 
@@ -868,7 +1074,11 @@ impl Pipeline {
             }
             sum
         };
-        let x = series(&((a_mid + a_now) * 0.5), ins.t_s - tm, series(&((a_h + a_mid) * 0.5), tm - e.t_s, e.x));
+        let mut x = series(&((a_mid + a_now) * 0.5), ins.t_s - tm, series(&((a_h + a_mid) * 0.5), tm - e.t_s, e.x));
+        let c = &self.cfg.compensation;
+        if c.enabled && c.apply == Apply::FilterInput && self.compensator.time_s().is_finite() {
+            x += crate::compensation::known_input(&a_now, self.compensator.drift_rps(), dt);
+        }
         let a_cov = (a_h + a_mid * 4.0 + a_now) / 6.0;
         let phi = transition(&a_cov, dt, self.cfg.discretisation);
         let g = model.noise_input(dt, self.cfg.discretisation);
@@ -886,16 +1096,17 @@ impl Pipeline {
         let (cy, sy) = (ins.yaw_rad.cos(), ins.yaw_rad.sin());
         let sd = |i: usize| p[(i, i)].max(0.0).sqrt();
         let r = self.shared.model.earth_radius_m();
+        let c = remove_errors(ins, &x);
         CorrectedNav {
             t_s: ins.t_s,
             mode: self.mode,
-            lat_rad: ins.lat_rad - x[DLAT],
-            lon_rad: wrap_pi(ins.lon_rad - x[DLON]),
-            alt_m: ins.alt_m,
-            vel_enu_mps: [ins.vel_enu_mps[0] - x[DVX], ins.vel_enu_mps[1] - x[DVY], ins.vel_enu_mps[2]],
-            roll_rad: ins.roll_rad - (x[ALPHA] * cy + x[BETA] * sy),
-            pitch_rad: ins.pitch_rad - (-x[ALPHA] * sy + x[BETA] * cy),
-            yaw_rad: ins.yaw_rad - x[PSI],
+            lat_rad: c.lat_rad,
+            lon_rad: c.lon_rad,
+            alt_m: c.alt_m,
+            vel_enu_mps: c.vel_enu_mps,
+            roll_rad: c.roll_rad,
+            pitch_rad: c.pitch_rad,
+            yaw_rad: c.yaw_rad,
             vel_std_mps: [sd(DVX), sd(DVY)],
             pos_std_m: [sd(DLON) * r * ins.lat_rad.cos(), sd(DLAT) * r],
             // roll/pitch errors are the tilts rotated into the body axes (heading only)
@@ -905,5 +1116,20 @@ impl Pipeline {
                 sd(PSI),
             ],
         }
+    }
+}
+
+/// The INS with the errors `x` (`platform11` order) taken out: position, velocity, and the
+/// platform angles resolved on the body axes (heading only).
+fn remove_errors(ins: &InsSample, x: &SVector<f64, N>) -> InsSample {
+    let (cy, sy) = (ins.yaw_rad.cos(), ins.yaw_rad.sin());
+    InsSample {
+        lat_rad: ins.lat_rad - x[DLAT],
+        lon_rad: wrap_pi(ins.lon_rad - x[DLON]),
+        vel_enu_mps: [ins.vel_enu_mps[0] - x[DVX], ins.vel_enu_mps[1] - x[DVY], ins.vel_enu_mps[2]],
+        roll_rad: ins.roll_rad - (x[ALPHA] * cy + x[BETA] * sy),
+        pitch_rad: ins.pitch_rad - (-x[ALPHA] * sy + x[BETA] * cy),
+        yaw_rad: ins.yaw_rad - x[PSI],
+        ..*ins
     }
 }

@@ -155,6 +155,7 @@ fn shifted(inputs: &[Input], at: f64, jump: f64) -> Vec<Input> {
                     Input::Diss(d) => d.stamp_s += jump,
                     Input::GnssFix(x) => x.stamp_s += jump,
                     Input::Precession(x) => x.t_s += jump,
+                    Input::PlatformAngles(x) => x.t_s += jump,
                 }
             }
             i

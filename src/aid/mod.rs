@@ -20,6 +20,7 @@
 pub mod diss;
 pub mod gnss_fix;
 pub mod gnss_velocity;
+pub mod precession;
 
 use crate::analysis::live::LiveObservability;
 use crate::estimate::{registry, BuildContext, Estimate, EstimateError, EstimatorSpec, Measurement, Prior, StepReport};
@@ -52,6 +53,10 @@ pub enum Rejection {
     Duplicate,
     /// The source is disabled in the configuration.
     Disabled,
+    /// Not used in this mode (the precession angles while external velocity is fresh).
+    Standby,
+    /// Used up to seat the autonomous reference (no update of its own).
+    Seated,
 }
 
 impl Rejection {
@@ -63,6 +68,8 @@ impl Rejection {
             Rejection::Late => "older than the fusion horizon".into(),
             Rejection::Duplicate => "duplicate stamp".into(),
             Rejection::Disabled => "source disabled".into(),
+            Rejection::Standby => "not used in this mode".into(),
+            Rejection::Seated => "seated the pick-off reference".into(),
         }
     }
 }
@@ -101,7 +108,7 @@ impl GateConfig {
         Ok(())
     }
 
-    fn threshold(&self, m: usize) -> Option<f64> {
+    pub(crate) fn threshold(&self, m: usize) -> Option<f64> {
         self.gate_probability.map(|p| crate::stats::chi2_quantile(p, m as f64))
     }
 }
@@ -148,7 +155,7 @@ pub struct AidStatus {
 }
 
 impl AidStatus {
-    fn new(name: &'static str, enabled: bool) -> Self {
+    pub(crate) fn new(name: &'static str, enabled: bool) -> Self {
         AidStatus {
             name,
             enabled,
@@ -179,7 +186,7 @@ impl AidStatus {
             Rejection::Refused(_) => self.refused += 1,
             Rejection::Late => self.late += 1,
             Rejection::Duplicate => self.duplicate += 1,
-            Rejection::Disabled => {}
+            Rejection::Disabled | Rejection::Standby | Rejection::Seated => {}
         }
         let run = matches!(why, Rejection::Invalid(_) | Rejection::Gated | Rejection::Refused(_));
         if run {
@@ -289,6 +296,10 @@ pub trait Aid {
     fn observe_velocity(&mut self, t_s: f64, vel_enu_mps: [f64; 3]);
     fn overload_velocity(&self, input: &Input) -> Option<(f64, [f64; 3])>;
     fn estimator_name(&self) -> String;
+    /// The autonomous source, if this is it (the mode machine switches it on and off).
+    fn as_autonomous(&mut self) -> Option<&mut precession::Autonomous> {
+        None
+    }
 }
 
 /// What building a slot's estimator needs besides the source.
@@ -592,6 +603,7 @@ pub fn build_aids(cfg: &crate::pipeline::PipelineConfig, spec: &EstimatorSpec, c
         Box::new(AidSlot::new(gnss, cfg.gnss_velocity.gate(), cfg.gnss_velocity.enabled, &e_gnss)),
         Box::new(AidSlot::new(diss, cfg.diss.gate(), cfg.diss.enabled, &e_diss)),
         Box::new(AidSlot::new(fix, cfg.gnss_fix.gate(), cfg.gnss_fix.enabled, &e_fix)),
+        Box::new(precession::Autonomous::new(cfg.autonomous, &cfg.spec_of(cfg.autonomous.estimator), cx)?),
     ];
     Ok(slots)
 }

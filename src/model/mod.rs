@@ -15,7 +15,7 @@ pub mod platform;
 pub mod test4;
 
 pub use channel3::{Channel3, Channel3Params};
-pub use platform::{Platform10, Platform11, Platform8, PlatformParams};
+pub use platform::{Platform10, Platform11, Platform14, Platform8, PlatformParams};
 pub use test4::{Test4, Test4Params};
 
 use nalgebra::SMatrix;

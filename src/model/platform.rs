@@ -204,6 +204,12 @@ impl ErrorModel<10, 5> for Platform10 {
         let (s, co, t) = (c.lat_rad.sin(), c.lat_rad.cos(), c.lat_rad.tan());
         let sec2 = 1.0 / (co * co);
         let (vx, vy) = (c.vel_east_mps, c.vel_north_mps);
+        // Coriolis and transport terms of (1.3.1): invisible to velocity aiding (absorbed at
+        // every update), but an hour of autonomous flight on angles alone drifts 0.05 m/s per
+        // 10 min without them (issue 10, tests/autonomous.rs)
+        a[(DVX, DVX)] = vy * t / r;
+        a[(DVX, DVY)] = 2.0 * u * s + vx * t / r;
+        a[(DVY, DVX)] = -2.0 * (u * s + vx * t / r);
         a[(DVX, DLAT)] = 2.0 * u * vy * co + vx * vy * sec2 / r;
         a[(DVY, DLAT)] = -(2.0 * u * vx * co + vx * vx * sec2 / r);
         a[(BETA, DLAT)] = -u * s;
@@ -274,6 +280,68 @@ impl ErrorModel<11, 5> for Platform11 {
     }
 }
 
+/// State indices of the pick-off reference in [`Platform14`]: the platform angles at the instant
+/// the reconstruction's zero refers to (rad, constant).
+pub const REF_ALPHA: usize = 11;
+pub const REF_BETA: usize = 12;
+pub const REF_PSI: usize = 13;
+
+/// `platform11` plus the pick-off reference `c = (α, β, ψ)(t₀) − Θ_rec(t₀)` as three random
+/// constants: what the autonomous mode estimates with.
+///
+/// Why: the precession-angle reconstruction (2.2.3)/(2.2.4) starts from zero initial conditions,
+/// so it gives the platform angles *relative to where they were when the gyros' integration
+/// started*, `Θ_rec(t) = Θ(t) − c`, never the absolute misalignment. The measurement is therefore
+/// `z = Θ_rec = H x` with `H = [I₃ on α β ψ, −I₃ on the reference]`; at the hand-over the reference
+/// is a clone of the angle states (estimate `Θ̂ − Θ_rec`, covariance rows of Θ), which is exact,
+/// and on leaving the mode it is marginalised out.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Platform14 {
+    inner: Platform11,
+}
+
+impl Platform14 {
+    pub fn new(p: PlatformParams) -> Result<Self, ModelError> {
+        Ok(Platform14 { inner: Platform11::new(p)? })
+    }
+
+    pub fn from_platform11(inner: Platform11) -> Self {
+        Platform14 { inner }
+    }
+
+    pub fn earth_radius_m(&self) -> f64 {
+        self.inner.earth_radius_m()
+    }
+}
+
+impl ErrorModel<14, 5> for Platform14 {
+    fn name(&self) -> &'static str {
+        "platform14"
+    }
+    fn state_names(&self) -> [&'static str; 14] {
+        ["dvx", "dvy", "alpha", "beta", "psi", "ex", "ey", "ez", "dlat", "dlon", "diss_k", "ref_alpha", "ref_beta", "ref_psi"]
+    }
+    fn noise_names(&self) -> [&'static str; 5] {
+        PLATFORM_NOISE
+    }
+    fn noise_groups(&self) -> [usize; 5] {
+        [0, 0, 1, 1, 1]
+    }
+    fn system_matrix(&self, c: &FlightConditions) -> SMatrix<f64, 14, 14> {
+        let mut a = SMatrix::<f64, 14, 14>::zeros();
+        a.fixed_view_mut::<11, 11>(0, 0).copy_from(&self.inner.system_matrix(c));
+        a
+    }
+    fn noise_input(&self, dt_s: f64, method: Discretisation) -> SMatrix<f64, 14, 5> {
+        let mut g = SMatrix::<f64, 14, 5>::zeros();
+        g.fixed_view_mut::<11, 5>(0, 0).copy_from(&self.inner.noise_input(dt_s, method));
+        g
+    }
+    fn check_conditions(&self, cond: &FlightConditions) -> Result<(), ModelError> {
+        check_lat(cond)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -310,7 +378,16 @@ mod tests {
         let c = FlightConditions::level(0.9, 100.0, 50.0, p.earth_radius_m);
         let a8 = Platform8::new(p).unwrap().system_matrix(&c);
         let a10 = Platform10::new(p).unwrap().system_matrix(&c);
-        assert_eq!(a10.fixed_view::<8, 8>(0, 0).clone_owned(), a8);
+        // platform8 plus the Coriolis/transport terms of (1.3.1) in the velocity block
+        let mut d = a10.fixed_view::<8, 8>(0, 0).clone_owned() - a8;
+        let (u, r, lat) = (p.earth_rate_rps, p.earth_radius_m, 0.9f64);
+        assert!((d[(DVX, DVX)] - 50.0 * lat.tan() / r).abs() < 1e-18);
+        assert!((d[(DVX, DVY)] - (2.0 * u * lat.sin() + 100.0 * lat.tan() / r)).abs() < 1e-18);
+        assert!((d[(DVY, DVX)] + 2.0 * (u * lat.sin() + 100.0 * lat.tan() / r)).abs() < 1e-18);
+        for (i, j) in [(DVX, DVX), (DVX, DVY), (DVY, DVX)] {
+            d[(i, j)] = 0.0;
+        }
+        assert_eq!(d, SMatrix::<f64, 8, 8>::zeros());
         assert_eq!(a10[(DLAT, DVY)], 1.0 / p.earth_radius_m);
         assert!((a10[(DLON, DVX)] - 1.0 / (p.earth_radius_m * 0.9f64.cos())).abs() < 1e-20);
     }

@@ -1,7 +1,7 @@
 //! Messages ↔ pipeline types. Pure functions, so the wire layer is tested without DDS.
 
 use super::msg::*;
-use crate::measure::{DissSample, GnssFixSample, GnssVelocitySample, InsSample};
+use crate::measure::{DissSample, GnssFixSample, GnssVelocitySample, InsSample, PrecessionSample};
 use crate::pipeline::{CorrectedNav, ErrorEstimate as PipeEstimate, Mode};
 
 pub fn mode_name(m: Mode) -> &'static str {
@@ -120,6 +120,11 @@ pub fn fix_sample(m: &NavSatFix) -> GnssFixSample {
     }
 }
 
+/// PrecessionAngles → a precession sample (gyro order δ, λ, ϑ).
+pub fn precession_sample(m: &PrecessionAngles) -> PrecessionSample {
+    PrecessionSample { t_s: m.header.stamp.as_secs_f64(), angles_rad: [m.delta, m.lambda_angle, m.theta] }
+}
+
 pub fn corrected_msg(c: &CorrectedNav, frame_id: &str) -> CorrectedNavigation {
     CorrectedNavigation {
         header: header(c.t_s, frame_id),
@@ -207,6 +212,8 @@ pub fn estimate_msg(e: &PipeEstimate, frame_id: &str) -> ErrorEstimate {
         overload: r.overload.unwrap_or(f64::NAN),
         observability: r.observability.map(|d| d.to_vec()).unwrap_or_default(),
         frozen: r.frozen.to_vec(),
+        mode_reason: e.mode_reason.clone(),
+        mode_time_s: e.mode_time_s,
     }
 }
 

@@ -120,6 +120,8 @@ pub struct ErrorEstimate {
     pub overload: f64,
     pub observability: Vec<f64>,
     pub frozen: Vec<bool>,
+    pub mode_reason: String,
+    pub mode_time_s: f64,
 }
 
 /// Fixed-size array longer than serde's derive supports (covariances of 36); CDR writes it as

@@ -253,8 +253,8 @@ impl NavNode {
                     self.last_estimate = Some((e.t_s, e.report.nis, e.report.gated));
                     Self::publish(&mut self.publish_failures, &self.pubs.estimate, estimate_msg(&e, &s.frame_id));
                 }
-                Output::Mode { t_s, mode } => {
-                    let msg = format!("mode → {} at t = {t_s:.3} s", mode_name(mode));
+                Output::Mode { t_s, mode, reason } => {
+                    let msg = format!("mode → {} at t = {t_s:.3} s: {reason}", mode_name(mode));
                     self.say(LogLevel::Info, &msg);
                 }
                 Output::Reset { t_s, reason } => {
@@ -277,22 +277,6 @@ impl NavNode {
             let msg = format!("{}: could not decode a message ({} so far): {e}", st.topic, st.malformed);
             let _ = st;
             self.say(LogLevel::Warn, &msg);
-        }
-    }
-
-    fn counted_only(&mut self, which: usize, stamp: &Time, info: &ros2_client::MessageInfo) {
-        let now = self.now_s();
-        let silence = Duration::from_secs_f64(self.settings.publisher_timeout_s);
-        let st = &mut self.inputs[which];
-        st.sequence(info);
-        st.received += 1;
-        st.since_report += 1;
-        st.last_rx_s = Some(now);
-        // publishers are tracked (and reported) here too, though nothing is fused yet
-        let _ = st.admit(info, silence);
-        let t = stamp.as_secs_f64();
-        if !t.is_finite() {
-            st.rejected += 1;
         }
     }
 
@@ -421,11 +405,15 @@ impl NavNode {
         }
         // one status per aid source (PX4's aid-source status): what it fused, what it rejected, why
         let horizon = self.pipeline.estimate_time_s();
+        let mode = self.pipeline.mode();
         for a in self.pipeline.aid_statuses() {
             if !a.enabled {
                 continue;
             }
-            let (level, message) = if a.received == 0 {
+            let standby = a.name == "precession" && mode != crate::pipeline::Mode::Autonomous;
+            let (level, message) = if standby && a.consecutive_rejections < REJECTIONS_WARN {
+                (ok, format!("standby ({} fused while autonomous so far)", a.fused))
+            } else if a.received == 0 {
                 (stale, "no sample yet".to_string())
             } else if a.consecutive_rejections >= REJECTIONS_WARN {
                 let why = a.last_rejection.as_ref().map(|r| r.describe()).unwrap_or_default();
@@ -495,7 +483,6 @@ impl NavNode {
             problems.push((warn, "estimator restarted on a new INS time base within the last 10 s".into()));
         }
         // the mode must name only aids that are being fused
-        let mode = self.pipeline.mode();
         let fresh = |name: &str| {
             self.pipeline.aid_statuses().any(|a| a.name == name && horizon - a.last_fused_s <= self.settings.filter.aid_timeout_s + 1e-6)
         };
@@ -503,8 +490,14 @@ impl NavNode {
             crate::pipeline::Mode::Gnss => vec!["gnss_velocity"],
             crate::pipeline::Mode::Diss => vec!["diss"],
             crate::pipeline::Mode::GnssDiss => vec!["gnss_velocity", "diss"],
+            crate::pipeline::Mode::Autonomous => vec!["precession"],
             crate::pipeline::Mode::InsOnly => vec![],
         };
+        let (mode_reason, mode_since) = self.pipeline.mode_reason();
+        let mode_reason = mode_reason.to_string();
+        if mode == crate::pipeline::Mode::InsOnly && self.settings.filter.autonomous.enabled && mode_reason.contains("precession angles") {
+            problems.push((warn, format!("autonomous mode unavailable: {mode_reason}")));
+        }
         for name in claims {
             if !fresh(name) {
                 problems.push((warn, format!("mode {} claims {name}, which has not been fused within aid_timeout_s", mode_name(mode))));
@@ -528,6 +521,8 @@ impl NavNode {
             values: vec![
                 kv("estimator", self.pipeline.estimator_name().to_string()),
                 kv("mode", mode_name(mode).to_string()),
+                kv("mode_reason", mode_reason),
+                kv("mode_time_s", format!("{:.3}", horizon - mode_since)),
                 kv("window", window),
                 kv("inputs_accepted", c.accepted.to_string()),
                 kv("fused", c.fused.to_string()),
@@ -670,7 +665,7 @@ pub async fn run(
             },
             m = prec_s.select_next_some() => match m {
                 // autonomous mode (a later issue) will use them; until then counted and timed
-                Ok((m, info)) => me.counted_only(PRECESSION, &m.header.stamp, &info),
+                Ok((m, info)) => me.feed(PRECESSION, crate::pipeline::Input::Precession(precession_sample(&m)), &info),
                 Err(e) => me.malformed(PRECESSION, &e),
             },
             m = maybe(&mut fix_s).fuse() => match m {

@@ -11,28 +11,16 @@
 //! J ϑ̈ + h ϑ̇ + H Φ̇₃ = H Φ̇₂ ϑ − H Φ̇₁ Φ₂
 //! ```
 //!
-//! Reconstruction from zero initial conditions:
+//! Reconstruction from zero initial conditions (the formulas live in [`crate::measure::precession`]):
 //! `Φ₁⁽¹⁾ = −(Jδ̇ + hδ)/H`, `Φ₂⁽¹⁾ = (Jλ̇ + hλ)/H`, `Φ₃⁽¹⁾ = −(Jϑ̇ + hϑ)/H`, and the second
 //! approximation adds the integrals of (2.2.4) (trapezoidal rule), which put the first
 //! approximation back into the neglected right-hand sides.
 
-use serde::{Deserialize, Serialize};
+use crate::measure::precession::{first_approximation, second_integrands};
+use serde::Serialize;
 
-/// Gyro constants (SI). Defaults: J = 1e-3 kg·m², H = 1 kg·m²/s, h = 0.1 kg·m²/s (so the
-/// precession angles are ≈ H/h = 10 × the platform angles, the regime of DIGEST check j).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct GyroParams {
-    pub inertia_kgm2: f64,
-    pub angular_momentum: f64,
-    pub damping: f64,
-}
-
-impl Default for GyroParams {
-    fn default() -> Self {
-        GyroParams { inertia_kgm2: 1e-3, angular_momentum: 1.0, damping: 0.1 }
-    }
-}
+/// The gyro constants (one definition, in the core: [`crate::measure::precession::GyroConstants`]).
+pub use crate::measure::precession::GyroConstants as GyroParams;
 
 /// Platform angles and their rates at one instant, rad and rad/s.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -116,29 +104,14 @@ impl AngleReconstructor {
         AngleReconstructor { p, integral: [0.0; 3], last: None }
     }
 
-    /// (2.2.3).
+    /// (2.2.3) ([`first_approximation`]).
     pub fn first(&self, s: &Precession) -> [f64; 3] {
-        let GyroParams { inertia_kgm2: j, angular_momentum: hb, damping: h } = self.p;
-        [
-            -(j * s.rate_rps[0] + h * s.angle_rad[0]) / hb,
-            (j * s.rate_rps[1] + h * s.angle_rad[1]) / hb,
-            -(j * s.rate_rps[2] + h * s.angle_rad[2]) / hb,
-        ]
-    }
-
-    /// Integrands of (2.2.4).
-    fn integrands(&self, s: &Precession) -> [f64; 3] {
-        let GyroParams { inertia_kgm2: j, angular_momentum: hb, damping: h } = self.p;
-        let (a, v, x) = (s.accel_rps2, s.rate_rps, s.angle_rad);
-        // J·(second derivative) + h·(first) for each gyro, and J·(first) + h·(angle)
-        let m = |i: usize| j * a[i] + h * v[i];
-        let n = |i: usize| j * v[i] + h * x[i];
-        [(m(1) * x[0] - m(2) * n(1) / hb) / hb, (m(0) * x[1] + m(2) * n(0) / hb) / hb, (m(1) * x[2] + m(0) * n(1) / hb) / hb]
+        first_approximation(&self.p, s.angle_rad, s.rate_rps)
     }
 
     /// Feed the sample at `t_s` (in time order); returns the second approximation (2.2.4).
     pub fn second(&mut self, t_s: f64, s: &Precession) -> [f64; 3] {
-        let g = self.integrands(s);
+        let g = second_integrands(&self.p, s.angle_rad, s.rate_rps, s.accel_rps2);
         if let Some((t_prev, g_prev)) = self.last {
             let dt = t_s - t_prev;
             for i in 0..3 {

@@ -1,0 +1,402 @@
+//! The autonomous source: platform angles reconstructed from the gyros' precession angles
+//! (monograph §2.2, DIGEST §3, §16 V2) as the measurement of the INS errors when there is no
+//! external velocity.
+//!
+//! The reconstruction starts from zero initial conditions, so it measures the platform angles
+//! relative to a reference: `z = Θ(t) − c + v` with `c` constant. The source therefore estimates
+//! with [`Platform14`] — `platform11` plus `c` — and an estimator of its own from the one registry
+//! (`filter.autonomous.estimator`; kalman by default — measured against the adaptive ones in
+//! docs/autonomous.md). Hand-over is exact in both directions:
+//!
+//! - **seating** (entering the mode, or whenever someone else changed the estimate): `c` is a
+//!   clone of the angle states, `ĉ = Θ̂ − z`, `Cov(c) = P_ΘΘ + R`, `Cov(c, x) = P_xΘ`; the seating
+//!   sample itself is used up by it (its innovation would be zero);
+//! - **leaving**: the pipeline's estimate is the 11-state marginal after every step, so the aided
+//!   sources take over with no jump.
+//!
+//! A gated run longer than `gate_recovery_s` re-seats the reference (the natural recovery: the
+//! reference, not the INS, is what a lock-out makes stale).
+
+use super::{Aid, AidStatus, GateConfig, Rejection, SharedEstimate, UpdateReport, N};
+use crate::estimate::{registry, BuildContext, Estimate, EstimateError, EstimatorKind, EstimatorSpec, Measurement, Prior};
+use crate::measure::precession::FormationConfig;
+use crate::measure::{Input, InsSample};
+use crate::model::platform::{ALPHA, REF_ALPHA};
+use crate::model::{FlightConditions, Platform14};
+use nalgebra::{SMatrix, SVector};
+use serde::{Deserialize, Serialize};
+
+/// State dimension of the autonomous estimator.
+pub const NA: usize = 14;
+
+/// Which reconstruction is the measurement.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Approximation {
+    /// (2.2.3).
+    First,
+    /// (2.2.4).
+    #[default]
+    Second,
+}
+
+/// `filter.autonomous`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AutonomousConfig {
+    /// Switch to the autonomous mode when no external velocity (GNSS, DISS) was fused for
+    /// `after_s` and the precession angles are fresh. Default true.
+    pub enabled: bool,
+    /// No external velocity fused for this long (by stamp) → autonomous, s (> 0). Default 2.
+    pub after_s: f64,
+    /// Precession angles older than this (no sample formed) are stale, s (> 0). Default 0.5.
+    pub stale_s: f64,
+    /// Estimator of the mode (parameters from its own key: `filter.kalman`, …). Default kalman:
+    /// DIGEST §16 V2 proposes an adaptive one (R and Q of the reconstruction unknown), but the
+    /// angles leave velocity errors, drifts and the azimuth unobservable apart, and the adaptive
+    /// noise models shrink P along that direction and wander along it with a σ that claims
+    /// otherwise (measured in docs/autonomous.md).
+    pub estimator: EstimatorKind,
+    /// One reconstructed sample is fused per this period, s (> 0). Default 1.
+    pub fuse_period_s: f64,
+    /// Which reconstruction is the measurement. Default second.
+    pub approximation: Approximation,
+    /// Stated 1σ of a reconstructed angle (pick-off noise through the formation + approximation
+    /// error), rad (> 0). Default 1e-6.
+    pub angle_std_rad: f64,
+    /// Chi-square gate probability (dof 3); null = no gate. Default 0.9999.
+    pub gate_probability: Option<f64>,
+    /// A gated run this long re-seats the reference, s (0 = never). Default 30.
+    pub gate_recovery_s: f64,
+    /// The online formation (gyro constants, axis map, differentiator).
+    pub formation: FormationConfig,
+}
+
+impl Default for AutonomousConfig {
+    fn default() -> Self {
+        let g = GateConfig::default();
+        AutonomousConfig {
+            enabled: true,
+            after_s: 2.0,
+            stale_s: 0.5,
+            estimator: EstimatorKind::Kalman,
+            fuse_period_s: 1.0,
+            approximation: Approximation::Second,
+            angle_std_rad: 1e-6,
+            gate_probability: g.gate_probability,
+            gate_recovery_s: g.gate_recovery_s,
+            formation: FormationConfig::default(),
+        }
+    }
+}
+
+impl AutonomousConfig {
+    pub fn gate(&self) -> GateConfig {
+        GateConfig { gate_probability: self.gate_probability, gate_recovery_s: self.gate_recovery_s }
+    }
+
+    pub fn validate(&self, prefix: &str) -> Result<(), (String, String)> {
+        self.gate().validate(prefix)?;
+        for (k, v) in [
+            ("after_s", self.after_s),
+            ("stale_s", self.stale_s),
+            ("fuse_period_s", self.fuse_period_s),
+            ("angle_std_rad", self.angle_std_rad),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err((format!("{prefix}.{k}"), "must be finite and > 0".into()));
+            }
+        }
+        self.formation.validate(&format!("{prefix}.formation"))?;
+        if self.stale_s < self.formation.max_interval_s() {
+            return Err((
+                format!("{prefix}.stale_s"),
+                format!("must be ≥ the longest usable sample interval {} s (formation.bandwidth_hz)", self.formation.max_interval_s()),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The autonomous source with its 14-state estimator.
+pub struct Autonomous {
+    cfg: AutonomousConfig,
+    est: Box<dyn Estimate<NA, 3>>,
+    threshold: Option<f64>,
+    status: AidStatus,
+    /// The marginal handed back last: while the pipeline's estimate is still exactly it, the
+    /// reference is valid.
+    handed: Option<Prior<N>>,
+    /// Set by the pipeline's mode machine.
+    active: bool,
+    /// Re-seatings of the reference.
+    pub seatings: u64,
+}
+
+fn h_matrix() -> SMatrix<f64, 3, NA> {
+    let mut h = SMatrix::<f64, 3, NA>::zeros();
+    for i in 0..3 {
+        h[(i, ALPHA + i)] = 1.0;
+        h[(i, REF_ALPHA + i)] = -1.0;
+    }
+    h
+}
+
+fn same(a: &Prior<N>, b: &Prior<N>) -> bool {
+    a.t_s == b.t_s && a.x == b.x && a.p == b.p
+}
+
+impl Autonomous {
+    pub fn new(cfg: AutonomousConfig, spec: &EstimatorSpec, cx: &super::Build) -> Result<Self, EstimateError> {
+        let model = Platform14::from_platform11(cx.model);
+        let est = registry::build(
+            spec,
+            BuildContext {
+                name: spec.kind().name().to_string(),
+                model: &model,
+                disc: cx.disc,
+                prior: embed(&cx.prior, [0.0; 3], cfg.angle_std_rad.powi(2)),
+                q: cx.q,
+                h: h_matrix(),
+                dt_hint_s: cfg.fuse_period_s,
+                gate_nis: None,
+                q_schedule: Vec::new(),
+            },
+        )?;
+        Ok(Autonomous {
+            threshold: cfg.gate().threshold(3),
+            cfg,
+            est,
+            status: AidStatus::new("precession", cfg.enabled),
+            handed: None,
+            active: false,
+            seatings: 0,
+        })
+    }
+
+    pub fn config(&self) -> &AutonomousConfig {
+        &self.cfg
+    }
+
+    pub fn set_active(&mut self, on: bool) {
+        self.active = on;
+    }
+
+    pub fn is_active(&self) -> bool {
+        self.active
+    }
+
+    /// The 14-state estimate (with the reference), for diagnostics.
+    pub fn full_state(&self) -> (&SVector<f64, NA>, &SMatrix<f64, NA, NA>) {
+        (self.est.state(), self.est.covariance())
+    }
+
+    fn seated(&self, shared: &SharedEstimate) -> bool {
+        self.handed.as_ref().is_some_and(|h| same(h, &shared.estimate))
+    }
+
+    fn hand_back(&mut self, shared: &mut SharedEstimate) {
+        let (x, p) = (self.est.state(), self.est.covariance());
+        shared.estimate = Prior {
+            t_s: self.est.time_s(),
+            x: SVector::<f64, N>::from_fn(|i, _| x[i]),
+            p: SMatrix::<f64, N, N>::from_fn(|i, j| p[(i, j)]),
+        };
+        self.handed = Some(shared.estimate.clone());
+    }
+}
+
+/// The 11-state estimate with the reference cloned from its angles: `ĉ = Θ̂ − z`,
+/// `Cov(c) = P_ΘΘ + r·I`, `Cov(c, x) = P_xΘ`.
+fn embed(e: &Prior<N>, z: [f64; 3], r: f64) -> Prior<NA> {
+    let mut x = SVector::<f64, NA>::zeros();
+    let mut p = SMatrix::<f64, NA, NA>::zeros();
+    // the map x14 = T x11 + (0, −z): T = [I; S] with S picking the angles
+    let t = SMatrix::<f64, NA, N>::from_fn(|i, j| if i < N { f64::from(i == j) } else { f64::from(j == ALPHA + (i - REF_ALPHA)) });
+    let xt = t * e.x;
+    let pt = t * e.p * t.transpose();
+    x.copy_from(&xt);
+    p.copy_from(&pt);
+    for i in 0..3 {
+        x[REF_ALPHA + i] -= z[i];
+        p[(REF_ALPHA + i, REF_ALPHA + i)] += r;
+    }
+    Prior { t_s: e.t_s, x, p }
+}
+
+impl Aid for Autonomous {
+    fn name(&self) -> &'static str {
+        "precession"
+    }
+    fn accepts(&self, input: &Input) -> bool {
+        matches!(input, Input::PlatformAngles(_))
+    }
+    fn check(&self, input: &Input) -> Result<(), String> {
+        let Input::PlatformAngles(a) = input else { return Err("not a platform-angle sample".into()) };
+        if let Some(i) = a.angles_rad.iter().position(|v| !v.is_finite()) {
+            return Err(format!("angle[{i}] is not finite"));
+        }
+        if !(a.std_rad.is_finite() && a.std_rad > 0.0) {
+            return Err(format!("stated std {} rad is not finite and > 0", a.std_rad));
+        }
+        Ok(())
+    }
+    fn status(&self) -> &AidStatus {
+        &self.status
+    }
+    fn status_mut(&mut self) -> &mut AidStatus {
+        &mut self.status
+    }
+    fn estimator_name(&self) -> String {
+        self.est.name().to_string()
+    }
+    fn overload_velocity(&self, _input: &Input) -> Option<(f64, [f64; 3])> {
+        None
+    }
+    fn observe_velocity(&mut self, _t_s: f64, _vel_enu_mps: [f64; 3]) {}
+
+    fn predict(&mut self, shared: &mut SharedEstimate, t_s: f64, cond: &FlightConditions) -> Result<(), EstimateError> {
+        if !self.seated(shared) {
+            // no reference without a sample: propagate with an uninformative one, and seat anew
+            // at the next sample
+            self.est.set_estimate(&embed(&shared.estimate, [0.0; 3], 1.0))?;
+            self.est.step(t_s, cond, None)?;
+            self.hand_back(shared);
+            self.handed = None;
+            return Ok(());
+        }
+        self.est.step(t_s, cond, None)?;
+        self.hand_back(shared);
+        Ok(())
+    }
+
+    fn fuse(
+        &mut self,
+        shared: &mut SharedEstimate,
+        input: &Input,
+        _ins: &InsSample,
+        t_s: f64,
+        cond: &FlightConditions,
+    ) -> Result<UpdateReport, Rejection> {
+        self.status.received += 1;
+        let Input::PlatformAngles(a) = input else { return Err(Rejection::Invalid("not a platform-angle sample".into())) };
+        let stamp = a.t_s;
+        if !self.status.enabled {
+            self.status.reject(Rejection::Disabled, stamp);
+            return Err(Rejection::Disabled);
+        }
+        if !self.active {
+            self.status.reject(Rejection::Standby, stamp);
+            return Err(Rejection::Standby);
+        }
+        let r = a.std_rad.max(self.cfg.angle_std_rad).powi(2);
+        let refused = |s: &mut AidStatus, e: EstimateError| {
+            let r = Rejection::Refused(e.to_string());
+            s.reject(r.clone(), stamp);
+            r
+        };
+        let lockout = self.cfg.gate_recovery_s > 0.0
+            && self.status.consecutive_rejections > 0
+            && stamp - self.status.rejecting_since_s >= self.cfg.gate_recovery_s;
+        if !self.seated(shared) || lockout {
+            // the reference is (re)cloned from the estimate predicted to this stamp
+            if let Err(e) = self.est.set_estimate(&embed(&shared.estimate, [0.0; 3], 1.0)) {
+                return Err(refused(&mut self.status, e));
+            }
+            if let Err(e) = self.est.step(t_s, cond, None) {
+                return Err(refused(&mut self.status, e));
+            }
+            let predicted =
+                Prior { t_s, x: SVector::from_fn(|i, _| self.est.state()[i]), p: SMatrix::from_fn(|i, j| self.est.covariance()[(i, j)]) };
+            if let Err(e) = self.est.set_estimate(&embed(&predicted, a.angles_rad, r)) {
+                return Err(refused(&mut self.status, e));
+            }
+            self.hand_back(shared);
+            self.seatings += 1;
+            self.status.fused += 1;
+            self.status.last_fused_s = stamp;
+            self.status.consecutive_rejections = 0;
+            self.status.rejecting_since_s = f64::NAN;
+            if lockout {
+                self.status.gate_resets += 1;
+            }
+            return Err(Rejection::Seated);
+        }
+        let meas = Measurement { z: SVector::<f64, 3>::from(a.angles_rad), h: h_matrix(), r: SMatrix::<f64, 3, 3>::identity() * r };
+        self.est.set_gate(self.threshold);
+        let report = match self.est.step(t_s, cond, Some(&meas)) {
+            Ok(r) => r,
+            Err(e) => {
+                // the estimator kept its state; the pipeline's estimate is untouched
+                let _ = self.est.set_estimate(&embed(&shared.estimate, [0.0; 3], 1.0));
+                self.handed = None;
+                return Err(refused(&mut self.status, e));
+            }
+        };
+        self.hand_back(shared);
+        let out = UpdateReport {
+            source: "precession",
+            t_s: report.t_s,
+            fused: report.accepted,
+            gated: report.gated,
+            innovation: report.innovation.iter().copied().collect(),
+            innovation_std: (0..3).map(|i| report.innovation_cov[(i, i)].max(0.0).sqrt()).collect(),
+            nis: report.nis,
+            test_ratio: self.threshold.map_or(f64::NAN, |t| report.nis / t),
+            q_hat: report.q_hat,
+            window: report.window,
+            overload: report.overload,
+            covariance_repaired: report.covariance_repaired,
+            observability: None,
+            frozen: [false; N],
+            recovered: false,
+        };
+        self.status.last = Some(super::LastSample {
+            stamp_s: stamp,
+            innovation: out.innovation.clone(),
+            innovation_var: out.innovation_std.iter().map(|s| s * s).collect(),
+            nis: out.nis,
+            test_ratio: out.test_ratio,
+            fused: report.accepted,
+        });
+        if report.accepted {
+            self.status.fused += 1;
+            self.status.last_fused_s = stamp;
+            self.status.consecutive_rejections = 0;
+            self.status.rejecting_since_s = f64::NAN;
+        } else {
+            self.status.reject(Rejection::Gated, stamp);
+        }
+        Ok(out)
+    }
+
+    fn as_autonomous(&mut self) -> Option<&mut Autonomous> {
+        Some(self)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The seating is the exact clone: the reference's covariance equals the angles' (+ r) and
+    /// is fully correlated with them, so `H x` has the variance of r alone before any update.
+    #[test]
+    fn seating_clones_the_angles() {
+        let mut p = SMatrix::<f64, N, N>::identity() * 1e-6;
+        p[(ALPHA, ALPHA)] = 4e-8;
+        p[(ALPHA, 0)] = 1e-7;
+        p[(0, ALPHA)] = 1e-7;
+        let mut x = SVector::<f64, N>::zeros();
+        x[ALPHA + 1] = 3e-4;
+        let e = embed(&Prior { t_s: 2.0, x, p }, [1e-4, -2e-4, 0.0], 1e-12);
+        let h = h_matrix();
+        let s = h * e.p * h.transpose();
+        for i in 0..3 {
+            assert!((s[(i, i)] - 1e-12).abs() < 1e-20, "{s}");
+        }
+        assert!((e.x[REF_ALPHA + 1] - 5e-4).abs() < 1e-18);
+        assert_eq!(e.p[(REF_ALPHA, 0)], 1e-7);
+        assert!(((h * e.x)[1] + 2e-4).abs() < 1e-18);
+    }
+}

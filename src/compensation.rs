@@ -1,0 +1,168 @@
+//! The compact compensation of the systematic drift from nonlinear gyroscopic moments (monograph
+//! §3.2, DIGEST §4, §16 V1): the instantaneous drifts `ε̂_δ = β̂̇δ`, `ε̂_λ = α̂̇λ` come from the
+//! online formation ([`crate::measure::precession`]); their systematic part is a low-pass
+//! (running mean for the first `lowpass_s`, then first order), and it is applied either
+//!
+//! - `output`: as a correction of the INS output by the error model's response to that drift
+//!   (the Schuler response `Δy = R ε* (t − sin ω₀t / ω₀)` for a constant drift, here integrated for
+//!   the drift as it is estimated, through the pipeline's own model), before anything else sees the
+//!   INS; or
+//! - `filter_input`: as a known drift input `u` of the estimator's model (`ẋ = A x + B u + w`,
+//!   added to the estimate over each step), so the estimate itself carries the drift's effect.
+//!
+//! Both are the same linear superposition; they differ in who holds the forced part: the INS the
+//! estimator sees (`output`) or the estimate (`filter_input`).
+
+use crate::aid::N;
+use crate::measure::precession::AxisMap;
+use crate::model::platform::ALPHA;
+use nalgebra::{SMatrix, SVector};
+use serde::{Deserialize, Serialize};
+
+/// How the compensation is applied.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Apply {
+    /// Correct the INS output by the model's response to the drift.
+    #[default]
+    Output,
+    /// Known drift input to the estimator's model.
+    FilterInput,
+}
+
+/// `filter.compensation`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CompensationConfig {
+    /// Compensate the systematic nonlinear drift (needs the precession angles). Default true.
+    pub enabled: bool,
+    /// Low-pass time constant of the systematic part, s (> 0); many vibration periods. Default 10.
+    pub lowpass_s: f64,
+    /// `output` | `filter_input`. Default output.
+    pub apply: Apply,
+}
+
+impl Default for CompensationConfig {
+    fn default() -> Self {
+        CompensationConfig { enabled: true, lowpass_s: 10.0, apply: Apply::Output }
+    }
+}
+
+impl CompensationConfig {
+    pub fn validate(&self, prefix: &str) -> Result<(), (String, String)> {
+        if !(self.lowpass_s.is_finite() && self.lowpass_s > 0.0) {
+            return Err((format!("{prefix}.lowpass_s"), "must be finite and > 0".into()));
+        }
+        Ok(())
+    }
+}
+
+/// The running compensation.
+#[derive(Clone, Debug)]
+pub struct Compensator {
+    cfg: CompensationConfig,
+    axes: AxisMap,
+    /// Systematic drift on the platform axes (α, β, ψ), rad/s.
+    drift_rps: [f64; 3],
+    t0_s: f64,
+    t_s: f64,
+    /// The model's response to the drift so far (the forced part of the INS error).
+    response: SVector<f64, N>,
+}
+
+impl Compensator {
+    pub fn new(cfg: CompensationConfig, axes: AxisMap) -> Self {
+        Compensator { cfg, axes, drift_rps: [0.0; 3], t0_s: f64::NAN, t_s: f64::NAN, response: SVector::zeros() }
+    }
+
+    pub fn config(&self) -> &CompensationConfig {
+        &self.cfg
+    }
+
+    /// The systematic drift estimate on (α, β, ψ), rad/s.
+    pub fn drift_rps(&self) -> [f64; 3] {
+        self.drift_rps
+    }
+
+    /// The forced error so far (velocity, angles, position, … in `platform11` order).
+    pub fn response(&self) -> &SVector<f64, N> {
+        &self.response
+    }
+
+    /// Time of the last update, s (NaN before the first).
+    pub fn time_s(&self) -> f64 {
+        self.t_s
+    }
+
+    /// Take the instantaneous drifts of gyros 1 and 2 at `t_s` and advance the response with the
+    /// system matrix `a` of the current flight conditions.
+    pub fn update(&mut self, t_s: f64, drift_gyro_rps: [f64; 2], a: &SMatrix<f64, N, N>) {
+        if !self.t_s.is_finite() {
+            self.t0_s = t_s;
+            self.t_s = t_s;
+            self.drift_rps = self.axes.to_axes([drift_gyro_rps[0], drift_gyro_rps[1], 0.0]);
+            return;
+        }
+        let dt = t_s - self.t_s;
+        if !(dt > 0.0) || !drift_gyro_rps.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        let inst = self.axes.to_axes([drift_gyro_rps[0], drift_gyro_rps[1], 0.0]);
+        // running mean until one time constant has passed, first order after
+        let k = (1.0 - (-dt / self.cfg.lowpass_s).exp()).max(dt / (t_s - self.t0_s));
+        for i in 0..3 {
+            self.drift_rps[i] += k * (inst[i] - self.drift_rps[i]);
+        }
+        self.response = forced_step(a, &self.response, self.drift_rps, dt);
+        self.t_s = t_s;
+    }
+}
+
+/// One step of `ẋ = A x + B u` with `u` (the drift on α, β, ψ) constant over `dt`: the
+/// homogeneous part by a Taylor-4 series (mat-vec), the input to second order.
+pub fn forced_step(a: &SMatrix<f64, N, N>, x: &SVector<f64, N>, u: [f64; 3], dt: f64) -> SVector<f64, N> {
+    let mut term = *x;
+    let mut sum = *x;
+    for n in 1..=4 {
+        term = a * term * (dt / n as f64);
+        sum += term;
+    }
+    sum + known_input(a, u, dt)
+}
+
+/// `∫₀^dt e^(A s) B u ds` to second order: what a constant drift `u` adds over `dt`.
+pub fn known_input(a: &SMatrix<f64, N, N>, u: [f64; 3], dt: f64) -> SVector<f64, N> {
+    let mut bu = SVector::<f64, N>::zeros();
+    for i in 0..3 {
+        bu[ALPHA + i] = u[i];
+    }
+    bu * dt + a * bu * (0.5 * dt * dt)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{ErrorModel, FlightConditions, Platform11, PlatformParams};
+
+    /// A constant drift ε on α gives the Schuler response of §3.2 (3.2.7): the north position
+    /// error `R ε (t − sin ω₀t/ω₀)` (magnitude), here through the full model at rest on the equator.
+    #[test]
+    fn constant_drift_gives_the_schuler_path_error() {
+        let m = Platform11::new(PlatformParams { drift_markov_per_s: 0.0, ..Default::default() }).unwrap();
+        let r = m.earth_radius_m();
+        let a = m.system_matrix(&FlightConditions::default());
+        let mut c = Compensator::new(CompensationConfig::default(), AxisMap::default());
+        let eps = 7.8e-8;
+        let dt = 0.5;
+        let n = 2400; // 20 min
+        for k in 0..=n {
+            c.update(k as f64 * dt, [eps, 0.0], &a);
+        }
+        let t = n as f64 * dt;
+        let w0 = (crate::model::GRAVITY_MPS2 / r).sqrt();
+        let expect = r * eps * (t - (w0 * t).sin() / w0);
+        let got = c.response()[crate::model::platform::DLAT] * r;
+        assert!((got.abs() - expect).abs() < 2e-3 * expect, "path error {got} m vs (3.2.7) {expect} m");
+        assert_eq!(c.drift_rps(), [eps, 0.0, 0.0]);
+    }
+}
