@@ -1025,7 +1025,13 @@ impl Pipeline {
                             *zk -= r[ALPHA + k];
                         }
                     }
-                    let sample = PlatformAngleSample { t_s: f.t_s, angles_rad: z, std_rad: ac.angle_std_rad, epoch: self.recon.restarts };
+                    // stamped at the time the formed angles are of (the differentiator's delay)
+                    let sample = PlatformAngleSample {
+                        t_s: f.t_s - f.delay_s,
+                        angles_rad: z,
+                        std_rad: ac.angle_std_rad,
+                        epoch: self.recon.restarts,
+                    };
                     self.push_aid(Input::PlatformAngles(sample), out);
                 }
             }

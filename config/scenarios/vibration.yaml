@@ -11,3 +11,4 @@ vibration:
   moment_y_amplitude_nm: 0.05
 sensors:
   gnss_velocity: { rate_hz: 5.0 }
+gyro: { inertia_kgm2: 1.0e-3, angular_momentum: 2.0, damping: 0.05 }   # the vibration model's gyros

@@ -9,7 +9,7 @@
 //! ```text
 //! Φ₁⁽¹⁾ = −(Jδ̇ + hδ)/H,  Φ₂⁽¹⁾ = (Jλ̇ + hλ)/H,  Φ₃⁽¹⁾ = −(Jϑ̇ + hϑ)/H                 (2.2.3)
 //! Φᵢ⁽²⁾ = Φᵢ⁽¹⁾ + ∫ gᵢ dt   (integrands in [`second_integrands`], trapezoidal rule)   (2.2.4)
-//! Φ̇ᵢ⁽¹⁾: the same form one derivative up (3.2.10);  ε̂_δ = Φ̇₂ δ,  ε̂_λ = Φ̇₁ λ       (§3.2)
+//! Φ̇ᵢ⁽¹⁾: the same form one derivative up (3.2.10);  drifts Φ̇₂ δ on α, −Φ̇₁ λ on β   (§3.2)
 //! ```
 //!
 //! **Zero initial conditions.** (2.2.3) integrates the gyro equations from rest, so the
@@ -74,10 +74,12 @@ pub fn second_integrands(c: &GyroConstants, x: [f64; 3], v: [f64; 3], a: [f64; 3
     [(m(1) * x[0] - m(2) * n(1) / hb) / hb, (m(0) * x[1] + m(2) * n(0) / hb) / hb, (m(1) * x[2] + m(0) * n(1) / hb) / hb]
 }
 
-/// The instantaneous nonlinear drifts of §3.2: `[ε̂_δ, ε̂_λ] = [Φ̇₂·δ, Φ̇₁·λ]` (β̂̇δ, α̂̇λ in the
-/// monograph's names), rad/s, from the platform rates `rate` (gyro order) and the angles `x`.
+/// The instantaneous nonlinear drifts of §3.2 as they move the platform axes of gyros 1 and 2:
+/// `[Φ̇₂·δ, −Φ̇₁·λ]` (β̂̇δ and −α̂̇λ in the monograph's names; the signs are those of (2.2.1), whose
+/// second approximation (2.2.4) integrates exactly these terms), rad/s, from the platform rates
+/// `rate` (gyro order) and the angles `x`.
 pub fn nonlinear_drifts(rate: [f64; 3], x: [f64; 3]) -> [f64; 2] {
-    [rate[1] * x[0], rate[0] * x[1]]
+    [rate[1] * x[0], -rate[0] * x[1]]
 }
 
 /// Which gyro channel gives which platform axis, with its sign (DIGEST T16: hardware-specific).
@@ -232,6 +234,9 @@ pub struct Formed {
     pub nonlinear_drift_rps: [f64; 2],
     /// Time since the formation (re)started, s: the filter's settling is ≈ 3/ω_c.
     pub age_s: f64,
+    /// Group delay of the differentiator at low frequency, √2/ω_c, s: the formed values are the
+    /// angles of `t_s − delay_s` (45 ms at 5 Hz; what a fast vibration's phase must account for).
+    pub delay_s: f64,
 }
 
 /// The online reconstruction of the platform angles from sampled precession angles.
@@ -356,6 +361,7 @@ impl Reconstructor {
             rate_rps: map.to_axes(rate),
             nonlinear_drift_rps: nonlinear_drifts(rate, x),
             age_s: t_s - self.start_t_s,
+            delay_s: SQRT_2 / self.wc,
         })
     }
 }

@@ -111,6 +111,17 @@ impl Scenario {
         self.sensors.validate("sensors").map_err(|e| inv(e.to_string()))?;
         if let Some(v) = &self.vibration {
             v.validate().map_err(|e| inv(e.to_string()))?;
+            // one set of gyros: the vibration model's precession angles and the INS errors'
+            // reach the same pick-offs, and the node reconstructs both with one set of constants
+            for (vk, vv, gk, gv) in [
+                ("vibration.gyro_inertia_kgm2", v.gyro_inertia_kgm2, "gyro.inertia_kgm2", g.inertia_kgm2),
+                ("vibration.angular_momentum_nms", v.angular_momentum_nms, "gyro.angular_momentum", g.angular_momentum),
+                ("vibration.gyro_damping_nms", v.gyro_damping_nms, "gyro.damping", g.damping),
+            ] {
+                if vv != gv {
+                    return Err(inv(format!("`{vk}` = {vv} differs from `{gk}` = {gv}: the same gyros, so the same constants")));
+                }
+            }
         }
         Ok(())
     }

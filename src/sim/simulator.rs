@@ -41,6 +41,10 @@ pub struct Simulator {
     ticks: u64,
     tick: u64,
     last_truth: TruthSample,
+    /// ∫ of the nonlinear gyroscopic drift so far, rad: the part of the platform's motion the
+    /// gyros' own nonlinear moments balance, so their precession angles do not show it (§3.2:
+    /// the first approximation misses it, the second's integral recovers it).
+    nonlinear_angle_rad: [f64; 3],
 }
 
 fn kinematics(a: &TruthSample, b: &TruthSample) -> KinematicSample {
@@ -83,6 +87,7 @@ impl Simulator {
             ticks: (duration_s * rate_hz).round() as u64,
             tick: 0,
             last_truth,
+            nonlinear_angle_rad: [0.0; 3],
         })
     }
 
@@ -116,15 +121,25 @@ impl Simulator {
                 n += 1.0;
             }
             if n > 0.0 {
-                extra = [acc[0] / n, acc[1] / n, 0.0];
+                // α drifts at +β̇δ, β at −α̇λ (the signs of (2.2.1); sim::vibration)
+                extra = [acc[0] / n, -acc[1] / n, 0.0];
             }
             let st = v.state().precession();
             vib_delta = [st.delta_rad, st.lambda_rad];
         }
         let x_before = self.errors.state().x;
         let st = *self.errors.step_with_extra_drift(self.dt, &kin, extra, &mut self.rng)?;
-        // gyros see the platform angles relative to the trihedron: (α, β, ψ), linear over the tick
-        let (a0, a1) = ([x_before[ALPHA], x_before[BETA], x_before[PSI]], [st.x[ALPHA], st.x[BETA], st.x[PSI]]);
+        // gyros see the platform angles relative to the trihedron: (α, β, ψ), linear over the tick,
+        // less what their nonlinear moments balance
+        let nl0 = self.nonlinear_angle_rad;
+        for (a, e) in self.nonlinear_angle_rad.iter_mut().zip(extra) {
+            *a += e * self.dt;
+        }
+        let nl1 = self.nonlinear_angle_rad;
+        let (a0, a1): ([f64; 3], [f64; 3]) = (
+            std::array::from_fn(|i| [x_before[ALPHA], x_before[BETA], x_before[PSI]][i] - nl0[i]),
+            std::array::from_fn(|i| [st.x[ALPHA], st.x[BETA], st.x[PSI]][i] - nl1[i]),
+        );
         let t0 = truth.t_s - self.dt;
         let dt = self.dt;
         let motion = move |t: f64| {

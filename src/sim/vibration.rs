@@ -3,13 +3,17 @@
 //!
 //! Reduced horizontal-channel model (3.2.2) with DIGEST T34's fixes (`k δ` → k₁δ, and the
 //! Schuler-stable sign `+Hα̇ + Hω₀²∫α` of the δ-gyro; the printed `−Hα̇` makes the loop diverge,
-//! see the test `printed_sign_of_3_2_2_is_unstable`):
+//! see the test `printed_sign_of_3_2_2_is_unstable`), and the nonlinear moments with the sign
+//! of the gyro equations (2.2.1) (`+HΦ̇₂δ`, `+HΦ̇₁λ`) rather than the printed `−Hβ̇δ`, `−Hα̇λ`:
+//! (2.2.1) and (3.2.2) describe the same gyros with opposite signs, and the online reconstruction
+//! (2.2.4) — whose second approximation integrates exactly these terms — is built on (2.2.1)
+//! (issue 10; the magnitude (3.2.6) is the same either way, only the drift's direction flips):
 //!
 //! ```text
 //! J_x α̈ + D_x α̇ − H δ̇ − k₁ δ = M_x                         α, β  platform (stabilization) angles
 //! J_y β̈ + D_y β̇ + H λ̇ + k₁ λ = M_y                         δ, λ  precession angles of the gyros
-//! J_Γ δ̈ + h δ̇ + H α̇ + H ω₀² ∫α dt = −H β̇ δ + M_δ
-//! J_Γ λ̈ + h λ̇ − H β̇ − H ω₀² ∫β dt = −H α̇ λ + M_λ
+//! J_Γ δ̈ + h δ̇ + H α̇ + H ω₀² ∫α dt = +H β̇ δ + M_δ
+//! J_Γ λ̈ + h λ̇ − H β̇ − H ω₀² ∫β dt = +H α̇ λ + M_λ
 //! ```
 //!
 //! driven by (3.2.3) `M_x = M_x0 sin ωt`, `M_y = M_y0 sin ωt` (and, optionally, harmonic gyro
@@ -25,8 +29,8 @@
 //! ```
 //!
 //! (β̇δ)* is the systematic drift ε* of the platform (T38: the text's "ε = βδ" means β̇δ): the
-//! mean of the nonlinear moment −Hβ̇δ on the δ-gyro is balanced by Hα̇, so α drifts at −(β̇δ)*
-//! (and β at +(α̇λ)*, the same rate); over hours the integral correction turns this into the
+//! mean of the nonlinear moment Hβ̇δ on the δ-gyro is balanced by Hα̇, so α drifts at +(β̇δ)*
+//! (and β at −(α̇λ)*, the same rate); over hours the integral correction turns this into the
 //! Schuler response (3.2.7)–(3.2.8), which is not simulated here.
 //!
 //! Compensation (3.2.9)–(3.2.10), DIGEST §16 V1 steps 1–2: from the precession angles alone,
@@ -376,8 +380,8 @@ pub fn systematic_drift_linear(p: &VibrationParams) -> NonlinearDrift {
     NonlinearDrift { delta_rps: ss.beta.rate(w).mean_product(&ss.delta), lambda_rps: ss.alpha.rate(w).mean_product(&ss.lambda) }
 }
 
-/// The nonlinear drift terms: `delta_rps` = ε_δ = β̇δ (the moment −Hβ̇δ on the δ-gyro over H)
-/// and `lambda_rps` = ε_λ = α̇λ, rad/s.
+/// The nonlinear drift terms: `delta_rps` = ε_δ = β̇δ (the moment Hβ̇δ on the δ-gyro over H;
+/// α drifts at +ε_δ) and `lambda_rps` = ε_λ = α̇λ (β drifts at −ε_λ), rad/s.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct NonlinearDrift {
     pub delta_rps: f64,
@@ -538,8 +542,8 @@ impl PlatformVibration {
         [
             (m[0] + hb * y[DD] + k1 * y[D] - p.platform_damping_x_nms * y[DA]) / p.platform_inertia_x_kgm2,
             (m[1] - hb * y[DL] - k1 * y[L] - p.platform_damping_y_nms * y[DB]) / p.platform_inertia_y_kgm2,
-            (-hb * y[DB] * y[D] + m[2] - h * y[DD] - hb * y[DA] - hb * w02 * y[IA]) / jg,
-            (-hb * y[DA] * y[L] + m[3] - h * y[DL] + hb * y[DB] + hb * w02 * y[IB]) / jg,
+            (hb * y[DB] * y[D] + m[2] - h * y[DD] - hb * y[DA] - hb * w02 * y[IA]) / jg,
+            (hb * y[DA] * y[L] + m[3] - h * y[DL] + hb * y[DB] + hb * w02 * y[IB]) / jg,
         ]
     }
 
@@ -805,9 +809,9 @@ mod tests {
         assert!(rel(mean.drift.lambda_rps, linear.lambda_rps) < 1e-3);
     }
 
-    /// The mean moment −H(β̇δ)* on the δ-gyro is balanced by Hα̇: started on the periodic
-    /// solution (no Schuler oscillation excited), the platform drifts at α̇ = −(β̇δ)*; likewise
-    /// Hα̇λ on the λ-gyro gives β̇ = +(α̇λ)* (= −(β̇δ)* too) — the systematic drift of §3.2 is a
+    /// The mean moment H(β̇δ)* on the δ-gyro is balanced by Hα̇: started on the periodic
+    /// solution (no Schuler oscillation excited), the platform drifts at α̇ = +(β̇δ)*; likewise
+    /// Hα̇λ on the λ-gyro gives β̇ = −(α̇λ)* (= +(β̇δ)* too) — the systematic drift of §3.2 is a
     /// real platform motion.
     #[test]
     fn platform_drifts_at_the_systematic_rate() {
@@ -828,17 +832,17 @@ mod tests {
         let (fa, fb) = (fit_full(&ts, &alpha, w), fit_full(&ts, &beta, w));
         let closed = systematic_drift_3_2_6(&p);
         eprintln!(
-            "from the periodic start: α̇ trend {:.4e} rad/s vs −(β̇δ)* = {:.4e} (rel {:.2e}); β̇ trend {:.4e} vs +(α̇λ)* = {:.4e} (rel {:.2e}); (3.2.6) {closed:.4e}",
+            "from the periodic start: α̇ trend {:.4e} rad/s vs +(β̇δ)* = {:.4e} (rel {:.2e}); β̇ trend {:.4e} vs −(α̇λ)* = {:.4e} (rel {:.2e}); (3.2.6) {closed:.4e}",
             fa.1,
-            -mean.delta_rps,
-            rel(fa.1, -mean.delta_rps),
+            mean.delta_rps,
+            rel(fa.1, mean.delta_rps),
             fb.1,
-            mean.lambda_rps,
-            rel(fb.1, mean.lambda_rps)
+            -mean.lambda_rps,
+            rel(fb.1, -mean.lambda_rps)
         );
         eprintln!("mean (β̇δ)* from the periodic start {:.6e} rad/s (rel. to (3.2.6) {:.3e})", mean.delta_rps, rel(mean.delta_rps, closed));
         assert!(rel(mean.delta_rps, closed) < 0.02);
-        assert!(rel(fa.1, -mean.delta_rps) < 0.01 && rel(fb.1, mean.lambda_rps) < 0.01);
+        assert!(rel(fa.1, mean.delta_rps) < 0.01 && rel(fb.1, -mean.lambda_rps) < 0.01);
         // From rest, the start-up transient leaves a Schuler oscillation of the platform instead.
         let mut rest = PlatformVibration::new(p).unwrap();
         rest.run_periods(PERIODS);

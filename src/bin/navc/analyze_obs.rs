@@ -19,11 +19,11 @@ use nav_correction::analysis::degree::{
     DegreeReport, DetS2, Segment, SomReport,
 };
 use nav_correction::model::{
-    transition, Channel3, Channel3Params, Discretisation, ErrorModel, FlightConditions, ModelError, Platform10, Platform8, PlatformParams,
-    Test4, Test4Params, EARTH_RADIUS_M, GRAVITY_MPS2,
+    transition, Channel3, Channel3Params, Discretisation, ErrorModel, FlightConditions, ModelError, Platform10, Platform14, Platform8,
+    PlatformParams, Test4, Test4Params, EARTH_RADIUS_M, GRAVITY_MPS2,
 };
 use serde::Serialize;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
@@ -33,6 +33,10 @@ pub enum ModelKind {
     Test4,
     Platform8,
     Platform10,
+    /// platform10 + the DISS scale factor `diss_k` + the pick-off reference `ref_alpha`,
+    /// `ref_beta`, `ref_psi` (random constants): the autonomous mode's model, measured with
+    /// `--measure pickoff`.
+    Platform14,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -108,7 +112,10 @@ pub struct CommonArgs {
 pub struct ObsArgs {
     #[command(flatten)]
     pub common: CommonArgs,
-    /// Measured states: `dv` (the velocity errors) or comma-separated state names.
+    /// Measurement rows, comma-separated: a state name (H row = e_state), `dv` (the velocity
+    /// errors), a difference `a-b` (H row = e_a − e_b), or `pickoff` (platform14: the angles
+    /// reconstructed from the precession angles from zero initial conditions,
+    /// `alpha-ref_alpha,beta-ref_beta,psi-ref_psi`).
     #[arg(long, default_value = "dv")]
     pub measure: String,
     /// Measurement-noise variance per measured state (SI units²); default 1 each (λ depends only
@@ -253,6 +260,12 @@ fn build_model(c: &CommonArgs) -> Result<DynModel, ExitCode> {
             let pos = 1000.0 / EARTH_RADIUS_M; // 1 km of latitude / longitude error
             wrap(Platform10::new(pp).map_err(fail)?, vec![1.0, 1.0, 2e-4, 2e-4, 1e-3, eps, eps, eps, pos, pos], disc(Discretisation::Exact))
         }
+        ModelKind::Platform14 => {
+            let pos = 1000.0 / EARTH_RADIUS_M;
+            // diss_k: the node's prior 1σ (1e-3); the reference c: the angles' own magnitudes
+            let scale = vec![1.0, 1.0, 2e-4, 2e-4, 1e-3, eps, eps, eps, pos, pos, 1e-3, 2e-4, 2e-4, 1e-3];
+            wrap(Platform14::new(pp).map_err(fail)?, scale, disc(Discretisation::Exact))
+        }
     };
     let mut m = m;
     if let Some(s) = &c.scale {
@@ -283,7 +296,7 @@ fn conditions_from_flags(c: &CommonArgs, ae: f64, an: f64) -> FlightConditions {
 }
 
 /// Conditions per INS sample as `pipeline` builds them, averaged over windows of `period` s.
-fn segments_from_log(c: &CommonArgs, path: &PathBuf, period: f64) -> Result<Vec<SegmentInfo>, ExitCode> {
+fn segments_from_log(c: &CommonArgs, path: &Path, period: f64) -> Result<Vec<SegmentInfo>, ExitCode> {
     use nav_correction::sim::log::{LogReader, Record};
     let reader = LogReader::open(path).map_err(fail)?;
     let (from, to) = (c.from.unwrap_or(f64::NEG_INFINITY), c.to.unwrap_or(f64::INFINITY));
@@ -403,6 +416,7 @@ fn dyn_transition(a: &DMatrix<f64>, t: f64, d: Discretisation) -> DMatrix<f64> {
         4 => fixed!(4),
         8 => fixed!(8),
         10 => fixed!(10),
+        14 => fixed!(14),
         _ => DMatrix::from_element(a.nrows(), a.ncols(), f64::NAN), // not reached: only these models exist
     }
 }
@@ -430,7 +444,10 @@ struct ObsOutput {
     command: &'static str,
     model: &'static str,
     states: Vec<&'static str>,
-    measured: Vec<&'static str>,
+    /// One label per measurement row: a state name or `a-b`.
+    measured: Vec<String>,
+    /// H (rows = measured, columns = states).
+    measurement_matrix: Vec<Vec<f64>>,
     meas_var: Vec<f64>,
     scale: Vec<f64>,
     sample_period_s: f64,
@@ -438,6 +455,8 @@ struct ObsOutput {
     segments: Vec<SegmentInfo>,
     /// Kalman rank test (4.1.2) of the first segment (continuous time).
     kalman: RankReport,
+    /// Its null space as independent combinations (echelon form, raw units, pivot = 1).
+    kalman_null_basis: Vec<Vec<f64>>,
     /// Stripped / total observability matrices over the segments (more than one segment only).
     piecewise: Option<SomReport>,
     piecewise_error: Option<String>,
@@ -455,22 +474,56 @@ struct ObsOutput {
     covariance_error: Option<String>,
 }
 
-fn parse_measure(spec: &str, states: &[&'static str]) -> Result<Vec<usize>, ExitCode> {
-    let mut idx = Vec::new();
+/// One measurement row: its label and H row (`e_plus − e_minus`, or `e_plus` alone).
+#[derive(Clone, Debug, PartialEq)]
+struct MeasRow {
+    label: String,
+    plus: usize,
+    minus: Option<usize>,
+}
+
+/// The pick-off rows of the autonomous mode: Θ_rec = Θ − c (DIGEST §3; `Platform14`).
+const PICKOFF_ROWS: [(&str, &str); 3] = [("alpha", "ref_alpha"), ("beta", "ref_beta"), ("psi", "ref_psi")];
+
+fn parse_measure(spec: &str, states: &[&'static str]) -> Result<Vec<MeasRow>, ExitCode> {
+    let unknown = |part: &str| {
+        fail(format!(
+            "--measure: unknown state `{part}` (states: {}; `dv` = the velocity errors, `a-b` = a difference, `pickoff` = {})",
+            states.join(", "),
+            PICKOFF_ROWS.iter().map(|(a, b)| format!("{a}-{b}")).collect::<Vec<_>>().join(",")
+        ))
+    };
+    let state = |name: &str| states.iter().position(|s| *s == name).ok_or_else(|| unknown(name));
+    let single = |i: usize| MeasRow { label: states[i].to_string(), plus: i, minus: None };
+    let diff = |a: &str, b: &str| -> Result<MeasRow, ExitCode> {
+        let (p, m) = (state(a)?, state(b)?);
+        if p == m {
+            return Err(fail(format!("--measure: `{a}-{b}` is identically zero")));
+        }
+        Ok(MeasRow { label: format!("{a}-{b}"), plus: p, minus: Some(m) })
+    };
+    let mut rows = Vec::new();
     for part in spec.split(',').map(str::trim).filter(|s| !s.is_empty()) {
         if part == "dv" {
-            idx.extend(states.iter().enumerate().filter(|(_, s)| s.starts_with("dv")).map(|(i, _)| i));
-        } else if let Some(i) = states.iter().position(|s| *s == part) {
-            idx.push(i);
+            rows.extend(states.iter().enumerate().filter(|(_, s)| s.starts_with("dv")).map(|(i, _)| single(i)));
+        } else if part == "pickoff" {
+            if !PICKOFF_ROWS.iter().all(|(_, r)| states.contains(r)) {
+                return Err(fail("--measure pickoff needs the pick-off reference states (--model platform14)"));
+            }
+            for (a, b) in PICKOFF_ROWS {
+                rows.push(diff(a, b)?);
+            }
+        } else if let Some((a, b)) = part.split_once('-') {
+            rows.push(diff(a.trim(), b.trim())?);
         } else {
-            return Err(fail(format!("--measure: unknown state `{part}` (states: {}; `dv` = the velocity errors)", states.join(", "))));
+            rows.push(single(state(part)?));
         }
     }
-    idx.dedup();
-    if idx.is_empty() {
+    rows.dedup();
+    if rows.is_empty() {
         return Err(fail("--measure names no state"));
     }
-    Ok(idx)
+    Ok(rows)
 }
 
 pub fn run_observability(a: &ObsArgs) -> Result<(), ExitCode> {
@@ -479,8 +532,11 @@ pub fn run_observability(a: &ObsArgs) -> Result<(), ExitCode> {
     let n = m.states.len();
     let meas = parse_measure(&a.measure, &m.states)?;
     let mut h = DMatrix::zeros(meas.len(), n);
-    for (r, &i) in meas.iter().enumerate() {
-        h[(r, i)] = 1.0;
+    for (r, row) in meas.iter().enumerate() {
+        h[(r, row.plus)] = 1.0;
+        if let Some(m) = row.minus {
+            h[(r, m)] = -1.0;
+        }
     }
     let meas_var = a.meas_var.clone().unwrap_or_else(|| vec![1.0; meas.len()]);
     if meas_var.len() != meas.len() {
@@ -522,12 +578,14 @@ pub fn run_observability(a: &ObsArgs) -> Result<(), ExitCode> {
         command: "observability",
         model: m.name,
         states: m.states.clone(),
-        measured: meas.iter().map(|&i| m.states[i]).collect(),
+        measured: meas.into_iter().map(|r| r.label).collect(),
+        measurement_matrix: (0..h.nrows()).map(|i| h.row(i).iter().copied().collect()).collect(),
         meas_var,
         scale: m.scale.clone(),
         sample_period_s: c.sample_period,
         discretisation: disc_name(m.disc),
         segments: segs,
+        kalman_null_basis: null_basis(&kalman),
         kalman,
         piecewise,
         piecewise_error,
@@ -559,6 +617,71 @@ fn fmt_dir(names: &[&str], d: &[f64]) -> String {
     parts.join(", ")
 }
 
+/// The null space of a rank test (its below-tolerance directions) as independent combinations
+/// of states, instead of the arbitrary SVD rotation of them: the sparsest basis in reduced
+/// echelon form, each vector with one pivot state of raw coefficient 1 and 0 on the other pivots.
+///
+/// Over every set P of k pivot states (k = null-space dimension; at most C(14, 7) = 3432 sets
+/// here), with B the k×n orthonormal null basis in scaled coordinates: skip P if σ_min(B_P) < 0.25
+/// (a pivot that is not really there), else X = B_P⁻¹B with entries below 1e-9 of their row's
+/// largest set to 0; keep the X with the fewest non-zeros, the first such P in lexicographic
+/// order (the velocity errors and angles come before the drifts). If no P passes, the best
+/// conditioned one. Empty if the test has full rank.
+fn null_basis(r: &RankReport) -> Vec<Vec<f64>> {
+    let dirs: Vec<&Vec<f64>> = r.weak_directions.iter().filter(|d| d.below_tolerance).map(|d| &d.scaled_direction).collect();
+    let (k, n) = (dirs.len(), r.n);
+    if k == 0 || k > n || r.scale.len() != n {
+        return Vec::new();
+    }
+    let b = DMatrix::from_fn(k, n, |i, j| dirs[i][j]);
+    let mut best: Option<(usize, Vec<usize>, DMatrix<f64>)> = None; // (non-zeros, pivots, X)
+    let mut fallback: Option<(f64, Vec<usize>, DMatrix<f64>)> = None; // (σ_min, pivots, X)
+    let mut p: Vec<usize> = (0..k).collect();
+    let mut tried = 0usize;
+    loop {
+        tried += 1;
+        let bp = DMatrix::from_fn(k, k, |i, j| b[(i, p[j])]);
+        let smin = bp.singular_values().iter().copied().fold(f64::INFINITY, f64::min);
+        if let Some(inv) = bp.try_inverse().filter(|_| smin > 0.0) {
+            let mut x = inv * &b;
+            let mut nnz = 0;
+            for i in 0..k {
+                let top = x.row(i).iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                for j in 0..n {
+                    if x[(i, j)].abs() <= 1e-9 * top {
+                        x[(i, j)] = 0.0;
+                    } else {
+                        nnz += 1;
+                    }
+                }
+            }
+            if smin >= 0.25 && best.as_ref().is_none_or(|(m, _, _)| nnz < *m) {
+                best = Some((nnz, p.clone(), x.clone()));
+            }
+            if fallback.as_ref().is_none_or(|(s, _, _)| smin > *s) {
+                fallback = Some((smin, p.clone(), x));
+            }
+        }
+        // next k-subset of 0..n in lexicographic order
+        let Some(i) = (0..k).rev().find(|&i| p[i] < n - k + i) else { break };
+        if tried >= 100_000 {
+            break;
+        }
+        p[i] += 1;
+        for j in i + 1..k {
+            p[j] = p[j - 1] + 1;
+        }
+    }
+    let Some((pivots, x)) = best.map(|(_, p, x)| (p, x)).or(fallback.map(|(_, p, x)| (p, x))) else { return Vec::new() };
+    (0..k)
+        .map(|i| {
+            let raw: Vec<f64> = (0..n).map(|j| x[(i, j)] * r.scale[j]).collect();
+            let pj = raw[pivots[i]];
+            raw.iter().map(|v| v / pj).collect()
+        })
+        .collect()
+}
+
 fn print_rank(w: &mut String, title: &str, r: &RankReport, names: &[&str]) {
     outln!(w, "{title}: rank {}/{}{}", r.rank, r.n, if r.full_rank { " (full)" } else { "" });
     let sv: Vec<String> = r.relative_singular_values.iter().map(|v| format!("{v:.3e}")).collect();
@@ -567,6 +690,13 @@ fn print_rank(w: &mut String, title: &str, r: &RankReport, names: &[&str]) {
     for wd in &r.weak_directions {
         let kind = if wd.below_tolerance { "unobservable/unreachable" } else { "weakest" };
         outln!(w, "  {kind} direction (σ/σ₁ = {:.2e}, raw units, largest = 1): {}", wd.relative_sigma, fmt_dir(names, &wd.direction));
+    }
+    let basis = null_basis(r);
+    if basis.len() > 1 {
+        outln!(w, "  null space, echelon basis (raw units, pivot state = 1):");
+        for b in &basis {
+            outln!(w, "    {}", fmt_dir(names, b));
+        }
     }
 }
 
@@ -612,16 +742,11 @@ fn print_cramer(w: &mut String, c: &Option<CramerReport>, err: &Option<String>, 
                 outln!(w, "  Δ ≡ 0 for: {}", zero.join(", "));
             }
             if c.n <= 4 {
-                for i in 0..c.n {
-                    for j in 0..c.inputs {
-                        let terms: Vec<String> = c.numerators[i][j]
-                            .iter()
-                            .enumerate()
-                            .rev()
-                            .filter(|(_, v)| **v != 0.0)
-                            .map(|(k, v)| format!("{v:+.6e}·s^{k}"))
-                            .collect();
-                        outln!(w, "  Δ[{}][input {j}] = {}", names[i], if terms.is_empty() { "0".into() } else { terms.join(" ") });
+                for (name, row) in names.iter().zip(&c.numerators).take(c.n) {
+                    for (j, num) in row.iter().enumerate().take(c.inputs) {
+                        let terms: Vec<String> =
+                            num.iter().enumerate().rev().filter(|(_, v)| **v != 0.0).map(|(k, v)| format!("{v:+.6e}·s^{k}")).collect();
+                        outln!(w, "  Δ[{}][input {j}] = {}", name, if terms.is_empty() { "0".into() } else { terms.join(" ") });
                     }
                 }
             }
