@@ -439,8 +439,16 @@ pub struct Pipeline {
     auto_idx: usize,
     /// Precession: stamp of the last formed sample, the last refusal (stamp, why), the next
     /// stamp a formed sample is queued for fusion.
-    precession_formed_s: f64,
     precession_error: Option<(f64, String)>,
+    precession_notice_s: f64,
+    /// Stamps of settled formed samples and of refusals (arrival ≈ stamp order), so the mode
+    /// machine judges the precession angles as of the horizon's stamp.
+    precession_good: VecDeque<f64>,
+    precession_good_before: f64,
+    precession_bad: VecDeque<(f64, String)>,
+    /// The autonomous source found its estimate implausible: no autonomous mode until external
+    /// velocity is fused again.
+    autonomous_abandoned: Option<String>,
     next_angles_s: f64,
     mode_since_s: f64,
     mode_reason: String,
@@ -476,8 +484,12 @@ impl Pipeline {
             recon: Reconstructor::new(cfg.autonomous.formation),
             compensator: Compensator::new(cfg.compensation, cfg.autonomous.formation.axes),
             auto_idx,
-            precession_formed_s: f64::NEG_INFINITY,
             precession_error: None,
+            precession_notice_s: f64::NEG_INFINITY,
+            precession_good: VecDeque::new(),
+            precession_good_before: f64::NEG_INFINITY,
+            precession_bad: VecDeque::new(),
+            autonomous_abandoned: None,
             next_angles_s: f64::NEG_INFINITY,
             mode_since_s: f64::NAN,
             mode_reason: "no aid fused yet".into(),
@@ -879,7 +891,18 @@ impl Pipeline {
                     report,
                 }));
             }
-            Err(Rejection::Refused(_)) => self.counters.refused_steps += 1,
+            Err(Rejection::Refused(why)) => {
+                self.counters.refused_steps += 1;
+                if i == self.auto_idx && why.starts_with("implausible") && self.autonomous_abandoned.is_none() {
+                    out.push(Output::Notice {
+                        t_s: t,
+                        level: Level::Warn,
+                        text: format!("autonomous mode abandoned (back to the hand-over estimate, propagated): {why}"),
+                    });
+                    self.autonomous_abandoned = Some(why);
+                    self.set_mode(at.t_s, out);
+                }
+            }
             Err(Rejection::Invalid(_)) => self.counters.rejected_input += 1,
             Err(_) => {}
         }
@@ -895,25 +918,39 @@ impl Pipeline {
         let (g, d) = (last("gnss_velocity"), last("diss"));
         let fresh = |l: f64| t - l <= self.cfg.aid_timeout_s;
         let ac = &self.cfg.autonomous;
+        let aided = fresh(g) || fresh(d);
+        if aided {
+            // external velocity is back: a later outage may try the autonomous mode again
+            self.autonomous_abandoned = None;
+        }
         let (mode, reason) = match (fresh(g), fresh(d)) {
             (true, true) => (Mode::GnssDiss, "GNSS velocity and DISS fused".to_string()),
             (true, false) => (Mode::Gnss, "GNSS velocity fused".to_string()),
             (false, true) => (Mode::Diss, "DISS fused".to_string()),
             (false, false) => {
-                let since = t - g.max(d).max(self.first_ins_s);
-                if !ac.enabled || !self.aids[self.auto_idx].status().enabled {
-                    (Mode::InsOnly, format!("no external velocity for {since:.1} s; autonomous mode disabled"))
-                } else if self.precession_formed_s < t - ac.stale_s {
-                    let why = match &self.precession_error {
-                        Some((_, why)) => format!("refused: {why}"),
-                        None if self.precession_formed_s == f64::NEG_INFINITY => "never received".to_string(),
-                        None => format!("stale ({:.2} s old, stale_s = {} s)", t - self.precession_formed_s, ac.stale_s),
-                    };
-                    (Mode::InsOnly, format!("no external velocity for {since:.1} s; precession angles {why}"))
-                } else if since < ac.after_s {
-                    (Mode::InsOnly, format!("external velocity lost {since:.1} s ago; autonomous after {} s", ac.after_s))
+                let last_ext = g.max(d);
+                let lost = if last_ext.is_finite() {
+                    format!("external velocity last fused at {last_ext:.3} s")
                 } else {
-                    (Mode::Autonomous, format!("no external velocity for {since:.1} s; precession angles fresh"))
+                    "no external velocity fused yet".to_string()
+                };
+                let since = t - last_ext.max(self.first_ins_s);
+                let (good, bad) = self.precession_health_at(t);
+                if !ac.enabled || !self.aids[self.auto_idx].status().enabled {
+                    (Mode::InsOnly, format!("{lost}; autonomous mode disabled"))
+                } else if let Some(why) = &self.autonomous_abandoned {
+                    (Mode::InsOnly, format!("{lost}; autonomous mode abandoned until external velocity returns: {why}"))
+                } else if good < t - ac.stale_s {
+                    let why = match bad {
+                        Some((_, why)) => format!("refused: {why}"),
+                        None if good == f64::NEG_INFINITY => "never received (or not settled)".to_string(),
+                        None => format!("stale ({:.2} s old, stale_s = {} s)", t - good, ac.stale_s),
+                    };
+                    (Mode::InsOnly, format!("{lost}; precession angles {why}"))
+                } else if since < ac.after_s {
+                    (Mode::InsOnly, format!("{lost}; autonomous after {} s", ac.after_s))
+                } else {
+                    (Mode::Autonomous, format!("{lost}; precession angles fresh"))
                 }
             }
         };
@@ -931,6 +968,27 @@ impl Pipeline {
             self.mode_since_s = t;
             self.mode_reason = reason.clone();
             out.push(Output::Mode { t_s: t, mode, reason });
+        }
+    }
+
+    /// The precession angles as of stamp `t` (the fusion horizon), not as of their arrival: the
+    /// newest settled sample stamped ≤ t, and the newest refusal after it (stamp, why).
+    fn precession_health_at(&self, t: f64) -> (f64, Option<&(f64, String)>) {
+        let k = self.precession_good.partition_point(|s| *s <= t);
+        let good = if k > 0 { self.precession_good[k - 1] } else { self.precession_good_before };
+        let j = self.precession_bad.partition_point(|b| b.0 <= t);
+        let bad = if j > 0 { Some(&self.precession_bad[j - 1]).filter(|b| b.0 > good) } else { None };
+        (good, bad)
+    }
+
+    /// Forget precession health older than the horizon needs (keeping the newest of each).
+    fn prune_precession_health(&mut self) {
+        let keep_from = self.released - self.cfg.autonomous.stale_s - 1.0;
+        while self.precession_good.len() > 1 && self.precession_good[1] < keep_from {
+            self.precession_good_before = self.precession_good.pop_front().unwrap_or(self.precession_good_before);
+        }
+        while self.precession_bad.len() > 1 && self.precession_bad[1].0 < keep_from {
+            self.precession_bad.pop_front();
         }
     }
 
@@ -987,21 +1045,32 @@ impl Pipeline {
             Err(e) => {
                 self.counters.rejected_input += 1;
                 let why = e.to_string();
-                if self.precession_error.is_none() {
+                // one notice per run of refusals, at most one per 10 s
+                if self.precession_error.is_none() && !(p.t_s - self.precession_notice_s < 10.0) {
+                    self.precession_notice_s = p.t_s;
                     out.push(Output::Notice { t_s: p.t_s, level: Level::Warn, text: format!("precession angles refused: {why}") });
                 }
-                self.precession_error = Some((p.t_s, why.clone()));
+                let since = self.precession_error.as_ref().map_or(p.t_s, |e| e.0);
+                self.precession_error = Some((since, why.clone()));
+                if p.t_s.is_finite() {
+                    self.precession_bad.push_back((p.t_s, why.clone()));
+                }
+                self.prune_precession_health();
                 reject(self, Rejection::Invalid(why));
             }
             Ok(f) => {
-                if let Some((since, _)) = self.precession_error.take() {
+                if let Some((since, _)) = self.precession_error.take().filter(|e| f.t_s - e.0 >= self.cfg.autonomous.stale_s) {
                     out.push(Output::Notice {
                         t_s: f.t_s,
                         level: Level::Info,
                         text: format!("precession angles usable again (refused from {since:.3} s)"),
                     });
                 }
-                self.precession_formed_s = f.t_s;
+                let settle = 3.0 / (2.0 * std::f64::consts::PI * self.cfg.autonomous.formation.bandwidth_hz);
+                if f.age_s >= settle {
+                    self.precession_good.push_back(f.t_s);
+                    self.prune_precession_health();
+                }
                 let cond = self.ins_window.back().or(self.prev_ins.as_ref()).map(|s| self.conditions(s));
                 if self.cfg.compensation.enabled {
                     if let Some(c) = cond.filter(|c| self.shared.model.check_conditions(c).is_ok()) {

@@ -288,3 +288,244 @@ fn issue10_compact_compensation_removes_the_systematic_drift() {
         assert!(removed_path >= 0.9, "{apply:?}: path error removed {removed_path}");
     }
 }
+
+fn config_with(estimator: EstimatorKind) -> PipelineConfig {
+    let mut cfg = PipelineConfig::default();
+    cfg.autonomous.estimator = estimator;
+    cfg
+}
+
+/// Position error at `t`, corrected and free INS; velocity RMS over [from, to), corrected and free.
+struct Score {
+    pos_m: f64,
+    free_pos_m: f64,
+    vel_rms: f64,
+    free_vel_rms: f64,
+}
+
+fn score(f: &Flight, out: &[Output], from: f64, to: f64) -> Score {
+    let (c, free) = (errors(f, out), free_ins(f));
+    Score { pos_m: at(&c, to).2, free_pos_m: at(&free, to).2, vel_rms: rms(&c, from, to), free_vel_rms: rms(&free, from, to) }
+}
+
+/// The azimuth error of the published estimate nearest `t` (value − truth, and its σ), rad.
+fn psi_error(f: &Flight, out: &[Output], t: f64) -> (f64, f64) {
+    let e = out
+        .iter()
+        .filter_map(|o| if let Output::Estimate(e) = o { Some(e) } else { None })
+        .min_by(|a, b| (a.t_s - t).abs().total_cmp(&(b.t_s - t).abs()))
+        .unwrap();
+    (e.values[PSI] - truth_at(f, e.t_s).1.x[truth_idx::PSI], e.std[PSI])
+}
+
+/// Must-show 2: `autonomous` (1 h, no external velocity) — position error at 1 h and velocity
+/// RMS, corrected vs the free INS; the azimuth after 10 min vs a velocity-aided filter on the
+/// same flight.
+#[test]
+fn issue10_autonomous_flight_against_the_free_ins() {
+    let sc = builtin("autonomous");
+    let f = fly(&sc, 3600.0, 10.0);
+    let (out, p) = run(&f.inputs, PipelineConfig::default());
+    let s = score(&f, &out, 60.0, 3600.0);
+    let modes: Vec<&Output> = out.iter().filter(|o| matches!(o, Output::Mode { .. })).collect();
+    eprintln!("modes: {modes:?}");
+    eprintln!(
+        "autonomous 1 h: position error at 1 h {:.1} m (free INS {:.1} m, {:.1}× smaller); velocity RMS {:.4} m/s (free {:.4}, {:.1}× smaller)",
+        s.pos_m,
+        s.free_pos_m,
+        s.free_pos_m / s.pos_m,
+        s.vel_rms,
+        s.free_vel_rms,
+        s.free_vel_rms / s.vel_rms
+    );
+    assert!(matches!(modes[0], Output::Mode { mode: Mode::Autonomous, .. }), "{modes:?}");
+    assert_eq!(p.mode(), Mode::Autonomous);
+    assert!(s.free_pos_m / s.pos_m >= 10.0, "position error {:.1} m vs free {:.1} m", s.pos_m, s.free_pos_m);
+    assert!(s.free_vel_rms / s.vel_rms >= 5.0);
+    // the azimuth: the same flight with GNSS velocity (level flight: ψ barely observable)
+    let mut aided = sc.clone();
+    aided.sensors.gnss_velocity.enabled = true;
+    let fa = fly(&aided, 600.0, 10.0);
+    let (oa, _) = run(&fa.inputs, PipelineConfig::default());
+    let (pa, pg) = (psi_error(&f, &out, 600.0), psi_error(&fa, &oa, 600.0));
+    eprintln!(
+        "azimuth error after 10 min: autonomous {:+.3e} rad (σ {:.2e}), GNSS-velocity-aided {:+.3e} rad (σ {:.2e}); initial error {:.1e} rad",
+        pa.0, pa.1, pg.0, pg.1, sc.ins_errors.initial_angles_rad[2]
+    );
+    // neither sees ψ₀ (docs/analysis.md: ψ + c_ψ + εx·ω_N is unobservable from angle changes);
+    // both must say so honestly
+    assert!(pa.0.abs() < 3.0 * pa.1 && pg.0.abs() < 3.0 * pg.1, "{pa:?} {pg:?}");
+}
+
+/// Must-show 5: the autonomous flights with every estimator of the registry; the default
+/// (kalman) is the best on position at the end, and the adaptive ones are overconfident.
+#[test]
+fn issue10_autonomous_estimators_table() {
+    let flights =
+        [("autonomous", 3600.0, 60.0, 3600.0), ("gnss_outage", 5400.0, 3600.0, 4800.0), ("outage_dateline", 2700.0, 1200.0, 2100.0)];
+    let mut best: Vec<(EstimatorKind, f64)> = Vec::new();
+    eprintln!("| flight | estimator | position error at end m | velocity RMS m/s | free INS m, m/s |");
+    for (name, d, from, to) in flights {
+        let f = fly(&builtin(name), d, 10.0);
+        let mut row = Vec::new();
+        for kind in [EstimatorKind::Kalman, EstimatorKind::Adaptive, EstimatorKind::Jazwinski, EstimatorKind::Bank] {
+            let (out, _) = run(&f.inputs, config_with(kind));
+            let s = score(&f, &out, from, to);
+            eprintln!("| {name} | {} | {:.1} | {:.4} | {:.1}, {:.3} |", kind.name(), s.pos_m, s.vel_rms, s.free_pos_m, s.free_vel_rms);
+            row.push((kind, s.pos_m));
+        }
+        let kalman = row[0].1;
+        let min = row.iter().map(|r| r.1).fold(f64::INFINITY, f64::min);
+        best.push((row.iter().find(|r| r.1 == min).unwrap().0, kalman / min));
+    }
+    eprintln!("best per flight and kalman/best: {best:?}");
+    for (_, ratio) in &best {
+        assert!(*ratio <= 1.5, "kalman is not the default it should be: {best:?}");
+    }
+}
+
+/// The largest step of the corrected velocity's error (against the truth) between consecutive
+/// outputs within ±`w` s of `t`, in units of the published σ.
+fn largest_step(f: &Flight, out: &[Output], t: f64, w: f64) -> f64 {
+    let truth: std::collections::HashMap<i64, &TruthSample> = f.truth.iter().map(|t| (key(t.0.t_s), &t.0)).collect();
+    let mut prev: Option<([f64; 2], [f64; 2])> = None;
+    let mut worst = 0.0f64;
+    for o in out {
+        let Output::Corrected(c) = o else { continue };
+        if (c.t_s - t).abs() > w {
+            continue;
+        }
+        let Some(tr) = truth.get(&key(c.t_s)) else { continue };
+        let err = [c.vel_enu_mps[0] - tr.vel_enu_mps[0], c.vel_enu_mps[1] - tr.vel_enu_mps[1]];
+        if let Some((pe, ps)) = prev {
+            for k in 0..2 {
+                worst = worst.max((err[k] - pe[k]).abs() / ps[k].min(c.vel_std_mps[k]));
+            }
+        }
+        prev = Some((err, c.vel_std_mps));
+    }
+    worst
+}
+
+/// Must-show 4: `gnss_outage` and `outage_dateline` (35° S across the date line, GNSS latency
+/// 0.3 s, manoeuvres in the outage): the switch to autonomous within the timeout, no step larger
+/// than 3σ at either switch, and the errors over the outage, autonomous vs prediction alone.
+#[test]
+fn issue10_outages_switch_to_autonomous_and_back_without_jumps() {
+    for (name, start, end) in [("gnss_outage", 3600.0, 4800.0), ("outage_dateline", 1200.0, 2100.0)] {
+        let sc = builtin(name);
+        let f = fly(&sc, end + 300.0, 20.0);
+        let (out, _) = run(&f.inputs, PipelineConfig::default());
+        let mut off = PipelineConfig::default();
+        off.autonomous.enabled = false;
+        let (out_off, _) = run(&f.inputs, off);
+        let modes: Vec<(f64, Mode)> =
+            out.iter().filter_map(|o| if let Output::Mode { t_s, mode, .. } = o { Some((*t_s, *mode)) } else { None }).collect();
+        eprintln!("{name}: modes {modes:?}");
+        let to_auto = modes.iter().find(|m| m.1 == Mode::Autonomous).expect("autonomous");
+        let back = modes.iter().find(|m| m.0 > to_auto.0 && m.1 == Mode::Gnss).expect("back to gnss");
+        assert_eq!(modes.iter().filter(|m| m.1 == Mode::Autonomous).count(), 1, "{modes:?}");
+        // the last GNSS stamp before the outage + after_s (2 s), at the latest one INS step later
+        let after = PipelineConfig::default().autonomous.after_s;
+        assert!(to_auto.0 >= start && to_auto.0 <= start + after + 0.1, "{name}: autonomous at {}", to_auto.0);
+        assert!(back.0 >= end && back.0 <= end + 1.0, "{name}: back at {}", back.0);
+        let (s1, s2) = (largest_step(&f, &out, to_auto.0, 5.0), largest_step(&f, &out, back.0, 5.0));
+        let s2_off = largest_step(&f, &out_off, end, 5.0);
+        let (a, p) = (score(&f, &out, start, end), score(&f, &out_off, start, end));
+        eprintln!(
+            "{name}: outage {start}–{end} s: autonomous velocity RMS {:.4} m/s, position error at the end {:.1} m; prediction alone {:.4} m/s, {:.1} m; free INS {:.3} m/s, {:.0} m; largest step at the switches {s1:.2}σ / {s2:.2}σ (prediction alone at GNSS return: {s2_off:.2}σ)",
+            a.vel_rms, a.pos_m, p.vel_rms, p.pos_m, a.free_vel_rms, a.free_pos_m
+        );
+        assert!(s1 <= 3.0 && s2 <= 3.0, "{name}: steps {s1} {s2}");
+        assert!(a.vel_rms < 0.5 * p.vel_rms && a.pos_m < 0.5 * p.pos_m, "{name}: autonomous not better than prediction");
+    }
+}
+
+/// Item 5: a pick-off component that is not INS error (a stabilisation-loop error, as a slow sine
+/// the gyros see): how the autonomous estimate degrades with its amplitude.
+#[test]
+fn issue10_a_pickoff_component_that_is_not_ins_error_degrades_the_autonomous_estimate() {
+    let mut last = 0.0;
+    for amp in [0.0, 1e-6, 1e-5, 1e-4] {
+        let mut sc = builtin("autonomous");
+        sc.sensors.pickoff.stabilisation_error_rad = [amp, amp, amp];
+        let f = fly(&sc, 1800.0, 10.0);
+        let (out, _) = run(&f.inputs, PipelineConfig::default());
+        let s = score(&f, &out, 60.0, 1800.0);
+        eprintln!(
+            "stabilisation error {amp:.0e} rad (period 600 s): position error at 30 min {:.1} m, velocity RMS {:.4} m/s (free INS {:.1} m, {:.3} m/s)",
+            s.pos_m, s.vel_rms, s.free_pos_m, s.free_vel_rms
+        );
+        if amp >= 1e-5 {
+            assert!(s.vel_rms > last, "a larger foreign component must hurt: {} after {last}", s.vel_rms);
+        }
+        if amp >= 1e-4 {
+            // 1e-4 rad at a 10-min period reads as tens of m/s of velocity error: refused, the
+            // mode abandoned with the reason, the estimate back to the hand-over one — no worse
+            // than the free INS, and never silently
+            let abandoned =
+                out.iter().any(|o| matches!(o, Output::Mode { mode: Mode::InsOnly, reason, .. } if reason.contains("abandoned")));
+            assert!(abandoned, "the implausible autonomous estimate must be abandoned with a reason");
+            assert!(s.pos_m <= 1.1 * s.free_pos_m, "abandoned: {:.1} m vs free INS {:.1} m", s.pos_m, s.free_pos_m);
+        }
+        last = s.vel_rms;
+    }
+}
+
+/// Bad precession angles while there is no external velocity: non-finite, stuck, sampled too
+/// slowly, or gone. The mode leaves `autonomous` for `ins_only` with the reason (by stamp, within
+/// `stale_s` of the fault), nothing faulty is fused, every INS sample is still corrected, and the
+/// mode comes back once good angles resume.
+#[test]
+fn issue10_bad_precession_angles_degrade_the_mode_with_the_reason() {
+    let sc = builtin("autonomous");
+    let f = fly(&sc, 90.0, 100.0);
+    let (from, to) = (40.0, 60.0);
+    let stale = PipelineConfig::default().autonomous.stale_s;
+    let n_ins = f.inputs.iter().filter(|i| matches!(i, Input::Ins(_))).count();
+    for (fault, expect) in [("nan", "not finite"), ("stuck", "stuck"), ("slow", "too slowly"), ("gone", "stale")] {
+        let mut k = 0usize;
+        let inputs: Vec<Input> = f
+            .inputs
+            .iter()
+            .filter_map(|i| match *i {
+                Input::Precession(mut p) if p.t_s >= from && p.t_s < to => {
+                    k += 1;
+                    match fault {
+                        "nan" => p.angles_rad[1] = f64::NAN,
+                        "stuck" => p.angles_rad = [1e-3, -2e-3, 5e-4],
+                        "slow" if k % 50 != 0 => return None,
+                        "gone" => return None,
+                        _ => {}
+                    }
+                    Some(Input::Precession(p))
+                }
+                other => Some(other),
+            })
+            .collect();
+        let (out, p) = run(&inputs, PipelineConfig::default());
+        let modes: Vec<(f64, Mode, String)> = out
+            .iter()
+            .filter_map(|o| if let Output::Mode { t_s, mode, reason } = o { Some((*t_s, *mode, reason.clone())) } else { None })
+            .collect();
+        eprintln!("{fault}: {modes:?}");
+        let corrected = out.iter().filter(|o| matches!(o, Output::Corrected(c) if c.vel_enu_mps.iter().all(|v| v.is_finite()))).count();
+        assert_eq!(corrected, n_ins, "{fault}: every INS sample corrected");
+        let down = modes.iter().find(|m| m.1 == Mode::InsOnly && m.0 > from).unwrap_or_else(|| panic!("{fault}: no degrade: {modes:?}"));
+        assert!(down.2.contains(expect), "{fault}: reason {:?}", down.2);
+        // stuck needs its 50 identical samples (0.5 s at 100 Hz) before it is called stuck
+        let lag = if fault == "stuck" { 0.5 } else { 0.0 };
+        assert!(down.0 <= from + stale + lag + 0.02, "{fault}: degraded only at {}", down.0);
+        let up =
+            modes.iter().find(|m| m.1 == Mode::Autonomous && m.0 > down.0).unwrap_or_else(|| panic!("{fault}: no recovery: {modes:?}"));
+        assert!(up.0 >= to && up.0 <= to + 1.0, "{fault}: back at {}", up.0);
+        // nothing stamped inside the fault was fused
+        let fused_inside = out.iter().any(|o| matches!(o, Output::Estimate(e) if e.source == "precession" && e.report.fused && e.t_s > from + stale + lag + 0.02 && e.t_s < to));
+        assert!(!fused_inside, "{fault}: fused during the fault");
+        let st = p.aid_statuses().find(|a| a.name == "precession").unwrap();
+        eprintln!(
+            "{fault}: precession status: received {}, fused {}, invalid {}, last rejection {:?}",
+            st.received, st.fused, st.rejected_invalid, st.last_rejection
+        );
+    }
+}

@@ -195,7 +195,10 @@ impl AidStatus {
                 self.rejecting_since_s = stamp_s;
             }
         }
-        self.last_rejection = Some(why);
+        // standing by is not a verdict on the sensor: the last real rejection stays visible
+        if why != Rejection::Standby {
+            self.last_rejection = Some(why);
+        }
     }
 }
 

@@ -21,7 +21,7 @@ use super::{Aid, AidStatus, GateConfig, Rejection, SharedEstimate, UpdateReport,
 use crate::estimate::{registry, BuildContext, Estimate, EstimateError, EstimatorKind, EstimatorSpec, Measurement, Prior};
 use crate::measure::precession::FormationConfig;
 use crate::measure::{Input, InsSample};
-use crate::model::platform::{ALPHA, REF_ALPHA};
+use crate::model::platform::{ALPHA, DVX, DVY, REF_ALPHA};
 use crate::model::{FlightConditions, Platform14};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
@@ -68,6 +68,12 @@ pub struct AutonomousConfig {
     pub gate_probability: Option<f64>,
     /// A gated run this long re-seats the reference, s (0 = never). Default 30.
     pub gate_recovery_s: f64,
+    /// An update that would make a velocity-error estimate larger than this is refused, m/s
+    /// (> 0): the angle *rate* is read as velocity error (α̇ ∋ −δV/R), so pick-offs that see a
+    /// motion that is not INS error (a stabilisation-loop error of 1e-4 rad at a 10-min period
+    /// already means 30 m/s) must not be followed silently. Default 5 (a platform INS's
+    /// Schuler-bounded velocity error is well below).
+    pub max_velocity_error_mps: f64,
     /// The online formation (gyro constants, axis map, differentiator).
     pub formation: FormationConfig,
 }
@@ -85,6 +91,7 @@ impl Default for AutonomousConfig {
             angle_std_rad: 1e-6,
             gate_probability: g.gate_probability,
             gate_recovery_s: g.gate_recovery_s,
+            max_velocity_error_mps: 5.0,
             formation: FormationConfig::default(),
         }
     }
@@ -102,6 +109,7 @@ impl AutonomousConfig {
             ("stale_s", self.stale_s),
             ("fuse_period_s", self.fuse_period_s),
             ("angle_std_rad", self.angle_std_rad),
+            ("max_velocity_error_mps", self.max_velocity_error_mps),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err((format!("{prefix}.{k}"), "must be finite and > 0".into()));
@@ -131,6 +139,9 @@ pub struct Autonomous {
     active: bool,
     /// Re-seatings of the reference.
     pub seatings: u64,
+    /// The estimate at the first seating of this autonomous episode: what an implausible
+    /// episode falls back to (propagated).
+    seat: Option<Prior<N>>,
 }
 
 fn h_matrix() -> SMatrix<f64, 3, NA> {
@@ -171,6 +182,7 @@ impl Autonomous {
             handed: None,
             active: false,
             seatings: 0,
+            seat: None,
         })
     }
 
@@ -180,6 +192,9 @@ impl Autonomous {
 
     pub fn set_active(&mut self, on: bool) {
         self.active = on;
+        if !on {
+            self.seat = None;
+        }
     }
 
     pub fn is_active(&self) -> bool {
@@ -312,8 +327,10 @@ impl Aid for Autonomous {
                 return Err(refused(&mut self.status, e));
             }
             self.hand_back(shared);
+            if self.seat.is_none() {
+                self.seat = Some(predicted);
+            }
             self.seatings += 1;
-            self.status.fused += 1;
             self.status.last_fused_s = stamp;
             self.status.consecutive_rejections = 0;
             self.status.rejecting_since_s = f64::NAN;
@@ -333,6 +350,23 @@ impl Aid for Autonomous {
                 return Err(refused(&mut self.status, e));
             }
         };
+        let (x, limit) = (self.est.state(), self.cfg.max_velocity_error_mps);
+        if report.accepted && (x[DVX].abs() > limit || x[DVY].abs() > limit) {
+            let why = format!(
+                "implausible: the update would make the velocity error ({:.2}, {:.2}) m/s, beyond max_velocity_error_mps = {limit} m/s — the pick-offs see motion that is not INS error",
+                x[DVX], x[DVY]
+            );
+            // back to the hand-over estimate, propagated: what the INS-only prediction would
+            // have given, instead of an estimate that followed the foreign motion
+            let back = self.seat.clone().unwrap_or_else(|| shared.estimate.clone());
+            if self.est.set_estimate(&embed(&back, [0.0; 3], 1.0)).is_ok() && self.est.step(t_s, cond, None).is_ok() {
+                self.hand_back(shared);
+            }
+            self.handed = None;
+            let r = Rejection::Refused(why);
+            self.status.reject(r.clone(), stamp);
+            return Err(r);
+        }
         self.hand_back(shared);
         let out = UpdateReport {
             source: "precession",

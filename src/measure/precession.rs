@@ -291,8 +291,8 @@ impl Reconstructor {
         (x, v, a)
     }
 
-    /// Feed the next sample (in stamp order). A refused sample leaves the formation as it was
-    /// (a stuck run restarts it, since its derivatives are not to be trusted any more).
+    /// Feed the next sample (in stamp order). A refused sample leaves the formation as it was,
+    /// except a stuck run and a too-slow interval, which restart it (from that sample).
     pub fn push(&mut self, t_s: f64, angles_rad: [f64; 3]) -> Result<Formed, FormationError> {
         if let Some(channel) = angles_rad.iter().position(|a| !a.is_finite()) {
             return Err(FormationError::NonFinite { channel });
@@ -320,12 +320,18 @@ impl Reconstructor {
                 self.restart();
                 return self.push(t_s, angles_rad);
             }
-            Some(prev) if t_s - prev > self.cfg.max_interval_s() => {
-                return Err(FormationError::TooSlow {
+            // (a relative tolerance for stamps accumulated in floating point at exactly 2× bandwidth)
+            Some(prev) if t_s - prev > self.cfg.max_interval_s() * (1.0 + 1e-6) => {
+                // refused, and the formation starts over from this sample: the samples after a
+                // short gap are usable again, a slow stream stays refused sample by sample
+                let e = FormationError::TooSlow {
                     interval_s: t_s - prev,
                     max_s: self.cfg.max_interval_s(),
                     bandwidth_hz: self.cfg.bandwidth_hz,
-                });
+                };
+                self.restart();
+                self.push(t_s, angles_rad)?;
+                return Err(e);
             }
             Some(prev) => {
                 let dt = t_s - prev;
@@ -404,12 +410,16 @@ mod tests {
         r.push(0.0, [1e-3, 2e-3, 3e-3]).unwrap();
         assert!(matches!(r.push(0.0, [1e-3, 2e-3, 3.1e-3]), Err(FormationError::NotIncreasing { .. })));
         assert!(matches!(r.push(0.5, [1e-3, 2e-3, 3.2e-3]), Err(FormationError::TooSlow { .. })));
-        // a gap beyond max_gap_s restarts instead
-        assert!(r.push(2.0, [1e-3, 2e-3, 3.3e-3]).is_ok());
-        assert_eq!(r.restarts, 1);
+        // the formation restarted from the refused sample: the stream after the gap is usable
+        assert!(r.push(0.51, [1e-3, 2e-3, 3.25e-3]).is_ok());
+        assert!(matches!(r.push(0.9, [1e-3, 2e-3, 3.2e-3]), Err(FormationError::TooSlow { .. })));
+        assert!(matches!(r.push(1.3, [1e-3, 2e-3, 3.1e-3]), Err(FormationError::TooSlow { .. })));
+        // a gap beyond max_gap_s restarts without a refusal
+        assert!(r.push(2.5, [1e-3, 2e-3, 3.3e-3]).is_ok());
+        assert_eq!(r.restarts, 4);
         let mut stuck = None;
         for k in 1..100 {
-            if let Err(e) = r.push(2.0 + k as f64 * 0.01, [1e-3, 2e-3, 3.3e-3]) {
+            if let Err(e) = r.push(2.5 + k as f64 * 0.01, [1e-3, 2e-3, 3.3e-3]) {
                 stuck = Some((k, e));
                 break;
             }

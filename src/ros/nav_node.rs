@@ -522,7 +522,7 @@ impl NavNode {
                 kv("estimator", self.pipeline.estimator_name().to_string()),
                 kv("mode", mode_name(mode).to_string()),
                 kv("mode_reason", mode_reason),
-                kv("mode_time_s", format!("{:.3}", horizon - mode_since)),
+                kv("mode_time_s", format!("{:.3}", (self.pipeline.released_s() - mode_since).max(0.0))),
                 kv("window", window),
                 kv("inputs_accepted", c.accepted.to_string()),
                 kv("fused", c.fused.to_string()),

@@ -60,6 +60,7 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ("gnss_outage", include_str!("../../config/scenarios/gnss_outage.yaml")),
     ("doppler_only", include_str!("../../config/scenarios/doppler_only.yaml")),
     ("autonomous", include_str!("../../config/scenarios/autonomous.yaml")),
+    ("outage_dateline", include_str!("../../config/scenarios/outage_dateline.yaml")),
     ("vibration", include_str!("../../config/scenarios/vibration.yaml")),
 ];
 

@@ -277,11 +277,17 @@ pub struct PickoffParams {
     pub noise_std_rad: f64,
     /// Quantisation step, rad, ≥ 0 (0 = none). Default 1e-7.
     pub quantum_rad: f64,
+    /// A platform motion the pick-offs see that is *not* INS error (e.g. a stabilisation-loop
+    /// error): amplitude per gyro axis of a sine added to the angles the gyros see, rad (finite).
+    /// Default [0, 0, 0] (the seed's assertion: the pick-offs see exactly the INS angle errors).
+    pub stabilisation_error_rad: [f64; 3],
+    /// Period of that sine, s (> 0). Default 600.
+    pub stabilisation_error_period_s: f64,
 }
 
 impl Default for PickoffParams {
     fn default() -> Self {
-        PickoffParams { noise_std_rad: 1e-6, quantum_rad: 1e-7 }
+        PickoffParams { noise_std_rad: 1e-6, quantum_rad: 1e-7, stabilisation_error_rad: [0.0; 3], stabilisation_error_period_s: 600.0 }
     }
 }
 
@@ -289,6 +295,16 @@ impl PickoffParams {
     /// `prefix` is this struct's path, e.g. `sensors.pickoff`.
     pub fn validate(&self, prefix: &str) -> Result<(), SensorError> {
         non_negative(prefix, "noise_std_rad", self.noise_std_rad)?;
+        for (i, a) in self.stabilisation_error_rad.iter().enumerate() {
+            if !a.is_finite() {
+                return Err(SensorError::BadParameter {
+                    key: format!("{}.stabilisation_error_rad[{i}]", prefix),
+                    value: *a,
+                    why: "must be finite".into(),
+                });
+            }
+        }
+        in_range(prefix, "stabilisation_error_period_s", self.stabilisation_error_period_s, 0.0, false, 1e7)?;
         non_negative(prefix, "quantum_rad", self.quantum_rad)
     }
 
@@ -485,6 +501,13 @@ impl Sensors {
     /// Body heading under the configured wind ([`body_yaw_rad`]).
     pub fn body_yaw_rad(&self, truth: &TruthSample) -> f64 {
         body_yaw_rad(truth, self.params.wind_enu_mps)
+    }
+
+    /// The platform motion the pick-offs see beyond the INS angle errors at `t_s`, rad.
+    pub fn stabilisation_error_rad(&self, t_s: f64) -> [f64; 3] {
+        let p = &self.params.pickoff;
+        let s = (2.0 * PI * t_s / p.stabilisation_error_period_s).sin();
+        p.stabilisation_error_rad.map(|a| a * s)
     }
 
     /// Pick-off of the precession angles δ, λ, ϑ ([`PickoffParams::apply`]).
@@ -803,9 +826,11 @@ mod tests {
     #[test]
     fn pickoff_noise_and_quantisation() {
         let truth = [1.2e-2, -5.3e-3, 2.1e-3];
-        let mut s =
-            Sensors::new(SensorParams { pickoff: PickoffParams { noise_std_rad: 1e-6, quantum_rad: 0.0 }, ..Default::default() }, 0.0)
-                .unwrap();
+        let mut s = Sensors::new(
+            SensorParams { pickoff: PickoffParams { noise_std_rad: 1e-6, quantum_rad: 0.0, ..Default::default() }, ..Default::default() },
+            0.0,
+        )
+        .unwrap();
         let mut r = ChaCha8Rng::seed_from_u64(14);
         let outs: Vec<[f64; 3]> = (0..N_STATS).map(|_| s.pickoff(truth, &mut r)).collect();
         for i in 0..3 {
@@ -824,14 +849,14 @@ mod tests {
         }
         assert!(quantised_values.len() > 100, "noise spans many quanta");
         // no noise: rounds to the nearest quantum
-        let q = PickoffParams { noise_std_rad: 0.0, quantum_rad: 1e-7 };
+        let q = PickoffParams { noise_std_rad: 0.0, quantum_rad: 1e-7, ..Default::default() };
         let y = q.apply([1.234_567_89e-3, -1.234_567_89e-3, 0.4e-7], &mut r);
         assert!((y[0] - 12_346e-7).abs() < 1e-18 && (y[1] + 12_346e-7).abs() < 1e-18 && y[2] == 0.0, "{y:?}");
         for (yi, xi) in y.iter().zip([1.234_567_89e-3, -1.234_567_89e-3, 0.4e-7]) {
             assert!((yi - xi).abs() <= 0.5e-7 + 1e-18);
         }
         // neither: pass-through
-        let ideal = PickoffParams { noise_std_rad: 0.0, quantum_rad: 0.0 };
+        let ideal = PickoffParams { noise_std_rad: 0.0, quantum_rad: 0.0, ..Default::default() };
         assert_eq!(ideal.apply(truth, &mut r), truth);
     }
 

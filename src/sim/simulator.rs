@@ -136,9 +136,10 @@ impl Simulator {
             *a += e * self.dt;
         }
         let nl1 = self.nonlinear_angle_rad;
+        let (s0, s1) = (self.sensors.stabilisation_error_rad(truth.t_s - self.dt), self.sensors.stabilisation_error_rad(truth.t_s));
         let (a0, a1): ([f64; 3], [f64; 3]) = (
-            std::array::from_fn(|i| [x_before[ALPHA], x_before[BETA], x_before[PSI]][i] - nl0[i]),
-            std::array::from_fn(|i| [st.x[ALPHA], st.x[BETA], st.x[PSI]][i] - nl1[i]),
+            std::array::from_fn(|i| [x_before[ALPHA], x_before[BETA], x_before[PSI]][i] - nl0[i] + s0[i]),
+            std::array::from_fn(|i| [st.x[ALPHA], st.x[BETA], st.x[PSI]][i] - nl1[i] + s1[i]),
         );
         let t0 = truth.t_s - self.dt;
         let dt = self.dt;
