@@ -76,10 +76,12 @@ nav_correction_node:
           bandwidth_hz: 5.0      # differentiator bandwidth, Hz; the pick-offs must come at ≥ 2× this
           stuck_samples: 50      # this many bit-identical samples in a row = a stuck pick-off
           max_gap_s: 1.0         # a longer gap restarts the formation (and re-seats the reference), s
+          max_abs_angle_rad: 0.5 # a precession angle beyond ±this (the gyros' stops) is refused, rad
       compensation:              # the systematic drift from nonlinear gyroscopic moments (§3.2), from the precession angles
         enabled: true
         lowpass_s: 10.0          # low-pass of the instantaneous drifts β̇δ, α̇λ, s
         apply: output            # output (correct the INS by the model's response) | filter_input (known drift input to the estimator)
+        max_instant_drift_rps: 1.0e-4  # an instantaneous drift beyond this (a pick-off spike) is left out, rad/s
       observability_window_s: 10.0   # fading time constant of the live observability degree in ErrorEstimate, s (0 = off)
       freeze_below_degree: 0.0   # leave states with a live degree below this out of the update (0..1; 0 = off)
       predict_period_s: 1.0      # INS-only: propagate the estimate this often, s

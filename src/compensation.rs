@@ -40,11 +40,15 @@ pub struct CompensationConfig {
     pub lowpass_s: f64,
     /// `output` | `filter_input`. Default output.
     pub apply: Apply,
+    /// An instantaneous drift beyond this is an outlier (a pick-off spike through the
+    /// differentiator), left out of the systematic part and counted, rad/s (> 0). Default 1e-4
+    /// (the §3.2 products are ~1e-6 at most; the systematic part ~1e-7).
+    pub max_instant_drift_rps: f64,
 }
 
 impl Default for CompensationConfig {
     fn default() -> Self {
-        CompensationConfig { enabled: true, lowpass_s: 10.0, apply: Apply::Output }
+        CompensationConfig { enabled: true, lowpass_s: 10.0, apply: Apply::Output, max_instant_drift_rps: 1e-4 }
     }
 }
 
@@ -52,6 +56,9 @@ impl CompensationConfig {
     pub fn validate(&self, prefix: &str) -> Result<(), (String, String)> {
         if !(self.lowpass_s.is_finite() && self.lowpass_s > 0.0) {
             return Err((format!("{prefix}.lowpass_s"), "must be finite and > 0".into()));
+        }
+        if !(self.max_instant_drift_rps.is_finite() && self.max_instant_drift_rps > 0.0) {
+            return Err((format!("{prefix}.max_instant_drift_rps"), "must be finite and > 0".into()));
         }
         Ok(())
     }
@@ -68,11 +75,13 @@ pub struct Compensator {
     t_s: f64,
     /// The model's response to the drift so far (the forced part of the INS error).
     response: SVector<f64, N>,
+    /// Instantaneous drifts left out as outliers.
+    pub outliers: u64,
 }
 
 impl Compensator {
     pub fn new(cfg: CompensationConfig, axes: AxisMap) -> Self {
-        Compensator { cfg, axes, drift_rps: [0.0; 3], t0_s: f64::NAN, t_s: f64::NAN, response: SVector::zeros() }
+        Compensator { cfg, axes, drift_rps: [0.0; 3], t0_s: f64::NAN, t_s: f64::NAN, response: SVector::zeros(), outliers: 0 }
     }
 
     pub fn config(&self) -> &CompensationConfig {
@@ -100,20 +109,31 @@ impl Compensator {
         if !self.t_s.is_finite() {
             self.t0_s = t_s;
             self.t_s = t_s;
-            self.drift_rps = self.axes.to_axes([drift_gyro_rps[0], drift_gyro_rps[1], 0.0]);
+            let inst = self.axes.to_axes([drift_gyro_rps[0], drift_gyro_rps[1], 0.0]);
+            if inst.iter().all(|v| v.abs() <= self.cfg.max_instant_drift_rps) {
+                self.drift_rps = inst;
+            }
             return;
         }
         let dt = t_s - self.t_s;
         if !(dt > 0.0) || !drift_gyro_rps.iter().all(|v| v.is_finite()) {
             return;
         }
-        let inst = self.axes.to_axes([drift_gyro_rps[0], drift_gyro_rps[1], 0.0]);
+        let mut inst = self.axes.to_axes([drift_gyro_rps[0], drift_gyro_rps[1], 0.0]);
+        if inst.iter().any(|v| v.abs() > self.cfg.max_instant_drift_rps) {
+            // the mean goes on with what it had; the response still integrates over the gap
+            self.outliers += 1;
+            inst = self.drift_rps;
+        }
         // running mean until one time constant has passed, first order after
         let k = (1.0 - (-dt / self.cfg.lowpass_s).exp()).max(dt / (t_s - self.t0_s));
-        for i in 0..3 {
-            self.drift_rps[i] += k * (inst[i] - self.drift_rps[i]);
+        let drift: [f64; 3] = std::array::from_fn(|i| self.drift_rps[i] + k * (inst[i] - self.drift_rps[i]));
+        let response = forced_step(a, &self.response, drift, dt);
+        // an overflow anywhere leaves the compensation as it was rather than poisoning the INS
+        if drift.iter().all(|v| v.is_finite()) && response.iter().all(|v| v.is_finite()) {
+            self.drift_rps = drift;
+            self.response = response;
         }
-        self.response = forced_step(a, &self.response, self.drift_rps, dt);
         self.t_s = t_s;
     }
 }

@@ -529,3 +529,109 @@ fn issue10_bad_precession_angles_degrade_the_mode_with_the_reason() {
         );
     }
 }
+
+mod properties {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[derive(Clone, Debug)]
+    enum Fault {
+        Nan(usize),
+        Huge(usize, f64),
+        Shift(f64),
+        Stuck,
+        Drop,
+    }
+
+    fn fault() -> impl Strategy<Value = Fault> {
+        prop_oneof![
+            (0usize..3).prop_map(Fault::Nan),
+            (0usize..3, prop_oneof![Just(1e300), Just(-1e300), Just(1e3), Just(f64::INFINITY), -1.0f64..1.0])
+                .prop_map(|(c, v)| Fault::Huge(c, v)),
+            prop_oneof![Just(-1e9), Just(1e9), -5.0f64..5.0, Just(f64::NAN)].prop_map(Fault::Shift),
+            Just(Fault::Stuck),
+            Just(Fault::Drop),
+        ]
+    }
+
+    fn flight() -> &'static Vec<Input> {
+        static F: std::sync::OnceLock<Vec<Input>> = std::sync::OnceLock::new();
+        F.get_or_init(|| fly(&builtin("autonomous"), 40.0, 20.0).inputs)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 48, failure_persistence: None, ..ProptestConfig::default() })]
+
+        /// Any faults on the precession stream (non-finite, absurd, shifted in time, stuck,
+        /// missing), for every estimator of the autonomous mode: no panic, every output finite,
+        /// the estimate's covariance symmetric with a non-negative diagonal.
+        #[test]
+        fn issue10_no_precession_fault_panics_or_corrupts_the_estimate(
+            faults in proptest::collection::vec((0usize..800, 1usize..120, fault()), 0..6),
+            kind in prop_oneof![Just(EstimatorKind::Kalman), Just(EstimatorKind::Adaptive), Just(EstimatorKind::Jazwinski), Just(EstimatorKind::Bank)],
+        ) {
+            let mut k = 0usize;
+            let inputs: Vec<Input> = flight()
+                .iter()
+                .filter_map(|i| {
+                    let Input::Precession(mut p) = *i else { return Some(*i) };
+                    k += 1;
+                    for (at, len, f) in &faults {
+                        if k >= *at && k < at + len {
+                            match f {
+                                Fault::Nan(c) => p.angles_rad[*c] = f64::NAN,
+                                Fault::Huge(c, v) => p.angles_rad[*c] = *v,
+                                Fault::Shift(dt) => p.t_s += dt,
+                                Fault::Stuck => p.angles_rad = [1e-3; 3],
+                                Fault::Drop => return None,
+                            }
+                        }
+                    }
+                    Some(Input::Precession(p))
+                })
+                .collect();
+            let (out, p) = run(&inputs, config_with(kind));
+            for o in &out {
+                if let Output::Corrected(c) = o {
+                    prop_assert!(c.vel_enu_mps.iter().chain(&[c.lat_rad, c.lon_rad, c.yaw_rad]).all(|v| v.is_finite()), "{c:?}");
+                }
+                if let Output::Estimate(e) = o {
+                    prop_assert!(e.values.iter().chain(&e.std).all(|v| v.is_finite()), "{e:?}");
+                }
+            }
+            let pm = &p.estimate().p;
+            prop_assert!((pm - pm.transpose()).abs().max() <= 1e-9 * pm.abs().max());
+            prop_assert!((0..11).all(|i| pm[(i, i)] >= 0.0));
+        }
+    }
+}
+
+/// One pick-off spike (0.4 rad, inside the gyros' stops) must not corrupt the output: aided,
+/// the compensation leaves the spike's products out; autonomous, the gate and the formation keep
+/// the estimate where it was.
+#[test]
+fn issue10_a_single_pickoff_spike_does_not_corrupt_the_output() {
+    for (name, d) in [("manoeuvres", 120.0), ("autonomous", 240.0)] {
+        let f = fly(&builtin(name), d, 50.0);
+        let spiked: Vec<Input> = f
+            .inputs
+            .iter()
+            .map(|i| match *i {
+                Input::Precession(mut p) if (p.t_s - 60.0).abs() < 1e-9 => {
+                    p.angles_rad[0] = 0.4;
+                    Input::Precession(p)
+                }
+                other => other,
+            })
+            .collect();
+        let (a, _) = run(&f.inputs, PipelineConfig::default());
+        let (b, pb) = run(&spiked, PipelineConfig::default());
+        let (ea, eb) = (errors(&f, &a), errors(&f, &b));
+        let worst = ea.iter().zip(&eb).map(|(x, y)| (x.1 - y.1).abs().max((x.2 - y.2).abs() / 100.0)).fold(0.0, f64::max);
+        eprintln!(
+            "{name}: a 0.4 rad spike at 60 s changes the corrected velocity error by at most {worst:.2e} m/s (or position/100 m); compensation outliers {}",
+            pb.compensation().outliers
+        );
+        assert!(worst < 0.02, "{name}: the spike moved the output by {worst}");
+    }
+}

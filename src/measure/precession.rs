@@ -131,11 +131,21 @@ pub struct FormationConfig {
     /// A gap longer than this restarts the formation (derivatives and integral from scratch), s.
     /// Default 1.
     pub max_gap_s: f64,
+    /// Largest |precession angle| a pick-off can give, rad (the gyros' stops); beyond it a sample
+    /// is refused. Default 0.5.
+    pub max_abs_angle_rad: f64,
 }
 
 impl Default for FormationConfig {
     fn default() -> Self {
-        FormationConfig { gyro: GyroConstants::default(), axes: AxisMap::default(), bandwidth_hz: 5.0, stuck_samples: 50, max_gap_s: 1.0 }
+        FormationConfig {
+            gyro: GyroConstants::default(),
+            axes: AxisMap::default(),
+            bandwidth_hz: 5.0,
+            stuck_samples: 50,
+            max_gap_s: 1.0,
+            max_abs_angle_rad: 0.5,
+        }
     }
 }
 
@@ -145,6 +155,9 @@ impl FormationConfig {
         self.axes.validate(&format!("{prefix}.axes"))?;
         if !(self.bandwidth_hz.is_finite() && self.bandwidth_hz > 0.0 && self.bandwidth_hz <= 1000.0) {
             return Err((format!("{prefix}.bandwidth_hz"), "must be in (0, 1000] Hz".into()));
+        }
+        if !(self.max_abs_angle_rad.is_finite() && self.max_abs_angle_rad > 0.0 && self.max_abs_angle_rad <= std::f64::consts::PI) {
+            return Err((format!("{prefix}.max_abs_angle_rad"), "must be in (0, π]".into()));
         }
         if self.stuck_samples < 2 {
             return Err((format!("{prefix}.stuck_samples"), "must be ≥ 2".into()));
@@ -172,6 +185,8 @@ impl FormationConfig {
 pub enum FormationError {
     #[error("precession angle {channel} is not finite")]
     NonFinite { channel: usize },
+    #[error("precession angle {channel} = {value} rad is beyond the pick-off's ±{max} rad")]
+    OutOfRange { channel: usize, value: f64, max: f64 },
     #[error("stamp {t_s} s is not after the previous {previous_s} s")]
     NotIncreasing { t_s: f64, previous_s: f64 },
     #[error(
@@ -296,6 +311,9 @@ impl Reconstructor {
     pub fn push(&mut self, t_s: f64, angles_rad: [f64; 3]) -> Result<Formed, FormationError> {
         if let Some(channel) = angles_rad.iter().position(|a| !a.is_finite()) {
             return Err(FormationError::NonFinite { channel });
+        }
+        if let Some(channel) = angles_rad.iter().position(|a| a.abs() > self.cfg.max_abs_angle_rad) {
+            return Err(FormationError::OutOfRange { channel, value: angles_rad[channel], max: self.cfg.max_abs_angle_rad });
         }
         if !t_s.is_finite() {
             return Err(FormationError::NotIncreasing { t_s, previous_s: self.last_t_s.unwrap_or(f64::NAN) });

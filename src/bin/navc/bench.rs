@@ -52,6 +52,10 @@ pub struct BenchArgs {
     /// Instead: the cost of the live observability degree in the pipeline (docs/analysis.md).
     #[arg(long)]
     pub live_observability: bool,
+    /// Instead: what the precession angles (formation + compensation at 100 Hz) cost the pipeline,
+    /// and the autonomous mode (docs/autonomous.md).
+    #[arg(long)]
+    pub precession: bool,
     /// Write the exact inputs (F, G, Q, Qd, H, R, P0, x0, z) and our Kalman filter's x and P after
     /// each of the first `--dump-steps` steps to FILE (read by scripts/bench_filterpy.py).
     #[arg(long, value_name = "FILE")]
@@ -585,6 +589,9 @@ fn spin_up(s: &Setup, seconds: f64) -> Result<()> {
 
 /// `navc bench`.
 pub fn run(args: &BenchArgs) -> Result<()> {
+    if args.precession {
+        return super::bench_live::run_precession(args.json, if args.quick { 1 } else { 7 });
+    }
     if args.live_observability {
         return super::bench_live::run(args.json, if args.quick { 1 } else { 7 });
     }
