@@ -65,7 +65,6 @@ fn issue10_truth_follows_the_pipeline_model() {
     }
 }
 
-use nav_correction::aid::precession::Approximation;
 use nav_correction::compensation::Apply;
 use nav_correction::estimate::EstimatorKind;
 use nav_correction::measure::precession::{FormationConfig, Reconstructor};
