@@ -61,6 +61,7 @@ nav_correction_node:
         estimator: kalman        # kalman | adaptive | jazwinski | bank (parameters from the keys above); kalman: see docs/autonomous.md
         fuse_period_s: 1.0       # one reconstructed sample fused per this period, s
         approximation: second    # first (2.2.3) | second (2.2.4)
+        method: filter           # filter (the estimator on z = Θ − c) | velocity_integral (the cheap variant (2.2.5))
         angle_std_rad: 1.0e-6    # stated 1σ of a reconstructed platform angle, rad
         gate_probability: 0.9999 # chi-square gate, dof 3 (null = none)
         gate_recovery_s: 30.0    # a gated run this long re-seats the pick-off reference, s (0 = never)

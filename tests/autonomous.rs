@@ -634,3 +634,33 @@ fn issue10_a_single_pickoff_spike_does_not_corrupt_the_output() {
         assert!(worst < 0.02, "{name}: the spike moved the output by {worst}");
     }
 }
+
+/// The cheap variant (2.2.5) (`autonomous.method: velocity_integral`): from a hand-over after
+/// aided flight it beats prediction alone over `gnss_outage`, and is less accurate than the
+/// filter, as the monograph says. From an unaligned start it integrates g·δΘ₀·t and is worse
+/// than the free INS (measured, printed; why the filter is the default).
+#[test]
+fn issue10_cheap_velocity_integral_variant() {
+    let f = fly(&builtin("gnss_outage"), 4800.0, 10.0);
+    let mut cheap = PipelineConfig::default();
+    cheap.autonomous.method = nav_correction::aid::precession::Method::VelocityIntegral;
+    let mut off = PipelineConfig::default();
+    off.autonomous.enabled = false;
+    let (oc, _) = run(&f.inputs, cheap.clone());
+    let (of, _) = run(&f.inputs, PipelineConfig::default());
+    let (oo, _) = run(&f.inputs, off);
+    let (c, fl, o) = (score(&f, &oc, 3600.0, 4800.0), score(&f, &of, 3600.0, 4800.0), score(&f, &oo, 3600.0, 4800.0));
+    eprintln!(
+        "gnss_outage, 20-min outage: (2.2.5) {:.4} m/s, {:.1} m; filter {:.4} m/s, {:.1} m; prediction alone {:.4} m/s, {:.1} m",
+        c.vel_rms, c.pos_m, fl.vel_rms, fl.pos_m, o.vel_rms, o.pos_m
+    );
+    assert!(c.vel_rms < o.vel_rms && c.pos_m < o.pos_m, "the cheap variant must beat prediction alone");
+    assert!(fl.vel_rms < c.vel_rms, "the filter is the more accurate");
+    let fa = fly(&builtin("autonomous"), 1800.0, 10.0);
+    let (oa, _) = run(&fa.inputs, cheap);
+    let s = score(&fa, &oa, 60.0, 1800.0);
+    eprintln!(
+        "autonomous from an unaligned start, 30 min: (2.2.5) {:.4} m/s, {:.1} m; free INS {:.4} m/s, {:.1} m",
+        s.vel_rms, s.pos_m, s.free_vel_rms, s.free_pos_m
+    );
+}

@@ -40,6 +40,20 @@ pub enum Approximation {
     Second,
 }
 
+/// How the autonomous mode corrects.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// The estimator on `platform14` with `z = Θ − c` (DIGEST §16 V2).
+    #[default]
+    Filter,
+    /// The monograph's cheap variant (2.2.5): the velocity errors integrated from the
+    /// reconstructed angles, `δV̇x = −gΦ_β + f_y Φ_ψ`, `δV̇y = gΦ_α − f_x Φ_ψ` (T16's sign), from
+    /// the hand-over estimate (the angles as `Θ̂(t₀) + Θ_rec(t) − Θ_rec(t₀)`), position errors
+    /// integrated from those; the covariance is the prediction's (no information is claimed).
+    VelocityIntegral,
+}
+
 /// `filter.autonomous`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -61,6 +75,8 @@ pub struct AutonomousConfig {
     pub fuse_period_s: f64,
     /// Which reconstruction is the measurement. Default second.
     pub approximation: Approximation,
+    /// `filter` | `velocity_integral` (the cheap variant (2.2.5)). Default filter.
+    pub method: Method,
     /// Stated 1σ of a reconstructed angle (pick-off noise through the formation + approximation
     /// error), rad (> 0). Default 1e-6.
     pub angle_std_rad: f64,
@@ -88,6 +104,7 @@ impl Default for AutonomousConfig {
             estimator: EstimatorKind::Kalman,
             fuse_period_s: 1.0,
             approximation: Approximation::Second,
+            method: Method::Filter,
             angle_std_rad: 1e-6,
             gate_probability: g.gate_probability,
             gate_recovery_s: g.gate_recovery_s,
@@ -142,6 +159,10 @@ pub struct Autonomous {
     /// The estimate at the first seating of this autonomous episode: what an implausible
     /// episode falls back to (propagated).
     seat: Option<Prior<N>>,
+    /// The formation epoch the reference belongs to.
+    epoch: u64,
+    /// (2.2.5): the angles at the seating, and the last (stamp, δV̇) of the integral.
+    integral: Option<([f64; 3], f64, [f64; 2])>,
 }
 
 fn h_matrix() -> SMatrix<f64, 3, NA> {
@@ -183,6 +204,8 @@ impl Autonomous {
             active: false,
             seatings: 0,
             seat: None,
+            epoch: 0,
+            integral: None,
         })
     }
 
@@ -237,6 +260,69 @@ fn embed(e: &Prior<N>, z: [f64; 3], r: f64) -> Prior<NA> {
         p[(REF_ALPHA + i, REF_ALPHA + i)] += r;
     }
     Prior { t_s: e.t_s, x, p }
+}
+
+impl Autonomous {
+    /// The cheap variant (2.2.5): one trapezoidal step of the velocity-error integral to `t_s`.
+    fn integrate(
+        &mut self,
+        shared: &mut SharedEstimate,
+        a: &crate::measure::PlatformAngleSample,
+        t_s: f64,
+        cond: &FlightConditions,
+    ) -> Result<UpdateReport, EstimateError> {
+        use crate::model::platform::{BETA, DLAT, DLON, PSI};
+        let g = crate::model::GRAVITY_MPS2;
+        let before = shared.estimate.clone();
+        // the covariance (and the rest of the state) by the model's prediction
+        self.est.set_estimate(&embed(&before, [0.0; 3], 1.0))?;
+        self.est.step(t_s, cond, None)?;
+        let seat = self.seat.clone().unwrap_or_else(|| before.clone());
+        let (z0, t_prev, rate_prev) = *self.integral.get_or_insert((a.angles_rad, before.t_s, [f64::NAN; 2]));
+        // absolute angles: the hand-over estimate plus the reconstructed change since
+        let th: [f64; 3] = std::array::from_fn(|k| seat.x[ALPHA + k] + a.angles_rad[k] - z0[k]);
+        let rate = [-g * th[1] + cond.accel_north_mps2 * th[2], g * th[0] - cond.accel_east_mps2 * th[2]];
+        let dt = t_s - t_prev;
+        let mut x = before.x;
+        if rate_prev[0].is_finite() && dt > 0.0 {
+            let r = shared.model.earth_radius_m();
+            let dv = [0.5 * dt * (rate[0] + rate_prev[0]), 0.5 * dt * (rate[1] + rate_prev[1])];
+            x[DLAT] += dt * (x[DVY] + 0.5 * dv[1]) / r;
+            x[DLON] += dt * (x[DVX] + 0.5 * dv[0]) / (r * cond.lat_rad.cos());
+            x[DVX] += dv[0];
+            x[DVY] += dv[1];
+        } else {
+            x = SVector::from_fn(|i, _| self.est.state()[i]);
+        }
+        x[ALPHA] = th[0];
+        x[BETA] = th[1];
+        x[PSI] = th[2];
+        self.integral = Some((z0, t_s, rate));
+        let p = SMatrix::<f64, N, N>::from_fn(|i, j| self.est.covariance()[(i, j)]);
+        shared.estimate = Prior { t_s, x, p };
+        self.handed = Some(shared.estimate.clone());
+        self.status.fused += 1;
+        self.status.last_fused_s = a.t_s;
+        self.status.consecutive_rejections = 0;
+        self.status.rejecting_since_s = f64::NAN;
+        Ok(UpdateReport {
+            source: "precession",
+            t_s,
+            fused: true,
+            gated: false,
+            innovation: (0..2).map(|k| x[DVX + k] - before.x[DVX + k]).collect(),
+            innovation_std: Vec::new(),
+            nis: f64::NAN,
+            test_ratio: f64::NAN,
+            q_hat: None,
+            window: None,
+            overload: None,
+            covariance_repaired: false,
+            observability: None,
+            frozen: [false; N],
+            recovered: false,
+        })
+    }
 }
 
 impl Aid for Autonomous {
@@ -310,6 +396,11 @@ impl Aid for Autonomous {
             s.reject(r.clone(), stamp);
             r
         };
+        if a.epoch != self.epoch {
+            // the formation restarted: its zero moved, so the reference is seated anew
+            self.epoch = a.epoch;
+            self.handed = None;
+        }
         let lockout = self.cfg.gate_recovery_s > 0.0
             && self.status.consecutive_rejections > 0
             && stamp - self.status.rejecting_since_s >= self.cfg.gate_recovery_s;
@@ -330,6 +421,7 @@ impl Aid for Autonomous {
             if self.seat.is_none() {
                 self.seat = Some(predicted);
             }
+            self.integral = Some((a.angles_rad, t_s, [f64::NAN; 2]));
             self.seatings += 1;
             self.status.last_fused_s = stamp;
             self.status.consecutive_rejections = 0;
@@ -338,6 +430,9 @@ impl Aid for Autonomous {
                 self.status.gate_resets += 1;
             }
             return Err(Rejection::Seated);
+        }
+        if self.cfg.method == Method::VelocityIntegral {
+            return self.integrate(shared, a, t_s, cond).map_err(|e| refused(&mut self.status, e));
         }
         let meas = Measurement { z: SVector::<f64, 3>::from(a.angles_rad), h: h_matrix(), r: SMatrix::<f64, 3, 3>::identity() * r };
         self.est.set_gate(self.threshold);
