@@ -664,3 +664,35 @@ fn issue10_cheap_velocity_integral_variant() {
         s.vel_rms, s.pos_m, s.free_vel_rms, s.free_pos_m
     );
 }
+
+/// Switching the autonomous estimator while autonomous (as `~/parameter_request` does): the mode
+/// stays, the estimate carries on without a jump, and the new estimator is the one reporting.
+#[test]
+fn issue10_switching_the_autonomous_estimator_in_flight() {
+    let f = fly(&builtin("autonomous"), 600.0, 10.0);
+    let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
+    let mut out = Vec::new();
+    let mut switched_at = None;
+    for i in &f.inputs {
+        if switched_at.is_none() && i.stamp_s() >= 300.0 {
+            let before = p.estimate().clone();
+            let mut cfg = p.config().clone();
+            cfg.autonomous.estimator = EstimatorKind::Adaptive;
+            p.reconfigure(cfg).unwrap();
+            assert_eq!(p.estimate(), &before, "a switch changes nothing in the estimate");
+            switched_at = Some(i.stamp_s());
+        }
+        out.extend(p.push(*i));
+    }
+    out.extend(p.flush());
+    assert_eq!(p.mode(), Mode::Autonomous);
+    assert_eq!(p.estimator_name(), "adaptive");
+    let after: Vec<&str> = out
+        .iter()
+        .filter_map(|o| if let Output::Estimate(e) = o { (e.t_s > 302.0).then_some(e.estimator.as_str()) } else { None })
+        .collect();
+    assert!(!after.is_empty() && after.iter().all(|e| *e == "adaptive"), "{:?}", &after[..3.min(after.len())]);
+    let t = switched_at.unwrap();
+    eprintln!("switched at {t:.1} s; largest step around it {:.2}σ", largest_step(&f, &out, t, 5.0));
+    assert!(largest_step(&f, &out, t, 5.0) <= 3.0);
+}
