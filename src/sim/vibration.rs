@@ -36,7 +36,8 @@
 //! Compensation (3.2.9)–(3.2.10), DIGEST §16 V1 steps 1–2: from the precession angles alone,
 //! `α̂ = −(J_Γ δ̇ + h δ)/H`, `β̂ = (J_Γ λ̇ + h λ)/H`, `α̂̇ = −(J_Γ δ̈ + h δ̇)/H`,
 //! `β̂̇ = (J_Γ λ̈ + h λ̇)/H`, and the drift estimates `ε̂_δ = β̂̇ δ`, `ε̂_λ = α̂̇ λ`
-//! ([`reconstruct_3_2_9`] with known derivatives, [`CompactCompensator`] from samples of δ, λ).
+//! ([`reconstruct_3_2_9`] with known derivatives; from samples of δ, λ the node's online
+//! formation, [`crate::measure::precession::Reconstructor`]).
 //!
 //! [`PlatformVibration`] integrates the full nonlinear model (platform inertia and damping,
 //! Schuler term and both nonlinear couplings kept) by classical RK4 with a step that resolves
@@ -45,6 +46,7 @@
 //! [`linear_steady_state`] gives the exact periodic solution of the linearised full model, so
 //! the first-approximation error of the closed forms can be quantified ([`systematic_drift_linear`]).
 
+use crate::measure::precession::{first_approximation, GyroConstants};
 use crate::model::{EARTH_RADIUS_M, GRAVITY_MPS2};
 use nalgebra::Complex;
 use serde::{Deserialize, Serialize};
@@ -645,74 +647,28 @@ pub struct Reconstruction {
     pub drift: NonlinearDrift,
 }
 
-/// (3.2.9)–(3.2.10): α̂ = −(J_Γδ̇ + hδ)/H, β̂ = (J_Γλ̇ + hλ)/H, α̂̇ = −(J_Γδ̈ + hδ̇)/H,
-/// β̂̇ = (J_Γλ̈ + hλ̇)/H; ε̂_δ = β̂̇δ, ε̂_λ = α̂̇λ. Valid for ω ≫ ω₀ (the Schuler term and the
-/// nonlinear moments of the gyro equations are neglected).
+impl VibrationParams {
+    /// The vibration model's gyro constants, as the core's formulas take them.
+    pub fn gyro_constants(&self) -> GyroConstants {
+        GyroConstants { inertia_kgm2: self.gyro_inertia_kgm2, angular_momentum: self.angular_momentum_nms, damping: self.gyro_damping_nms }
+    }
+}
+
+/// (3.2.9)–(3.2.10) with known derivatives — the core's one implementation
+/// ([`first_approximation`], the same formula one derivative up for the rates): α̂ = −(J_Γδ̇ + hδ)/H,
+/// β̂ = (J_Γλ̇ + hλ)/H, α̂̇ = −(J_Γδ̈ + hδ̇)/H, β̂̇ = (J_Γλ̈ + hλ̇)/H; products ε̂_δ = β̂̇δ,
+/// ε̂_λ = α̂̇λ. Valid for ω ≫ ω₀ (the Schuler term and the nonlinear moments of the gyro equations
+/// are neglected). From sampled angles the online form is [`crate::measure::precession::Reconstructor`].
 pub fn reconstruct_3_2_9(p: &VibrationParams, s: &PrecessionSample) -> Reconstruction {
-    let (jg, hb, h) = (p.gyro_inertia_kgm2, p.angular_momentum_nms, p.gyro_damping_nms);
-    let alpha_rate = -(jg * s.delta_accel_rps2 + h * s.delta_rate_rps) / hb;
-    let beta_rate = (jg * s.lambda_accel_rps2 + h * s.lambda_rate_rps) / hb;
+    let c = p.gyro_constants();
+    let angle = first_approximation(&c, [s.delta_rad, s.lambda_rad, 0.0], [s.delta_rate_rps, s.lambda_rate_rps, 0.0]);
+    let rate = first_approximation(&c, [s.delta_rate_rps, s.lambda_rate_rps, 0.0], [s.delta_accel_rps2, s.lambda_accel_rps2, 0.0]);
     Reconstruction {
-        alpha_rad: -(jg * s.delta_rate_rps + h * s.delta_rad) / hb,
-        beta_rad: (jg * s.lambda_rate_rps + h * s.lambda_rad) / hb,
-        alpha_rate_rps: alpha_rate,
-        beta_rate_rps: beta_rate,
-        drift: NonlinearDrift { delta_rps: beta_rate * s.delta_rad, lambda_rps: alpha_rate * s.lambda_rad },
-    }
-}
-
-/// The "compact algorithm" of DIGEST §16 V1, steps 1–2, from uniformly sampled precession
-/// angles only: the derivatives come from five-point central differences (relative error
-/// ≈ (ωΔt)⁴/30 for the first, (ωΔt)⁴/90 for the second derivative of a harmonic; the differentiator's band is
-/// the Nyquist band, so sample well above ω and, with noisy pick-offs, prefilter), then
-/// (3.2.9)–(3.2.10). Each output refers to the sample two pushes back.
-#[derive(Clone, Debug)]
-pub struct CompactCompensator {
-    p: VibrationParams,
-    dt_s: f64,
-    /// Last five (δ, λ), oldest first.
-    window: [(f64, f64); 5],
-    filled: usize,
-}
-
-impl CompactCompensator {
-    pub fn new(p: VibrationParams, sample_period_s: f64) -> Result<Self, VibrationError> {
-        p.validate()?;
-        if !(sample_period_s.is_finite() && sample_period_s > 0.0) {
-            return Err(VibrationError::BadParameter {
-                key: "vibration.sample_period_s",
-                value: sample_period_s,
-                why: "must be finite and > 0",
-            });
-        }
-        Ok(CompactCompensator { p, dt_s: sample_period_s, window: [(0.0, 0.0); 5], filled: 0 })
-    }
-
-    /// Delay of each output, samples.
-    pub const DELAY_SAMPLES: usize = 2;
-
-    /// Feed the next sample of δ, λ (rad); from the fifth sample on, returns the reconstruction
-    /// for the sample [`Self::DELAY_SAMPLES`] earlier.
-    pub fn push(&mut self, delta_rad: f64, lambda_rad: f64) -> Option<Reconstruction> {
-        self.window.rotate_left(1);
-        self.window[4] = (delta_rad, lambda_rad);
-        self.filled = (self.filled + 1).min(5);
-        if self.filled < 5 {
-            return None;
-        }
-        let h = self.dt_s;
-        let (d, l): ([f64; 5], [f64; 5]) = (self.window.map(|x| x.0), self.window.map(|x| x.1));
-        let d1 = |f: &[f64; 5]| (f[0] - 8.0 * f[1] + 8.0 * f[3] - f[4]) / (12.0 * h);
-        let d2 = |f: &[f64; 5]| (-f[0] + 16.0 * f[1] - 30.0 * f[2] + 16.0 * f[3] - f[4]) / (12.0 * h * h);
-        let sample = PrecessionSample {
-            delta_rad: d[2],
-            delta_rate_rps: d1(&d),
-            delta_accel_rps2: d2(&d),
-            lambda_rad: l[2],
-            lambda_rate_rps: d1(&l),
-            lambda_accel_rps2: d2(&l),
-        };
-        Some(reconstruct_3_2_9(&self.p, &sample))
+        alpha_rad: angle[0],
+        beta_rad: angle[1],
+        alpha_rate_rps: rate[0],
+        beta_rate_rps: rate[1],
+        drift: NonlinearDrift { delta_rps: rate[1] * s.delta_rad, lambda_rps: rate[0] * s.lambda_rad },
     }
 }
 
@@ -952,34 +908,32 @@ mod tests {
         let p = VibrationParams::default();
         let w = p.omega_rps;
         let mut sim = PlatformVibration::new(p).unwrap();
-        let mut comp = CompactCompensator::new(p, sim.step_s()).unwrap();
+        // the node's online formation, fed the sampled δ, λ (its differentiator at 20 Hz)
+        let bw = 20.0;
+        let cfg = crate::measure::precession::FormationConfig {
+            gyro: p.gyro_constants(),
+            bandwidth_hz: bw,
+            max_gap_s: 1.0,
+            ..Default::default()
+        };
+        let mut comp = crate::measure::precession::Reconstructor::new(cfg);
         let (start, n) = (sim.averaging_start_step(), PERIODS as u64 * sim.steps_per_period());
         let (mut exact_sum, mut sampled_sum) = ((0.0, 0.0), (0.0, 0.0));
         let (mut ts, mut alpha_true, mut alpha_hat) = (Vec::new(), Vec::new(), Vec::new());
-        let mut states = std::collections::VecDeque::new();
-        // Two samples past the window so the delayed finite-difference outputs cover it.
-        while sim.steps() < start + n + CompactCompensator::DELAY_SAMPLES as u64 {
+        while sim.steps() < start + n {
             let k = sim.steps();
             let s = sim.state();
-            states.push_back(s);
-            if states.len() > 3 {
-                states.pop_front();
-            }
+            let formed = comp.push(s.t_s, [s.delta_rad, s.lambda_rad, 0.0]).unwrap();
             if (start..start + n).contains(&k) {
                 let r = reconstruct_3_2_9(&p, &s.precession());
                 exact_sum.0 += r.drift.delta_rps;
                 exact_sum.1 += r.drift.lambda_rps;
-            }
-            if let Some(r) = comp.push(s.delta_rad, s.lambda_rad) {
-                let kc = k - CompactCompensator::DELAY_SAMPLES as u64;
-                if (start..start + n).contains(&kc) {
-                    sampled_sum.0 += r.drift.delta_rps;
-                    sampled_sum.1 += r.drift.lambda_rps;
-                    let centre = states[0];
-                    ts.push(centre.t_s);
-                    alpha_true.push(centre.alpha_rad);
-                    alpha_hat.push(r.alpha_rad);
-                }
+                // the formation's drifts act on the axes: [+β̇δ, −α̇λ]
+                sampled_sum.0 += formed.nonlinear_drift_rps[0];
+                sampled_sum.1 -= formed.nonlinear_drift_rps[1];
+                ts.push(s.t_s);
+                alpha_true.push(s.alpha_rad);
+                alpha_hat.push(formed.first_rad[0]);
             }
             sim.step();
         }
@@ -1005,8 +959,11 @@ mod tests {
         );
         assert!(errs.iter().all(|&e| e < 0.05), "{errs:?}");
         let (ht, hh) = (fit(&ts, &alpha_true, w), fit(&ts, &alpha_hat, w));
-        let (ea, ep) = (rel(hh.amplitude(), ht.amplitude()), phase_diff(hh.phase_rad(), ht.phase_rad()));
-        eprintln!("α̂ harmonic vs α: amplitude err {ea:.2e}, phase err {ep:+.2e} rad");
+        // the differentiator's own phase lag at ω (second-order Butterworth at ω_c)
+        let r = w / (2.0 * PI * bw);
+        let lag = (std::f64::consts::SQRT_2 * r).atan2(1.0 - r * r);
+        let (ea, ep) = (rel(hh.amplitude(), ht.amplitude()), phase_diff(hh.phase_rad() + lag, ht.phase_rad()));
+        eprintln!("α̂ harmonic vs α: amplitude err {ea:.2e}, phase err {ep:+.2e} rad (after the filter's lag {lag:.4} rad)");
         assert!(ea < 0.01 && ep.abs() < 0.01);
     }
 
@@ -1038,9 +995,6 @@ mod tests {
             eprintln!("{want:>40} ← {}", PlatformVibration::new(p).err().map(|e| e.to_string()).unwrap_or_default());
             assert_eq!(got, want);
         }
-        assert!(CompactCompensator::new(d, 0.0).is_err());
-        assert!(CompactCompensator::new(d, f64::NAN).is_err());
-        assert!(CompactCompensator::new(VibrationParams { omega_rps: f64::NAN, ..d }, 1e-3).is_err());
         // Closed forms never panic on bad input (they return non-finite values instead).
         let nan = VibrationParams { omega_rps: f64::NAN, angular_momentum_nms: 0.0, ..d };
         let _ = (systematic_drift_3_2_6(&nan), alpha_3_2_5(&nan), delta_3_2_4_polar(&nan), linear_steady_state(&nan));
