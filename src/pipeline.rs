@@ -49,6 +49,8 @@ pub use crate::measure::Input;
 
 /// Inputs held in the buffer at most (aids piling up while no INS arrives are shed beyond it).
 const MAX_QUEUED: usize = 100_000;
+/// Precession health stamps kept at most (the horizon prunes them long before, at any rate).
+const MAX_HEALTH: usize = 4096;
 /// Recent stamps remembered per source for duplicate detection.
 const RECENT: usize = 32;
 
@@ -984,10 +986,11 @@ impl Pipeline {
     /// Forget precession health older than the horizon needs (keeping the newest of each).
     fn prune_precession_health(&mut self) {
         let keep_from = self.released - self.cfg.autonomous.stale_s - 1.0;
-        while self.precession_good.len() > 1 && self.precession_good[1] < keep_from {
+        // bounded too, for a precession stream with no INS to move the horizon
+        while self.precession_good.len() > 1 && (self.precession_good[1] < keep_from || self.precession_good.len() > MAX_HEALTH) {
             self.precession_good_before = self.precession_good.pop_front().unwrap_or(self.precession_good_before);
         }
-        while self.precession_bad.len() > 1 && self.precession_bad[1].0 < keep_from {
+        while self.precession_bad.len() > 1 && (self.precession_bad[1].0 < keep_from || self.precession_bad.len() > MAX_HEALTH) {
             self.precession_bad.pop_front();
         }
     }
@@ -1000,6 +1003,12 @@ impl Pipeline {
     /// The compensation's systematic drift estimate on (α, β, ψ), rad/s, and its forced response.
     pub fn compensation(&self) -> &Compensator {
         &self.compensator
+    }
+
+    /// What the pipeline holds: queued inputs, and precession health stamps (good, refused) —
+    /// for diagnostics and the tests that memory stays bounded.
+    pub fn buffered(&self) -> (usize, usize, usize) {
+        (self.heap.len(), self.precession_good.len(), self.precession_bad.len())
     }
 
     /// The online formation of the platform angles.

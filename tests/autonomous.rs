@@ -696,3 +696,25 @@ fn issue10_switching_the_autonomous_estimator_in_flight() {
     eprintln!("switched at {t:.1} s; largest step around it {:.2}σ", largest_step(&f, &out, t, 5.0));
     assert!(largest_step(&f, &out, t, 5.0) <= 3.0);
 }
+
+/// Precession angles with no INS at all (nothing moves the horizon): nothing grows without
+/// bound, nothing panics, and the first INS afterwards is corrected.
+#[test]
+fn issue10_precession_without_ins_stays_bounded() {
+    let f = fly(&builtin("autonomous"), 300.0, 100.0);
+    let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
+    let mut n = 0;
+    for i in &f.inputs {
+        if let Input::Precession(_) = i {
+            n += p.push(*i).len();
+        }
+    }
+    let (queued, good, bad) = p.buffered();
+    eprintln!("held: {queued} queued inputs, {good} + {bad} precession health stamps");
+    assert!(good <= 4096 && bad <= 4096, "health stamps must stay bounded: {good} {bad}");
+    assert!(queued <= 400, "one formed sample per second at most: {queued}");
+    let first_ins = f.inputs.iter().find(|i| matches!(i, Input::Ins(_))).unwrap();
+    let out = p.push(*first_ins);
+    assert!(out.iter().any(|o| matches!(o, Output::Corrected(_))));
+    eprintln!("30 000 precession samples without INS: {n} outputs, formation restarts {}", p.formation().restarts);
+}

@@ -1,0 +1,176 @@
+"""Issue 10: the compact compensation of the systematic drift (§3.2) over real DDS.
+
+The `vibration` scenario (harmonic moments on the platform, systematic drift ε* ≈ 7.8e-8 rad/s by
+(3.2.6); no other INS error) is simulated once (`navc simulate`), run offline through the pipeline
+(`navc replay`), and played into `nav_correction_node` (every record kind of the log: INS,
+precession angles, GNSS velocity, DISS) in its own network namespace, with the same settings: no
+external velocity fused (GNSS velocity and DISS disabled), no autonomous mode, so the only
+correction is the compensation (`filter.compensation`, `apply: output`) with the formation's gyro
+constants set to the scenario's. The node's /nav/corrected must equal the replay's "corrected"
+records at every INS stamp, and the compensation must have moved the output away from the raw INS
+by the drift's Schuler response, g·ε*·t³/6 per axis at small ω₀t.
+
+The log runs at 50 Hz (INS and pick-offs; the differentiator needs ≥ 2 × 5 Hz; at 20 Hz it removes
+only ~76 % of the path error against ~95 % at 50 Hz and 100 Hz), 600 s, played at 25× real time.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import tempfile
+import time
+
+import yaml
+
+import navros
+from navros.hermetic import run_in_netns
+import faultkit as fk
+import nodekit as nk
+
+EARTH_RADIUS_M = 6371000.0      # the scenario's earth_radius_m (and the pipeline's)
+DURATION_S = 600.0
+LOG_RATE_HZ = 50.0
+PLAY_RATE = 25.0                # × real time: 50 Hz INS + 50 Hz pick-offs + GNSS + DISS → ~2.9 kHz
+SCENARIO = os.path.join(nk.ROOT, "config", "scenarios", "vibration.yaml")
+
+# the pipeline's settings (keys of PipelineConfig = the node's `filter.` keys)
+FILTER = {
+    "gnss_velocity": {"enabled": False},
+    "diss": {"enabled": False},
+    "autonomous": {"enabled": False,
+                   "formation": {"gyro": {"inertia_kgm2": 1.0e-3, "angular_momentum": 2.0, "damping": 0.05}}},
+    "compensation": {"enabled": True},
+}
+
+KINDS = ("ins", "precession", "gnss_velocity", "diss")
+TOPICS = {
+    "ins": ("nav_correction_msgs/msg/InsSolution", "/ins/solution"),
+    "precession": ("nav_correction_msgs/msg/PrecessionAngles", "/gyro/precession_angles"),
+    "gnss_velocity": ("geometry_msgs/msg/TwistWithCovarianceStamped", "/gnss/velocity"),
+    "diss": ("nav_correction_msgs/msg/DopplerVelocity", "/doppler/velocity"),
+}
+BUILD = {"ins": nk.ins_msg, "precession": nk.precession_msg, "gnss_velocity": nk.gnss_msg, "diss": nk.diss_msg}
+
+
+def _key(t: float) -> float:
+    return round(t, 4)
+
+
+@nk.reaped
+def _play_into_node(records, node_params: str, rate_factor: float) -> dict:
+    """Start the node with `node_params`, play every record of KINDS at `rate_factor`, collect
+    /nav/corrected until the corrected output of the last INS arrived. Returns plain data."""
+    node_proc = nk.NodeProcess("nav_correction_node", ["--params-file", node_params])
+    navros.init()
+    try:
+        probe = navros.create_node("probe")
+        col = nk.Collector(probe, {"/nav/corrected": nk.OUTPUTS["/nav/corrected"]}, depth=5000)
+        pubs = {k: probe.create_publisher(ty, topic, qos_depth=5000) for k, (ty, topic) in TOPICS.items()}
+        assert fk.wait_matched(probe, pubs, col), "node's endpoints never matched:\n" + node_proc.output()
+        t0 = time.monotonic()
+        sent = nk.play_records(probe, pubs, records, rate_factor, kinds=KINDS, build=lambda r: BUILD[r["kind"]](r))
+        play_wall = time.monotonic() - t0
+        tm = nk.time_msg([r for r in records if r["kind"] == "ins"][-1]["t_s"])
+        cor = col.msgs["/nav/corrected"]
+        got_last = navros.spin_until(probe, lambda: bool(cor) and (cor[-1][1].header.stamp.sec, cor[-1][1].header.stamp.nanosec)
+                                     == (tm.sec, tm.nanosec), 10.0)
+        navros.spin_until(probe, lambda: False, 0.3)     # anything after the last (there should be nothing)
+        alive = node_proc.alive()
+        node_proc.stop()
+    finally:
+        navros.shutdown()
+    rows = [(nk.stamp_of(m), m.latitude, m.longitude, m.velocity.x, m.velocity.y, m.velocity.z, m.mode) for _, m in cor]
+    return dict(cor=rows, sent=sent, play_wall=play_wall, got_last=got_last, alive=alive, rc=node_proc.proc.returncode,
+                log=node_proc.output())
+
+
+def _horizontal_m(lat_a, lon_a, lat_b, lon_b):
+    """(north, east) distance of a from b, m."""
+    return (lat_a - lat_b) * EARTH_RADIUS_M, (lon_a - lon_b) * EARTH_RADIUS_M * math.cos(lat_b)
+
+
+def test_issue10_vibration_compensation_over_dds_matches_navc_replay():
+    t_start = time.monotonic()
+    fk.wait_for_binaries(("navc", "nav_correction_node"))
+    navc = nk.binary("navc")
+    d = tempfile.mkdtemp(prefix="navc-compensation-")
+    log, out, replay_params = (os.path.join(d, n) for n in ("vibration.jsonl", "replay.jsonl", "pipeline.yaml"))
+    subprocess.run([navc, "simulate", "--scenario", SCENARIO, "--duration", str(DURATION_S), "--rate", str(LOG_RATE_HZ),
+                    "--out", log], check=True, capture_output=True)
+    with open(replay_params, "w", encoding="utf-8") as f:
+        yaml.safe_dump(FILTER, f)
+    rp = subprocess.run([navc, "replay", "--log", log, "--params", replay_params, "--out", out], check=True, capture_output=True,
+                        text=True)
+    node_params = fk.params_file({"qos_depth": 5000, "filter": FILTER})
+
+    records = nk.read_log(log)
+    ins = {_key(r["t_s"]): r for r in records if r["kind"] == "ins"}
+    truth = {_key(r["nav"]["t_s"]): r["nav"] for r in records if r["kind"] == "truth"}
+    with open(out, encoding="utf-8") as f:
+        rep_rows = [json.loads(line) for line in f]
+    rep = {_key(r["t_s"]): r for r in rep_rows if r["kind"] == "corrected"}
+    assert len(ins) == round(DURATION_S * LOG_RATE_HZ) and set(rep) == set(ins), (len(ins), len(rep))
+    assert {r["kind"] for r in rep_rows} <= {"corrected", "estimate", "mode"}, {r["kind"] for r in rep_rows}
+
+    # --- the compensation did something (replay): corrected − raw INS grows like t³, and it is
+    # the INS's own (vibration-made) error that goes away
+    def effect(t):
+        c, i, tr = rep[t], ins[t], truth[t]
+        moved = math.hypot(*_horizontal_m(c["lat_rad"], c["lon_rad"], i["lat_rad"], i["lon_rad"]))
+        raw_err = math.hypot(*_horizontal_m(i["lat_rad"], i["lon_rad"], tr["lat_rad"], tr["lon_rad"]))
+        cor_err = math.hypot(*_horizontal_m(c["lat_rad"], c["lon_rad"], tr["lat_rad"], tr["lon_rad"]))
+        return moved, raw_err, cor_err
+
+    stamps = sorted(ins)
+    checkpoints = [stamps[min(len(stamps) - 1, int(round(tc * LOG_RATE_HZ)) - 1)] for tc in (60.0, 120.0, 300.0, 600.0)
+                   if tc <= DURATION_S]
+    print()
+    for t in checkpoints:
+        moved, raw_err, cor_err = effect(t)
+        print(f"replay at {t:6.1f} s: compensation moved the position {moved:8.3f} m from the raw INS; position error vs truth: "
+              f"raw INS {raw_err:8.3f} m, corrected {cor_err:7.3f} m")
+    moved = [effect(t)[0] for t in checkpoints]
+    assert all(b > 4.0 * a for a, b in zip(moved, moved[1:])), moved     # t³ growth (120/60 → 8×, 300/120 → 15.6×, 600/300 → 8×)
+    moved_end, raw_end, cor_end = effect(stamps[-1])
+    # (3.2.6) with the scenario's constants: ε* = 7.8e-8 rad/s on both axes → √2·R·ε*·(t − sin ω₀t/ω₀) ≈ 38 m at 600 s
+    assert moved_end > 25.0, moved_end
+    assert cor_end < 0.1 * raw_end, (cor_end, raw_end)
+
+    # --- the same log into the node over DDS
+    r = run_in_netns(_play_into_node, records, node_params, PLAY_RATE, timeout_s=DURATION_S / PLAY_RATE + 60)
+    assert r["alive"] and r["rc"] == 0, r["log"][-3000:]
+    n_prec = sum(1 for x in records if x["kind"] == "precession")
+    assert r["sent"]["ins"] == len(ins) and r["sent"]["precession"] == n_prec, r["sent"]
+    cor = r["cor"]
+    node_keys = [_key(c[0]) for c in cor]
+    assert r["got_last"], (len(cor), node_keys[-3:])
+    # every INS stamp corrected exactly once, in order
+    assert len(node_keys) == len(set(node_keys)) == len(ins) and set(node_keys) == set(ins), \
+        (len(node_keys), len(set(node_keys)), len(ins), sorted(set(ins) - set(node_keys))[:5])
+    assert node_keys == sorted(node_keys)
+    assert {c[6] for c in cor} == {"ins_only"}, {c[6] for c in cor}
+
+    # --- node == replay at every stamp
+    dn = de = dv = 0.0
+    at = {}
+    for t, lat, lon, vx, vy, vz, _mode in cor:
+        k = _key(t)
+        p = rep[k]
+        n_m, e_m = _horizontal_m(lat, lon, p["lat_rad"], p["lon_rad"])
+        v = math.sqrt((vx - p["vel_enu_mps"][0]) ** 2 + (vy - p["vel_enu_mps"][1]) ** 2 + (vz - p["vel_enu_mps"][2]) ** 2)
+        if abs(n_m) > dn:
+            dn, at["n"] = abs(n_m), k
+        if abs(e_m) > de:
+            de, at["e"] = abs(e_m), k
+        if v > dv:
+            dv, at["v"] = v, k
+    wall = time.monotonic() - t_start
+    print(f"node vs navc replay over {len(cor)} stamps: max |Δlat|·R {dn:.3e} m (at {at.get('n')} s), max |Δlon|·R·cos φ "
+          f"{de:.3e} m (at {at.get('e')} s), max |Δv| {dv:.3e} m/s (at {at.get('v')} s); compensation at {stamps[-1]:.0f} s: "
+          f"{moved_end:.2f} m; play {r['play_wall']:.1f} s wall at {PLAY_RATE:.0f}×, test {wall:.1f} s wall")
+    print(rp.stderr.strip().splitlines()[0])
+    assert dn < 1e-3 and de < 1e-3, (dn, de, at)
+    assert dv < 1e-6, (dv, at)
