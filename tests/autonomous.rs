@@ -718,3 +718,24 @@ fn issue10_precession_without_ins_stays_bounded() {
     assert!(out.iter().any(|o| matches!(o, Output::Corrected(_))));
     eprintln!("30 000 precession samples without INS: {n} outputs, formation restarts {}", p.formation().restarts);
 }
+
+/// `compensation.apply: filter_input` shifts the estimate by the known drift input before each
+/// step; the autonomous reference must survive that (seated once, then fusing), and the
+/// autonomous flight must be as good as with `output`.
+#[test]
+fn issue10_filter_input_compensation_keeps_the_autonomous_reference() {
+    let f = fly(&builtin("autonomous"), 1200.0, 10.0);
+    let mut cfg = PipelineConfig::default();
+    cfg.compensation.apply = Apply::FilterInput;
+    let (out, p) = run(&f.inputs, cfg);
+    let (out_o, _) = run(&f.inputs, PipelineConfig::default());
+    let fused = out.iter().filter(|o| matches!(o, Output::Estimate(e) if e.source == "precession" && e.report.fused)).count();
+    let st = p.aid_statuses().find(|a| a.name == "precession").unwrap();
+    let (a, b) = (score(&f, &out, 60.0, 1200.0), score(&f, &out_o, 60.0, 1200.0));
+    eprintln!(
+        "filter_input: {fused} precession updates fused, {} received; {:.4} m/s vs output {:.4} m/s",
+        st.received, a.vel_rms, b.vel_rms
+    );
+    assert!(fused as f64 >= 0.95 * 1195.0, "the reference re-seated instead of fusing: {fused}");
+    assert!((a.vel_rms - b.vel_rms).abs() < 0.1 * b.vel_rms);
+}

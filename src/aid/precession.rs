@@ -174,8 +174,11 @@ fn h_matrix() -> SMatrix<f64, 3, NA> {
     h
 }
 
+/// The same estimate as far as the reference is concerned: the time and the covariance. A
+/// shift of the state alone (the `filter_input` compensation's known input) leaves the
+/// reference valid; it is taken over by [`Autonomous::sync_state`].
 fn same(a: &Prior<N>, b: &Prior<N>) -> bool {
-    a.t_s == b.t_s && a.x == b.x && a.p == b.p
+    a.t_s == b.t_s && a.p == b.p
 }
 
 impl Autonomous {
@@ -231,6 +234,19 @@ impl Autonomous {
 
     fn seated(&self, shared: &SharedEstimate) -> bool {
         self.handed.as_ref().is_some_and(|h| same(h, &shared.estimate))
+    }
+
+    /// Take over a shift of the shared state made since the hand-back (the reference stays).
+    fn sync_state(&mut self, shared: &SharedEstimate) -> Result<(), EstimateError> {
+        if self.handed.as_ref().is_some_and(|h| h.x != shared.estimate.x) {
+            let mut x = *self.est.state();
+            for i in 0..N {
+                x[i] = shared.estimate.x[i];
+            }
+            let p = *self.est.covariance();
+            self.est.set_estimate(&Prior { t_s: self.est.time_s(), x, p })?;
+        }
+        Ok(())
     }
 
     fn hand_back(&mut self, shared: &mut SharedEstimate) {
@@ -366,6 +382,7 @@ impl Aid for Autonomous {
             self.handed = None;
             return Ok(());
         }
+        self.sync_state(shared)?;
         self.est.step(t_s, cond, None)?;
         self.hand_back(shared);
         Ok(())
@@ -430,6 +447,9 @@ impl Aid for Autonomous {
                 self.status.gate_resets += 1;
             }
             return Err(Rejection::Seated);
+        }
+        if let Err(e) = self.sync_state(shared) {
+            return Err(refused(&mut self.status, e));
         }
         if self.cfg.method == Method::VelocityIntegral {
             return self.integrate(shared, a, t_s, cond).map_err(|e| refused(&mut self.status, e));
