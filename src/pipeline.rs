@@ -651,7 +651,7 @@ impl Pipeline {
         // the compact compensation corrects the INS before anything else sees it
         let ins = if self.cfg.compensation.enabled && self.cfg.compensation.apply == Apply::Output && self.compensator.time_s().is_finite()
         {
-            remove_errors(&ins, self.compensator.response())
+            remove_errors(&ins, &self.compensation_at(&ins))
         } else {
             ins
         };
@@ -1014,6 +1014,26 @@ impl Pipeline {
     /// The online formation of the platform angles.
     pub fn formation(&self) -> &Reconstructor {
         &self.recon
+    }
+
+    /// The compensation's response at this INS sample's stamp: carried from the last precession
+    /// sample to the stamp by the model (either way, up to `max_interval`), so the correction does
+    /// not depend on whether the INS or the precession sample of a stamp arrived first (node and
+    /// replay agree to rounding).
+    fn compensation_at(&self, ins: &InsSample) -> SVector<f64, N> {
+        let c = &self.compensator;
+        let dt = ins.t_s - c.time_s();
+        let cond = self.conditions(ins);
+        if dt == 0.0 || dt.abs() > 1.0 || self.shared.model.check_conditions(&cond).is_err() {
+            return *c.response();
+        }
+        let a = self.shared.model.system_matrix(&cond);
+        let r = crate::compensation::forced_step(&a, c.response(), c.drift_rps(), dt);
+        if r.iter().all(|v| v.is_finite()) {
+            r
+        } else {
+            *c.response()
+        }
     }
 
     /// `filter_input` compensation: the known drift's effect over the estimator step to `t`.

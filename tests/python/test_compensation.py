@@ -15,12 +15,11 @@ only ~76 % of the path error against ~95 % at 50 Hz and 100 Hz) for 300 s, playe
 time (~24 s wall).
 
 Node and replay differ only by arrival order: the node reads /ins/solution and
-/gyro/precession_angles as they come, so an INS sample may be corrected with a few pick-off samples
-more or fewer than the replay (log order: INS, then the pick-off of the same stamp) had seen. The
-difference is then an integer number of steps of the compensation's response. Measured over 5 runs
-at 12.5×: up to 14 samples of skew, 1.8–2.8 mm and 2.0–4.3e-5 m/s at most (3.3 mm, 5.0e-5 m/s and
-16 samples with two busy loops on the 2 cores); 600 s at 25× gave up to 15 samples and 26 mm, which
-is why the flight is 300 s. The skew in samples is printed.
+/gyro/precession_angles as they come, so an INS sample may arrive with a few pick-off samples more
+or fewer behind it than in the log (log order: INS, then the pick-off of the same stamp). The
+pipeline carries the compensation's response to each INS stamp through the model, so that skew no
+longer shows: measured 1.6e-9 m and 1.3e-10 m/s at most (before that fix: 1.8–3.3 mm and
+2.0–5.0e-5 m/s with up to 16 samples of skew). The skew in samples is printed.
 """
 
 from __future__ import annotations
@@ -42,8 +41,8 @@ import nodekit as nk
 EARTH_RADIUS_M = 6371000.0      # the scenario's earth_radius_m (and the pipeline's)
 GRAVITY_MPS2 = 9.81
 EPS_STAR_RPS = 7.8125e-8        # (3.2.6) with the scenario's moments and gyros (simulated: 7.835e-8)
-MAX_POS_DIFF_M = 0.02           # node vs replay; ~10× the measured
-MAX_VEL_DIFF_MPS = 3e-4
+MAX_POS_DIFF_M = 1e-6           # node vs replay; the measured is ~1.6e-9 (rounding)
+MAX_VEL_DIFF_MPS = 1e-7          # the measured is ~1.3e-10
 DURATION_S = 300.0
 LOG_RATE_HZ = 50.0
 PLAY_RATE = 12.5                # × real time: 50 Hz INS + 50 Hz pick-offs + 5 Hz GNSS + 10 Hz DISS → 1.4 kHz
