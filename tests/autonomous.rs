@@ -739,3 +739,46 @@ fn issue10_filter_input_compensation_keeps_the_autonomous_reference() {
     assert!(fused as f64 >= 0.95 * 1195.0, "the reference re-seated instead of fusing: {fused}");
     assert!((a.vel_rms - b.vel_rms).abs() < 0.1 * b.vel_rms);
 }
+
+/// Review finding: another source that touches the estimate while autonomous (here a GNSS
+/// velocity stream 30 m/s off, every sample gated) must not silently starve the autonomous
+/// source by making it re-seat its reference at every sample: what it did is taken over.
+#[test]
+fn issue10_a_gated_aid_does_not_starve_the_autonomous_source() {
+    use nav_correction::measure::GnssVelocitySample;
+    let f = fly(&builtin("autonomous"), 900.0, 10.0);
+    let bad: Vec<Input> = f
+        .truth
+        .iter()
+        .filter(|t| t.0.t_s >= 300.0 && (t.0.t_s.fract() < 1e-6 || t.0.t_s.fract() > 1.0 - 1e-6))
+        .map(|t| {
+            let v = t.0.vel_enu_mps;
+            Input::GnssVelocity(GnssVelocitySample {
+                stamp_s: t.0.t_s,
+                vel_enu_mps: [v[0] + 30.0, v[1], v[2]],
+                covariance_m2ps2: [0.01, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.01],
+            })
+        })
+        .collect();
+    let mut inputs = f.inputs.clone();
+    inputs.extend(bad);
+    inputs.sort_by(|a, b| a.stamp_s().total_cmp(&b.stamp_s()));
+    let (clean, _) = run(&f.inputs, PipelineConfig::default());
+    let (out, p) = run(&inputs, PipelineConfig::default());
+    let fused = |o: &[Output]| {
+        o.iter().filter(|x| matches!(x, Output::Estimate(e) if e.source == "precession" && e.report.fused && e.t_s > 300.0)).count()
+    };
+    let gnss = p.aid_statuses().find(|a| a.name == "gnss_velocity").unwrap();
+    let (a, b) = (score(&f, &out, 300.0, 900.0), score(&f, &clean, 300.0, 900.0));
+    eprintln!(
+        "precession fused after 300 s: {} with the gated GNSS ({} gated), {} clean; velocity RMS {:.4} vs {:.4} m/s",
+        fused(&out),
+        gnss.rejected_gate,
+        fused(&clean),
+        a.vel_rms,
+        b.vel_rms
+    );
+    assert!(gnss.rejected_gate >= 590 && gnss.fused == 0, "the bad GNSS must be gated: {gnss:?}");
+    assert!(fused(&out) as f64 >= 0.95 * fused(&clean) as f64, "starved: {} of {}", fused(&out), fused(&clean));
+    assert!(a.vel_rms < 1.1 * b.vel_rms);
+}

@@ -174,13 +174,6 @@ fn h_matrix() -> SMatrix<f64, 3, NA> {
     h
 }
 
-/// The same estimate as far as the reference is concerned: the time and the covariance. A
-/// shift of the state alone (the `filter_input` compensation's known input) leaves the
-/// reference valid; it is taken over by [`Autonomous::sync_state`].
-fn same(a: &Prior<N>, b: &Prior<N>) -> bool {
-    a.t_s == b.t_s && a.p == b.p
-}
-
 impl Autonomous {
     pub fn new(cfg: AutonomousConfig, spec: &EstimatorSpec, cx: &super::Build) -> Result<Self, EstimateError> {
         let model = Platform14::from_platform11(cx.model);
@@ -232,21 +225,51 @@ impl Autonomous {
         (self.est.state(), self.est.covariance())
     }
 
-    fn seated(&self, shared: &SharedEstimate) -> bool {
-        self.handed.as_ref().is_some_and(|h| same(h, &shared.estimate))
-    }
-
-    /// Take over a shift of the shared state made since the hand-back (the reference stays).
-    fn sync_state(&mut self, shared: &SharedEstimate) -> Result<(), EstimateError> {
-        if self.handed.as_ref().is_some_and(|h| h.x != shared.estimate.x) {
-            let mut x = *self.est.state();
-            for i in 0..N {
-                x[i] = shared.estimate.x[i];
-            }
-            let p = *self.est.covariance();
-            self.est.set_estimate(&Prior { t_s: self.est.time_s(), x, p })?;
+    /// Bring the 14-state estimate up to the pipeline's estimate without losing the reference:
+    /// predicted to its time, then what another source did to it since the hand-back (a gated
+    /// prediction, a GNSS fix update) is lifted into the reference exactly, `x_c += G Δx`,
+    /// `P += G ΔP Gᵀ` with `G = [I; P_cx P_xx⁻¹]` (what the augmented Kalman update would do, as
+    /// no other source measures `c`). A shift of the state alone (the `filter_input` known input)
+    /// is deterministic and leaves `c` alone. `false`: nothing to take over from; seat anew.
+    fn take_over(&mut self, shared: &SharedEstimate, cond: &FlightConditions) -> Result<bool, EstimateError> {
+        let Some(h) = &self.handed else { return Ok(false) };
+        let e = &shared.estimate;
+        if h.t_s == e.t_s && h.x == e.x && h.p == e.p {
+            return Ok(true);
         }
-        Ok(())
+        if e.t_s < self.est.time_s() {
+            return Ok(false);
+        }
+        if e.t_s > self.est.time_s() {
+            self.est.step(e.t_s, cond, None)?;
+        }
+        let (mut x, mut p) = (*self.est.state(), *self.est.covariance());
+        let pm = SMatrix::<f64, N, N>::from_fn(|i, j| p[(i, j)]);
+        let dx = SVector::<f64, N>::from_fn(|i, _| e.x[i] - x[i]);
+        let dp = e.p - pm;
+        let mut g = SMatrix::<f64, NA, N>::from_fn(|i, j| f64::from(i == j));
+        if dp.abs().max() > 0.0 {
+            let Some(chol) = pm.cholesky() else { return Ok(false) };
+            let pxc = SMatrix::<f64, N, 3>::from_fn(|i, j| p[(i, REF_ALPHA + j)]);
+            let gc = chol.solve(&pxc).transpose();
+            g.fixed_view_mut::<3, N>(REF_ALPHA, 0).copy_from(&gc);
+        }
+        x += g * dx;
+        p += g * dp * g.transpose();
+        p = (p + p.transpose()) * 0.5;
+        if !(x.iter().all(|v| v.is_finite()) && p.iter().all(|v| v.is_finite())) {
+            return Ok(false);
+        }
+        // the lifted marginal is the pipeline's estimate itself
+        for i in 0..N {
+            x[i] = e.x[i];
+            for j in 0..N {
+                p[(i, j)] = e.p[(i, j)];
+            }
+        }
+        self.est.set_estimate(&Prior { t_s: e.t_s, x, p })?;
+        self.handed = Some(e.clone());
+        Ok(true)
     }
 
     fn hand_back(&mut self, shared: &mut SharedEstimate) {
@@ -373,7 +396,7 @@ impl Aid for Autonomous {
     fn observe_velocity(&mut self, _t_s: f64, _vel_enu_mps: [f64; 3]) {}
 
     fn predict(&mut self, shared: &mut SharedEstimate, t_s: f64, cond: &FlightConditions) -> Result<(), EstimateError> {
-        if !self.seated(shared) {
+        if !self.take_over(shared, cond).unwrap_or(false) {
             // no reference without a sample: propagate with an uninformative one, and seat anew
             // at the next sample
             self.est.set_estimate(&embed(&shared.estimate, [0.0; 3], 1.0))?;
@@ -382,7 +405,6 @@ impl Aid for Autonomous {
             self.handed = None;
             return Ok(());
         }
-        self.sync_state(shared)?;
         self.est.step(t_s, cond, None)?;
         self.hand_back(shared);
         Ok(())
@@ -421,7 +443,7 @@ impl Aid for Autonomous {
         let lockout = self.cfg.gate_recovery_s > 0.0
             && self.status.consecutive_rejections > 0
             && stamp - self.status.rejecting_since_s >= self.cfg.gate_recovery_s;
-        if !self.seated(shared) || lockout {
+        if lockout || !self.take_over(shared, cond).unwrap_or(false) {
             // the reference is (re)cloned from the estimate predicted to this stamp
             if let Err(e) = self.est.set_estimate(&embed(&shared.estimate, [0.0; 3], 1.0)) {
                 return Err(refused(&mut self.status, e));
@@ -447,9 +469,6 @@ impl Aid for Autonomous {
                 self.status.gate_resets += 1;
             }
             return Err(Rejection::Seated);
-        }
-        if let Err(e) = self.sync_state(shared) {
-            return Err(refused(&mut self.status, e));
         }
         if self.cfg.method == Method::VelocityIntegral {
             return self.integrate(shared, a, t_s, cond).map_err(|e| refused(&mut self.status, e));
