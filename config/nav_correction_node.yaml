@@ -65,7 +65,7 @@ nav_correction_node:
         angle_std_rad: 1.0e-6    # stated 1σ of a reconstructed platform angle, rad
         gate_probability: 0.9999 # chi-square gate, dof 3 (null = none)
         gate_recovery_s: 30.0    # a gated run this long re-seats the pick-off reference, s (0 = never)
-        max_velocity_error_mps: 5.0  # an update making |δV| larger is refused (pick-offs seeing non-INS motion), m/s
+        max_velocity_error_mps: 5.0  # updates moving δV by more than this since the hand-over are refused (pick-offs seeing non-INS motion), m/s
         formation:               # platform angles from the precession angles, online
           gyro:                  # the gyros' constants (hardware data)
             inertia_kgm2: 0.001  # J, inertia about the precession axis, kg·m²

@@ -88,6 +88,11 @@ impl Compensator {
         &self.cfg
     }
 
+    /// New settings, keeping the drift estimate and the response accumulated so far.
+    pub fn set_config(&mut self, cfg: CompensationConfig) {
+        self.cfg = cfg;
+    }
+
     /// The systematic drift estimate on (α, β, ψ), rad/s.
     pub fn drift_rps(&self) -> [f64; 3] {
         self.drift_rps

@@ -540,9 +540,29 @@ impl Pipeline {
         if cfg.autonomous.formation != self.cfg.autonomous.formation {
             self.recon = Reconstructor::new(cfg.autonomous.formation);
         }
-        if cfg.compensation != self.cfg.compensation || cfg.autonomous.formation.axes != self.cfg.autonomous.formation.axes {
-            self.compensator = Compensator::new(cfg.compensation, cfg.autonomous.formation.axes);
+        // the compensation keeps what it has accumulated (a new setting must not make the output
+        // jump); where its response stops being taken out of the INS, or starts to be, the
+        // estimate takes it over or gives it back, so the corrected output stays where it was
+        let out_old = self.cfg.compensation.enabled && self.cfg.compensation.apply == Apply::Output;
+        let out_new = cfg.compensation.enabled && cfg.compensation.apply == Apply::Output;
+        let axes_changed = cfg.autonomous.formation.axes != self.cfg.autonomous.formation.axes;
+        if self.compensator.time_s().is_finite() {
+            // the response at the estimate's time (the horizon), not at the newest pick-off
+            let cond = self.prev_ins.as_ref().map(|s| self.conditions(s)).unwrap_or_default();
+            let r = self.compensation_response_at(self.shared.estimate.t_s, &cond);
+            if out_old && (!out_new || axes_changed) {
+                self.shared.estimate.x += r;
+            } else if out_new && !out_old && !axes_changed {
+                self.shared.estimate.x -= r;
+            }
         }
+        if axes_changed {
+            self.compensator = Compensator::new(cfg.compensation, cfg.autonomous.formation.axes);
+        } else {
+            self.compensator.set_config(cfg.compensation);
+        }
+        // new settings: the autonomous mode may be tried again
+        self.autonomous_abandoned = None;
         let auto = self.mode == Mode::Autonomous;
         if let Some(a) = aids[self.auto_idx].as_autonomous() {
             a.set_active(auto);
@@ -810,6 +830,7 @@ impl Pipeline {
                     self.shared.estimate.t_s = ins.t_s;
                     self.anchored = true;
                     self.first_ins_s = ins.t_s;
+                    self.mode_since_s = ins.t_s;
                 }
                 self.on_ins(ins, out);
             }
@@ -946,7 +967,7 @@ impl Pipeline {
                     let why = match bad {
                         Some((_, why)) => format!("refused: {why}"),
                         None if good == f64::NEG_INFINITY => "never received (or not settled)".to_string(),
-                        None => format!("stale ({:.2} s old, stale_s = {} s)", t - good, ac.stale_s),
+                        None => format!("stale (last usable sample stamped {good:.3} s, stale_s = {} s)", ac.stale_s),
                     };
                     (Mode::InsOnly, format!("{lost}; precession angles {why}"))
                 } else if since < ac.after_s {
@@ -970,6 +991,9 @@ impl Pipeline {
             self.mode_since_s = t;
             self.mode_reason = reason.clone();
             out.push(Output::Mode { t_s: t, mode, reason });
+        } else if reason != self.mode_reason {
+            // the cause can change within a mode (stale, then stuck): the published reason follows
+            self.mode_reason = reason;
         }
     }
 
@@ -977,7 +1001,15 @@ impl Pipeline {
     /// newest settled sample stamped ≤ t, and the newest refusal after it (stamp, why).
     fn precession_health_at(&self, t: f64) -> (f64, Option<&(f64, String)>) {
         let k = self.precession_good.partition_point(|s| *s <= t);
-        let good = if k > 0 { self.precession_good[k - 1] } else { self.precession_good_before };
+        // (a pruned stamp newer than t — pruned by the cap while no INS moved the horizon — says
+        // nothing about t)
+        let good = if k > 0 {
+            self.precession_good[k - 1]
+        } else if self.precession_good_before <= t {
+            self.precession_good_before
+        } else {
+            f64::NEG_INFINITY
+        };
         let j = self.precession_bad.partition_point(|b| b.0 <= t);
         let bad = if j > 0 { Some(&self.precession_bad[j - 1]).filter(|b| b.0 > good) } else { None };
         (good, bad)
@@ -1021,10 +1053,15 @@ impl Pipeline {
     /// not depend on whether the INS or the precession sample of a stamp arrived first (node and
     /// replay agree to rounding).
     fn compensation_at(&self, ins: &InsSample) -> SVector<f64, N> {
+        self.compensation_response_at(ins.t_s, &self.conditions(ins))
+    }
+
+    /// The compensation's response carried to `t` (within 1 s of its last update) under `cond`.
+    fn compensation_response_at(&self, t: f64, cond: &FlightConditions) -> SVector<f64, N> {
         let c = &self.compensator;
-        let dt = ins.t_s - c.time_s();
-        let cond = self.conditions(ins);
-        if dt == 0.0 || dt.abs() > 1.0 || self.shared.model.check_conditions(&cond).is_err() {
+        let dt = t - c.time_s();
+        let cond = *cond;
+        if dt == 0.0 || dt.abs() > self.cfg.max_latency_s + 1.0 || self.shared.model.check_conditions(&cond).is_err() {
             return *c.response();
         }
         let a = self.shared.model.system_matrix(&cond);
@@ -1045,7 +1082,9 @@ impl Pipeline {
         let dt = t - self.shared.estimate.t_s;
         if dt > 0.0 && self.shared.model.check_conditions(cond).is_ok() {
             let a = self.shared.model.system_matrix(cond);
-            self.shared.estimate.x += crate::compensation::known_input(&a, self.compensator.drift_rps(), dt);
+            // added before the estimator's step, which then carries it by Φ: Φ⁻¹ of the step's
+            // input, B·u·dt − ½·A·B·u·dt², so that after the step it is B·u·dt + ½·A·B·u·dt²
+            self.shared.estimate.x -= crate::compensation::known_input(&a, self.compensator.drift_rps(), -dt);
         }
     }
 

@@ -656,6 +656,21 @@ fn issue10_cheap_velocity_integral_variant() {
     );
     assert!(c.vel_rms < o.vel_rms && c.pos_m < o.pos_m, "the cheap variant must beat prediction alone");
     assert!(fl.vel_rms < c.vel_rms, "the filter is the more accurate");
+    // review findings: predictions between two samples (fuse_period_s > predict_period_s) must
+    // not replace the integral, and a re-seat after a formation restart (a 0.25 s gap in the
+    // pick-offs) must keep the angles
+    let mut slow = cheap.clone();
+    slow.autonomous.fuse_period_s = 2.0;
+    let (os, _) = run(&f.inputs, slow);
+    let gap: Vec<Input> =
+        f.inputs.iter().filter(|i| !matches!(i, Input::Precession(p) if p.t_s >= 4000.0 && p.t_s < 4000.25)).copied().collect();
+    let (og, _) = run(&gap, cheap.clone());
+    let (s2, sg) = (score(&f, &os, 3600.0, 4800.0), score(&f, &og, 3600.0, 4800.0));
+    eprintln!(
+        "(2.2.5) with fuse_period_s 2: {:.4} m/s, {:.1} m; with a 0.25 s pick-off gap: {:.4} m/s, {:.1} m",
+        s2.vel_rms, s2.pos_m, sg.vel_rms, sg.pos_m
+    );
+    assert!((s2.vel_rms - c.vel_rms).abs() < 0.05 * c.vel_rms && (sg.vel_rms - c.vel_rms).abs() < 0.05 * c.vel_rms);
     let fa = fly(&builtin("autonomous"), 1800.0, 10.0);
     let (oa, _) = run(&fa.inputs, cheap);
     let s = score(&fa, &oa, 60.0, 1800.0);
@@ -781,4 +796,56 @@ fn issue10_a_gated_aid_does_not_starve_the_autonomous_source() {
     assert!(gnss.rejected_gate >= 590 && gnss.fused == 0, "the bad GNSS must be gated: {gnss:?}");
     assert!(fused(&out) as f64 >= 0.95 * fused(&clean) as f64, "starved: {} of {}", fused(&out), fused(&clean));
     assert!(a.vel_rms < 1.1 * b.vel_rms);
+}
+
+/// Review findings on the published mode and on run-time settings:
+/// - the reason follows its cause within a mode, and an INS-only flight has one from the start;
+/// - the plausibility bound is on what the angles moved, not on the velocity error the INS had
+///   at the hand-over (gnss_outage hands over ≈ 3.8 m/s, well estimated);
+/// - a compensation setting changed in flight (and output → filter_input) does not make the
+///   corrected output jump.
+#[test]
+fn issue10_review_mode_reason_plausibility_and_reconfigure() {
+    // an INS-only flight: no precession at all
+    let f = fly(&builtin("autonomous"), 60.0, 10.0);
+    let ins_only: Vec<Input> = f.inputs.iter().filter(|i| matches!(i, Input::Ins(_))).copied().collect();
+    let (out, p) = run(&ins_only, PipelineConfig::default());
+    let (reason, since) = p.mode_reason();
+    eprintln!("INS only: {reason:?} since {since}");
+    assert!(reason.contains("precession angles never received") && since.is_finite(), "{reason} {since}");
+    assert!(out.iter().all(|o| !matches!(o, Output::Mode { .. })));
+    // plausibility on the movement since the hand-over
+    let g = fly(&builtin("gnss_outage"), 4000.0, 10.0);
+    let mut tight = PipelineConfig::default();
+    tight.autonomous.max_velocity_error_mps = 1.0;
+    let (og, _) = run(&g.inputs, tight);
+    let abandoned = og.iter().any(|o| matches!(o, Output::Notice { text, .. } if text.contains("abandoned")));
+    assert!(!abandoned, "a well-estimated velocity error at the hand-over is not the pick-offs' fault");
+    // compensation settings changed in flight
+    let sc = builtin("vibration");
+    let v = fly(&sc, 600.0, 50.0);
+    let mut p = Pipeline::new(ins_only_with(&sc, true, Apply::Output)).unwrap();
+    let mut out = Vec::new();
+    let (mut did_a, mut did_b) = (false, false);
+    for i in &v.inputs {
+        if !did_a && i.stamp_s() >= 400.0 {
+            let mut c = p.config().clone();
+            c.compensation.lowpass_s = 11.0;
+            p.reconfigure(c).unwrap();
+            did_a = true;
+        }
+        if !did_b && i.stamp_s() >= 450.0 {
+            let mut c = p.config().clone();
+            c.compensation.apply = Apply::FilterInput;
+            p.reconfigure(c).unwrap();
+            did_b = true;
+        }
+        out.extend(p.push(*i));
+    }
+    let e = errors(&v, &out);
+    let step = |t: f64| e.windows(2).filter(|w| (w[1].0 - t).abs() < 2.0).map(|w| (w[1].2 - w[0].2).abs()).fold(0.0, f64::max);
+    let (s1, s2, s0) = (step(400.0), step(450.0), step(300.0));
+    eprintln!("largest position-error step: at the lowpass change {s1:.4} m, at output → filter_input {s2:.4} m, ordinary {s0:.4} m");
+    assert!(s1 < 0.05 && s2 < 0.05, "{s1} {s2}");
+    assert!(at(&e, 600.0).2 < 2.0, "the compensation must go on after both changes: {:.2} m", at(&e, 600.0).2);
 }

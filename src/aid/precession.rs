@@ -84,11 +84,11 @@ pub struct AutonomousConfig {
     pub gate_probability: Option<f64>,
     /// A gated run this long re-seats the reference, s (0 = never). Default 30.
     pub gate_recovery_s: f64,
-    /// An update that would make a velocity-error estimate larger than this is refused, m/s
-    /// (> 0): the angle *rate* is read as velocity error (α̇ ∋ −δV/R), so pick-offs that see a
-    /// motion that is not INS error (a stabilisation-loop error of 1e-4 rad at a 10-min period
-    /// already means 30 m/s) must not be followed silently. Default 5 (a platform INS's
-    /// Schuler-bounded velocity error is well below).
+    /// An update that would move the velocity-error estimate by more than this since the
+    /// hand-over is refused, m/s (> 0): the angle *rate* is read as velocity error (α̇ ∋ −δV/R),
+    /// so pick-offs that see a motion that is not INS error (a stabilisation-loop error of 1e-4
+    /// rad at a 10-min period already means 30 m/s) must not be followed silently. Default 5 (a
+    /// platform INS's Schuler-bounded velocity error changes by well below that).
     pub max_velocity_error_mps: f64,
     /// The online formation (gyro constants, axis map, differentiator).
     pub formation: FormationConfig,
@@ -161,8 +161,35 @@ pub struct Autonomous {
     seat: Option<Prior<N>>,
     /// The formation epoch the reference belongs to.
     epoch: u64,
-    /// (2.2.5): the angles at the seating, and the last (stamp, δV̇) of the integral.
-    integral: Option<([f64; 3], f64, [f64; 2])>,
+    /// (2.2.5): the running integral since the last seating.
+    integral: Option<Integral>,
+}
+
+/// The (2.2.5) integral: the reconstruction `z0` and the estimated angles `th0` at its seating;
+/// the last stamp and δV̇; the integrated velocity and position errors (its own, so a prediction
+/// of the estimate between two samples does not count twice).
+#[derive(Clone, Copy, Debug)]
+struct Integral {
+    z0: [f64; 3],
+    th0: [f64; 3],
+    t_s: f64,
+    rate: [f64; 2],
+    vel: [f64; 2],
+    pos: [f64; 2],
+}
+
+impl Integral {
+    fn seat(z0: [f64; 3], e: &Prior<N>) -> Self {
+        use crate::model::platform::{DLAT, DLON};
+        Integral {
+            z0,
+            th0: std::array::from_fn(|k| e.x[ALPHA + k]),
+            t_s: e.t_s,
+            rate: [f64::NAN; 2],
+            vel: [e.x[DVX], e.x[DVY]],
+            pos: [e.x[DLAT], e.x[DLON]],
+        }
+    }
 }
 
 fn h_matrix() -> SMatrix<f64, 3, NA> {
@@ -316,29 +343,36 @@ impl Autonomous {
         // the covariance (and the rest of the state) by the model's prediction
         self.est.set_estimate(&embed(&before, [0.0; 3], 1.0))?;
         self.est.step(t_s, cond, None)?;
-        let seat = self.seat.clone().unwrap_or_else(|| before.clone());
-        let (z0, t_prev, rate_prev) = *self.integral.get_or_insert((a.angles_rad, before.t_s, [f64::NAN; 2]));
-        // absolute angles: the hand-over estimate plus the reconstructed change since
-        let th: [f64; 3] = std::array::from_fn(|k| seat.x[ALPHA + k] + a.angles_rad[k] - z0[k]);
+        let mut it = *self.integral.get_or_insert_with(|| Integral::seat(a.angles_rad, &before));
+        // absolute angles: the estimate at the seating plus the reconstructed change since
+        let th: [f64; 3] = std::array::from_fn(|k| it.th0[k] + a.angles_rad[k] - it.z0[k]);
         let rate = [-g * th[1] + cond.accel_north_mps2 * th[2], g * th[0] - cond.accel_east_mps2 * th[2]];
-        let dt = t_s - t_prev;
-        let mut x = before.x;
-        if rate_prev[0].is_finite() && dt > 0.0 {
+        let dt = t_s - it.t_s;
+        if it.rate[0].is_finite() && dt > 0.0 {
             let r = shared.model.earth_radius_m();
-            let dv = [0.5 * dt * (rate[0] + rate_prev[0]), 0.5 * dt * (rate[1] + rate_prev[1])];
-            x[DLAT] += dt * (x[DVY] + 0.5 * dv[1]) / r;
-            x[DLON] += dt * (x[DVX] + 0.5 * dv[0]) / (r * cond.lat_rad.cos());
-            x[DVX] += dv[0];
-            x[DVY] += dv[1];
-        } else {
-            x = SVector::from_fn(|i, _| self.est.state()[i]);
+            let dv = [0.5 * dt * (rate[0] + it.rate[0]), 0.5 * dt * (rate[1] + it.rate[1])];
+            it.pos[0] += dt * (it.vel[1] + 0.5 * dv[1]) / r;
+            it.pos[1] += dt * (it.vel[0] + 0.5 * dv[0]) / (r * cond.lat_rad.cos());
+            it.vel[0] += dv[0];
+            it.vel[1] += dv[1];
         }
+        it.t_s = t_s;
+        it.rate = rate;
+        self.integral = Some(it);
+        // the prediction for the other states; the integral's own for velocity, position, angles
+        let mut x = SVector::<f64, N>::from_fn(|i, _| self.est.state()[i]);
+        x[DVX] = it.vel[0];
+        x[DVY] = it.vel[1];
+        x[DLAT] = it.pos[0];
+        x[DLON] = it.pos[1];
         x[ALPHA] = th[0];
         x[BETA] = th[1];
         x[PSI] = th[2];
-        self.integral = Some((z0, t_s, rate));
         let p = SMatrix::<f64, N, N>::from_fn(|i, j| self.est.covariance()[(i, j)]);
         shared.estimate = Prior { t_s, x, p };
+        // the estimator holds the integrated state too: a prediction between two samples goes on
+        // from it, not from the plain prediction
+        self.est.set_estimate(&embed(&shared.estimate, [0.0; 3], 1.0))?;
         self.handed = Some(shared.estimate.clone());
         self.status.fused += 1;
         self.status.last_fused_s = a.t_s;
@@ -457,10 +491,10 @@ impl Aid for Autonomous {
                 return Err(refused(&mut self.status, e));
             }
             self.hand_back(shared);
+            self.integral = Some(Integral::seat(a.angles_rad, &predicted));
             if self.seat.is_none() {
                 self.seat = Some(predicted);
             }
-            self.integral = Some((a.angles_rad, t_s, [f64::NAN; 2]));
             self.seatings += 1;
             self.status.last_fused_s = stamp;
             self.status.consecutive_rejections = 0;
@@ -485,10 +519,14 @@ impl Aid for Autonomous {
             }
         };
         let (x, limit) = (self.est.state(), self.cfg.max_velocity_error_mps);
-        if report.accepted && (x[DVX].abs() > limit || x[DVY].abs() > limit) {
+        // how far the angles have moved the velocity-error estimate since the hand-over (not its
+        // size: an INS may well start the mode with a large, well-estimated velocity error)
+        let from = self.seat.as_ref().map_or([0.0; 2], |s| [s.x[DVX], s.x[DVY]]);
+        let moved = [x[DVX] - from[0], x[DVY] - from[1]];
+        if report.accepted && (moved[0].abs() > limit || moved[1].abs() > limit) {
             let why = format!(
-                "implausible: the update would make the velocity error ({:.2}, {:.2}) m/s, beyond max_velocity_error_mps = {limit} m/s — the pick-offs see motion that is not INS error",
-                x[DVX], x[DVY]
+                "implausible: the updates would move the velocity error by ({:.2}, {:.2}) m/s since the hand-over, beyond max_velocity_error_mps = {limit} m/s — the pick-offs see motion that is not INS error",
+                moved[0], moved[1]
             );
             // back to the hand-over estimate, propagated: what the INS-only prediction would
             // have given, instead of an estimate that followed the foreign motion
