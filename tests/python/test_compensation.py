@@ -27,6 +27,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import gc
 import subprocess
 import tempfile
 import time
@@ -198,3 +199,7 @@ def test_issue10_vibration_compensation_over_dds_matches_navc_replay():
     print(rp.stderr.strip().splitlines()[0])
     assert dn < MAX_POS_DIFF_M and de < MAX_POS_DIFF_M, (dn, de, at, skew)
     assert dv < MAX_VEL_DIFF_MPS, (dv, at, skew)
+    # the log's records are ~10⁵ Python objects: free them here, so the tests after this one do
+    # not fork a heap this size into their DDS peers (collector GC pauses lose samples)
+    del records, ins, truth, rep_rows, rep, r, cor
+    gc.collect()
