@@ -1134,6 +1134,7 @@ impl Pipeline {
                         text: format!("precession angles usable again (refused from {since:.3} s)"),
                     });
                 }
+                // the differentiator settles in ≈ 3/ω_c
                 let settle = 3.0 / (2.0 * std::f64::consts::PI * self.cfg.autonomous.formation.bandwidth_hz);
                 if f.age_s >= settle {
                     self.precession_good.push_back(f.t_s);
@@ -1147,8 +1148,6 @@ impl Pipeline {
                     }
                 }
                 let ac = &self.cfg.autonomous;
-                // the differentiator settles in ≈ 3/ω_c
-                let settle = 3.0 / (2.0 * std::f64::consts::PI * ac.formation.bandwidth_hz);
                 if self.aids[i].status().enabled && f.age_s >= settle && f.t_s >= self.next_angles_s {
                     self.next_angles_s = f.t_s + ac.fuse_period_s - 1e-9;
                     let mut z = match ac.approximation {
