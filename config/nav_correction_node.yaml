@@ -83,6 +83,38 @@ nav_correction_node:
         lowpass_s: 10.0          # low-pass of the instantaneous drifts β̇δ, α̇λ, s
         apply: output            # output (correct the INS by the model's response) | filter_input (known drift input to the estimator)
         max_instant_drift_rps: 1.0e-4  # an instantaneous drift beyond this (a pick-off spike) is left out, rad/s
+      outage_bridging: gmdh      # no external velocity and no autonomous mode: gmdh (prediction + the GMDH forecast of what the model misses) | predict (prediction alone)
+      bridging:                  # the outage forecaster (src/forecast, docs/bridging.md)
+        history_s: 3600.0        # aided history kept, s
+        min_history_s: 3000.0    # aided history needed before the first model, s
+        sample_period_s: 1.0     # history sampling period, s
+        refresh_s: 60.0          # a new model is requested this often in aided flight, s
+        build_delay_s: 10.0      # a model requested at stamp t is used from t + this (node and replay alike), s
+        test_s: 1200.0           # the held-out pseudo-outage at the history's end (GMDH's test part), s
+        accept_regularity: 0.5   # a component's model is used only if its held-out Δ²(B) is below this (1 = no better than prediction)
+        validation_origins: 2    # pseudo-outages a model must pass (each test_s earlier than the one before)
+        foucault_bands: false    # offer the Foucault side bands ω₀ ± u·sin φ in the basis (collinear with the Schuler pair over 1 h)
+        max_correction_sigma: 2.0  # the correction is clipped to this many of the prediction's own 1σ (propagated covariance)
+        max_forecast_s: 1800.0   # the forecast corrects at most this long into an outage, s; then prediction alone
+        max_history_gap_s: 10.0  # a gap longer than this in the aided history starts it afresh, s
+        gmdh:                    # the multi-row GMDH (§4.5, V7)
+          max_rows: 20           # selection rows at most
+          selection_intensity: 0.15  # K = l/N (4.5.5): the share of a row's candidates that survive
+          min_survivors: 4       # survivors per row at least
+          max_survivors: 12      # survivors per row at most
+          criterion: combined    # regularity (held-out error) | unbiasedness (n_bs) | combined (regularity + unbiasedness_weight·n_bs)
+          unbiasedness_weight: 0.5   # weight of n_bs in combined
+          observability_weight: 0.01 # w in criterion × (1 + w·(1 − det)), det of the normalised Gram (det S² of (4.6.1) for the coefficients)
+          min_observability: 1.0e-10 # candidates whose normalised Gram det is below this are dropped
+          improvement_tol: 0.01  # stop when the best criterion improves by less than this (relative)
+          min_differential: 1.0e-3   # stop when the selection differential D_Σ (4.5.4, relative) is below this
+          reservation: true      # trend reservation: keep trends of other basis families and re-inject them later
+          reserve: 4             # reserve trends per row
+          reinject_after_rows: 2 # reserves come back this many rows later
+          products: false        # offer u_i·u_j in the partial descriptions
+          basis_every_row: false # offer the basis functions again at every row beside the survivors
+          min_train: 60          # training samples at least
+          min_test: 20           # held-out samples at least
       observability_window_s: 10.0   # fading time constant of the live observability degree in ErrorEstimate, s (0 = off)
       freeze_below_degree: 0.0   # leave states with a live degree below this out of the update (0..1; 0 = off)
       predict_period_s: 1.0      # INS-only: propagate the estimate this often, s

@@ -18,3 +18,6 @@ float64[] observability     # per-state live observability degree 0..1 (state_na
 bool[] frozen               # states left out of this update (freeze_below_degree; all false when off)
 string mode_reason          # why the node is in this mode (e.g. "no external velocity for 2.0 s; precession angles fresh")
 float64 mode_time_s         # time in this mode at this update, s
+string bridging             # outage forecaster: "gmdh: …" per velocity component (dvx dvy) its rows, basis families and held-out regularity, or why prediction alone; "predict: …" when off
+float64 bridging_model_age_s  # age of the forecaster's model in force (stamp − its newest history sample), s; NaN without one
+float64[] bridging_regularity # held-out regularity Δ²(B) of that model per component dvx dvy (1 = no better than prediction alone; NaN where none); position follows as their integral

@@ -31,6 +31,9 @@
 //! - [`aid`] — aiding sources, one module each (GNSS velocity, DISS, GNSS fix): validation,
 //!   measurement of any dimension on `platform11`, chi-square gate, covariance floors, lock-out
 //!   recovery, per-source status.
+//! - [`forecast`] — outage bridging: the multi-row GMDH with external criteria, selection
+//!   intensity, the selection-differential stop and trend reservation ([`forecast::gmdh`]),
+//!   fitted to the residual of the filter model's free motion and built off the hot path.
 //! - [`pipeline`] — the per-message pipeline shared by the ROS node and `navc replay`: a delayed
 //!   fusion horizon (late aids fused at their stamps, output predicted to each INS stamp),
 //!   time-base changes and outlier stamps, duplicates, modes, corrected navigation.
@@ -48,6 +51,7 @@ pub mod analysis;
 pub mod compensation;
 pub mod estimate;
 pub mod evaluate;
+pub mod forecast;
 pub mod measure;
 pub mod model;
 pub mod pipeline;

@@ -30,6 +30,7 @@ use crate::aid::{self, Aid, AidStatus, Build, Rejection, SharedEstimate, UpdateR
 use crate::analysis::live::LiveObservability;
 use crate::compensation::{Apply, Compensator};
 use crate::estimate::{AdaptiveParams, BankParams, EstimateError, EstimatorKind, EstimatorSpec, JazwinskiParams, KalmanParams, Prior};
+use crate::forecast::{Bridging, BridgingConfig, BridgingStatus, Executor, Forecaster, CORRECTED};
 use crate::measure::precession::{FormationError, Reconstructor};
 use crate::measure::{wrap_pi, InsSample, PlatformAngleSample, PrecessionSample};
 use crate::model::platform::{ALPHA, BETA, DLAT, DLON, DVX, DVY, PSI};
@@ -93,6 +94,12 @@ pub struct PipelineConfig {
     pub autonomous: AutonomousConfig,
     /// Compensation of the systematic nonlinear gyroscopic drift (§3.2).
     pub compensation: CompensationConfig,
+    /// What corrects the output while no external velocity is fused and the autonomous mode is
+    /// not running: `gmdh` (the prediction corrected by the GMDH forecast of what the model
+    /// misses, [`crate::forecast`]) | `predict` (the prediction alone). Default gmdh.
+    pub outage_bridging: Bridging,
+    /// The forecaster's settings.
+    pub bridging: BridgingConfig,
     /// Fading time constant of the live observability degree published with every estimate, s
     /// (`analysis::live`); 0 = off. Default 10.
     pub observability_window_s: f64,
@@ -134,6 +141,8 @@ impl Default for PipelineConfig {
             gnss_fix: GnssFixConfig::default(),
             autonomous: AutonomousConfig::default(),
             compensation: CompensationConfig::default(),
+            outage_bridging: Bridging::Gmdh,
+            bridging: BridgingConfig::default(),
             observability_window_s: 10.0,
             freeze_below_degree: 0.0,
             predict_period_s: 1.0,
@@ -222,6 +231,9 @@ impl PipelineConfig {
         keyed(self.gnss_fix.validate("gnss_fix"))?;
         keyed(self.autonomous.validate("autonomous"))?;
         keyed(self.compensation.validate("compensation"))?;
+        self.bridging
+            .validate("bridging")
+            .map_err(|crate::forecast::BridgingError::Config { key, why }| PipelineError::Config { key, why })?;
         Ok(())
     }
 
@@ -310,6 +322,12 @@ pub struct ErrorEstimate {
     pub mode_time_s: f64,
     /// The aid of this update (`gnss_velocity`, `diss`, `gnss_fix`, `precession`).
     pub source: &'static str,
+    /// The outage forecaster's model in force (or why there is none), its age (s, NaN without
+    /// one) and held-out regularity Δ²(B) per component (dvx, dvy; NaN where none).
+    pub bridging: String,
+    /// (Options, not NaN, so that estimates compare equal: replay's golden tests.)
+    pub bridging_model_age_s: Option<f64>,
+    pub bridging_regularity: [Option<f64>; 2],
     pub state_names: [&'static str; N],
     pub values: [f64; N],
     pub std: [f64; N],
@@ -455,6 +473,9 @@ pub struct Pipeline {
     mode_since_s: f64,
     mode_reason: String,
     first_ins_s: f64,
+    /// The outage forecaster, and the mode it last saw (to catch the start of an outage).
+    forecaster: Forecaster,
+    bridge_mode: Mode,
 }
 
 fn live_of(cfg: &PipelineConfig, sd: &[f64; N]) -> Option<LiveObservability<N>> {
@@ -496,6 +517,8 @@ impl Pipeline {
             mode_since_s: f64::NAN,
             mode_reason: "no aid fused yet".into(),
             first_ins_s: f64::NAN,
+            forecaster: Forecaster::new(cfg.bridging.clone(), cfg.outage_bridging),
+            bridge_mode: Mode::InsOnly,
             q: cfg.q(),
             state_names: model.state_names(),
             cfg,
@@ -561,6 +584,7 @@ impl Pipeline {
         } else {
             self.compensator.set_config(cfg.compensation);
         }
+        self.forecaster.set_config(cfg.bridging.clone(), cfg.outage_bridging);
         // new settings: the autonomous mode may be tried again
         self.autonomous_abandoned = None;
         let auto = self.mode == Mode::Autonomous;
@@ -583,7 +607,12 @@ impl Pipeline {
     pub fn reset(&mut self) -> Result<(), PipelineError> {
         let counters = self.counters;
         let statuses: Vec<AidStatus> = self.aids.iter().map(|a| a.status().clone()).collect();
-        *self = Pipeline::new(self.cfg.clone())?;
+        let fresh = Pipeline::new(self.cfg.clone())?;
+        // the forecaster keeps its executor (the node's worker thread), not its history
+        let mut forecaster = std::mem::replace(&mut self.forecaster, Forecaster::new(BridgingConfig::default(), Bridging::Predict));
+        forecaster.reset();
+        *self = fresh;
+        self.forecaster = forecaster;
         self.counters = counters;
         for (a, mut s) in self.aids.iter_mut().zip(statuses) {
             s.last_fused_s = f64::NEG_INFINITY;
@@ -592,6 +621,26 @@ impl Pipeline {
             *a.status_mut() = s;
         }
         Ok(())
+    }
+
+    /// Build the outage forecaster's models with `e` (the node: a worker thread; default inline).
+    pub fn set_bridging_executor(&mut self, e: Box<dyn Executor>) {
+        self.forecaster.set_executor(e);
+    }
+
+    /// The outage forecaster's status.
+    pub fn bridging(&self) -> BridgingStatus {
+        self.forecaster.status()
+    }
+
+    /// The outage forecaster (its models, for analysis).
+    pub fn forecaster(&self) -> &Forecaster {
+        &self.forecaster
+    }
+
+    /// The build job the forecaster would submit now (benchmarks, analysis).
+    pub fn bridging_job(&self) -> crate::forecast::Job {
+        self.forecaster.job_now(&self.shared.model, self.cfg.discretisation)
     }
 
     /// The newest stamp released to the estimator (−∞ before the first).
@@ -870,6 +919,7 @@ impl Pipeline {
             self.fuse(i, aid, &at, out);
         }
         self.set_mode(ins.t_s, out);
+        self.bridge(&ins);
         if matches!(self.mode, Mode::InsOnly | Mode::Autonomous) && ins.t_s - self.shared.estimate.t_s >= self.cfg.predict_period_s {
             let cond = self.conditions(&ins);
             self.apply_known_input(ins.t_s, &cond);
@@ -878,6 +928,26 @@ impl Pipeline {
             }
         }
         self.prev_ins = Some(ins);
+    }
+
+    /// The outage forecaster's turn at each released INS sample: history from the aided
+    /// estimate; an outage starts when the mode leaves the aided ones for INS only (at the last
+    /// aided estimate's stamp: no prediction has run since); the autonomous mode supersedes it.
+    fn bridge(&mut self, ins: &InsSample) {
+        let aided = |m: Mode| matches!(m, Mode::Gnss | Mode::Diss | Mode::GnssDiss);
+        match self.mode {
+            m if aided(m) => {
+                let e = &self.shared.estimate;
+                let x: [f64; N] = std::array::from_fn(|k| e.x[k]);
+                let cond = self.conditions(ins);
+                self.forecaster.observe(e.t_s, &x, cond, &self.shared.model, self.cfg.discretisation);
+            }
+            Mode::InsOnly if aided(self.bridge_mode) => self.forecaster.start_outage(self.shared.estimate.t_s),
+            Mode::Autonomous => self.forecaster.cancel_outage(),
+            _ => {}
+        }
+        self.bridge_mode = self.mode;
+        self.forecaster.poll(ins.t_s);
     }
 
     fn fuse(&mut self, i: usize, input: Input, at: &InsSample, out: &mut Vec<Output>) {
@@ -901,6 +971,7 @@ impl Pipeline {
                 }
                 self.set_mode(at.t_s, out);
                 let e = &self.shared.estimate;
+                let b = self.forecaster.status();
                 out.push(Output::Estimate(ErrorEstimate {
                     t_s: t,
                     estimator: self.aids[i].estimator_name(),
@@ -908,6 +979,9 @@ impl Pipeline {
                     mode_reason: self.mode_reason.clone(),
                     mode_time_s: t - self.mode_since_s,
                     source: report.source,
+                    bridging: format!("{}: {}", b.method, b.summary),
+                    bridging_model_age_s: Some(b.model_age_s).filter(|v| v.is_finite()),
+                    bridging_regularity: b.regularity.map(|v| Some(v).filter(|v| v.is_finite())),
                     state_names: self.state_names,
                     values: std::array::from_fn(|k| e.x[k]),
                     std: std::array::from_fn(|k| e.p[(k, k)].max(0.0).sqrt()),
@@ -1234,7 +1308,15 @@ impl Pipeline {
 
     /// INS minus the estimated errors, at the INS stamp.
     fn correct(&self, ins: &InsSample) -> CorrectedNav {
-        let (x, p) = self.propagated(ins);
+        let (mut x, p) = self.propagated(ins);
+        if self.mode == Mode::InsOnly {
+            let std = CORRECTED.map(|i| p[(i, i)].max(0.0).sqrt());
+            if let Some(d) = self.forecaster.correction(ins.t_s, self.shared.model.earth_radius_m(), &std) {
+                for (c, &i) in CORRECTED.iter().enumerate() {
+                    x[i] += d[c];
+                }
+            }
+        }
         let (cy, sy) = (ins.yaw_rad.cos(), ins.yaw_rad.sin());
         let sd = |i: usize| p[(i, i)].max(0.0).sqrt();
         let r = self.shared.model.earth_radius_m();

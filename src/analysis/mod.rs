@@ -11,6 +11,7 @@
 //! `lqr` (continuous and discrete Riccati, Bryson weights, the lateral model (4.4.1), sweeps) ·
 //! `live` (the sliding-window observability degree the node publishes).
 
+pub mod azimuth_drift;
 pub mod criteria;
 pub mod degree;
 pub mod live;

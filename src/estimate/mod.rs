@@ -16,6 +16,7 @@ pub mod bank;
 pub mod jazwinski;
 pub mod kalman;
 pub mod registry;
+pub mod scalar;
 pub mod seed_adaptive;
 pub mod window;
 

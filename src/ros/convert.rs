@@ -214,6 +214,9 @@ pub fn estimate_msg(e: &PipeEstimate, frame_id: &str) -> ErrorEstimate {
         frozen: r.frozen.to_vec(),
         mode_reason: e.mode_reason.clone(),
         mode_time_s: e.mode_time_s,
+        bridging: e.bridging.clone(),
+        bridging_model_age_s: e.bridging_model_age_s.unwrap_or(f64::NAN),
+        bridging_regularity: e.bridging_regularity.iter().map(|v| v.unwrap_or(f64::NAN)).collect(),
     }
 }
 

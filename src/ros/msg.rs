@@ -122,6 +122,9 @@ pub struct ErrorEstimate {
     pub frozen: Vec<bool>,
     pub mode_reason: String,
     pub mode_time_s: f64,
+    pub bridging: String,
+    pub bridging_model_age_s: f64,
+    pub bridging_regularity: Vec<f64>,
 }
 
 /// Fixed-size array longer than serde's derive supports (covariances of 36); CDR writes it as

@@ -513,6 +513,32 @@ impl NavNode {
             crate::estimate::EstimatorKind::Adaptive => f.adaptive.window.to_string(),
             _ => "none".into(),
         };
+        let b = self.pipeline.bridging();
+        let (b_level, b_message) = if mode == crate::pipeline::Mode::InsOnly && b.method == "gmdh" && !b.active {
+            (warn, format!("outage bridged by prediction alone: {}", b.summary))
+        } else if b.active {
+            (ok, format!("outage bridged by the GMDH forecast: {}", b.summary))
+        } else {
+            (ok, b.summary.clone())
+        };
+        let reg = |c: usize| format!("{:.4}", b.regularity[c]);
+        status.push(DiagnosticStatus {
+            level: b_level,
+            name: format!("{}: bridging", self.name),
+            message: b_message,
+            hardware_id: self.fqn.clone(),
+            values: vec![
+                kv("method", b.method.to_string()),
+                kv("active", b.active.to_string()),
+                kv("model_age_s", format!("{:.1}", b.model_age_s)),
+                kv("regularity_dvx", reg(0)),
+                kv("regularity_dvy", reg(1)),
+                kv("builds", b.builds.to_string()),
+                kv("components_refused", b.refused.to_string()),
+                kv("last_build_us", b.last_build_us.to_string()),
+                kv("history_s", format!("{:.0}", b.history_s)),
+            ],
+        });
         status.push(DiagnosticStatus {
             level,
             name: format!("{}: filter", self.name),
@@ -595,7 +621,12 @@ pub async fn run(
         diagnostics: node.create_publisher(&diag_t, qo.clone()).map_err(|e| dds("publisher", e))?,
         param_result: node.create_publisher(&pres_t, qo.clone()).map_err(|e| dds("publisher", e))?,
     };
-    let pipeline = Pipeline::new(settings.filter.clone())?;
+    let mut pipeline = Pipeline::new(settings.filter.clone())?;
+    // the outage forecaster's models are built on a worker thread, off the INS→corrected path
+    match crate::forecast::Threaded::spawn() {
+        Ok(worker) => pipeline.set_bridging_executor(Box::new(worker)),
+        Err(e) => log::warn!("outage forecaster: no worker thread ({e}); models are built inline"),
+    }
     let mk = |t: &str| InputStats { topic: t.to_string(), ..Default::default() };
     let mut me = NavNode {
         name: name.clone(),

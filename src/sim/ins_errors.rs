@@ -73,6 +73,16 @@ pub struct InsErrorParams {
     pub drift_markov_std_rps: [f64; 3],
     /// Markov inverse correlation time μ, 1/s. Default 1.667e-4 (0.01 /min).
     pub drift_markov_per_s: f64,
+    /// Drift ramp (east, north, up): ε_i += ramp_i·t, t the simulator's time from 0 (the drift
+    /// grows linearly over the whole flight); rad/s per s. Default 0. (Left out of the
+    /// serialised form when zero, so logs of scenarios without it are as before.)
+    #[serde(skip_serializing_if = "all_zero")]
+    pub drift_ramp_rps_per_s: [f64; 3],
+    /// Abrupt drift changes: each adds `delta_rps` to the drift from `at_s` on (a step held over
+    /// a tick is taken when the tick's mid-point is at or after `at_s`, so a step on the tick grid
+    /// is exact). Default none (then left out of the serialised form).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub drift_steps: Vec<DriftStep>,
     /// g-sensitive drift: ε_i += Σ_j K_ij·f_j with f the specific force (ENU, m/s²);
     /// rad/s per m/s². Default 0.
     pub drift_g_sensitivity: [[f64; 3]; 3],
@@ -86,6 +96,20 @@ pub struct InsErrorParams {
     pub initial_velocity_error_mps: [f64; 2],
 }
 
+fn all_zero(v: &[f64; 3]) -> bool {
+    v.iter().all(|&x| x == 0.0)
+}
+
+/// One abrupt drift change (`ins_errors.drift_steps[i]`); both keys required.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DriftStep {
+    /// Time the change takes effect, s (simulator time, ≥ 0, finite).
+    pub at_s: f64,
+    /// Drift added from then on (east, north, up), rad/s (finite).
+    pub delta_rps: [f64; 3],
+}
+
 impl Default for InsErrorParams {
     fn default() -> Self {
         InsErrorParams {
@@ -95,6 +119,8 @@ impl Default for InsErrorParams {
             drift_constant_rps: [0.0; 3],
             drift_markov_std_rps: [0.0; 3],
             drift_markov_per_s: 0.01 / 60.0,
+            drift_ramp_rps_per_s: [0.0; 3],
+            drift_steps: Vec::new(),
             drift_g_sensitivity: [[0.0; 3]; 3],
             accel_bias_mps2: [0.0; 2],
             accel_noise_mps2_per_rthz: [0.0; 2],
@@ -118,8 +144,9 @@ impl InsErrorParams {
                 return bad(key.into(), v, "must be finite and ≥ 0");
             }
         }
-        let arrays: [(&str, &[f64], bool); 6] = [
+        let arrays: [(&str, &[f64], bool); 7] = [
             ("drift_constant_rps", &self.drift_constant_rps, false),
+            ("drift_ramp_rps_per_s", &self.drift_ramp_rps_per_s, false),
             ("drift_markov_std_rps", &self.drift_markov_std_rps, true),
             ("accel_bias_mps2", &self.accel_bias_mps2, false),
             ("accel_noise_mps2_per_rthz", &self.accel_noise_mps2_per_rthz, true),
@@ -140,7 +167,26 @@ impl InsErrorParams {
                 }
             }
         }
+        for (i, step) in self.drift_steps.iter().enumerate() {
+            if !(step.at_s.is_finite() && step.at_s >= 0.0) {
+                return bad(format!("drift_steps[{i}].at_s"), step.at_s, "must be finite and ≥ 0");
+            }
+            for (j, &v) in step.delta_rps.iter().enumerate() {
+                if !v.is_finite() {
+                    return bad(format!("drift_steps[{i}].delta_rps[{j}]"), v, "must be finite");
+                }
+            }
+        }
         Ok(())
+    }
+
+    /// The drift the ramp and the steps add at time `t_s` (east, north, up), rad/s: exactly 0
+    /// with the defaults.
+    pub fn drift_change_rps(&self, t_s: f64) -> [f64; 3] {
+        std::array::from_fn(|i| {
+            let steps: f64 = self.drift_steps.iter().filter(|s| t_s >= s.at_s).map(|s| s.delta_rps[i]).sum();
+            self.drift_ramp_rps_per_s[i] * t_s + steps
+        })
     }
 }
 
@@ -286,12 +332,17 @@ impl InsErrors {
         k.validate()?;
         let p = &self.p;
         let mut normal = || <StandardNormal as Distribution<f64>>::sample(&StandardNormal, rng);
-        // drifts held over the step: constant + Markov + K·f
+        // drifts held over the step: constant (+ ramp and steps at the step's mid-point, where the
+        // mean of the ramp over the step is exact) + Markov + K·f
         let f = Vector3::new(k.accel_east_mps2, k.accel_north_mps2, k.accel_up_mps2 + p.gravity_mps2);
+        let change = p.drift_change_rps(self.state.t_s + 0.5 * dt_s);
         let mut drift = [0.0; 3];
         for (i, d) in drift.iter_mut().enumerate() {
             let gsens: f64 = (0..3).map(|j| p.drift_g_sensitivity[i][j] * f[j]).sum();
-            *d = p.drift_constant_rps[i] + self.markov[i] + gsens + extra_rps[i];
+            // a zero change leaves the constant's bits as they were (outputs of scenarios without
+            // ramp or steps unchanged, −0.0 included)
+            let constant = if change[i] == 0.0 { p.drift_constant_rps[i] } else { p.drift_constant_rps[i] + change[i] };
+            *d = constant + self.markov[i] + gsens + extra_rps[i];
         }
         // white accelerometer noise of PSD N² held over dt: variance N²/dt
         let accel: [f64; 2] = std::array::from_fn(|i| p.accel_bias_mps2[i] + p.accel_noise_mps2_per_rthz[i] / dt_s.sqrt() * normal());
@@ -318,25 +369,46 @@ impl InsErrors {
         Ok(&self.state)
     }
 
-    /// Exact solution over `t_s` for constant kinematics and constant inputs (no noise, no Markov
-    /// part): the reference the tests hold RK4 to. Uses the augmented matrix exponential.
+    /// Exact solution over `t_s` for constant kinematics and the deterministic inputs (bias,
+    /// constant drift, ramp, steps, K·f; no noise, no Markov part): the reference the tests hold
+    /// RK4 to. Uses the augmented matrix exponential (states 1 and t carry the bias and the
+    /// ramp), piecewise between the steps.
     pub fn exact_constant(&self, k: &KinematicSample, t_s: f64) -> SVector<f64, 7> {
         let a = self.system_matrix(k);
         let p = &self.p;
         let f = Vector3::new(k.accel_east_mps2, k.accel_north_mps2, k.accel_up_mps2 + p.gravity_mps2);
-        let mut aug = SMatrix::<f64, 8, 8>::zeros();
-        aug.fixed_view_mut::<7, 7>(0, 0).copy_from(&a);
-        aug[(DVX, 7)] = p.accel_bias_mps2[0];
-        aug[(DVY, 7)] = p.accel_bias_mps2[1];
-        for i in 0..3 {
-            let gsens: f64 = (0..3).map(|j| p.drift_g_sensitivity[i][j] * f[j]).sum();
-            aug[(ALPHA + i, 7)] = p.drift_constant_rps[i] + gsens;
+        if !(t_s > 0.0) {
+            return self.state.x;
         }
-        let e = expm(&(aug * t_s));
-        let mut x0 = SVector::<f64, 8>::zeros();
-        x0.fixed_rows_mut::<7>(0).copy_from(&self.state.x);
-        x0[7] = 1.0;
-        (e * x0).fixed_rows::<7>(0).into_owned()
+        let (t0, t1) = (self.state.t_s, self.state.t_s + t_s);
+        let mut cuts: Vec<f64> = p.drift_steps.iter().map(|s| s.at_s).filter(|&at| at > t0 && at < t1).collect();
+        cuts.sort_by(f64::total_cmp);
+        cuts.push(t1);
+        let mut x = SVector::<f64, 9>::zeros();
+        x.fixed_rows_mut::<7>(0).copy_from(&self.state.x);
+        x[7] = 1.0;
+        let mut from = t0;
+        for to in cuts {
+            // over the piece [from, to): inputs = c + r·from (state 7 = 1) + r·Δ·s (state 8 =
+            // s = (t − from)/Δ, ṡ = 1/Δ: scaled so the exponent's norm is the 8×8 one's)
+            let span = to - from;
+            let mut aug = SMatrix::<f64, 9, 9>::zeros();
+            aug.fixed_view_mut::<7, 7>(0, 0).copy_from(&a);
+            aug[(DVX, 7)] = p.accel_bias_mps2[0];
+            aug[(DVY, 7)] = p.accel_bias_mps2[1];
+            aug[(8, 7)] = 1.0 / span;
+            for i in 0..3 {
+                let gsens: f64 = (0..3).map(|j| p.drift_g_sensitivity[i][j] * f[j]).sum();
+                let steps: f64 = p.drift_steps.iter().filter(|s| s.at_s <= from).map(|s| s.delta_rps[i]).sum();
+                let ramp = p.drift_ramp_rps_per_s[i];
+                aug[(ALPHA + i, 7)] = p.drift_constant_rps[i] + steps + gsens + ramp * from;
+                aug[(ALPHA + i, 8)] = ramp * span;
+            }
+            x[8] = 0.0;
+            x = expm(&(aug * span)) * x;
+            from = to;
+        }
+        x.fixed_rows::<7>(0).into_owned()
     }
 }
 
@@ -452,6 +524,109 @@ mod tests {
             let scale = exact[i].abs().max(1e-12);
             assert!((x[i] - exact[i]).abs() / scale < 1e-6, "{}: {} vs {}", STATE_NAMES[i], x[i], exact[i]);
         }
+    }
+
+    /// Issue 11: a drift ramp and two drift steps (on the tick grid) over 3 h at 55.75° with a
+    /// moving vehicle and a g-sensitive drift match the piecewise matrix exponential, and the
+    /// logged drift is constant + ramp·t (mid-point) + the steps in force.
+    #[test]
+    fn drift_ramp_and_steps_match_the_exact_solution() {
+        let k = KinematicSample {
+            lat_rad: 55.75f64.to_radians(),
+            vel_east_mps: 150.0,
+            vel_north_mps: -80.0,
+            accel_east_mps2: 0.3,
+            ..Default::default()
+        };
+        let p = InsErrorParams {
+            initial_angles_rad: [1e-4, -2e-4, 1e-3],
+            drift_constant_rps: [1e-7, -2e-7, 3e-7],
+            drift_ramp_rps_per_s: [4e-11, -3e-11, 2e-11],
+            drift_steps: vec![
+                DriftStep { at_s: 4000.0, delta_rps: [-1e-7, 0.0, 5e-8] },
+                DriftStep { at_s: 1500.0, delta_rps: [1.5e-7, -1e-7, 0.0] },
+            ],
+            drift_g_sensitivity: [[0.0, 2e-8, 0.0], [-2e-8, 0.0, 0.0], [0.0, 0.0, 1e-8]],
+            accel_bias_mps2: [1e-4, -5e-5],
+            ..Default::default()
+        };
+        let mut e = InsErrors::new(p.clone(), 0.0, &mut rng()).unwrap();
+        let exact = e.exact_constant(&k, 10_800.0);
+        let gsens = |i: usize| p.drift_g_sensitivity[i][0] * 0.3 + p.drift_g_sensitivity[i][2] * p.gravity_mps2;
+        for n in 0..1_080_000u32 {
+            let s = *e.step(0.01, &k, &mut rng()).unwrap();
+            if n % 100_000 == 0 || n == 149_999 || n == 150_000 {
+                let t_mid = (n as f64 + 0.5) * 0.01;
+                for i in 0..3 {
+                    let steps: f64 = p.drift_steps.iter().filter(|st| t_mid >= st.at_s).map(|st| st.delta_rps[i]).sum();
+                    let want = p.drift_constant_rps[i] + p.drift_ramp_rps_per_s[i] * t_mid + steps + gsens(i);
+                    // t_mid from the accumulated clock of the propagator differs by ~1e-8 s
+                    assert!((s.drift_rps[i] - want).abs() < 1e-16, "t {t_mid} axis {i}: {} vs {want}", s.drift_rps[i]);
+                }
+            }
+        }
+        let x = e.state().x;
+        let worst = (0..7).map(|i| (x[i] - exact[i]).abs() / exact[i].abs().max(1e-12)).fold(0.0, f64::max);
+        eprintln!("3 h with ramp and steps, RK4 vs piecewise expm: worst relative deviation {worst:.2e}");
+        for i in 0..7 {
+            assert!((x[i] - exact[i]).abs() / exact[i].abs().max(1e-12) < 1e-6, "{}: {} vs {}", STATE_NAMES[i], x[i], exact[i]);
+        }
+        // the ramp and the steps do matter: without them the end state is far off
+        let plain = InsErrors::new(InsErrorParams { drift_ramp_rps_per_s: [0.0; 3], drift_steps: vec![], ..p }, 0.0, &mut rng())
+            .unwrap()
+            .exact_constant(&k, 10_800.0);
+        assert!((plain[DVX] - exact[DVX]).abs() > 0.1, "{} vs {}", plain[DVX], exact[DVX]);
+    }
+
+    /// Zero ramp and no steps change nothing, bit for bit, and draw nothing more from the RNG.
+    #[test]
+    fn zero_ramp_and_empty_steps_change_nothing() {
+        let p = InsErrorParams {
+            drift_constant_rps: [1e-7, -0.0, 3e-7],
+            drift_markov_std_rps: [1e-7; 3],
+            accel_noise_mps2_per_rthz: [1e-4; 2],
+            ..Default::default()
+        };
+        let with = InsErrorParams { drift_steps: vec![DriftStep { at_s: 5.0, delta_rps: [0.0; 3] }], ..p.clone() };
+        let k = KinematicSample { lat_rad: 0.5, vel_east_mps: 200.0, ..Default::default() };
+        let (mut r1, mut r2) = (rng(), rng());
+        let mut a = InsErrors::new(p, 0.0, &mut r1).unwrap();
+        let mut b = InsErrors::new(with, 0.0, &mut r2).unwrap();
+        for _ in 0..2000 {
+            let (sa, sb) = (*a.step(0.01, &k, &mut r1).unwrap(), *b.step(0.01, &k, &mut r2).unwrap());
+            assert_eq!(format!("{sa:?}"), format!("{sb:?}"));
+        }
+        let next = |r: &mut ChaCha8Rng| <StandardNormal as Distribution<f64>>::sample(&StandardNormal, r);
+        assert_eq!(next(&mut r1), next(&mut r2));
+    }
+
+    #[test]
+    fn ramp_and_step_keys_parse_and_validate_with_their_paths() {
+        let p: InsErrorParams =
+            crate::yaml::parse("drift_ramp_rps_per_s: [1.0e-11, -2.0e-11, 0]\ndrift_steps: [{at_s: 1500, delta_rps: [1.0e-7, 0, 0]}]\n")
+                .unwrap();
+        assert_eq!(p.drift_ramp_rps_per_s, [1e-11, -2e-11, 0.0]);
+        assert_eq!(p.drift_steps, vec![DriftStep { at_s: 1500.0, delta_rps: [1e-7, 0.0, 0.0] }]);
+        let d: InsErrorParams = crate::yaml::parse("drift_constant_rps: [0, 0, 0]\n").unwrap();
+        assert_eq!((d.drift_ramp_rps_per_s, d.drift_steps.len()), ([0.0; 3], 0));
+        // zero defaults are left out of the serialised form (logs unchanged); set values round-trip
+        let json = serde_json::to_string(&d).unwrap();
+        assert!(!json.contains("drift_ramp") && !json.contains("drift_steps"), "{json}");
+        let back: InsErrorParams = serde_json::from_str(&serde_json::to_string(&p).unwrap()).unwrap();
+        assert_eq!(back, p);
+        assert!(crate::yaml::parse::<InsErrorParams>("drift_steps: [{at_s: 1, delta_rps: [0, 0, 0], size: 2}]\n").is_err());
+        assert!(crate::yaml::parse::<InsErrorParams>("drift_steps: [{at_s: 1}]\n").is_err());
+        let key = |p: InsErrorParams| match p.validate() {
+            Err(InsErrorError::BadParameter { key, .. }) => key,
+            other => panic!("{other:?}"),
+        };
+        let step = |at_s, delta_rps| DriftStep { at_s, delta_rps };
+        assert_eq!(key(InsErrorParams { drift_ramp_rps_per_s: [0.0, f64::NAN, 0.0], ..Default::default() }), "drift_ramp_rps_per_s[1]");
+        let steps = vec![step(1.0, [0.0; 3]), step(-1.0, [0.0; 3])];
+        assert_eq!(key(InsErrorParams { drift_steps: steps, ..Default::default() }), "drift_steps[1].at_s");
+        assert_eq!(key(InsErrorParams { drift_steps: vec![step(f64::INFINITY, [0.0; 3])], ..Default::default() }), "drift_steps[0].at_s");
+        let steps = vec![step(1.0, [0.0, 0.0, f64::INFINITY])];
+        assert_eq!(key(InsErrorParams { drift_steps: steps, ..Default::default() }), "drift_steps[0].delta_rps[2]");
     }
 
     #[test]

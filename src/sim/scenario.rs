@@ -62,6 +62,11 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ("autonomous", include_str!("../../config/scenarios/autonomous.yaml")),
     ("outage_dateline", include_str!("../../config/scenarios/outage_dateline.yaml")),
     ("vibration", include_str!("../../config/scenarios/vibration.yaml")),
+    ("outage_gsens", include_str!("../../config/scenarios/outage_gsens.yaml")),
+    ("outage_vibration", include_str!("../../config/scenarios/outage_vibration.yaml")),
+    ("outage_ramp", include_str!("../../config/scenarios/outage_ramp.yaml")),
+    ("outage_diss_scale", include_str!("../../config/scenarios/outage_diss_scale.yaml")),
+    ("drift_step", include_str!("../../config/scenarios/drift_step.yaml")),
 ];
 
 impl Scenario {
@@ -125,5 +130,71 @@ impl Scenario {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::sensors::Interval;
+
+    #[test]
+    fn every_builtin_loads_by_name() {
+        for (name, _) in BUILTIN {
+            let sc = Scenario::builtin_or_file(name).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert!(sc.duration() > 0.0, "{name}");
+        }
+    }
+
+    /// Issue 11's outage scenarios: all external velocity off over the outage, aided before and
+    /// after it, and the unmodelled effect each is named for switched on.
+    #[test]
+    fn issue_11_outage_scenarios_are_what_they_say() {
+        let iv = |start_s, end_s| vec![Interval { start_s, end_s }];
+        for (name, start, end, total) in [
+            ("outage_gsens", 3600.0, 4800.0, 5100.0),
+            ("outage_vibration", 3600.0, 4800.0, 5100.0),
+            ("outage_ramp", 3600.0, 4800.0, 5100.0),
+            ("outage_diss_scale", 3600.0, 4800.0, 5100.0),
+            ("drift_step", 2400.0, 3000.0, 3000.0),
+        ] {
+            let sc = Scenario::builtin_or_file(name).unwrap();
+            let s = &sc.sensors;
+            assert_eq!(sc.duration(), total, "{name}");
+            if name == "outage_diss_scale" {
+                assert!(!s.gnss_velocity.enabled && !s.gnss_fix.enabled && s.diss.enabled, "{name}");
+                assert_eq!(s.diss.dropouts, iv(start, end), "{name}");
+                assert!(s.diss.scale_factor_ramp_per_s > 0.0);
+            } else {
+                assert!(s.gnss_velocity.enabled && !s.diss.enabled, "{name}");
+                assert_eq!(s.gnss_velocity.outages, iv(start, end), "{name}");
+                assert!(!s.gnss_fix.enabled || s.gnss_fix.outages == iv(start, end), "{name}");
+            }
+            let e = &sc.ins_errors;
+            assert!(e.drift_constant_rps.iter().all(|&d| d != 0.0) && e.drift_markov_std_rps.iter().all(|&d| d > 0.0), "{name}");
+            let effect = match name {
+                "outage_gsens" => e.drift_g_sensitivity.iter().flatten().any(|&k| k != 0.0),
+                "outage_vibration" => sc.vibration.is_some(),
+                "outage_ramp" => e.drift_ramp_rps_per_s.iter().any(|&r| r != 0.0),
+                "drift_step" => e.drift_steps.len() == 1 && e.drift_steps[0].at_s == 1500.0,
+                _ => true,
+            };
+            assert!(effect, "{name}");
+        }
+        let seeds: std::collections::BTreeSet<u64> = BUILTIN.iter().map(|(n, _)| Scenario::builtin_or_file(n).unwrap().seed).collect();
+        assert_eq!(seeds.len(), BUILTIN.len(), "a distinct seed each");
+    }
+
+    #[test]
+    fn new_keys_are_refused_with_their_path() {
+        let base = crate::sim::scenario::BUILTIN.iter().find(|(n, _)| *n == "outage_diss_scale").unwrap().1;
+        let text = base.replace("scale_factor_ramp_per_s: 2.0e-6", "scale_factor_ramp_per_s: 5.0e-6");
+        let e = Scenario::from_yaml(&text, "x.yaml").unwrap_err().to_string();
+        assert!(e.contains("`sensors.diss.scale_factor_ramp_per_s`") && e.contains("0.5"), "{e}");
+        let base = crate::sim::scenario::BUILTIN.iter().find(|(n, _)| *n == "drift_step").unwrap().1;
+        let e = Scenario::from_yaml(&base.replace("at_s: 1500.0", "at_s: -1.0"), "x.yaml").unwrap_err().to_string();
+        assert!(e.contains("`drift_steps[0].at_s`"), "{e}");
+        let e = Scenario::from_yaml(&base.replace("at_s: 1500.0", "at_s: 1500.0, size: 1"), "x.yaml").unwrap_err().to_string();
+        assert!(e.contains("ins_errors.drift_steps[0]"), "{e}");
     }
 }

@@ -8,7 +8,8 @@
 //!
 //! - **DISS** (Doppler ground speed and drift angle). The body x-axis points along the horizontal
 //!   *air* velocity `v_air = v_ground − wind` ([`body_yaw_rad`]). Ground speed
-//!   `V = |v_ground,horizontal|`, measured `(1 + k)·V + n_V` with `k` the scale-factor error;
+//!   `V = |v_ground,horizontal|`, measured `(1 + k)·V + n_V` with `k` the scale-factor error,
+//!   `k(t) = scale_factor_error + scale_factor_ramp_per_s·t` at the sample's stamp `t`;
 //!   drift angle `β = wrap(track − body yaw)`, track = `atan2(v_N, v_E)`, measured
 //!   `wrap(β + n_β)`, wrapped to (−π, π]. So the ground velocity is recovered from a heading ψ as
 //!   `(1 + k)V·(cos(ψ + β), sin(ψ + β))` ([`DissSample::velocity_enu_mps`]).
@@ -57,6 +58,10 @@ pub const MAX_ABS_TIME_S: f64 = 1e9;
 pub const MAX_ABS_LAT_RAD: f64 = 89.0 * PI / 180.0;
 /// Below this horizontal air speed the body heading falls back to the truth's yaw, m/s.
 pub const MIN_AIRSPEED_MPS: f64 = 1e-3;
+/// Longest flight the DISS scale-factor ramp is validated over, s (48 h, the longest scenario
+/// `duration_s` accepted): |k(t)| ≤ 0.5 for 0 ≤ t ≤ this is required of the parameters, and a
+/// truth tick later than this with a non-zero ramp is refused.
+pub const MAX_RAMP_SPAN_S: f64 = 48.0 * 3600.0;
 /// NavSatFix `COVARIANCE_TYPE_DIAGONAL_KNOWN`.
 pub const COVARIANCE_TYPE_DIAGONAL_KNOWN: u8 = 2;
 
@@ -103,6 +108,10 @@ fn validate_intervals(prefix: &str, name: &str, intervals: &[Interval]) -> Resul
         iv.validate(&join(prefix, &format!("{name}[{i}]")))?;
     }
     Ok(())
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 fn normal<R: Rng + ?Sized>(rng: &mut R) -> f64 {
@@ -173,6 +182,12 @@ pub struct DissParams {
     /// Fractional scale-factor error k: measured speed = (1 + k)·true speed + noise; |k| ≤ 0.5.
     /// Default 1e-3.
     pub scale_factor_error: f64,
+    /// Drift of the scale-factor error: k(t) = scale_factor_error + scale_factor_ramp_per_s·t,
+    /// t the stamp in the simulator's time base (the flight starts at 0), 1/s. Finite, and such
+    /// that |k(t)| ≤ 0.5 for t in [0, 48 h] (refused otherwise). Default 0 (then left out of the
+    /// serialised form, so logs of scenarios without it are as before).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub scale_factor_ramp_per_s: f64,
     /// No sample is stamped inside these intervals. Default none.
     pub dropouts: Vec<Interval>,
 }
@@ -185,6 +200,7 @@ impl Default for DissParams {
             speed_noise_std_mps: 0.1,
             drift_angle_noise_std_rad: 1e-3,
             scale_factor_error: 1e-3,
+            scale_factor_ramp_per_s: 0.0,
             dropouts: Vec::new(),
         }
     }
@@ -199,7 +215,31 @@ impl DissParams {
         if !(self.scale_factor_error.is_finite() && self.scale_factor_error.abs() <= 0.5) {
             return bad(join(prefix, "scale_factor_error"), self.scale_factor_error, "must be finite and in [-0.5, 0.5]");
         }
+        let ramp = self.scale_factor_ramp_per_s;
+        if !ramp.is_finite() {
+            return bad(join(prefix, "scale_factor_ramp_per_s"), ramp, "must be finite");
+        }
+        let k_end = self.scale_factor_error + ramp * MAX_RAMP_SPAN_S;
+        if !(k_end.abs() <= 0.5) {
+            return bad(
+                join(prefix, "scale_factor_ramp_per_s"),
+                ramp,
+                format!(
+                    "takes the scale-factor error k = scale_factor_error + ramp·t to {k_end} at t = {MAX_RAMP_SPAN_S} s (48 h); |k| must stay ≤ 0.5"
+                ),
+            );
+        }
         validate_intervals(prefix, "dropouts", &self.dropouts)
+    }
+
+    /// The scale-factor error k at `t_s` (simulator time): exactly `scale_factor_error` with no
+    /// ramp.
+    pub fn scale_factor_at(&self, t_s: f64) -> f64 {
+        if self.scale_factor_ramp_per_s == 0.0 {
+            self.scale_factor_error
+        } else {
+            self.scale_factor_error + self.scale_factor_ramp_per_s * t_s
+        }
     }
 }
 
@@ -530,6 +570,10 @@ impl Sensors {
                 return bad_truth("t_s", s.t_s, "time went backwards");
             }
         }
+        let d = &self.params.diss;
+        if d.enabled && d.scale_factor_ramp_per_s != 0.0 && !(s.t_s >= 0.0 && s.t_s <= MAX_RAMP_SPAN_S) {
+            return bad_truth("t_s", s.t_s, "outside [0, 48 h], where the DISS scale-factor ramp is validated (|k| ≤ 0.5)");
+        }
         if !(s.lat_rad.is_finite() && s.lat_rad.abs() <= MAX_ABS_LAT_RAD) {
             return bad_truth("lat_rad", s.lat_rad, "must be finite, |lat| ≤ 89°");
         }
@@ -566,7 +610,7 @@ impl Sensors {
                     let n_drift = normal(rng);
                     out.push(SensorSample::Diss(DissSample {
                         stamp_s: stamp,
-                        ground_speed_mps: (1.0 + d.scale_factor_error) * speed + d.speed_noise_std_mps * n_speed,
+                        ground_speed_mps: (1.0 + d.scale_factor_at(stamp)) * speed + d.speed_noise_std_mps * n_speed,
                         drift_angle_rad: wrap_pi_inclusive(drift + d.drift_angle_noise_std_rad * n_drift),
                         speed_std_mps: d.speed_noise_std_mps,
                         drift_angle_std_rad: d.drift_angle_noise_std_rad,
@@ -737,6 +781,48 @@ mod tests {
         let (m, _) = check_stats("DISS speed, k = 1e-3", &v, 200.2, 0.1);
         let half = Z999 * 0.1 / (v.len() as f64).sqrt();
         assert!((m - 200.0).abs() > 50.0 * half, "the scale factor is visible: {m}");
+    }
+
+    /// Issue 11: k(t) = scale_factor_error + scale_factor_ramp_per_s·t at the stamp, exactly
+    /// (noise off); the ramp's bound and the 48 h span are refused with the key named.
+    #[test]
+    fn diss_scale_factor_ramp_is_linear_in_the_stamp() {
+        let mut p = only(true, false, false);
+        p.diss.speed_noise_std_mps = 0.0;
+        p.diss.scale_factor_error = 2e-3;
+        p.diss.scale_factor_ramp_per_s = 1e-6;
+        let out = run(p.clone(), 0.0, 0.1, 40_000, |t| level(t, 0.4, 200.0));
+        assert_eq!(out.len(), 40_000);
+        for (_, s) in &out {
+            let SensorSample::Diss(d) = s else { panic!("only DISS") };
+            let want = (1.0 + 2e-3 + 1e-6 * d.stamp_s) * 200.0;
+            assert!((d.ground_speed_mps - want).abs() < 1e-9, "{}: {} vs {want}", d.stamp_s, d.ground_speed_mps);
+        }
+        let SensorSample::Diss(last) = out.last().unwrap().1 else { panic!() };
+        assert!((last.ground_speed_mps - 200.0 * (1.0 + 2e-3 + 3.9999e-3)).abs() < 1e-9);
+        // same draws as without the ramp: only the mean moves
+        let flat =
+            run(SensorParams { diss: DissParams { scale_factor_ramp_per_s: 0.0, ..p.diss.clone() }, ..p.clone() }, 0.0, 0.1, 100, |t| {
+                level(t, 0.4, 200.0)
+            });
+        assert_eq!(stamps(&flat), stamps(&out[..100]));
+        // zero ramp: k is the constant's bits
+        assert_eq!(DissParams::default().scale_factor_at(1e5), DissParams::default().scale_factor_error);
+        // |k| ≤ 0.5 over 48 h or refused, naming the key; not finite refused
+        let max = (0.5 - 2e-3) / MAX_RAMP_SPAN_S;
+        assert!(DissParams { scale_factor_ramp_per_s: max * 0.999, ..p.diss.clone() }.validate("sensors.diss").is_ok());
+        for ramp in [max * 1.001, -(0.5 + 2e-3) / MAX_RAMP_SPAN_S * 1.001, f64::NAN, f64::INFINITY] {
+            let e = DissParams { scale_factor_ramp_per_s: ramp, ..p.diss.clone() }.validate("sensors.diss").unwrap_err().to_string();
+            assert!(e.contains("`sensors.diss.scale_factor_ramp_per_s`"), "{e}");
+        }
+        // a tick past the validated span is refused (typed), not clamped
+        let mut s = Sensors::new(p.clone(), 0.0).unwrap();
+        let e = s.tick(&level(MAX_RAMP_SPAN_S + 1.0, 0.4, 200.0), &mut rng()).unwrap_err();
+        assert!(matches!(e, SensorError::BadTruth { key: "t_s", .. }), "{e}");
+        // zero ramp left out of the serialised form (logs unchanged), a set one round-trips
+        assert!(!serde_json::to_string(&DissParams::default()).unwrap().contains("ramp"));
+        let back: DissParams = serde_yaml_ng::from_str(&serde_yaml_ng::to_string(&p.diss).unwrap()).unwrap();
+        assert_eq!(back, p.diss);
     }
 
     #[test]
@@ -1038,6 +1124,8 @@ mod tests {
             (with(|p| p.diss.speed_noise_std_mps = -0.1), "sensors.diss.speed_noise_std_mps"),
             (with(|p| p.diss.drift_angle_noise_std_rad = f64::INFINITY), "sensors.diss.drift_angle_noise_std_rad"),
             (with(|p| p.diss.scale_factor_error = f64::NAN), "sensors.diss.scale_factor_error"),
+            (with(|p| p.diss.scale_factor_ramp_per_s = f64::NAN), "sensors.diss.scale_factor_ramp_per_s"),
+            (with(|p| p.diss.scale_factor_ramp_per_s = 1e-5), "sensors.diss.scale_factor_ramp_per_s"),
             (with(|p| p.diss.dropouts = vec![Interval { start_s: 2.0, end_s: 1.0 }]), "sensors.diss.dropouts[0].end_s"),
             (with(|p| p.diss.dropouts = vec![Interval { start_s: 2.0, end_s: 2.0 }]), "sensors.diss.dropouts[0].end_s"),
             (with(|p| p.diss.dropouts = vec![Interval { start_s: -1.0, end_s: 1.0 }]), "sensors.diss.dropouts[0].start_s"),

@@ -290,6 +290,19 @@ def diags_between(res, wall0: float, wall1: float) -> List[Dict[str, tuple]]:
     return [d for w, d in res["diag"] if wall0 <= w <= wall1]
 
 
+def diags_by_estimate(res, t0: float, t1: float) -> List[Dict[str, tuple]]:
+    """The /diagnostics reports whose filter status speaks of estimator time [t0, t1] (its
+    `estimate_time_s`). Selecting by the node's own stamp, not by wall clock, keeps a window
+    right when the node runs behind the player on a loaded machine (a report made 0.2 s of wall
+    after an INS went out may still describe the second before it)."""
+    out = []
+    for _, d in res["diag"]:
+        f = d.get("filter")
+        if f is not None and t0 <= float(f[2]["estimate_time_s"]) <= t1:
+            out.append(d)
+    return out
+
+
 def marks(res) -> Marks:
     m = Marks()
     m.t, m.wall = res["marks"]

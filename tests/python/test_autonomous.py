@@ -69,7 +69,8 @@ def _truth_rows(msgs):
 
 def _est_rows(msgs):
     return [dict(t=nk.stamp_of(m), mode=m.mode, source=m.source, accepted=bool(m.accepted), gated=bool(m.gated),
-                 reason=m.mode_reason, mode_time=m.mode_time_s, names=list(m.state_names)) for _, m in msgs]
+                 reason=m.mode_reason, mode_time=m.mode_time_s, names=list(m.state_names),
+                 bridging=m.bridging, bridging_age=m.bridging_model_age_s, bridging_reg=list(m.bridging_regularity)) for _, m in msgs]
 
 
 @nk.reaped
@@ -183,6 +184,12 @@ def test_issue10_platform_sim_autonomous_scenario_corrects_from_precession_angle
     assert lv == fk.OK, msg
     plv, pmsg, pvals = last["aid precession"]
     assert plv == fk.OK and pmsg.startswith("fusing"), (plv, pmsg)
+    # issue 11: the outage forecaster reports itself — on this short flight, no model yet (it needs
+    # min_history_s of aided history), in the estimates and in /diagnostics; OK while autonomous
+    assert all(e["bridging"].startswith("gmdh: no model yet") and math.isnan(e["bridging_age"]) and len(e["bridging_reg"]) == 2
+               and all(math.isnan(x) for x in e["bridging_reg"]) for e in est), est[-1]
+    blv, bmsg, bvals = last["bridging"]
+    assert blv == fk.OK and bvals["method"] == "gmdh" and bvals["active"] == "false" and bvals["builds"] == "0", (blv, bmsg, bvals)
     # every fused update is published (the seating of the reference on entering the mode is not an update)
     assert int(pvals["fused"]) == accepted, (pvals, accepted)
 

@@ -362,8 +362,7 @@ def test_issue9_non_positive_definite_gnss_covariance_is_rejected_and_the_mode_d
     late_gnss = [t for t, m in modes if t0 + 3.0 < t < t1 and m != "ins_only"]
     dropped = min((t for t, m in modes if t >= t0 and m == "ins_only"), default=float("nan"))
     back = min((t for t, m in modes if t >= t1 and m == "gnss"), default=float("nan"))
-    mk = fk.marks(r)
-    during = fk.diags_between(r, mk.wall_at(t0 + 1.0), mk.wall_at(t1))
+    during = fk.diags_by_estimate(r, t0 + 1.0, t1)
     levels = [(d["filter"][0], d["aid gnss_velocity"][0]) for d in during]
     print(f"\nGNSS covariance [[1,2],[2,1]] for {t1 - t0:.0f} s ({n_fault} samples), no DISS: aid rejected_invalid "
           f"{aid['rejected_invalid']}, input rejected {gin['rejected']}; mode ins_only from t = {dropped:.2f} s "
@@ -420,8 +419,7 @@ def test_issue9_two_ins_publishers_follow_the_first_then_switch_when_it_stops():
     assert r["got_last"] and r["alive"], r["log"][-2000:]
     errs = fk.errors(r["cor"], truth, ins)
     dual = fk.window(errs, both, only2)
-    mk = fk.marks(r)
-    during = fk.diags_between(r, mk.wall_at(both + 2.0), mk.wall_at(only2))
+    during = fk.diags_by_estimate(r, both + 2.0, only2 - 0.5)
     seen = [(d["input /ins/solution"][0], d["input /ins/solution"][2]["publishers"], d["input /ins/solution"][2]["ignored"],
              d["filter"][0]) for d in during]
     iin = fk.values(r, "input /ins/solution")

@@ -1,6 +1,8 @@
-//! `navc analyze observability|controllability|lqr` — the analysis tools of ch. 4 on the models
-//! (channel3, test4, platform8, platform10, lateral), as tables or `--json`.
+//! `navc analyze observability|controllability|lqr|azimuth-drift` — the analysis tools of ch. 4 on
+//! the models (channel3, test4, platform8, platform10, lateral), as tables or `--json`.
 
+#[path = "analyze_azimuth.rs"]
+mod analyze_azimuth;
 #[path = "analyze_lqr.rs"]
 mod analyze_lqr;
 #[path = "analyze_obs.rs"]
@@ -23,6 +25,8 @@ pub enum AnalyzeWhat {
     Controllability(analyze_obs::CtrlArgs),
     /// LQR (continuous / discrete Riccati) and the controllability-degree parameter sweep.
     Lqr(analyze_lqr::LqrArgs),
+    /// Issue 11: time to a 20 % azimuth-drift estimate on a DISS-aided flight, §4.7 vs the filter.
+    AzimuthDrift(analyze_azimuth::AzimuthArgs),
 }
 
 pub fn run(a: &AnalyzeArgs) -> Result<(), ExitCode> {
@@ -30,5 +34,6 @@ pub fn run(a: &AnalyzeArgs) -> Result<(), ExitCode> {
         AnalyzeWhat::Observability(o) => analyze_obs::run_observability(o),
         AnalyzeWhat::Controllability(c) => analyze_obs::run_controllability(c),
         AnalyzeWhat::Lqr(l) => analyze_lqr::run(l),
+        AnalyzeWhat::AzimuthDrift(z) => analyze_azimuth::run(z),
     }
 }

@@ -52,6 +52,10 @@ pub struct BenchArgs {
     /// Instead: the cost of the live observability degree in the pipeline (docs/analysis.md).
     #[arg(long)]
     pub live_observability: bool,
+    /// Instead: the GMDH outage forecaster — model build time on 1 h of history against a
+    /// least-squares peer, and the per-INS latency while models are rebuilt (docs/bridging.md).
+    #[arg(long)]
+    pub gmdh: bool,
     /// Instead: what the precession angles (formation + compensation at 100 Hz) cost the pipeline,
     /// and the autonomous mode (docs/autonomous.md).
     #[arg(long)]
@@ -589,6 +593,9 @@ fn spin_up(s: &Setup, seconds: f64) -> Result<()> {
 
 /// `navc bench`.
 pub fn run(args: &BenchArgs) -> Result<()> {
+    if args.gmdh {
+        return super::bench_live::run_gmdh(args.json, if args.quick { 1 } else { 5 });
+    }
     if args.precession {
         return super::bench_live::run_precession(args.json, if args.quick { 1 } else { 7 });
     }

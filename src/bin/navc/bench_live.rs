@@ -145,3 +145,136 @@ pub fn run_precession(json: bool, rounds: usize) -> Result<()> {
     }
     Ok(())
 }
+
+/// 100 Hz INS of `name` for `duration_s` (GNSS as the scenario has it, no precession).
+fn flight_for(name: &str, duration_s: f64, rate_hz: f64) -> Result<Vec<Input>> {
+    let sc = Scenario::builtin_or_file(name).context("built-in scenario")?;
+    let mut sim = Simulator::new(&sc, sc.seed, duration_s, rate_hz).context("simulator")?;
+    let mut inputs = Vec::new();
+    let mut sink = |r: Record| {
+        if let Some(i @ (Input::Ins(_) | Input::GnssVelocity(_) | Input::Diss(_) | Input::GnssFix(_))) = r.input() {
+            inputs.push(i);
+        }
+        Ok(())
+    };
+    while sim.step(&mut sink).context("simulator step")? {}
+    Ok(inputs)
+}
+
+fn percentile(v: &mut [f64], q: f64) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+/// Per-INS push times (µs) of one run.
+fn push_times(inputs: &[Input], cfg: &PipelineConfig, threaded: bool) -> Result<(Vec<f64>, u64)> {
+    let mut p = Pipeline::new(cfg.clone())?;
+    if threaded {
+        p.set_bridging_executor(Box::new(nav_correction::forecast::Threaded::spawn()?));
+    }
+    let mut times = Vec::with_capacity(inputs.len());
+    for i in inputs {
+        let t0 = Instant::now();
+        std::hint::black_box(p.push(*i));
+        if matches!(i, Input::Ins(_)) {
+            times.push(t0.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    p.flush();
+    Ok((times, p.bridging().builds))
+}
+
+/// `navc bench --gmdh`: (1) building the outage forecaster's models from 1 h of 1 Hz aided
+/// history (`gnss_outage`, GNSS-aided), one component's GMDH and the whole build, against the peer in
+/// the same run: one least-squares fit of the whole basis (what a plain harmonic fit costs);
+/// (2) the pipeline's per-INS push time (p50, p99, max) at 100 Hz while models are rebuilt every
+/// 60 s — on the worker thread (the node), inline (replay), and with `predict` (no builds).
+pub fn run_gmdh(json: bool, rounds: usize) -> Result<()> {
+    use nalgebra::{DMatrix, DVector};
+    use nav_correction::forecast::{build, gmdh, Bridging};
+    // (1) a full hour of history
+    let inputs = flight_for("gnss_outage", 3650.0, 10.0)?;
+    let mut cfg = PipelineConfig { outage_bridging: Bridging::Gmdh, ..Default::default() };
+    cfg.autonomous.enabled = false;
+    let mut p = Pipeline::new(cfg.clone())?;
+    for i in &inputs {
+        p.push(*i);
+    }
+    let job = p.bridging_job();
+    let n = job.samples.len();
+    let t_end = job.samples[n - 1].t_s;
+    let tau: Vec<f64> = job.samples.iter().map(|h| h.t_s - t_end).collect();
+    let y: Vec<f64> = job.samples.iter().map(|h| h.x[nav_correction::model::platform::DVX]).collect();
+    let is_test: Vec<bool> = tau.iter().map(|&t| t > -600.0).collect();
+    let mut basis = gmdh::Basis::ins_errors(tau[n - 1] - tau[0], (9.81f64 / 6.371e6).sqrt(), 7.292115e-5, job.samples[n - 1].cond.lat_rad);
+    if !cfg.bridging.foucault_bands {
+        basis.functions.retain(|f| f.family() != gmdh::Family::Foucault);
+    }
+    let (mut one, mut four, mut ls) = (Vec::new(), Vec::new(), Vec::new());
+    let mut last = None;
+    for _ in 0..rounds.max(1) {
+        let t0 = Instant::now();
+        std::hint::black_box(gmdh::fit(&basis, &tau, &y, &is_test, &cfg.bridging.gmdh)?);
+        one.push(t0.elapsed().as_secs_f64() * 1e3);
+        let t0 = Instant::now();
+        last = Some(std::hint::black_box(build(&job)));
+        four.push(t0.elapsed().as_secs_f64() * 1e3);
+        let t0 = Instant::now();
+        let a = DMatrix::from_fn(n, basis.functions.len() + 1, |k, j| if j == 0 { 1.0 } else { basis.functions[j - 1].eval(tau[k]) });
+        std::hint::black_box(a.svd(true, true).solve(&DVector::from_column_slice(&y), 1e-12).ok());
+        ls.push(t0.elapsed().as_secs_f64() * 1e3);
+    }
+    let (m1, m4, mls) = (median(&mut one), median(&mut four), median(&mut ls));
+    let built = last.expect("one round");
+    // (2) latency while rebuilding: 4200 s at 100 Hz (builds from min_history_s, 3000 s, on)
+    let flight = flight_for("gnss_outage", 4200.0, 100.0)?;
+    let predict = PipelineConfig { outage_bridging: Bridging::Predict, ..cfg.clone() };
+    // This replay runs ~2000× faster than flight: 10 s of flight (build_delay_s) is ~5 ms of wall
+    // time, less than a build, so the worker's result would be waited for — what the node does
+    // only if a build took longer than 10 s. A delay of 300 s of flight (~150 ms here) keeps the
+    // bench at the node's situation: the build runs beside the hot path, never in it.
+    let mut worker = cfg.clone();
+    worker.bridging.build_delay_s = 300.0;
+    let mut lat: Vec<(&str, Vec<f64>, Vec<f64>, Vec<f64>, u64)> = vec![
+        ("predict", vec![], vec![], vec![], 0),
+        ("gmdh, worker thread", vec![], vec![], vec![], 0),
+        ("gmdh, inline", vec![], vec![], vec![], 0),
+    ];
+    for _ in 0..rounds.clamp(1, 3) {
+        for (k, (c, threaded)) in [(&predict, false), (&worker, true), (&cfg, false)].into_iter().enumerate() {
+            let (mut t, builds) = push_times(&flight, c, threaded)?;
+            lat[k].1.push(percentile(&mut t, 0.5));
+            lat[k].2.push(percentile(&mut t, 0.99));
+            lat[k].3.push(percentile(&mut t, 1.0));
+            lat[k].4 = builds;
+        }
+    }
+    let rows: Vec<(String, f64, f64, f64, u64)> =
+        lat.iter_mut().map(|(name, p50, p99, max, b)| (name.to_string(), median(p50), median(p99), median(max), *b)).collect();
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "bench": "gmdh", "rounds": rounds, "history_samples": n,
+                "one_component_ms": m1, "whole_build_ms": m4, "least_squares_ms": mls,
+                "one_vs_least_squares": m1 / mls, "build_us_reported": built.build_us,
+                "latency_us": rows.iter().map(|r| serde_json::json!({"run": r.0, "p50": r.1, "p99": r.2, "max": r.3, "builds": r.4})).collect::<Vec<_>>(),
+            })
+        );
+    } else {
+        println!("GMDH outage forecaster, {n} samples of 1 Hz aided history (gnss_outage, 1 h), {rounds} rounds (medians)");
+        println!("  one component (GMDH selection): {m1:.1} ms; the whole build (both velocity components: residuals, selection, validation, re-estimation): {m4:.1} ms");
+        println!(
+            "  peer: one least-squares fit of the whole basis ({} columns, SVD): {mls:.2} ms — GMDH/LS {:.1}×",
+            basis.functions.len() + 1,
+            m1 / mls
+        );
+        println!("pipeline per-INS push time at 100 Hz, 4200 s of gnss_outage (GNSS-aided), µs (medians over rounds)");
+        println!("  | run | p50 | p99 | max | builds |");
+        for r in &rows {
+            println!("  | {} | {:.1} | {:.1} | {:.0} | {} |", r.0, r.1, r.2, r.3, r.4);
+        }
+        println!("  p99 ratio worker/predict {:.2}", rows[1].2 / rows[0].2);
+    }
+    Ok(())
+}

@@ -5,6 +5,7 @@
 mod analyze;
 mod bench;
 mod bench_live;
+mod gmdh_cli;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
@@ -30,6 +31,8 @@ enum Command {
     Replay(ReplayArgs),
     /// Observability / controllability analysis and LQR (monograph ch. 4; docs/analysis.md).
     Analyze(analyze::AnalyzeArgs),
+    /// Fit the GMDH forecaster to a CSV series and forecast past it (JSON; docs/bridging.md).
+    Gmdh(gmdh_cli::GmdhArgs),
 }
 
 #[derive(clap::Args, Debug)]
@@ -306,6 +309,7 @@ fn main() -> ExitCode {
         Command::Simulate(a) => run_simulate(a),
         Command::Replay(a) => run_replay(a),
         Command::Analyze(a) => analyze::run(a),
+        Command::Gmdh(a) => gmdh_cli::run(a),
         Command::Bench(a) => bench::run(a).map_err(|e| {
             eprintln!("navc bench: {e:#}");
             ExitCode::FAILURE

@@ -1,0 +1,700 @@
+//! Outage bridging by a self-organising forecaster of the INS errors (monograph §4.5–§4.6,
+//! DIGEST §11, §16 V7).
+//!
+//! **What is forecast.** In aided flight the estimator's history holds the INS errors as
+//! estimated. When external velocity is lost the pipeline propagates the estimate through its
+//! model (`predict`); that is as good as the model. What the model leaves out (g-sensitive or
+//! vibration drift, drift ramps, a drifting DISS scale factor, the free motion of the estimate's
+//! own error) shows in the history as the *residual* of the model's free motion: with the
+//! estimate x̂ at an anchor t_a, r(t) = x̂(t) − Φ(t, t_a)·x̂(t_a). Both sides of the anchor obey the
+//! same ODE with r(t_a) = 0 — the response to what the model misses — so a smooth model of r
+//! fitted *before* the anchor continues *after* it. The forecaster therefore
+//!
+//! 1. anchors at t_a = t_end − `test_s` and fits GMDH ([`gmdh`]) to r on τ < 0 (backward
+//!    residuals), selecting by the external criterion on τ ∈ [0, test_s] — the forward residual
+//!    there *is* the error `predict` made over a pseudo-outage of `test_s`, so the regularity
+//!    Δ²(B) < 1 means "would have beaten predict";
+//! 2. refuses a component whose Δ²(B) is not below `accept_regularity` (the output then stays
+//!    `predict`'s: a model that failed its criterion is never used);
+//! 3. re-estimates the accepted structures on the residual anchored at the newest sample t_b;
+//! 4. during an outage from t_o corrects the predicted output by m(t − t_b) − m(t_o − t_b)
+//!    (continuous at the outage's start: no step).
+//!
+//! The velocity errors (east, north) are modelled, each by its own GMDH run; the position
+//! correction is their integral (δφ̇ = δV_N/R, δλ̇ = δV_E/(R cos φ)), in closed form from the
+//! model's linear form — a position model of its own extrapolates a polynomial fitted to an
+//! integral and was measured to diverge (8× prediction's error on `outage_ramp`).
+//!
+//! **Off the hot path.** Models are built from a snapshot of the history by an [`Executor`]:
+//! [`Inline`] (replay) builds when the result falls due, [`Threaded`] (the node) on a worker
+//! thread. A build requested at stamp t takes effect at t + `build_delay_s`, in both: node and
+//! replay use the same model from the same stamp (the node waits for its worker only if a build
+//! took longer than `build_delay_s` of flight).
+
+pub mod gmdh;
+
+use crate::model::platform::{DLAT, DLON, DVX, DVY};
+use crate::model::{transition, Discretisation, ErrorModel, FlightConditions, Platform11, EARTH_RATE_RPS, GRAVITY_MPS2};
+use gmdh::{Basis, GmdhConfig, GmdhError, Model};
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use thiserror::Error;
+
+/// The state size of the pipeline's model (platform11).
+pub const N: usize = 11;
+/// The error components forecast, in `platform11` order, and their names.
+pub const COMPONENTS: [usize; 2] = [DVX, DVY];
+pub const COMPONENT_NAMES: [&str; 2] = ["dvx", "dvy"];
+/// What a correction moves: the velocity errors and, by their integral, the position errors.
+pub const CORRECTED: [usize; 4] = [DVX, DVY, DLAT, DLON];
+
+#[derive(Debug, Error)]
+pub enum BridgingError {
+    #[error("bridging setting `{key}`: {why}")]
+    Config { key: String, why: String },
+}
+
+/// What corrects the output while no external velocity is fused (and no autonomous estimate).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Bridging {
+    /// The filter's prediction corrected by the GMDH forecast of what its model misses.
+    #[default]
+    Gmdh,
+    /// The filter's prediction alone.
+    Predict,
+}
+
+/// Forecaster settings (`filter.bridging`), SI.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BridgingConfig {
+    /// History kept, s. Default 3600.
+    pub history_s: f64,
+    /// History needed before the first model, s. Default 3000.
+    pub min_history_s: f64,
+    /// History sampling period, s. Default 1.
+    pub sample_period_s: f64,
+    /// A new model is requested this often in aided flight, s. Default 60.
+    pub refresh_s: f64,
+    /// A model requested at stamp t is used from t + this, s (node and replay alike). Default 10.
+    pub build_delay_s: f64,
+    /// The held-out pseudo-outage at the history's end, s. Default 1200 (the outage length the
+    /// forecast is meant for: a model validated over 600 s was measured to diverge beyond it).
+    pub test_s: f64,
+    /// A component's model is used only if its held-out regularity Δ²(B) is below this (1 = no
+    /// better than predict). Default 0.5.
+    pub accept_regularity: f64,
+    /// Pseudo-outages a model must pass: the first selects the structure (the held-out part of
+    /// GMDH), each further one, `test_s` earlier, checks it re-estimated on the data before it
+    /// only. Default 2.
+    pub validation_origins: usize,
+    /// Offer the Foucault side bands ω₀ ± u·sin φ in the basis. Default false: their beat with
+    /// the Schuler pair has a period of a day, so over an hour of history they are collinear with
+    /// it (and the polynomials) — they add ill-conditioning, not information, and were measured
+    /// to let a model diverge on `gnss_outage` at 5 Hz (3.9× prediction's error; docs/bridging.md).
+    pub foucault_bands: bool,
+    /// The correction is clipped to this many of the prediction's own 1σ (per component, from
+    /// the propagated covariance): a forecast is trusted to refine the prediction, not to
+    /// overrule what the filter's covariance says it can be wrong by. Default 2.
+    pub max_correction_sigma: f64,
+    /// The forecast is used for at most this long into an outage, s; later, predict alone. Default 1800.
+    pub max_forecast_s: f64,
+    /// A gap longer than this in the aided history starts it afresh, s. Default 10.
+    pub max_history_gap_s: f64,
+    pub gmdh: GmdhConfig,
+}
+
+impl Default for BridgingConfig {
+    fn default() -> Self {
+        BridgingConfig {
+            history_s: 3600.0,
+            min_history_s: 3000.0,
+            sample_period_s: 1.0,
+            refresh_s: 60.0,
+            build_delay_s: 10.0,
+            test_s: 1200.0,
+            accept_regularity: 0.5,
+            validation_origins: 2,
+            foucault_bands: false,
+            max_correction_sigma: 2.0,
+            max_forecast_s: 1800.0,
+            max_history_gap_s: 10.0,
+            gmdh: GmdhConfig::default(),
+        }
+    }
+}
+
+impl BridgingConfig {
+    /// Every value in range; `prefix` is the key path of this block (`filter.bridging`).
+    pub fn validate(&self, prefix: &str) -> Result<(), BridgingError> {
+        let bad = |key: &str, why: String| Err(BridgingError::Config { key: format!("{prefix}.{key}"), why });
+        for (key, v) in [
+            ("history_s", self.history_s),
+            ("min_history_s", self.min_history_s),
+            ("sample_period_s", self.sample_period_s),
+            ("refresh_s", self.refresh_s),
+            ("build_delay_s", self.build_delay_s),
+            ("test_s", self.test_s),
+            ("max_forecast_s", self.max_forecast_s),
+            ("max_history_gap_s", self.max_history_gap_s),
+            ("max_correction_sigma", self.max_correction_sigma),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(key, format!("must be finite and > 0 (got {v})"));
+            }
+        }
+        if self.history_s > 6.0 * 3600.0 {
+            return bad("history_s", format!("must be ≤ 21600 s (got {})", self.history_s));
+        }
+        if self.min_history_s > self.history_s {
+            return bad("min_history_s", format!("must be ≤ history_s ({} > {})", self.min_history_s, self.history_s));
+        }
+        if self.test_s >= self.min_history_s {
+            return bad(
+                "test_s",
+                format!("must be < min_history_s ({} ≥ {}): the training part would be empty", self.test_s, self.min_history_s),
+            );
+        }
+        if self.sample_period_s > self.test_s / 20.0 {
+            return bad("sample_period_s", format!("must be ≤ test_s / 20 ({} s)", self.test_s / 20.0));
+        }
+        if !(1..=5).contains(&self.validation_origins) {
+            return bad("validation_origins", format!("must be in 1..=5 (got {})", self.validation_origins));
+        }
+        if self.validation_origins as f64 * self.test_s >= self.min_history_s {
+            return bad(
+                "validation_origins",
+                format!(
+                    "validation_origins × test_s ({} s) must be < min_history_s ({} s)",
+                    self.validation_origins as f64 * self.test_s,
+                    self.min_history_s
+                ),
+            );
+        }
+        if !(self.accept_regularity > 0.0 && self.accept_regularity <= 1.0) {
+            return bad("accept_regularity", format!("must be in (0, 1] (got {})", self.accept_regularity));
+        }
+        self.gmdh.validate().map_err(|e| match e {
+            GmdhError::Config { key, why } => BridgingError::Config { key: format!("{prefix}.gmdh.{key}"), why },
+            other => BridgingError::Config { key: format!("{prefix}.gmdh"), why: other.to_string() },
+        })
+    }
+}
+
+/// One sample of the aided history: the estimate and the flight conditions at its stamp.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HistorySample {
+    pub t_s: f64,
+    pub x: [f64; N],
+    pub cond: FlightConditions,
+}
+
+/// A model build: everything it needs, owned (it may run on another thread).
+#[derive(Clone, Debug)]
+pub struct Job {
+    pub id: u64,
+    pub samples: Vec<HistorySample>,
+    pub model: Platform11,
+    pub discretisation: Discretisation,
+    pub cfg: BridgingConfig,
+}
+
+/// One component's outcome.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ComponentModel {
+    /// Selected, passed its criterion, re-estimated at the newest sample.
+    Accepted { model: Model, test_regularity: f64 },
+    /// Not used, and why (the error of a bad series, or the criterion it failed).
+    Refused { why: String, test_regularity: f64 },
+}
+
+impl ComponentModel {
+    pub fn test_regularity(&self) -> f64 {
+        match self {
+            ComponentModel::Accepted { test_regularity, .. } | ComponentModel::Refused { test_regularity, .. } => *test_regularity,
+        }
+    }
+}
+
+/// A finished build.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Built {
+    pub id: u64,
+    /// The newest history stamp (τ = 0 of the models), s.
+    pub anchor_s: f64,
+    /// History span used, s.
+    pub span_s: f64,
+    pub components: Vec<ComponentModel>,
+    /// Wall time of the build, µs (reported, never used for a decision: replay stays deterministic).
+    pub build_us: u64,
+}
+
+impl Built {
+    pub fn accepted(&self) -> usize {
+        self.components.iter().filter(|c| matches!(c, ComponentModel::Accepted { .. })).count()
+    }
+}
+
+/// The residual of the model's free motion through the estimate at sample `anchor`, per
+/// component: r_k = x̂_k − Φ(t_k, t_anchor)·x̂_anchor. `fw[k]`/`bw[k]` step k−1 → k and back.
+fn residuals(
+    samples: &[HistorySample],
+    fw: &[nalgebra::SMatrix<f64, N, N>],
+    bw: &[nalgebra::SMatrix<f64, N, N>],
+    anchor: usize,
+) -> [Vec<f64>; 2] {
+    let n = samples.len();
+    let x = |k: usize| nalgebra::SVector::<f64, N>::from_column_slice(&samples[k].x);
+    let mut p = vec![nalgebra::SVector::<f64, N>::zeros(); n];
+    p[anchor] = x(anchor);
+    for k in anchor + 1..n {
+        p[k] = fw[k] * p[k - 1];
+    }
+    for k in (0..anchor).rev() {
+        p[k] = bw[k + 1] * p[k + 1];
+    }
+    std::array::from_fn(|c| (0..n).map(|k| samples[k].x[COMPONENTS[c]] - p[k][COMPONENTS[c]]).collect())
+}
+
+/// Build the models of a job (pure; deterministic).
+pub fn build(job: &Job) -> Built {
+    let start = std::time::Instant::now();
+    let s = &job.samples;
+    let cfg = &job.cfg;
+    let refuse_all = |why: String| Built {
+        id: job.id,
+        anchor_s: s.last().map_or(f64::NAN, |h| h.t_s),
+        span_s: 0.0,
+        components: (0..2).map(|_| ComponentModel::Refused { why: why.clone(), test_regularity: f64::NAN }).collect(),
+        build_us: start.elapsed().as_micros() as u64,
+    };
+    if s.len() < 2 {
+        return refuse_all(format!("history of {} samples", s.len()));
+    }
+    let (t0, t_b) = (s[0].t_s, s[s.len() - 1].t_s);
+    let t_a = t_b - cfg.test_s;
+    if t_a <= t0 {
+        return refuse_all(format!("history of {:.0} s is not longer than test_s ({} s)", t_b - t0, cfg.test_s));
+    }
+    // the step transitions, forward and back, with the mean system matrix of each step's ends
+    let mut fw = vec![nalgebra::SMatrix::<f64, N, N>::identity(); s.len()];
+    let mut bw = fw.clone();
+    for k in 1..s.len() {
+        let dt = s[k].t_s - s[k - 1].t_s;
+        let (c0, c1) = (&s[k - 1].cond, &s[k].cond);
+        if job.model.check_conditions(c0).is_err() || job.model.check_conditions(c1).is_err() || !(dt > 0.0) {
+            return refuse_all(format!("history sample at {:.3} s: conditions outside the model or stamps not increasing", s[k].t_s));
+        }
+        let a = (job.model.system_matrix(c0) + job.model.system_matrix(c1)) * 0.5;
+        fw[k] = transition(&a, dt, job.discretisation);
+        bw[k] = transition(&(-a), dt, job.discretisation);
+    }
+    let anchor_a = s.partition_point(|h| h.t_s <= t_a).saturating_sub(1);
+    let r_a = residuals(s, &fw, &bw, anchor_a);
+    let r_b = residuals(s, &fw, &bw, s.len() - 1);
+    let ta = s[anchor_a].t_s;
+    let tau_a: Vec<f64> = s.iter().map(|h| h.t_s - ta).collect();
+    let tau_b: Vec<f64> = s.iter().map(|h| h.t_s - t_b).collect();
+    let is_test: Vec<bool> = tau_a.iter().map(|&t| t > 0.0).collect();
+    let lat = s[s.len() - 1].cond.lat_rad;
+    let r = job.model.earth_radius_m();
+    let mut basis = Basis::ins_errors(t_b - t0, (GRAVITY_MPS2 / r).sqrt(), EARTH_RATE_RPS, lat);
+    if !cfg.foucault_bands {
+        basis.functions.retain(|f| f.family() != gmdh::Family::Foucault);
+    }
+    // the earlier pseudo-outages: anchored `o·test_s` before the end, the data after their test
+    // part left out, so each is a forecast of data the model has not seen
+    let earlier: Vec<(usize, [Vec<f64>; 2], Vec<f64>)> = (2..=cfg.validation_origins)
+        .filter_map(|o| {
+            let t_o = t_b - o as f64 * cfg.test_s;
+            let end = s.partition_point(|h| h.t_s <= t_o + cfg.test_s);
+            let k = s.partition_point(|h| h.t_s <= t_o).checked_sub(1)?;
+            (k > 0 && end > k + 1).then(|| {
+                let r = residuals(&s[..end], &fw[..end], &bw[..end], k);
+                (k, r, s[..end].iter().map(|h| h.t_s - s[k].t_s).collect())
+            })
+        })
+        .collect();
+    // Δ²(B) of the structure re-estimated before each earlier origin, the worst of them
+    let earlier_regularity = |m: &Model, c: usize| -> Result<f64, String> {
+        let mut worst: f64 = 0.0;
+        for (k, r, tau) in &earlier {
+            let fitted = m.refit(&tau[..*k + 1], &r[c][..*k + 1]).map_err(|e| e.to_string())?;
+            let (num, den) =
+                tau.iter().zip(&r[c]).skip(k + 1).fold((0.0, 0.0), |(n, d), (&t, &y)| (n + (y - fitted.eval(t)).powi(2), d + y * y));
+            worst = worst.max(num / den.max(f64::MIN_POSITIVE));
+        }
+        Ok(worst)
+    };
+    let components = (0..2)
+        .map(|c| {
+            match gmdh::fit(&basis, &tau_a, &r_a[c], &is_test, &cfg.gmdh).map(|m| {
+                let reg = match earlier_regularity(&m, c) {
+                    Ok(e) => m.scores.regularity.max(e),
+                    Err(_) => f64::INFINITY,
+                };
+                (m, reg)
+            }) {
+                Err(e) => ComponentModel::Refused { why: e.to_string(), test_regularity: f64::NAN },
+                Ok((_, reg)) if !(reg < cfg.accept_regularity) => ComponentModel::Refused {
+                    why: format!(
+                        "held-out regularity {reg:.3} (the worst of {} pseudo-outages of {} s) is not below accept_regularity {}",
+                        cfg.validation_origins, cfg.test_s, cfg.accept_regularity
+                    ),
+                    test_regularity: reg,
+                },
+                Ok((m, reg)) => match m.refit(&tau_b, &r_b[c]) {
+                    Ok(fitted) => ComponentModel::Accepted { test_regularity: reg, model: fitted },
+                    Err(e) => ComponentModel::Refused { why: format!("re-estimation at the newest sample: {e}"), test_regularity: reg },
+                },
+            }
+        })
+        .collect();
+    Built { id: job.id, anchor_s: t_b, span_s: t_b - t0, components, build_us: start.elapsed().as_micros() as u64 }
+}
+
+/// Runs builds. `wait` returns the result of job `id`, blocking until it is done.
+pub trait Executor: Send {
+    fn submit(&mut self, job: Job);
+    fn wait(&mut self, id: u64) -> Option<Built>;
+}
+
+/// Builds on the caller's thread when the result is due (replay, tests).
+#[derive(Default)]
+pub struct Inline {
+    job: Option<Job>,
+}
+
+impl Executor for Inline {
+    fn submit(&mut self, job: Job) {
+        self.job = Some(job);
+    }
+    fn wait(&mut self, id: u64) -> Option<Built> {
+        self.job.take().filter(|j| j.id == id).map(|j| build(&j))
+    }
+}
+
+/// Builds on a worker thread (the node): the hot path only hands over a snapshot.
+pub struct Threaded {
+    tx: Option<std::sync::mpsc::Sender<Job>>,
+    rx: std::sync::mpsc::Receiver<Built>,
+    worker: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Threaded {
+    pub fn spawn() -> std::io::Result<Self> {
+        let (tx, jobs) = std::sync::mpsc::channel::<Job>();
+        let (done, rx) = std::sync::mpsc::channel::<Built>();
+        let worker = std::thread::Builder::new().name("gmdh-builder".into()).spawn(move || {
+            while let Ok(job) = jobs.recv() {
+                if done.send(build(&job)).is_err() {
+                    break;
+                }
+            }
+        })?;
+        Ok(Threaded { tx: Some(tx), rx, worker: Some(worker) })
+    }
+}
+
+impl Executor for Threaded {
+    fn submit(&mut self, job: Job) {
+        if let Some(tx) = &self.tx {
+            let _ = tx.send(job);
+        }
+    }
+    fn wait(&mut self, id: u64) -> Option<Built> {
+        // results come back in submission order; older ones (a reset in between) are skipped
+        while let Ok(b) = self.rx.recv() {
+            if b.id == id {
+                return Some(b);
+            }
+        }
+        None
+    }
+}
+
+impl Drop for Threaded {
+    fn drop(&mut self) {
+        self.tx.take();
+        if let Some(w) = self.worker.take() {
+            let _ = w.join();
+        }
+    }
+}
+
+/// What the forecaster reports (diagnostics, ErrorEstimate).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct BridgingStatus {
+    /// `gmdh` or `predict`.
+    pub method: &'static str,
+    /// The model in force (per component, its depth, families and held-out regularity, or why
+    /// refused), or why there is none yet.
+    pub summary: String,
+    /// Age of the model in force at the last stamp seen (stamp − its anchor), s; NaN without one.
+    pub model_age_s: f64,
+    /// Held-out regularity Δ²(B) per component (dvx, dvy, dlat, dlon) of the model in force; NaN
+    /// where none was computed.
+    pub regularity: [f64; 2],
+    /// Whether the output is being corrected by the forecast now.
+    pub active: bool,
+    pub builds: u64,
+    /// Components refused over all builds.
+    pub refused: u64,
+    /// The newest build's wall time, µs.
+    pub last_build_us: u64,
+    pub history_s: f64,
+}
+
+/// The forecaster the pipeline owns.
+pub struct Forecaster {
+    cfg: BridgingConfig,
+    method: Bridging,
+    history: VecDeque<HistorySample>,
+    next_sample_s: f64,
+    last_request_s: f64,
+    pending: Option<(f64, u64)>,
+    next_id: u64,
+    executor: Box<dyn Executor>,
+    current: Option<Built>,
+    /// A model delivered during an outage waits for the outage to end (no swap mid-outage).
+    held: Option<Built>,
+    /// The outage being bridged: its start stamp, and the model's value there per component.
+    /// (and the secant of the latitude there: east velocity → longitude)
+    outage: Option<(f64, [f64; 2], f64)>,
+    last_lat_rad: f64,
+    last_t_s: f64,
+    builds: u64,
+    refused: u64,
+}
+
+impl Forecaster {
+    pub fn new(cfg: BridgingConfig, method: Bridging) -> Self {
+        Forecaster {
+            cfg,
+            method,
+            history: VecDeque::new(),
+            next_sample_s: f64::NEG_INFINITY,
+            last_request_s: f64::NEG_INFINITY,
+            pending: None,
+            next_id: 1,
+            executor: Box::new(Inline::default()),
+            current: None,
+            held: None,
+            outage: None,
+            last_lat_rad: 0.0,
+            last_t_s: f64::NAN,
+            builds: 0,
+            refused: 0,
+        }
+    }
+
+    pub fn set_executor(&mut self, e: Box<dyn Executor>) {
+        self.executor = e;
+        self.pending = None;
+    }
+
+    /// New settings: the history is kept (it is the estimator's), models rebuilt under them.
+    pub fn set_config(&mut self, cfg: BridgingConfig, method: Bridging) {
+        if cfg != self.cfg {
+            self.current = None;
+            self.held = None;
+            self.outage = None;
+            self.pending = None;
+            self.last_request_s = f64::NEG_INFINITY;
+        }
+        self.cfg = cfg;
+        self.method = method;
+    }
+
+    /// Forget everything (a new time base).
+    pub fn reset(&mut self) {
+        self.history.clear();
+        self.next_sample_s = f64::NEG_INFINITY;
+        self.last_request_s = f64::NEG_INFINITY;
+        self.pending = None;
+        self.current = None;
+        self.held = None;
+        self.outage = None;
+    }
+
+    /// An aided estimate at `t_s` (called as the horizon advances in aided flight).
+    pub fn observe(&mut self, t_s: f64, x: &[f64; N], cond: FlightConditions, model: &Platform11, discretisation: Discretisation) {
+        self.last_t_s = t_s;
+        self.last_lat_rad = cond.lat_rad;
+        if self.method == Bridging::Predict || !(t_s >= self.next_sample_s) || !x.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        if self.outage.take().is_some() {
+            if let Some(h) = self.held.take() {
+                self.current = Some(h);
+            }
+        }
+        if let Some(last) = self.history.back() {
+            if t_s - last.t_s > self.cfg.max_history_gap_s {
+                self.history.clear();
+            }
+        }
+        self.history.push_back(HistorySample { t_s, x: *x, cond });
+        while self.history.front().is_some_and(|h| h.t_s < t_s - self.cfg.history_s) {
+            self.history.pop_front();
+        }
+        self.next_sample_s = t_s + self.cfg.sample_period_s - 1e-9;
+        let span = self.history.back().map_or(0.0, |b| b.t_s) - self.history.front().map_or(0.0, |f| f.t_s);
+        if self.pending.is_none() && span >= self.cfg.min_history_s && t_s - self.last_request_s >= self.cfg.refresh_s {
+            let id = self.next_id;
+            self.next_id += 1;
+            self.executor.submit(Job {
+                id,
+                samples: self.history.iter().copied().collect(),
+                model: *model,
+                discretisation,
+                cfg: self.cfg.clone(),
+            });
+            self.pending = Some((t_s + self.cfg.build_delay_s, id));
+            self.last_request_s = t_s;
+        }
+    }
+
+    /// Deliver a build that fell due by stamp `t_s`.
+    pub fn poll(&mut self, t_s: f64) {
+        self.last_t_s = t_s;
+        let Some((due, id)) = self.pending else { return };
+        if t_s < due {
+            return;
+        }
+        self.pending = None;
+        if let Some(b) = self.executor.wait(id) {
+            self.builds += 1;
+            self.refused += (b.components.len() - b.accepted()) as u64;
+            if self.outage.is_some() {
+                self.held = Some(b);
+            } else {
+                self.current = Some(b);
+            }
+        }
+    }
+
+    /// An outage starts: the last aided estimate is at `t_o`.
+    pub fn start_outage(&mut self, t_o: f64) {
+        if self.outage.is_some() {
+            return;
+        }
+        let base = match &self.current {
+            Some(b) => std::array::from_fn(|c| match &b.components[c] {
+                ComponentModel::Accepted { model, .. } => model.eval(t_o - b.anchor_s),
+                _ => 0.0,
+            }),
+            None => [0.0; 2],
+        };
+        self.outage = Some((t_o, base, 1.0 / self.last_lat_rad.cos().max(1e-3)));
+    }
+
+    /// The outage is over without having been bridged to its end (autonomous took over).
+    pub fn cancel_outage(&mut self) {
+        self.outage = None;
+        if let Some(h) = self.held.take() {
+            self.current = Some(h);
+        }
+    }
+
+    /// The correction of the predicted errors at stamp `t_s` (dvx, dvy in m/s; dlat, dlon in rad
+    /// — [`CORRECTED`]), if the output is being bridged. The velocity correction is
+    /// m(t − t_b) − m(t_o − t_b), zero at the outage's start; the position correction its
+    /// integral from t_o (closed form), divided by R (north) and R cos φ (east).
+    pub fn correction(&self, t_s: f64, earth_radius_m: f64, std: &[f64; 4]) -> Option<[f64; 4]> {
+        if !self.active_at(t_s) {
+            return None;
+        }
+        let (t_o, base, sec) = self.outage?;
+        let b = self.current.as_ref()?;
+        let (t1, t2) = (t_o - b.anchor_s, t_s - b.anchor_s);
+        let mut d = [0.0; 4];
+        for c in 0..2 {
+            if let ComponentModel::Accepted { model, .. } = &b.components[c] {
+                d[c] = model.eval(t2) - base[c];
+                // ∫ (m − m(t₁)) dτ; a model with products has no closed form: velocity only
+                let dist = model.integral(t1, t2).map_or(0.0, |i| i - base[c] * (t2 - t1));
+                if c == 0 {
+                    d[3] = dist / earth_radius_m * sec;
+                } else {
+                    d[2] = dist / earth_radius_m;
+                }
+            }
+        }
+        let k = self.cfg.max_correction_sigma;
+        for (v, s) in d.iter_mut().zip(std) {
+            *v = v.clamp(-k * s, k * s);
+        }
+        d.iter().all(|v| v.is_finite()).then_some(d)
+    }
+
+    /// The clip of [`Self::correction`] (for reports).
+    pub fn max_correction_sigma(&self) -> f64 {
+        self.cfg.max_correction_sigma
+    }
+
+    fn active_at(&self, t_s: f64) -> bool {
+        match (&self.outage, &self.current) {
+            (Some((t_o, ..)), Some(b)) => {
+                self.method == Bridging::Gmdh && b.accepted() > 0 && t_s >= *t_o && t_s - t_o <= self.cfg.max_forecast_s
+            }
+            _ => false,
+        }
+    }
+
+    /// The aided history as it stands, and the job a build would get now (benchmarks, analysis).
+    pub fn job_now(&self, model: &Platform11, discretisation: Discretisation) -> Job {
+        Job { id: 0, samples: self.history.iter().copied().collect(), model: *model, discretisation, cfg: self.cfg.clone() }
+    }
+
+    pub fn current(&self) -> Option<&Built> {
+        self.current.as_ref()
+    }
+
+    pub fn status(&self) -> BridgingStatus {
+        let method = match self.method {
+            Bridging::Gmdh => "gmdh",
+            Bridging::Predict => "predict",
+        };
+        let span = self.history.back().map_or(0.0, |b| b.t_s) - self.history.front().map_or(0.0, |f| f.t_s);
+        let (summary, age, reg) = match (&self.current, self.method) {
+            (_, Bridging::Predict) => ("prediction alone (filter.outage_bridging: predict)".to_string(), f64::NAN, [f64::NAN; 2]),
+            (None, _) => (
+                format!(
+                    "no model yet: {:.0} s of aided history of the {} s needed{}",
+                    span,
+                    self.cfg.min_history_s,
+                    if self.pending.is_some() { " (a build is under way)" } else { "" }
+                ),
+                f64::NAN,
+                [f64::NAN; 2],
+            ),
+            (Some(b), _) => {
+                let parts: Vec<String> = b
+                    .components
+                    .iter()
+                    .zip(COMPONENT_NAMES)
+                    .map(|(c, name)| match c {
+                        ComponentModel::Accepted { model, test_regularity } => {
+                            format!("{name}: {} rows, {:?}, Δ²(B) {:.3}", model.depth(), model.families(), test_regularity)
+                        }
+                        ComponentModel::Refused { why, .. } => format!("{name}: predict ({why})"),
+                    })
+                    .collect();
+                (parts.join("; "), self.last_t_s - b.anchor_s, std::array::from_fn(|c| b.components[c].test_regularity()))
+            }
+        };
+        BridgingStatus {
+            method,
+            summary,
+            model_age_s: age,
+            regularity: reg,
+            active: self.active_at(self.last_t_s),
+            builds: self.builds,
+            refused: self.refused,
+            last_build_us: self.current.as_ref().map_or(0, |b| b.build_us),
+            history_s: span,
+        }
+    }
+}
