@@ -95,7 +95,7 @@ nav_correction_node:
         validation_origins: 2    # pseudo-outages a model must pass (each test_s earlier than the one before)
         foucault_bands: false    # offer the Foucault side bands ω₀ ± u·sin φ in the basis (collinear with the Schuler pair over 1 h)
         max_correction_sigma: 2.0  # the correction is clipped to this many of the prediction's own 1σ (propagated covariance)
-        max_forecast_s: 1800.0   # the forecast corrects at most this long into an outage, s; then prediction alone
+        max_forecast_s: 1200.0   # the forecast runs at most this long into an outage (≤ test_s, its validated horizon), s; then the correction is held
         max_history_gap_s: 10.0  # a gap longer than this in the aided history starts it afresh, s
         gmdh:                    # the multi-row GMDH (§4.5, V7)
           max_rows: 20           # selection rows at most

@@ -939,7 +939,12 @@ impl Pipeline {
             m if aided(m) => {
                 let e = &self.shared.estimate;
                 let x: [f64; N] = std::array::from_fn(|k| e.x[k]);
-                let cond = self.conditions(ins);
+                // the conditions at the estimate's stamp (the last fusion), not at this INS
+                let at = match &self.prev_ins {
+                    Some(p) if p.t_s < ins.t_s && e.t_s >= p.t_s && e.t_s < ins.t_s => p.interpolate(ins, e.t_s),
+                    _ => *ins,
+                };
+                let cond = self.conditions(&at);
                 self.forecaster.observe(e.t_s, &x, cond, &self.shared.model, self.cfg.discretisation);
             }
             Mode::InsOnly if aided(self.bridge_mode) => self.forecaster.start_outage(self.shared.estimate.t_s),

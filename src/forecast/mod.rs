@@ -98,7 +98,8 @@ pub struct BridgingConfig {
     /// the propagated covariance): a forecast is trusted to refine the prediction, not to
     /// overrule what the filter's covariance says it can be wrong by. Default 2.
     pub max_correction_sigma: f64,
-    /// The forecast is used for at most this long into an outage, s; later, predict alone. Default 1800.
+    /// The forecast runs at most this long into an outage, s; later the correction is held where
+    /// it got to. At most `test_s`, the horizon it was validated over. Default 1200.
     pub max_forecast_s: f64,
     /// A gap longer than this in the aided history starts it afresh, s. Default 10.
     pub max_history_gap_s: f64,
@@ -118,7 +119,7 @@ impl Default for BridgingConfig {
             validation_origins: 2,
             foucault_bands: false,
             max_correction_sigma: 2.0,
-            max_forecast_s: 1800.0,
+            max_forecast_s: 1200.0,
             max_history_gap_s: 10.0,
             gmdh: GmdhConfig::default(),
         }
@@ -147,8 +148,24 @@ impl BridgingConfig {
         if self.history_s > 6.0 * 3600.0 {
             return bad("history_s", format!("must be ≤ 21600 s (got {})", self.history_s));
         }
-        if self.min_history_s > self.history_s {
-            return bad("min_history_s", format!("must be ≤ history_s ({} > {})", self.min_history_s, self.history_s));
+        if self.min_history_s > self.history_s - self.sample_period_s {
+            return bad(
+                "min_history_s",
+                format!(
+                    "must be ≤ history_s − sample_period_s ({} > {}): the history would never be long enough",
+                    self.min_history_s,
+                    self.history_s - self.sample_period_s
+                ),
+            );
+        }
+        if self.max_history_gap_s < 2.0 * self.sample_period_s {
+            return bad("max_history_gap_s", format!("must be ≥ 2 × sample_period_s ({} s)", 2.0 * self.sample_period_s));
+        }
+        if self.max_forecast_s > self.test_s {
+            return bad(
+                "max_forecast_s",
+                format!("must be ≤ test_s ({} > {}): a forecast is validated only over test_s", self.max_forecast_s, self.test_s),
+            );
         }
         if self.test_s >= self.min_history_s {
             return bad(
@@ -317,23 +334,33 @@ pub fn build(job: &Job) -> Built {
         })
         .collect();
     // Δ²(B) of the structure re-estimated before each earlier origin, the worst of them
-    let earlier_regularity = |m: &Model, c: usize| -> Result<f64, String> {
-        let mut worst: f64 = 0.0;
-        for (k, r, tau) in &earlier {
-            let fitted = m.refit(&tau[..*k + 1], &r[c][..*k + 1]).map_err(|e| e.to_string())?;
-            let (num, den) =
-                tau.iter().zip(&r[c]).skip(k + 1).fold((0.0, 0.0), |(n, d), (&t, &y)| (n + (y - fitted.eval(t)).powi(2), d + y * y));
-            worst = worst.max(num / den.max(f64::MIN_POSITIVE));
+    // Δ²(B) of the correction as it is applied, m(τ) − m(0) (zero at the origin), over the
+    // forecast part of a residual
+    let applied = |m: &Model, tau: &[f64], r: &[f64], from: usize| -> f64 {
+        let m0 = m.eval(0.0);
+        let (num, den) = tau.iter().zip(r).skip(from).fold((0.0, 0.0), |(n, d), (&t, &y)| (n + (y - (m.eval(t) - m0)).powi(2), d + y * y));
+        num / den.max(f64::MIN_POSITIVE)
+    };
+    let first_test = tau_a.partition_point(|&t| t <= 0.0);
+    // the worst over the pseudo-outages: the selecting one (as applied) and each earlier one
+    // with the structure re-estimated on the data before it; a missing origin is a failure
+    let worst_regularity = |m: &Model, c: usize| -> f64 {
+        if earlier.len() + 1 < cfg.validation_origins {
+            return f64::INFINITY;
         }
-        Ok(worst)
+        let mut worst = m.scores.regularity.max(applied(m, &tau_a, &r_a[c], first_test));
+        for (k, r, tau) in &earlier {
+            match m.refit(&tau[..*k + 1], &r[c][..*k + 1]) {
+                Ok(fitted) => worst = worst.max(applied(&fitted, tau, &r[c], k + 1)),
+                Err(_) => return f64::INFINITY,
+            }
+        }
+        worst
     };
     let components = (0..2)
         .map(|c| {
             match gmdh::fit(&basis, &tau_a, &r_a[c], &is_test, &cfg.gmdh).map(|m| {
-                let reg = match earlier_regularity(&m, c) {
-                    Ok(e) => m.scores.regularity.max(e),
-                    Err(_) => f64::INFINITY,
-                };
+                let reg = worst_regularity(&m, c);
                 (m, reg)
             }) {
                 Err(e) => ComponentModel::Refused { why: e.to_string(), test_regularity: f64::NAN },
@@ -433,7 +460,7 @@ pub struct BridgingStatus {
     pub summary: String,
     /// Age of the model in force at the last stamp seen (stamp − its anchor), s; NaN without one.
     pub model_age_s: f64,
-    /// Held-out regularity Δ²(B) per component (dvx, dvy, dlat, dlon) of the model in force; NaN
+    /// Held-out regularity Δ²(B) per component (dvx, dvy) of the model in force; NaN
     /// where none was computed.
     pub regularity: [f64; 2],
     /// Whether the output is being corrected by the forecast now.
@@ -496,6 +523,10 @@ impl Forecaster {
 
     /// New settings: the history is kept (it is the estimator's), models rebuilt under them.
     pub fn set_config(&mut self, cfg: BridgingConfig, method: Bridging) {
+        if method != self.method {
+            // a correction switched on (or off) mid-outage would be a step
+            self.outage = None;
+        }
         if cfg != self.cfg {
             self.current = None;
             self.held = None;
@@ -522,17 +553,24 @@ impl Forecaster {
     pub fn observe(&mut self, t_s: f64, x: &[f64; N], cond: FlightConditions, model: &Platform11, discretisation: Discretisation) {
         self.last_t_s = t_s;
         self.last_lat_rad = cond.lat_rad;
-        if self.method == Bridging::Predict || !(t_s >= self.next_sample_s) || !x.iter().all(|v| v.is_finite()) {
-            return;
-        }
+        // aided again: whatever outage there was is over (whatever the method)
         if self.outage.take().is_some() {
             if let Some(h) = self.held.take() {
                 self.current = Some(h);
             }
         }
+        if self.method == Bridging::Predict || !(t_s >= self.next_sample_s) || !x.iter().all(|v| v.is_finite()) {
+            return;
+        }
         if let Some(last) = self.history.back() {
             if t_s - last.t_s > self.cfg.max_history_gap_s {
+                // a new history: models of the old one describe an estimate the filter has since
+                // left, and would be used far beyond the horizon they were validated for
                 self.history.clear();
+                self.current = None;
+                self.held = None;
+                self.pending = None;
+                self.last_request_s = f64::NEG_INFINITY;
             }
         }
         self.history.push_back(HistorySample { t_s, x: *x, cond });
@@ -577,7 +615,7 @@ impl Forecaster {
 
     /// An outage starts: the last aided estimate is at `t_o`.
     pub fn start_outage(&mut self, t_o: f64) {
-        if self.outage.is_some() {
+        if self.outage.is_some() || self.method != Bridging::Gmdh {
             return;
         }
         let base = match &self.current {
@@ -608,7 +646,8 @@ impl Forecaster {
         }
         let (t_o, base, sec) = self.outage?;
         let b = self.current.as_ref()?;
-        let (t1, t2) = (t_o - b.anchor_s, t_s - b.anchor_s);
+        // beyond max_forecast_s the correction is held where it got to (no step, no extrapolation)
+        let (t1, t2) = (t_o - b.anchor_s, t_s.min(t_o + self.cfg.max_forecast_s) - b.anchor_s);
         let mut d = [0.0; 4];
         for c in 0..2 {
             if let ComponentModel::Accepted { model, .. } = &b.components[c] {
@@ -629,6 +668,13 @@ impl Forecaster {
         d.iter().all(|v| v.is_finite()).then_some(d)
     }
 
+    /// The oldest a model may be at an outage's start (its anchor to t_o): a model is refreshed
+    /// every `refresh_s` and used from `build_delay_s` after its request; older than that plus a
+    /// refresh's slack, it is stale (the history was interrupted) and not used.
+    pub fn max_model_age_s(&self) -> f64 {
+        2.0 * self.cfg.refresh_s + self.cfg.build_delay_s + self.cfg.sample_period_s
+    }
+
     /// The clip of [`Self::correction`] (for reports).
     pub fn max_correction_sigma(&self) -> f64 {
         self.cfg.max_correction_sigma
@@ -637,7 +683,7 @@ impl Forecaster {
     fn active_at(&self, t_s: f64) -> bool {
         match (&self.outage, &self.current) {
             (Some((t_o, ..)), Some(b)) => {
-                self.method == Bridging::Gmdh && b.accepted() > 0 && t_s >= *t_o && t_s - t_o <= self.cfg.max_forecast_s
+                self.method == Bridging::Gmdh && b.accepted() > 0 && t_s >= *t_o && *t_o - b.anchor_s <= self.max_model_age_s()
             }
             _ => false,
         }
@@ -696,5 +742,78 @@ impl Forecaster {
             last_build_us: self.current.as_ref().map_or(0, |b| b.build_us),
             history_s: span,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::PlatformParams;
+
+    fn cfg() -> BridgingConfig {
+        BridgingConfig { history_s: 1500.0, min_history_s: 900.0, test_s: 300.0, max_forecast_s: 300.0, ..Default::default() }
+    }
+
+    /// An aided history whose east velocity error grows as the response to an unmodelled ramp
+    /// (smooth, deterministic): the forecaster builds and accepts a model of it.
+    fn feed(f: &mut Forecaster, from_s: f64, to_s: f64) {
+        let model = Platform11::new(PlatformParams::default()).unwrap();
+        let cond = FlightConditions::level(0.97, 200.0, 0.0, model.earth_radius_m());
+        let mut t = from_s;
+        while t <= to_s {
+            let mut x = [0.0; N];
+            x[DVX] = 0.05 * (t / 600.0).powi(2);
+            x[DVY] = -0.03 * (t / 600.0);
+            f.observe(t, &x, cond, &model, Discretisation::Taylor4);
+            f.poll(t);
+            t += 1.0;
+        }
+    }
+
+    /// Review of issue 11: a model of a history that an outage interrupted is not used in a later
+    /// outage (it would be far past the horizon it was validated for), and under `predict` no
+    /// outage state is kept, so a switch to gmdh mid-outage does not start a correction there.
+    #[test]
+    fn issue11_review_stale_models_and_predict_outages() {
+        let mut f = Forecaster::new(cfg(), Bridging::Gmdh);
+        feed(&mut f, 0.0, 1400.0);
+        assert!(f.current().is_some_and(|b| b.accepted() > 0), "{:?}", f.status());
+        f.start_outage(1400.0);
+        let std = [1.0, 1.0, 1.0, 1.0];
+        let r = 6.371e6;
+        assert_eq!(f.correction(1400.0, r, &std).map(|d| d[0]), Some(0.0), "zero at the outage's start");
+        assert!(f.correction(1500.0, r, &std).is_some_and(|d| d[0] != 0.0));
+        // held beyond max_forecast_s: no step, no extrapolation
+        assert_eq!(f.correction(1700.0, r, &std), f.correction(2500.0, r, &std));
+        // aided again after a gap: the old model is dropped with the old history
+        feed(&mut f, 1500.0, 1600.0);
+        assert!(f.current().is_none(), "{:?}", f.status());
+        f.start_outage(1600.0);
+        assert!(f.correction(1700.0, r, &std).is_none());
+        // predict: no outage state; switching to gmdh mid-outage corrects nothing
+        let mut p = Forecaster::new(cfg(), Bridging::Predict);
+        feed(&mut p, 0.0, 1400.0);
+        p.start_outage(1400.0);
+        p.set_config(cfg(), Bridging::Gmdh);
+        assert!(p.correction(1500.0, r, &std).is_none());
+        // a model older than a refresh cycle is not used either
+        let mut g = Forecaster::new(cfg(), Bridging::Gmdh);
+        feed(&mut g, 0.0, 1400.0);
+        let anchor = g.current().unwrap().anchor_s;
+        g.start_outage(anchor + g.max_model_age_s() + 1.0);
+        assert!(g.correction(anchor + g.max_model_age_s() + 50.0, r, &std).is_none());
+    }
+
+    #[test]
+    fn issue11_settings_that_could_never_build_are_refused() {
+        let bad = |c: BridgingConfig, key: &str| {
+            let e = c.validate("bridging").unwrap_err().to_string();
+            assert!(e.contains(key), "{key}: {e}");
+        };
+        bad(BridgingConfig { min_history_s: 3600.0, ..Default::default() }, "bridging.min_history_s");
+        bad(BridgingConfig { max_history_gap_s: 1.0, ..Default::default() }, "bridging.max_history_gap_s");
+        bad(BridgingConfig { max_forecast_s: 1800.0, ..Default::default() }, "bridging.max_forecast_s");
+        bad(BridgingConfig { validation_origins: 3, ..Default::default() }, "bridging.validation_origins");
+        assert!(BridgingConfig::default().validate("bridging").is_ok());
     }
 }
