@@ -18,6 +18,7 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import fcntl
+import gc
 import multiprocessing
 import os
 import pickle
@@ -82,6 +83,13 @@ def isolate(notice_stream=None) -> str:
 
 def _child(conn, fn, args, kw):
     try:
+        # The child inherits the whole pytest heap (cached flights, earlier tests' records). Left
+        # to the collector, every full collection walks it while the DDS peers must keep up with
+        # kHz topics: seconds-long pauses, reliable-QoS history overrun, lost samples (seen as
+        # 2–17 % of /nav/odometry lost late in the suite, never alone). Freeze what was inherited
+        # so the collector only sees what the child allocates.
+        gc.collect()
+        gc.freeze()
         isolate()
         result = fn(*args, **kw)
         try:
