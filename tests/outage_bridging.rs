@@ -213,26 +213,3 @@ fn issue11_bad_bridging_settings_name_the_key() {
     let parsed: Result<PipelineConfig, _> = nav_correction::yaml::parse("outage_bridging: magic");
     assert!(parsed.is_err());
 }
-
-#[test]
-#[ignore]
-fn issue11_probe() {
-    let name = std::env::var("PROBE").unwrap_or("gnss_outage".into());
-    let rate: f64 = std::env::var("RATE").map(|r| r.parse().unwrap()).unwrap_or(10.0);
-    let sc = Scenario::builtin_or_file(&name).unwrap();
-    let (start, end) = (3600.0, 4800.0);
-    let f = fly(&sc, end + 60.0, rate);
-    let (out_p, _) = run(&f.inputs, bridging_cfg(Bridging::Predict));
-    let pr = score(&errors(&f, &out_p), start, end);
-    for (label, minobs, origins, minh) in
-        [("default", 1e-10, 2, 1800.0), ("minobs 1e-3", 1e-3, 2, 1800.0), ("origins 3", 1e-10, 3, 2400.0), ("both", 1e-3, 3, 2400.0)]
-    {
-        let mut c = bridging_cfg(Bridging::Gmdh);
-        c.bridging.gmdh.min_observability = minobs;
-        c.bridging.validation_origins = origins;
-        c.bridging.min_history_s = minh;
-        let (out_g, _) = run(&f.inputs, c);
-        let g = score(&errors(&f, &out_g), start, end);
-        eprintln!("{name}@{rate} {label}: ratio {:.3} {:.3}", g.vel_rms / pr.vel_rms, g.pos_end_m / pr.pos_end_m);
-    }
-}

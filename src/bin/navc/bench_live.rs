@@ -16,15 +16,20 @@ fn flight() -> Result<Vec<Input>> {
 
 /// 600 s of `name` at 100 Hz; with or without the precession angles.
 fn flight_of(name: &str, precession: bool) -> Result<Vec<Input>> {
+    inputs_of(name, 600.0, 100.0, |i| match i {
+        Input::Ins(_) | Input::GnssVelocity(_) | Input::Diss(_) => true,
+        Input::Precession(_) => precession,
+        _ => false,
+    })
+}
+
+/// The inputs of `name` simulated for `duration_s` at `rate_hz` that `keep` keeps.
+fn inputs_of(name: &str, duration_s: f64, rate_hz: f64, keep: impl Fn(&Input) -> bool) -> Result<Vec<Input>> {
     let sc = Scenario::builtin_or_file(name).context("built-in scenario")?;
-    let mut sim = Simulator::new(&sc, sc.seed, 600.0, 100.0).context("simulator")?;
+    let mut sim = Simulator::new(&sc, sc.seed, duration_s, rate_hz).context("simulator")?;
     let mut inputs = Vec::new();
     let mut sink = |r: Record| {
-        match r.input() {
-            Some(i @ (Input::Ins(_) | Input::GnssVelocity(_) | Input::Diss(_))) => inputs.push(i),
-            Some(i @ Input::Precession(_)) if precession => inputs.push(i),
-            _ => {}
-        }
+        inputs.extend(r.input().filter(|i| keep(i)));
         Ok(())
     };
     while sim.step(&mut sink).context("simulator step")? {}
@@ -146,19 +151,18 @@ pub fn run_precession(json: bool, rounds: usize) -> Result<()> {
     Ok(())
 }
 
-/// 100 Hz INS of `name` for `duration_s` (GNSS as the scenario has it, no precession).
+/// `name` for `duration_s` at `rate_hz`: INS and the aids (no precession).
 fn flight_for(name: &str, duration_s: f64, rate_hz: f64) -> Result<Vec<Input>> {
-    let sc = Scenario::builtin_or_file(name).context("built-in scenario")?;
-    let mut sim = Simulator::new(&sc, sc.seed, duration_s, rate_hz).context("simulator")?;
-    let mut inputs = Vec::new();
-    let mut sink = |r: Record| {
-        if let Some(i @ (Input::Ins(_) | Input::GnssVelocity(_) | Input::Diss(_) | Input::GnssFix(_))) = r.input() {
-            inputs.push(i);
-        }
-        Ok(())
-    };
-    while sim.step(&mut sink).context("simulator step")? {}
-    Ok(inputs)
+    inputs_of(name, duration_s, rate_hz, |i| matches!(i, Input::Ins(_) | Input::GnssVelocity(_) | Input::Diss(_) | Input::GnssFix(_)))
+}
+
+/// Medians of the per-INS push-time percentiles of one configuration over the rounds.
+#[derive(Default)]
+struct Latency {
+    p50: Vec<f64>,
+    p99: Vec<f64>,
+    max: Vec<f64>,
+    builds: u64,
 }
 
 fn percentile(v: &mut [f64], q: f64) -> f64 {
@@ -235,22 +239,22 @@ pub fn run_gmdh(json: bool, rounds: usize) -> Result<()> {
     // bench at the node's situation: the build runs beside the hot path, never in it.
     let mut worker = cfg.clone();
     worker.bridging.build_delay_s = 300.0;
-    let mut lat: Vec<(&str, Vec<f64>, Vec<f64>, Vec<f64>, u64)> = vec![
-        ("predict", vec![], vec![], vec![], 0),
-        ("gmdh, worker thread", vec![], vec![], vec![], 0),
-        ("gmdh, inline", vec![], vec![], vec![], 0),
-    ];
+    let names = ["predict", "gmdh, worker thread", "gmdh, inline"];
+    let mut lat: [Latency; 3] = Default::default();
     for _ in 0..rounds.clamp(1, 3) {
         for (k, (c, threaded)) in [(&predict, false), (&worker, true), (&cfg, false)].into_iter().enumerate() {
             let (mut t, builds) = push_times(&flight, c, threaded)?;
-            lat[k].1.push(percentile(&mut t, 0.5));
-            lat[k].2.push(percentile(&mut t, 0.99));
-            lat[k].3.push(percentile(&mut t, 1.0));
-            lat[k].4 = builds;
+            lat[k].p50.push(percentile(&mut t, 0.5));
+            lat[k].p99.push(percentile(&mut t, 0.99));
+            lat[k].max.push(percentile(&mut t, 1.0));
+            lat[k].builds = builds;
         }
     }
-    let rows: Vec<(String, f64, f64, f64, u64)> =
-        lat.iter_mut().map(|(name, p50, p99, max, b)| (name.to_string(), median(p50), median(p99), median(max), *b)).collect();
+    let rows: Vec<(String, f64, f64, f64, u64)> = lat
+        .iter_mut()
+        .zip(names)
+        .map(|(l, name)| (name.to_string(), median(&mut l.p50), median(&mut l.p99), median(&mut l.max), l.builds))
+        .collect();
     if json {
         println!(
             "{}",
