@@ -4,7 +4,8 @@
 //!
 //! Layout: `msg` (wire structs) · `args` (`--ros-args`, parameter files, remaps; pure) ·
 //! `settings` (typed, validated parameters) · `convert` (messages ↔ pipeline types; pure) ·
-//! `context` (participant, QoS, logging) · `nav_node` (nav_correction_node) · `sim_node`
+//! `context` (participant, QoS, logging) · `parameters` (the node's parameters as ROS 2 sees them;
+//! pure) · `param_services` (the rcl_interfaces services) · `nav_node` (nav_correction_node) · `sim_node`
 //! (platform_sim) · `main_support` (what both binaries' `main` share).
 
 pub mod args;
@@ -13,6 +14,8 @@ pub mod convert;
 pub mod main_support;
 pub mod msg;
 pub mod nav_node;
+pub mod param_services;
+pub mod parameters;
 pub mod settings;
 pub mod sim_node;
 

@@ -6,19 +6,24 @@
 //! `filter.*` parameters, e.g. `{filter.estimator: jazwinski, filter.window: 20}`) switches the
 //! estimator and its window while running; the outcome goes to `~/parameter_result`
 //! (std_msgs/String, `ok: …` or `error: …`) and the next ErrorEstimate carries the new estimator.
-//! ros2-client's own parameter services use its "Enhanced" service mapping, which rmw_cyclonedds
-//! clients are not known to call, so they stay off (DESIGN.md).
+//! The same changes, and list/get/describe, through the `rcl_interfaces` parameter services
+//! (`ros2 param`, rclpy's parameter client; [`super::param_services`]); every change is announced
+//! on `/parameter_events`.
 
 use super::args::RosArgs;
 use super::context::{self, make_context, new_node, qos};
 use super::convert::*;
 use super::msg::*;
+use super::param_services::{self, ParamServers};
+use super::parameters;
 use super::settings::NodeSettings;
 use super::RosError;
 use crate::pipeline::{Counters, Output, Pipeline};
 use futures::{FutureExt, StreamExt};
 use ros2_client::dds::{Node, Publisher, RosoutRaw};
 use ros2_client::log::LogLevel;
+use ros2_client::parameters::raw;
+use ros2_client::rcl_interfaces::*;
 use serde_yaml_ng::Value;
 use std::collections::{BTreeMap, VecDeque};
 use std::time::{Duration, Instant};
@@ -146,6 +151,12 @@ pub struct NavNode {
     counters_at_report: Counters,
     /// Wall time of the last estimator restart.
     last_reset: Option<Instant>,
+    /// Parameter service requests that did not decode.
+    bad_requests: u64,
+    /// `/parameter_events`.
+    param_events: Publisher<raw::ParameterEvent>,
+    /// Parameter descriptions (from the annotated parameter file), by name.
+    descriptions: BTreeMap<String, String>,
 }
 
 /// INS latencies kept for the percentiles in /diagnostics (a rolling window, so the figures are
@@ -280,60 +291,164 @@ impl NavNode {
         }
     }
 
-    /// Apply a runtime parameter request; only `filter.*` can change while running.
-    fn on_parameter_request(&mut self, text: &str) {
-        let result = (|| -> Result<String, String> {
-            let v: Value = serde_yaml_ng::from_str(text).map_err(|e| format!("not YAML: {e}"))?;
-            let mut req = BTreeMap::new();
-            let Value::Mapping(m) = v else { return Err("expected a mapping of parameter names to values".into()) };
-            fn flat(prefix: &str, v: &Value, out: &mut BTreeMap<String, Value>) {
-                match v {
-                    Value::Mapping(m) => {
-                        for (k, v) in m {
-                            let k = k.as_str().unwrap_or("?");
-                            flat(&if prefix.is_empty() { k.to_string() } else { format!("{prefix}.{k}") }, v, out);
-                        }
-                    }
-                    _ => {
-                        out.insert(prefix.to_string(), v.clone());
-                    }
-                }
-            }
-            flat("", &Value::Mapping(m), &mut req);
-            if req.is_empty() {
-                return Err("empty request".into());
-            }
-            if let Some(k) = req.keys().find(|k| !k.starts_with("filter.")) {
-                return Err(format!("`{k}` cannot change while running (only filter.*); restart the node with it"));
-            }
-            let mut params = self.params.clone();
-            params.extend(req.clone());
-            let s = NodeSettings::from_params(&params).map_err(|e| e.to_string())?;
-            if s.filter.gnss_fix.enabled != self.settings.filter.gnss_fix.enabled {
-                return Err("`filter.gnss_fix.enabled` decides the subscription of /gnss/fix: restart the node to change it".into());
-            }
-            self.pipeline.reconfigure(s.filter.clone()).map_err(|e| e.to_string())?;
-            self.settings = s;
-            self.params = params;
-            Ok(req
-                .iter()
-                .map(|(k, v)| format!("{k}={}", serde_yaml_ng::to_string(v).unwrap_or_default().trim()))
-                .collect::<Vec<_>>()
-                .join(", "))
-        })();
-        let msg = match result {
+    /// The parameters in force, flat (`filter.jazwinski.window`): what the services list and get.
+    fn in_force(&self) -> BTreeMap<String, Value> {
+        parameters::flatten(&serde_yaml_ng::to_value(&self.settings).unwrap_or(Value::Null))
+    }
+
+    /// Change parameters while running, all or none. Only `filter.*` can change (read-only
+    /// otherwise); the request is merged into the start-up parameters and validated exactly as a
+    /// parameter file is; the pipeline is reconfigured from the running estimate; the change goes
+    /// out on `/parameter_events`. Returns what changed, or why nothing did.
+    fn apply(&mut self, req: BTreeMap<String, Value>) -> Result<String, String> {
+        if req.is_empty() {
+            return Err("empty request".into());
+        }
+        if let Some(why) = req.keys().find_map(|k| parameters::read_only_reason(k)) {
+            return Err(why);
+        }
+        let before = self.in_force();
+        let req: BTreeMap<String, Value> = req
+            .into_iter()
+            .map(|(k, v)| {
+                let v = parameters::coerce(before.get(&k), v);
+                (k, v)
+            })
+            .collect();
+        let mut params = self.params.clone();
+        parameters::merge(&mut params, &req);
+        let s = NodeSettings::from_params(&params).map_err(|e| e.to_string())?;
+        if s.filter.gnss_fix.enabled != self.settings.filter.gnss_fix.enabled {
+            return Err("`filter.gnss_fix.enabled` decides the subscription of /gnss/fix: restart the node to change it".into());
+        }
+        self.pipeline.reconfigure(s.filter.clone()).map_err(|e| e.to_string())?;
+        self.settings = s;
+        self.params = params;
+        let event = parameters::diff(&before, &self.in_force());
+        self.announce(&event);
+        Ok(req
+            .iter()
+            .map(|(k, v)| format!("{k}={}", serde_yaml_ng::to_string(v).unwrap_or_default().trim()))
+            .collect::<Vec<_>>()
+            .join(", "))
+    }
+
+    /// A change on `/parameter_events` (rcl_interfaces/msg/ParameterEvent), as rclcpp sends it.
+    fn announce(&mut self, e: &parameters::Event) {
+        if e.is_empty() {
+            return;
+        }
+        let ps = |v: &[(String, Value)]| v.iter().map(|(n, x)| raw::Parameter { name: n.clone(), value: parameters::to_ros(x) }).collect();
+        let m = raw::ParameterEvent {
+            stamp: ros2_client::builtin_interfaces::Time::from_nanos((self.now_s() * 1e9) as i64),
+            node: self.fqn.clone(),
+            new_parameters: ps(&e.new),
+            changed_parameters: ps(&e.changed),
+            deleted_parameters: ps(&e.deleted),
+        };
+        Self::publish(&mut self.publish_failures, &self.param_events, m);
+    }
+
+    /// Log the outcome of a change and say it in the `~/parameter_result` form (`ok: …`/`error: …`).
+    fn outcome(&self, via: &str, r: &Result<String, String>) -> String {
+        match r {
             Ok(applied) => {
                 let m = format!("ok: {applied} (estimator now {})", self.pipeline.estimator_name());
-                self.say(LogLevel::Info, &format!("parameter request: {m}"));
+                self.say(LogLevel::Info, &format!("{via}: {m}"));
                 m
             }
             Err(e) => {
-                let m = format!("error: {e}");
-                self.say(LogLevel::Warn, &format!("parameter request refused: {e}"));
-                m
+                self.say(LogLevel::Warn, &format!("{via} refused: {e}"));
+                format!("error: {e}")
             }
-        };
+        }
+    }
+
+    /// `~/parameter_request`: a YAML mapping of parameters, applied all or none.
+    fn on_parameter_request(&mut self, text: &str) {
+        let result = (|| -> Result<BTreeMap<String, Value>, String> {
+            let v: Value = serde_yaml_ng::from_str(text).map_err(|e| format!("not YAML: {e}"))?;
+            if !matches!(v, Value::Mapping(_)) {
+                return Err("expected a mapping of parameter names to values".into());
+            }
+            Ok(parameters::flatten(&v).into_iter().filter(|(k, _)| !k.is_empty()).collect())
+        })()
+        .and_then(|req| self.apply(req));
+        let msg = self.outcome("parameter request", &result);
         Self::publish(&mut self.publish_failures, &self.pubs.param_result, StringMsg { data: msg });
+    }
+
+    fn list_parameters(&self, req: &ListParametersRequest) -> ListParametersResponse {
+        let f = self.in_force();
+        let (names, prefixes) = parameters::list(f.keys(), &req.prefixes, req.depth);
+        ListParametersResponse { result: ListParametersResult { names, prefixes } }
+    }
+
+    fn get_parameters(&self, req: &GetParametersRequest) -> GetParametersResponse {
+        let f = self.in_force();
+        // an unknown name is NOT_SET, as rclpy answers (`ros2 param get` prints "Parameter not set")
+        GetParametersResponse { values: req.names.iter().map(|n| parameters::to_ros(f.get(n).unwrap_or(&Value::Null))).collect() }
+    }
+
+    fn get_parameter_types(&self, req: &GetParameterTypesRequest) -> GetParameterTypesResponse {
+        let f = self.in_force();
+        GetParameterTypesResponse { values: req.names.iter().map(|n| f.get(n).map(parameters::type_of).unwrap_or(0)).collect() }
+    }
+
+    fn describe_parameters(&self, req: &DescribeParametersRequest) -> DescribeParametersResponse {
+        let f = self.in_force();
+        DescribeParametersResponse { values: req.names.iter().map(|n| parameters::descriptor(&self.descriptions, n, f.get(n))).collect() }
+    }
+
+    /// A reply that could not be sent (the client is gone): counted, said once per power of two.
+    fn reply<E: std::fmt::Debug>(&mut self, service: &str, r: Result<(), E>) {
+        if let Err(e) = r {
+            self.publish_failures += 1;
+            if self.publish_failures.is_power_of_two() {
+                self.say(LogLevel::Warn, &format!("{service}: reply not sent: {e:?}"));
+            }
+        }
+    }
+
+    /// A request that does not decode (another RMW's mapping, a malformed peer): counted and said.
+    fn bad_request(&mut self, service: &str, e: &dyn std::fmt::Display) {
+        self.bad_requests += 1;
+        if self.bad_requests.is_power_of_two() {
+            self.say(
+                LogLevel::Warn,
+                &format!(
+                    "{service}: a request did not decode ({} so far): {e} (the parameter services speak the mapping of RMW_IMPLEMENTATION, see docs/ros.md)",
+                    self.bad_requests
+                ),
+            );
+        }
+    }
+
+    fn one_change(p: &raw::Parameter) -> Result<BTreeMap<String, Value>, String> {
+        let v = parameters::from_ros(&p.value).map_err(|e| format!("`{}`: {e}", p.name))?;
+        Ok(BTreeMap::from([(p.name.clone(), v)]))
+    }
+
+    /// `set_parameters`: each parameter on its own, in order (rclcpp's semantics).
+    fn set_parameters(&mut self, req: &SetParametersRequest) -> SetParametersResponse {
+        let results = req
+            .parameter
+            .iter()
+            .map(|p| {
+                let r = Self::one_change(p).and_then(|c| self.apply(c));
+                self.outcome("set_parameters", &r);
+                raw::SetParametersResult { successful: r.is_ok(), reason: r.err().unwrap_or_default() }
+            })
+            .collect();
+        SetParametersResponse { results }
+    }
+
+    /// `set_parameters_atomically`: all or none.
+    fn set_parameters_atomically(&mut self, req: &SetParametersRequest) -> SetParametersAtomicallyResponse {
+        let mut all = BTreeMap::new();
+        let r = req.parameter.iter().try_for_each(|p| Self::one_change(p).map(|c| all.extend(c))).and_then(|_| self.apply(all));
+        self.outcome("set_parameters_atomically", &r);
+        SetParametersAtomicallyResponse { result: raw::SetParametersResult { successful: r.is_ok(), reason: r.err().unwrap_or_default() } }
     }
 
     fn diagnostics(&mut self) -> DiagnosticArray {
@@ -621,6 +736,11 @@ pub async fn run(
         diagnostics: node.create_publisher(&diag_t, qo.clone()).map_err(|e| dds("publisher", e))?,
         param_result: node.create_publisher(&pres_t, qo.clone()).map_err(|e| dds("publisher", e))?,
     };
+    let mapping = param_services::service_mapping(|k| std::env::var(k).ok())?;
+    let servers = ParamServers::create(&mut node, &fqn, mapping)?;
+    let param_events = node
+        .create_publisher(&ctx.get_parameter_events_topic(), Some(param_services::parameter_events_qos()))
+        .map_err(|e| dds("publisher", e))?;
     let mut pipeline = Pipeline::new(settings.filter.clone())?;
     // the outage forecaster's models are built on a worker thread, off the INS→corrected path
     match crate::forecast::Threaded::spawn() {
@@ -646,16 +766,20 @@ pub async fn run(
         ins_latency_us: VecDeque::with_capacity(LATENCY_WINDOW),
         counters_at_report: Counters::default(),
         last_reset: None,
+        param_events,
+        bad_requests: 0,
+        descriptions: parameters::descriptions(),
         node,
     };
     me.say(
         LogLevel::Info,
         &format!(
-            "{fqn} up: domain {domain}, discovery {range:?}, estimator {}, qos reliable/volatile/keep-last {}, sim time {}; in: {ins_n} {gnss_n} {diss_n} {prec_n}{}; out: {cor_n} {odo_n} {est_n} /diagnostics",
+            "{fqn} up: domain {domain}, discovery {range:?}, estimator {}, qos reliable/volatile/keep-last {}, sim time {}; in: {ins_n} {gnss_n} {diss_n} {prec_n}{}; out: {cor_n} {odo_n} {est_n} /diagnostics; parameter services for {}",
             me.pipeline.estimator_name(),
             me.settings.qos_depth,
             me.settings.use_sim_time,
             if me.settings.filter.gnss_fix.enabled { format!(" {fix_n}") } else { String::new() },
+            param_services::mapping_name(servers.mapping),
         ),
     );
 
@@ -664,6 +788,12 @@ pub async fn run(
     let mut diss_s = Box::pin(diss_sub.async_stream());
     let mut prec_s = Box::pin(prec_sub.async_stream());
     let mut preq_s = Box::pin(preq_sub.async_stream());
+    let mut list_s = servers.list.receive_request_stream();
+    let mut get_s = servers.get.receive_request_stream();
+    let mut types_s = servers.get_types.receive_request_stream();
+    let mut set_s = servers.set.receive_request_stream();
+    let mut atomic_s = servers.set_atomically.receive_request_stream();
+    let mut describe_s = servers.describe.receive_request_stream();
     let mut fix_s = fix_sub.as_ref().map(|s| s.async_stream().boxed());
     let mut clock_s = clock_sub.as_ref().map(|s| s.async_stream().boxed());
     let mut diag_timer = tokio::time::interval(Duration::from_secs_f64(me.settings.diagnostics_period_s));
@@ -713,6 +843,33 @@ pub async fn run(
             m = preq_s.select_next_some() => match m {
                 Ok((m, _)) => me.on_parameter_request(&m.data),
                 Err(e) => me.say(LogLevel::Warn, &format!("parameter request: could not decode: {e}")),
+            },
+            r = list_s.select_next_some() => match r {
+                Ok((id, req)) => { let a = me.list_parameters(&req); me.reply("list_parameters", servers.list.send_response(id, a)); }
+                Err(e) => me.bad_request("list_parameters", &e),
+            },
+            r = get_s.select_next_some() => match r {
+                Ok((id, req)) => { let a = me.get_parameters(&req); me.reply("get_parameters", servers.get.send_response(id, a)); }
+                Err(e) => me.bad_request("get_parameters", &e),
+            },
+            r = types_s.select_next_some() => match r {
+                Ok((id, req)) => { let a = me.get_parameter_types(&req); me.reply("get_parameter_types", servers.get_types.send_response(id, a)); }
+                Err(e) => me.bad_request("get_parameter_types", &e),
+            },
+            r = set_s.select_next_some() => match r {
+                Ok((id, req)) => { let a = me.set_parameters(&req); me.reply("set_parameters", servers.set.send_response(id, a)); }
+                Err(e) => me.bad_request("set_parameters", &e),
+            },
+            r = atomic_s.select_next_some() => match r {
+                Ok((id, req)) => {
+                    let a = me.set_parameters_atomically(&req);
+                    me.reply("set_parameters_atomically", servers.set_atomically.send_response(id, a));
+                }
+                Err(e) => me.bad_request("set_parameters_atomically", &e),
+            },
+            r = describe_s.select_next_some() => match r {
+                Ok((id, req)) => { let a = me.describe_parameters(&req); me.reply("describe_parameters", servers.describe.send_response(id, a)); }
+                Err(e) => me.bad_request("describe_parameters", &e),
             },
             _ = diag_timer.tick().fuse() => {
                 let d = me.diagnostics();
