@@ -3,10 +3,14 @@
 Why: tests, demos and users need Python peers for the Rust nodes, with or without ROS 2 installed.
 Two backends, chosen at first use: real `rclpy` when it imports and env NAVROS_BACKEND is not
 `cyclonedds`; otherwise PyPI `cyclonedds` speaking the exact ROS 2 wire format (see
-navros._cyclone). Code written against this module runs unchanged on both.
+navros._cyclone). Code written against this module runs unchanged on both. The choice holds for
+the process; `reset_backend()` lets a forked child choose again (navros.hermetic.run_in_netns
+does that with its `backend` argument).
 
 Network: the Cyclone backend pins DDS to loopback (navros.netconfig) unless
-ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET or CYCLONEDDS_URI is set by the user.
+ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET or CYCLONEDDS_URI is set by the user; the rclpy backend sets
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and FASTDDS_BUILTIN_TRANSPORTS=UDPv4 unless set
+(navros._rclpy).
 
     import navros
     navros.init()
@@ -23,21 +27,24 @@ import time
 from typing import Callable, Optional
 
 __all__ = ["init", "shutdown", "ok", "create_node", "spin_once", "spin", "spin_until",
-           "get_message", "backend_name"]
+           "get_message", "backend_name", "reset_backend"]
 
 _backend_name: Optional[str] = None
 _context = None
 
 
 def backend_name() -> str:
-    """'rclpy' or 'cyclonedds' (decided once per process)."""
+    """'rclpy' or 'cyclonedds' (decided once per process, at first use; see reset_backend).
+
+    NAVROS_BACKEND=cyclonedds or rclpy chooses; unset, real rclpy when it imports."""
     global _backend_name
     if _backend_name is None:
         want = os.environ.get("NAVROS_BACKEND", "").strip().lower()
+        if want not in ("", "rclpy", "cyclonedds"):
+            raise ValueError(f"NAVROS_BACKEND={want!r}: want 'rclpy' or 'cyclonedds'")
         if want != "cyclonedds":
             try:
                 import rclpy  # noqa: F401
-                import rosidl_runtime_py  # noqa: F401
                 _backend_name = "rclpy"
             except ImportError:
                 if want == "rclpy":
@@ -46,6 +53,15 @@ def backend_name() -> str:
         else:
             _backend_name = "cyclonedds"
     return _backend_name
+
+
+def reset_backend() -> None:
+    """Forget the backend choice, so the next use decides again from NAVROS_BACKEND (e.g. in a
+    forked child that is to speak another backend than its parent). Only between contexts."""
+    global _backend_name
+    if _context is not None:
+        raise RuntimeError("navros.reset_backend() while a context is up: call navros.shutdown() first")
+    _backend_name = None
 
 
 def _impl():

@@ -1,11 +1,21 @@
-"""Real-rclpy backend: the same harness API over a sourced ROS 2 Jazzy install.
+"""Real-rclpy backend: the same harness API over ROS 2 Jazzy's rclpy (Fast DDS from the PyPI
+wheels, or a sourced install).
 
-Why: the pytest suites use only navros, so on a machine with ROS 2 they run unchanged against the
-real rmw. QoS is set explicitly to the profile the Rust nodes use (reliable, volatile,
-keep-last(depth)). Unless the user chose a discovery range, we set ROS_AUTOMATIC_DISCOVERY_RANGE
-=LOCALHOST before rclpy.init so the rmw stays on this host as well.
+Why: the pytest suites use only navros, so with real rclpy they run unchanged against a real rmw.
+QoS is set explicitly to the profile the Rust nodes use (reliable, volatile, keep-last(depth)).
+
+Network: unless the user chose otherwise, before rclpy.init
+- ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, so the rmw discovers and talks on this host only;
+- FASTDDS_BUILTIN_TRANSPORTS=UDPv4: Fast DDS's default adds a shared-memory transport whose
+  segments (/dev/shm) and port locks are shared by every process on the host whatever its network
+  namespace, so two "hermetic" tests could reach each other through them. UDP on `lo` stays inside
+  the namespace.
+
+Message classes come from the generated Python packages (`pkg.msg`), found with importlib: the
+PyPI wheels have no rosidl_runtime_py.
 """
 
+import importlib
 import os
 
 import rclpy
@@ -18,18 +28,42 @@ def qos(depth: int) -> QoSProfile:
 
 
 def get_message(identifier: str):
-    from rosidl_runtime_py.utilities import get_message as _gm
+    """Class of 'pkg/msg/Type' (also 'pkg/Type'); LookupError when there is none."""
     parts = identifier.split("/")
     if len(parts) == 2:
-        identifier = f"{parts[0]}/msg/{parts[1]}"
-    return _gm(identifier)
+        parts = [parts[0], "msg", parts[1]]
+    if len(parts) != 3 or not all(parts):
+        raise LookupError(f"not a message type name: {identifier!r} (want 'pkg/msg/Type')")
+    pkg, kind, name = parts
+    try:
+        mod = importlib.import_module(f"{pkg}.{kind}")
+    except ImportError as e:
+        raise LookupError(f"no message package {pkg}.{kind} for {identifier!r}: {e}") from e
+    try:
+        return getattr(mod, name)
+    except AttributeError:
+        raise LookupError(f"no message type {name} in {pkg}.{kind} ({identifier!r})") from None
+
+
+_TAKE_BATCH = 256
 
 
 class Node:
-    """Wraps rclpy.node.Node; only create_publisher/create_subscription change (depth -> QoS)."""
+    """Wraps rclpy.node.Node; only create_publisher/create_subscription change (depth -> QoS).
+    Publishers and subscriptions are rclpy's own (get_subscription_count / get_publisher_count).
+
+    Spinning: an executor of its own (rclpy.spin_once(node) adds the node to the global executor
+    and removes it again on every call), and after each turn every subscription's queue is
+    drained, as the Cyclone backend takes every ready sample: rclpy's executor runs one callback
+    per subscription per wait, which at kHz topics next to a publishing loop lets the reader's
+    keep-last history overrun (measured: 3990 of 4000 /nav/corrected at 400 Hz)."""
 
     def __init__(self, name: str, namespace: str = ""):
+        from rclpy.executors import SingleThreadedExecutor
         self._node = rclpy.create_node(name, namespace=namespace or None)
+        self._executor = SingleThreadedExecutor(context=self._node.context)
+        self._executor.add_node(self._node)
+        self._subs = []
 
     def create_publisher(self, msg_type, topic, qos_depth=10):
         if isinstance(msg_type, str):
@@ -39,19 +73,54 @@ class Node:
     def create_subscription(self, msg_type, topic, callback, qos_depth=10):
         if isinstance(msg_type, str):
             msg_type = get_message(msg_type)
-        return self._node.create_subscription(msg_type, topic, callback, qos(qos_depth))
+        sub = self._node.create_subscription(msg_type, topic, callback, qos(qos_depth))
+        self._subs.append(sub)
+        return sub
+
+    def destroy_subscription(self, sub):
+        if sub in self._subs:
+            self._subs.remove(sub)
+        return self._node.destroy_subscription(sub)
+
+    def _drain(self) -> int:
+        n = 0
+        for sub in list(self._subs):
+            for _ in range(_TAKE_BATCH):
+                with sub.handle:
+                    got = sub.handle.take_message(sub.msg_type, sub.raw)
+                if got is None:
+                    break
+                sub.callback(got[0])
+                n += 1
+        return n
 
     def _spin_once(self, timeout_sec):
-        rclpy.spin_once(self._node, timeout_sec=timeout_sec)
-        return 1
+        self._executor.spin_once(timeout_sec=timeout_sec)
+        return 1 + self._drain()
+
+    def destroy_node(self):
+        self._subs.clear()
+        try:
+            self._executor.remove_node(self._node)
+            self._executor.shutdown(timeout_sec=0)
+        except Exception:
+            pass
+        return self._node.destroy_node()
 
     def __getattr__(self, item):
         return getattr(self._node, item)
 
 
+def network_defaults(env=None) -> None:
+    """Loopback-only defaults for the rmw (see the module doc); what the user set stays."""
+    env = os.environ if env is None else env
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
+
+
 class Context:
     def __init__(self, args, domain_id):
-        os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        network_defaults()
         kw = {}
         if domain_id is not None:
             kw["domain_id"] = int(domain_id)

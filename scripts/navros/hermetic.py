@@ -5,8 +5,18 @@ namespace (unshare CLONE_NEWNET, needs root or CAP_SYS_ADMIN) holds only `lo`, w
 If unshare is refused we fall back to the loopback-pinned Cyclone config (navros.netconfig) with a
 test-unique ROS_DOMAIN_ID and print a notice -- never to the open network.
 
-Python:  run_in_netns(fn, *args, timeout_s=60, **kw) -> fn's return value (must pickle); an
-         exception in fn is re-raised in the caller with the child's traceback.
+Shared memory crosses network namespaces: /dev/shm is the host's. Fast DDS (real rclpy) names its
+shared-memory "ports" after the RTPS port (e.g. /dev/shm/fastrtps_port7411), and rmw_fastrtps
+adds that transport whenever ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, whatever
+FASTDDS_BUILTIN_TRANSPORTS says (measured: the segments appear with it set to UDPv4). Two
+namespaces each get participant 0 and would open the same segments. So the isolated process also
+gets a mount namespace with a fresh tmpfs on /dev/shm (private_shm); if that is refused, a notice
+says so.
+
+Python:  run_in_netns(fn, *args, timeout_s=60, backend=None, **kw) -> fn's return value (must
+         pickle); an exception in fn is re-raised in the caller with the child's traceback.
+         backend 'cyclonedds' | 'rclpy' makes the child's navros speak that backend (and tells
+         the Rust nodes it starts which ROS 2 RMW they are next to); None inherits.
 CLI:     python3 -m navros.hermetic -- CMD ARGS...   (runs CMD in a fresh namespace, lo up)
 
 No Cyclone participant may exist in the calling process before the fork: a participant's threads
@@ -29,6 +39,8 @@ import traceback
 from typing import Any, Callable
 
 CLONE_NEWNET = 0x40000000
+CLONE_NEWNS = 0x00020000
+_MS_NOSUID, _MS_NODEV, _MS_REC, _MS_PRIVATE = 0x2, 0x4, 0x4000, 0x40000
 _SIOCGIFFLAGS = 0x8913
 _SIOCSIFFLAGS = 0x8914
 _IFF_UP = 0x1
@@ -50,6 +62,22 @@ def unshare_net() -> None:
     _lo_up()
 
 
+def private_shm() -> None:
+    """Give this process (and what it starts) its own /dev/shm: a new mount namespace whose mounts
+    do not propagate back, with a fresh tmpfs on /dev/shm. Raises OSError."""
+    libc = _libc()
+    libc.mount.argtypes = [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_char_p, ctypes.c_ulong, ctypes.c_char_p]
+
+    def check(rc, what):
+        if rc != 0:
+            err = ctypes.get_errno()
+            raise OSError(err, f"{what}: {os.strerror(err)}")
+
+    check(libc.unshare(CLONE_NEWNS), "unshare(CLONE_NEWNS)")
+    check(libc.mount(b"none", b"/", None, _MS_REC | _MS_PRIVATE, None), "mount --make-rprivate /")
+    check(libc.mount(b"tmpfs", b"/dev/shm", b"tmpfs", _MS_NOSUID | _MS_NODEV, b"mode=1777"), "mount tmpfs /dev/shm")
+
+
 def _lo_up() -> None:
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
@@ -67,6 +95,12 @@ def isolate(notice_stream=None) -> str:
     """
     from . import netconfig
     try:
+        private_shm()
+    except OSError as e:
+        print(f"navros.hermetic: NOTICE: no private /dev/shm ({e}); shared-memory DDS transports "
+              f"(Fast DDS under real rclpy) may reach other namespaces' processes",
+              file=notice_stream or sys.stderr, flush=True)
+    try:
         unshare_net()
         return "netns"
     except OSError as e:
@@ -81,7 +115,25 @@ def isolate(notice_stream=None) -> str:
         return "loopback"
 
 
-def _child(conn, fn, args, kw):
+# The RMW each navros backend is (rclpy's PyPI wheels have Fast DDS only), exported to the
+# child's environment so the Rust nodes a test starts there pick that RMW's conventions (e.g. the
+# request/reply mapping of their ROS 2 services).
+RMW_OF_BACKEND = {"cyclonedds": "rmw_cyclonedds_cpp", "rclpy": "rmw_fastrtps_cpp"}
+
+
+def _use_backend(backend) -> None:
+    """In the child: choose the navros backend for this process (before any navros use)."""
+    if backend is None:
+        return
+    if backend not in RMW_OF_BACKEND:
+        raise ValueError(f"backend {backend!r}: want one of {sorted(RMW_OF_BACKEND)} or None")
+    os.environ["NAVROS_BACKEND"] = backend
+    os.environ["RMW_IMPLEMENTATION"] = RMW_OF_BACKEND[backend]
+    from . import reset_backend
+    reset_backend()
+
+
+def _child(conn, fn, args, kw, backend=None):
     try:
         # The child inherits the whole pytest heap (cached flights, earlier tests' records). Left
         # to the collector, every full collection walks it while the DDS peers must keep up with
@@ -91,6 +143,7 @@ def _child(conn, fn, args, kw):
         gc.collect()
         gc.freeze()
         isolate()
+        _use_backend(backend)
         result = fn(*args, **kw)
         try:
             payload = pickle.dumps(("ok", result))
@@ -107,11 +160,14 @@ def _child(conn, fn, args, kw):
     conn.close()
 
 
-def run_in_netns(fn: Callable[..., Any], *args, timeout_s: float = 60.0, **kw) -> Any:
-    """Run fn(*args, **kw) in a forked child inside a fresh network namespace; return its value."""
+def run_in_netns(fn: Callable[..., Any], *args, timeout_s: float = 60.0, backend: str = None, **kw) -> Any:
+    """Run fn(*args, **kw) in a forked child inside a fresh network namespace; return its value.
+    backend: the child's navros backend ('cyclonedds' | 'rclpy'; None: as this process)."""
+    if backend is not None and backend not in RMW_OF_BACKEND:
+        raise ValueError(f"backend {backend!r}: want one of {sorted(RMW_OF_BACKEND)} or None")
     ctx = multiprocessing.get_context("fork")
     parent, child = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_child, args=(child, fn, args, kw), daemon=True)
+    proc = ctx.Process(target=_child, args=(child, fn, args, kw, backend), daemon=True)
     proc.start()
     child.close()
     try:

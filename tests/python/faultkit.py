@@ -136,9 +136,7 @@ def play(node, pubs: dict, records, rate_factor: float, edit: Optional[Callable]
                            build=message, before_publish=before)
 
 
-def level_of(s) -> int:
-    lv = s.level
-    return lv[0] if isinstance(lv, (bytes, bytearray)) else int(lv)
+level_of = nk.level_of
 
 
 def diag_summary(arr) -> Dict[str, tuple]:

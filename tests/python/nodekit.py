@@ -104,11 +104,14 @@ def vec3(v):
     return V(x=float(v[0]), y=float(v[1]), z=float(v[2]))
 
 
+# The builders cast every value to its field's type: real rclpy messages are type-strict (a
+# float64 field refuses an int, a fixed array wants its exact length), the Cyclone ones convert.
+
 def ins_msg(r: dict, t: Optional[float] = None):
     Ins = navros.get_message("nav_correction_msgs/msg/InsSolution")
-    return Ins(header=header(r["t_s"] if t is None else t, "map"), latitude=r["lat_rad"], longitude=r["lon_rad"], altitude=r["alt_m"],
-               velocity=vec3(r["vel_enu_mps"]), specific_force=vec3(r["specific_force_enu_mps2"]), roll=r["roll_rad"],
-               pitch=r["pitch_rad"], yaw=r["yaw_rad"], platform_rate=vec3(r["platform_rate_rps"]))
+    return Ins(header=header(r["t_s"] if t is None else t, "map"), latitude=float(r["lat_rad"]), longitude=float(r["lon_rad"]),
+               altitude=float(r["alt_m"]), velocity=vec3(r["vel_enu_mps"]), specific_force=vec3(r["specific_force_enu_mps2"]),
+               roll=float(r["roll_rad"]), pitch=float(r["pitch_rad"]), yaw=float(r["yaw_rad"]), platform_rate=vec3(r["platform_rate_rps"]))
 
 
 def gnss_msg(r: dict, t: Optional[float] = None):
@@ -120,7 +123,7 @@ def gnss_msg(r: dict, t: Optional[float] = None):
     c = r["covariance_m2ps2"]
     for i in range(3):
         for j in range(3):
-            cov[i * 6 + j] = c[i * 3 + j]
+            cov[i * 6 + j] = float(c[i * 3 + j])
         cov[(i + 3) * 7] = 1e6
     m.twist.covariance = cov
     return m
@@ -128,15 +131,15 @@ def gnss_msg(r: dict, t: Optional[float] = None):
 
 def diss_msg(r: dict, t: Optional[float] = None):
     D = navros.get_message("nav_correction_msgs/msg/DopplerVelocity")
-    return D(header=header(r["stamp_s"] if t is None else t, "base_link"), ground_speed=r["ground_speed_mps"],
-             drift_angle=r["drift_angle_rad"], ground_speed_variance=r["speed_std_mps"] ** 2,
-             drift_angle_variance=r["drift_angle_std_rad"] ** 2)
+    return D(header=header(r["stamp_s"] if t is None else t, "base_link"), ground_speed=float(r["ground_speed_mps"]),
+             drift_angle=float(r["drift_angle_rad"]), ground_speed_variance=float(r["speed_std_mps"]) ** 2,
+             drift_angle_variance=float(r["drift_angle_std_rad"]) ** 2)
 
 
 def precession_msg(r: dict):
     P = navros.get_message("nav_correction_msgs/msg/PrecessionAngles")
     a = r["angles_rad"]
-    return P(header=header(r["t_s"], "base_link"), delta=a[0], lambda_angle=a[1], theta=a[2])
+    return P(header=header(r["t_s"], "base_link"), delta=float(a[0]), lambda_angle=float(a[1]), theta=float(a[2]))
 
 
 def simulate(duration_s: float, scenario_overrides: Optional[dict] = None, scenario: str = "manoeuvres") -> str:
@@ -187,6 +190,51 @@ class Collector:
 
     def last(self, topic: str):
         return self.msgs[topic][-1][1] if self.msgs[topic] else None
+
+
+class ForeignPublisher:
+    """A publisher in a DDS participant of its own (another box on the network) on the process's
+    navros backend: Cyclone, a DataWriter of a second DomainParticipant; real rclpy, a node of a
+    second rclpy Context. One participant holds one type per topic name, so this is also how a
+    test puts a second type on a topic."""
+
+    def __init__(self, type_name: str, topic: str, depth: int = 200, name: str = "foreign"):
+        dom = os.environ.get("ROS_DOMAIN_ID")
+        self.msg_type = navros.get_message(type_name)
+        if navros.backend_name() == "rclpy":
+            import rclpy
+            from rclpy.context import Context
+            from navros import _rclpy
+            self._ctx = Context()
+            rclpy.init(context=self._ctx, domain_id=int(dom) if dom else None)
+            self._node = rclpy.create_node(name, context=self._ctx)
+            self._pub = self._node.create_publisher(self.msg_type, topic, _rclpy.qos(depth))
+            self._count = self._pub.get_subscription_count
+        else:
+            from cyclonedds.domain import DomainParticipant
+            from cyclonedds.pub import DataWriter
+            from cyclonedds.topic import Topic
+            from navros import _cyclone, netconfig
+            netconfig.ensure_loopback_env()  # (navros.init() has set it already: loopback only)
+            self._ctx = None
+            self._dp = DomainParticipant(int(dom) if dom else 0)
+            self._pub = DataWriter(self._dp, Topic(self._dp, "rt" + topic, self.msg_type), qos=_cyclone.qos(depth))
+            self._count = lambda: len(self._pub.get_matched_subscriptions())
+
+    def publish(self, m):
+        if self._ctx is not None:
+            self._pub.publish(m)
+        else:
+            self._pub.write(m)
+
+    def get_subscription_count(self) -> int:
+        return self._count()
+
+    def close(self):
+        if self._ctx is not None:
+            self._node.destroy_node()
+            self._ctx.try_shutdown()
+        self._pub = None
 
 
 OUTPUTS = {
@@ -288,6 +336,12 @@ def horizontal_errors(corrected: list, ins_by_stamp: Dict[float, list], truth_by
     if n == 0:
         return float("nan"), float("nan"), 0
     return math.sqrt(raw / (2 * n)), math.sqrt(cor / (2 * n)), n
+
+
+def level_of(s) -> int:
+    """A DiagnosticStatus level as int (real rclpy gives the byte field as bytes)."""
+    lv = s.level
+    return lv[0] if isinstance(lv, (bytes, bytearray)) else int(lv)
 
 
 def diag_values(arr, name_suffix: str) -> Dict[str, str]:

@@ -141,9 +141,9 @@ def _rms(errs, raw: bool) -> float:
 # ------------------------------------------------------------------------------------------------
 # 1. platform_sim → node on the autonomous scenario (no GNSS, no DISS)
 
-def test_issue10_platform_sim_autonomous_scenario_corrects_from_precession_angles():
+def test_issue10_platform_sim_autonomous_scenario_corrects_from_precession_angles(backend):
     duration_s, rate_factor, settle_s = 600.0, 20.0, 60.0
-    r = run_in_netns(_run_sim_and_nodes, "autonomous", duration_s, rate_factor, timeout_s=duration_s / rate_factor + 90)
+    r = run_in_netns(_run_sim_and_nodes, "autonomous", duration_s, rate_factor, backend=backend, timeout_s=duration_s / rate_factor + 90)
     assert r["sim_rc"] == 0, r["sim_log"][-3000:]
     assert r["alive"], r["log"][-3000:]
     cor, est, truth = r["cor"], r["est"], r["truth"]
@@ -241,7 +241,7 @@ def _steps_around(cor, truth, t_sw: float, before_s: float = 3.0, after_s: float
     return worst, len(rows)
 
 
-def test_issue10_gnss_outage_goes_autonomous_and_back_without_steps():
+def test_issue10_gnss_outage_goes_autonomous_and_back_without_steps(backend):
     duration_s, rate_factor = 340.0, 20.0
     scenario = _outage_scenario()
     baseline = ("ins_only_node", ["-r", "__node:=navc_ins_only", "-p", "filter.autonomous.enabled:=false",
@@ -249,7 +249,7 @@ def test_issue10_gnss_outage_goes_autonomous_and_back_without_steps():
                                   "-r", "/nav/odometry:=/ins_only/odometry", "-r", "/diagnostics:=/ins_only/diagnostics"],
                 {"/ins_only/corrected": nk.OUTPUTS["/nav/corrected"]})
     r = run_in_netns(_run_sim_and_nodes, scenario, duration_s, rate_factor, extra_nodes=[baseline],
-                     timeout_s=duration_s / rate_factor + 90)
+                     backend=backend, timeout_s=duration_s / rate_factor + 90)
     assert r["sim_rc"] == 0, r["sim_log"][-3000:]
     assert r["alive"], r["log"][-3000:]
     cor, est, truth = r["cor"], r["est"], r["truth"]
@@ -358,11 +358,11 @@ def _prec_pub(node, pubs):
 
 
 @pytest.mark.parametrize("fault", ["nan", "stuck", "slow"])
-def test_issue10_refused_precession_angles_drop_autonomous_to_ins_only_and_recover(fault):
+def test_issue10_refused_precession_angles_drop_autonomous_to_ins_only_and_recover(fault, backend):
     records = fk.flight(FLIGHT_S, scenario="autonomous")
     t0 = time.monotonic()
     res = run_in_netns(fk.fly, records, FAULT_RATE, edit=_fault_edit(fault), setup=_prec_pub, kinds=("ins", "precession"),
-                       diag_period_s=0.25, timeout_s=120)
+                       diag_period_s=0.25, backend=backend, timeout_s=120)
     wall = time.monotonic() - t0
     assert res["alive"] and res["rc"] == 0, res["log"][-3000:]
     n_ins = sum(1 for r in records if r["kind"] == "ins")

@@ -105,7 +105,7 @@ def _horizontal_m(lat_a, lon_a, lat_b, lon_b):
     return (lat_a - lat_b) * EARTH_RADIUS_M, (lon_a - lon_b) * EARTH_RADIUS_M * math.cos(lat_b)
 
 
-def test_issue10_vibration_compensation_over_dds_matches_navc_replay():
+def test_issue10_vibration_compensation_over_dds_matches_navc_replay(backend):
     t_start = time.monotonic()
     fk.wait_for_binaries(("navc", "nav_correction_node"))
     navc = nk.binary("navc")
@@ -157,7 +157,7 @@ def test_issue10_vibration_compensation_over_dds_matches_navc_replay():
     assert cor_end < 0.1 * raw_end, (cor_end, raw_end)
 
     # --- the same log into the node over DDS
-    r = run_in_netns(_play_into_node, records, node_params, PLAY_RATE, timeout_s=DURATION_S / PLAY_RATE + 60)
+    r = run_in_netns(_play_into_node, records, node_params, PLAY_RATE, backend=backend, timeout_s=DURATION_S / PLAY_RATE + 60)
     assert r["alive"] and r["rc"] == 0, r["log"][-3000:]
     n_prec = sum(1 for x in records if x["kind"] == "precession")
     assert r["sent"]["ins"] == len(ins) and r["sent"]["precession"] == n_prec, r["sent"]

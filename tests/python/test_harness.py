@@ -41,12 +41,26 @@ OURS = sorted(f"nav_correction_msgs/msg/{f[:-4]}" for f in os.listdir(os.path.jo
               if f.endswith(".msg"))
 
 
-def _env():
+def _env(backend="cyclonedds"):
+    """Environment of a harness subprocess: navros importable, on `backend` (the CLI is
+    Cyclone's: its discovery reads Cyclone's builtin topics)."""
     env = dict(os.environ)
     env["PYTHONPATH"] = os.path.join(ROOT, "scripts") + os.pathsep + env.get("PYTHONPATH", "")
-    env["NAVROS_BACKEND"] = "cyclonedds"
+    env["NAVROS_BACKEND"] = backend
     env["PYTHONUNBUFFERED"] = "1"
     return env
+
+
+def _plain(od):
+    """message_to_ordereddict of a real rclpy message as JSON-able data: a byte field (rclpy
+    gives bytes of length 1) as its int, as the Cyclone backend has it."""
+    if isinstance(od, dict):
+        return {k: _plain(v) for k, v in od.items()}
+    if isinstance(od, list):
+        return [_plain(v) for v in od]
+    if isinstance(od, (bytes, bytearray)) and len(od) == 1:
+        return od[0]
+    return od
 
 
 # ---------------------------------------------------------------------------------------------
@@ -270,8 +284,8 @@ def _timers_and_idle_cpu():
     return len(ticks), cpu, wall
 
 
-def test_timers_fire_and_spin_does_not_busy_loop():
-    n, cpu, wall = run_in_netns(_timers_and_idle_cpu, timeout_s=20)
+def test_timers_fire_and_spin_does_not_busy_loop(backend):
+    n, cpu, wall = run_in_netns(_timers_and_idle_cpu, timeout_s=20, backend=backend)
     assert 40 <= n <= 51, n
     assert cpu < 0.25 * wall, (cpu, wall)
 
@@ -305,15 +319,16 @@ _PUBLISHER = textwrap.dedent("""\
 
 
 def _receive_from_publisher(ros_type, topic, values, n=3):
+    # the publisher process speaks this process's backend
     proc = subprocess.Popen([PY, "-c", _PUBLISHER, ros_type, topic, json.dumps(values)],
-                            env=_env())
+                            env=_env(navros.backend_name()))
     try:
         navros.init()
         node = navros.create_node("test_subscriber")
         got = []
         node.create_subscription(navros.get_message(ros_type), topic, got.append)
         assert navros.spin_until(node, lambda: len(got) >= n, timeout_sec=10), "no data"
-        out = [msgs.message_to_ordereddict(m) for m in got[:n]]
+        out = [_plain(msgs.message_to_ordereddict(m)) for m in got[:n]]
         navros.shutdown()
         return out, navros.backend_name()
     finally:
@@ -345,10 +360,10 @@ DIAG_VALUES = {
     ("nav_correction_msgs/msg/InsSolution", INS_VALUES),
     ("diagnostic_msgs/msg/DiagnosticArray", DIAG_VALUES),
 ])
-def test_round_trip_exact_values(ros_type, values):
-    got, backend = run_in_netns(_receive_from_publisher, ros_type, "/test/round_trip", values,
-                                timeout_s=30)
-    assert backend == "cyclonedds" or backend == "rclpy"
+def test_round_trip_exact_values(ros_type, values, backend):
+    got, spoke = run_in_netns(_receive_from_publisher, ros_type, "/test/round_trip", values,
+                              timeout_s=30, backend=backend)
+    assert spoke == backend
     assert len(got) == 3
     for od in got:
         assert json.loads(json.dumps(od)) == values  # exact floats, order of fields
@@ -361,6 +376,7 @@ def test_round_trip_exact_values(ros_type, values):
 
 
 def _echo_once():
+    # the CLI (Cyclone) echoes what this process publishes: under real rclpy, across DDS vendors
     echo = subprocess.Popen([CLI, "topic", "echo", "/diagnostics", "--once", "--timeout", "15"],
                             env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     navros.init()
@@ -378,8 +394,8 @@ def _echo_once():
     return echo.returncode, out, err
 
 
-def test_topic_echo_once_format():
-    rc, out, err = run_in_netns(_echo_once, timeout_s=40)
+def test_topic_echo_once_format(backend):
+    rc, out, err = run_in_netns(_echo_once, timeout_s=40, backend=backend)
     assert rc == 0, err
     assert out == textwrap.dedent("""\
         header:
@@ -422,16 +438,24 @@ def _pub_to_sub_and_list():
     # now topic list -t against a publisher that stays up
     Ins = navros.get_message("nav_correction_msgs/msg/InsSolution")
     node.create_publisher(Ins, "/ins/solution")
-    lst = subprocess.run([CLI, "topic", "list", "-t", "--spin-time", "1.0"], env=_env(),
-                         capture_output=True, text=True, timeout=20)
+    # a fresh participant of another vendor may need Fast DDS's next announcement (up to ~3 s
+    # here) to see this one: list again until the publisher shows, up to 5 times
+    for _ in range(5):
+        lst = subprocess.run([CLI, "topic", "list", "-t", "--spin-time", "1.0"], env=_env(),
+                             capture_output=True, text=True, timeout=20)
+        if lst.returncode != 0 or "/ins/solution [" in lst.stdout:
+            break
     stamps = [m.header.stamp.sec for m in got]
-    first = msgs.message_to_ordereddict(got[0]) if got else None
+    first = _plain(msgs.message_to_ordereddict(got[0])) if got else None
     navros.shutdown()
     return ok, pub.returncode, pub_out, first, stamps, lst.returncode, lst.stdout
 
 
-def test_topic_pub_to_subscriber_and_topic_list():
-    ok, rc, pub_out, first, stamps, lrc, listing = run_in_netns(_pub_to_sub_and_list, timeout_s=50)
+def test_topic_pub_to_subscriber_and_topic_list(backend):
+    # the CLI (Cyclone) publishes to and lists this process's endpoints: under real rclpy, across
+    # DDS vendors
+    ok, rc, pub_out, first, stamps, lrc, listing = run_in_netns(_pub_to_sub_and_list, timeout_s=50,
+                                                                backend=backend)
     assert ok and rc == 0, pub_out
     assert "publishing #5:" in pub_out
     assert first["twist"]["linear"] == {"x": 1.25, "y": -2.0, "z": 0.0}

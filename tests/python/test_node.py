@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -73,12 +74,13 @@ def _outputs_case():
                 est_len=(len(last_est.values), len(last_est.std_devs), len(last_est.innovations)), nis=last_est.nis,
                 monotonic=all(b > a for a, b in zip(stamps, stamps[1:])), ins_stamps=sorted(ins)[:3], first_stamps=stamps[:3],
                 rate=rate, play_wall=play_wall, ins_diag=ins_diag, filt=filt, stop_s=stop_s,
-                quat=odo[-1][1].pose.pose.orientation, cov=list(cor[-1][1].velocity_covariance),
+                quat=tuple(float(getattr(odo[-1][1].pose.pose.orientation, k)) for k in "xyzw"),
+                cov=[float(c) for c in cor[-1][1].velocity_covariance],
                 rosout=[(m.name, m.msg) for _, m in col.msgs["/rosout"]])
 
 
-def test_issue4_node_outputs_types_frames_stamps_rates_and_beats_raw_ins():
-    r = run_in_netns(_outputs_case, timeout_s=120)
+def test_issue4_node_outputs_types_frames_stamps_rates_and_beats_raw_ins(backend):
+    r = run_in_netns(_outputs_case, timeout_s=120, backend=backend)
     # every INS message produced one corrected navigation and one odometry, stamped with its stamp
     assert r["n_cor"] == r["sent"]["ins"] and r["n_odo"] == r["sent"]["ins"], r
     assert r["first_stamps"] == pytest.approx(r["ins_stamps"], abs=1e-6)
@@ -87,8 +89,7 @@ def test_issue4_node_outputs_types_frames_stamps_rates_and_beats_raw_ins():
     assert 300 < r["rate"] < 480, r["rate"]
     assert r["frames"] == ("map", "map", "base_link")
     assert r["mode"] == "gnss_diss"
-    q = r["quat"]
-    assert abs(q.x ** 2 + q.y ** 2 + q.z ** 2 + q.w ** 2 - 1) < 1e-9
+    assert abs(sum(c * c for c in r["quat"]) - 1) < 1e-9
     assert r["cov"][0] > 0 and r["cov"][3] > 0
     # one error estimate per aiding update (GNSS 10 Hz + DISS 10 Hz)
     assert r["n_est"] >= 0.95 * (r["sent"]["gnss_velocity"] + r["sent"]["diss"]), r
@@ -148,8 +149,8 @@ def _switch_case():
     return dict(marks=marks, by_time=by_time, alive=alive, filt=filt)
 
 
-def test_issue4_estimator_switch_while_running_shows_in_error_estimate():
-    r = run_in_netns(_switch_case, timeout_s=120)
+def test_issue4_estimator_switch_while_running_shows_in_error_estimate(backend):
+    r = run_in_netns(_switch_case, timeout_s=120, backend=backend)
     (t1, ok1), (_, bad), (_, restart), (t3, ok3) = r["marks"]
     assert ok1.startswith("ok:") and "jazwinski" in ok1, ok1
     assert bad.startswith("error:") and "filter.estimator" in bad, bad
@@ -194,11 +195,11 @@ def _remap_params_case(params_file):
                 names=[s.name for s in diag.status], log=node_proc.output())
 
 
-def test_issue4_remaps_node_name_namespace_and_parameter_file():
+def test_issue4_remaps_node_name_namespace_and_parameter_file(backend):
     with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as f:
         f.write("/**:\n  ros__parameters:\n    qos_depth: 20\n/fleet/navc2:\n  ros__parameters:\n    diagnostics_period_s: 0.5\n"
                 "    filter:\n      estimator: bank\nnav_correction_node:\n  ros__parameters:\n    filter:\n      estimator: jazwinski\n")
-    r = run_in_netns(_remap_params_case, f.name, timeout_s=90)
+    r = run_in_netns(_remap_params_case, f.name, timeout_s=90, backend=backend)
     assert r["n_cor"] == r["sent"] > 0, r
     assert r["est"] == "bank", "the section for /fleet/navc2 applies, the one for /nav_correction_node does not"
     assert "navc2: input /aircraft/ins" in r["names"], r["names"]
@@ -220,52 +221,83 @@ def test_issue4_bad_parameters_exit_2_naming_the_key(args, key):
 
 
 # ------------------------------------------------------------------------------------------------
+WRONG_TYPE = "geometry_msgs/msg/TwistStamped"   # what the rclpy variant publishes on /ins/solution
+
+
+def _truncated_ins_writer():
+    """Cyclone: a writer of the InsSolution type name whose payload is only a header (bytes the
+    node cannot decode). It lives in its own participant (one participant holds one type per
+    topic). Returns (writer, a message to write)."""
+    from cyclonedds.domain import DomainParticipant
+    from cyclonedds.idl import make_idl_struct
+    from cyclonedds.pub import DataWriter
+    from cyclonedds.qos import Policy, Qos
+    from cyclonedds.topic import Topic
+    Time = navros.get_message("builtin_interfaces/msg/Time")
+    Header = navros.get_message("std_msgs/msg/Header")
+    Truncated = make_idl_struct("Truncated", "nav_correction_msgs::msg::dds_::InsSolution_", {"header": Header})
+    dp = DomainParticipant(int(os.environ.get("ROS_DOMAIN_ID", "0")))
+    qos = Qos(Policy.Reliability.Reliable(max_blocking_time=1_000_000_000), Policy.Durability.Volatile,
+              Policy.History.KeepLast(10), Policy.DataRepresentation(use_cdrv0_representation=True))
+    w = DataWriter(dp, Topic(dp, "rt/ins/solution", Truncated), qos=qos)
+    w.get_subscription_count = lambda: len(w.get_matched_subscriptions())
+    w.publish = w.write
+    return w, Truncated(header=Header(stamp=Time(sec=12, nanosec=7_000_000), frame_id="map"))
+
+
+def _wrong_type_publisher():
+    """Real rclpy: a publisher of another type on /ins/solution (its own context: a participant
+    holds one type per topic name). The closest a real rclpy peer gets to bad bytes on the topic:
+    rclpy cannot write undecodable ones, and Fast DDS matches endpoints by type name."""
+    w = nk.ForeignPublisher(WRONG_TYPE, "/ins/solution", depth=10, name="wrong_type")
+    m = w.msg_type()
+    m.header = nk.header(12.007, "map")
+    m.twist.linear = nk.vec3([1.0, 2.0, 3.0])
+    return w, m
+
+
 @nk.reaped
 def _bad_input_case():
-    from cyclonedds.idl import make_idl_struct
-
     records = nk.read_log(nk.simulate(40.0, BIG_ERRORS))
     truth, ins = _truth_and_ins(records)
     node_proc = _start_node()
     navros.init()
-    # a writer of the InsSolution type name whose payload is only a header: bytes the node cannot
-    # decode. It lives in its own participant (one participant holds one type per topic).
-    from cyclonedds.domain import DomainParticipant
-    from cyclonedds.topic import Topic
-    from cyclonedds.pub import DataWriter
-    from cyclonedds.qos import Qos, Policy
-    Time = navros.get_message("builtin_interfaces/msg/Time")
-    Header = navros.get_message("std_msgs/msg/Header")
-
-    Truncated = make_idl_struct("Truncated", "nav_correction_msgs::msg::dds_::InsSolution_", {"header": Header})
-
+    rclpy_peer = navros.backend_name() == "rclpy"
+    extra = {}
     try:
         node = navros.create_node("probe")
         col = nk.Collector(node, nk.OUTPUTS)
         player = nk.Player(node)
         assert player.wait_matched(node), node_proc.output()
-        dp = DomainParticipant(int(os.environ.get("ROS_DOMAIN_ID", "0")))
-        qos = Qos(Policy.Reliability.Reliable(max_blocking_time=1_000_000_000), Policy.Durability.Volatile,
-                  Policy.History.KeepLast(10), Policy.DataRepresentation(use_cdrv0_representation=True))
-        bad = DataWriter(dp, Topic(dp, "rt/ins/solution", Truncated), qos=qos)
-        deadline = time.monotonic() + 10
-        while bad.get_matched_subscriptions() == [] and time.monotonic() < deadline:
-            navros.spin_once(node, timeout_sec=0.05)
+        bad, bad_msg = _wrong_type_publisher() if rclpy_peer else _truncated_ins_writer()
+        # Cyclone: wait for the match (RustDDS matches on the topic name); rclpy: Fast DDS never
+        # matches a reader of another type, so give discovery as long as it ever took (2.7 s) and
+        # record what it saw
+        if rclpy_peer:
+            navros.spin_until(node, lambda: False, 3.0)
+            extra["wrong_type_matched"] = bad.get_subscription_count()
+            extra["graph_types"] = sorted({ty for i in node.get_publishers_info_by_topic("/ins/solution") for ty in [i.topic_type]})
+        else:
+            assert navros.spin_until(node, lambda: bad.get_subscription_count() > 0, 10.0), node_proc.output()
         player.play(node, records, rate_factor=5.0, t_to=12.0)
         ins_recs = [r for r in records if r["kind"] == "ins"]
         gnss_recs = [r for r in records if r["kind"] == "gnss_velocity"]
-        # NaN-valued INS and GNSS, a negative DISS variance
+        # a NaN-valued INS; GNSS with an infinite velocity and one with a negative covariance
         nan_ins = dict(ins_recs[1250]); nan_ins["vel_enu_mps"] = [float("nan"), 1.0, 0.0]; nan_ins["t_s"] = 12.005
         player.pub["ins"].publish(nk.ins_msg(nan_ins))
         nan_gnss = dict(gnss_recs[120]); nan_gnss["vel_enu_mps"] = [float("inf"), 0.0, 0.0]; nan_gnss["stamp_s"] = 12.006
         player.pub["gnss_velocity"].publish(nk.gnss_msg(nan_gnss))
+        neg_gnss = dict(gnss_recs[120]); neg_gnss["covariance_m2ps2"] = [-0.01, 0.0, 0.0, 0.0, -0.01, 0.0, 0.0, 0.0, 0.01]
+        neg_gnss["stamp_s"] = 12.0065
+        player.pub["gnss_velocity"].publish(nk.gnss_msg(neg_gnss))
         # out of order: a GNSS sample 5 s in the past (beyond the 1 s fusion horizon)
         player.pub["gnss_velocity"].publish(nk.gnss_msg(gnss_recs[70]))
-        # undecodable bytes
+        # undecodable bytes (Cyclone) / another type on the topic name (rclpy)
         for _ in range(3):
-            bad.write(Truncated(header=Header(stamp=Time(sec=12, nanosec=7_000_000), frame_id="map")))
+            bad.publish(bad_msg)
         navros.spin_until(node, lambda: False, 0.3)
         player.play(node, records, rate_factor=5.0, t_from=12.0, t_to=20.0)
+        extra["ins_diag_20s"] = nk.diag_values(col.last("/diagnostics"), "input /ins/solution")
         # the GNSS publisher dies (its participant goes away) and a new one returns 3 s of log later
         navros.shutdown()
         navros.init()
@@ -286,17 +318,30 @@ def _bad_input_case():
     vals = [v for _, m in col.msgs["/nav/corrected"] + col2.msgs["/nav/corrected"] for v in (m.velocity.x, m.velocity.y)]
     return dict(alive=alive, stop_s=stop_s, raw=raw_rms, cor=cor_rms, n=n, all_finite=all(math.isfinite(v) for v in vals),
                 ins=nk.diag_values(diag, "input /ins/solution"), gnss=nk.diag_values(diag, "input /gnss/velocity"),
-                filt=nk.diag_values(diag, "filter"), log=node_proc.output())
+                filt=nk.diag_values(diag, "filter"), log=node_proc.output(), rclpy_peer=rclpy_peer, **extra)
 
 
-def test_issue4_malformed_nan_out_of_order_and_a_dying_publisher_do_no_harm():
-    r = run_in_netns(_bad_input_case, timeout_s=150)
+def test_issue4_malformed_nan_out_of_order_and_a_dying_publisher_do_no_harm(backend):
+    """Cyclone: 3 undecodable samples on /ins/solution. Real rclpy cannot write those; its variant
+    puts a publisher of another type (TwistStamped) on /ins/solution instead, which Fast DDS does
+    not match with the node's InsSolution reader: nothing of it reaches the node."""
+    r = run_in_netns(_bad_input_case, timeout_s=150, backend=backend)
     assert r["alive"], r["log"]
-    assert int(r["ins"]["malformed"]) == 3, r["ins"]
-    assert int(r["ins"]["rejected"]) == 1 and int(r["gnss"]["rejected"]) == 1, (r["ins"], r["gnss"])
+    if r["rclpy_peer"]:
+        print(f"\nwrong type on /ins/solution from real rclpy: its publisher matched {r['wrong_type_matched']} subscriptions; "
+              f"the rclpy graph shows publishers of {r['graph_types']}; node's input /ins/solution diagnostics at t = 20 s: "
+              f"{r['ins_diag_20s']}; at the end: {r['ins']}")
+        assert r["wrong_type_matched"] == 0, r["wrong_type_matched"]
+        assert WRONG_TYPE in r["graph_types"] and "nav_correction_msgs/msg/InsSolution" in r["graph_types"], r["graph_types"]
+        assert r["ins"]["malformed"] == "0", r["ins"]
+        assert "could not decode" not in r["log"]
+    else:
+        assert int(r["ins"]["malformed"]) == 3, r["ins"]
+        assert "could not decode" in r["log"]
+    assert int(r["ins"]["rejected"]) == 1 and int(r["gnss"]["rejected"]) == 2, (r["ins"], r["gnss"])
     assert int(r["gnss"]["late"]) >= 1, r["gnss"]
     assert r["filt"]["refused_steps"] == "0"
-    assert "could not decode" in r["log"] and "rejected a message" in r["log"] and "older than the fusion horizon" in r["log"]
+    assert "rejected a message" in r["log"] and "older than the fusion horizon" in r["log"]
     # the estimate is unharmed: no NaN ever went out and the corrected velocity still beats raw INS
     assert r["all_finite"]
     print(f"\nafter the bad inputs and the publisher's return: raw INS {r['raw']:.4f} m/s, corrected {r['cor']:.4f} m/s")
@@ -318,13 +363,12 @@ def _sigterm_case():
         rc = node_proc.proc.returncode
     finally:
         navros.shutdown()
-    return dict(stop_s=stop_s, rc=rc, stale=col.last("/diagnostics").status[0].level)
+    return dict(stop_s=stop_s, rc=rc, stale=nk.level_of(col.last("/diagnostics").status[0]))
 
 
-def test_issue4_sigterm_exits_cleanly_within_1s_and_reports_stale_inputs():
-    r = run_in_netns(_sigterm_case, timeout_s=60)
+def test_issue4_sigterm_exits_cleanly_within_1s_and_reports_stale_inputs(backend):
+    r = run_in_netns(_sigterm_case, timeout_s=60, backend=backend)
     assert r["rc"] == 0 and r["stop_s"] < 1.0, r
-    Status = None
     assert r["stale"] == 3  # DiagnosticStatus.STALE: no INS message yet
 
 
@@ -381,9 +425,9 @@ def _end_to_end_case(duration_s, rate_factor):
                 filt=nk.diag_values(diag, "filter") if diag else None, log=logf.read())
 
 
-def test_issue4_platform_sim_and_node_end_to_end_on_manoeuvres_at_20x():
+def test_issue4_platform_sim_and_node_end_to_end_on_manoeuvres_at_20x(backend):
     duration_s, rate_factor = 400.0, 20.0
-    r = run_in_netns(_end_to_end_case, duration_s, rate_factor, timeout_s=180)
+    r = run_in_netns(_end_to_end_case, duration_s, rate_factor, timeout_s=180, backend=backend)
     print(f"\nmanoeuvres {duration_s:.0f} s at {rate_factor:.0f}×: {r['wall']:.1f} s wall; horizontal velocity RMS after 60 s: "
           f"raw INS {r['raw']:.4f} m/s, corrected {r['cor']:.4f} m/s over {r['n']} samples; late {r['filt'] and r['filt']['late']}")
     assert r["codes"].get("platform_sim") == 0, r["log"][-3000:]
@@ -402,12 +446,90 @@ def test_issue4_platform_sim_and_node_end_to_end_on_manoeuvres_at_20x():
 
 
 # ------------------------------------------------------------------------------------------------
+@nk.reaped
+def _lossless_case(duration_s, rate_factor):
+    """platform_sim → nav_correction_node → this process's subscriber (the test's backend), every
+    /nav/corrected kept: the node and the judge's subscriptions are matched before the sim
+    starts, and the sim waits for the node's INS subscription (wait_for_subscriber_s)."""
+    demo = os.path.join(nk.ROOT, "config", "demo.yaml")
+    node_proc = nk.NodeProcess("nav_correction_node", ["--params-file", demo])
+    navros.init()
+    sim = None
+    try:
+        judge = navros.create_node("judge")
+        col = nk.Collector(judge, {"/nav/corrected": nk.OUTPUTS["/nav/corrected"], "/sim/truth": "nav_correction_msgs/msg/SimTruth"},
+                           depth=1000)
+        cor_sub, truth_sub = col.subs
+        t0 = time.monotonic()
+        assert navros.spin_until(judge, lambda: cor_sub.get_publisher_count() > 0, 20.0), node_proc.output()
+        matched_node_s = time.monotonic() - t0
+        sim = nk.NodeProcess("platform_sim", ["--params-file", demo, "-p", f"duration_s:={duration_s}", "-p", f"rate_factor:={rate_factor}",
+                                              "-p", "wait_for_subscriber_s:=15.0"])
+        t1 = time.monotonic()
+        assert navros.spin_until(judge, lambda: truth_sub.get_publisher_count() > 0, 20.0), sim.output()
+        matched_sim_s = time.monotonic() - t1
+        navros.spin_until(judge, lambda: not sim.alive(), duration_s / rate_factor + 30.0)
+        wall = time.monotonic() - t1
+        m = re.search(r"sent ins (\d+)", sim.output())
+        n_ins = int(m.group(1)) if m else -1
+        cor = col.msgs["/nav/corrected"]
+        navros.spin_until(judge, lambda: len(cor) >= n_ins, 5.0)
+        navros.spin_until(judge, lambda: False, 0.2)     # anything beyond the last (there should be nothing)
+        alive = node_proc.alive()
+        node_proc.stop()
+    finally:
+        if sim is not None and sim.alive():
+            sim.stop()
+        navros.shutdown()
+    stamps = [(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in cor]
+    truth = {round(nk.stamp_of(m), 4): (m.velocity.x, m.velocity.y, m.errors[0], m.errors[1]) for _, m in col.msgs["/sim/truth"]}
+    rows = [(round(nk.stamp_of(m), 4), m.velocity.x, m.velocity.y) for _, m in cor]
+    return dict(n_ins=n_ins, stamps=stamps, rows=rows, truth=truth, wall=wall, alive=alive, sim_rc=sim.proc.returncode,
+                sim_log=sim.output()[-3000:], log=node_proc.output()[-3000:], matched_node_s=matched_node_s, matched_sim_s=matched_sim_s)
+
+
+def test_issue12_platform_sim_node_subscriber_lossless_at_100hz_ins_with_error_against_truth(backend):
+    """Every INS the simulator sent (100 Hz of sim time, played at 4×: 400 Hz) comes back as one
+    /nav/corrected, in order, stamped on the INS grid; the corrected velocity against
+    /sim/truth beats the raw INS."""
+    duration_s, rate_factor, settle_s = 40.0, 4.0, 10.0
+    r = run_in_netns(_lossless_case, duration_s, rate_factor, backend=backend, timeout_s=120)
+    assert r["sim_rc"] == 0 and r["alive"], (r["sim_log"], r["log"])
+    n = r["n_ins"]
+    assert n == round(duration_s * 100), (n, r["sim_log"])
+    stamps = r["stamps"]
+    # lossless and in sequence: the i-th corrected message carries the i-th INS stamp (10 ms grid)
+    expected = [(k // 100, (k % 100) * 10_000_000) for k in range(1, n + 1)]
+    first_bad = next((i for i, (a, b) in enumerate(zip(stamps, expected)) if a != b), None)
+    assert len(stamps) == n and first_bad is None, (len(stamps), n, first_bad, stamps[first_bad:first_bad + 3] if first_bad is not None else None,
+                                                    expected[first_bad:first_bad + 3] if first_bad is not None else None)
+    # the corrected velocity against the simulator's truth (10 Hz) after settling
+    raw = cor = 0.0
+    m = 0
+    for t, vx, vy in r["rows"]:
+        if t < settle_s or t not in r["truth"]:
+            continue
+        tvx, tvy, ex, ey = r["truth"][t]
+        raw += ex * ex + ey * ey
+        cor += (vx - tvx) ** 2 + (vy - tvy) ** 2
+        m += 1
+    raw, cor = math.sqrt(raw / (2 * m)), math.sqrt(cor / (2 * m))
+    print(f"\n[{backend}] platform_sim → node → subscriber, {duration_s:.0f} s at {rate_factor:.0f}× ({r['wall']:.1f} s wall): "
+          f"{len(stamps)}/{n} /nav/corrected, in order; horizontal velocity RMS after {settle_s:.0f} s against /sim/truth over {m} "
+          f"samples: raw INS {raw:.4f} m/s, corrected {cor:.4f} m/s; discovery: judge↔node {r['matched_node_s']:.2f} s, "
+          f"judge↔sim {r['matched_sim_s']:.2f} s")
+    assert m >= 0.99 * (duration_s - settle_s) * 10, m
+    assert cor < 0.05 and cor < 0.25 * raw, (cor, raw)
+
+
+# ------------------------------------------------------------------------------------------------
 ECHO_TOPICS = ["/nav/corrected", "/nav/odometry", "/nav/error_estimate", "/diagnostics", "/sim/truth", "/ins/solution",
                "/gnss/velocity", "/doppler/velocity", "/gyro/precession_angles", "/gnss/fix", "/clock"]
 
 
 @nk.reaped
-def _echo_case():
+def _echo_case_cli():
+    """Cyclone: the harness CLI (scripts/navros_cli, Cyclone DDS) echoes, times and lists."""
     from navros.launch import launch
     env = dict(os.environ, PYTHONPATH=os.path.join(nk.ROOT, "scripts"))
     demo = os.path.join(nk.ROOT, "config", "demo.yaml")
@@ -436,8 +558,77 @@ def _echo_case():
     return dict(out=out, hz=hz.stdout, listing=listing.stdout)
 
 
-def test_issue4_topic_echo_hz_and_list_of_every_node_topic():
-    r = run_in_netns(_echo_case, timeout_s=120)
+ECHO_TYPES = {"/nav/corrected": nk.OUTPUTS["/nav/corrected"], "/nav/odometry": nk.OUTPUTS["/nav/odometry"],
+              "/nav/error_estimate": nk.OUTPUTS["/nav/error_estimate"], "/diagnostics": nk.OUTPUTS["/diagnostics"],
+              "/sim/truth": "nav_correction_msgs/msg/SimTruth", "/ins/solution": "nav_correction_msgs/msg/InsSolution",
+              "/gnss/velocity": "geometry_msgs/msg/TwistWithCovarianceStamped", "/doppler/velocity": "nav_correction_msgs/msg/DopplerVelocity",
+              "/gyro/precession_angles": "nav_correction_msgs/msg/PrecessionAngles", "/gnss/fix": "sensor_msgs/msg/NavSatFix",
+              "/clock": "rosgraph_msgs/msg/Clock"}
+
+
+@nk.reaped
+def _echo_case_rclpy():
+    """Real rclpy: what `ros2 topic echo --once` / `hz` / `list -t` do, through rclpy itself (the
+    CLI is Cyclone's; ros2cli has no wheel): one subscription per topic takes its first message
+    (printed as the echo would), /nav/corrected's arrival rate over 3 s, the ROS graph's topic
+    names and types."""
+    from navros import msgs
+    from navros.launch import launch
+    demo = os.path.join(nk.ROOT, "config", "demo.yaml")
+    desc = {"launch": [
+        {"node": {"executable": nk.binary("nav_correction_node"), "name": "nav_correction_node", "parameters": [demo]}},
+        {"node": {"executable": nk.binary("platform_sim"), "name": "platform_sim",
+                  "parameters": [demo, {"duration_s": 120.0, "rate_factor": 5.0, "wait_for_subscriber_s": 10.0}]}},
+    ]}
+    navros.init()
+    logf = tempfile.NamedTemporaryFile("w+", suffix=".launch.log", delete=False)
+    h = None
+    try:
+        node = navros.create_node("echo")
+        first = {}
+        stamps = []
+        sim_t = [0.0]
+        # as the CLI's echoes, which start while the sim runs: take each topic's first message
+        # from 5 s of sim time on (/clock), not the start-up ones (ins_only until the first aid)
+        START_S = 5.0
+
+        def cb(topic):
+            def f(m):
+                if topic == "/clock":
+                    sim_t[0] = m.clock.sec + m.clock.nanosec * 1e-9
+                if sim_t[0] >= START_S:
+                    first.setdefault(topic, msgs.message_to_yaml(m) + "---\n")
+                if topic == "/nav/corrected" and hz_window[0] <= time.monotonic() < hz_window[1]:
+                    stamps.append(time.monotonic())
+            return f
+
+        hz_window = [float("inf"), float("inf")]
+        subs = {t: node.create_subscription(ECHO_TYPES[t], t, cb(t), qos_depth=100) for t in ECHO_TOPICS}
+        h = launch(desc, shutdown_timeout=3.0, out=logf)
+        ok = navros.spin_until(node, lambda: len(first) == len(ECHO_TOPICS), 30.0)
+        out = {t: (0 if t in first else 1, first.get(t, ""), "" if ok else "no message within 30 s") for t in ECHO_TOPICS}
+        # the echoes are done (as the CLI's exit): `hz` listens to /nav/corrected alone
+        for t, sub in subs.items():
+            if t != "/nav/corrected":
+                node.destroy_subscription(sub)
+        t0 = time.monotonic()
+        hz_window[:] = [t0, t0 + 3.0]
+        navros.spin_until(node, lambda: time.monotonic() >= hz_window[1], 5.0)
+        rate = (len(stamps) - 1) / (stamps[-1] - stamps[0]) if len(stamps) > 1 else 0.0
+        listing = "\n".join(f"{name} [{', '.join(types)}]" for name, types in sorted(node.get_topic_names_and_types())) + "\n"
+    finally:
+        if h is not None:
+            h.stop()
+        navros.shutdown()
+    return dict(out=out, hz=f"average rate: {rate:.3f}\n", listing=listing)
+
+
+def _echo_case():
+    return _echo_case_rclpy() if navros.backend_name() == "rclpy" else _echo_case_cli()
+
+
+def test_issue4_topic_echo_hz_and_list_of_every_node_topic(backend):
+    r = run_in_netns(_echo_case, timeout_s=120, backend=backend)
     for t in ECHO_TOPICS:
         rc, o, e = r["out"][t]
         assert rc == 0 and o.rstrip().endswith("---"), f"{t}: rc {rc}\n{o}\n{e}"
@@ -504,8 +695,8 @@ def _loopback_case():
     return dict(tx=tx, control=control, n_cor=col.count("/nav/corrected"), sim_rc=sim.proc.returncode, log=node_proc.output())
 
 
-def test_issue4_nothing_leaves_loopback_even_with_another_interface_up():
-    r = run_in_netns(_loopback_case, timeout_s=90)
+def test_issue4_nothing_leaves_loopback_even_with_another_interface_up(backend):
+    r = run_in_netns(_loopback_case, timeout_s=90, backend=backend)
     assert r["sim_rc"] == 0 and r["n_cor"] > 1000, r
     assert r["control"] >= 1, "the TX counter missed a datagram sent through navc0: the check would see nothing"
     assert r["tx"] == 0, f"{r['tx']} packets left through navc0 with default settings"
@@ -540,8 +731,8 @@ def _time_jump_case():
                 n_second=len(second), sent=player.sent["ins"])
 
 
-def test_issue4_a_source_restarting_from_time_zero_restarts_the_estimator():
-    r = run_in_netns(_time_jump_case, timeout_s=90)
+def test_issue4_a_source_restarting_from_time_zero_restarts_the_estimator(backend):
+    r = run_in_netns(_time_jump_case, timeout_s=90, backend=backend)
     assert r["filt"]["resets"] == "1", r["filt"]
     assert "INS time base changed" in r["log"], r["log"][-2000:]
     # after the restart it corrects again, as the first time
@@ -566,8 +757,8 @@ def _domain_case():
     return dict(seen=seen, log=node_proc.output())
 
 
-def test_issue4_ros_domain_id_is_honoured():
-    r = run_in_netns(_domain_case, timeout_s=60)
+def test_issue4_ros_domain_id_is_honoured(backend):
+    r = run_in_netns(_domain_case, timeout_s=60, backend=backend)
     assert "domain 7" in r["log"], r["log"]
     assert r["seen"][0] == 0 and r["seen"][7] > 0, r["seen"]
 
@@ -602,8 +793,8 @@ def _live_degree_case(duration_s, rate_factor):
     return dict(est=est, names=names)
 
 
-def test_issue5_published_azimuth_degree_rises_in_turns_and_falls_in_level_flight():
-    r = run_in_netns(_live_degree_case, 900.0, 30.0, timeout_s=150)
+def test_issue5_published_azimuth_degree_rises_in_turns_and_falls_in_level_flight(backend):
+    r = run_in_netns(_live_degree_case, 900.0, 30.0, timeout_s=150, backend=backend)
     psi = r["names"].index("psi")
 
     def mean(t0, t1):
@@ -648,8 +839,8 @@ def _fix_case():
     return dict(n_fix=sources.count("gnss_fix"), fix_diag=fix_diag[-1] if fix_diag else None)
 
 
-def test_issue4_gnss_fixes_are_fused_when_configured():
-    r = run_in_netns(_fix_case, timeout_s=90)
+def test_issue4_gnss_fixes_are_fused_when_configured(backend):
+    r = run_in_netns(_fix_case, timeout_s=90, backend=backend)
     # 1 Hz fixes over 120 s
     assert r["n_fix"] >= 110, r
     assert r["fix_diag"] is not None and int(r["fix_diag"]["received"]) >= 110 and r["fix_diag"]["rejected"] == "0", r
