@@ -437,9 +437,10 @@ class _MsgMixin:
         return f"{self._navros_spec.package}.msg.{self._navros_spec.name}({inner})"
 
 
-def _build_class(spec: MsgSpec, nested: Dict[str, type]) -> type:
+def _build_class(spec: MsgSpec, nested: Dict[str, type], typename: Optional[str] = None,
+                 ros_type: Optional[str] = None) -> type:
     from cyclonedds.idl import IdlMeta, IdlStruct
-    typename = f"{spec.package}::msg::dds_::{spec.name}_"
+    typename = typename or f"{spec.package}::msg::dds_::{spec.name}_"
     bases = (IdlStruct,)  # no mixin base: the XTypes builder treats every base as a struct
     ns = IdlMeta.__prepare__(spec.name, bases, typename=typename)
     for attr in ("get_fields_and_field_types", "__reduce__", "__repr__"):
@@ -457,7 +458,7 @@ def _build_class(spec: MsgSpec, nested: Dict[str, type]) -> type:
     cls = IdlMeta(spec.name, bases, ns, typename=typename)
     cls = dataclasses.dataclass(cls, repr=False)
     cls._navros_spec = spec
-    cls._navros_type = f"{spec.package}/msg/{spec.name}"
+    cls._navros_type = ros_type or f"{spec.package}/msg/{spec.name}"
     cls._navros_dds_type = typename
     cls._navros_nested = dict(nested)
     for c in spec.constants:
@@ -472,6 +473,42 @@ def _build_class(spec: MsgSpec, nested: Dict[str, type]) -> type:
 def get_message(identifier: str) -> type:
     """Message class for 'pkg/msg/Type' (or 'pkg/Type'), like rosidl_runtime_py's get_message."""
     return _REGISTRY.get(identifier)
+
+
+_SERVICES: Dict[Tuple[str, bool], Tuple[type, type]] = {}
+
+# rmw_cyclonedds_cpp puts `struct cdds_request_header_t { uint64_t guid; int64_t seq; }` in front
+# of every request and reply payload; both are 8-byte members, so a struct that starts with them
+# has exactly those bytes.
+_CYCLONE_HEADER = [Field("navros_request_guid", FieldType("uint64")), Field("navros_request_seq", FieldType("int64"))]
+
+
+def get_service(identifier: str, cyclone_header: bool = True) -> Tuple[type, type]:
+    """(Request, Response) classes of service 'pkg/srv/Name' with the DDS type names
+    `pkg::srv::dds_::Name_Request_` / `_Response_`; with `cyclone_header`, each starts with
+    rmw_cyclonedds_cpp's request header (`navros_request_guid`, `navros_request_seq`)."""
+    parts = identifier.strip().split("/")
+    if len(parts) == 3 and parts[1] == "srv":
+        pkg, name = parts[0], parts[2]
+    elif len(parts) == 2:
+        pkg, name = parts
+    else:
+        raise ValueError(f"bad service type {identifier!r} (want pkg/srv/Name)")
+    key = (f"{pkg}/{name}", cyclone_header)
+    if key in _SERVICES:
+        return _SERVICES[key]
+    if f"{pkg}/{name}" not in stdmsgs.SERVICES:
+        raise LookupError(f"unknown service type {pkg}/srv/{name} (known: {', '.join(sorted(stdmsgs.SERVICES))})")
+    out = []
+    for part, text in zip(("Request", "Response"), stdmsgs.SERVICES[f"{pkg}/{name}"]):
+        spec = parse_msg(text, pkg, f"{name}_{part}")
+        nested = {f.type.base: _REGISTRY.get(f.type.base) for f in spec.fields if not f.type.is_primitive}
+        if cyclone_header:
+            spec = MsgSpec(spec.package, spec.name, _CYCLONE_HEADER + spec.fields, spec.constants)
+        out.append(_build_class(spec, nested, typename=f"{pkg}::srv::dds_::{name}_{part}_",
+                                ros_type=f"{pkg}/srv/{name}_{part}"))
+    _SERVICES[key] = (out[0], out[1])
+    return _SERVICES[key]
 
 
 def register_message(identifier: str, msg_text: str) -> None:

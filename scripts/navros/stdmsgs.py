@@ -139,4 +139,104 @@ string file
 string function
 uint32 line
 """,
+    # the parameter messages (rcl_interfaces 2.0.3, Jazzy)
+    "rcl_interfaces/ParameterType": """
+uint8 PARAMETER_NOT_SET=0
+uint8 PARAMETER_BOOL=1
+uint8 PARAMETER_INTEGER=2
+uint8 PARAMETER_DOUBLE=3
+uint8 PARAMETER_STRING=4
+uint8 PARAMETER_BYTE_ARRAY=5
+uint8 PARAMETER_BOOL_ARRAY=6
+uint8 PARAMETER_INTEGER_ARRAY=7
+uint8 PARAMETER_DOUBLE_ARRAY=8
+uint8 PARAMETER_STRING_ARRAY=9
+""",
+    "rcl_interfaces/ParameterValue": """
+uint8 type
+bool bool_value
+int64 integer_value
+float64 double_value
+string string_value
+byte[] byte_array_value
+bool[] bool_array_value
+int64[] integer_array_value
+float64[] double_array_value
+string[] string_array_value
+""",
+    "rcl_interfaces/Parameter": """
+string name
+ParameterValue value
+""",
+    "rcl_interfaces/FloatingPointRange": """
+float64 from_value
+float64 to_value
+float64 step
+""",
+    "rcl_interfaces/IntegerRange": """
+int64 from_value
+int64 to_value
+uint64 step
+""",
+    "rcl_interfaces/ParameterDescriptor": """
+string name
+uint8 type
+string description
+string additional_constraints
+bool read_only false
+bool dynamic_typing false
+FloatingPointRange[<=1] floating_point_range
+IntegerRange[<=1] integer_range
+""",
+    "rcl_interfaces/SetParametersResult": """
+bool successful
+string reason
+""",
+    "rcl_interfaces/ListParametersResult": """
+string[] names
+string[] prefixes
+""",
+    "rcl_interfaces/ParameterEvent": """
+builtin_interfaces/Time stamp
+string node
+Parameter[] new_parameters
+Parameter[] changed_parameters
+Parameter[] deleted_parameters
+""",
+}
+
+# Services: (request, response) field lists of rcl_interfaces' parameter services (Jazzy).
+SERVICES = {
+    "rcl_interfaces/ListParameters": ("""
+uint64 DEPTH_RECURSIVE=0
+string[] prefixes
+uint64 depth
+""", """
+ListParametersResult result
+"""),
+    "rcl_interfaces/GetParameters": ("""
+string[] names
+""", """
+ParameterValue[] values
+"""),
+    "rcl_interfaces/GetParameterTypes": ("""
+string[] names
+""", """
+uint8[] types
+"""),
+    "rcl_interfaces/SetParameters": ("""
+Parameter[] parameters
+""", """
+SetParametersResult[] results
+"""),
+    "rcl_interfaces/SetParametersAtomically": ("""
+Parameter[] parameters
+""", """
+SetParametersResult result
+"""),
+    "rcl_interfaces/DescribeParameters": ("""
+string[] names
+""", """
+ParameterDescriptor[] descriptors
+"""),
 }
