@@ -677,6 +677,7 @@ impl NavNode {
                 kv("estimate_time_s", format!("{horizon:.3}")),
                 kv("last_nis", self.last_estimate.map(|e| format!("{:.3}", e.1)).unwrap_or_else(|| "none".into())),
                 kv("publish_failures", self.publish_failures.to_string()),
+                kv("parameter_requests_undecodable", self.bad_requests.to_string()),
                 kv("ins_to_corrected_p50_us", lat50),
                 kv("ins_to_corrected_p99_us", lat99),
                 kv("ins_to_corrected_max_us", latmax),

@@ -1,0 +1,149 @@
+"""Issue 12: the node's rcl_interfaces parameter services, called as `ros2 param` calls them, on both
+backends — real rclpy's own service clients over Fast DDS (rmw_fastrtps_cpp's request/reply
+mapping) and rcl_interfaces over Cyclone DDS in rmw_cyclonedds_cpp's mapping (the node started
+with RMW_IMPLEMENTATION=rmw_cyclonedds_cpp, which run_in_netns(backend=) exports).
+
+What `ros2 param` shows: list = every parameter of config/nav_correction_node.yaml; get = the values
+in force; describe = type, description, read-only; set of filter.* = validated as a parameter file
+is, the estimator rebuilt (ErrorEstimate.estimator), announced on /parameter_events; an invalid
+value or a read-only parameter refused with the reason, changing nothing.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import yaml
+
+import navros
+from navros.hermetic import run_in_netns
+from navros.params import DOUBLE, INTEGER, NOT_SET, STRING, ParameterClient, event_summary, events
+import nodekit as nk
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def _file_parameters() -> dict:
+    """config/nav_correction_node.yaml flattened to dotted names, as the node lists them."""
+    with open(os.path.join(ROOT, "config", "nav_correction_node.yaml"), encoding="utf-8") as f:
+        doc = yaml.safe_load(f)["nav_correction_node"]["ros__parameters"]
+    out = {}
+
+    def walk(prefix, v):
+        if isinstance(v, dict) and v:
+            for k, x in v.items():
+                walk(f"{prefix}.{k}" if prefix else str(k), x)
+        else:
+            out[prefix] = v
+    walk("", doc)
+    return out
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, float) or isinstance(b, float):
+        return a is not None and b is not None and math.isclose(float(a), float(b), rel_tol=1e-12)
+    return a == b
+
+
+@nk.reaped
+def _params_case():
+    records = nk.read_log(nk.simulate(24.0, {"ins_errors": {"initial_velocity_error_mps": [0.5, -0.4]}}))
+    node_proc = nk.NodeProcess("nav_correction_node", ["-p", "diagnostics_period_s:=0.5"])
+    navros.init()
+    try:
+        node = navros.create_node("param_probe")
+        got_events = []
+        events(node, got_events.append)
+        col = nk.Collector(node, {"/nav/error_estimate": nk.OUTPUTS["/nav/error_estimate"]})
+        player = nk.Player(node)
+        client = ParameterClient(node, "/nav_correction_node")
+        assert client.wait_for_services(20.0), "parameter services not discovered:\n" + node_proc.output()
+        assert player.wait_matched(node), node_proc.output()
+        out = {}
+        names, prefixes = client.list()
+        out["names"], out["prefixes"] = names, prefixes
+        out["under_filter_kalman"] = client.list(["filter.kalman"], 0)
+        out["values"] = dict(zip(names, client.get(names)))
+        out["get_unknown"] = client.get(["no.such.parameter"])
+        out["types"] = client.get_types(["qos_depth", "filter.estimator", "filter.kalman.q_scale", "filter.adaptive.overload_window"])
+        out["describe"] = client.describe(["qos_depth", "filter.estimator", "filter.gnss_fix.enabled"])
+
+        player.play(node, records, rate_factor=4.0, t_to=8.0)
+        out["set_ok"] = client.set({"filter.estimator": "jazwinski"})
+        out["t_switch"] = 8.0
+        player.play(node, records, rate_factor=4.0, t_from=8.0, t_to=14.0)
+        out["set_bad"] = client.set({"filter.estimator": "best"})
+        out["set_ro"] = client.set({"qos_depth": 3})
+        out["set_gnss_fix"] = client.set({"filter.gnss_fix.enabled": True})
+        out["atomic_bad"] = client.set_atomically({"filter.jazwinski.window": 20, "filter.kalman.q_scale": -1.0})
+        out["after_refusals"] = client.get(["filter.estimator", "filter.jazwinski.window", "filter.kalman.q_scale", "qos_depth"])
+        out["atomic_ok"] = client.set_atomically({"filter.jazwinski.window": 20, "filter.kalman.q_scale": 2})
+        out["after_atomic"] = client.get(["filter.jazwinski.window", "filter.kalman.q_scale"])
+        # an option set field by field replaces its null (new names, the null deleted)
+        out["option_set"] = client.set({"filter.jazwinski.overload_window.n_min": 3})
+        out["option_list"] = client.list(["filter.jazwinski"], 0)[0]
+        player.play(node, records, rate_factor=4.0, t_from=14.0)
+        navros.spin_until(node, lambda: len(got_events) >= 3, 3.0)
+        out["events"] = [event_summary(e) for e in got_events]
+        out["estimators"] = [(nk.stamp_of(m), m.estimator) for _, m in col.msgs["/nav/error_estimate"]]
+        out["alive"] = node_proc.alive()
+        node_proc.stop()
+        out["log"] = node_proc.output()
+    finally:
+        navros.shutdown()
+    return out
+
+
+def test_issue12_ros2_param_list_get_describe_set_against_the_node(backend):
+    r = run_in_netns(_params_case, timeout_s=150, backend=backend)
+    file_params = _file_parameters()
+    # list: every parameter of the annotated file, nothing else
+    assert sorted(r["names"]) == sorted(file_params), (set(r["names"]) ^ set(file_params))
+    assert "filter" in r["prefixes"] and "filter.jazwinski" in r["prefixes"]
+    assert r["under_filter_kalman"][0] == ["filter.kalman.q_scale"], r["under_filter_kalman"]
+    # get: the values in force: the file's (it is the defaults) but for the -p override at start
+    in_force = dict(file_params, diagnostics_period_s=0.5)
+    wrong = {k: (v, in_force[k]) for k, v in r["values"].items() if not _same(v, in_force[k])}
+    assert not wrong, wrong
+    assert r["get_unknown"] == [None]
+    assert r["types"] == [INTEGER, STRING, DOUBLE, NOT_SET], r["types"]
+    qd, est, fix = r["describe"]
+    assert qd["read_only"] and qd["type"] == INTEGER and "keep-last depth" in qd["description"], qd
+    assert not est["read_only"] and "jazwinski" in est["description"], est
+    assert fix["read_only"], fix
+    print(f"[{backend}] list {len(r['names'])} parameters; describe qos_depth: {qd['description'][:60]}…")
+
+    # set: the estimator switches (visible in ErrorEstimate.estimator), refusals change nothing
+    assert r["set_ok"] == [(True, "")], r["set_ok"]
+    (ok, why), = r["set_bad"]
+    assert not ok and "filter.estimator" in why and "best" in why, why
+    (ok, why), = r["set_ro"]
+    assert not ok and "qos_depth" in why and "read-only" in why, why
+    (ok, why), = r["set_gnss_fix"]
+    assert not ok and "gnss_fix.enabled" in why, why
+    ok, why = r["atomic_bad"]
+    assert not ok and "filter.kalman.q_scale" in why, why
+    assert r["after_refusals"][0] == "jazwinski" and r["after_refusals"][1] == 50, r["after_refusals"]
+    assert _same(r["after_refusals"][2], 1.0) and r["after_refusals"][3] == 1000, r["after_refusals"]
+    assert r["atomic_ok"] == (True, ""), r["atomic_ok"]
+    assert r["after_atomic"][0] == 20 and _same(r["after_atomic"][1], 2.0), r["after_atomic"]
+    assert r["option_set"] == [(True, "")], r["option_set"]
+    assert "filter.jazwinski.overload_window.n_min" in r["option_list"], r["option_list"]
+    assert "filter.jazwinski.overload_window" not in r["option_list"], r["option_list"]
+    est = r["estimators"]
+    assert est, "no ErrorEstimate"
+    before = {e for t, e in est if t < r["t_switch"] - 1.5}
+    after = {e for t, e in est if t > r["t_switch"] + 3.0}
+    assert before == {"kalman"} and after == {"jazwinski"}, (before, after)
+
+    # /parameter_events: one event per successful change, none for a refusal
+    ev = [e for e in r["events"] if e["node"] == "/nav_correction_node"]
+    assert len(ev) == 3, ev
+    assert ev[0]["changed"] == {"filter.estimator": "jazwinski"} and not ev[0]["new"], ev[0]
+    assert ev[1]["changed"] == {"filter.jazwinski.window": 20, "filter.kalman.q_scale": 2.0}, ev[1]
+    assert "filter.jazwinski.overload_window.n_min" in ev[2]["new"], ev[2]
+    assert ev[2]["deleted"] == ["filter.jazwinski.overload_window"], ev[2]
+    assert r["alive"], r["log"]
+    print(f"[{backend}] set filter.estimator=jazwinski → ErrorEstimate.estimator {sorted(before)} → {sorted(after)}; "
+          f"refused: {r['set_bad'][0][1]!r}; {len(ev)} /parameter_events")
