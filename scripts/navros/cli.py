@@ -1,13 +1,17 @@
-"""`ros2`-shaped command line: topic list / echo / pub / hz, and launch.
+"""`ros2`-shaped command line: topic list / echo / pub / hz, param list / get / set / describe, and launch.
 
 Why: users of the node inspect it with `ros2 topic ...` habits; on a machine without ROS 2 this
 gives the same commands and output shapes over the navros harness (Cyclone backend, loopback-pinned
 by default). Run as `scripts/navros_cli topic echo /nav/corrected`; `scripts/navros_cli hermetic -- CMD...`
 runs CMD in a private network namespace (same as `python3 -m navros.hermetic -- CMD`).
 
-Discovery (`topic list`, echo without TYPE) reads Cyclone's builtin DCPSPublication and
-DCPSSubscription topics, so it sees any DDS peer that uses ROS 2 names (`rt/...`,
-`pkg::msg::dds_::Type_`), including the Rust nodes.
+Backend: Cyclone DDS unless NAVROS_BACKEND=rclpy (real ROS 2 Jazzy rclpy, e.g. under the venv of
+scripts/jazzy_env.sh). Discovery (`topic list`, echo without TYPE) reads Cyclone's builtin
+DCPSPublication and DCPSSubscription topics, so it sees any DDS peer that uses ROS 2 names
+(`rt/...`, `pkg::msg::dds_::Type_`), including the Rust nodes; under rclpy it is rclpy's graph.
+`param` calls the rcl_interfaces services (navros.params): over Cyclone in rmw_cyclonedds_cpp's
+mapping, so the Rust node must run with RMW_IMPLEMENTATION=rmw_cyclonedds_cpp; under rclpy, Fast
+DDS's (the node's default).
 """
 
 from __future__ import annotations
@@ -30,6 +34,10 @@ def _navros():
 
 def _discover(node, spin_time: float) -> Dict[str, Set[str]]:
     """topic name -> set of ROS type names seen in publications and subscriptions."""
+    navros = _navros()
+    if navros.backend_name() == "rclpy":
+        navros.spin_until(node, lambda: False, spin_time)
+        return {n: set(ts) for n, ts in node._node.get_topic_names_and_types()}
     from cyclonedds.builtin import (BuiltinDataReader, BuiltinTopicDcpsPublication,
                                     BuiltinTopicDcpsSubscription)
     from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState
@@ -55,6 +63,14 @@ def _discover(node, spin_time: float) -> Dict[str, Set[str]]:
 
 
 def _publication_type(node, topic: str, timeout: float) -> Optional[str]:
+    navros = _navros()
+    if navros.backend_name() == "rclpy":
+        found: List[str] = []
+
+        def seen():
+            found[:] = [i.topic_type for i in node._node.get_publishers_info_by_topic(topic)]
+            return bool(found)
+        return found[0] if navros.spin_until(node, seen, timeout) else None
     from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsPublication
     from .msgs import ros_type_from_dds
     r = BuiltinDataReader(node.context.participant, BuiltinTopicDcpsPublication)
@@ -233,6 +249,91 @@ def cmd_hz(a) -> int:
         navros.shutdown()
 
 
+def _param_client(a, name: str):
+    from .params import ParameterClient
+    navros, node = _start(name)
+    c = ParameterClient(node, a.node, timeout_sec=a.timeout)
+    if not c.wait_for_services(a.timeout):
+        navros.shutdown()
+        print(f"Node not found: no parameter services of {c.target} within {a.timeout} s", file=sys.stderr)
+        return navros, None
+    return navros, c
+
+
+def _show(v) -> str:
+    if isinstance(v, bool):
+        return "True" if v else "False"
+    return repr(v) if isinstance(v, list) else str(v)
+
+
+def cmd_param_list(a) -> int:
+    navros, c = _param_client(a, "_navros_param_list")
+    if c is None:
+        return 1
+    try:
+        names, _ = c.list([a.prefix] if a.prefix else [])
+        types = c.get_types(names) if a.param_type else None
+        print(f"{c.target}:")
+        for i, n in enumerate(sorted(names)):
+            t = f" (type: {c.get_types([n])[0] if types is None else types[names.index(n)]})" if a.param_type else ""
+            print(f"  {n}{t}")
+    finally:
+        navros.shutdown()
+    return 0
+
+
+def cmd_param_get(a) -> int:
+    from .params import TYPE_NAMES, type_of
+    navros, c = _param_client(a, "_navros_param_get")
+    if c is None:
+        return 1
+    try:
+        (v,) = c.get([a.name])
+        if v is None:
+            print("Parameter not set.")
+            return 1
+        print(f"{TYPE_NAMES[type_of(v)].capitalize()} value is: {_show(v)}")
+    finally:
+        navros.shutdown()
+    return 0
+
+
+def cmd_param_set(a) -> int:
+    import yaml
+    navros, c = _param_client(a, "_navros_param_set")
+    if c is None:
+        return 1
+    try:
+        value = yaml.safe_load(a.value)  # as `ros2 param set` reads the value
+        (ok, why), = c.set({a.name: value})
+        print("Set parameter successful" if ok else f"Setting parameter failed: {why}")
+        return 0 if ok else 1
+    finally:
+        navros.shutdown()
+
+
+def cmd_param_describe(a) -> int:
+    navros, c = _param_client(a, "_navros_param_describe")
+    if c is None:
+        return 1
+    try:
+        for d in c.describe(a.names):
+            print(f"Parameter name: {d['name']}")
+            print(f"  Type: {d['type_name']}")
+            if d["description"]:
+                print(f"  Description: {d['description']}")
+            print("  Constraints:")
+            if d["read_only"]:
+                print("    Read only: true")
+            if d["dynamic_typing"]:
+                print("    Dynamic typing: true")
+            if d["additional_constraints"]:
+                print(f"    {d['additional_constraints']}")
+    finally:
+        navros.shutdown()
+    return 0
+
+
 def cmd_launch(a) -> int:
     from . import launch
     return launch.main_from_args(a)
@@ -281,6 +382,24 @@ def build_parser() -> argparse.ArgumentParser:
     hz.add_argument("-w", "--window", type=int, default=10000)
     hz.add_argument("--duration", type=float, default=0.0, help="stop after S seconds")
     hz.set_defaults(func=cmd_hz)
+
+    param = sub.add_parser("param", help="parameter tools (rcl_interfaces services)").add_subparsers(dest="param_cmd", required=True)
+    for cmd, fn, hlp in (("list", cmd_param_list, "list a node's parameters"), ("get", cmd_param_get, "print a parameter's value"),
+                         ("set", cmd_param_set, "set a parameter"), ("describe", cmd_param_describe, "describe parameters")):
+        pp = param.add_parser(cmd, help=hlp)
+        pp.add_argument("node")
+        if cmd == "list":
+            pp.add_argument("--param-prefixes", dest="prefix", default="")
+            pp.add_argument("--param-type", action="store_true")
+        elif cmd == "get":
+            pp.add_argument("name")
+        elif cmd == "set":
+            pp.add_argument("name")
+            pp.add_argument("value")
+        else:
+            pp.add_argument("names", nargs="+")
+        pp.add_argument("--timeout", type=float, default=10.0)
+        pp.set_defaults(func=fn)
 
     he = sub.add_parser("hermetic", help="run CMD in a fresh network namespace with lo up")
     he.add_argument("command", nargs=argparse.REMAINDER)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import os
 
+import pytest
 import yaml
 
 import navros
@@ -147,3 +148,71 @@ def test_issue12_ros2_param_list_get_describe_set_against_the_node(backend):
     assert r["alive"], r["log"]
     print(f"[{backend}] set filter.estimator=jazwinski → ErrorEstimate.estimator {sorted(before)} → {sorted(after)}; "
           f"refused: {r['set_bad'][0][1]!r}; {len(ev)} /parameter_events")
+
+
+@nk.reaped
+def _cli_case():
+    import subprocess
+    import sys
+    node_proc = nk.NodeProcess("nav_correction_node", [])
+    cli = [sys.executable, os.path.join(ROOT, "scripts", "navros_cli")]
+
+    def run(*args):
+        p = subprocess.run([*cli, *args], capture_output=True, text=True, timeout=60)
+        return p.returncode, p.stdout + p.stderr
+    out = dict(set=run("param", "set", "/nav_correction_node", "filter.estimator", "adaptive"),
+               get=run("param", "get", "/nav_correction_node", "filter.estimator"),
+               refused=run("param", "set", "/nav_correction_node", "filter.jazwinski.window", "0"),
+               topics=run("topic", "list", "-t", "--spin-time", "1.0"))
+    out["alive"] = node_proc.alive()
+    node_proc.stop()
+    return out
+
+
+def test_issue12_navros_cli_param_and_topic_list_on_both_backends(backend):
+    r = run_in_netns(_cli_case, timeout_s=150, backend=backend)
+    assert r["set"] == (0, "Set parameter successful\n"), r["set"]
+    assert r["get"] == (0, "String value is: adaptive\n"), r["get"]
+    rc, text = r["refused"]
+    assert rc == 1 and "Setting parameter failed" in text and "filter.jazwinski.window" in text, r["refused"]
+    rc, text = r["topics"]
+    assert rc == 0 and "/nav/error_estimate [nav_correction_msgs/msg/ErrorEstimate]" in text, r["topics"]
+    assert r["alive"]
+    print(f"[{backend}] navros_cli: {r['get'][1].strip()}; refused: {r['refused'][1].strip()}")
+
+
+@nk.reaped
+def _type_hash_case():
+    import rclpy  # real rclpy only (the test is marked real_rclpy)
+    node_proc = nk.NodeProcess("nav_correction_node", [])
+    navros.init()
+    try:
+        node = navros.create_node("hash_probe")
+        own = node.create_publisher("nav_correction_msgs/msg/CorrectedNavigation", "/hash_probe/own", qos_depth=10)
+        got = []
+        node.create_subscription("nav_correction_msgs/msg/ErrorEstimate", "/nav/error_estimate", got.append, qos_depth=10)
+        assert navros.spin_until(node, lambda: node.get_publishers_info_by_topic("/nav/corrected"), 20.0), node_proc.output()
+        theirs = [(i.node_name, str(i.topic_type_hash)) for i in node.get_publishers_info_by_topic("/nav/corrected")]
+        mine = [str(i.topic_type_hash) for i in node.get_publishers_info_by_topic("/hash_probe/own")]
+        matched = navros.spin_until(node, lambda: node.count_publishers("/nav/error_estimate") > 0, 10.0)
+        del own
+        node_proc.stop()
+        return dict(theirs=theirs, mine=mine, matched=matched, rclpy=rclpy.__file__)
+    finally:
+        navros.shutdown()
+
+
+@pytest.mark.real_rclpy
+def test_issue12_rustdds_advertises_no_type_hash_and_jazzy_still_matches():
+    """REP-2011 type hashes travel in USER_DATA; RustDDS 0.15 sends none for its endpoints (it
+    neither stores nor serialises a local endpoint's user data). Measured effect on real Jazzy:
+    rclpy reports the node's endpoints with type hash INVALID (`ros2 topic info -v` prints the
+    same) and matches them anyway; its own endpoints carry RIHS01_…"""
+    from conftest import rclpy_available
+    if not rclpy_available():
+        pytest.skip("no rclpy (see the backend fixture)")
+    r = run_in_netns(_type_hash_case, timeout_s=90, backend="rclpy")
+    assert r["theirs"] == [("nav_correction_node", "INVALID")], r
+    assert len(r["mine"]) == 1 and r["mine"][0].startswith("RIHS01_"), r
+    assert r["matched"], r
+    print(f"node's /nav/corrected type hash as rclpy sees it: {r['theirs'][0][1]}; rclpy's own: {r['mine'][0][:20]}…")
