@@ -438,3 +438,77 @@ mod tests {
         assert_eq!(coerce(None, Value::Bool(true)), Value::Bool(true));
     }
 }
+
+#[cfg(test)]
+mod robustness {
+    use super::*;
+    use crate::ros::settings::NodeSettings;
+    use proptest::prelude::*;
+
+    /// Any double of the pipeline set to NaN or ±∞ at run time is refused by the validation, so a
+    /// `ros2 param set` can never put a non-finite number into the filter.
+    #[test]
+    fn issue12_a_non_finite_double_is_refused_for_every_parameter() {
+        let f = flatten(&serde_yaml_ng::to_value(NodeSettings::default()).unwrap());
+        let mut accepted = vec![];
+        let mut doubles = 0;
+        for (name, v) in &f {
+            if type_of(v) != ParameterType::DOUBLE {
+                continue;
+            }
+            doubles += 1;
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                let mut p = BTreeMap::new();
+                merge(&mut p, &BTreeMap::from([(name.clone(), Value::Number(bad.into()))]));
+                if NodeSettings::from_params(&p).is_ok() {
+                    accepted.push(format!("{name}={bad}"));
+                }
+            }
+        }
+        assert!(doubles > 30, "only {doubles} double parameters");
+        assert!(accepted.is_empty(), "non-finite values accepted: {accepted:?}");
+    }
+
+    fn value() -> impl Strategy<Value = raw::ParameterValue> {
+        (0u8..12, any::<bool>(), any::<i64>(), any::<f64>(), ".{0,8}", proptest::collection::vec(any::<f64>(), 0..4)).prop_map(
+            |(t, b, i, d, s, ds)| {
+                let mut p = blank(t);
+                p.boolean_value = b;
+                p.int_value = i;
+                p.double_value = d;
+                p.string_value = s.clone();
+                p.double_array = ds;
+                p.string_array = vec![s];
+                p
+            },
+        )
+    }
+
+    proptest! {
+        /// Whatever a client sends: no panic, and a value that converts comes back with its type.
+        #[test]
+        fn any_parameter_value_converts_or_is_refused(p in value()) {
+            if let Ok(v) = from_ros(&p) {
+                let back = to_ros(&v);
+                // an empty double array has no element type to keep; everything else keeps its type
+                if !(p.ptype == ParameterType::DOUBLE_ARRAY || p.ptype == ParameterType::INTEGER_ARRAY || p.ptype == ParameterType::BOOL_ARRAY || p.ptype == ParameterType::STRING_ARRAY) {
+                    prop_assert_eq!(back.ptype, p.ptype);
+                }
+            }
+        }
+
+        /// Any set of names and prefixes: list returns a subset of the names, and every name when
+        /// asked for all.
+        #[test]
+        fn list_returns_only_known_names(names in proptest::collection::btree_set("[a-c]{1,2}(\\.[a-c]{1,2}){0,3}", 0..12),
+                                         prefixes in proptest::collection::vec("[a-c.]{0,4}", 0..3), depth in 0u64..5) {
+            let names: Vec<String> = names.into_iter().collect();
+            let (got, parents) = list(names.iter(), &prefixes, depth);
+            prop_assert!(got.iter().all(|n| names.contains(n)));
+            prop_assert!(parents.iter().all(|p| got.iter().any(|n| n.starts_with(p.as_str()))));
+            if prefixes.is_empty() && depth == 0 {
+                prop_assert_eq!(got, names);
+            }
+        }
+    }
+}
