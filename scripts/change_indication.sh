@@ -3,5 +3,5 @@
 # intended numeric change; review and commit the diff. Usage: scripts/change_indication.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
-NAVC_BLESS=1 cargo test --release --test change_indication -- --nocapture
+NAVC_BLESS=1 cargo test --release --test integration change_indication:: -- --nocapture
 git --no-pager diff --stat -- tests/change_indication || true

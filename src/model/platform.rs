@@ -206,7 +206,7 @@ impl ErrorModel<10, 5> for Platform10 {
         let (vx, vy) = (c.vel_east_mps, c.vel_north_mps);
         // Coriolis and transport terms of (1.3.1): invisible to velocity aiding (absorbed at
         // every update), but an hour of autonomous flight on angles alone drifts 0.05 m/s per
-        // 10 min without them (issue 10, tests/autonomous.rs)
+        // 10 min without them (issue 10, tests/integration/autonomous.rs)
         a[(DVX, DVX)] = vy * t / r;
         a[(DVX, DVY)] = 2.0 * u * s + vx * t / r;
         a[(DVY, DVX)] = -2.0 * (u * s + vx * t / r);

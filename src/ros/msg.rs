@@ -1,5 +1,5 @@
 //! ROS 2 message structs in `.msg` field order (ros2-client serialises structs as CDR in field
-//! order, so the order is the wire format). `tests/msg_definitions.rs` parses `msg/*.msg` and
+//! order, so the order is the wire format). `tests/integration/msg_definitions.rs` parses `msg/*.msg` and
 //! checks every struct field by field.
 
 use serde::{Deserialize, Serialize};

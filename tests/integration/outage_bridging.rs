@@ -5,7 +5,7 @@ use nav_correction::forecast::{Bridging, ComponentModel};
 use nav_correction::pipeline::{Input, Mode, Output, Pipeline, PipelineConfig};
 use nav_correction::sim::Scenario;
 
-mod common;
+use super::common;
 use common::{at, errors, fly, free_ins, rms, run};
 
 #[derive(Debug, Clone, Copy)]

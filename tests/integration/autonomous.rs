@@ -73,7 +73,7 @@ use nav_correction::sim::log::InsErrorLog;
 use nav_correction::sim::vibration::{systematic_drift_3_2_6, PlatformVibration};
 use nav_correction::sim::TruthSample;
 
-mod common;
+use super::common;
 use common::{at, errors, fly, free_ins, key, rms, run, Flight};
 
 fn truth_at(f: &Flight, t: f64) -> &(TruthSample, InsErrorLog) {

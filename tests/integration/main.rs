@@ -1,0 +1,21 @@
+//! The Rust integration tests, one binary (ripgrep's layout): each file a module. Why: fifteen test
+//! binaries each compiled the crate's generic code again at O3 and linked it with debug info, twice
+//! (core-only and full features) — two of them alone took 2.5 min to rebuild. Run one module with
+//! `cargo test --release --test integration <module>::` (e.g. `outage_bridging::`).
+
+mod common;
+mod analysis_lqr;
+mod analysis_observability;
+mod analyze_cli;
+mod autonomous;
+mod change_indication;
+mod evaluate_config;
+mod evaluate_targets;
+mod issue9_faults;
+mod kalman_closed_form;
+mod msg_definitions;
+mod outage_bridging;
+mod proptest_estimators;
+mod reduced_measurements;
+mod replay;
+mod simulate;
