@@ -195,16 +195,26 @@ def _type_hash_case():
         theirs = [(i.node_name, str(i.topic_type_hash)) for i in node.get_publishers_info_by_topic("/nav/corrected")]
         mine = [str(i.topic_type_hash) for i in node.get_publishers_info_by_topic("/hash_probe/own")]
         matched = navros.spin_until(node, lambda: node.count_publishers("/nav/error_estimate") > 0, 10.0)
+        # what `ros2 node info` / `ros2 service list` read: the node's services and publishers
+        want = {f"/nav_correction_node/{s}" for s in ("list_parameters", "get_parameters", "get_parameter_types",
+                                                       "describe_parameters", "set_parameters", "set_parameters_atomically")}
+        navros.spin_until(node, lambda: want <= {n for n, _ in node.get_service_names_and_types_by_node("nav_correction_node", "/")}, 10.0)
+        services = dict(node.get_service_names_and_types_by_node("nav_correction_node", "/"))
+        publishers = dict(node.get_publisher_names_and_types_by_node("nav_correction_node", "/"))
         del own
         node_proc.stop()
-        return dict(theirs=theirs, mine=mine, matched=matched, rclpy=rclpy.__file__)
+        return dict(theirs=theirs, mine=mine, matched=matched, rclpy=rclpy.__file__, services=services, publishers=publishers,
+                    want=sorted(want))
     finally:
         navros.shutdown()
 
 
 @pytest.mark.real_rclpy
-def test_issue12_rustdds_advertises_no_type_hash_and_jazzy_still_matches():
-    """REP-2011 type hashes travel in USER_DATA; RustDDS 0.15 sends none for its endpoints (it
+def test_issue12_jazzy_graph_shows_the_node_services_and_no_type_hash():
+    """The graph rclpy builds (what `ros2 node info` / `ros2 service list` print) has the node's six
+    parameter services and its publishers, /parameter_events among them.
+
+    REP-2011 type hashes travel in USER_DATA; RustDDS 0.15 sends none for its endpoints (it
     neither stores nor serialises a local endpoint's user data). Measured effect on real Jazzy:
     rclpy reports the node's endpoints with type hash INVALID (`ros2 topic info -v` prints the
     same) and matches them anyway; its own endpoints carry RIHS01_…"""
@@ -215,4 +225,9 @@ def test_issue12_rustdds_advertises_no_type_hash_and_jazzy_still_matches():
     assert r["theirs"] == [("nav_correction_node", "INVALID")], r
     assert len(r["mine"]) == 1 and r["mine"][0].startswith("RIHS01_"), r
     assert r["matched"], r
+    for s in r["want"]:
+        assert r["services"].get(s, [""])[0].startswith("rcl_interfaces/srv/"), (s, r["services"])
+    assert r["publishers"].get("/parameter_events") == ["rcl_interfaces/msg/ParameterEvent"], r["publishers"]
+    assert r["publishers"].get("/nav/corrected") == ["nav_correction_msgs/msg/CorrectedNavigation"], r["publishers"]
+    print(f"rclpy graph of the node: {len(r['services'])} services, {len(r['publishers'])} publishers; ", end="")
     print(f"node's /nav/corrected type hash as rclpy sees it: {r['theirs'][0][1]}; rclpy's own: {r['mine'][0][:20]}…")
