@@ -203,9 +203,8 @@ def fly(records, rate_factor: float, *, params: Optional[dict] = None, extra_arg
                                          == last_ins_stamp, 5.0)
         else:
             got_last = None
-        n_diag = col.count("/diagnostics") if "diag" in outputs else 0
         if "diag" in outputs:
-            navros.spin_until(node, lambda: col.count("/diagnostics") >= n_diag + 2, 4 * diag_period_s + 2.0)
+            nk.wait_fresh_diagnostics(node, col, 4 * diag_period_s + 2.0)
         alive = node_proc.alive()
         stop_s = node_proc.stop()
     finally:

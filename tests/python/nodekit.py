@@ -237,6 +237,17 @@ class ForeignPublisher:
         self._pub = None
 
 
+def wait_fresh_diagnostics(node, col: "Collector", timeout_s: float, topic: str = "/diagnostics") -> bool:
+    """Spin until /diagnostics has a report the node made after now: stamped (system clock, as a
+    node not on sim time stamps it) later than this call, or else two more reports (one may have
+    been on its way already). Either way the last report then counts everything the node had
+    taken before this call. The stamp rule ends the wait at the next report instead of the second."""
+    t_now = time.time()
+    msgs = col.msgs[topic]
+    n0 = len(msgs)
+    return navros.spin_until(node, lambda: len(msgs) >= n0 + 2 or any(stamp_of(m) > t_now for _, m in msgs[n0:]), timeout_s)
+
+
 OUTPUTS = {
     "/nav/corrected": "nav_correction_msgs/msg/CorrectedNavigation",
     "/nav/odometry": "nav_msgs/msg/Odometry",

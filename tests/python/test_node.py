@@ -52,8 +52,7 @@ def _outputs_case():
         player.play(node, records, rate_factor=4.0)
         play_wall = time.monotonic() - t0
         navros.spin_until(node, lambda: col.count("/nav/corrected") >= player.sent["ins"], 5.0)
-        n_diag = col.count("/diagnostics")
-        navros.spin_until(node, lambda: col.count("/diagnostics") >= n_diag + 2, 3.0)
+        nk.wait_fresh_diagnostics(node, col, 3.0)
         assert node_proc.alive(), node_proc.output()
         stop_s = node_proc.stop()
     finally:
@@ -307,8 +306,7 @@ def _bad_input_case():
         assert player2.wait_matched(node), node_proc.output()
         player2.play(node, records, rate_factor=5.0, t_from=23.0)
         navros.spin_until(node, lambda: False, 0.3)
-        n_diag = col2.count("/diagnostics")
-        navros.spin_until(node, lambda: col2.count("/diagnostics") >= n_diag + 2, 3.0)
+        nk.wait_fresh_diagnostics(node, col2, 3.0)
         alive = node_proc.alive()
         stop_s = node_proc.stop()
     finally:
@@ -720,8 +718,7 @@ def _time_jump_case():
         # the source restarts: the same flight again from its beginning
         player.play(node, records, rate_factor=5.0)
         navros.spin_until(node, lambda: False, 0.3)
-        n_diag = col.count("/diagnostics")
-        navros.spin_until(node, lambda: col.count("/diagnostics") >= n_diag + 2, 3.0)
+        nk.wait_fresh_diagnostics(node, col, 3.0)
         node_proc.stop()
     finally:
         navros.shutdown()
