@@ -51,7 +51,7 @@ def pytest_configure(config):
     config.addinivalue_line("markers", "real_rclpy: runs against real ROS 2 Jazzy rclpy (Fast DDS), the "
                                        "[rclpy] variant of a test taking the `backend` fixture")
     if (rclpy_available() or os.environ.get("NAVC_REQUIRE_RCLPY") or os.environ.get(_REEXEC)
-            or not os.access(JAZZY_PY, os.X_OK) or os.path.realpath(sys.executable) == os.path.realpath(JAZZY_PY)):
+            or not os.access(JAZZY_PY, os.X_OK) or os.path.realpath(sys.prefix) == os.path.realpath(JAZZY_VENV)):
         return
     # pytest again under the venv's python. Global output capture is already on (it redirected
     # fds 1 and 2 to temporary files before this conftest was imported): restore them first.
