@@ -271,11 +271,12 @@ def cmd_param_list(a) -> int:
     if c is None:
         return 1
     try:
-        names, _ = c.list([a.prefix] if a.prefix else [])
-        types = c.get_types(names) if a.param_type else None
+        from .params import TYPE_NAMES
+        names, _ = c.list(a.prefixes or [])
+        types = dict(zip(names, c.get_types(names))) if a.param_type else {}
         print(f"{c.target}:")
-        for i, n in enumerate(sorted(names)):
-            t = f" (type: {c.get_types([n])[0] if types is None else types[names.index(n)]})" if a.param_type else ""
+        for n in sorted(names):
+            t = f" (type: {TYPE_NAMES.get(types[n], types[n])})" if a.param_type else ""
             print(f"  {n}{t}")
     finally:
         navros.shutdown()
@@ -305,7 +306,10 @@ def cmd_param_set(a) -> int:
         return 1
     try:
         value = yaml.safe_load(a.value)  # as `ros2 param set` reads the value
-        (ok, why), = c.set({a.name: value})
+        try:
+            (ok, why), = c.set({a.name: value})
+        except TypeError as e:  # a mapping, a mixed list: no ROS 2 parameter type holds it
+            ok, why = False, str(e)
         print("Set parameter successful" if ok else f"Setting parameter failed: {why}")
         return 0 if ok else 1
     finally:
@@ -389,7 +393,7 @@ def build_parser() -> argparse.ArgumentParser:
         pp = param.add_parser(cmd, help=hlp)
         pp.add_argument("node")
         if cmd == "list":
-            pp.add_argument("--param-prefixes", dest="prefix", default="")
+            pp.add_argument("--param-prefixes", dest="prefixes", nargs="+", default=[])
             pp.add_argument("--param-type", action="store_true")
         elif cmd == "get":
             pp.add_argument("name")

@@ -78,7 +78,7 @@ def value_of(pv) -> Any:
     t = pv.type
     return {NOT_SET: lambda: None, BOOL: lambda: bool(pv.bool_value), INTEGER: lambda: int(pv.integer_value),
             DOUBLE: lambda: float(pv.double_value), STRING: lambda: str(pv.string_value),
-            BYTE_ARRAY: lambda: bytes(pv.byte_array_value), BOOL_ARRAY: lambda: [bool(x) for x in pv.bool_array_value],
+            BYTE_ARRAY: lambda: bytes(b[0] if isinstance(b, bytes) else b for b in pv.byte_array_value), BOOL_ARRAY: lambda: [bool(x) for x in pv.bool_array_value],
             INTEGER_ARRAY: lambda: [int(x) for x in pv.integer_array_value],
             DOUBLE_ARRAY: lambda: [float(x) for x in pv.double_array_value],
             STRING_ARRAY: lambda: [str(x) for x in pv.string_array_value]}.get(t, lambda: None)()
@@ -147,20 +147,33 @@ class ParameterClient:
     def wait_for_services(self, timeout_sec: float = 10.0) -> bool:
         return self._impl.wait(timeout_sec)
 
+    def close(self) -> None:
+        """Delete this client's DDS endpoints (six request writers and six reply readers)."""
+        self._impl.close()
+
+    def _read(self, service: str, fields: dict):
+        # A reply sent before the server matched our reply reader is lost (volatile, and the
+        # RustDDS server cannot wait for the match as rmw's servers do): ask a read-only
+        # question once more. A set is not repeated: it could apply twice.
+        try:
+            return self._impl.call(service, fields, self.timeout_sec / 2)
+        except ParameterServiceError:
+            return self._impl.call(service, fields, self.timeout_sec / 2)
+
     def list(self, prefixes: Sequence[str] = (), depth: int = 0) -> Tuple[List[str], List[str]]:
-        r = self._impl.call("list_parameters", dict(prefixes=list(prefixes), depth=int(depth)), self.timeout_sec)
+        r = self._read("list_parameters", dict(prefixes=list(prefixes), depth=int(depth)))
         return list(r.result.names), list(r.result.prefixes)
 
     def get(self, names: Sequence[str]) -> List[Any]:
-        r = self._impl.call("get_parameters", dict(names=list(names)), self.timeout_sec)
+        r = self._read("get_parameters", dict(names=list(names)))
         return [value_of(v) for v in r.values]
 
     def get_types(self, names: Sequence[str]) -> List[int]:
-        r = self._impl.call("get_parameter_types", dict(names=list(names)), self.timeout_sec)
+        r = self._read("get_parameter_types", dict(names=list(names)))
         return [int(t) for t in r.types]
 
     def describe(self, names: Sequence[str]) -> List[dict]:
-        r = self._impl.call("describe_parameters", dict(names=list(names)), self.timeout_sec)
+        r = self._read("describe_parameters", dict(names=list(names)))
         return [_descriptor(d) for d in r.descriptors]
 
     def set(self, values: Dict[str, Any]) -> List[Tuple[bool, str]]:
@@ -185,6 +198,11 @@ class _RclpyImpl:
 
     def wait(self, timeout_sec: float) -> bool:
         return spin_until(self.node, lambda: all(c.service_is_ready() for c in self.clients.values()), timeout_sec)
+
+    def close(self) -> None:
+        for c in self.clients.values():
+            self.raw.destroy_client(c)
+        self.clients = {}
 
     def call(self, service: str, fields: dict, timeout_sec: float):
         req = self.types[service].Request()
@@ -224,6 +242,9 @@ class _CycloneImpl:
             return all(len(w.get_matched_subscriptions()) > 0 and len(r.get_matched_publications()) > 0
                        for _, w, r in self.ends.values())
         return spin_until(self.node, ready, timeout_sec)
+
+    def close(self) -> None:
+        self.ends = {}
 
     def call(self, service: str, fields: dict, timeout_sec: float):
         Req, w, r = self.ends[service]

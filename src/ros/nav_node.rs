@@ -157,11 +157,16 @@ pub struct NavNode {
     param_events: Publisher<raw::ParameterEvent>,
     /// Parameter descriptions (from the annotated parameter file), by name.
     descriptions: BTreeMap<String, String>,
+    /// The option parameters (null by default): settable to null or field by field.
+    options: Vec<String>,
 }
 
 /// INS latencies kept for the percentiles in /diagnostics (a rolling window, so the figures are
 /// there at any rate, not only when a message fell in the last period).
 const LATENCY_WINDOW: usize = 4096;
+/// Parameters one request may set: each is validated with the whole configuration, inline with
+/// the INS path, so a request's cost is bounded (the annotated file has 108).
+const MAX_PARAMETERS_PER_REQUEST: usize = 512;
 /// Consecutive rejections of one source that turn its status to WARN.
 const REJECTIONS_WARN: u64 = 5;
 
@@ -304,10 +309,16 @@ impl NavNode {
         if req.is_empty() {
             return Err("empty request".into());
         }
+        if req.len() > MAX_PARAMETERS_PER_REQUEST {
+            return Err(format!("{} parameters in one request; at most {MAX_PARAMETERS_PER_REQUEST}", req.len()));
+        }
         if let Some(why) = req.keys().find_map(|k| parameters::read_only_reason(k)) {
             return Err(why);
         }
         let before = self.in_force();
+        if let Some(why) = req.keys().find_map(|k| parameters::settable(k, &before, &self.options).err()) {
+            return Err(why);
+        }
         let req: BTreeMap<String, Value> = req
             .into_iter()
             .map(|(k, v)| {
@@ -315,13 +326,19 @@ impl NavNode {
                 (k, v)
             })
             .collect();
-        let mut params = self.params.clone();
+        // the start-up parameters as leaves, so a group-valued `-p filter:="{…}"` keeps its other
+        // members when one of them changes (nest() is what from_params reads them with)
+        let mut params = parameters::flatten(&super::args::nest(&self.params).map_err(|e| e.to_string())?);
         parameters::merge(&mut params, &req);
         let s = NodeSettings::from_params(&params).map_err(|e| e.to_string())?;
         if s.filter.gnss_fix.enabled != self.settings.filter.gnss_fix.enabled {
             return Err("`filter.gnss_fix.enabled` decides the subscription of /gnss/fix: restart the node to change it".into());
         }
-        self.pipeline.reconfigure(s.filter.clone()).map_err(|e| e.to_string())?;
+        // the same configuration again (`ros2 param load` of the file in force) keeps the running
+        // estimator's state: windows, q̂, the bank's learnt weights
+        if s.filter != self.settings.filter {
+            self.pipeline.reconfigure(s.filter.clone()).map_err(|e| e.to_string())?;
+        }
         self.settings = s;
         self.params = params;
         let event = parameters::diff(&before, &self.in_force());
@@ -397,7 +414,9 @@ impl NavNode {
 
     fn describe_parameters(&self, req: &DescribeParametersRequest) -> DescribeParametersResponse {
         let f = self.in_force();
-        DescribeParametersResponse { values: req.names.iter().map(|n| parameters::descriptor(&self.descriptions, n, f.get(n))).collect() }
+        DescribeParametersResponse {
+            values: req.names.iter().map(|n| parameters::descriptor(&self.descriptions, &self.options, n, f.get(n))).collect(),
+        }
     }
 
     /// A reply that could not be sent (the client is gone): counted, said once per power of two.
@@ -434,7 +453,12 @@ impl NavNode {
         let results = req
             .parameter
             .iter()
-            .map(|p| {
+            .enumerate()
+            .map(|(i, p)| {
+                if i >= MAX_PARAMETERS_PER_REQUEST {
+                    let reason = format!("more than {MAX_PARAMETERS_PER_REQUEST} parameters in one request: not applied");
+                    return raw::SetParametersResult { successful: false, reason };
+                }
                 let r = Self::one_change(p).and_then(|c| self.apply(c));
                 self.outcome("set_parameters", &r);
                 raw::SetParametersResult { successful: r.is_ok(), reason: r.err().unwrap_or_default() }
@@ -445,6 +469,10 @@ impl NavNode {
 
     /// `set_parameters_atomically`: all or none.
     fn set_parameters_atomically(&mut self, req: &SetParametersRequest) -> SetParametersAtomicallyResponse {
+        if req.parameter.is_empty() {
+            // rclcpp: nothing to set is a success
+            return SetParametersAtomicallyResponse { result: raw::SetParametersResult { successful: true, reason: String::new() } };
+        }
         let mut all = BTreeMap::new();
         let r = req.parameter.iter().try_for_each(|p| Self::one_change(p).map(|c| all.extend(c))).and_then(|_| self.apply(all));
         self.outcome("set_parameters_atomically", &r);
@@ -770,6 +798,7 @@ pub async fn run(
         param_events,
         bad_requests: 0,
         descriptions: parameters::descriptions(),
+        options: parameters::options(&parameters::flatten(&serde_yaml_ng::to_value(NodeSettings::default()).unwrap_or(Value::Null))),
         node,
     };
     me.say(

@@ -22,9 +22,14 @@ pub fn service_mapping(get: impl Fn(&str) -> Option<String>) -> Result<ServiceMa
     match get("RMW_IMPLEMENTATION").as_deref().map(str::trim) {
         None | Some("") | Some("rmw_fastrtps_cpp") | Some("rmw_fastrtps_dynamic_cpp") => Ok(ServiceMapping::Enhanced),
         Some("rmw_cyclonedds_cpp") => Ok(ServiceMapping::Cyclone),
+        // rmw_connextdds: the "basic" RPC mapping unless told "extended" (untested here: no Connext)
+        Some("rmw_connextdds") => Ok(match get("RMW_CONNEXT_REQUEST_REPLY_MAPPING").as_deref().map(str::trim) {
+            Some("extended") => ServiceMapping::Enhanced,
+            _ => ServiceMapping::Basic,
+        }),
         Some(other) => Err(RosError::Env {
             var: "RMW_IMPLEMENTATION",
-            why: format!("`{other}`: the node's services speak rmw_fastrtps_cpp (the default) or rmw_cyclonedds_cpp"),
+            why: format!("`{other}`: the node's services speak rmw_fastrtps_cpp (the default), rmw_cyclonedds_cpp or rmw_connextdds"),
         }),
     }
 }
@@ -34,7 +39,7 @@ pub fn mapping_name(m: ServiceMapping) -> &'static str {
     match m {
         ServiceMapping::Enhanced => "rmw_fastrtps_cpp",
         ServiceMapping::Cyclone => "rmw_cyclonedds_cpp",
-        ServiceMapping::Basic => "basic",
+        ServiceMapping::Basic => "rmw_connextdds (basic)",
     }
 }
 
@@ -105,6 +110,7 @@ mod tests {
         assert_eq!(m(None).unwrap(), ServiceMapping::Enhanced);
         assert_eq!(m(Some("rmw_fastrtps_cpp")).unwrap(), ServiceMapping::Enhanced);
         assert_eq!(m(Some(" rmw_cyclonedds_cpp ")).unwrap(), ServiceMapping::Cyclone);
+        assert_eq!(m(Some("rmw_connextdds")).unwrap(), ServiceMapping::Basic);
         let e = m(Some("rmw_zenoh_cpp")).unwrap_err().to_string();
         assert!(e.contains("RMW_IMPLEMENTATION") && e.contains("rmw_zenoh_cpp"), "{e}");
     }

@@ -17,7 +17,8 @@ const ANNOTATED: &str = include_str!("../../config/nav_correction_node.yaml");
 pub fn flatten(v: &Value) -> BTreeMap<String, Value> {
     fn walk(prefix: &str, v: &Value, out: &mut BTreeMap<String, Value>) {
         match v {
-            Value::Mapping(m) if !m.is_empty() => {
+            // an empty mapping is a leaf of its own, but not at the root (no parameters at all)
+            Value::Mapping(m) if !m.is_empty() || prefix.is_empty() => {
                 for (k, v) in m {
                     let k = match k {
                         Value::String(s) => s.clone(),
@@ -240,7 +241,12 @@ pub fn describe_text(descriptions: &BTreeMap<String, String>, name: &str) -> Str
 }
 
 /// The descriptor `ros2 param describe` shows.
-pub fn descriptor(descriptions: &BTreeMap<String, String>, name: &str, value: Option<&Value>) -> raw::ParameterDescriptor {
+pub fn descriptor(
+    descriptions: &BTreeMap<String, String>,
+    options: &[String],
+    name: &str,
+    value: Option<&Value>,
+) -> raw::ParameterDescriptor {
     let ro = read_only_reason(name);
     raw::ParameterDescriptor {
         name: name.to_string(),
@@ -252,8 +258,8 @@ pub fn descriptor(descriptions: &BTreeMap<String, String>, name: &str, value: Op
             (None, _) => "validated with every other parameter as a parameter file is; an invalid value is refused with the reason and changes nothing; the estimator is rebuilt from the running estimate".into(),
         },
         read_only: ro.is_some(),
-        // an unset option becomes a mapping of its fields once set
-        dynamic_typing: matches!(value, Some(Value::Null)),
+        // an option is null or a mapping of fields; a null leaf may take any type validation accepts
+        dynamic_typing: matches!(value, Some(Value::Null)) || options.iter().any(|o| o == name),
         floating_point_range: vec![],
         integer_range: vec![],
     }
@@ -269,6 +275,26 @@ pub fn merge(params: &mut BTreeMap<String, Value>, changes: &BTreeMap<String, Va
         });
         params.insert(k.clone(), v.clone());
     }
+}
+
+/// Whether a client may name `name` in a set: a parameter in force, a field of an option that is
+/// unset now (`filter.adaptive.overload_window.n_min` while `…overload_window` is null), or an option
+/// itself (`…overload_window`, to unset it again). Anything else is not a parameter of this node:
+/// a group such as `filter.kalman` would otherwise replace a whole subtree.
+pub fn settable(name: &str, in_force: &BTreeMap<String, Value>, options: &[String]) -> Result<(), String> {
+    let under_null = in_force
+        .iter()
+        .any(|(k, v)| v.is_null() && name.len() > k.len() && name.starts_with(k.as_str()) && name[k.len()..].starts_with('.'));
+    if in_force.contains_key(name) || under_null || options.iter().any(|o| o == name) {
+        Ok(())
+    } else {
+        Err(format!("`{name}` is not a parameter of this node (list_parameters names them all)"))
+    }
+}
+
+/// The options of a settings value: the leaves that are null by default.
+pub fn options(defaults: &BTreeMap<String, Value>) -> Vec<String> {
+    defaults.iter().filter(|(_, v)| v.is_null()).map(|(k, _)| k.clone()).collect()
 }
 
 /// A change as ROS 2 reports it on `/parameter_events`.
@@ -291,6 +317,8 @@ pub fn diff(before: &BTreeMap<String, Value>, after: &BTreeMap<String, Value>) -
     for (k, v) in after {
         match before.get(k) {
             None => e.new.push((k.clone(), v.clone())),
+            // set to NOT_SET: rclcpp reports it deleted
+            Some(old) if old != v && v.is_null() => e.deleted.push((k.clone(), old.clone())),
             Some(old) if old != v => e.changed.push((k.clone(), v.clone())),
             _ => {}
         }
@@ -403,10 +431,12 @@ mod tests {
         assert!(read_only_reason("filter.gnss_fix.gate_probability").is_none());
         let d = descriptions();
         let f = in_force();
-        assert!(descriptor(&d, "qos_depth", f.get("qos_depth")).read_only);
-        let e = descriptor(&d, "filter.estimator", f.get("filter.estimator"));
-        assert!(!e.read_only && e.r#type == ParameterType::STRING);
-        assert_eq!(descriptor(&d, "nope", None).r#type, ParameterType::NOT_SET);
+        let o = options(&f);
+        assert!(descriptor(&d, &o, "qos_depth", f.get("qos_depth")).read_only);
+        let e = descriptor(&d, &o, "filter.estimator", f.get("filter.estimator"));
+        assert!(!e.read_only && e.r#type == ParameterType::STRING && !e.dynamic_typing);
+        assert!(descriptor(&d, &o, "filter.adaptive.overload_window", f.get("filter.adaptive.overload_window")).dynamic_typing);
+        assert_eq!(descriptor(&d, &o, "nope", None).r#type, ParameterType::NOT_SET);
     }
 
     #[test]
@@ -427,6 +457,52 @@ mod tests {
         merge(&mut p, &c);
         assert_eq!(p, before);
         assert!(diff(&before, &p).is_empty());
+    }
+
+    #[test]
+    fn issue12_only_parameters_and_fields_of_unset_options_are_settable() {
+        let f = in_force();
+        let o = options(&f);
+        assert!(o.contains(&"filter.adaptive.overload_window".to_string()), "{o:?}");
+        assert!(settable("filter.estimator", &f, &o).is_ok());
+        assert!(settable("filter.adaptive.overload_window.n_min", &f, &o).is_ok());
+        assert!(settable("filter.adaptive.overload_window", &f, &o).is_ok());
+        for bad in ["filter", "filter.kalman", "filter.gnss_velocity", "nope", "filter.estimator.x", "filter.adaptive.overload_windowx"] {
+            let e = settable(bad, &f, &o).unwrap_err();
+            assert!(e.contains(bad) && e.contains("not a parameter"), "{e}");
+        }
+    }
+
+    #[test]
+    fn issue12_no_parameters_flatten_to_none() {
+        assert!(flatten(&Value::Mapping(Default::default())).is_empty());
+        let nested = crate::ros::args::nest(&BTreeMap::new()).unwrap();
+        assert!(flatten(&nested).is_empty());
+        let one = BTreeMap::from([("a".to_string(), Value::Mapping(Default::default()))]);
+        assert_eq!(flatten(&crate::ros::args::nest(&one).unwrap()), one);
+    }
+
+    /// A group-valued `-p filter:="{estimator: jazwinski}"` keeps its members when another
+    /// parameter of the group changes (the node merges into the flattened start-up parameters).
+    #[test]
+    fn issue12_a_group_override_survives_a_set_of_its_sibling() {
+        let group: Value = serde_yaml_ng::from_str("{estimator: jazwinski, jazwinski: {window: 30}}").unwrap();
+        let start = BTreeMap::from([("filter".to_string(), group)]);
+        let mut p = flatten(&crate::ros::args::nest(&start).unwrap());
+        merge(&mut p, &BTreeMap::from([("filter.kalman.q_scale".to_string(), Value::Number(2.0.into()))]));
+        let s = NodeSettings::from_params(&p).unwrap();
+        assert_eq!(s.filter.estimator, crate::estimate::EstimatorKind::Jazwinski);
+        assert_eq!(s.filter.jazwinski.window, 30);
+        assert_eq!(s.filter.kalman.q_scale, 2.0);
+    }
+
+    #[test]
+    fn issue12_unsetting_is_reported_deleted() {
+        let before = BTreeMap::from([("a".to_string(), Value::Number(0.5.into()))]);
+        let after = BTreeMap::from([("a".to_string(), Value::Null)]);
+        let e = diff(&before, &after);
+        assert_eq!(e.deleted, vec![("a".to_string(), Value::Number(0.5.into()))]);
+        assert!(e.changed.is_empty() && e.new.is_empty());
     }
 
     #[test]

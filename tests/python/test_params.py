@@ -55,12 +55,14 @@ def _params_case():
     try:
         node = navros.create_node("param_probe")
         got_events = []
-        events(node, got_events.append)
+        ev_sub = events(node, got_events.append)
         col = nk.Collector(node, {"/nav/error_estimate": nk.OUTPUTS["/nav/error_estimate"]})
         player = nk.Player(node)
         client = ParameterClient(node, "/nav_correction_node")
         assert client.wait_for_services(20.0), "parameter services not discovered:\n" + node_proc.output()
         assert player.wait_matched(node), node_proc.output()
+        # the node has two /parameter_events writers: ros2-client's own (never written) and ours
+        assert navros.spin_until(node, lambda: ev_sub.get_publisher_count() >= 2, 10.0), ev_sub.get_publisher_count()
         out = {}
         names, prefixes = client.list()
         out["names"], out["prefixes"] = names, prefixes
@@ -71,8 +73,12 @@ def _params_case():
         out["describe"] = client.describe(["qos_depth", "filter.estimator", "filter.gnss_fix.enabled"])
 
         player.play(node, records, rate_factor=4.0, t_to=8.0)
+        est = col.msgs["/nav/error_estimate"]
+        # the node has caught up with what was played, so what came before the set is the old estimator's
+        navros.spin_until(node, lambda: est and nk.stamp_of(est[-1][1]) >= 7.0, 5.0)
+        n_before = len(est)
         out["set_ok"] = client.set({"filter.estimator": "jazwinski"})
-        out["t_switch"] = 8.0
+        n_after = len(est)
         player.play(node, records, rate_factor=4.0, t_from=8.0, t_to=14.0)
         out["set_bad"] = client.set({"filter.estimator": "best"})
         out["set_ro"] = client.set({"qos_depth": 3})
@@ -84,10 +90,18 @@ def _params_case():
         # an option set field by field replaces its null (new names, the null deleted)
         out["option_set"] = client.set({"filter.jazwinski.overload_window.n_min": 3})
         out["option_list"] = client.list(["filter.jazwinski"], 0)[0]
+        # one request, each parameter on its own: a change, a group that is no parameter, a typo
+        out["mixed"] = client.set({"filter.gnss_velocity.gate_probability": 0.999, "filter.kalman": None,
+                                   "filter.gnss_velocity.gate_probabilty": 0.5})
+        # NOT_SET on an option: the gate is off (rclcpp reports it deleted)
+        out["unset"] = client.set({"filter.gnss_velocity.gate_probability": None})
+        out["after_unset"] = client.get(["filter.gnss_velocity.gate_probability"])
+        out["depth1"] = client.list([], 1)[0]
         player.play(node, records, rate_factor=4.0, t_from=14.0)
-        navros.spin_until(node, lambda: len(got_events) >= 3, 3.0)
+        navros.spin_until(node, lambda: len(got_events) >= 5, 3.0)
         out["events"] = [event_summary(e) for e in got_events]
-        out["estimators"] = [(nk.stamp_of(m), m.estimator) for _, m in col.msgs["/nav/error_estimate"]]
+        out["before_set"] = [m.estimator for _, m in est[:n_before]]
+        out["after_set"] = [m.estimator for _, m in est[n_after:]]
         out["alive"] = node_proc.alive()
         node_proc.stop()
         out["log"] = node_proc.output()
@@ -132,19 +146,25 @@ def test_issue12_ros2_param_list_get_describe_set_against_the_node(backend):
     assert r["option_set"] == [(True, "")], r["option_set"]
     assert "filter.jazwinski.overload_window.n_min" in r["option_list"], r["option_list"]
     assert "filter.jazwinski.overload_window" not in r["option_list"], r["option_list"]
-    est = r["estimators"]
-    assert est, "no ErrorEstimate"
-    before = {e for t, e in est if t < r["t_switch"] - 1.5}
-    after = {e for t, e in est if t > r["t_switch"] + 3.0}
+    before, after = set(r["before_set"]), set(r["after_set"])
     assert before == {"kalman"} and after == {"jazwinski"}, (before, after)
+    assert len(r["before_set"]) > 20 and len(r["after_set"]) > 20, (len(r["before_set"]), len(r["after_set"]))
+    (ok1, _), (ok2, why2), (ok3, why3) = r["mixed"]
+    assert ok1 and not ok2 and not ok3, r["mixed"]
+    assert "filter.kalman" in why2 and "not a parameter" in why2, why2
+    assert "gate_probabilty" in why3, why3
+    assert r["unset"] == [(True, "")] and r["after_unset"] == [None], (r["unset"], r["after_unset"])
+    assert r["depth1"] and all("." not in n for n in r["depth1"]) and "qos_depth" in r["depth1"], r["depth1"]
 
     # /parameter_events: one event per successful change, none for a refusal
     ev = [e for e in r["events"] if e["node"] == "/nav_correction_node"]
-    assert len(ev) == 3, ev
+    assert len(ev) == 5, ev
     assert ev[0]["changed"] == {"filter.estimator": "jazwinski"} and not ev[0]["new"], ev[0]
     assert ev[1]["changed"] == {"filter.jazwinski.window": 20, "filter.kalman.q_scale": 2.0}, ev[1]
     assert "filter.jazwinski.overload_window.n_min" in ev[2]["new"], ev[2]
     assert ev[2]["deleted"] == ["filter.jazwinski.overload_window"], ev[2]
+    assert ev[3]["changed"] == {"filter.gnss_velocity.gate_probability": 0.999}, ev[3]
+    assert ev[4]["deleted"] == ["filter.gnss_velocity.gate_probability"] and not ev[4]["changed"], ev[4]
     assert r["alive"], r["log"]
     print(f"[{backend}] set filter.estimator=jazwinski → ErrorEstimate.estimator {sorted(before)} → {sorted(after)}; "
           f"refused: {r['set_bad'][0][1]!r}; {len(ev)} /parameter_events")
@@ -162,8 +182,14 @@ def _cli_case():
         return p.returncode, p.stdout + p.stderr
     out = dict(set=run("param", "set", "/nav_correction_node", "filter.estimator", "adaptive"),
                get=run("param", "get", "/nav_correction_node", "filter.estimator"),
-               refused=run("param", "set", "/nav_correction_node", "filter.jazwinski.window", "0"),
-               topics=run("topic", "list", "-t", "--spin-time", "1.0"))
+               refused=run("param", "set", "/nav_correction_node", "filter.jazwinski.window", "0"))
+    # discovery takes 0.1–2.7 s on Fast DDS: list again until the node's topics are there
+    import time
+    deadline = time.monotonic() + 20.0
+    while True:
+        out["topics"] = run("topic", "list", "-t", "--spin-time", "0.5")
+        if "/nav/error_estimate" in out["topics"][1] or time.monotonic() > deadline:
+            break
     out["alive"] = node_proc.alive()
     node_proc.stop()
     return out
@@ -198,7 +224,12 @@ def _type_hash_case():
         # what `ros2 node info` / `ros2 service list` read: the node's services and publishers
         want = {f"/nav_correction_node/{s}" for s in ("list_parameters", "get_parameters", "get_parameter_types",
                                                        "describe_parameters", "set_parameters", "set_parameters_atomically")}
-        navros.spin_until(node, lambda: want <= {n for n, _ in node.get_service_names_and_types_by_node("nav_correction_node", "/")}, 10.0)
+        def services_seen():
+            try:  # rclpy raises until ros_discovery_info has named the node
+                return want <= {n for n, _ in node.get_service_names_and_types_by_node("nav_correction_node", "/")}
+            except Exception:
+                return False
+        assert navros.spin_until(node, services_seen, 10.0), node_proc.output()
         services = dict(node.get_service_names_and_types_by_node("nav_correction_node", "/"))
         publishers = dict(node.get_publisher_names_and_types_by_node("nav_correction_node", "/"))
         del own
