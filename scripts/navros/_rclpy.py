@@ -17,6 +17,7 @@ PyPI wheels have no rosidl_runtime_py.
 
 import importlib
 import os
+import time
 
 import rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -46,17 +47,26 @@ def get_message(identifier: str):
 
 
 _TAKE_BATCH = 256
+EXECUTOR_PERIOD_S = 0.1
+SHORT_WAIT_S = 0.002    # below this a turn sleeps instead of an rcl wait (which costs ~130 µs on Fast DDS)
 
 
 class Node:
     """Wraps rclpy.node.Node; only create_publisher/create_subscription change (depth -> QoS).
     Publishers and subscriptions are rclpy's own (get_subscription_count / get_publisher_count).
 
-    Spinning: an executor of its own (rclpy.spin_once(node) adds the node to the global executor
-    and removes it again on every call), and after each turn every subscription's queue is
-    drained, as the Cyclone backend takes every ready sample: rclpy's executor runs one callback
-    per subscription per wait, which at kHz topics next to a publishing loop lets the reader's
-    keep-last history overrun (measured: 3990 of 4000 /nav/corrected at 400 Hz)."""
+    Spinning: every subscription's queue is drained on each turn, as the Cyclone backend takes
+    every ready sample (rclpy's executor runs one callback per subscription per wait, which at kHz
+    topics next to a publishing loop lets the reader's keep-last history overrun: measured 3990
+    of 4000 /nav/corrected at 400 Hz with rclpy.spin_once). The wait itself is on a wait set of
+    the subscriptions alone: an executor turn rebuilds a wait set of every entity of the node
+    (its parameter services, the QoS event handlers of each endpoint) and costs ~290 µs even
+    with nothing to do (Cyclone: 5 µs), which a player loop pays thousands of times a second;
+    an rcl wait on the subscriptions alone still costs ~130 µs, so a turn shorter than
+    SHORT_WAIT_S sleeps instead and then drains (taking from an empty reader: ~2 µs).
+    The node's own executor (not the global one, which rclpy.spin_once(node) adds the node to
+    and removes it from on every call) still runs whenever the node has timers, and otherwise at
+    least every EXECUTOR_PERIOD_S, so its services answer."""
 
     def __init__(self, name: str, namespace: str = ""):
         from rclpy.executors import SingleThreadedExecutor
@@ -64,6 +74,8 @@ class Node:
         self._executor = SingleThreadedExecutor(context=self._node.context)
         self._executor.add_node(self._node)
         self._subs = []
+        self._wait_set = None       # (subscription count, rclpy WaitSet) of the fast path
+        self._executor_due = 0.0
 
     def create_publisher(self, msg_type, topic, qos_depth=10):
         if isinstance(msg_type, str):
@@ -80,6 +92,7 @@ class Node:
     def destroy_subscription(self, sub):
         if sub in self._subs:
             self._subs.remove(sub)
+        self._wait_set = None
         return self._node.destroy_subscription(sub)
 
     def _drain(self) -> int:
@@ -94,12 +107,39 @@ class Node:
                 n += 1
         return n
 
+    def _wait_subscriptions(self, timeout_sec: float) -> None:
+        """Block until a subscription has data or timeout_sec passes (rcl wait set of the
+        subscriptions only)."""
+        from contextlib import ExitStack
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _impl
+        subs = self._subs
+        with ExitStack() as held:
+            for sub in subs:
+                held.enter_context(sub.handle)
+            held.enter_context(self._node.context.handle)
+            if self._wait_set is None or self._wait_set[0] != len(subs):
+                self._wait_set = (len(subs), _impl.WaitSet(len(subs), 0, 0, 0, 0, 0, self._node.context.handle))
+            ws = self._wait_set[1]
+            ws.clear_entities()
+            for sub in subs:
+                ws.add_subscription(sub.handle)
+            ws.wait(int(timeout_sec * 1e9))
+
     def _spin_once(self, timeout_sec):
-        self._executor.spin_once(timeout_sec=timeout_sec)
-        return 1 + self._drain()
+        n = self._drain()
+        now = time.monotonic()
+        if timeout_sec is None or now >= self._executor_due or any(True for _ in self._node.timers) or not self._subs:
+            self._executor_due = now + EXECUTOR_PERIOD_S
+            self._executor.spin_once(timeout_sec=0.0 if n else timeout_sec)
+        elif not n and timeout_sec >= SHORT_WAIT_S:
+            self._wait_subscriptions(timeout_sec)
+        elif not n and timeout_sec > 0:
+            time.sleep(timeout_sec)     # shorter than an rcl wait is worth: what comes meanwhile waits in the reader
+        return n + self._drain()
 
     def destroy_node(self):
         self._subs.clear()
+        self._wait_set = None
         try:
             self._executor.remove_node(self._node)
             self._executor.shutdown(timeout_sec=0)
