@@ -65,8 +65,9 @@ class Node:
     an rcl wait on the subscriptions alone still costs ~130 µs, so a turn shorter than
     SHORT_WAIT_S sleeps instead and then drains (taking from an empty reader: ~2 µs).
     The node's own executor (not the global one, which rclpy.spin_once(node) adds the node to
-    and removes it from on every call) still runs whenever the node has timers, and otherwise at
-    least every EXECUTOR_PERIOD_S, so its services answer."""
+    and removes it from on every call) still runs on every turn while the node has timers or
+    service clients (their callbacks and responses come through it), and otherwise at least
+    every EXECUTOR_PERIOD_S, so the node's own services answer."""
 
     def __init__(self, name: str, namespace: str = ""):
         from rclpy.executors import SingleThreadedExecutor
@@ -128,7 +129,8 @@ class Node:
     def _spin_once(self, timeout_sec):
         n = self._drain()
         now = time.monotonic()
-        if timeout_sec is None or now >= self._executor_due or any(True for _ in self._node.timers) or not self._subs:
+        if (timeout_sec is None or now >= self._executor_due or not self._subs or any(True for _ in self._node.timers)
+                or any(True for _ in self._node.clients)):
             self._executor_due = now + EXECUTOR_PERIOD_S
             self._executor.spin_once(timeout_sec=0.0 if n else timeout_sec)
         elif not n and timeout_sec >= SHORT_WAIT_S:
