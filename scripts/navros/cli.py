@@ -10,8 +10,7 @@ scripts/jazzy_env.sh). Discovery (`topic list`, echo without TYPE) reads Cyclone
 DCPSPublication and DCPSSubscription topics, so it sees any DDS peer that uses ROS 2 names
 (`rt/...`, `pkg::msg::dds_::Type_`), including the Rust nodes; under rclpy it is rclpy's graph.
 `param` calls the rcl_interfaces services (navros.params): over Cyclone in rmw_cyclonedds_cpp's
-mapping, so the Rust node must run with RMW_IMPLEMENTATION=rmw_cyclonedds_cpp; under rclpy, Fast
-DDS's (the node's default).
+request/reply mapping, under rclpy in Fast DDS's; nav_correction_node answers both.
 """
 
 from __future__ import annotations

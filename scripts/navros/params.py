@@ -14,8 +14,7 @@ Under real rclpy this is rclpy's own AsyncParameterClient (what `ros2 param` use
 rmw_fastrtps_cpp's request/reply mapping. Under the Cyclone backend it is rcl_interfaces over
 plain DDS in rmw_cyclonedds_cpp's mapping: topics `rq/<node>/<service>Request` and
 `rr/<node>/<service>Reply`, each payload led by a 16-byte header (client id, sequence number)
-that the reply echoes. A node serves one mapping (a Rust node: the one RMW_IMPLEMENTATION names),
-so a Cyclone client needs the node started with RMW_IMPLEMENTATION=rmw_cyclonedds_cpp.
+that the reply echoes. nav_correction_node serves both mappings at once.
 
 `events(node)` subscribes to /parameter_events on either backend.
 """
@@ -262,7 +261,7 @@ class _CycloneImpl:
         while not answered():
             if time.monotonic() > deadline:
                 raise ParameterServiceError(
-                    f"{service}: no reply within {timeout_sec} s (a Rust node answers Cyclone clients only when "
-                    f"started with RMW_IMPLEMENTATION=rmw_cyclonedds_cpp)")
+                    f"{service}: no reply within {timeout_sec} s (the server must speak rmw_cyclonedds_cpp's "
+                    f"request/reply mapping, as nav_correction_node does)")
             self.node._spin_once(0.005)
         return got[0]

@@ -151,8 +151,9 @@ pub struct NavNode {
     counters_at_report: Counters,
     /// Wall time of the last estimator restart.
     last_reset: Option<Instant>,
-    /// Parameter service requests that did not decode.
-    bad_requests: u64,
+    /// Parameter service requests that did not decode, per mapping (as `param_services::MAPPINGS`):
+    /// normally the requests of the other RMW's clients.
+    bad_requests: [u64; 2],
     /// `/parameter_events`.
     param_events: Publisher<raw::ParameterEvent>,
     /// Parameter descriptions (from the annotated parameter file), by name.
@@ -429,18 +430,12 @@ impl NavNode {
         }
     }
 
-    /// A request that does not decode (another RMW's mapping, a malformed peer): counted and said.
-    fn bad_request(&mut self, service: &str, e: &dyn std::fmt::Display) {
-        self.bad_requests += 1;
-        if self.bad_requests.is_power_of_two() {
-            self.say(
-                LogLevel::Warn,
-                &format!(
-                    "{service}: a request did not decode ({} so far): {e} (the parameter services speak the mapping of RMW_IMPLEMENTATION, see docs/ros.md)",
-                    self.bad_requests
-                ),
-            );
-        }
+    /// A request that does not decode in mapping `m`: counted. Every request reaches both mappings'
+    /// servers and decodes in one, so this is normal (no log): a request in neither shows as a
+    /// client that gets no reply, and as both counters rising.
+    fn bad_request(&mut self, m: usize, service: &str, e: &dyn std::fmt::Display) {
+        self.bad_requests[m] += 1;
+        log::debug!(target: "nav_correction", "{service}: a request did not decode in the {} mapping: {e}", param_services::mapping_name(param_services::MAPPINGS[m]));
     }
 
     fn one_change(p: &raw::Parameter) -> Result<BTreeMap<String, Value>, String> {
@@ -705,7 +700,8 @@ impl NavNode {
                 kv("estimate_time_s", format!("{horizon:.3}")),
                 kv("last_nis", self.last_estimate.map(|e| format!("{:.3}", e.1)).unwrap_or_else(|| "none".into())),
                 kv("publish_failures", self.publish_failures.to_string()),
-                kv("parameter_requests_undecodable", self.bad_requests.to_string()),
+                kv("parameter_requests_not_fastrtps", self.bad_requests[0].to_string()),
+                kv("parameter_requests_not_cyclonedds", self.bad_requests[1].to_string()),
                 kv("ins_to_corrected_p50_us", lat50),
                 kv("ins_to_corrected_p99_us", lat99),
                 kv("ins_to_corrected_max_us", latmax),
@@ -765,8 +761,10 @@ pub async fn run(
         diagnostics: node.create_publisher(&diag_t, qo.clone()).map_err(|e| dds("publisher", e))?,
         param_result: node.create_publisher(&pres_t, qo.clone()).map_err(|e| dds("publisher", e))?,
     };
-    let mapping = param_services::service_mapping(|k| std::env::var(k).ok())?;
-    let servers = ParamServers::create(&mut node, &fqn, mapping)?;
+    let servers = [
+        ParamServers::create(&mut node, &fqn, param_services::MAPPINGS[0])?,
+        ParamServers::create(&mut node, &fqn, param_services::MAPPINGS[1])?,
+    ];
     let param_events = node
         .create_publisher(&ctx.get_parameter_events_topic(), Some(param_services::parameter_events_qos()))
         .map_err(|e| dds("publisher", e))?;
@@ -796,7 +794,7 @@ pub async fn run(
         counters_at_report: Counters::default(),
         last_reset: None,
         param_events,
-        bad_requests: 0,
+        bad_requests: [0; 2],
         descriptions: parameters::descriptions(),
         options: parameters::options(&parameters::flatten(&serde_yaml_ng::to_value(NodeSettings::default()).unwrap_or(Value::Null))),
         node,
@@ -809,7 +807,7 @@ pub async fn run(
             me.settings.qos_depth,
             me.settings.use_sim_time,
             if me.settings.filter.gnss_fix.enabled { format!(" {fix_n}") } else { String::new() },
-            param_services::mapping_name(servers.mapping),
+            param_services::MAPPINGS.map(param_services::mapping_name).join(" and "),
         ),
     );
 
@@ -818,12 +816,21 @@ pub async fn run(
     let mut diss_s = Box::pin(diss_sub.async_stream());
     let mut prec_s = Box::pin(prec_sub.async_stream());
     let mut preq_s = Box::pin(preq_sub.async_stream());
-    let mut list_s = servers.list.receive_request_stream();
-    let mut get_s = servers.get.receive_request_stream();
-    let mut types_s = servers.get_types.receive_request_stream();
-    let mut set_s = servers.set.receive_request_stream();
-    let mut atomic_s = servers.set_atomically.receive_request_stream();
-    let mut describe_s = servers.describe.receive_request_stream();
+    // each service's two servers (one per mapping) as one stream of (mapping index, request)
+    macro_rules! both {
+        ($srv:ident) => {
+            futures::stream::select(
+                servers[0].$srv.receive_request_stream().map(|r| (0usize, r)),
+                servers[1].$srv.receive_request_stream().map(|r| (1usize, r)),
+            )
+        };
+    }
+    let mut list_s = both!(list);
+    let mut get_s = both!(get);
+    let mut types_s = both!(get_types);
+    let mut set_s = both!(set);
+    let mut atomic_s = both!(set_atomically);
+    let mut describe_s = both!(describe);
     let mut fix_s = fix_sub.as_ref().map(|s| s.async_stream().boxed());
     let mut clock_s = clock_sub.as_ref().map(|s| s.async_stream().boxed());
     let mut diag_timer = tokio::time::interval(Duration::from_secs_f64(me.settings.diagnostics_period_s));
@@ -874,32 +881,32 @@ pub async fn run(
                 Ok((m, _)) => me.on_parameter_request(&m.data),
                 Err(e) => me.say(LogLevel::Warn, &format!("parameter request: could not decode: {e}")),
             },
-            r = list_s.select_next_some() => match r {
-                Ok((id, req)) => { let a = me.list_parameters(&req); me.reply("list_parameters", servers.list.send_response(id, a)); }
-                Err(e) => me.bad_request("list_parameters", &e),
+            (m, r) = list_s.select_next_some() => match r {
+                Ok((id, req)) => { let a = me.list_parameters(&req); me.reply("list_parameters", servers[m].list.send_response(id, a)); }
+                Err(e) => me.bad_request(m, "list_parameters", &e),
             },
-            r = get_s.select_next_some() => match r {
-                Ok((id, req)) => { let a = me.get_parameters(&req); me.reply("get_parameters", servers.get.send_response(id, a)); }
-                Err(e) => me.bad_request("get_parameters", &e),
+            (m, r) = get_s.select_next_some() => match r {
+                Ok((id, req)) => { let a = me.get_parameters(&req); me.reply("get_parameters", servers[m].get.send_response(id, a)); }
+                Err(e) => me.bad_request(m, "get_parameters", &e),
             },
-            r = types_s.select_next_some() => match r {
-                Ok((id, req)) => { let a = me.get_parameter_types(&req); me.reply("get_parameter_types", servers.get_types.send_response(id, a)); }
-                Err(e) => me.bad_request("get_parameter_types", &e),
+            (m, r) = types_s.select_next_some() => match r {
+                Ok((id, req)) => { let a = me.get_parameter_types(&req); me.reply("get_parameter_types", servers[m].get_types.send_response(id, a)); }
+                Err(e) => me.bad_request(m, "get_parameter_types", &e),
             },
-            r = set_s.select_next_some() => match r {
-                Ok((id, req)) => { let a = me.set_parameters(&req); me.reply("set_parameters", servers.set.send_response(id, a)); }
-                Err(e) => me.bad_request("set_parameters", &e),
+            (m, r) = set_s.select_next_some() => match r {
+                Ok((id, req)) => { let a = me.set_parameters(&req); me.reply("set_parameters", servers[m].set.send_response(id, a)); }
+                Err(e) => me.bad_request(m, "set_parameters", &e),
             },
-            r = atomic_s.select_next_some() => match r {
+            (m, r) = atomic_s.select_next_some() => match r {
                 Ok((id, req)) => {
                     let a = me.set_parameters_atomically(&req);
-                    me.reply("set_parameters_atomically", servers.set_atomically.send_response(id, a));
+                    me.reply("set_parameters_atomically", servers[m].set_atomically.send_response(id, a));
                 }
-                Err(e) => me.bad_request("set_parameters_atomically", &e),
+                Err(e) => me.bad_request(m, "set_parameters_atomically", &e),
             },
-            r = describe_s.select_next_some() => match r {
-                Ok((id, req)) => { let a = me.describe_parameters(&req); me.reply("describe_parameters", servers.describe.send_response(id, a)); }
-                Err(e) => me.bad_request("describe_parameters", &e),
+            (m, r) = describe_s.select_next_some() => match r {
+                Ok((id, req)) => { let a = me.describe_parameters(&req); me.reply("describe_parameters", servers[m].describe.send_response(id, a)); }
+                Err(e) => me.bad_request(m, "describe_parameters", &e),
             },
             _ = diag_timer.tick().fuse() => {
                 let d = me.diagnostics();

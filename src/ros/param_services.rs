@@ -4,11 +4,13 @@
 //!
 //! Why our own and not ros2-client's: its built-in services are fixed to the "Enhanced" request/
 //! reply mapping (rmw_fastrtps_cpp's), and they own the parameter store, while a set here must go
-//! through the node's validation and rebuild the estimator. The mapping on the wire is the RMW's:
-//! rmw_fastrtps_cpp correlates a reply by the related-sample-identity inline QoS, rmw_cyclonedds_cpp
-//! by a 16-byte header (client id, sequence) in front of the payload. A request in one mapping
-//! does not decode in the other, so the node speaks the one `RMW_IMPLEMENTATION` names, as every
-//! ROS 2 process does (default: rmw_fastrtps_cpp, Jazzy's default RMW).
+//! through the node's validation and rebuild the estimator.
+//!
+//! Both RMWs' clients at once: rmw_fastrtps_cpp correlates a reply by the related-sample-identity
+//! inline QoS ("Enhanced"), rmw_cyclonedds_cpp by a 16-byte header (client id, sequence) in front
+//! of the payload. Each service has one server per mapping on the same topics, so every request
+//! reaches both; it decodes in its own mapping only (the other reads 16 bytes too many or too few
+//! and fails), and a reply is correlated by the client of that mapping only.
 
 use super::RosError;
 use ros2_client::dds::{Node, Server, ServiceMapping};
@@ -17,29 +19,15 @@ use ros2_client::rcl_interfaces::*;
 use ros2_client::{Name, QosProfile, ServiceTypeName};
 use std::time::Duration;
 
-/// Which request/reply mapping `RMW_IMPLEMENTATION` means.
-pub fn service_mapping(get: impl Fn(&str) -> Option<String>) -> Result<ServiceMapping, RosError> {
-    match get("RMW_IMPLEMENTATION").as_deref().map(str::trim) {
-        None | Some("") | Some("rmw_fastrtps_cpp") | Some("rmw_fastrtps_dynamic_cpp") => Ok(ServiceMapping::Enhanced),
-        Some("rmw_cyclonedds_cpp") => Ok(ServiceMapping::Cyclone),
-        // rmw_connextdds: the "basic" RPC mapping unless told "extended" (untested here: no Connext)
-        Some("rmw_connextdds") => Ok(match get("RMW_CONNEXT_REQUEST_REPLY_MAPPING").as_deref().map(str::trim) {
-            Some("extended") => ServiceMapping::Enhanced,
-            _ => ServiceMapping::Basic,
-        }),
-        Some(other) => Err(RosError::Env {
-            var: "RMW_IMPLEMENTATION",
-            why: format!("`{other}`: the node's services speak rmw_fastrtps_cpp (the default), rmw_cyclonedds_cpp or rmw_connextdds"),
-        }),
-    }
-}
+/// The mappings served: rmw_fastrtps_cpp's and rmw_cyclonedds_cpp's.
+pub const MAPPINGS: [ServiceMapping; 2] = [ServiceMapping::Enhanced, ServiceMapping::Cyclone];
 
-/// The RMW a mapping belongs to, for the log.
+/// The RMW a mapping belongs to, for the log and /diagnostics.
 pub fn mapping_name(m: ServiceMapping) -> &'static str {
     match m {
         ServiceMapping::Enhanced => "rmw_fastrtps_cpp",
         ServiceMapping::Cyclone => "rmw_cyclonedds_cpp",
-        ServiceMapping::Basic => "rmw_connextdds (basic)",
+        ServiceMapping::Basic => "basic",
     }
 }
 
@@ -97,21 +85,5 @@ impl ParamServers {
                 .create_server(mapping, &name("describe_parameters")?, &ty("DescribeParameters"), q.clone(), q)
                 .map_err(|e| dds("describe_parameters", e))?,
         })
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn issue12_the_mapping_follows_rmw_implementation() {
-        let m = |v: Option<&str>| service_mapping(|_| v.map(str::to_string));
-        assert_eq!(m(None).unwrap(), ServiceMapping::Enhanced);
-        assert_eq!(m(Some("rmw_fastrtps_cpp")).unwrap(), ServiceMapping::Enhanced);
-        assert_eq!(m(Some(" rmw_cyclonedds_cpp ")).unwrap(), ServiceMapping::Cyclone);
-        assert_eq!(m(Some("rmw_connextdds")).unwrap(), ServiceMapping::Basic);
-        let e = m(Some("rmw_zenoh_cpp")).unwrap_err().to_string();
-        assert!(e.contains("RMW_IMPLEMENTATION") && e.contains("rmw_zenoh_cpp"), "{e}");
     }
 }

@@ -1,7 +1,9 @@
 """Issue 12: the node's rcl_interfaces parameter services, called as `ros2 param` calls them, on both
 backends — real rclpy's own service clients over Fast DDS (rmw_fastrtps_cpp's request/reply
-mapping) and rcl_interfaces over Cyclone DDS in rmw_cyclonedds_cpp's mapping (the node started
-with RMW_IMPLEMENTATION=rmw_cyclonedds_cpp, which run_in_netns(backend=) exports).
+mapping) and rcl_interfaces over Cyclone DDS in rmw_cyclonedds_cpp's mapping.
+
+The node answers both RMWs' clients at once (a server per mapping); the CLI test asks from the
+other backend as well.
 
 What `ros2 param` shows: list = every parameter of config/nav_correction_node.yaml; get = the values
 in force; describe = type, description, read-only; set of filter.* = validated as a parameter file
@@ -177,12 +179,20 @@ def _cli_case():
     node_proc = nk.NodeProcess("nav_correction_node", [])
     cli = [sys.executable, os.path.join(ROOT, "scripts", "navros_cli")]
 
-    def run(*args):
-        p = subprocess.run([*cli, *args], capture_output=True, text=True, timeout=60)
+    def run(*args, backend=None):
+        env = dict(os.environ)
+        if backend:
+            env["NAVROS_BACKEND"] = backend
+            # rcl refuses to start under another RMW's name (the wheels have Fast DDS only)
+            env["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp" if backend == "rclpy" else "rmw_cyclonedds_cpp"
+        p = subprocess.run([*cli, *args], capture_output=True, text=True, timeout=60, env=env)
         return p.returncode, p.stdout + p.stderr
     out = dict(set=run("param", "set", "/nav_correction_node", "filter.estimator", "adaptive"),
                get=run("param", "get", "/nav_correction_node", "filter.estimator"),
                refused=run("param", "set", "/nav_correction_node", "filter.jazwinski.window", "0"))
+    # the node answers both RMWs' clients at once: the other backend's client sees the same value
+    other = "cyclonedds" if os.environ.get("NAVROS_BACKEND") == "rclpy" else "rclpy"
+    out["other"] = (other, run("param", "get", "/nav_correction_node", "filter.estimator", backend=other))
     # discovery takes 0.1–2.7 s on Fast DDS: list again until the node's topics are there
     import time
     deadline = time.monotonic() + 20.0
@@ -203,6 +213,8 @@ def test_issue12_navros_cli_param_and_topic_list_on_both_backends(backend):
     assert rc == 1 and "Setting parameter failed" in text and "filter.jazwinski.window" in text, r["refused"]
     rc, text = r["topics"]
     assert rc == 0 and "/nav/error_estimate [nav_correction_msgs/msg/ErrorEstimate]" in text, r["topics"]
+    other, got = r["other"]
+    assert got == (0, "String value is: adaptive\n"), (other, got)
     assert r["alive"]
     print(f"[{backend}] navros_cli: {r['get'][1].strip()}; refused: {r['refused'][1].strip()}")
 
