@@ -8,8 +8,10 @@ Network: unless the user chose otherwise, before rclpy.init
 - ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, so the rmw discovers and talks on this host only;
 - FASTDDS_BUILTIN_TRANSPORTS=UDPv4: Fast DDS's default adds a shared-memory transport whose
   segments (/dev/shm) and port locks are shared by every process on the host whatever its network
-  namespace, so two "hermetic" tests could reach each other through them. UDP on `lo` stays inside
-  the namespace.
+  namespace, so two "hermetic" tests could reach each other through them; UDP on `lo` stays
+  inside the namespace. Measured: rmw_fastrtps honours this only outside LOCALHOST; under
+  LOCALHOST it adds the shared-memory transport itself (/dev/shm/fastrtps_port7411 … appear with
+  UDPv4 set), so navros.hermetic gives each isolated process a private /dev/shm as well.
 
 Message classes come from the generated Python packages (`pkg.msg`), found with importlib: the
 PyPI wheels have no rosidl_runtime_py.
