@@ -160,6 +160,8 @@ def network_defaults(env=None) -> None:
     env = os.environ if env is None else env
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
+    # writers repair a lost sample within 50 ms, not Fast DDS's 3 s heartbeat (see the file)
+    env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", os.path.join(os.path.dirname(os.path.abspath(__file__)), "fastdds_profiles.xml"))
 
 
 class Context:

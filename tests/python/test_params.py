@@ -229,7 +229,10 @@ def _type_hash_case():
         own = node.create_publisher("nav_correction_msgs/msg/CorrectedNavigation", "/hash_probe/own", qos_depth=10)
         got = []
         node.create_subscription("nav_correction_msgs/msg/ErrorEstimate", "/nav/error_estimate", got.append, qos_depth=10)
-        assert navros.spin_until(node, lambda: node.get_publishers_info_by_topic("/nav/corrected"), 20.0), node_proc.output()
+        # the node's name comes with its ros_discovery_info, which may follow its endpoints
+        # (until then rclpy names it _CREATED_BY_BARE_DDS_APP_)
+        assert navros.spin_until(node, lambda: any(i.node_name == "nav_correction_node" for i in node.get_publishers_info_by_topic("/nav/corrected")),
+                                 20.0), node_proc.output()
         theirs = [(i.node_name, str(i.topic_type_hash)) for i in node.get_publishers_info_by_topic("/nav/corrected")]
         mine = [str(i.topic_type_hash) for i in node.get_publishers_info_by_topic("/hash_probe/own")]
         matched = navros.spin_until(node, lambda: node.count_publishers("/nav/error_estimate") > 0, 10.0)
