@@ -160,6 +160,11 @@ def network_defaults(env=None) -> None:
     env = os.environ if env is None else env
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
+    # publish() sends in the caller's thread, so samples leave in publishing order across topics
+    # (ASYNCHRONOUS hands each writer's data to a sender thread of its own: INS overtook the
+    # precession angles published before it, by up to 7 samples, and the node's output drifted
+    # from the replay's in test_compensation[rclpy])
+    env.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS")
     # writers repair a lost sample within 50 ms, not Fast DDS's 3 s heartbeat (see the file)
     env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", os.path.join(os.path.dirname(os.path.abspath(__file__)), "fastdds_profiles.xml"))
 
