@@ -61,29 +61,23 @@ impl ParamServers {
     /// The six services under the node's fully qualified name.
     pub fn create(node: &mut Node, fqn: &str, mapping: ServiceMapping) -> Result<Self, RosError> {
         let q = service_qos();
-        let name = |s: &str| Name::new(fqn, s).map_err(|e| RosError::Name(format!("{fqn}/{s}: {e}")));
-        let ty = |s: &str| ServiceTypeName::new("rcl_interfaces", s);
-        let dds = |s: &str, e: ros2_client::CreateError| RosError::Dds(format!("service {fqn}/{s}: {e}"));
+        // one server: `~/<service>` of type rcl_interfaces/srv/<Type>, errors naming the service
+        macro_rules! server {
+            ($service:literal, $ty:literal) => {
+                Name::new(fqn, $service).map_err(|e| RosError::Name(format!("{fqn}/{}: {e}", $service))).and_then(|n| {
+                    node.create_server(mapping, &n, &ServiceTypeName::new("rcl_interfaces", $ty), q.clone(), q.clone())
+                        .map_err(|e| RosError::Dds(format!("service {fqn}/{}: {e}", $service)))
+                })?
+            };
+        }
         Ok(ParamServers {
             mapping,
-            list: node
-                .create_server(mapping, &name("list_parameters")?, &ty("ListParameters"), q.clone(), q.clone())
-                .map_err(|e| dds("list_parameters", e))?,
-            get: node
-                .create_server(mapping, &name("get_parameters")?, &ty("GetParameters"), q.clone(), q.clone())
-                .map_err(|e| dds("get_parameters", e))?,
-            get_types: node
-                .create_server(mapping, &name("get_parameter_types")?, &ty("GetParameterTypes"), q.clone(), q.clone())
-                .map_err(|e| dds("get_parameter_types", e))?,
-            set: node
-                .create_server(mapping, &name("set_parameters")?, &ty("SetParameters"), q.clone(), q.clone())
-                .map_err(|e| dds("set_parameters", e))?,
-            set_atomically: node
-                .create_server(mapping, &name("set_parameters_atomically")?, &ty("SetParametersAtomically"), q.clone(), q.clone())
-                .map_err(|e| dds("set_parameters_atomically", e))?,
-            describe: node
-                .create_server(mapping, &name("describe_parameters")?, &ty("DescribeParameters"), q.clone(), q)
-                .map_err(|e| dds("describe_parameters", e))?,
+            list: server!("list_parameters", "ListParameters"),
+            get: server!("get_parameters", "GetParameters"),
+            get_types: server!("get_parameter_types", "GetParameterTypes"),
+            set: server!("set_parameters", "SetParameters"),
+            set_atomically: server!("set_parameters_atomically", "SetParametersAtomically"),
+            describe: server!("describe_parameters", "DescribeParameters"),
         })
     }
 }

@@ -3,12 +3,12 @@
 //! (core-only and full features) — two of them alone took 2.5 min to rebuild. Run one module with
 //! `cargo test --release --test integration <module>::` (e.g. `outage_bridging::`).
 
-mod common;
 mod analysis_lqr;
 mod analysis_observability;
 mod analyze_cli;
 mod autonomous;
 mod change_indication;
+mod common;
 mod evaluate_config;
 mod evaluate_targets;
 mod issue9_faults;
