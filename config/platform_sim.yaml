@@ -11,5 +11,6 @@ platform_sim:
     qos_depth: 10                # keep-last depth of every endpoint; all reliable + volatile
     frame_id: map                # header frame of INS/GNSS/truth (ENU)
     child_frame_id: base_link    # header frame of DISS and precession angles (body)
-    wait_for_subscriber_s: 10.0  # wait (wall) for a subscriber of /ins/solution before playing; 0 = don't
+    wait_for_subscriber_s: 10.0  # wait (wall) at most this long for a subscriber of each wait_for_topics before playing; 0 = don't
+    wait_for_topics: [/ins/solution]  # topics (as published, after remapping) that need a matched subscriber before playing; [] = none
     linger_s: 0.5                # keep /clock ticking this long after the end, s (wall)

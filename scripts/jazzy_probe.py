@@ -61,7 +61,7 @@ def _late_joiner():
     navros.init()
     n = navros.create_node("early")
     n.create_publisher("std_msgs/msg/String", "/t")
-    time.sleep(0.7)
+    time.sleep(0.7)     # what is measured: a joiner arriving after this participant's own discovery burst
     out = subprocess.run([sys.executable, "-c", LATE, os.path.join(ROOT, "scripts")], capture_output=True, text=True,
                          timeout=20).stdout.strip()
     navros.shutdown()
@@ -88,7 +88,7 @@ def _shm(discovery_range, transports):
     navros.init()
     n = navros.create_node("x")
     n.create_publisher("std_msgs/msg/String", "/t")
-    time.sleep(0.3)
+    time.sleep(0.3)     # a fixed wait: under UDPv4 alone the expected answer is no segment at all
     segs = sorted(os.path.basename(p) for p in glob.glob("/dev/shm/*fastrtps*"))
     navros.shutdown()
     return segs

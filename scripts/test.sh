@@ -29,8 +29,14 @@ export NAVC_BIN="$PWD/target/release/navc"
 export NAVC_BIN_DIR="$PWD/target/release"
 # here a missing rclpy is a broken setup: the [rclpy] variants fail instead of skipping
 export NAVC_REQUIRE_RCLPY=1
+# Serial by default. Two workers (NAVC_PYTEST_WORKERS=2, pytest-xdist) halve the time (159 in
+# 404–422 s vs 812 s: the tests mostly wait on the wall clock, each in its own netns), but on the
+# 2-core machine 2 of 5 cold runs so had a real-rclpy reader get nothing from a RustDDS writer
+# (/ins/solution from platform_sim; the node's /diagnostics): see docs/ros.md.
+# NAVC_PYTEST_DURATIONS=N lists the N slowest tests (0 = all; default 10).
+workers=${NAVC_PYTEST_WORKERS:-0}
 set +e
-"$PY" -m pytest -q tests/python   # (its closing line says how long it took)
+"$PY" -m pytest -q -n "$workers" --durations="${NAVC_PYTEST_DURATIONS:-10}" tests/python   # (its closing line says how long it took)
 rc=$?
 set -e
 if [ "$rc" -eq 5 ]; then

@@ -52,8 +52,20 @@ pub use crate::measure::Input;
 const MAX_QUEUED: usize = 100_000;
 /// Precession health stamps kept at most (the horizon prunes them long before, at any rate).
 const MAX_HEALTH: usize = 4096;
+/// Precession samples held ahead of the INS at most (≈ 10 s of 400 Hz pick-offs; the INS has
+/// stopped if they pile up further).
+const MAX_PRECESSION_HELD: usize = 4096;
 /// Recent stamps remembered per source for duplicate detection.
 const RECENT: usize = 32;
+/// Stamps this close are one instant when the pipeline decides *when* something happens (the
+/// buffer's order, the horizon's release, an aid at an INS stamp and the INS pair it is
+/// interpolated between, the predict and fuse periods, the mode's timeouts).
+/// Why: the node gets stamps as builtin_interfaces/Time (whole nanoseconds) and a replay gets the
+/// log's float seconds, so the same instant differs in the last bits (4.15 against
+/// 4.149999999999993), and an exact comparison flipped ties between them: the node then took an
+/// update one INS sample before the replay did (up to 0.23 m in the autonomous mode). 1 µs is far
+/// below any sensor period and above the rounding of either (one ulp is 0.24 µs at epoch times).
+pub const STAMP_TOL_S: f64 = 1e-6;
 
 #[derive(Debug, Error)]
 pub enum PipelineError {
@@ -390,6 +402,9 @@ pub enum Output {
 
 struct Queued {
     stamp: f64,
+    /// The stamp in whole [`STAMP_TOL_S`]: the order key, so that one instant written two ways
+    /// (0.8 and 0.7999999999999999) is one instant here too and `rank` decides.
+    tick: i64,
     /// Tie-break at equal stamps, independent of arrival: INS first, then the aids in order.
     rank: u8,
     seq: u64,
@@ -408,9 +423,9 @@ impl PartialOrd for Queued {
     }
 }
 impl Ord for Queued {
-    // min-heap by (stamp, rank, arrival order)
+    // min-heap by (stamp to the µs, rank, arrival order)
     fn cmp(&self, o: &Self) -> Ordering {
-        o.stamp.total_cmp(&self.stamp).then(o.rank.cmp(&self.rank)).then(o.seq.cmp(&self.seq))
+        o.tick.cmp(&self.tick).then(o.rank.cmp(&self.rank)).then(o.seq.cmp(&self.seq))
     }
 }
 
@@ -466,6 +481,14 @@ pub struct Pipeline {
     precession_good: VecDeque<f64>,
     precession_good_before: f64,
     precession_bad: VecDeque<(f64, String)>,
+    /// Precession angles stamped ahead of the newest INS, in arrival order, until the INS reaches
+    /// them: the formation and the compensation then take each with the INS conditions of its
+    /// own time, exactly as in stamp (log) order, so pick-offs that arrive before the INS of the
+    /// same time (another topic, another device) do not change the output.
+    precession_held: VecDeque<PrecessionSample>,
+    /// Of `counters.rejected_input + counters.time_outliers`, those that were precession angles
+    /// (a held one is judged when an INS releases it: the node must not count it on the INS).
+    precession_rejected: u64,
     /// The autonomous source found its estimate implausible: no autonomous mode until external
     /// velocity is fused again.
     autonomous_abandoned: Option<String>,
@@ -512,6 +535,8 @@ impl Pipeline {
             precession_good: VecDeque::new(),
             precession_good_before: f64::NEG_INFINITY,
             precession_bad: VecDeque::new(),
+            precession_held: VecDeque::new(),
+            precession_rejected: 0,
             autonomous_abandoned: None,
             next_angles_s: f64::NEG_INFINITY,
             mode_since_s: f64::NAN,
@@ -605,8 +630,19 @@ impl Pipeline {
     /// Start over on a new time base: buffer, estimate and modes from scratch; the counters and
     /// the sources' cumulative counts are kept.
     pub fn reset(&mut self) -> Result<(), PipelineError> {
+        let held = self.precession_held.len() as u64;
+        let mut statuses: Vec<AidStatus> = self.aids.iter().map(|a| a.status().clone()).collect();
+        if held > 0 {
+            // stamped on the old time base: never fused, so counted, not silently dropped
+            let st = &mut statuses[self.auto_idx];
+            st.received += held;
+            for _ in 0..held {
+                st.reject(Rejection::Invalid("held ahead of the INS when its time base changed".into()), self.newest_ins);
+            }
+            self.counters.rejected_input += held;
+        }
         let counters = self.counters;
-        let statuses: Vec<AidStatus> = self.aids.iter().map(|a| a.status().clone()).collect();
+        let precession_rejected = self.precession_rejected + held;
         let fresh = Pipeline::new(self.cfg.clone())?;
         // the forecaster keeps its executor (the node's worker thread), not its history
         let mut forecaster = std::mem::replace(&mut self.forecaster, Forecaster::new(BridgingConfig::default(), Bridging::Predict));
@@ -614,6 +650,7 @@ impl Pipeline {
         *self = fresh;
         self.forecaster = forecaster;
         self.counters = counters;
+        self.precession_rejected = precession_rejected;
         for (a, mut s) in self.aids.iter_mut().zip(statuses) {
             s.last_fused_s = f64::NEG_INFINITY;
             s.consecutive_rejections = 0;
@@ -665,6 +702,17 @@ impl Pipeline {
         self.counters
     }
 
+    /// Of the counters' `rejected_input + time_outliers`, how many were precession angles (those
+    /// held ahead of the INS are judged when an INS sample releases them).
+    pub fn precession_rejected(&self) -> u64 {
+        self.precession_rejected
+    }
+
+    /// Precession samples waiting for the INS to reach their stamps.
+    pub fn precession_held(&self) -> usize {
+        self.precession_held.len()
+    }
+
     /// Every aid source's status, in a fixed order.
     pub fn aid_statuses(&self) -> impl Iterator<Item = &AidStatus> {
         self.aids.iter().map(|a| a.status())
@@ -687,8 +735,15 @@ impl Pipeline {
     pub fn push(&mut self, input: Input) -> Vec<Output> {
         let mut out = Vec::new();
         match input {
-            Input::Ins(ins) => self.push_ins(ins, &mut out),
-            Input::Precession(p) => self.push_precession(p, &mut out),
+            Input::Ins(ins) => {
+                self.push_ins(ins, &mut out);
+                self.release_precession(&mut out, false);
+            }
+            Input::Precession(p) => {
+                // arrival order is kept among the held ones: a sample never overtakes another
+                self.precession_held.push_back(p);
+                self.release_precession(&mut out, false);
+            }
             Input::PlatformAngles(a) => {
                 // formed here, never taken from outside
                 self.counters.rejected_input += 1;
@@ -844,7 +899,9 @@ impl Pipeline {
 
     fn enqueue(&mut self, stamp: f64, rank: u8, input: Input) {
         self.seq += 1;
-        self.heap.push(Queued { stamp, rank, seq: self.seq, input });
+        // finite (checked on entry); `as` saturates beyond ±9.2e12 s
+        let tick = (stamp / STAMP_TOL_S).round() as i64;
+        self.heap.push(Queued { stamp, tick, rank, seq: self.seq, input });
     }
 
     /// Process what fell behind the horizon. The INS stream drives it: aids wait for the INS
@@ -852,7 +909,7 @@ impl Pipeline {
     /// samples late when they arrive.
     fn release(&mut self, out: &mut Vec<Output>) {
         while let Some(top) = self.heap.peek() {
-            if top.stamp > self.newest_ins - self.cfg.max_latency_s {
+            if top.stamp > self.newest_ins - self.cfg.max_latency_s + STAMP_TOL_S {
                 break;
             }
             let q = self.heap.pop().expect("peeked");
@@ -864,6 +921,8 @@ impl Pipeline {
     /// Process everything still buffered (end of a replay).
     pub fn flush(&mut self) -> Vec<Output> {
         let mut out = Vec::new();
+        // the end of the stream: no INS will reach the held precession angles, take them as they are
+        self.release_precession(&mut out, true);
         while let Some(q) = self.heap.pop() {
             self.released = q.stamp;
             self.process(q.rank, q.input, &mut out);
@@ -907,20 +966,23 @@ impl Pipeline {
     fn on_ins(&mut self, ins: InsSample, out: &mut Vec<Output>) {
         // aids stamped up to this INS sample: interpolate the INS between the previous and this one
         while let Some((_, aid)) = self.pending_aids.front() {
-            if aid.stamp_s() > ins.t_s {
+            if aid.stamp_s() > ins.t_s + STAMP_TOL_S {
                 break;
             }
             let (i, aid) = self.pending_aids.pop_front().expect("front");
             let t = aid.stamp_s();
             let at = match &self.prev_ins {
-                Some(p) if p.t_s < ins.t_s && t >= p.t_s => p.interpolate(&ins, t),
+                // (an aid on the previous INS's instant, written a few ulps before it, is at it)
+                Some(p) if p.t_s < ins.t_s && t >= p.t_s - STAMP_TOL_S => p.interpolate(&ins, t),
                 _ => InsSample { t_s: t, ..ins },
             };
             self.fuse(i, aid, &at, out);
         }
         self.set_mode(ins.t_s, out);
         self.bridge(&ins);
-        if matches!(self.mode, Mode::InsOnly | Mode::Autonomous) && ins.t_s - self.shared.estimate.t_s >= self.cfg.predict_period_s {
+        if matches!(self.mode, Mode::InsOnly | Mode::Autonomous)
+            && ins.t_s - self.shared.estimate.t_s >= self.cfg.predict_period_s - STAMP_TOL_S
+        {
             let cond = self.conditions(&ins);
             self.apply_known_input(ins.t_s, &cond);
             if self.aids[self.predictor].predict(&mut self.shared, ins.t_s, &cond).is_err() {
@@ -941,7 +1003,7 @@ impl Pipeline {
                 let x: [f64; N] = std::array::from_fn(|k| e.x[k]);
                 // the conditions at the estimate's stamp (the last fusion), not at this INS
                 let at = match &self.prev_ins {
-                    Some(p) if p.t_s < ins.t_s && e.t_s >= p.t_s && e.t_s < ins.t_s => p.interpolate(ins, e.t_s),
+                    Some(p) if p.t_s < ins.t_s && e.t_s >= p.t_s - STAMP_TOL_S && e.t_s < ins.t_s => p.interpolate(ins, e.t_s),
                     _ => *ins,
                 };
                 let cond = self.conditions(&at);
@@ -1018,7 +1080,7 @@ impl Pipeline {
             self.aids.iter().find(|a| a.name() == name && a.status().enabled).map_or(f64::NEG_INFINITY, |a| a.status().last_fused_s)
         };
         let (g, d) = (last("gnss_velocity"), last("diss"));
-        let fresh = |l: f64| t - l <= self.cfg.aid_timeout_s;
+        let fresh = |l: f64| t - l <= self.cfg.aid_timeout_s + STAMP_TOL_S;
         let ac = &self.cfg.autonomous;
         let aided = fresh(g) || fresh(d);
         if aided {
@@ -1042,14 +1104,14 @@ impl Pipeline {
                     (Mode::InsOnly, format!("{lost}; autonomous mode disabled"))
                 } else if let Some(why) = &self.autonomous_abandoned {
                     (Mode::InsOnly, format!("{lost}; autonomous mode abandoned until external velocity returns: {why}"))
-                } else if good < t - ac.stale_s {
+                } else if good < t - ac.stale_s - STAMP_TOL_S {
                     let why = match bad {
                         Some((_, why)) => format!("refused: {why}"),
                         None if good == f64::NEG_INFINITY => "never received (or not settled)".to_string(),
                         None => format!("stale (last usable sample stamped {good:.3} s, stale_s = {} s)", ac.stale_s),
                     };
                     (Mode::InsOnly, format!("{lost}; precession angles {why}"))
-                } else if since < ac.after_s {
+                } else if since < ac.after_s - STAMP_TOL_S {
                     (Mode::InsOnly, format!("{lost}; autonomous after {} s", ac.after_s))
                 } else {
                     (Mode::Autonomous, format!("{lost}; precession angles fresh"))
@@ -1079,17 +1141,17 @@ impl Pipeline {
     /// The precession angles as of stamp `t` (the fusion horizon), not as of their arrival: the
     /// newest settled sample stamped ≤ t, and the newest refusal after it (stamp, why).
     fn precession_health_at(&self, t: f64) -> (f64, Option<&(f64, String)>) {
-        let k = self.precession_good.partition_point(|s| *s <= t);
+        let k = self.precession_good.partition_point(|s| *s <= t + STAMP_TOL_S);
         // (a pruned stamp newer than t — pruned by the cap while no INS moved the horizon — says
         // nothing about t)
         let good = if k > 0 {
             self.precession_good[k - 1]
-        } else if self.precession_good_before <= t {
+        } else if self.precession_good_before <= t + STAMP_TOL_S {
             self.precession_good_before
         } else {
             f64::NEG_INFINITY
         };
-        let j = self.precession_bad.partition_point(|b| b.0 <= t);
+        let j = self.precession_bad.partition_point(|b| b.0 <= t + STAMP_TOL_S);
         let bad = if j > 0 { Some(&self.precession_bad[j - 1]).filter(|b| b.0 > good) } else { None };
         (good, bad)
     }
@@ -1167,8 +1229,34 @@ impl Pipeline {
         }
     }
 
-    /// A precession sample, in arrival order: the formation (and the compensation) take it now;
-    /// one formed sample per `fuse_period_s` goes to the autonomous source at its stamp.
+    /// Precession angles may wait for the INS of their time if a source uses them and they are
+    /// ahead of the newest INS by at most `max_gap_s` (further ahead they are refused as
+    /// outliers), or no INS has come yet.
+    fn precession_waits(&self, p: &PrecessionSample) -> bool {
+        let used = self.aids[self.auto_idx].status().enabled || self.cfg.compensation.enabled;
+        // before the first INS there are no flight conditions to take them with: they wait too
+        used && p.t_s.is_finite()
+            && (!self.newest_ins.is_finite() || (p.t_s > self.newest_ins + STAMP_TOL_S && p.t_s <= self.newest_ins + self.cfg.max_gap_s))
+    }
+
+    /// Take the held precession angles the INS has reached, in arrival order; beyond
+    /// [`MAX_PRECESSION_HELD`] the oldest is taken as it stands (bounded memory when the INS
+    /// stops), and at the end of the stream (`all`) every one.
+    fn release_precession(&mut self, out: &mut Vec<Output>, all: bool) {
+        while let Some(p) = self.precession_held.front().copied() {
+            if !all && self.precession_waits(&p) && self.precession_held.len() <= MAX_PRECESSION_HELD {
+                break;
+            }
+            self.precession_held.pop_front();
+            let before = self.counters.rejected_input + self.counters.time_outliers;
+            self.push_precession(p, out);
+            self.precession_rejected += self.counters.rejected_input + self.counters.time_outliers - before;
+        }
+    }
+
+    /// A precession sample, once the INS has reached it (or as it stands, see
+    /// [`Self::release_precession`]): the formation (and the compensation) take it now; one
+    /// formed sample per `fuse_period_s` goes to the autonomous source at its stamp.
     fn push_precession(&mut self, p: PrecessionSample, out: &mut Vec<Output>) {
         let i = self.auto_idx;
         let reject = |me: &mut Self, why: Rejection| {
@@ -1206,7 +1294,8 @@ impl Pipeline {
                 reject(self, Rejection::Invalid(why));
             }
             Ok(f) => {
-                if let Some((since, _)) = self.precession_error.take().filter(|e| f.t_s - e.0 >= self.cfg.autonomous.stale_s) {
+                if let Some((since, _)) = self.precession_error.take().filter(|e| f.t_s - e.0 >= self.cfg.autonomous.stale_s - STAMP_TOL_S)
+                {
                     out.push(Output::Notice {
                         t_s: f.t_s,
                         level: Level::Info,
@@ -1228,7 +1317,7 @@ impl Pipeline {
                 }
                 let ac = &self.cfg.autonomous;
                 if self.aids[i].status().enabled && f.age_s >= settle && f.t_s >= self.next_angles_s {
-                    self.next_angles_s = f.t_s + ac.fuse_period_s - 1e-9;
+                    self.next_angles_s = f.t_s + ac.fuse_period_s - STAMP_TOL_S;
                     let mut z = match ac.approximation {
                         crate::aid::precession::Approximation::First => f.first_rad,
                         crate::aid::precession::Approximation::Second => f.second_rad,

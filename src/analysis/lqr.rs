@@ -7,10 +7,11 @@
 //! - CARE `ΓA + AᵀΓ − ΓBR⁻¹BᵀΓ + Q = 0`: the matrix sign function of the Hamiltonian
 //!   `H = [[A, −BR⁻¹Bᵀ], [−Q, −Aᵀ]]` by Newton's iteration with determinant scaling (Roberts 1971 /
 //!   Byers 1987); the stable invariant subspace `[I; Γ]` is the null space of `sign(H) + I`, solved by
-//!   least squares. Then Newton–Kleinman steps (Lyapunov solves by the vectorised Kronecker system,
+//!   least squares. Then Newton–Kleinman steps in correction form (the Lyapunov equation for the
+//!   update Δ with the residual as its right-hand side, solved by the vectorised Kronecker system,
 //!   n ≤ [`KRONECKER_MAX_N`]) polish Γ to rounding level; each step is kept only if it lowers the residual.
 //! - DARE: the structure-preserving doubling algorithm (SDA, Chu–Fan–Lin 2005) with the same kind of
-//!   polishing by Hewer steps (Stein equations by Kronecker); and, independently, the corrected
+//!   polishing by Hewer steps (Stein equations for Δ by Kronecker); and, independently, the corrected
 //!   recursion (4.4.9) run to convergence ([`dare_by_recursion`]).
 //! - Finite horizon: the backward equation `−Γ̇ = ΓA + AᵀΓ − ΓBR⁻¹BᵀΓ + Q`, `Γ(T) = S`, by RK4 in
 //!   reversed time τ = T − t with a step h·rate ≤ [`RK4_STEP_FACTOR`] (see [`finite_horizon_care`]).
@@ -30,6 +31,8 @@ type CMatrix = DMatrix<Complex<f64>>;
 /// Largest state dimension for which the Kronecker (n²×n²) Lyapunov/Stein solves are used to polish
 /// a Riccati solution (400×400 LU); above it the sign-function / doubling result is returned as is.
 pub const KRONECKER_MAX_N: usize = 20;
+/// Most Newton–Kleinman (line-searched) polishing steps of a CARE solution.
+pub const NEWTON_MAX_STEPS: usize = 30;
 /// A recursion is declared to have blown up once ‖Γ‖_F exceeds this (DIGEST §10: the printed sign
 /// reaches 10³⁰ after 95 steps on the reference case).
 pub const BLOW_UP_NORM: f64 = 1e30;
@@ -290,6 +293,44 @@ fn lyapunov_kron(a: &DMatrix<f64>, w: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     Some((&x + x.transpose()) * 0.5)
 }
 
+/// The t ∈ (0, 2] minimising f(t) = ‖(1 − t)R − t²V‖²_F (the CARE residual along a Newton
+/// direction, V = ΔGΔ): f'(t) = 4γt³ + 6βt² + (2α − 4β)t − 2α with α = ‖R‖², β = ⟨R, V⟩,
+/// γ = ‖V‖². f'(0) = −2α < 0, so a minimum lies in (0, 2]; its roots are bracketed on a grid and
+/// bisected. With V = 0 (a linear problem) t = 1.
+fn newton_step_length(r: &DMatrix<f64>, v: &DMatrix<f64>) -> f64 {
+    let alpha = r.norm_squared();
+    let beta = r.dot(v);
+    let gam = v.norm_squared();
+    if !(alpha > 0.0 && alpha.is_finite() && beta.is_finite() && gam.is_finite()) {
+        return 1.0;
+    }
+    let f = |t: f64| alpha * (1.0 - t).powi(2) - 2.0 * beta * (1.0 - t) * t * t + gam * t.powi(4);
+    let df = |t: f64| 4.0 * gam * t.powi(3) + 6.0 * beta * t * t + (2.0 * alpha - 4.0 * beta) * t - 2.0 * alpha;
+    const GRID: usize = 64;
+    let (mut best_t, mut best_f) = (2.0, f(2.0));
+    let mut lo = 0.0;
+    for i in 1..=GRID {
+        let hi = 2.0 * i as f64 / GRID as f64;
+        if df(lo) < 0.0 && df(hi) >= 0.0 {
+            let (mut a, mut b) = (lo, hi);
+            for _ in 0..60 {
+                let m = 0.5 * (a + b);
+                if df(m) < 0.0 {
+                    a = m;
+                } else {
+                    b = m;
+                }
+            }
+            let t = 0.5 * (a + b);
+            if f(t) < best_f {
+                (best_t, best_f) = (t, f(t));
+            }
+        }
+        lo = hi;
+    }
+    best_t
+}
+
 /// Solves X = AᵀXA + W by (I − Aᵀ⊗Aᵀ) vec X = vec W.
 fn stein_kron(a: &DMatrix<f64>, w: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     let n = a.nrows();
@@ -337,17 +378,20 @@ pub struct CareSolution {
     pub newton_steps: usize,
 }
 
-fn care_residual_p(p: &Problem, gamma: &DMatrix<f64>) -> f64 {
+/// The CARE residual matrix ΓA + AᵀΓ − ΓGΓ + Q (symmetrised) and its relative norm.
+fn care_residual_m(p: &Problem, gamma: &DMatrix<f64>) -> (DMatrix<f64>, f64) {
     let ga = gamma * &p.a;
     let atg = p.a.transpose() * gamma;
     let ggg = gamma * &p.g * gamma;
     let res = &ga + &atg - &ggg + &p.q;
+    let res = (&res + res.transpose()) * 0.5;
     let denom = ga.norm() + atg.norm() + ggg.norm() + p.q.norm();
-    if denom == 0.0 {
-        0.0
-    } else {
-        res.norm() / denom
-    }
+    let rel = if denom == 0.0 { 0.0 } else { res.norm() / denom };
+    (res, rel)
+}
+
+fn care_residual_p(p: &Problem, gamma: &DMatrix<f64>) -> f64 {
+    care_residual_m(p, gamma).1
 }
 
 /// Relative residual of ΓA + AᵀΓ − ΓBR⁻¹BᵀΓ + Q = 0 for a given Γ.
@@ -437,21 +481,30 @@ pub fn solve_care(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMat
     rhs.view_mut((n, 0), (n, n)).copy_from(&(-w.view((n, 0), (n, n))));
     let gamma = least_squares(lhs, &rhs, "CARE (stable invariant subspace)")?;
     let mut gamma = (&gamma + gamma.transpose()) * 0.5;
-    let mut res = care_residual_p(&p, &gamma);
+    let (mut defect, mut res) = care_residual_m(&p, &gamma);
     let mut newton_steps = 0;
     if n <= KRONECKER_MAX_N {
-        // Newton–Kleinman: (A − BK)ᵀΓ' + Γ'(A − BK) = −(Q + KᵀRK), K = R⁻¹BᵀΓ.
-        for _ in 0..10 {
-            let k = &p.r_inv * p.b.transpose() * &gamma;
-            let acl = &p.a - &p.b * &k;
-            let w = &p.q + k.transpose() * &p.r * &k;
-            let Some(next) = lyapunov_kron(&acl, &w) else { break };
-            let r_next = care_residual_p(&p, &next);
+        // Newton–Kleinman in correction form with exact line search (Benner & Byers 1998): the
+        // Newton direction Δ solves (A − GΓ)ᵀΔ + Δ(A − GΓ) = −R(Γ); then R(Γ + tΔ) = (1 − t)R(Γ) −
+        // t²ΔGΔ exactly, and t ∈ (0, 2] minimises its norm. Solving for the correction Δ rather than
+        // for Γ' from Q + KᵀRK keeps the Lyapunov solve's error proportional to the small Δ. The
+        // line search turns a full step that overshoots (‖ΔGΔ‖ ≫ ‖R‖, nearly uncontrollable systems
+        // with ‖Γ‖ ~ 1e11) into a shorter one instead of stopping; on the worst of those the residual
+        // still stays near its floor ~eps·‖Γ‖ (docs/analysis.md).
+        for _ in 0..NEWTON_MAX_STEPS {
+            let acl = &p.a - &p.g * &gamma;
+            let Some(delta) = lyapunov_kron(&acl, &defect) else { break };
+            let quad = &delta * &p.g * &delta;
+            let t = newton_step_length(&defect, &quad);
+            let next = &gamma + &delta * t;
+            let next = (&next + next.transpose()) * 0.5;
+            let (d_next, r_next) = care_residual_m(&p, &next);
             if !(r_next < res) {
                 break;
             }
-            let change = (&next - &gamma).norm() / next.norm().max(f64::MIN_POSITIVE);
+            let change = t * delta.norm() / next.norm().max(f64::MIN_POSITIVE);
             gamma = next;
+            defect = d_next;
             res = r_next;
             newton_steps += 1;
             if change < 1e-15 {
@@ -617,18 +670,22 @@ fn dare_gain(p: &Problem, gamma: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     m.lu().solve(&(btg * &p.a))
 }
 
-fn dare_residual_p(p: &Problem, gamma: &DMatrix<f64>) -> f64 {
+/// The DARE residual matrix ΦᵀΓΦ + Q − ΦᵀΓB(R + BᵀΓB)⁻¹BᵀΓΦ − Γ (symmetrised), its relative
+/// norm and the gain K at Γ; None when R + BᵀΓB is singular.
+fn dare_residual_m(p: &Problem, gamma: &DMatrix<f64>) -> Option<(DMatrix<f64>, f64, DMatrix<f64>)> {
     let ptgp = p.a.transpose() * gamma * &p.a;
-    let Some(k) = dare_gain(p, gamma) else { return f64::INFINITY };
+    let k = dare_gain(p, gamma)?;
     // ΦᵀΓB(R + BᵀΓB)⁻¹BᵀΓΦ = ΦᵀΓB·K
-    let corr = p.a.transpose() * gamma * &p.b * k;
+    let corr = p.a.transpose() * gamma * &p.b * &k;
     let res = &ptgp + &p.q - &corr - gamma;
+    let res = (&res + res.transpose()) * 0.5;
     let denom = ptgp.norm() + p.q.norm() + corr.norm() + gamma.norm();
-    if denom == 0.0 {
-        0.0
-    } else {
-        res.norm() / denom
-    }
+    let rel = if denom == 0.0 { 0.0 } else { res.norm() / denom };
+    Some((res, rel, k))
+}
+
+fn dare_residual_p(p: &Problem, gamma: &DMatrix<f64>) -> f64 {
+    dare_residual_m(p, gamma).map_or(f64::INFINITY, |(_, rel, _)| rel)
 }
 
 /// Relative residual of the (corrected) DARE for a given Γ.
@@ -700,22 +757,22 @@ pub fn solve_dare(phi: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DM
         return Err(AnalysisError::NoConvergence { what: "DARE (doubling)".into(), detail: "no convergence in 100 doublings".into() });
     }
     let mut gamma = hk;
-    let mut res = dare_residual_p(&p, &gamma);
     let mut hewer_steps = 0;
-    if n <= KRONECKER_MAX_N {
-        // Hewer: Γ' = (Φ − BK)ᵀΓ'(Φ − BK) + Q + KᵀRK, K from Γ.
+    if let (true, Some((mut defect, mut res, mut k))) = (n <= KRONECKER_MAX_N, dare_residual_m(&p, &gamma)) {
+        // Hewer in correction form (as Newton–Kleinman above): Δ = (Φ − BK)ᵀΔ(Φ − BK) + R(Γ),
+        // Γ' = Γ + Δ, K the optimal gain at Γ; equal to Γ' = (Φ − BK)ᵀΓ'(Φ − BK) + Q + KᵀRK.
         for _ in 0..10 {
-            let Some(k) = dare_gain(&p, &gamma) else { break };
             let acl = &p.a - &p.b * &k;
-            let w = &p.q + k.transpose() * &p.r * &k;
-            let Some(next) = stein_kron(&acl, &w) else { break };
-            let r_next = dare_residual_p(&p, &next);
+            let Some(delta) = stein_kron(&acl, &defect) else { break };
+            let next = &gamma + &delta;
+            let next = (&next + next.transpose()) * 0.5;
+            let Some((d_next, r_next, k_next)) = dare_residual_m(&p, &next) else { break };
             if !(r_next < res) {
                 break;
             }
-            let change = (&next - &gamma).norm() / next.norm().max(f64::MIN_POSITIVE);
+            let change = delta.norm() / next.norm().max(f64::MIN_POSITIVE);
             gamma = next;
-            res = r_next;
+            (defect, res, k) = (d_next, r_next, k_next);
             hewer_steps += 1;
             if change < 1e-15 {
                 break;

@@ -18,7 +18,7 @@ use super::param_services::{self, ParamServers};
 use super::parameters;
 use super::settings::NodeSettings;
 use super::RosError;
-use crate::pipeline::{Counters, Output, Pipeline};
+use crate::pipeline::{Counters, Input, Output, Pipeline};
 use futures::{FutureExt, StreamExt};
 use ros2_client::dds::{Node, Publisher, RosoutRaw};
 use ros2_client::log::LogLevel;
@@ -128,6 +128,45 @@ const GNSS: usize = 1;
 const DISS: usize = 2;
 const PRECESSION: usize = 3;
 const FIX: usize = 4;
+const SENSORS: usize = 5;
+/// Messages taken from one reader per loop turn at most (the rest wait for the next turn).
+const DRAIN_MAX: usize = 256;
+
+/// A sensor message as taken from its reader: the pipeline input, or why it could not be decoded.
+type Taken = Result<(Input, ros2_client::MessageInfo), String>;
+
+/// Sensor messages taken from the readers in one loop turn, fed in the order they were written.
+/// When the node falls behind, every reader holds a backlog, and an unbiased select takes them in
+/// random order across topics: an INS sample could go in dozens of samples ahead of the
+/// precession angles written before it. Each topic keeps its own order (a source's stamps going
+/// backwards are its fault, diagnosed as such); across topics the oldest source timestamp goes
+/// first (the receive time without one, then arrival).
+#[derive(Default)]
+struct Inbox {
+    queues: [VecDeque<(i64, u64, Taken)>; SENSORS],
+    arrivals: u64,
+}
+
+impl Inbox {
+    fn push(&mut self, which: usize, m: Taken) {
+        let written = match &m {
+            Ok((_, info)) => info.source_timestamp().or(info.received_timestamp()).map(|t| t.to_nanos()),
+            Err(_) => None,
+        };
+        // undecodable: no stamp to order by; taken before the decodable ones of the turn
+        let key = written.unwrap_or(i64::MIN);
+        self.arrivals += 1;
+        self.queues[which].push_back((key, self.arrivals, m));
+    }
+
+    fn pop(&mut self) -> Option<(usize, Taken)> {
+        let which = (0..SENSORS).filter(|&k| !self.queues[k].is_empty()).min_by_key(|&k| {
+            let (key, arrival, _) = &self.queues[k][0];
+            (*key, *arrival)
+        })?;
+        self.queues[which].pop_front().map(|(_, _, m)| (which, m))
+    }
+}
 
 pub struct NavNode {
     node: Node,
@@ -202,7 +241,7 @@ impl NavNode {
     }
 
     /// One input through the pipeline; per-topic counters from the pipeline's deltas.
-    fn feed(&mut self, which: usize, input: crate::pipeline::Input, info: &ros2_client::MessageInfo) {
+    fn feed(&mut self, which: usize, input: Input, info: &ros2_client::MessageInfo) {
         let taken = Instant::now();
         self.inputs[which].sequence(info);
         let now = self.now_s();
@@ -219,15 +258,24 @@ impl NavNode {
             return;
         }
         let before: Counters = self.pipeline.counters();
+        let precession_before = self.pipeline.precession_rejected();
         let outs = self.pipeline.push(input);
         let after = self.pipeline.counters();
-        let st = &mut self.inputs[which];
-        st.rejected += after.rejected_input - before.rejected_input + after.time_outliers - before.time_outliers;
-        st.late += after.late - before.late;
+        // precession angles held ahead of the INS are judged when an INS sample releases them:
+        // theirs go to their own topic, whichever input released them
+        let precession = self.pipeline.precession_rejected() - precession_before;
+        let rejected = after.rejected_input - before.rejected_input + after.time_outliers - before.time_outliers;
         let mut warn = None;
-        if after.rejected_input > before.rejected_input && st.rejected.is_power_of_two() {
-            warn = Some(format!("{}: rejected a message with non-finite or invalid values ({} so far)", st.topic, st.rejected));
+        for (topic, n) in [(which, rejected.saturating_sub(precession)), (PRECESSION, precession)] {
+            let st = &mut self.inputs[topic];
+            let was = st.rejected;
+            st.rejected += n;
+            if n > 0 && (was + 1..=st.rejected).any(u64::is_power_of_two) {
+                warn = Some(format!("{}: rejected a message with non-finite or invalid values ({} so far)", st.topic, st.rejected));
+            }
         }
+        let st = &mut self.inputs[which];
+        st.late += after.late - before.late;
         if after.late > before.late && st.late.is_power_of_two() {
             warn = Some(format!(
                 "{}: dropped a message older than the fusion horizon (filter.max_latency_s = {} s; {} so far)",
@@ -843,33 +891,27 @@ pub async fn run(
             None => std::future::pending().await,
         }
     }
+    fn taken<M>(m: Result<(M, ros2_client::MessageInfo), ros2_client::ReadError>, input: impl Fn(&M) -> Input) -> Taken {
+        m.map(|(m, info)| (input(&m), info)).map_err(|e| e.to_string())
+    }
+    let as_ins = |m| taken(m, |m: &InsSolution| Input::Ins(ins_sample(m)));
+    let as_gnss = |m| taken(m, |m: &TwistWithCovarianceStamped| Input::GnssVelocity(gnss_sample(m)));
+    let as_diss = |m| taken(m, |m: &DopplerVelocity| Input::Diss(diss_sample(m)));
+    let as_precession = |m| taken(m, |m: &PrecessionAngles| Input::Precession(precession_sample(m)));
+    let as_fix = |m| taken(m, |m: &NavSatFix| Input::GnssFix(fix_sample(m)));
+    let mut inbox = Inbox::default();
     loop {
         // unbiased: at kHz INS rates a biased select would starve the 10 Hz aids until they fall
-        // out of the lateness window
+        // out of the lateness window; what else is ready is taken below and fed in write order
         futures::select! {
             _ = sigint.recv().fuse() => break,
             _ = sigterm.recv().fuse() => break,
-            m = ins_s.select_next_some() => match m {
-                Ok((m, info)) => me.feed(INS, crate::pipeline::Input::Ins(ins_sample(&m)), &info),
-                Err(e) => me.malformed(INS, &e),
-            },
-            m = gnss_s.select_next_some() => match m {
-                Ok((m, info)) => me.feed(GNSS, crate::pipeline::Input::GnssVelocity(gnss_sample(&m)), &info),
-                Err(e) => me.malformed(GNSS, &e),
-            },
-            m = diss_s.select_next_some() => match m {
-                Ok((m, info)) => me.feed(DISS, crate::pipeline::Input::Diss(diss_sample(&m)), &info),
-                Err(e) => me.malformed(DISS, &e),
-            },
-            m = prec_s.select_next_some() => match m {
-                // autonomous mode (a later issue) will use them; until then counted and timed
-                Ok((m, info)) => me.feed(PRECESSION, crate::pipeline::Input::Precession(precession_sample(&m)), &info),
-                Err(e) => me.malformed(PRECESSION, &e),
-            },
-            m = maybe(&mut fix_s).fuse() => match m {
-                Some(Ok((m, info))) => me.feed(FIX, crate::pipeline::Input::GnssFix(fix_sample(&m)), &info),
-                Some(Err(e)) => me.malformed(FIX, &e),
-                None => {}
+            m = ins_s.select_next_some() => inbox.push(INS, as_ins(m)),
+            m = gnss_s.select_next_some() => inbox.push(GNSS, as_gnss(m)),
+            m = diss_s.select_next_some() => inbox.push(DISS, as_diss(m)),
+            m = prec_s.select_next_some() => inbox.push(PRECESSION, as_precession(m)),
+            m = maybe(&mut fix_s).fuse() => if let Some(m) = m {
+                inbox.push(FIX, as_fix(m));
             },
             m = maybe(&mut clock_s).fuse() => if let Some(Ok((c, _))) = m {
                 let t = c.clock.as_secs_f64();
@@ -913,6 +955,32 @@ pub async fn run(
                 NavNode::publish(&mut me.publish_failures, &me.pubs.diagnostics, d);
             },
         }
+        if inbox.queues.iter().any(|q| !q.is_empty()) {
+            // the backlog, if the node fell behind: whatever the readers hold now, then in write order
+            macro_rules! drain {
+                ($s:expr, $which:expr, $as:expr) => {
+                    for _ in 0..DRAIN_MAX {
+                        match $s.next().now_or_never() {
+                            Some(Some(m)) => inbox.push($which, $as(m)),
+                            _ => break,
+                        }
+                    }
+                };
+            }
+            drain!(ins_s, INS, as_ins);
+            drain!(gnss_s, GNSS, as_gnss);
+            drain!(diss_s, DISS, as_diss);
+            drain!(prec_s, PRECESSION, as_precession);
+            if let Some(s) = fix_s.as_mut() {
+                drain!(s, FIX, as_fix);
+            }
+            while let Some((which, m)) = inbox.pop() {
+                match m {
+                    Ok((input, info)) => me.feed(which, input, &info),
+                    Err(e) => me.malformed(which, &e),
+                }
+            }
+        }
     }
     // everything is published: whatever RustDDS's drop does from here, exit within 1 s
     super::main_support::arm_exit_watchdog(Duration::from_secs(1));
@@ -929,4 +997,51 @@ pub async fn run(
         ),
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::measure::PrecessionSample;
+    use ros2_client::{Gid, MessageInfo, ROSTime};
+
+    fn msg(id: f64, source_ns: Option<i64>, received_ns: Option<i64>) -> Taken {
+        let info = MessageInfo::new(received_ns.map(ROSTime::from_nanos), source_ns.map(ROSTime::from_nanos), 1, Gid::default(), None);
+        Ok((Input::Precession(PrecessionSample { t_s: id, angles_rad: [0.0; 3] }), info))
+    }
+
+    fn id(m: &Taken) -> f64 {
+        match m {
+            Ok((Input::Precession(p), _)) => p.t_s,
+            Ok(_) => unreachable!(),
+            Err(_) => f64::NAN,
+        }
+    }
+
+    /// Issue 12: a backlog is fed in the order it was written across topics, each topic in its own
+    /// order (a stamp going backwards within a topic stays where its source put it).
+    #[test]
+    fn issue12_inbox_feeds_a_backlog_in_write_order_keeping_each_topic_order() {
+        let mut b = Inbox::default();
+        // taken topic by topic, as the drain does
+        b.push(INS, msg(1.0, Some(10), Some(100)));
+        b.push(INS, msg(2.0, Some(30), Some(101)));
+        b.push(INS, msg(3.0, Some(20), Some(102))); // written before 2.0's time: its own source's fault
+        b.push(PRECESSION, msg(4.0, Some(15), Some(90)));
+        b.push(PRECESSION, msg(5.0, Some(25), Some(91)));
+        b.push(GNSS, msg(6.0, None, Some(22))); // no source timestamp: its receive time
+        b.push(DISS, Err("bad CDR".into()));
+        b.push(FIX, msg(7.0, Some(25), None)); // a tie with 5.0: arrival breaks it
+        let mut order = Vec::new();
+        while let Some((which, m)) = b.pop() {
+            order.push((which, id(&m)));
+        }
+        let want = [(DISS, f64::NAN), (INS, 1.0), (PRECESSION, 4.0), (GNSS, 6.0), (PRECESSION, 5.0), (FIX, 7.0), (INS, 2.0), (INS, 3.0)];
+        assert_eq!(order.len(), want.len());
+        for (got, want) in order.iter().zip(want) {
+            assert_eq!(got.0, want.0, "{order:?}");
+            assert!(got.1 == want.1 || (got.1.is_nan() && want.1.is_nan()), "{order:?}");
+        }
+        assert!(b.pop().is_none());
+    }
 }

@@ -78,9 +78,15 @@ pub struct SimSettings {
     pub frame_id: String,
     /// Body frame (DISS). Default `base_link`.
     pub child_frame_id: String,
-    /// Before playing, wait up to this long for a subscriber of `/ins/solution`, s (wall).
-    /// Default 10.0; 0 = do not wait.
+    /// Before playing, wait up to this long for a subscriber of every topic in
+    /// `wait_for_topics`, s (wall). Default 10.0; 0 = do not wait.
     pub wait_for_subscriber_s: f64,
+    /// The topics that must each have a matched subscriber before the flight starts (names as
+    /// published, after remapping; each one of the simulator's). Why more than the INS: the
+    /// topics are volatile, so a judge whose `/sim/truth` subscription matches after the start
+    /// (Fast DDS discovery takes 0.1–2.7 s here) never sees the first seconds. Default
+    /// `[/ins/solution]`; `[]` = do not wait.
+    pub wait_for_topics: Vec<String>,
     /// Wall time to keep publishing `/clock` after the scenario ends, so late readers drain, s.
     /// Default 0.5.
     pub linger_s: f64,
@@ -100,6 +106,7 @@ impl Default for SimSettings {
             frame_id: "map".into(),
             child_frame_id: "base_link".into(),
             wait_for_subscriber_s: 10.0,
+            wait_for_topics: vec!["/ins/solution".into()],
             linger_s: 0.5,
         }
     }
@@ -185,6 +192,15 @@ mod tests {
         m
     }
 
+    /// The parameters a shipped file under config/ gives the node `fqn`.
+    fn shipped_file(name: &str, fqn: &str) -> BTreeMap<String, Value> {
+        let path = format!("{}/config/{name}", env!("CARGO_MANIFEST_DIR"));
+        let text = std::fs::read_to_string(&path).unwrap();
+        let mut m = BTreeMap::new();
+        super::super::args::params_from_file_text(&text, &path, fqn, &mut m).unwrap();
+        m
+    }
+
     #[test]
     fn defaults_and_nested_filter_keys() {
         let s = NodeSettings::from_params(&BTreeMap::new()).unwrap();
@@ -200,10 +216,7 @@ mod tests {
 
     #[test]
     fn issue9_the_annotated_parameter_file_is_exactly_the_defaults() {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/nav_correction_node.yaml");
-        let text = std::fs::read_to_string(path).unwrap();
-        let mut m = BTreeMap::new();
-        super::super::args::params_from_file_text(&text, path, "/nav_correction_node", &mut m).unwrap();
+        let m = shipped_file("nav_correction_node.yaml", "/nav_correction_node");
         assert_eq!(
             NodeSettings::from_params(&m).unwrap(),
             NodeSettings::default(),
@@ -218,6 +231,14 @@ mod tests {
             }
         }
         assert_eq!(m.len(), leaves(&defaults), "keys in the file: {:?}", m.keys().collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn the_annotated_simulator_parameter_file_is_exactly_the_defaults() {
+        let m = shipped_file("platform_sim.yaml", "/platform_sim");
+        assert_eq!(SimSettings::from_params(&m).unwrap(), SimSettings::default(), "config/platform_sim.yaml drifted from the defaults");
+        let s = SimSettings::from_params(&params("/**:\n  ros__parameters:\n    wait_for_topics: [/ins/solution, /sim/truth]\n")).unwrap();
+        assert_eq!(s.wait_for_topics, vec!["/ins/solution".to_string(), "/sim/truth".to_string()]);
     }
 
     #[test]

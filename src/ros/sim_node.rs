@@ -51,6 +51,26 @@ fn send<M: serde::Serialize>(p: &Publisher<M>, m: M, n: &mut u64, failed: &mut u
     }
 }
 
+/// The writers of `wanted` (topic names as published): a name that is none of the simulator's
+/// topics is an error naming the parameter, not a wait that can only time out.
+fn awaited_writers<G: Copy>(wanted: &[String], writers: &[(String, G)]) -> Result<Vec<(String, G)>, RosError> {
+    let mut out: Vec<(String, G)> = Vec::new();
+    for w in wanted {
+        match writers.iter().find(|(n, _)| n == w) {
+            Some((n, g)) if !out.iter().any(|(m, _)| m == n) => out.push((n.clone(), *g)),
+            Some(_) => {}
+            None => {
+                let names: Vec<&str> = writers.iter().map(|(n, _)| n.as_str()).collect();
+                return Err(RosError::Args(super::args::ArgsError::Param {
+                    name: "wait_for_topics".into(),
+                    why: format!("`{w}` is not one of this simulator's topics ({})", names.join(", ")),
+                }));
+            }
+        }
+    }
+    Ok(out)
+}
+
 pub async fn run(args: RosArgs, name: String, namespace: String, s: SimSettings) -> Result<(), RosError> {
     let sc = Scenario::builtin_or_file(&s.scenario).map_err(|e| RosError::Scenario(e.to_string()))?;
     let seed = s.seed.unwrap_or(sc.seed);
@@ -67,12 +87,12 @@ pub async fn run(args: RosArgs, name: String, namespace: String, s: SimSettings)
     let q = qos(s.qos_depth);
     let publisher = |default: &str, pkg: &str, ty: &str| context::topic(&node, &args, &name, &fqn, default, (pkg, ty), &q);
     let (ins_n, ins_t) = publisher("/ins/solution", "nav_correction_msgs", "InsSolution")?;
-    let (_, prec_t) = publisher("/gyro/precession_angles", "nav_correction_msgs", "PrecessionAngles")?;
-    let (_, diss_t) = publisher("/doppler/velocity", "nav_correction_msgs", "DopplerVelocity")?;
-    let (_, gnss_t) = publisher("/gnss/velocity", "geometry_msgs", "TwistWithCovarianceStamped")?;
-    let (_, fix_t) = publisher("/gnss/fix", "sensor_msgs", "NavSatFix")?;
-    let (_, truth_t) = publisher("/sim/truth", "nav_correction_msgs", "SimTruth")?;
-    let (_, clock_t) = publisher("/clock", "rosgraph_msgs", "Clock")?;
+    let (prec_n, prec_t) = publisher("/gyro/precession_angles", "nav_correction_msgs", "PrecessionAngles")?;
+    let (diss_n, diss_t) = publisher("/doppler/velocity", "nav_correction_msgs", "DopplerVelocity")?;
+    let (gnss_n, gnss_t) = publisher("/gnss/velocity", "geometry_msgs", "TwistWithCovarianceStamped")?;
+    let (fix_n, fix_t) = publisher("/gnss/fix", "sensor_msgs", "NavSatFix")?;
+    let (truth_n, truth_t) = publisher("/sim/truth", "nav_correction_msgs", "SimTruth")?;
+    let (clock_n, clock_t) = publisher("/clock", "rosgraph_msgs", "Clock")?;
     let dds = |e: ros2_client::CreateError| RosError::Dds(format!("publisher: {e}"));
     let qo = Some(q.clone());
     let pubs = Pubs {
@@ -84,6 +104,16 @@ pub async fn run(args: RosArgs, name: String, namespace: String, s: SimSettings)
         truth: node.create_publisher(&truth_t, qo.clone()).map_err(dds)?,
         clock: node.create_publisher(&clock_t, qo.clone()).map_err(dds)?,
     };
+    let writers = [
+        (ins_n, pubs.ins.guid()),
+        (prec_n, pubs.prec.guid()),
+        (diss_n, pubs.diss.guid()),
+        (gnss_n, pubs.gnss.guid()),
+        (fix_n, pubs.fix.guid()),
+        (truth_n, pubs.truth.guid()),
+        (clock_n, pubs.clock.guid()),
+    ];
+    let mut waiting = awaited_writers(&s.wait_for_topics, &writers)?;
     log::info!(
         target: "platform_sim",
         "{fqn}: scenario `{}` (seed {seed}), {duration:.1} s at {rate} Hz, rate factor {}, domain {domain}, discovery {range:?}",
@@ -93,8 +123,7 @@ pub async fn run(args: RosArgs, name: String, namespace: String, s: SimSettings)
     let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).map_err(|e| RosError::Io(e.to_string()))?;
     let mut sigint = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::interrupt()).map_err(|e| RosError::Io(e.to_string()))?;
 
-    if s.wait_for_subscriber_s > 0.0 {
-        let ins_guid = pubs.ins.guid();
+    if s.wait_for_subscriber_s > 0.0 && !waiting.is_empty() {
         let deadline = tokio::time::sleep(Duration::from_secs_f64(s.wait_for_subscriber_s)).fuse();
         futures::pin_mut!(deadline);
         loop {
@@ -102,15 +131,19 @@ pub async fn run(args: RosArgs, name: String, namespace: String, s: SimSettings)
                 _ = sigint.recv().fuse() => return Ok(()),
                 _ = sigterm.recv().fuse() => return Ok(()),
                 _ = deadline => {
-                    log::warn!(target: "platform_sim", "no subscriber of {ins_n} after {} s; playing anyway", s.wait_for_subscriber_s);
+                    let names: Vec<&str> = waiting.iter().map(|(n, _)| n.as_str()).collect();
+                    log::warn!(target: "platform_sim", "no subscriber of {} after {} s; playing anyway", names.join(", "), s.wait_for_subscriber_s);
                     break;
                 }
                 ev = status_s.next().fuse() => match ev {
-                    Some(DomainParticipantStatusEvent::RemoteReaderMatched { local_writer, .. }) if local_writer == ins_guid => {
-                        log::info!(target: "platform_sim", "{ins_n} has a subscriber; playing");
-                        // let the other topics' matches land too
-                        tokio::time::sleep(Duration::from_millis(200)).await;
-                        break;
+                    Some(DomainParticipantStatusEvent::RemoteReaderMatched { local_writer, .. }) => {
+                        waiting.retain(|(_, g)| *g != local_writer);
+                        if waiting.is_empty() {
+                            log::info!(target: "platform_sim", "{} each have a subscriber; playing", s.wait_for_topics.join(", "));
+                            // let the other topics' matches land too
+                            tokio::time::sleep(Duration::from_millis(200)).await;
+                            break;
+                        }
                     }
                     Some(_) => {}
                     None => break,
@@ -246,4 +279,19 @@ pub async fn run(args: RosArgs, name: String, namespace: String, s: SimSettings)
     // the same bounded teardown as the node's
     super::main_support::arm_exit_watchdog(Duration::from_secs(1));
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wait_for_topics_names_the_writers_and_refuses_an_unknown_topic() {
+        let writers = [("/ins/solution".to_string(), 1u8), ("/sim/truth".to_string(), 2), ("/clock".to_string(), 3)];
+        let w = |names: &[&str]| awaited_writers(&names.iter().map(|s| s.to_string()).collect::<Vec<_>>(), &writers);
+        assert_eq!(w(&["/sim/truth", "/ins/solution", "/sim/truth"]).unwrap(), vec![("/sim/truth".into(), 2), ("/ins/solution".into(), 1)]);
+        assert!(w(&[]).unwrap().is_empty());
+        let e = w(&["/ins/solution", "/sim/truht"]).unwrap_err().to_string();
+        assert!(e.contains("wait_for_topics") && e.contains("/sim/truht") && e.contains("/clock"), "{e}");
+    }
 }

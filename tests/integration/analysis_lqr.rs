@@ -381,17 +381,53 @@ fn issue5_bad_inputs_are_errors() {
     assert!(eigenvalues("x", &nan).is_err());
 }
 
+/// A nearly uncontrollable unstable mode (a = 1, b = ε): Γ = (a + √(a² + b²q/r))·r/b² ≈ 2/ε² is
+/// huge, the regime where the property test's flat residual bound failed in CI (issue 12). The
+/// solver matches the closed form to ~1e-12 relative at ε = 1e-5 (Γ = 2e10) and its residual stays
+/// under the floor 10·eps·‖Γ‖/‖Q‖ the property test now uses.
+#[test]
+fn issue12_nearly_uncontrollable_care_matches_the_closed_form() {
+    for eps_b in [1e-2, 1e-3, 1e-4, 1e-5] {
+        let (a, b, q, r) = (m(1, 1, &[1.0]), m(1, 1, &[eps_b]), m(1, 1, &[1.0]), m(1, 1, &[1.0]));
+        let exact = (1.0 + (1.0 + eps_b * eps_b).sqrt()) / (eps_b * eps_b);
+        let c = solve_care(&a, &b, &q, &r).unwrap();
+        let rel = (c.gamma[(0, 0)] - exact).abs() / exact;
+        assert!(rel < 1e-10, "ε = {eps_b}: Γ = {} vs {exact} (rel {rel:.2e})", c.gamma[(0, 0)]);
+        let floor = 10.0 * f64::EPSILON * c.gamma.norm() / q.norm();
+        assert!(c.residual_rel <= floor.max(1e-12), "ε = {eps_b}: residual {} > {floor}", c.residual_rel);
+        assert!((c.closed_loop_eigenvalues[0].re + (1.0 + eps_b * eps_b).sqrt()).abs() < 1e-6);
+    }
+}
+
 // ---------------------------------------------------------------- property tests
 
 fn mat(n: usize, c: usize, v: &[f64]) -> DMatrix<f64> {
     DMatrix::from_fn(n, c, |i, j| v[(i * c + j) % v.len()])
 }
 
+/// The random system of the property test and the survey: (A, B, Q = MMᵀ + 0.1I, R = NNᵀ + I) and
+/// the balanced controllability matrix's smallest σ/σmax; None when (A, B) is not controllable
+/// with σ_min > 1e-6 (the measure-zero near-uncontrollable draws, skipped honestly).
+fn random_system(n: usize, mi: usize, va: &[f64], vb: &[f64], vq: &[f64], vr: &[f64]) -> Option<([DMatrix<f64>; 4], f64)> {
+    let (a, b, mq, mr) = (mat(n, n, va), mat(n, mi, vb), mat(n, n, vq), mat(mi, mi, vr));
+    let q = &mq * mq.transpose() + DMatrix::identity(n, n) * 0.1;
+    let r = &mr * mr.transpose() + DMatrix::identity(mi, mi);
+    let (rank, sv) = balanced_controllability_rank(&a, &b, 1e-10).unwrap();
+    let weakest = sv.iter().cloned().fold(1.0, f64::min);
+    (rank == n && weakest > 1e-6).then_some(([a, b, q, r], weakest))
+}
+
+/// The residual a Riccati solution is held to: 1e-9, or the measured floor of nearly uncontrollable
+/// systems with headroom, 10·eps·‖Γ‖/‖Q‖ (docs/analysis.md; `residual_survey`).
+fn residual_bound(gamma: &DMatrix<f64>, q: &DMatrix<f64>) -> f64 {
+    1e-9f64.max(10.0 * f64::EPSILON * gamma.norm() / q.norm())
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
 
     /// Random stabilisable systems (generic B, Q ≻ 0 so detectable): the stabilising Γ is symmetric,
-    /// PSD, with a relative residual ≤ 1e-9, continuous and discrete.
+    /// PSD, with a relative residual ≤ max(1e-9, 10·eps·‖Γ‖/‖Q‖), continuous and discrete.
     #[test]
     fn issue5_prop_random_systems_residual_small(
         n in 1usize..7, mi in 1usize..4,
@@ -401,21 +437,18 @@ proptest! {
         vr in proptest::collection::vec(-1.0f64..1.0, 9),
         rho in 0.3f64..1.5,
     ) {
-        let a = mat(n, n, &va);
-        let b = mat(n, mi, &vb);
-        let mq = mat(n, n, &vq);
-        let q = &mq * mq.transpose() + DMatrix::identity(n, n) * 0.1;
-        let mr = mat(mi, mi, &vr);
-        let r = &mr * mr.transpose() + DMatrix::identity(mi, mi);
         // a generic B makes (A, B) controllable; skip the measure-zero near-uncontrollable draws honestly
-        let (rank, sv) = balanced_controllability_rank(&a, &b, 1e-10).unwrap();
-        let weakest = sv.iter().cloned().fold(1.0, f64::min);
-        prop_assume!(rank == n && weakest > 1e-6);
-        // Nearly uncontrollable draws (balanced σ_min < 1e-3) have ‖Γ‖ up to ~1e8 and a residual floor of
-        // cond·eps: on one such draw (σ_min = 7.6e-5, ‖Γ‖ = 1.4e8) SciPy's residual is 1.7e-8, ours 1.2e-9.
-        let tol = if weakest > 1e-3 { 1e-9 } else { 1e-6 };
+        let system = random_system(n, mi, &va, &vb, &vq, &vr);
+        prop_assume!(system.is_some());
+        let ([a, b, q, r], weakest) = system.unwrap();
+        // Nearly uncontrollable draws (balanced σ_min < 1e-3) have ‖Γ‖ up to ~1e11 and a residual floor
+        // that grows with it: on one (σ_min = 7.6e-5, ‖Γ‖ = 1.4e8) SciPy's residual is 1.7e-8, ours
+        // 1.2e-9. Over 3.2·10⁵ draws of this generator (1992 in that band) the worst was 2.8·eps·‖Γ‖_F
+        // (Q ~ 1, so ‖Γ‖/‖Q‖ is the dimensionless size); the flat 1e-6 this replaced failed on a draw
+        // at 1.19e-6 with ‖Γ‖ ~ 1e10 (issue 12's CI). The bound is 3.5× over the worst measured.
         let c = solve_care(&a, &b, &q, &r).map_err(|e| TestCaseError::fail(format!("{e}")))?;
-        prop_assert!(c.residual_rel <= tol, "CARE residual {}", c.residual_rel);
+        let tol = residual_bound(&c.gamma, &q);
+        prop_assert!(c.residual_rel <= tol, "CARE residual {} > {} (‖Γ‖ = {:.3e}, σ_min = {:.2e})", c.residual_rel, tol, c.gamma.norm(), weakest);
         prop_assert!((&c.gamma - c.gamma.transpose()).norm() <= 1e-14 * c.gamma.norm());
         let emin = c.gamma.clone().symmetric_eigen().eigenvalues.min();
         prop_assert!(emin >= -1e-9 * c.gamma.norm(), "min eig {}", emin);
@@ -425,7 +458,8 @@ proptest! {
         prop_assume!(sr > 1e-3);
         let phi = &a * (rho / sr);
         let d = solve_dare(&phi, &b, &q, &r).map_err(|e| TestCaseError::fail(format!("{e}")))?;
-        prop_assert!(d.residual_rel <= tol, "DARE residual {}", d.residual_rel);
+        let tol = residual_bound(&d.gamma, &q);
+        prop_assert!(d.residual_rel <= tol, "DARE residual {} > {} (‖Γ‖ = {:.3e})", d.residual_rel, tol, d.gamma.norm());
         let emin = d.gamma.clone().symmetric_eigen().eigenvalues.min();
         prop_assert!(emin >= -1e-9 * d.gamma.norm());
         prop_assert!(d.closed_loop_eigenvalues.iter().all(|l| l.norm() < 1.0));
@@ -465,4 +499,71 @@ proptest! {
             let _ = sweep(&p, "a6", v[2], v[3], 2, &w, 1, Design::Continuous);
         }
     }
+}
+
+/// The survey behind the property test's bound (docs/analysis.md "Cross-check against SciPy"): the
+/// proptest's generator, seeded (xorshift), over DRAWS draws (default 20 000); prints the worst CARE
+/// and DARE residuals per band and the worst residual/(eps·‖Γ‖_F), and asserts the bound on all.
+/// Deterministic (seed 1 by default, ~3 s), so it runs with the suite; the numbers in the docs:
+/// `SEED=7 DRAWS=100000 cargo test --no-default-features --test integration residual_survey -- --nocapture`
+#[test]
+fn residual_survey() {
+    let env = |k: &str, d: u64| std::env::var(k).ok().and_then(|v| v.parse().ok()).unwrap_or(d);
+    let mut s: u64 = env("SEED", 1).max(1);
+    let mut u = move || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let (mut count, mut worst_care, mut worst_dare, mut worst_ratio, mut errors) = ([0usize; 2], [0.0f64; 2], [0.0f64; 2], 0.0f64, 0);
+    for _ in 0..env("DRAWS", 20_000) {
+        let n = 1 + (u() * 6.0) as usize;
+        let mi = 1 + (u() * 3.0) as usize;
+        let mut v = |len: usize, h: f64| (0..len).map(|_| -h + 2.0 * h * u()).collect::<Vec<f64>>();
+        let (va, vb, vq, vr) = (v(49, 3.0), v(21, 2.0), v(49, 1.0), v(9, 1.0));
+        let rho = 0.3 + 1.2 * u();
+        let Some(([a, b, q, r], weakest)) = random_system(n, mi, &va, &vb, &vq, &vr) else { continue };
+        let band = usize::from(weakest <= 1e-3);
+        count[band] += 1;
+        match solve_care(&a, &b, &q, &r) {
+            Ok(c) => {
+                worst_care[band] = worst_care[band].max(c.residual_rel);
+                if band == 1 {
+                    worst_ratio = worst_ratio.max(c.residual_rel / (f64::EPSILON * c.gamma.norm()));
+                }
+                assert!(
+                    c.residual_rel <= residual_bound(&c.gamma, &q),
+                    "n = {n}, σ_min = {weakest:.2e}: CARE residual {:.2e}",
+                    c.residual_rel
+                );
+            }
+            Err(e) => {
+                errors += 1;
+                println!("CARE n = {n}, σ_min = {weakest:.2e}: {e}");
+            }
+        }
+        let sr = eigenvalues("A", &a).unwrap().iter().fold(0.0f64, |m, l| m.max(l.norm()));
+        if sr <= 1e-3 {
+            continue;
+        }
+        match solve_dare(&(&a * (rho / sr)), &b, &q, &r) {
+            Ok(d) => {
+                worst_dare[band] = worst_dare[band].max(d.residual_rel);
+                assert!(
+                    d.residual_rel <= residual_bound(&d.gamma, &q),
+                    "n = {n}, σ_min = {weakest:.2e}: DARE residual {:.2e}",
+                    d.residual_rel
+                );
+            }
+            Err(e) => {
+                errors += 1;
+                println!("DARE n = {n}, σ_min = {weakest:.2e}: {e}");
+            }
+        }
+    }
+    println!(
+        "draws by band (σ_min > 1e-3, ≤ 1e-3): {count:?}; worst CARE residual {worst_care:?}, DARE {worst_dare:?}; \
+         worst CARE residual/(eps·‖Γ‖_F) in the σ_min ≤ 1e-3 band {worst_ratio:.2}; solver errors {errors}"
+    );
 }

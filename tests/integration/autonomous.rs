@@ -781,3 +781,212 @@ fn issue10_review_mode_reason_plausibility_and_reconfigure() {
     assert!(s1 < 0.05 && s2 < 0.05, "{s1} {s2}");
     assert!(at(&e, 600.0).2 < 2.0, "the compensation must go on after both changes: {:.2} m", at(&e, 600.0).2);
 }
+
+/// Reorder a flight's inputs so that every precession sample stamped up to `lead` INS periods
+/// after an INS sample arrives before it (`lead` < 0: that many periods after it instead).
+fn precession_shifted(inputs: &[Input], lead: i32) -> Vec<Input> {
+    let ins: Vec<f64> = inputs.iter().filter_map(|i| if let Input::Ins(s) = i { Some(s.t_s) } else { None }).collect();
+    let dt = ins[1] - ins[0];
+    let (prec, rest): (Vec<Input>, Vec<Input>) = inputs.iter().partition(|i| matches!(i, Input::Precession(_)));
+    let mut out = Vec::with_capacity(inputs.len());
+    let mut p = prec.iter().peekable();
+    for i in rest {
+        if let Input::Ins(s) = i {
+            while let Some(Input::Precession(q)) = p.peek() {
+                if q.t_s > s.t_s + f64::from(lead) * dt + 1e-9 {
+                    break;
+                }
+                out.push(*p.next().unwrap());
+            }
+        }
+        out.push(i);
+    }
+    out.extend(p.copied());
+    out
+}
+
+/// Issue 12 (found in its CI: the node's output differed from `navc replay` when Fast DDS
+/// delivered the pick-offs ahead of the INS): precession angles that arrive before the INS of
+/// their time are held until the INS reaches them, so the output is the log order's exactly —
+/// the compensation on `vibration` and the autonomous mode on `autonomous`, for any lead. A lag
+/// cannot be undone (an output already published cannot wait): it does change the output.
+#[test]
+fn issue12_precession_angles_ahead_of_the_ins_give_the_log_order_output() {
+    let vib = builtin("vibration");
+    let flights = [
+        ("vibration", fly(&vib, 120.0, 50.0), ins_only_with(&vib, true, Apply::Output)),
+        ("vibration filter_input", fly(&vib, 120.0, 50.0), ins_only_with(&vib, true, Apply::FilterInput)),
+        ("autonomous", fly(&builtin("autonomous"), 300.0, 10.0), PipelineConfig::default()),
+    ];
+    for (name, f, cfg) in flights {
+        let (base, pb) = run(&f.inputs, cfg.clone());
+        let statuses = |p: &Pipeline| p.aid_statuses().map(|s| format!("{s:?}")).collect::<Vec<_>>();
+        for lead in [0, 1, 7, 40] {
+            let (out, p) = run(&precession_shifted(&f.inputs, lead), cfg.clone());
+            assert_eq!(out.len(), base.len(), "{name}, lead {lead}");
+            let first = out.iter().zip(&base).position(|(a, b)| a != b);
+            assert!(first.is_none(), "{name}, lead {lead}: first difference at output {first:?}: {:?}", first.map(|k| &out[k]));
+            assert_eq!(statuses(&p), statuses(&pb), "{name}, lead {lead}");
+            assert_eq!((p.counters(), p.precession_held(), p.precession_rejected()), (pb.counters(), 0, 0), "{name}, lead {lead}");
+        }
+        let (late, _) = run(&precession_shifted(&f.inputs, -3), cfg.clone());
+        assert_ne!(late, base, "{name}: a lag of 3 samples left the output unchanged: the test would not see an ordering bug");
+    }
+}
+
+/// Held precession angles are never lost silently: an INS time-base change counts them as
+/// refused, on the precession source (and the node on its topic, by `precession_rejected`).
+#[test]
+fn issue12_precession_angles_held_when_the_ins_time_base_changes_are_counted() {
+    let cfg = PipelineConfig::default();
+    let mut p = Pipeline::new(cfg.clone()).unwrap();
+    let f = fly(&builtin("autonomous"), 20.0, 10.0);
+    let ins: Vec<_> = f.inputs.iter().filter_map(|i| if let Input::Ins(s) = i { Some(*s) } else { None }).collect();
+    let prec: Vec<_> = f.inputs.iter().filter_map(|i| if let Input::Precession(s) = i { Some(*s) } else { None }).collect();
+    for s in &ins[..50] {
+        p.push(Input::Ins(*s));
+    }
+    // five pick-off samples ahead of the INS (its next five), then the INS restarts far away
+    for q in &prec[50..55] {
+        p.push(Input::Precession(*q));
+    }
+    assert_eq!(p.precession_held(), 5);
+    let before = (p.counters().rejected_input, p.aid_statuses().find(|a| a.name == "precession").unwrap().rejected_invalid);
+    let mut resets = 0;
+    for k in 0..cfg.time_jump_confirm_samples + 2 {
+        let mut s = ins[k];
+        s.t_s += 1.0e5;
+        resets += p.push(Input::Ins(s)).iter().filter(|o| matches!(o, Output::Reset { .. })).count();
+    }
+    let st = p.aid_statuses().find(|a| a.name == "precession").unwrap();
+    assert_eq!(resets, 1);
+    assert_eq!((p.precession_held(), p.precession_rejected()), (0, 5));
+    assert_eq!((p.counters().rejected_input - before.0, st.rejected_invalid - before.1), (5, 5));
+    assert!(
+        matches!(&st.last_rejection, Some(nav_correction::aid::Rejection::Invalid(w)) if w.contains("time base")),
+        "{:?}",
+        st.last_rejection
+    );
+}
+
+/// The southern-latitude finding of the issue-10 note (corrected 0.21 m/s at 33.9° S against
+/// 0.078 at 33.9° N on `autonomous`) is the drift's direction, not the hemisphere. Reflection
+/// through the equatorial plane keeps the rotating Earth and maps (E, N, U) to (E, −N, U): polar
+/// vectors (velocity, accelerometer bias) change the north sign, axial ones (drift, platform
+/// angles α, β, ψ about E, N, U) change the east and up signs. A flight and its mirror image
+/// must give the same errors; moving only the latitude is another flight.
+#[test]
+fn issue10_autonomous_correction_is_mirror_symmetric_about_the_equator() {
+    let base = builtin("autonomous");
+    let at_lat = |lat_deg: f64, mirror: bool| {
+        let mut sc = base.clone();
+        sc.start.lat_deg = lat_deg;
+        // noise drawn from one seed is not mirrored: without it the mirror image is exact
+        sc.sensors.pickoff.noise_std_rad = 0.0;
+        sc.sensors.pickoff.quantum_rad = 0.0;
+        if mirror {
+            let e = &mut sc.ins_errors;
+            e.drift_constant_rps = [-e.drift_constant_rps[0], e.drift_constant_rps[1], -e.drift_constant_rps[2]];
+            e.initial_angles_rad = [-e.initial_angles_rad[0], e.initial_angles_rad[1], -e.initial_angles_rad[2]];
+            e.accel_bias_mps2[1] = -e.accel_bias_mps2[1];
+            e.initial_velocity_error_mps[1] = -e.initial_velocity_error_mps[1];
+        }
+        let f = fly(&sc, 900.0, 20.0);
+        let (out, _) = run(&f.inputs, PipelineConfig::default());
+        score(&f, &out, 60.0, 900.0)
+    };
+    let (north, south_mirrored) = (at_lat(33.9, false), at_lat(-33.9, true));
+    let (north_mirrored, south) = (at_lat(33.9, true), at_lat(-33.9, false));
+    for (name, s) in
+        [("33.9° N", &north), ("33.9° S mirrored", &south_mirrored), ("33.9° N mirrored drift", &north_mirrored), ("33.9° S", &south)]
+    {
+        eprintln!(
+            "{name}: velocity RMS {:.4} m/s (free INS {:.4}); position at 900 s {:.1} m (free {:.1})",
+            s.vel_rms, s.free_vel_rms, s.pos_m, s.free_pos_m
+        );
+    }
+    // noise-free, the pairs agree to 4 digits in velocity and 0.2 % in position at 900 s
+    let close = |a: f64, b: f64, tol: f64| (a - b).abs() <= tol * a.abs().max(b.abs());
+    for (a, b) in [(&north, &south_mirrored), (&south, &north_mirrored)] {
+        assert!(close(a.free_vel_rms, b.free_vel_rms, 1e-3) && close(a.free_pos_m, b.free_pos_m, 1e-3), "free INS not mirrored");
+        assert!(
+            close(a.vel_rms, b.vel_rms, 0.005) && close(a.pos_m, b.pos_m, 0.01),
+            "{} vs {} m/s, {} vs {} m",
+            a.vel_rms,
+            b.vel_rms,
+            a.pos_m,
+            b.pos_m
+        );
+    }
+    // and the drift's direction does matter: the unmirrored southern flight is another flight
+    assert!(south.vel_rms > 1.5 * north.vel_rms, "{} vs {}", south.vel_rms, north.vel_rms);
+}
+
+/// A stamp as the node sees it: through builtin_interfaces/Time (whole nanoseconds), by the
+/// arithmetic of `ros::msg::Time::from_secs_f64` and `as_secs_f64`.
+fn wire_stamp(t: f64) -> f64 {
+    let sec = t.floor();
+    let ns = ((t - sec) * 1e9).round();
+    let (sec, ns) = if ns >= 1e9 { (sec + 1.0, ns - 1e9) } else { (sec, ns) };
+    sec + ns * 1e-9
+}
+
+fn on_the_wire(inputs: &[Input]) -> Vec<Input> {
+    inputs
+        .iter()
+        .map(|i| {
+            let mut i = *i;
+            match &mut i {
+                Input::Ins(s) => s.t_s = wire_stamp(s.t_s),
+                Input::GnssVelocity(s) => s.stamp_s = wire_stamp(s.stamp_s),
+                Input::Diss(s) => s.stamp_s = wire_stamp(s.stamp_s),
+                Input::GnssFix(s) => s.stamp_s = wire_stamp(s.stamp_s),
+                Input::Precession(s) => s.t_s = wire_stamp(s.t_s),
+                Input::PlatformAngles(s) => s.t_s = wire_stamp(s.t_s),
+            }
+            i
+        })
+        .collect()
+}
+
+/// The node (nanosecond stamps) and `navc replay` (the log's float seconds) take the same
+/// decisions: the same outputs in the same order, the same modes at the same INS samples, and
+/// corrected navigation equal to rounding. Before `STAMP_TOL_S` the horizon released a tie one
+/// INS sample apart in the two (first difference 4.15 s on `autonomous`, 0.23 m at most over DDS),
+/// and an aid a few ulps before the previous INS took the next INS's solution, 10 ms off.
+#[test]
+fn issue12_nanosecond_stamps_give_the_replay_output() {
+    for (name, d, rate) in [("autonomous", 300.0, 20.0), ("gnss_outage", 400.0, 20.0), ("manoeuvres", 300.0, 50.0)] {
+        let mut sc = builtin(name);
+        if name == "gnss_outage" {
+            // the outage early, so that both switches fall within the flight
+            let gap = nav_correction::sim::sensors::Interval { start_s: 100.0, end_s: 250.0 };
+            sc.sensors.gnss_velocity.outages = vec![gap];
+            sc.sensors.gnss_fix.outages = vec![gap];
+        }
+        let f = fly(&sc, d, rate);
+        let (a, _) = run(&f.inputs, PipelineConfig::default());
+        let (b, _) = run(&on_the_wire(&f.inputs), PipelineConfig::default());
+        assert_eq!(a.len(), b.len(), "{name}: output counts");
+        let (mut worst_m, mut worst_mps, mut modes) = (0.0f64, 0.0f64, 0);
+        for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+            assert_eq!(std::mem::discriminant(x), std::mem::discriminant(y), "{name}: output {k}: {x:?} vs {y:?}");
+            match (x, y) {
+                (Output::Corrected(x), Output::Corrected(y)) => {
+                    let r = nav_correction::model::EARTH_RADIUS_M;
+                    worst_m = worst_m.max((x.lat_rad - y.lat_rad).abs() * r).max((x.lon_rad - y.lon_rad).abs() * r);
+                    worst_mps = worst_mps.max((x.vel_enu_mps[0] - y.vel_enu_mps[0]).abs()).max((x.vel_enu_mps[1] - y.vel_enu_mps[1]).abs());
+                    assert_eq!(x.mode, y.mode, "{name}: output {k} at {} s", x.t_s);
+                }
+                (Output::Mode { t_s: s, mode: m, .. }, Output::Mode { t_s: u, mode: n, .. }) => {
+                    modes += 1;
+                    assert!(m == n && (s - u).abs() < 1e-6, "{name}: mode {m:?} at {s} vs {n:?} at {u}");
+                }
+                _ => {}
+            }
+        }
+        eprintln!("{name}: {} outputs, {modes} mode changes alike; corrected differs by ≤ {worst_m:.2e} m, {worst_mps:.2e} m/s", a.len());
+        // measured: ≤ 1.4e-7 m and 3.2e-10 m/s (gnss_outage, autonomous); before, 3 cm and more
+        assert!(worst_m < 1e-5 && worst_mps < 1e-8, "{name}: {worst_m} m, {worst_mps} m/s");
+    }
+}

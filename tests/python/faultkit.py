@@ -92,7 +92,10 @@ SENSOR_TYPES = {
 BUILD = {"ins": nk.ins_msg, "gnss_velocity": nk.gnss_msg, "diss": nk.diss_msg}
 
 
-def sensor_pubs(node, depth: int = 200, kinds: Iterable[str] = ("ins", "gnss_velocity", "diss")) -> dict:
+# the writers keep what the node's readers keep (its qos_depth default): a reliable writer drops
+# unacknowledged samples once its history is full, so its depth is how long the node's receive
+# path may stall (1 s at the 1 kHz of a 10× replay) before a sample is lost
+def sensor_pubs(node, depth: int = 1000, kinds: Iterable[str] = ("ins", "gnss_velocity", "diss")) -> dict:
     return {k: node.create_publisher(SENSOR_TYPES[k][0], SENSOR_TYPES[k][1], qos_depth=depth) for k in kinds}
 
 

@@ -173,6 +173,12 @@ def read_log(path: str) -> List[dict]:
         return [json.loads(line) for line in f]
 
 
+def publishers_matched(node, subs, timeout_s: float = 20.0) -> bool:
+    """Wait until each of `subs` has matched a publisher: what a node writes before that is lost
+    (volatile), and a Fast DDS subscription can match seconds after a RustDDS node's."""
+    return navros.spin_until(node, lambda: all(s.get_publisher_count() > 0 for s in subs), timeout_s)
+
+
 class Collector:
     """Subscriptions to the node's outputs, keeping every message with its arrival time."""
 
@@ -184,6 +190,10 @@ class Collector:
         def cb(m):
             self.msgs[topic].append((time.monotonic(), m))
         return cb
+
+    def matched(self, node, timeout_s: float = 20.0) -> bool:
+        """Wait until every subscription has matched a publisher (`publishers_matched`)."""
+        return publishers_matched(node, self.subs, timeout_s)
 
     def count(self, topic: str) -> int:
         return len(self.msgs[topic])
@@ -290,6 +300,12 @@ class Player:
                      after_publish=after)
 
 
+def available_s(r: dict) -> float:
+    """When the player publishes a sensor record, in log time: its `available_s` (GNSS at its
+    latency), else its stamp."""
+    return r.get("available_s", r["t_s"] if "t_s" in r else r["stamp_s"])
+
+
 def play_records(node, pubs: dict, records, rate_factor: float, edit=None, t_from: float = -1.0, t_to: float = 1e18,
                  kinds=None, sent: Optional[dict] = None, build=None, before_publish=None, after_publish=None) -> dict:
     """The one player: publish the records of `kinds` (default: every kind in `pubs`) whose log
@@ -309,7 +325,7 @@ def play_records(node, pubs: dict, records, rate_factor: float, edit=None, t_fro
         t = r["t_s"] if "t_s" in r else r["stamp_s"]
         if t < t_from or t >= t_to:
             continue
-        t_avail = r.get("available_s", t)
+        t_avail = available_s(r)
         if t_first is None:
             t_first = t_avail
         due = start + (t_avail - t_first) / rate_factor
@@ -360,3 +376,62 @@ def diag_values(arr, name_suffix: str) -> Dict[str, str]:
         if s.name.endswith(name_suffix):
             return {kv.key: kv.value for kv in s.values}
     raise KeyError(f"no diagnostics status ending in {name_suffix!r}: {[s.name for s in arr.status]}")
+
+
+def gaps(stamps, t0: float, step_s: float, t1: float, tol_s: float = 1e-3) -> List[tuple]:
+    """The runs of a regular stamp grid t0, t0+step, … ≤ t1 that are missing from `stamps`, as
+    (first, last, count): a loss report says whether it was the start (a late match) or mid-stream."""
+    have = sorted(stamps)
+    out, i = [], 0
+    n = int(math.floor((t1 - t0) / step_s + tol_s)) + 1
+    run = None
+    for k in range(n):
+        t = t0 + k * step_s
+        while i < len(have) and have[i] < t - tol_s:
+            i += 1
+        if i < len(have) and abs(have[i] - t) <= tol_s:
+            if run:
+                out.append(tuple(run))
+                run = None
+        elif run:
+            run[1], run[2] = t, run[2] + 1
+        else:
+            run = [t, t, 1]
+    if run:
+        out.append(tuple(run))
+    return out
+
+
+class Staged:
+    """Launches started one after another, used as one: merged return codes, stopped in reverse."""
+
+    def __init__(self, handles):
+        self.handles = handles
+
+    @property
+    def returncodes(self) -> Dict[str, Optional[int]]:
+        out: Dict[str, Optional[int]] = {}
+        for h in self.handles:
+            out.update(h.returncodes)
+        return out
+
+    def stop(self) -> int:
+        return max(h.stop() for h in reversed(self.handles))
+
+    def running(self) -> bool:
+        return any(h.running() for h in self.handles)
+
+
+def launch_staged(desc: dict, judge, subs, out=None, shutdown_timeout: float = 3.0, timeout_s: float = 20.0) -> Staged:
+    """The description's first entry (the node) first; the rest (the simulator) once each of the
+    judge's `subs` has matched a publisher. Why: every topic is volatile and the simulator starts
+    when the node's INS subscription matches, while a Fast DDS judge can match the node's outputs
+    seconds later and miss the start (a CI run's judge saw 102 of the node's 121 fix updates)."""
+    from navros.launch import launch
+    entries = desc["launch"]
+    first = launch({"launch": entries[:1]}, shutdown_timeout=shutdown_timeout, out=out)
+    if not publishers_matched(judge, subs, timeout_s):
+        first.stop()
+        raise AssertionError(f"the judge's subscriptions matched no publisher of the node in {timeout_s} s: "
+                             f"{[s.get_publisher_count() for s in subs]}")
+    return Staged([first, launch({"launch": entries[1:]}, shutdown_timeout=shutdown_timeout, out=out)])

@@ -49,7 +49,8 @@ def _collapse(seq):
 def _sim_node(scenario: str, duration_s: float, rate_factor: float) -> nk.NodeProcess:
     return nk.NodeProcess("platform_sim", ["--params-file", DEMO, "-p", f"scenario:={scenario}", "-p", f"duration_s:={duration_s}",
                                            "-p", f"rate_factor:={rate_factor}", "-p", f"truth_rate_hz:={SIM_RATE_HZ}",
-                                           "-p", "truth_decimation:=1", "-p", "wait_for_subscriber_s:=15.0"])
+                                           "-p", "truth_decimation:=1", "-p", "wait_for_subscriber_s:=15.0",
+                                           "-p", "wait_for_topics:=[/ins/solution, /sim/truth]"])
 
 
 def _nav_node(extra=()) -> nk.NodeProcess:

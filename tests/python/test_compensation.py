@@ -15,11 +15,18 @@ only ~76 % of the path error against ~95 % at 50 Hz and 100 Hz) for 300 s, playe
 time (~24 s wall).
 
 Node and replay differ only by arrival order: the node reads /ins/solution and
-/gyro/precession_angles as they come, so an INS sample may arrive with a few pick-off samples more
-or fewer behind it than in the log (log order: INS, then the pick-off of the same stamp). The
-pipeline carries the compensation's response to each INS stamp through the model, so that skew no
-longer shows: measured 1.6e-9 m and 1.3e-10 m/s at most (before that fix: 1.8–3.3 mm and
-2.0–5.0e-5 m/s with up to 16 samples of skew). The skew in samples is printed.
+/gyro/precession_angles as they come (log order: INS, then the pick-off of the same stamp). DDS
+orders samples per writer, never across topics: a pick-off sample the node's reader receives late
+(a lost datagram repaired on the next heartbeat, a reader matched after the writer) or that the
+node's unbiased select takes after the INS behind it is behind the INS in the node, and an output
+already published cannot wait for it. Pick-offs *ahead* of the INS do not matter: the pipeline
+holds them until the INS reaches their stamps (issue 12; offline, byte-identical outputs for any
+lead: `autonomous::issue12_precession_angles_ahead_of_the_ins_give_the_log_order_output`). So the
+player sends each pick-off sample LEAD_S of log time before the INS of its stamp, as a pick-off
+device with a shorter latency than the INS would, and the node must then equal the replay of the
+log order at every stamp whatever the delivery delays below LEAD_S. (Before the hold, in log order,
+the full suite measured up to 26 samples of skew on real rclpy and 1.7e-2 m.) The arrival skew
+left, in samples, is printed.
 """
 
 from __future__ import annotations
@@ -46,6 +53,7 @@ MAX_POS_DIFF_M = 1e-6           # node vs replay; the measured is ~1.6e-9 (round
 MAX_VEL_DIFF_MPS = 1e-7          # the measured is ~1.3e-10
 DURATION_S = 300.0
 LOG_RATE_HZ = 50.0
+LEAD_S = 1.0                    # log time the pick-offs are sent ahead of the INS (50 samples; 80 ms wall at PLAY_RATE)
 PLAY_RATE = 12.5                # × real time: 50 Hz INS + 50 Hz pick-offs + 5 Hz GNSS + 10 Hz DISS → 1.4 kHz
 SCENARIO = os.path.join(nk.ROOT, "config", "scenarios", "vibration.yaml")
 
@@ -70,6 +78,13 @@ BUILD = {"ins": nk.ins_msg, "precession": nk.precession_msg, "gnss_velocity": nk
 
 def _key(t: float) -> float:
     return round(t, 4)
+
+
+def _pickoffs_ahead(records, lead_s: float):
+    """The played records with every precession record made available `lead_s` before its stamp
+    (the player schedules on availability): the rest keeps the log's order."""
+    moved = [dict(r, available_s=r["t_s"] - lead_s) if r["kind"] == "precession" else r for r in records if r["kind"] in KINDS]
+    return sorted(moved, key=nk.available_s)
 
 
 @nk.reaped
@@ -157,7 +172,7 @@ def test_issue10_vibration_compensation_over_dds_matches_navc_replay(backend):
     assert cor_end < 0.1 * raw_end, (cor_end, raw_end)
 
     # --- the same log into the node over DDS
-    r = run_in_netns(_play_into_node, records, node_params, PLAY_RATE, backend=backend, timeout_s=DURATION_S / PLAY_RATE + 60)
+    r = run_in_netns(_play_into_node, _pickoffs_ahead(records, LEAD_S), node_params, PLAY_RATE, backend=backend, timeout_s=DURATION_S / PLAY_RATE + 60)
     assert r["alive"] and r["rc"] == 0, r["log"][-3000:]
     n_prec = sum(1 for x in records if x["kind"] == "precession")
     assert r["sent"]["ins"] == len(ins) and r["sent"]["precession"] == n_prec, r["sent"]
@@ -202,4 +217,57 @@ def test_issue10_vibration_compensation_over_dds_matches_navc_replay(backend):
     # the log's records are ~10⁵ Python objects: free them here, so the tests after this one do
     # not fork a heap this size into their DDS peers (collector GC pauses lose samples)
     del records, ins, truth, rep_rows, rep, r, cor
+    gc.collect()
+
+
+AUTO_DURATION_S = 150.0
+AUTO_RATE_HZ = 20.0
+AUTO_PLAY_RATE = 10.0           # 20 Hz INS + 20 Hz pick-offs → 400 msg/s
+AUTO_MAX_POS_DIFF_M = 1e-5      # offline with nanosecond stamps: 2.8e-8 m; before STAMP_TOL_S, 0.23 m over DDS
+
+
+def test_issue12_autonomous_mode_over_dds_matches_navc_replay(backend):
+    """The autonomous mode (`autonomous`: no external velocity, the precession angles only) over
+    DDS equals `navc replay` of the same log at every INS stamp, mode included. The node gets its
+    stamps as whole nanoseconds and the replay as float seconds; the pipeline takes stamps within
+    STAMP_TOL_S as one instant (docs/pipeline.md), where exact comparisons had put the
+    once-per-second autonomous update one INS sample apart (0.23 m)."""
+    fk.wait_for_binaries(("navc", "nav_correction_node"))
+    navc = nk.binary("navc")
+    d = tempfile.mkdtemp(prefix="navc-autonomous-")
+    log, out, replay_params = (os.path.join(d, n) for n in ("autonomous.jsonl", "replay.jsonl", "pipeline.yaml"))
+    subprocess.run([navc, "simulate", "--scenario", os.path.join(nk.ROOT, "config", "scenarios", "autonomous.yaml"),
+                    "--duration", str(AUTO_DURATION_S), "--rate", str(AUTO_RATE_HZ), "--out", log], check=True, capture_output=True)
+    with open(replay_params, "w", encoding="utf-8") as f:
+        f.write("{}\n")     # the defaults, as the node's
+    subprocess.run([navc, "replay", "--log", log, "--params", replay_params, "--out", out], check=True, capture_output=True)
+    records = nk.read_log(log)
+    with open(out, encoding="utf-8") as f:
+        rep = {_key(r["t_s"]): r for r in map(json.loads, f) if r["kind"] == "corrected"}
+    n_ins = sum(1 for r in records if r["kind"] == "ins")
+    assert len(rep) == n_ins == round(AUTO_DURATION_S * AUTO_RATE_HZ), (len(rep), n_ins)
+
+    r = run_in_netns(_play_into_node, _pickoffs_ahead(records, LEAD_S), fk.params_file({"qos_depth": 5000}), AUTO_PLAY_RATE,
+                     backend=backend, timeout_s=AUTO_DURATION_S / AUTO_PLAY_RATE + 60)
+    assert r["alive"] and r["rc"] == 0, r["log"][-3000:]
+    cor = r["cor"]
+    keys = [_key(c[0]) for c in cor]
+    assert r["got_last"] and len(keys) == len(set(keys)) == n_ins and set(keys) == set(rep), (len(keys), n_ins)
+    worst = [0.0, 0.0, None]
+    modes = set()
+    for t, lat, lon, vx, vy, _vz, mode in cor:
+        p = rep[_key(t)]
+        assert mode == p["mode"], (t, mode, p["mode"])
+        modes.add(mode)
+        n_m, e_m = _horizontal_m(lat, lon, p["lat_rad"], p["lon_rad"])
+        dm, dv = math.hypot(n_m, e_m), math.hypot(vx - p["vel_enu_mps"][0], vy - p["vel_enu_mps"][1])
+        if dm > worst[0]:
+            worst[0], worst[2] = dm, t
+        worst[1] = max(worst[1], dv)
+    print(f"\n[{backend}] autonomous {AUTO_DURATION_S:.0f} s at {AUTO_RATE_HZ:.0f} Hz, played at {AUTO_PLAY_RATE:g}× with the "
+          f"pick-offs {LEAD_S} s ahead: {len(cor)}/{n_ins} corrected, modes {sorted(modes)}, the same as the replay's at every "
+          f"stamp; node vs replay ≤ {worst[0]:.2e} m (at {worst[2]} s), {worst[1]:.2e} m/s")
+    assert "autonomous" in modes, modes
+    assert worst[0] < AUTO_MAX_POS_DIFF_M and worst[1] < 1e-6, worst
+    del records, rep, r, cor
     gc.collect()

@@ -362,7 +362,10 @@ def test_issue9_non_positive_definite_gnss_covariance_is_rejected_and_the_mode_d
     late_gnss = [t for t, m in modes if t0 + 3.0 < t < t1 and m != "ins_only"]
     dropped = min((t for t, m in modes if t >= t0 and m == "ins_only"), default=float("nan"))
     back = min((t for t, m in modes if t >= t1 and m == "gnss"), default=float("nan"))
-    during = fk.diags_by_estimate(r, t0 + 1.0, t1)
+    # a report whose horizon is within max_latency_s (1 s) of t1 was made after INS past t1: the
+    # valid GNSS stamped after the fault may already be in, and the aid rightly fresh again (the
+    # CI run of c12b8eb saw exactly that: six reports (WARN, WARN), then one (OK, OK) at the end)
+    during = fk.diags_by_estimate(r, t0 + 1.0, t1 - 1.0)
     levels = [(d["filter"][0], d["aid gnss_velocity"][0]) for d in during]
     print(f"\nGNSS covariance [[1,2],[2,1]] for {t1 - t0:.0f} s ({n_fault} samples), no DISS: aid rejected_invalid "
           f"{aid['rejected_invalid']}, input rejected {gin['rejected']}; mode ins_only from t = {dropped:.2f} s "
@@ -482,10 +485,21 @@ def test_issue9_ins_with_huge_or_nan_values_never_reaches_an_output(backend):
     w = fk.window(fk.errors(r["cor"], truth, ins), 10.0)
     print(f"\n{n_bad} INS samples with 1e300/NaN fields: input rejected {iin['rejected']}, filter rejected_input {filt['rejected_input']}; "
           f"corrected {len(r['cor'])}, odometry {len(r['odo'])} for {r['sent']['ins'] - n_bad} good INS; non-finite or > 3000 m/s: "
-          f"{len(bad_cor)} corrected, {len(bad_odo)} odometry; corrected RMS after 10 s {w['cor']:.4f} m/s")
+          f"{len(bad_cor)} corrected, {len(bad_odo)} odometry; corrected RMS after 10 s {w['cor']:.4f} m/s; "
+          f"INS input received {iin['received']} late {iin['late']} lost {iin['lost']}, filter accepted {filt['inputs_accepted']} "
+          f"late {filt['late']} time_outliers {filt['time_outliers']}; publish_failures {filt['publish_failures']}")
+    ins_t = sorted(ins)
+    for name, rows in (("corrected", r["cor"]), ("odometry", r["odo"])):
+        missing = nk.gaps([fk.rel_t(c[1], c[2]) for c in rows], ins_t[0], 0.01, ins_t[-1])
+        if missing:
+            print(f"{name}: stamps missing (first, last, count): {missing[:12]}")
     assert not bad_cor and not bad_odo, (bad_cor[:2], bad_odo[:2])
     assert not odd_stamps, odd_stamps[:3]
     assert int(iin["rejected"]) == n_bad and int(filt["rejected_input"]) == n_bad, (iin, filt)
+    # every good INS reached the filter, in order: a transport loss or reordering on the way in
+    # (the official CI run of b54f1e1 got 1551 of 2500 outputs) is named before the count below
+    assert int(iin["received"]) == r["sent"]["ins"] and int(iin["lost"]) == 0, f"INS lost on the way to the node: {iin}"
+    assert int(iin["late"]) == 0 and int(filt["late"]) == 0 and int(filt["time_outliers"]) == 0, (iin, filt)
     assert len(r["cor"]) == len(r["odo"]) == r["sent"]["ins"] - n_bad
     assert w["cor"] < 0.1, w
 
@@ -653,7 +667,6 @@ while time.monotonic() < deadline:
 
 @nk.reaped
 def _loaded_case(duration_s, rate_factor):
-    from navros.launch import launch
     demo = os.path.join(nk.ROOT, "config", "demo.yaml")
     desc = {"launch": [
         {"node": {"executable": nk.binary("nav_correction_node"), "name": "nav_correction_node", "parameters": [demo]}},
@@ -668,7 +681,7 @@ def _loaded_case(duration_s, rate_factor):
     try:
         node = navros.create_node("judge")
         col = nk.Collector(node, {"/diagnostics": nk.OUTPUTS["/diagnostics"]}, depth=100)
-        h = launch(desc, shutdown_timeout=3.0, out=logf)
+        h = nk.launch_staged(desc, node, col.subs, out=logf)
         t0 = time.monotonic()
         navros.spin_until(node, lambda: h.returncodes.get("platform_sim") is not None, budget)
         wall = time.monotonic() - t0

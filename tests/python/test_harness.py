@@ -377,7 +377,7 @@ def test_round_trip_exact_values(ros_type, values, backend):
 
 def _echo_once():
     # the CLI (Cyclone) echoes what this process publishes: under real rclpy, across DDS vendors
-    echo = subprocess.Popen([CLI, "topic", "echo", "/diagnostics", "--once", "--timeout", "15"],
+    echo = subprocess.Popen([PY, CLI, "topic", "echo", "/diagnostics", "--once", "--timeout", "15"],
                             env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     navros.init()
     node = navros.create_node("echo_feeder")
@@ -429,7 +429,7 @@ def _pub_to_sub_and_list():
     got = []
     node.create_subscription(Tw, "/gnss/velocity_twist", got.append)
     pub = subprocess.Popen(
-        [CLI, "topic", "pub", "/gnss/velocity_twist", "geometry_msgs/msg/TwistStamped",
+        [PY, CLI, "topic", "pub", "/gnss/velocity_twist", "geometry_msgs/msg/TwistStamped",
          "{header: {stamp: now, frame_id: gnss}, twist: {linear: {x: 1.25, y: -2}}}",
          "-r", "20", "-t", "5"],
         env=_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -438,13 +438,7 @@ def _pub_to_sub_and_list():
     # now topic list -t against a publisher that stays up
     Ins = navros.get_message("nav_correction_msgs/msg/InsSolution")
     node.create_publisher(Ins, "/ins/solution")
-    # a fresh participant of another vendor may need Fast DDS's next announcement (up to ~3 s
-    # here) to see this one: list again until the publisher shows, up to 5 times
-    for _ in range(5):
-        lst = subprocess.run([CLI, "topic", "list", "-t", "--spin-time", "1.0"], env=_env(),
-                             capture_output=True, text=True, timeout=20)
-        if lst.returncode != 0 or "/ins/solution [" in lst.stdout:
-            break
+    lst = _list_until("/ins/solution")
     stamps = [m.header.stamp.sec for m in got]
     first = _plain(msgs.message_to_ordereddict(got[0])) if got else None
     navros.shutdown()
@@ -467,13 +461,48 @@ def test_topic_pub_to_subscriber_and_topic_list(backend):
     assert "/gnss/velocity_twist [geometry_msgs/msg/TwistStamped]" in lines  # our subscription
 
 
+def _list_until(topic, python=PY):
+    """`navros_cli topic list -t` under `python`: a fresh participant of another vendor may need
+    Fast DDS's next announcement (up to ~3 s here) to see this process's endpoints, so list again
+    until `topic` shows, up to 5 times."""
+    env = _env()
+    env.pop("NAVROS_CLI_REEXEC", None)
+    for _ in range(5):
+        lst = subprocess.run([python, CLI, "topic", "list", "-t", "--spin-time", "1.0"], env=env,
+                             capture_output=True, text=True, timeout=30)
+        if lst.returncode != 0 or f"{topic} [" in lst.stdout:
+            break
+    return lst
+
+
+def _list_under(python):
+    navros.init()
+    node = navros.create_node("lister")
+    node.create_publisher(navros.get_message("nav_correction_msgs/msg/InsSolution"), "/ins/solution")
+    lst = _list_until("/ins/solution", python)
+    navros.shutdown()
+    return lst.returncode, lst.stdout, lst.stderr
+
+
+def test_issue12_navros_cli_runs_under_a_python_without_the_harness_modules():
+    """The official CI's python3 had cyclonedds; a fresh machine's has not (scripts/test.sh
+    installs it into the venv only), and `scripts/navros_cli` run by its shebang died with
+    "No module named 'cyclonedds'". It now re-runs itself under target/jazzy-venv. Here: the
+    venv's base interpreter, which has the venv's packages only if the machine's python does."""
+    base = os.path.join(sys.base_prefix, "bin", "python3")
+    assert os.path.exists(base), base
+    rc, out, err = run_in_netns(_list_under, base, timeout_s=60, backend="cyclonedds")
+    assert rc == 0, err
+    assert "/ins/solution [nav_correction_msgs/msg/InsSolution]" in out.splitlines(), (out, err)
+
+
 def _hz_50():
     pub = subprocess.Popen(
-        [CLI, "topic", "pub", "/rate_test", "std_msgs/msg/String", "{data: tick}", "-r", "50"],
+        [PY, CLI, "topic", "pub", "/rate_test", "std_msgs/msg/String", "{data: tick}", "-r", "50"],
         env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     try:
         time.sleep(0.5)
-        hz = subprocess.run([CLI, "topic", "hz", "/rate_test", "--duration", "3.3"], env=_env(),
+        hz = subprocess.run([PY, CLI, "topic", "hz", "/rate_test", "--duration", "3.3"], env=_env(),
                             capture_output=True, text=True, timeout=30)
     finally:
         pub.send_signal(signal.SIGINT)
@@ -587,7 +616,7 @@ def test_launch_cli_yaml(tmp_path):
                     arguments: ["-c", "import time; print('one ran'); time.sleep(0.7)"]}}
           - node: {{executable: {PY}, name: two, arguments: ["-c", {json.dumps(_DUMMY)}, "t"]}}
         """))
-    r = subprocess.run([CLI, "launch", str(f), "--shutdown-timeout", "2"], env=_env(),
+    r = subprocess.run([PY, CLI, "launch", str(f), "--shutdown-timeout", "2"], env=_env(),
                        capture_output=True, text=True, timeout=20)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "[one] one ran" in r.stdout and "[two] got SIGINT, bye" in r.stdout

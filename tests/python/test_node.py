@@ -121,7 +121,7 @@ def _switch_case():
         String = navros.get_message("std_msgs/msg/String")
         req = node.create_publisher(String, "/nav_correction_node/parameter_request", qos_depth=10)
         player = nk.Player(node)
-        assert player.wait_matched(node), node_proc.output()
+        assert player.wait_matched(node) and col.matched(node), node_proc.output()
         navros.spin_until(node, lambda: req.get_subscription_count() > 0, 10.0)
         results = col.msgs["/nav_correction_node/parameter_result"]
         steps = [("filter.estimator: jazwinski\nfilter.jazwinski.window: 20", 10.0),
@@ -182,6 +182,8 @@ def _remap_params_case(params_file):
         player = nk.Player(node, prefix="/aircraft")
         player.pub["ins"] = node.create_publisher("nav_correction_msgs/msg/InsSolution", "/aircraft/ins", qos_depth=50)
         assert player.wait_matched(node), node_proc.output()
+        # our subscriptions too: a corrected message the node writes before they match is gone
+        assert col.matched(node), node_proc.output()
         player.play(node, records, rate_factor=4.0)
         navros.spin_until(node, lambda: col.count("/fleet/corrected") >= player.sent["ins"], 5.0)
         n_diag = col.count("/diagnostics")
@@ -373,12 +375,13 @@ def test_issue4_sigterm_exits_cleanly_within_1s_and_reports_stale_inputs(backend
 # ------------------------------------------------------------------------------------------------
 @nk.reaped
 def _end_to_end_case(duration_s, rate_factor):
-    from navros.launch import launch
     desc = {"launch": [
         {"node": {"executable": nk.binary("nav_correction_node"), "name": "nav_correction_node",
                   "parameters": [os.path.join(nk.ROOT, "config", "demo.yaml")]}},
         {"node": {"executable": nk.binary("platform_sim"), "name": "platform_sim",
-                  "parameters": [os.path.join(nk.ROOT, "config", "demo.yaml"), {"duration_s": duration_s, "rate_factor": rate_factor}]}},
+                  # the judge's truth subscription too: volatile, so a late match loses the start
+                  "parameters": [os.path.join(nk.ROOT, "config", "demo.yaml"), {"duration_s": duration_s, "rate_factor": rate_factor,
+                                                                                 "wait_for_topics": ["/ins/solution", "/sim/truth"]}]}},
     ]}
     navros.init()
     logf = tempfile.NamedTemporaryFile("w+", suffix=".launch.log", delete=False)
@@ -391,7 +394,8 @@ def _end_to_end_case(duration_s, rate_factor):
         # (test_issue4_node_outputs_* checks one /nav/corrected per INS message.)
         col = nk.Collector(node, {"/nav/error_estimate": nk.OUTPUTS["/nav/error_estimate"], "/sim/truth": "nav_correction_msgs/msg/SimTruth",
                                   "/diagnostics": nk.OUTPUTS["/diagnostics"]}, depth=1000)
-        h = launch(desc, shutdown_timeout=3.0, out=logf)
+        est_sub, _, diag_sub = col.subs
+        h = nk.launch_staged(desc, node, [est_sub, diag_sub], out=logf)
         t0 = time.monotonic()
         sim_done = lambda: h.returncodes.get("platform_sim") is not None
         navros.spin_until(node, sim_done, duration_s / rate_factor + 30.0)
@@ -418,7 +422,7 @@ def _end_to_end_case(duration_s, rate_factor):
         n += 1
     diag = col.last("/diagnostics")
     return dict(raw=math.sqrt(raw / (2 * n)) if n else float("nan"), cor=math.sqrt(cor / (2 * n)) if n else float("nan"), n=n, wall=wall,
-                rc=rc, codes=h.returncodes, n_truth=len(truth), diag_stamp=nk.stamp_of(diag) if diag else None,
+                rc=rc, codes=h.returncodes, n_truth=len(truth), truth_gaps=nk.gaps(truth, 0.1, 0.1, duration_s), diag_stamp=nk.stamp_of(diag) if diag else None,
                 ins=nk.diag_values(diag, "input /ins/solution") if diag else None,
                 filt=nk.diag_values(diag, "filter") if diag else None, log=logf.read())
 
@@ -431,7 +435,7 @@ def test_issue4_platform_sim_and_node_end_to_end_on_manoeuvres_at_20x(backend):
     assert r["codes"].get("platform_sim") == 0, r["log"][-3000:]
     # every INS message reached the node (100 Hz × 400 s); truth at 10 Hz; almost nothing late
     assert int(r["ins"]["received"]) == duration_s * 100, r["ins"]
-    assert r["n_truth"] >= 0.999 * duration_s * 10, r["n_truth"]
+    assert r["n_truth"] >= 0.999 * duration_s * 10, (r["n_truth"], "missing truth stamps (first, last, count):", r["truth_gaps"])
     assert int(r["filt"]["late"]) <= 0.001 * duration_s * 120, r["filt"]
     # it really ran at the rate factor (20×: 20 s for 400 s, plus start-up)
     assert r["wall"] < duration_s / rate_factor * 1.5 + 5, r["wall"]
@@ -462,7 +466,7 @@ def _lossless_case(duration_s, rate_factor):
         assert navros.spin_until(judge, lambda: cor_sub.get_publisher_count() > 0, 20.0), node_proc.output()
         matched_node_s = time.monotonic() - t0
         sim = nk.NodeProcess("platform_sim", ["--params-file", demo, "-p", f"duration_s:={duration_s}", "-p", f"rate_factor:={rate_factor}",
-                                              "-p", "wait_for_subscriber_s:=15.0"])
+                                              "-p", "wait_for_subscriber_s:=15.0", "-p", "wait_for_topics:=[/ins/solution, /sim/truth]"])
         t1 = time.monotonic()
         assert navros.spin_until(judge, lambda: truth_sub.get_publisher_count() > 0, 20.0), sim.output()
         matched_sim_s = time.monotonic() - t1
@@ -518,6 +522,45 @@ def test_issue12_platform_sim_node_subscriber_lossless_at_100hz_ins_with_error_a
           f"judge↔sim {r['matched_sim_s']:.2f} s")
     assert m >= 0.99 * (duration_s - settle_s) * 10, m
     assert cor < 0.05 and cor < 0.25 * raw, (cor, raw)
+
+
+# ------------------------------------------------------------------------------------------------
+@nk.reaped
+def _late_judge_case(judge_delay_s):
+    """platform_sim with wait_for_topics [/ins/solution, /sim/truth] and the node; the judge's
+    truth subscription is made `judge_delay_s` (wall) after both started, as a slow Fast DDS
+    discovery makes it late."""
+    demo = os.path.join(nk.ROOT, "config", "demo.yaml")
+    node_proc = nk.NodeProcess("nav_correction_node", ["--params-file", demo])
+    sim = nk.NodeProcess("platform_sim", ["--params-file", demo, "-p", "duration_s:=20.0", "-p", "rate_factor:=10.0",
+                                          "-p", "wait_for_subscriber_s:=15.0", "-p", "wait_for_topics:=[/ins/solution, /sim/truth]"])
+    navros.init()
+    try:
+        judge = navros.create_node("judge")
+        time.sleep(judge_delay_s)   # the fault under test: a subscriber that comes late on purpose
+        col = nk.Collector(judge, {"/sim/truth": "nav_correction_msgs/msg/SimTruth"}, depth=1000)
+        navros.spin_until(judge, lambda: not sim.alive(), 30.0)
+        navros.spin_until(judge, lambda: False, 0.2)
+        node_proc.stop()
+    finally:
+        if sim.alive():
+            sim.stop()
+        navros.shutdown()
+    truth = [round(nk.stamp_of(m), 4) for _, m in col.msgs["/sim/truth"]]
+    return dict(truth=truth, rc=sim.proc.returncode, log=sim.output()[-2000:])
+
+
+def test_issue12_platform_sim_waits_for_a_late_truth_subscriber_so_it_sees_the_whole_flight(backend):
+    """CI regression (a real-rclpy judge got 3824 of 4000 /sim/truth): the simulator started
+    playing when the node's INS subscription matched, and a judge whose /sim/truth subscription
+    matched later missed the flight's start. With the truth topic in wait_for_topics the
+    simulator waits for it, and the judge sees every truth sample from the first (0.1 s)."""
+    r = run_in_netns(_late_judge_case, 1.5, timeout_s=60, backend=backend)
+    assert r["rc"] == 0, r["log"]
+    t = r["truth"]
+    assert t and t[0] == 0.1, (t[:3], r["log"])
+    assert nk.gaps(t, 0.1, 0.1, 20.0) == [], nk.gaps(t, 0.1, 0.1, 20.0)
+    assert "/ins/solution, /sim/truth each have a subscriber; playing" in r["log"], r["log"]
 
 
 # ------------------------------------------------------------------------------------------------
@@ -590,8 +633,11 @@ def _echo_case_rclpy():
         # from 5 s of sim time on (/clock), not the start-up ones (ins_only until the first aid)
         START_S = 5.0
 
+        seen = {t: 0 for t in ECHO_TOPICS}     # messages per topic, to tell a stalled stream from a late one
+
         def cb(topic):
             def f(m):
+                seen[topic] += 1
                 if topic == "/clock":
                     sim_t[0] = m.clock.sec + m.clock.nanosec * 1e-9
                 if sim_t[0] >= START_S:
@@ -604,7 +650,9 @@ def _echo_case_rclpy():
         subs = {t: node.create_subscription(ECHO_TYPES[t], t, cb(t), qos_depth=100) for t in ECHO_TOPICS}
         h = launch(desc, shutdown_timeout=3.0, out=logf)
         ok = navros.spin_until(node, lambda: len(first) == len(ECHO_TOPICS), 30.0)
-        out = {t: (0 if t in first else 1, first.get(t, ""), "" if ok else "no message within 30 s") for t in ECHO_TOPICS}
+        why = "" if ok else (f"no message within 30 s from sim time {START_S} s on (now {sim_t[0]:.2f} s); messages so far "
+                             f"{seen}; publishers matched {({t: s.get_publisher_count() for t, s in subs.items()})}")
+        out = {t: (0 if t in first else 1, first.get(t, ""), why) for t in ECHO_TOPICS}
         # the echoes are done (as the CLI's exit): `hz` listens to /nav/corrected alone
         for t, sub in subs.items():
             if t != "/nav/corrected":
@@ -712,7 +760,7 @@ def _time_jump_case():
         node = navros.create_node("probe")
         col = nk.Collector(node, nk.OUTPUTS)
         player = nk.Player(node)
-        assert player.wait_matched(node), node_proc.output()
+        assert player.wait_matched(node) and col.matched(node), node_proc.output()
         player.play(node, records, rate_factor=5.0, t_to=15.0)
         n_first = col.count("/nav/corrected")
         # the source restarts: the same flight again from its beginning
@@ -763,7 +811,6 @@ def test_issue4_ros_domain_id_is_honoured(backend):
 # ------------------------------------------------------------------------------------------------
 @nk.reaped
 def _live_degree_case(duration_s, rate_factor):
-    from navros.launch import launch
     demo = os.path.join(nk.ROOT, "config", "demo.yaml")
     desc = {"launch": [
         {"node": {"executable": nk.binary("nav_correction_node"), "name": "nav_correction_node",
@@ -777,7 +824,7 @@ def _live_degree_case(duration_s, rate_factor):
     try:
         node = navros.create_node("judge")
         col = nk.Collector(node, {"/nav/error_estimate": nk.OUTPUTS["/nav/error_estimate"]}, depth=1000)
-        h = launch(desc, shutdown_timeout=3.0, out=logf)
+        h = nk.launch_staged(desc, node, col.subs, out=logf)
         navros.spin_until(node, lambda: h.returncodes.get("platform_sim") is not None, duration_s / rate_factor + 30.0)
         navros.spin_until(node, lambda: False, 0.5)
         h.stop()
@@ -808,7 +855,6 @@ def test_issue5_published_azimuth_degree_rises_in_turns_and_falls_in_level_fligh
 # ------------------------------------------------------------------------------------------------
 @nk.reaped
 def _fix_case():
-    from navros.launch import launch
     demo = os.path.join(nk.ROOT, "config", "demo.yaml")
     desc = {"launch": [
         {"node": {"executable": nk.binary("nav_correction_node"), "name": "nav_correction_node",
@@ -822,7 +868,7 @@ def _fix_case():
         node = navros.create_node("judge")
         col = nk.Collector(node, {"/nav/error_estimate": nk.OUTPUTS["/nav/error_estimate"], "/diagnostics": nk.OUTPUTS["/diagnostics"]},
                            depth=1000)
-        h = launch(desc, shutdown_timeout=3.0, out=logf)
+        h = nk.launch_staged(desc, node, col.subs, out=logf)
         navros.spin_until(node, lambda: h.returncodes.get("platform_sim") is not None, 60.0)
         navros.spin_until(node, lambda: False, 0.3)
         h.stop()
