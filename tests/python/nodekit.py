@@ -306,6 +306,11 @@ def available_s(r: dict) -> float:
     return r.get("available_s", r["t_s"] if "t_s" in r else r["stamp_s"])
 
 
+# The longest the player goes without taking what its subscriptions received, when it is behind
+# schedule: 20 ms is 20 samples of a 1 kHz output, far inside the collectors' depth.
+DRAIN_EVERY_S = 0.02
+
+
 def play_records(node, pubs: dict, records, rate_factor: float, edit=None, t_from: float = -1.0, t_to: float = 1e18,
                  kinds=None, sent: Optional[dict] = None, build=None, before_publish=None, after_publish=None) -> dict:
     """The one player: publish the records of `kinds` (default: every kind in `pubs`) whose log
@@ -317,6 +322,7 @@ def play_records(node, pubs: dict, records, rate_factor: float, edit=None, t_fro
     kinds = set(pubs) if kinds is None else set(kinds)
     sent = {} if sent is None else sent
     start = time.monotonic()
+    drained = start
     t_first = None
     for r in records:
         k = r["kind"]
@@ -334,6 +340,13 @@ def play_records(node, pubs: dict, records, rate_factor: float, edit=None, t_fro
             if now >= due:
                 break
             navros.spin_once(node, timeout_sec=min(due - now, 0.005))
+            drained = time.monotonic()
+        if now - drained > DRAIN_EVERY_S:
+            # behind schedule (a slow or busy machine): still take what arrived, or the node's
+            # outputs overflow this process's keep-last readers while it catches up (the official
+            # CI run of b54f1e1 lost 949 of 2500 on both output topics alike)
+            navros.spin_once(node, timeout_sec=0.0)
+            drained = time.monotonic()
         items = edit(r) if edit is not None else [(k, r)]
         if before_publish is not None:
             before_publish(k, t)

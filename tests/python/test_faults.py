@@ -504,6 +504,37 @@ def test_issue9_ins_with_huge_or_nan_values_never_reaches_an_output(backend):
     assert w["cor"] < 0.1, w
 
 
+def test_issue12_a_player_behind_schedule_still_takes_every_output(backend):
+    """The official CI runs of b54f1e1 and (most likely) cc30ed1 lost outputs on both output topics
+    alike while the node's input counters were clean: a player behind schedule (a busy machine)
+    published without taking what its subscriptions received, and the keep-last collectors (depth
+    1000) dropped the oldest. Before the fix, a player stalled 1.5 s at t = 5 s (so 1500 INS to
+    publish at once to catch up) lost the same 1000 stamps on both topics, and the corrected RMS
+    came out 0.0056 m/s, the official run's number (0.0062 when nothing is lost)."""
+    rec = fk.flight(25.0, BIG)
+    truth, ins = fk.truth_and_ins(rec)
+    stalled = []
+
+    def edit(r):
+        if r["kind"] == "ins" and fk.key(r["t_s"]) == fk.key(5.0) and not stalled:
+            stalled.append(time.monotonic())
+            time.sleep(1.5)   # no spinning: the process is busy elsewhere
+        return [(r["kind"], r)]
+
+    r = run_in_netns(fk.fly, rec, RATE, edit=edit, outputs=("cor", "odo", "diag"), backend=backend, timeout_s=90)
+    assert r["got_last"] and r["alive"], r["log"][-2000:]
+    iin = fk.values(r, "input /ins/solution")
+    missing = {name: nk.gaps([fk.rel_t(c[1], c[2]) for c in rows], min(ins), 0.01, max(ins))
+               for name, rows in (("corrected", r["cor"]), ("odometry", r["odo"]))}
+    w = fk.window(fk.errors(r["cor"], truth, ins), 10.0)
+    print(f"\nplayer stalled 1.5 s at t = 5 s: {len(r['cor'])} corrected, {len(r['odo'])} odometry for {r['sent']['ins']} INS; "
+          f"INS input received {iin['received']} lost {iin['lost']}; missing {missing}; corrected RMS after 10 s {w['cor']:.4f} m/s")
+    assert int(iin["received"]) == r["sent"]["ins"] and int(iin["lost"]) == 0, iin
+    assert missing == {"corrected": [], "odometry": []}, missing
+    assert len(r["cor"]) == len(r["odo"]) == r["sent"]["ins"]
+    assert w["cor"] < 0.1, w
+
+
 # ------------------------------------------------------------------------------------------------
 # 12. SIGINT exits within 1 s
 PROBE_TOPICS = {
