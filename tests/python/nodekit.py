@@ -180,9 +180,11 @@ def publishers_matched(node, subs, timeout_s: float = 20.0) -> bool:
 
 
 class Collector:
-    """Subscriptions to the node's outputs, keeping every message with its arrival time."""
+    """Subscriptions to the node's outputs, keeping every message with its arrival time. The
+    readers keep the last `depth`: what arrives while this process does not spin beyond that is
+    lost (1000 is 2.5 s of a 4x flight's 400 Hz output)."""
 
-    def __init__(self, node, topics: Dict[str, str], depth: int = 100):
+    def __init__(self, node, topics: Dict[str, str], depth: int = 1000):
         self.msgs: Dict[str, list] = {t: [] for t in topics}
         self.subs = [node.create_subscription(ty, t, self._cb(t), qos_depth=depth) for t, ty in topics.items()]
 
