@@ -642,7 +642,7 @@ def _echo_case_rclpy():
                     sim_t[0] = m.clock.sec + m.clock.nanosec * 1e-9
                 # not setdefault: its argument, a YAML dump, would then be made for every message, and
                 # a judge that spends ~1 ms on each of ~2500/s falls behind, its readers overflow, and
-                # `hz` measured the backlog's gaps (350-470 Hz for 500, 3 of 11 runs under 400)
+                # `hz` measured the backlog's gaps (350-496 Hz for 500; 5 of 20 runs under 400)
                 if sim_t[0] >= START_S and topic not in first:
                     first[topic] = msgs.message_to_yaml(m) + "---\n"
                 if topic == "/nav/corrected" and hz_window[0] <= time.monotonic() < hz_window[1]:
