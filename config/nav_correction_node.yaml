@@ -5,8 +5,17 @@
 nav_correction_node:
   ros__parameters:
     use_sim_time: false          # follow /clock (rosgraph_msgs/Clock) instead of the system clock
-    qos_depth: 1000              # keep-last depth of every endpoint; all reliable + volatile (1..10000); RustDDS keeps max(64, depth)
-                                 # unread samples per reader, so this is how long the node may stall without losing input (0.5 s at 2 kHz)
+    qos_depth: 1000              # keep-last depth of every endpoint, samples (1..10000); RustDDS keeps max(64, depth) unread samples
+                                 # per reader, so this is how long the node may stall without losing input (0.5 s at 2 kHz)
+    # qos_overrides:             # per-topic QoS, the ROS 2 way (none by default; read-only while running), by the topic's final name:
+    #   /ins/solution:           #   qos_overrides.<topic>.<subscription|publisher>.<policy>, also as -p qos_overrides./ins/solution.subscription.depth:=100
+    #     subscription:          # defaults: the sensor inputs and /clock best_effort (matches reliable and sensor-data publishers),
+    #       reliability: best_effort  # the rest reliable; all volatile + keep_last qos_depth. reliability: reliable | best_effort | system_default
+    #       durability: volatile # volatile | transient_local | system_default
+    #       history: keep_last   # keep_last | keep_all | system_default
+    #       depth: 1000          # keep-last depth, samples (1..10000)
+    #   /nav/corrected:
+    #     publisher: {durability: transient_local}   # e.g. for a late-joining transient-local subscriber
     frame_id: map                # header frame of /nav/corrected and /nav/odometry (REP-105 ENU)
     child_frame_id: base_link    # /nav/odometry twist frame (body)
     diagnostics_period_s: 1.0    # /diagnostics period, s (wall clock)

@@ -9,6 +9,8 @@ platform_sim:
     truth_rate_hz: null          # truth/INS/precession rate, Hz; null = the scenario's (100)
     truth_decimation: 1          # publish /sim/truth every N ticks (INS goes out every tick)
     qos_depth: 10                # keep-last depth of every endpoint; all reliable + volatile
+    # qos_overrides:             # per-topic QoS of the publishers (none by default), as the node's: qos_overrides.<topic>.publisher.<policy>
+    #   /ins/solution: {publisher: {reliability: best_effort, depth: 5}}   # e.g. play as a sensor-data driver would
     frame_id: map                # header frame of INS/GNSS/truth (ENU)
     child_frame_id: base_link    # header frame of DISS and precession angles (body)
     wait_for_subscriber_s: 10.0  # wait (wall) at most this long for a subscriber of each wait_for_topics before playing; 0 = don't

@@ -1,16 +1,15 @@
-"""navros: an rclpy-shaped Python API for talking to the nav_correction nodes over ROS 2 DDS.
+"""navros: a small rclpy-shaped layer over real ROS 2 Jazzy rclpy for talking to the nav_correction
+nodes: the test harness, `scripts/navros_cli` and the demos use it.
 
-Why: tests, demos and users need Python peers for the Rust nodes, with or without ROS 2 installed.
-Two backends, chosen at first use: real `rclpy` when it imports and env NAVROS_BACKEND is not
-`cyclonedds`; otherwise PyPI `cyclonedds` speaking the exact ROS 2 wire format (see
-navros._cyclone). Code written against this module runs unchanged on both. The choice holds for
-the process; `reset_backend()` lets a forked child choose again (navros.hermetic.run_in_netns
-does that with its `backend` argument).
+Why a layer at all: it sets the loopback-only network defaults before rclpy.init (navros._rclpy:
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, FASTDDS_BUILTIN_TRANSPORTS=UDPv4, synchronous publishing,
+a 50 ms writer heartbeat), gives publishers and subscriptions the QoS the Rust nodes use
+(reliable, volatile, keep-last(depth)) from a depth, and spins by draining every subscription
+(rclpy's executor takes one sample per subscription per wait, too slow at kHz topics).
 
-Network: the Cyclone backend pins DDS to loopback (navros.netconfig) unless
-ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET or CYCLONEDDS_URI is set by the user; the rclpy backend sets
-ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and FASTDDS_BUILTIN_TRANSPORTS=UDPv4 unless set
-(navros._rclpy).
+Real rclpy only (the venv of scripts/jazzy_env.sh, or a sourced Jazzy). The Cyclone DDS peer of
+the interop suite is a separate module, navros.cyclone, that nothing here imports.
+`backend_name()` is 'rclpy' (see there for the legacy NAVROS_BACKEND=cyclonedds of two demo scripts).
 
     import navros
     navros.init()
@@ -29,55 +28,39 @@ from typing import Callable, Optional
 __all__ = ["init", "shutdown", "ok", "create_node", "spin_once", "spin", "spin_until",
            "get_message", "backend_name", "reset_backend"]
 
-_backend_name: Optional[str] = None
 _context = None
 
 
 def backend_name() -> str:
-    """'rclpy' or 'cyclonedds' (decided once per process, at first use; see reset_backend).
-
-    NAVROS_BACKEND=cyclonedds or rclpy chooses; unset, real rclpy when it imports."""
-    global _backend_name
-    if _backend_name is None:
-        want = os.environ.get("NAVROS_BACKEND", "").strip().lower()
-        if want not in ("", "rclpy", "cyclonedds"):
-            raise ValueError(f"NAVROS_BACKEND={want!r}: want 'rclpy' or 'cyclonedds'")
-        if want != "cyclonedds":
-            try:
-                import rclpy  # noqa: F401
-                _backend_name = "rclpy"
-            except ImportError:
-                if want == "rclpy":
-                    raise
-                _backend_name = "cyclonedds"
-        else:
-            _backend_name = "cyclonedds"
-    return _backend_name
+    """'rclpy'. Legacy: an explicit NAVROS_BACKEND=cyclonedds gives 'cyclonedds' (the interop
+    peer navros.cyclone behind this API) for scripts/demo_monitor.py and scripts/bench_ros.py
+    until they move to rclpy; nothing in the tests or the CLI sets it."""
+    want = os.environ.get("NAVROS_BACKEND", "").strip().lower()
+    if want not in ("", "rclpy", "cyclonedds"):
+        raise ValueError(f"NAVROS_BACKEND={want!r}: want 'rclpy' (or legacy 'cyclonedds')")
+    return want or "rclpy"
 
 
 def reset_backend() -> None:
-    """Forget the backend choice, so the next use decides again from NAVROS_BACKEND (e.g. in a
-    forked child that is to speak another backend than its parent). Only between contexts."""
-    global _backend_name
+    """Kept for old callers (the choice is read from NAVROS_BACKEND at each use)."""
     if _context is not None:
         raise RuntimeError("navros.reset_backend() while a context is up: call navros.shutdown() first")
-    _backend_name = None
 
 
 def _impl():
-    if backend_name() == "rclpy":
-        from . import _rclpy as impl
+    if backend_name() == "cyclonedds":
+        from .cyclone import facade as impl
     else:
-        from . import _cyclone as impl
+        from . import _rclpy as impl
     return impl
 
 
 def get_message(identifier: str):
     """Message class for 'pkg/msg/Type' (also 'pkg/Type')."""
-    if backend_name() == "rclpy":
-        return _impl().get_message(identifier)
-    from .msgs import get_message as gm
-    return gm(identifier)
+    if backend_name() == "cyclonedds":
+        from .cyclone.msgs import get_message as gm
+        return gm(identifier)
+    return _impl().get_message(identifier)
 
 
 def init(args=None, domain_id: Optional[int] = None) -> None:
@@ -107,15 +90,15 @@ def _ctx():
 
 def create_node(name: str, namespace: str = ""):
     ctx = _ctx()
-    impl = _impl()
-    node = impl.Node(name, namespace) if backend_name() == "rclpy" else impl.Node(ctx, name, namespace)
-    if backend_name() == "rclpy":
-        ctx.nodes.append(node)
+    if backend_name() == "cyclonedds":
+        return _impl().Node(ctx, name, namespace)
+    node = _impl().Node(name, namespace)
+    ctx.nodes.append(node)
     return node
 
 
 def spin_once(node, timeout_sec: Optional[float] = None) -> None:
-    """Wait up to timeout_sec for work and run what is ready (Cyclone: all ready callbacks)."""
+    """Wait up to timeout_sec for work and run what is ready (every sample each subscription holds)."""
     node._spin_once(timeout_sec)
 
 

@@ -1,16 +1,15 @@
 """`ros2`-shaped command line: topic list / echo / pub / hz, param list / get / set / describe, and launch.
 
-Why: users of the node inspect it with `ros2 topic ...` habits; on a machine without ROS 2 this
-gives the same commands and output shapes over the navros harness (Cyclone backend, loopback-pinned
-by default). Run as `scripts/navros_cli topic echo /nav/corrected`; `scripts/navros_cli hermetic -- CMD...`
-runs CMD in a private network namespace (same as `python3 -m navros.hermetic -- CMD`).
+Why: users of the node inspect it with `ros2 topic ...` habits; a machine with the PyPI Jazzy
+wheels (scripts/jazzy_env.sh) has rclpy but no ros2cli, so this gives the same commands and output
+shapes over real rclpy (Fast DDS, loopback by default: navros._rclpy). Run as
+`scripts/navros_cli topic echo /nav/corrected` (it re-runs itself under target/jazzy-venv when the
+python3 on the PATH has no rclpy); `scripts/navros_cli hermetic -- CMD...` runs CMD in a private
+network namespace (same as `python3 -m navros.hermetic -- CMD`).
 
-Backend: Cyclone DDS unless NAVROS_BACKEND=rclpy (real ROS 2 Jazzy rclpy, e.g. under the venv of
-scripts/jazzy_env.sh). Discovery (`topic list`, echo without TYPE) reads Cyclone's builtin
-DCPSPublication and DCPSSubscription topics, so it sees any DDS peer that uses ROS 2 names
-(`rt/...`, `pkg::msg::dds_::Type_`), including the Rust nodes; under rclpy it is rclpy's graph.
-`param` calls the rcl_interfaces services (navros.params): over Cyclone in rmw_cyclonedds_cpp's
-request/reply mapping, under rclpy in Fast DDS's; nav_correction_node answers both.
+Discovery (`topic list`, echo/hz without TYPE) is rclpy's graph, so it sees any ROS 2 peer,
+including the Rust nodes. `param` calls the rcl_interfaces services with rclpy's clients
+(navros.params; nav_correction_node answers them, and rmw_cyclonedds_cpp's clients too).
 """
 
 from __future__ import annotations
@@ -32,63 +31,26 @@ def _navros():
 
 
 def _discover(node, spin_time: float) -> Dict[str, Set[str]]:
-    """topic name -> set of ROS type names seen in publications and subscriptions."""
+    """topic name -> set of ROS type names seen in publications and subscriptions (rclpy's graph)."""
     navros = _navros()
-    if navros.backend_name() == "rclpy":
-        navros.spin_until(node, lambda: False, spin_time)
-        return {n: set(ts) for n, ts in node._node.get_topic_names_and_types()}
-    from cyclonedds.builtin import (BuiltinDataReader, BuiltinTopicDcpsPublication,
-                                    BuiltinTopicDcpsSubscription)
-    from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState
-    from .msgs import ros_type_from_dds
-
-    dp = node.context.participant
-    readers = [BuiltinDataReader(dp, BuiltinTopicDcpsPublication),
-               BuiltinDataReader(dp, BuiltinTopicDcpsSubscription)]
-    mask = SampleState.Any | ViewState.Any | InstanceState.Alive
-    found: Dict[str, Set[str]] = {}
-    deadline = time.monotonic() + spin_time
-    while True:
-        for r in readers:
-            for s in r.read(N=10000, condition=ReadCondition(r, mask)):
-                name = getattr(s, "topic_name", None)
-                if not name or not name.startswith("rt/"):
-                    continue
-                typ = ros_type_from_dds(s.type_name) or s.type_name
-                found.setdefault(name[2:], set()).add(typ)
-        if time.monotonic() >= deadline:
-            return found
-        time.sleep(min(0.1, max(0.0, deadline - time.monotonic())))
+    navros.spin_until(node, lambda: False, spin_time)
+    return {n: set(ts) for n, ts in node._node.get_topic_names_and_types()}
 
 
 def _publication_type(node, topic: str, timeout: float) -> Optional[str]:
     navros = _navros()
-    if navros.backend_name() == "rclpy":
-        found: List[str] = []
+    found: List[str] = []
 
-        def seen():
-            found[:] = [i.topic_type for i in node._node.get_publishers_info_by_topic(topic)]
-            return bool(found)
-        return found[0] if navros.spin_until(node, seen, timeout) else None
-    from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsPublication
-    from .msgs import ros_type_from_dds
-    r = BuiltinDataReader(node.context.participant, BuiltinTopicDcpsPublication)
-    want = "rt" + topic
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        for s in r.read(N=10000):
-            if getattr(s, "topic_name", None) == want:
-                t = ros_type_from_dds(s.type_name)
-                if t:
-                    return t
-        time.sleep(0.05)
-    return None
+    def seen():
+        found[:] = [i.topic_type for i in node._node.get_publishers_info_by_topic(topic)]
+        return bool(found)
+    return found[0] if navros.spin_until(node, seen, timeout) else None
 
 
 def _start(name: str):
-    navros = _navros()
     import os
-    os.environ.setdefault("NAVROS_BACKEND", "cyclonedds")
+    os.environ["NAVROS_BACKEND"] = "rclpy"     # the CLI is rclpy's (the legacy Cyclone API is not)
+    navros = _navros()
     navros.init()
     return navros, navros.create_node(name)
 
@@ -127,7 +89,7 @@ def _resolve_type(navros, node, topic: str, typ: Optional[str], timeout: float):
 
 
 def cmd_echo(a) -> int:
-    from .msgs import message_to_yaml
+    from .msgutil import message_to_yaml
     navros, node = _start("_navros_topic_echo")
     topic = _abs(a.topic)
     try:
@@ -166,7 +128,7 @@ def _parse_values(text: str):
 
 
 def cmd_pub(a) -> int:
-    from .msgs import set_message_fields
+    from .msgutil import set_message_fields
     values = _parse_values(a.values)
     navros, node = _start("_navros_topic_pub")
     topic = _abs(a.topic)
@@ -197,7 +159,8 @@ def cmd_pub(a) -> int:
                 break
             next_t += period
             time.sleep(max(0.0, next_t - time.monotonic()))
-        pub.wait_for_acknowledgments(a.keep_alive if a.keep_alive > 0 else 0.1)
+        from rclpy.duration import Duration
+        pub.wait_for_all_acked(Duration(seconds=a.keep_alive if a.keep_alive > 0 else 0.1))
         return 0
     except KeyboardInterrupt:
         return 0

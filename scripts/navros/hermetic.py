@@ -2,8 +2,8 @@
 
 Why: a DDS test must neither see other DDS processes on the machine nor leak packets. A fresh net
 namespace (unshare CLONE_NEWNET, needs root or CAP_SYS_ADMIN) holds only `lo`, which we bring up.
-If unshare is refused we fall back to the loopback-pinned Cyclone config (navros.netconfig) with a
-test-unique ROS_DOMAIN_ID and print a notice -- never to the open network.
+If unshare is refused we fall back to loopback only (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST for
+Fast DDS, the loopback-pinned Cyclone config of navros.netconfig) with a test-unique ROS_DOMAIN_ID and print a notice -- never to the open network.
 
 Shared memory crosses network namespaces: /dev/shm is the host's. Fast DDS (real rclpy) names its
 shared-memory "ports" after the RTPS port (e.g. /dev/shm/fastrtps_port7411), and rmw_fastrtps
@@ -15,12 +15,14 @@ says so.
 
 Python:  run_in_netns(fn, *args, timeout_s=60, backend=None, **kw) -> fn's return value (must
          pickle); an exception in fn is re-raised in the caller with the child's traceback.
-         backend 'cyclonedds' | 'rclpy' makes the child's navros speak that backend (and tells
-         the Rust nodes it starts which ROS 2 RMW they are next to); None inherits.
+         backend: None (inherit) or 'rclpy' (the default stack) — or 'cyclonedds', for the
+         Cyclone interop suite only: the child's navros API then runs on the Cyclone peer
+         (navros.cyclone). Either sets RMW_IMPLEMENTATION (rmw_fastrtps_cpp | rmw_cyclonedds_cpp)
+         as a user of that RMW has it.
 CLI:     python3 -m navros.hermetic -- CMD ARGS...   (runs CMD in a fresh namespace, lo up)
 
-No Cyclone participant may exist in the calling process before the fork: a participant's threads
-and sockets do not survive fork.
+No DDS participant (rclpy context, Cyclone participant) may exist in the calling process before
+the fork: a participant's threads and sockets do not survive fork.
 """
 
 from __future__ import annotations
@@ -115,22 +117,25 @@ def isolate(notice_stream=None) -> str:
         return "loopback"
 
 
-# The RMW each navros backend is (rclpy's PyPI wheels have Fast DDS only), exported to the
-# child's environment so the Rust nodes a test starts there pick that RMW's conventions (e.g. the
-# request/reply mapping of their ROS 2 services).
+# The RMW of each DDS stack a test speaks (rclpy's PyPI wheels have Fast DDS only; the interop
+# suite's Cyclone peer is what rmw_cyclonedds_cpp runs on), exported to the child's environment as
+# a user of that RMW has it (the node serves both request/reply mappings whatever it says).
 RMW_OF_BACKEND = {"cyclonedds": "rmw_cyclonedds_cpp", "rclpy": "rmw_fastrtps_cpp"}
 
 
 def _use_backend(backend) -> None:
-    """In the child: choose the navros backend for this process (before any navros use)."""
+    """In the child: RMW_IMPLEMENTATION of that stack (before any DDS use); 'cyclonedds' also puts
+    navros's API on the interop peer (navros.cyclone, NAVROS_BACKEND=cyclonedds) — for
+    tests/python/test_cyclone_interop.py only."""
     if backend is None:
         return
     if backend not in RMW_OF_BACKEND:
         raise ValueError(f"backend {backend!r}: want one of {sorted(RMW_OF_BACKEND)} or None")
-    os.environ["NAVROS_BACKEND"] = backend
     os.environ["RMW_IMPLEMENTATION"] = RMW_OF_BACKEND[backend]
-    from . import reset_backend
-    reset_backend()
+    if backend == "cyclonedds":
+        os.environ["NAVROS_BACKEND"] = "cyclonedds"
+    else:
+        os.environ.pop("NAVROS_BACKEND", None)
 
 
 def _child(conn, fn, args, kw, backend=None):
@@ -162,7 +167,7 @@ def _child(conn, fn, args, kw, backend=None):
 
 def run_in_netns(fn: Callable[..., Any], *args, timeout_s: float = 60.0, backend: str = None, **kw) -> Any:
     """Run fn(*args, **kw) in a forked child inside a fresh network namespace; return its value.
-    backend: the child's navros backend ('cyclonedds' | 'rclpy'; None: as this process)."""
+    backend: the child's RMW_IMPLEMENTATION ('cyclonedds' | 'rclpy'; None: as this process)."""
     if backend is not None and backend not in RMW_OF_BACKEND:
         raise ValueError(f"backend {backend!r}: want one of {sorted(RMW_OF_BACKEND)} or None")
     ctx = multiprocessing.get_context("fork")

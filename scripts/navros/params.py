@@ -1,4 +1,4 @@
-"""A ROS 2 parameter client on both backends: the calls `ros2 param list/get/set/describe` make.
+"""A ROS 2 parameter client on real rclpy: the calls `ros2 param list/get/set/describe` make.
 
     import navros
     from navros.params import ParameterClient
@@ -10,22 +10,19 @@
     c.set({"filter.estimator": "jazwinski"})  # -> [(True, "")]
     c.describe(["qos_depth"])      # -> [{"name", "type", "description", "read_only", ...}]
 
-Under real rclpy this is rclpy's own AsyncParameterClient (what `ros2 param` uses), so it speaks
-rmw_fastrtps_cpp's request/reply mapping. Under the Cyclone backend it is rcl_interfaces over
-plain DDS in rmw_cyclonedds_cpp's mapping: topics `rq/<node>/<service>Request` and
-`rr/<node>/<service>Reply`, each payload led by a 16-byte header (client id, sequence number)
-that the reply echoes. nav_correction_node serves both mappings at once.
+These are rclpy's own service clients (what AsyncParameterClient and `ros2 param` use), so they
+speak rmw_fastrtps_cpp's request/reply mapping. The interop suite's Cyclone peer has the same
+calls in rmw_cyclonedds_cpp's mapping (navros.cyclone.params.CycloneParameterClient);
+nav_correction_node serves both mappings at once.
 
-`events(node)` subscribes to /parameter_events on either backend.
+`events(node)` subscribes to /parameter_events.
 """
 
 from __future__ import annotations
 
-import random
-import time
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
-from . import backend_name, get_message, spin_until
+from . import get_message, spin_until
 
 SERVICES = {
     "list_parameters": "ListParameters",
@@ -73,7 +70,7 @@ def type_of(value: Any) -> int:
 
 
 def value_of(pv) -> Any:
-    """A rcl_interfaces/ParameterValue (either backend's class) as a Python value."""
+    """A rcl_interfaces/ParameterValue (rclpy's or the Cyclone peer's class) as a Python value."""
     t = pv.type
     return {NOT_SET: lambda: None, BOOL: lambda: bool(pv.bool_value), INTEGER: lambda: int(pv.integer_value),
             DOUBLE: lambda: float(pv.double_value), STRING: lambda: str(pv.string_value),
@@ -83,9 +80,10 @@ def value_of(pv) -> Any:
             STRING_ARRAY: lambda: [str(x) for x in pv.string_array_value]}.get(t, lambda: None)()
 
 
-def parameter_value(value: Any):
-    """A Python value as the backend's rcl_interfaces/msg/ParameterValue."""
-    PV = get_message("rcl_interfaces/msg/ParameterValue")
+def parameter_value(value: Any, message=None):
+    """A Python value as an rcl_interfaces/msg/ParameterValue: rclpy's, or (message=the Cyclone
+    peer's get_message) navros.cyclone's."""
+    PV = (message or get_message)("rcl_interfaces/msg/ParameterValue")
     t = type_of(value)
     pv = PV()
     pv.type = t
@@ -98,7 +96,7 @@ def parameter_value(value: Any):
     elif t == STRING:
         pv.string_value = value
     elif t == BYTE_ARRAY:
-        pv.byte_array_value = [bytes([b]) for b in value] if backend_name() == "rclpy" else list(value)
+        pv.byte_array_value = [bytes([b]) for b in value] if message is None else list(value)
     elif t == BOOL_ARRAY:
         pv.bool_array_value = list(value)
     elif t == INTEGER_ARRAY:
@@ -110,9 +108,9 @@ def parameter_value(value: Any):
     return pv
 
 
-def _parameters(values: Dict[str, Any]) -> list:
-    P = get_message("rcl_interfaces/msg/Parameter")
-    return [P(name=k, value=parameter_value(v)) for k, v in values.items()]
+def _parameters(values: Dict[str, Any], message=None) -> list:
+    P = (message or get_message)("rcl_interfaces/msg/Parameter")
+    return [P(name=k, value=parameter_value(v, message)) for k, v in values.items()]
 
 
 def _descriptor(d) -> dict:
@@ -137,11 +135,16 @@ class ParameterClient:
     """list/get/get_types/describe/set/set_atomically on one remote node; every call blocks (spinning
     `node`) up to `timeout_sec` and raises ParameterServiceError when no reply comes."""
 
+    message = None      # the message lookup of the requests' classes (None: rclpy's)
+
     def __init__(self, node, target: str, timeout_sec: float = 5.0):
         self.node = node
         self.target = "/" + target.strip("/")
         self.timeout_sec = timeout_sec
-        self._impl = _RclpyImpl(node, self.target) if backend_name() == "rclpy" else _CycloneImpl(node, self.target)
+        self._impl = self._make_impl(node, self.target)
+
+    def _make_impl(self, node, target):
+        return _RclpyImpl(node, target)
 
     def wait_for_services(self, timeout_sec: float = 10.0) -> bool:
         return self._impl.wait(timeout_sec)
@@ -176,11 +179,11 @@ class ParameterClient:
         return [_descriptor(d) for d in r.descriptors]
 
     def set(self, values: Dict[str, Any]) -> List[Tuple[bool, str]]:
-        r = self._impl.call("set_parameters", dict(parameters=_parameters(values)), self.timeout_sec)
+        r = self._impl.call("set_parameters", dict(parameters=_parameters(values, self.message)), self.timeout_sec)
         return [(bool(x.successful), x.reason) for x in r.results]
 
     def set_atomically(self, values: Dict[str, Any]) -> Tuple[bool, str]:
-        r = self._impl.call("set_parameters_atomically", dict(parameters=_parameters(values)), self.timeout_sec)
+        r = self._impl.call("set_parameters_atomically", dict(parameters=_parameters(values, self.message)), self.timeout_sec)
         return bool(r.result.successful), r.result.reason
 
 
@@ -212,56 +215,3 @@ class _RclpyImpl:
             self.clients[service].remove_pending_request(fut)
             raise ParameterServiceError(f"{service}: no reply within {timeout_sec} s")
         return fut.result()
-
-
-class _CycloneImpl:
-    """rcl_interfaces over Cyclone DDS in rmw_cyclonedds_cpp's request/reply mapping."""
-
-    def __init__(self, node, target: str):
-        from cyclonedds.pub import DataWriter
-        from cyclonedds.sub import DataReader
-        from cyclonedds.topic import Topic
-        from . import _cyclone
-        from .msgs import get_service
-        self.node = node
-        part = node.context.participant
-        q = _cyclone.qos(10)
-        # like rmw_cyclonedds's publication instance handle: a random 64-bit id per client
-        self.guid = random.getrandbits(63) | 1
-        self.seq = 0
-        self.ends = {}
-        for s, t in SERVICES.items():
-            Req, Resp = get_service(f"rcl_interfaces/srv/{t}")
-            w = DataWriter(part, Topic(part, f"rq{target}/{s}Request", Req), qos=q)
-            r = DataReader(part, Topic(part, f"rr{target}/{s}Reply", Resp), qos=q)
-            self.ends[s] = (Req, w, r)
-
-    def wait(self, timeout_sec: float) -> bool:
-        def ready():
-            return all(len(w.get_matched_subscriptions()) > 0 and len(r.get_matched_publications()) > 0
-                       for _, w, r in self.ends.values())
-        return spin_until(self.node, ready, timeout_sec)
-
-    def close(self) -> None:
-        self.ends = {}
-
-    def call(self, service: str, fields: dict, timeout_sec: float):
-        Req, w, r = self.ends[service]
-        self.seq += 1
-        seq = self.seq
-        w.write(Req(navros_request_guid=self.guid, navros_request_seq=seq, **fields))
-        got = []
-
-        def answered():
-            for s in r.take(N=64):
-                if getattr(s, "navros_request_guid", None) == self.guid and s.navros_request_seq == seq:
-                    got.append(s)
-            return bool(got)
-        deadline = time.monotonic() + timeout_sec
-        while not answered():
-            if time.monotonic() > deadline:
-                raise ParameterServiceError(
-                    f"{service}: no reply within {timeout_sec} s (the server must speak rmw_cyclonedds_cpp's "
-                    f"request/reply mapping, as nav_correction_node does)")
-            self.node._spin_once(0.005)
-        return got[0]

@@ -1,14 +1,10 @@
 //! The DDS participant: domain from `ROS_DOMAIN_ID` (ros2-client does not read it), discovery
-//! pinned to loopback unless the environment widens it, QoS made explicit, and a stderr logger
+//! pinned to loopback unless the environment widens it, topics by their remapped names, and a stderr logger
 //! for RustDDS's `log` output (without one its warnings vanish).
 
 use super::RosError;
-use ros2_client::{
-    qos::{Durability, History, Reliability, WhenFull},
-    Context, QosProfile,
-};
+use ros2_client::{Context, QosProfile};
 use std::net::{IpAddr, Ipv4Addr};
-use std::time::Duration;
 
 /// How far discovery reaches.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -72,38 +68,26 @@ pub fn make_context() -> Result<(Context, u16, DiscoveryRange), RosError> {
     Ok((ctx, domain, range))
 }
 
-/// Reliable, volatile, keep-last(depth) — set on every endpoint so both sides agree (ros2-client's
-/// defaults are depth 1 for publishers and best-effort for subscriptions). A full send window
-/// blocks the publisher at most 100 ms, then the sample is counted as dropped.
-pub fn qos(depth: u32) -> QosProfile {
-    QosProfile::subscription_default()
-        .reliability(Reliability::Reliable { when_full: WhenFull::Wait(Duration::from_millis(100)) })
-        .durability(Durability::Volatile)
-        .history(History::KeepLast { depth: depth as usize })
-}
-
 /// The node `namespace`/`name` on `ctx`, with /rosout as `args` say.
 pub fn new_node(ctx: &Context, args: &super::args::RosArgs, namespace: &str, name: &str) -> Result<ros2_client::dds::Node, RosError> {
     let node_name = ros2_client::NodeName::new(namespace, name).map_err(|e| RosError::Name(format!("{namespace}/{name}: {e}")))?;
     ctx.new_node(node_name, ros2_client::NodeOptions::new().enable_rosout(args.rosout)).map_err(|e| RosError::Dds(format!("node: {e}")))
 }
 
-/// The DDS topic for `default` (`/abs`, `rel` or `~/x`) after the node's remaps: its final name
-/// and the topic, typed `pkg/msg/ty`, with the QoS every endpoint uses.
+/// The final name of the topic `default` (`/abs`, `rel` or `~/x`) after the node's remaps.
+pub fn topic_name(args: &super::args::RosArgs, node_name: &str, fqn: &str, default: &str) -> String {
+    args.remap(node_name, fqn, &super::args::resolve(fqn, default))
+}
+
+/// The DDS topic `name`, typed `pkg/msg/ty`, with QoS `q`.
 pub fn topic(
     node: &ros2_client::dds::Node,
-    args: &super::args::RosArgs,
-    node_name: &str,
-    fqn: &str,
-    default: &str,
+    name: &str,
     (pkg, ty): (&str, &str),
     q: &QosProfile,
-) -> Result<(String, ros2_client::dds::rustdds::Topic), RosError> {
-    let n = args.remap(node_name, fqn, &super::args::resolve(fqn, default));
-    let parsed = ros2_client::Name::parse(&n).map_err(|e| RosError::Name(format!("topic {n}: {e}")))?;
-    let t =
-        node.create_topic(&parsed, ros2_client::MessageTypeName::new(pkg, ty), q).map_err(|e| RosError::Dds(format!("topic {n}: {e}")))?;
-    Ok((n, t))
+) -> Result<ros2_client::dds::rustdds::Topic, RosError> {
+    let parsed = ros2_client::Name::parse(name).map_err(|e| RosError::Name(format!("topic {name}: {e}")))?;
+    node.create_topic(&parsed, ros2_client::MessageTypeName::new(pkg, ty), q).map_err(|e| RosError::Dds(format!("topic {name}: {e}")))
 }
 
 /// stderr logger: ours at `level`; RustDDS/ros2-client at error only (their warnings on loopback

@@ -4,7 +4,8 @@
 //!
 //! Layout: `msg` (wire structs) · `args` (`--ros-args`, parameter files, remaps; pure) ·
 //! `settings` (typed, validated parameters) · `convert` (messages ↔ pipeline types; pure) ·
-//! `context` (participant, QoS, logging) · `parameters` (the node's parameters as ROS 2 sees them;
+//! `context` (participant, topics, logging) · `qos` (per-endpoint QoS, `qos_overrides`, the
+//! report of a peer that cannot match; pure) · `parameters` (the node's parameters as ROS 2 sees them;
 //! pure) · `param_services` (the rcl_interfaces services) · `nav_node` (nav_correction_node) · `sim_node`
 //! (platform_sim) · `main_support` (what both binaries' `main` share).
 
@@ -16,6 +17,7 @@ pub mod msg;
 pub mod nav_node;
 pub mod param_services;
 pub mod parameters;
+pub mod qos;
 pub mod settings;
 pub mod sim_node;
 

@@ -11,7 +11,8 @@
 //! on `/parameter_events`.
 
 use super::args::RosArgs;
-use super::context::{self, make_context, new_node, qos};
+use super::context::{self, make_context, new_node};
+use super::qos::{self, QosWatch, Role};
 use super::convert::*;
 use super::msg::*;
 use super::param_services::{self, ParamServers};
@@ -20,7 +21,8 @@ use super::settings::NodeSettings;
 use super::RosError;
 use crate::pipeline::{Counters, Input, Output, Pipeline};
 use futures::{FutureExt, StreamExt};
-use ros2_client::dds::{Node, Publisher, RosoutRaw};
+use ros2_client::dds::rustdds::dds::statusevents::StatusEvented;
+use ros2_client::dds::{Node, Publisher, RosoutRaw, Subscription};
 use ros2_client::log::LogLevel;
 use ros2_client::parameters::raw;
 use ros2_client::rcl_interfaces::*;
@@ -199,6 +201,8 @@ pub struct NavNode {
     descriptions: BTreeMap<String, String>,
     /// The option parameters (null by default): settable to null or field by field.
     options: Vec<String>,
+    /// Our endpoints and the peers whose QoS cannot match them.
+    qos_watch: QosWatch,
 }
 
 /// INS latencies kept for the percentiles in /diagnostics (a rolling window, so the figures are
@@ -522,6 +526,24 @@ impl NavNode {
         SetParametersAtomicallyResponse { result: raw::SetParametersResult { successful: r.is_ok(), reason: r.err().unwrap_or_default() } }
     }
 
+    /// Peers that cannot match one of our endpoints: WARN with the topic, both QoS and the
+    /// parameter that fixes it; an input affected is also a problem of the filter's.
+    fn qos_status(&self, problems: &mut Vec<(u8, String)>) -> DiagnosticStatus {
+        let kv = |k: String, v: String| KeyValue { key: k, value: v };
+        let current: Vec<_> = self.qos_watch.current().collect();
+        for m in current.iter().filter(|m| m.role == Role::Subscription) {
+            problems.push((DiagnosticStatus::WARN, format!("a publisher on {} cannot match this node's QoS", m.topic)));
+        }
+        let mut values = vec![kv("incompatible_now".into(), current.len().to_string()), kv("incompatible_total".into(), self.qos_watch.total.to_string())];
+        values.extend(current.iter().map(|m| kv(format!("{} {}", m.topic, m.role.key()), m.explain())));
+        let (level, message) = match current.as_slice() {
+            [] => (DiagnosticStatus::OK, "every matched peer's QoS is compatible".to_string()),
+            [m] => (DiagnosticStatus::WARN, m.explain()),
+            [m, rest @ ..] => (DiagnosticStatus::WARN, format!("{} (and {} more)", m.explain(), rest.len())),
+        };
+        DiagnosticStatus { level, name: format!("{}: qos", self.name), message, hardware_id: self.fqn.clone(), values }
+    }
+
     fn diagnostics(&mut self) -> DiagnosticArray {
         let now = self.now_s();
         // rates per second of the node's clock (sim time under use_sim_time), wall time if it stood still
@@ -589,6 +611,7 @@ impl NavNode {
             });
             st.since_report = 0;
         }
+        status.push(self.qos_status(&mut problems));
         // one status per aid source (PX4's aid-source status): what it fused, what it rejected, why
         let horizon = self.pipeline.estimate_time_s();
         let mode = self.pipeline.mode();
@@ -767,48 +790,89 @@ pub async fn run(
     settings: NodeSettings,
     params: BTreeMap<String, Value>,
 ) -> Result<(), RosError> {
-    let (ctx, domain, range) = make_context()?;
     let fqn = super::args::fqn(&namespace, &name);
+    let name_of = |default: &str| context::topic_name(&args, &name, &fqn, default);
+    let [ins_n, gnss_n, diss_n, prec_n, fix_n, clock_n, preq_n, cor_n, odo_n, est_n, diag_n, pres_n] = [
+        "/ins/solution",
+        "/gnss/velocity",
+        "/doppler/velocity",
+        "/gyro/precession_angles",
+        "/gnss/fix",
+        "/clock",
+        "~/parameter_request",
+        "/nav/corrected",
+        "/nav/odometry",
+        "/nav/error_estimate",
+        "/diagnostics",
+        "~/parameter_result",
+    ]
+    .map(name_of);
+    let sensors = [&ins_n, &gnss_n, &diss_n, &prec_n];
+    let mut endpoints: Vec<(String, Role)> = sensors.iter().map(|n| (n.to_string(), Role::Subscription)).collect();
+    if settings.filter.gnss_fix.enabled {
+        endpoints.push((fix_n.clone(), Role::Subscription));
+    }
+    if settings.use_sim_time {
+        endpoints.push((clock_n.clone(), Role::Subscription));
+    }
+    endpoints.push((preq_n.clone(), Role::Subscription));
+    endpoints.extend([&cor_n, &odo_n, &est_n, &diag_n, &pres_n].map(|n| (n.to_string(), Role::Publisher)));
+    qos::validate(&settings.qos_overrides, &endpoints)?;
+    // the participant only once the overrides are known to be valid
+    let (ctx, domain, range) = make_context()?;
+    // listen before any endpoint exists so no QoS mismatch is missed
+    let status = ctx.domain_participant().status_listener();
+    let mut status_s = Box::pin(status.as_async_status_stream());
     let mut node = new_node(&ctx, &args, &namespace, &name)?;
-    let q = qos(settings.qos_depth);
-    let topic = |default: &str, pkg: &str, ty: &str| context::topic(&node, &args, &name, &fqn, default, (pkg, ty), &q);
-    let (ins_n, ins_t) = topic("/ins/solution", "nav_correction_msgs", "InsSolution")?;
-    let (gnss_n, gnss_t) = topic("/gnss/velocity", "geometry_msgs", "TwistWithCovarianceStamped")?;
-    let (diss_n, diss_t) = topic("/doppler/velocity", "nav_correction_msgs", "DopplerVelocity")?;
-    let (prec_n, prec_t) = topic("/gyro/precession_angles", "nav_correction_msgs", "PrecessionAngles")?;
-    let (fix_n, fix_t) = topic("/gnss/fix", "sensor_msgs", "NavSatFix")?;
-    let (_, clock_t) = topic("/clock", "rosgraph_msgs", "Clock")?;
-    let (_, preq_t) = topic("~/parameter_request", "std_msgs", "String")?;
-    let (cor_n, cor_t) = topic("/nav/corrected", "nav_correction_msgs", "CorrectedNavigation")?;
-    let (odo_n, odo_t) = topic("/nav/odometry", "nav_msgs", "Odometry")?;
-    let (est_n, est_t) = topic("/nav/error_estimate", "nav_correction_msgs", "ErrorEstimate")?;
-    let (_, diag_t) = topic("/diagnostics", "diagnostic_msgs", "DiagnosticArray")?;
-    let (_, pres_t) = topic("~/parameter_result", "std_msgs", "String")?;
-
+    let depth = settings.qos_depth;
+    // sensor inputs and /clock best effort by default: a best-effort reader matches reliable and
+    // sensor-data publishers alike (docs/ros.md, "QoS")
+    let profile = |n: &str, role: Role| {
+        let base = match role {
+            Role::Subscription if n != preq_n => qos::best_effort(depth),
+            _ => qos::reliable(depth),
+        };
+        let o = settings.qos_overrides.get(n);
+        let o = o.and_then(|t| if role == Role::Subscription { t.subscription.as_ref() } else { t.publisher.as_ref() });
+        qos::apply(&base, o, depth)
+    };
+    let mut watch = QosWatch::default();
     let dds = |what: &str, e: ros2_client::CreateError| RosError::Dds(format!("{what}: {e}"));
-    let qo = Some(q.clone());
-    let ins_sub = node.create_subscription::<InsSolution>(&ins_t, qo.clone()).map_err(|e| dds("subscription", e))?;
-    let gnss_sub = node.create_subscription::<TwistWithCovarianceStamped>(&gnss_t, qo.clone()).map_err(|e| dds("subscription", e))?;
-    let diss_sub = node.create_subscription::<DopplerVelocity>(&diss_t, qo.clone()).map_err(|e| dds("subscription", e))?;
-    let prec_sub = node.create_subscription::<PrecessionAngles>(&prec_t, qo.clone()).map_err(|e| dds("subscription", e))?;
-    let fix_sub = if settings.filter.gnss_fix.enabled {
-        Some(node.create_subscription::<NavSatFix>(&fix_t, qo.clone()).map_err(|e| dds("subscription", e))?)
-    } else {
-        None
-    };
-    let clock_sub = if settings.use_sim_time {
-        Some(node.create_subscription::<Clock>(&clock_t, qo.clone()).map_err(|e| dds("subscription", e))?)
-    } else {
-        None
-    };
-    let preq_sub = node.create_subscription::<StringMsg>(&preq_t, qo.clone()).map_err(|e| dds("subscription", e))?;
+    macro_rules! subscription {
+        ($n:expr, $pkg:expr, $ty:expr) => {{
+            let q = profile(&$n, Role::Subscription);
+            let t = context::topic(&node, &$n, ($pkg, $ty), &q)?;
+            let s = node.create_subscription(&t, Some(q.clone())).map_err(|e| dds("subscription", e))?;
+            watch.endpoint(s.guid(), &$n, Role::Subscription, &q);
+            s
+        }};
+    }
+    macro_rules! publisher {
+        ($n:expr, $pkg:expr, $ty:expr) => {{
+            let q = profile(&$n, Role::Publisher);
+            let t = context::topic(&node, &$n, ($pkg, $ty), &q)?;
+            let p = node.create_publisher(&t, Some(q.clone())).map_err(|e| dds("publisher", e))?;
+            watch.endpoint(p.guid(), &$n, Role::Publisher, &q);
+            p
+        }};
+    }
+    let ins_sub: Subscription<InsSolution> = subscription!(ins_n, "nav_correction_msgs", "InsSolution");
+    let gnss_sub: Subscription<TwistWithCovarianceStamped> = subscription!(gnss_n, "geometry_msgs", "TwistWithCovarianceStamped");
+    let diss_sub: Subscription<DopplerVelocity> = subscription!(diss_n, "nav_correction_msgs", "DopplerVelocity");
+    let prec_sub: Subscription<PrecessionAngles> = subscription!(prec_n, "nav_correction_msgs", "PrecessionAngles");
+    let fix_sub: Option<Subscription<NavSatFix>> =
+        if settings.filter.gnss_fix.enabled { Some(subscription!(fix_n, "sensor_msgs", "NavSatFix")) } else { None };
+    let clock_sub: Option<Subscription<Clock>> =
+        if settings.use_sim_time { Some(subscription!(clock_n, "rosgraph_msgs", "Clock")) } else { None };
+    let preq_sub: Subscription<StringMsg> = subscription!(preq_n, "std_msgs", "String");
     let pubs = Publishers {
-        corrected: node.create_publisher(&cor_t, qo.clone()).map_err(|e| dds("publisher", e))?,
-        odometry: node.create_publisher(&odo_t, qo.clone()).map_err(|e| dds("publisher", e))?,
-        estimate: node.create_publisher(&est_t, qo.clone()).map_err(|e| dds("publisher", e))?,
-        diagnostics: node.create_publisher(&diag_t, qo.clone()).map_err(|e| dds("publisher", e))?,
-        param_result: node.create_publisher(&pres_t, qo.clone()).map_err(|e| dds("publisher", e))?,
+        corrected: publisher!(cor_n, "nav_correction_msgs", "CorrectedNavigation"),
+        odometry: publisher!(odo_n, "nav_msgs", "Odometry"),
+        estimate: publisher!(est_n, "nav_correction_msgs", "ErrorEstimate"),
+        diagnostics: publisher!(diag_n, "diagnostic_msgs", "DiagnosticArray"),
+        param_result: publisher!(pres_n, "std_msgs", "String"),
     };
+    let qos_summary = endpoints.iter().map(|(n, r)| format!("{n} {}", qos::describe(&profile(n, *r)))).collect::<Vec<_>>().join(", ");
     let servers = [
         ParamServers::create(&mut node, &fqn, param_services::MAPPINGS[0])?,
         ParamServers::create(&mut node, &fqn, param_services::MAPPINGS[1])?,
@@ -845,14 +909,14 @@ pub async fn run(
         bad_requests: [0; 2],
         descriptions: parameters::descriptions(),
         options: parameters::options(&parameters::flatten(&serde_yaml_ng::to_value(NodeSettings::default()).unwrap_or(Value::Null))),
+        qos_watch: watch,
         node,
     };
     me.say(
         LogLevel::Info,
         &format!(
-            "{fqn} up: domain {domain}, discovery {range:?}, estimator {}, qos reliable/volatile/keep-last {}, sim time {}; in: {ins_n} {gnss_n} {diss_n} {prec_n}{}; out: {cor_n} {odo_n} {est_n} /diagnostics; parameter services for {}",
+            "{fqn} up: domain {domain}, discovery {range:?}, estimator {}, sim time {}; in: {ins_n} {gnss_n} {diss_n} {prec_n}{}; out: {cor_n} {odo_n} {est_n} {diag_n}; qos: {qos_summary}; parameter services for {}",
             me.pipeline.estimator_name(),
-            me.settings.qos_depth,
             me.settings.use_sim_time,
             if me.settings.filter.gnss_fix.enabled { format!(" {fix_n}") } else { String::new() },
             param_services::MAPPINGS.map(param_services::mapping_name).join(" and "),
@@ -949,6 +1013,9 @@ pub async fn run(
             (m, r) = describe_s.select_next_some() => match r {
                 Ok((id, req)) => { let a = me.describe_parameters(&req); me.reply("describe_parameters", servers[m].describe.send_response(id, a)); }
                 Err(e) => me.bad_request(m, "describe_parameters", &e),
+            },
+            ev = status_s.select_next_some() => if let Some(m) = me.qos_watch.on_event(&ev) {
+                me.say(LogLevel::Warn, &m.explain());
             },
             _ = diag_timer.tick().fuse() => {
                 let d = me.diagnostics();

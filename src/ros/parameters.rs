@@ -172,7 +172,13 @@ pub fn read_only_reason(name: &str) -> Option<String> {
 /// Descriptions from the annotated parameter file: each key's trailing comment plus the comment
 /// lines continuing it, by dotted name (without the `<node>.ros__parameters.` prefix).
 pub fn descriptions() -> BTreeMap<String, String> {
-    parse_descriptions(ANNOTATED)
+    let mut d = parse_descriptions(ANNOTATED);
+    // only present when set, so the annotated file shows it as a commented example
+    d.insert(
+        "qos_overrides".into(),
+        "per-topic QoS, qos_overrides.<topic>.<subscription|publisher>.<reliability|durability|history|depth>; read-only while the node runs".into(),
+    );
+    d
 }
 
 fn parse_descriptions(text: &str) -> BTreeMap<String, String> {

@@ -3,6 +3,7 @@
 //! parameter (`filter.estimator`).
 
 use super::args::{nest, ArgsError};
+use super::qos::QosOverrides;
 use crate::pipeline::PipelineConfig;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
@@ -15,11 +16,19 @@ use std::collections::BTreeMap;
 pub struct NodeSettings {
     /// Follow `/clock` (rosgraph_msgs/Clock) instead of the system clock. Default false.
     pub use_sim_time: bool,
-    /// Keep-last depth of every endpoint (all reliable, volatile). Default 1000: RustDDS acks a
-    /// sample on arrival and keeps at most max(64, depth) unread ones per topic, evicting the
-    /// oldest, so the depth is how long the node may stall (CPU contention) without losing input
-    /// — 0.5 s at 2 kHz; it is a cap, not a delay (docs/ros.md).
+    /// Keep-last depth of every endpoint, samples. Default 1000: RustDDS keeps at most
+    /// max(64, depth) unread samples per reader, evicting the oldest, so the depth is how long
+    /// the node may stall (CPU contention) without losing input — 0.5 s at 2 kHz; it is a cap,
+    /// not a delay (docs/ros.md).
     pub qos_depth: u32,
+    /// Per-topic QoS, the ROS 2 way: `qos_overrides.<topic>.<subscription|publisher>.<policy>`
+    /// with `reliability` (reliable | best_effort | system_default), `durability` (volatile |
+    /// transient_local | system_default), `history` (keep_last | keep_all | system_default) and
+    /// `depth`, by the topic's final name. Defaults: sensor inputs and `/clock` best effort (a
+    /// best-effort reader matches reliable and sensor-data publishers alike), everything else
+    /// reliable; all volatile, keep-last `qos_depth`. Default: none.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub qos_overrides: QosOverrides,
     /// Frame of the published navigation (REP-105 world-fixed ENU). Default `map`.
     pub frame_id: String,
     /// Body frame of `/nav/odometry`'s twist. Default `base_link`.
@@ -43,6 +52,7 @@ impl Default for NodeSettings {
         NodeSettings {
             use_sim_time: false,
             qos_depth: 1000,
+            qos_overrides: QosOverrides::new(),
             frame_id: "map".into(),
             child_frame_id: "base_link".into(),
             diagnostics_period_s: 1.0,
@@ -72,8 +82,12 @@ pub struct SimSettings {
     pub truth_rate_hz: Option<f64>,
     /// Publish `/sim/truth` every this many truth ticks (the INS goes out every tick). Default 1.
     pub truth_decimation: u32,
-    /// Keep-last depth of every endpoint (all reliable, volatile). Default 10.
+    /// Keep-last depth of every endpoint (all reliable, volatile), samples. Default 10.
     pub qos_depth: u32,
+    /// Per-topic QoS of the simulator's publishers (`qos_overrides.<topic>.publisher.<policy>`,
+    /// as the node's). Default: none.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub qos_overrides: QosOverrides,
     /// Header frame of the sensor topics. Default `map` (ENU); DISS uses `child_frame_id`.
     pub frame_id: String,
     /// Body frame (DISS). Default `base_link`.
@@ -103,6 +117,7 @@ impl Default for SimSettings {
             truth_rate_hz: None,
             truth_decimation: 1,
             qos_depth: 10,
+            qos_overrides: QosOverrides::new(),
             frame_id: "map".into(),
             child_frame_id: "base_link".into(),
             wait_for_subscriber_s: 10.0,

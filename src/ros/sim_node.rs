@@ -6,7 +6,8 @@
 //! measurement time, as a real receiver's would: the node's lateness window must cover it.
 
 use super::args::RosArgs;
-use super::context::{self, make_context, new_node, qos};
+use super::context::{self, make_context, new_node};
+use super::qos::{self, QosWatch, Role};
 use super::convert::*;
 use super::msg::*;
 use super::settings::SimSettings;
@@ -78,31 +79,45 @@ pub async fn run(args: RosArgs, name: String, namespace: String, s: SimSettings)
     let rate = s.truth_rate_hz.unwrap_or(sc.truth_rate_hz);
     let mut sim = Simulator::new(&sc, seed, duration, rate).map_err(|e| RosError::Sim(e.to_string()))?;
 
+    let fqn = super::args::fqn(&namespace, &name);
+    let name_of = |default: &str| context::topic_name(&args, &name, &fqn, default);
+    let [ins_n, prec_n, diss_n, gnss_n, fix_n, truth_n, clock_n] =
+        ["/ins/solution", "/gyro/precession_angles", "/doppler/velocity", "/gnss/velocity", "/gnss/fix", "/sim/truth", "/clock"]
+            .map(name_of);
+    let endpoints: Vec<(String, Role)> =
+        [&ins_n, &prec_n, &diss_n, &gnss_n, &fix_n, &truth_n, &clock_n].iter().map(|n| (n.to_string(), Role::Publisher)).collect();
+    qos::validate(&s.qos_overrides, &endpoints)?;
     let (ctx, domain, range) = make_context()?;
     // listen before any endpoint exists so no match event is missed
     let status = ctx.domain_participant().status_listener();
     let mut status_s = Box::pin(status.as_async_status_stream());
-    let fqn = super::args::fqn(&namespace, &name);
     let mut node = new_node(&ctx, &args, &namespace, &name)?;
-    let q = qos(s.qos_depth);
-    let publisher = |default: &str, pkg: &str, ty: &str| context::topic(&node, &args, &name, &fqn, default, (pkg, ty), &q);
-    let (ins_n, ins_t) = publisher("/ins/solution", "nav_correction_msgs", "InsSolution")?;
-    let (prec_n, prec_t) = publisher("/gyro/precession_angles", "nav_correction_msgs", "PrecessionAngles")?;
-    let (diss_n, diss_t) = publisher("/doppler/velocity", "nav_correction_msgs", "DopplerVelocity")?;
-    let (gnss_n, gnss_t) = publisher("/gnss/velocity", "geometry_msgs", "TwistWithCovarianceStamped")?;
-    let (fix_n, fix_t) = publisher("/gnss/fix", "sensor_msgs", "NavSatFix")?;
-    let (truth_n, truth_t) = publisher("/sim/truth", "nav_correction_msgs", "SimTruth")?;
-    let (clock_n, clock_t) = publisher("/clock", "rosgraph_msgs", "Clock")?;
+    let mut watch = QosWatch::default();
     let dds = |e: ros2_client::CreateError| RosError::Dds(format!("publisher: {e}"));
-    let qo = Some(q.clone());
+    macro_rules! publisher {
+        ($n:expr, $pkg:expr, $ty:expr) => {{
+            let o = s.qos_overrides.get(&$n).and_then(|t| t.publisher.as_ref());
+            let q = qos::apply(&qos::reliable(s.qos_depth), o, s.qos_depth);
+            let t = context::topic(&node, &$n, ($pkg, $ty), &q)?;
+            let p = node.create_publisher(&t, Some(q.clone())).map_err(dds)?;
+            watch.endpoint(p.guid(), &$n, Role::Publisher, &q);
+            p
+        }};
+    }
     let pubs = Pubs {
-        ins: node.create_publisher(&ins_t, qo.clone()).map_err(dds)?,
-        prec: node.create_publisher(&prec_t, qo.clone()).map_err(dds)?,
-        diss: node.create_publisher(&diss_t, qo.clone()).map_err(dds)?,
-        gnss: node.create_publisher(&gnss_t, qo.clone()).map_err(dds)?,
-        fix: node.create_publisher(&fix_t, qo.clone()).map_err(dds)?,
-        truth: node.create_publisher(&truth_t, qo.clone()).map_err(dds)?,
-        clock: node.create_publisher(&clock_t, qo.clone()).map_err(dds)?,
+        ins: publisher!(ins_n, "nav_correction_msgs", "InsSolution"),
+        prec: publisher!(prec_n, "nav_correction_msgs", "PrecessionAngles"),
+        diss: publisher!(diss_n, "nav_correction_msgs", "DopplerVelocity"),
+        gnss: publisher!(gnss_n, "geometry_msgs", "TwistWithCovarianceStamped"),
+        fix: publisher!(fix_n, "sensor_msgs", "NavSatFix"),
+        truth: publisher!(truth_n, "nav_correction_msgs", "SimTruth"),
+        clock: publisher!(clock_n, "rosgraph_msgs", "Clock"),
+    };
+    // a subscriber whose QoS cannot match is named, with the parameter that fixes it
+    let mut watch_qos = move |ev: &DomainParticipantStatusEvent| {
+        if let Some(m) = watch.on_event(ev) {
+            log::warn!(target: "platform_sim", "{}", m.explain());
+        }
     };
     let writers = [
         (ins_n, pubs.ins.guid()),
@@ -136,7 +151,8 @@ pub async fn run(args: RosArgs, name: String, namespace: String, s: SimSettings)
                     break;
                 }
                 ev = status_s.next().fuse() => match ev {
-                    Some(DomainParticipantStatusEvent::RemoteReaderMatched { local_writer, .. }) => {
+                    Some(ev @ DomainParticipantStatusEvent::RemoteReaderMatched { local_writer, .. }) => {
+                        watch_qos(&ev);
                         waiting.retain(|(_, g)| *g != local_writer);
                         if waiting.is_empty() {
                             log::info!(target: "platform_sim", "{} each have a subscriber; playing", s.wait_for_topics.join(", "));
@@ -145,7 +161,7 @@ pub async fn run(args: RosArgs, name: String, namespace: String, s: SimSettings)
                             break;
                         }
                     }
-                    Some(_) => {}
+                    Some(ev) => watch_qos(&ev),
                     None => break,
                 },
             }
@@ -188,6 +204,9 @@ pub async fn run(args: RosArgs, name: String, namespace: String, s: SimSettings)
         if stop {
             interrupted = true;
             break;
+        }
+        while let Some(Some(ev)) = status_s.next().now_or_never() {
+            watch_qos(&ev);
         }
         let stamp = Time::from_secs_f64(t).unwrap_or_default();
         send(&pubs.clock, Clock { clock: stamp }, &mut 0, &mut sent.failed);

@@ -1,17 +1,18 @@
-"""Make scripts/navros importable for the harness tests (no install step), and run the node
-integration tests on both DDS backends.
+"""Make scripts/navros importable for the tests (no install step); the DDS tests run on real rclpy.
 
-`backend` fixture: every test that takes it runs twice, as test_x[cyclonedds] (PyPI Cyclone DDS
-speaking the ROS 2 wire format) and test_x[rclpy] (real ROS 2 Jazzy rclpy on Fast DDS, marked
-`real_rclpy`: `python3 -m pytest tests/python -m real_rclpy` runs exactly those). The test hands
-it to `run_in_netns(..., backend=backend)`, so only the forked child speaks DDS: this process
-never calls rclpy.init (it does not even import rclpy).
+Every node, fault, autonomous, parameter, compensation, CLI and harness-DDS test runs once, on
+real ROS 2 Jazzy rclpy (Fast DDS) from the venv that scripts/jazzy_env.sh builds (PyPI wheels +
+nav_correction_msgs built with rosidl). Those modules are marked `real_rclpy` as a whole
+(`pytestmark`), so `python -m pytest tests/python -m real_rclpy` selects exactly them. The test
+hands its body to `run_in_netns(...)`, so only the forked child speaks DDS: this process never
+calls rclpy.init (it does not even import rclpy). The Cyclone DDS interop suite
+(test_cyclone_interop.py, marker `cyclone_interop`) is the one place that speaks Cyclone.
 
-Real rclpy comes from the venv that scripts/jazzy_env.sh builds (PyPI wheels + nav_correction_msgs
-built with rosidl). When this pytest runs on an interpreter without rclpy:
-- NAVC_REQUIRE_RCLPY set (scripts/test.sh, CI): the rclpy variants fail, saying why;
-- else, if that venv exists: pytest is started again under the venv's python, same arguments;
-- else: the rclpy variants are skipped, naming scripts/jazzy_env.sh.
+When this pytest runs on an interpreter without rclpy:
+- if the venv exists (and NAVC_PYTEST_REEXEC is not set): pytest is started again under the
+  venv's python, same arguments;
+- else, with NAVC_REQUIRE_RCLPY set (scripts/test.sh, CI): every real_rclpy test FAILS, saying why;
+- else: they are skipped, naming scripts/jazzy_env.sh.
 """
 import importlib.util
 import os
@@ -23,11 +24,6 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 SCRIPTS = os.path.join(ROOT, "scripts")
 if SCRIPTS not in sys.path:
     sys.path.insert(0, SCRIPTS)
-
-# A test that does not take `backend` speaks Cyclone DDS (as before real rclpy was in the suite),
-# also under the venv's python where rclpy would be navros's default; `backend=` overrides it in
-# the child.
-os.environ.setdefault("NAVROS_BACKEND", "cyclonedds")
 
 JAZZY_VENV = os.environ.get("NAVC_JAZZY_VENV") or os.path.join(ROOT, "target", "jazzy-venv")
 if not os.path.isabs(JAZZY_VENV):
@@ -48,9 +44,11 @@ def _why_no_rclpy() -> str:
 
 
 def pytest_configure(config):
-    config.addinivalue_line("markers", "real_rclpy: runs against real ROS 2 Jazzy rclpy (Fast DDS), the "
-                                       "[rclpy] variant of a test taking the `backend` fixture")
-    if (rclpy_available() or os.environ.get("NAVC_REQUIRE_RCLPY") or os.environ.get(_REEXEC)
+    config.addinivalue_line("markers", "real_rclpy: runs against real ROS 2 Jazzy rclpy (Fast DDS); fails "
+                                       "without it under NAVC_REQUIRE_RCLPY=1, else skips")
+    config.addinivalue_line("markers", "cyclone_interop: the Cyclone DDS (rmw_cyclonedds_cpp's wire) interop "
+                                       "suite, tests/python/test_cyclone_interop.py")
+    if (rclpy_available() or os.environ.get(_REEXEC)
             or not os.access(JAZZY_PY, os.X_OK) or os.path.realpath(sys.prefix) == os.path.realpath(JAZZY_VENV)):
         return
     # pytest again under the venv's python. Global output capture is already on (it redirected
@@ -67,11 +65,23 @@ def pytest_configure(config):
     os.execv(JAZZY_PY, [JAZZY_PY, "-m", "pytest", *args])
 
 
-@pytest.fixture(params=["cyclonedds", pytest.param("rclpy", marks=pytest.mark.real_rclpy)])
-def backend(request):
-    """The navros backend of the test's DDS child: 'cyclonedds' or 'rclpy' (see the module doc)."""
-    if request.param == "rclpy" and not rclpy_available():
+def _need_rclpy():
+    if not rclpy_available():
         if os.environ.get("NAVC_REQUIRE_RCLPY"):
             pytest.fail(f"NAVC_REQUIRE_RCLPY is set but {_why_no_rclpy()}", pytrace=False)
         pytest.skip(_why_no_rclpy())
-    return request.param
+
+
+@pytest.fixture(autouse=True)
+def _real_rclpy_present(request):
+    """A real_rclpy test without rclpy: fails under NAVC_REQUIRE_RCLPY, else skips."""
+    if request.node.get_closest_marker("real_rclpy") is not None:
+        _need_rclpy()
+
+
+@pytest.fixture
+def backend():
+    """Kept for callers written against the two-backend suite: always 'rclpy' (one variant; a
+    test taking it is real_rclpy whether or not its module is marked)."""
+    _need_rclpy()
+    return "rclpy"

@@ -1,6 +1,8 @@
-"""Helpers of the fault-injection tests (test_faults.py): cached flights, a player that can edit,
-duplicate or drop what it publishes, one generic "fly a flight through the node" case, and the
-analysis of what came back (velocity errors against truth, /diagnostics by status).
+"""Helpers of the fault-injection tests (test_faults.py, test_autonomous.py): cached flights, one
+generic "fly a flight through a fresh node" case on nodekit's one Player (its `edit` duplicates,
+drops or changes what it publishes), and `summarise` (what came back, as plain data). The
+judges (errors against truth, RMS windows, diagnostics by estimate time) are judges.py's,
+re-exported here.
 
 Everything DDS here runs inside `navros.hermetic.run_in_netns` (the test functions call it); the
 flights (`navc simulate`, no DDS) are made in the pytest process and handed to the forked child.
@@ -8,7 +10,6 @@ flights (`navc simulate`, no DDS) are made in the pytest process and handed to t
 
 from __future__ import annotations
 
-import bisect
 import functools
 import json
 import math
@@ -19,11 +20,11 @@ from typing import Callable, Dict, Iterable, List, Optional, Sequence, Tuple
 
 import navros
 import nodekit as nk
+from judges import (ERROR, OK, STALE, WARN, diag_summary, diags_between, diags_by_estimate, errors, ival, key,  # noqa: F401
+                    last_diag, level_of, rel_t, rolling_rms, truth_and_ins, values, window)
 
-# a visible INS error (as test_node.BIG_ERRORS): initial velocity error and misalignment
-BIG_ERRORS = {"ins_errors": {"initial_velocity_error_mps": [0.8, -0.6], "initial_angles_rad": [3e-4, -2e-4, 2e-3]}}
-
-OK, WARN, ERROR, STALE = 0, 1, 2, 3
+BIG_ERRORS = nk.BIG_ERRORS
+Marks = nk.Marks
 
 
 # ------------------------------------------------------------------------------------------------
@@ -47,19 +48,8 @@ def flight(duration_s: float, overrides: Optional[dict] = None, scenario: str = 
     return _flight(float(duration_s), json.dumps(overrides or {}, sort_keys=True), scenario)
 
 
-def key(t: float) -> float:
-    """Sample key of a stamp: the log's INS/truth grid is 10 ms."""
-    return round(t, 3)
-
-
 def stamp_of(r: dict) -> float:
     return r["t_s"] if "t_s" in r else r["stamp_s"]
-
-
-def truth_and_ins(records) -> Tuple[Dict[float, list], Dict[float, list]]:
-    truth = {key(r["nav"]["t_s"]): r["nav"]["vel_enu_mps"][:2] for r in records if r["kind"] == "truth"}
-    ins = {key(r["t_s"]): r["vel_enu_mps"][:2] for r in records if r["kind"] == "ins"}
-    return truth, ins
 
 
 def params_file(params: dict) -> str:
@@ -83,72 +73,13 @@ def start_node(params: Optional[dict] = None, extra: Sequence[str] = (), diag_pe
     return nk.NodeProcess("nav_correction_node", [*args, *extra])
 
 
-SENSOR_TYPES = {
-    "ins": ("nav_correction_msgs/msg/InsSolution", "/ins/solution"),
-    "gnss_velocity": ("geometry_msgs/msg/TwistWithCovarianceStamped", "/gnss/velocity"),
-    "diss": ("nav_correction_msgs/msg/DopplerVelocity", "/doppler/velocity"),
-}
-
-BUILD = {"ins": nk.ins_msg, "gnss_velocity": nk.gnss_msg, "diss": nk.diss_msg}
-
+# the sensors a fault flight plays (no precession angles: the fault scenarios are GNSS/DISS-aided)
+FLY_KINDS = ("ins", "gnss_velocity", "diss")
 
 # the writers keep what the node's readers keep (its qos_depth default): a reliable writer drops
 # unacknowledged samples once its history is full, so its depth is how long the node's receive
 # path may stall (1 s at the 1 kHz of a 10× replay) before a sample is lost
-def sensor_pubs(node, depth: int = 1000, kinds: Iterable[str] = ("ins", "gnss_velocity", "diss")) -> dict:
-    return {k: node.create_publisher(SENSOR_TYPES[k][0], SENSOR_TYPES[k][1], qos_depth=depth) for k in kinds}
-
-
-def wait_matched(node, pubs: dict, col: Optional[nk.Collector] = None, timeout_s: float = 15.0) -> bool:
-    """Every sensor publisher sees the node's subscription and every collector subscription a publisher."""
-    subs = col.subs if col is not None else []
-    return navros.spin_until(node, lambda: all(p.get_subscription_count() > 0 for p in pubs.values())
-                             and all(s.get_publisher_count() > 0 for s in subs), timeout_s)
-
-
-def message(r: dict):
-    return BUILD[r["kind"]](r)
-
-
-class Marks:
-    """System time (time.time(), the clock the node stamps /diagnostics with when use_sim_time is
-    false) at which the player published the record of each log time (INS only)."""
-
-    def __init__(self):
-        self.t: List[float] = []
-        self.wall: List[float] = []
-
-    def add(self, t: float, wall: float):
-        self.t.append(t)
-        self.wall.append(wall)
-
-    def wall_at(self, t: float) -> float:
-        i = bisect.bisect_left(self.t, t)
-        return self.wall[min(i, len(self.wall) - 1)]
-
-    def as_lists(self):
-        return list(self.t), list(self.wall)
-
-
-def play(node, pubs: dict, records, rate_factor: float, edit: Optional[Callable] = None, t_from: float = -1.0, t_to: float = 1e18,
-         kinds: Iterable[str] = ("ins", "gnss_velocity", "diss"), marks: Optional[Marks] = None, sent: Optional[dict] = None) -> dict:
-    """nodekit.play_records with the sensor publishers of `sensor_pubs`; `marks` records the
-    system time at which each INS record went out."""
-    before = (lambda k, t: marks.add(t, time.time()) if k == "ins" else None) if marks is not None else None
-    return nk.play_records(node, pubs, records, rate_factor, edit=edit, t_from=t_from, t_to=t_to, kinds=kinds, sent=sent,
-                           build=message, before_publish=before)
-
-
-level_of = nk.level_of
-
-
-def diag_summary(arr) -> Dict[str, tuple]:
-    """{status name after "node: ": (level, message, {key: value})}"""
-    out = {}
-    for s in arr.status:
-        name = s.name.split(": ", 1)[-1]
-        out[name] = (level_of(s), s.message, {kv.key: kv.value for kv in s.values})
-    return out
+FLY_DEPTH = 1000
 
 
 def summarise(col: nk.Collector) -> dict:
@@ -177,7 +108,7 @@ OUT_TOPICS = {"cor": "/nav/corrected", "odo": "/nav/odometry", "est": "/nav/erro
 @nk.reaped
 def fly(records, rate_factor: float, *, params: Optional[dict] = None, extra_args: Sequence[str] = (), edit: Optional[Callable] = None,
         setup: Optional[Callable] = None, outputs: Sequence[str] = ("cor", "est", "diag"), diag_period_s: float = 0.5,
-        kinds: Iterable[str] = ("ins", "gnss_velocity", "diss"), last_ins_stamp: Optional[Tuple[int, int]] = None) -> dict:
+        kinds: Iterable[str] = FLY_KINDS, last_ins_stamp: Optional[Tuple[int, int]] = None) -> dict:
     """One flight through a fresh node: start it, wait until every endpoint matched, play the
     records (through `edit`), wait for the corrected output of the last INS and two more
     /diagnostics, stop the node with SIGINT. `setup(node, pubs)` may add publishers (keys for
@@ -188,13 +119,13 @@ def fly(records, rate_factor: float, *, params: Optional[dict] = None, extra_arg
     try:
         node = navros.create_node("probe")
         col = nk.Collector(node, {OUT_TOPICS[o]: nk.OUTPUTS[OUT_TOPICS[o]] for o in outputs}, depth=1000)
-        pubs = sensor_pubs(node)
+        player = nk.Player(node, depth=FLY_DEPTH, kinds=FLY_KINDS)
         if setup is not None:
-            pubs.update(setup(node, pubs) or {})
-        assert wait_matched(node, pubs, col), "node's endpoints never matched:\n" + node_proc.output()
+            player.pub.update(setup(node, player.pub) or {})
+        assert player.wait_matched(node, col), "node's endpoints never matched:\n" + node_proc.output()
         marks = Marks()
         t0 = time.monotonic()
-        sent = play(node, pubs, records, rate_factor, edit=edit, kinds=kinds, marks=marks)
+        sent = player.play(node, records, rate_factor, edit=edit, kinds=kinds, marks=marks)
         play_wall = time.monotonic() - t0
         if last_ins_stamp is None:
             last = [r for r in records if r["kind"] == "ins"][-1]
@@ -219,89 +150,7 @@ def fly(records, rate_factor: float, *, params: Optional[dict] = None, extra_arg
 
 
 # ------------------------------------------------------------------------------------------------
-# analysis (pytest process)
-
-def rel_t(sec: int, nanosec: int, shift_s: int = 0) -> float:
-    return (sec - shift_s) + nanosec * 1e-9
-
-
-def errors(cor_rows, truth, ins, shift_of: Optional[Callable[[int], int]] = None) -> List[tuple]:
-    """Per corrected sample with truth: (t, raw ex, raw ey, corrected ex, corrected ey, mode, wall).
-    `shift_of(sec)` gives the integer stamp shift to undo (a shifted time base)."""
-    out = []
-    for w, sec, ns, vx, vy, _vz, mode in cor_rows:
-        t = key(rel_t(sec, ns, shift_of(sec) if shift_of else 0))
-        if t not in truth or t not in ins:
-            continue
-        tv, iv = truth[t], ins[t]
-        out.append((t, iv[0] - tv[0], iv[1] - tv[1], vx - tv[0], vy - tv[1], mode, w))
-    return out
-
-
-def window(errs, t0: float, t1: float = 1e18) -> dict:
-    """RMS per axis (as test_node: sqrt((Σ ex² + ey²) / 2n)) and peak horizontal |error| of raw INS
-    and corrected over log time [t0, t1)."""
-    sel = [e for e in errs if t0 <= e[0] < t1]
-    n = len(sel)
-    if n == 0:
-        return dict(n=0, raw=float("nan"), cor=float("nan"), raw_peak=float("nan"), cor_peak=float("nan"), t_peak=float("nan"))
-    raw = math.sqrt(sum(e[1] ** 2 + e[2] ** 2 for e in sel) / (2 * n))
-    cor = math.sqrt(sum(e[3] ** 2 + e[4] ** 2 for e in sel) / (2 * n))
-    peaks = [math.hypot(e[3], e[4]) for e in sel]
-    i = max(range(n), key=lambda j: peaks[j])
-    return dict(n=n, raw=raw, cor=cor, raw_peak=max(math.hypot(e[1], e[2]) for e in sel), cor_peak=peaks[i], t_peak=sel[i][0])
-
-
-def rolling_rms(errs, t0: float, t1: float, width_s: float = 1.0) -> Tuple[float, float]:
-    """The largest corrected RMS (per axis) over windows of `width_s` log time in [t0, t1), and
-    the window's start: "the error stays below x" judged on 1 s of samples, not on single ones."""
-    sel = [e for e in errs if t0 <= e[0] < t1]
-    worst, at = 0.0, float("nan")
-    j = 0
-    s = 0.0
-    for i, e in enumerate(sel):
-        s += e[3] ** 2 + e[4] ** 2
-        while sel[j][0] <= e[0] - width_s:
-            s -= sel[j][3] ** 2 + sel[j][4] ** 2
-            j += 1
-        n = i - j + 1
-        if e[0] - sel[0][0] >= width_s * 0.99 and n > 0:
-            v = math.sqrt(max(s, 0.0) / (2 * n))
-            if v > worst:
-                worst, at = v, sel[j][0]
-    return worst, at
-
-
-def last_diag(res) -> Dict[str, tuple]:
-    assert res["diag"], "no /diagnostics received"
-    return res["diag"][-1][1]
-
-
-def values(res, name: str) -> Dict[str, str]:
-    return last_diag(res)[name][2]
-
-
-def ival(res, name: str, k: str) -> int:
-    return int(values(res, name)[k])
-
-
-def diags_between(res, wall0: float, wall1: float) -> List[Dict[str, tuple]]:
-    """The /diagnostics reports the node made between two system times (see Marks)."""
-    return [d for w, d in res["diag"] if wall0 <= w <= wall1]
-
-
-def diags_by_estimate(res, t0: float, t1: float) -> List[Dict[str, tuple]]:
-    """The /diagnostics reports whose filter status speaks of estimator time [t0, t1] (its
-    `estimate_time_s`). Selecting by the node's own stamp, not by wall clock, keeps a window
-    right when the node runs behind the player on a loaded machine (a report made 0.2 s of wall
-    after an INS went out may still describe the second before it)."""
-    out = []
-    for _, d in res["diag"]:
-        f = d.get("filter")
-        if f is not None and t0 <= float(f[2]["estimate_time_s"]) <= t1:
-            out.append(d)
-    return out
-
+# analysis (pytest process): judges.py (imported above)
 
 def marks(res) -> Marks:
     m = Marks()

@@ -1,4 +1,6 @@
-"""Shared pieces of the node integration tests: binaries, node processes, log playback, collectors.
+"""The one harness of the node integration tests: binaries, node processes, the topic/type table,
+the player (edits, marks, depth as options), collectors. The judges are in judges.py (re-exported
+here for brevity); the fault cases' "fly a flight through a fresh node" is faultkit.fly.
 
 Everything here runs inside the child that `navros.hermetic.run_in_netns` forks into a fresh network
 namespace, so the node, the simulator and the Python peers see only `lo`.
@@ -6,6 +8,7 @@ namespace, so the node, the simulator and the Python peers see only `lo`.
 
 from __future__ import annotations
 
+import bisect
 import json
 import math
 import os
@@ -17,6 +20,7 @@ import time
 from typing import Dict, List, Optional
 
 import navros
+from judges import diag_values, gaps, horizontal_errors, level_of, stamp_of  # noqa: F401  (one place: judges.py)
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 BIN_DIR = os.environ.get("NAVC_BIN_DIR") or os.path.join(ROOT, "target", "release")
@@ -81,10 +85,6 @@ class NodeProcess:
             return f.read()
 
 
-def stamp_of(msg) -> float:
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-
-
 def time_msg(t: float):
     Time = navros.get_message("builtin_interfaces/msg/Time")
     sec = math.floor(t)
@@ -105,7 +105,7 @@ def vec3(v):
 
 
 # The builders cast every value to its field's type: real rclpy messages are type-strict (a
-# float64 field refuses an int, a fixed array wants its exact length), the Cyclone ones convert.
+# float64 field refuses an int, a fixed array wants its exact length).
 
 def ins_msg(r: dict, t: Optional[float] = None):
     Ins = navros.get_message("nav_correction_msgs/msg/InsSolution")
@@ -140,6 +140,19 @@ def precession_msg(r: dict):
     P = navros.get_message("nav_correction_msgs/msg/PrecessionAngles")
     a = r["angles_rad"]
     return P(header=header(r["t_s"], "base_link"), delta=float(a[0]), lambda_angle=float(a[1]), theta=float(a[2]))
+
+
+def fix_msg(r: dict, t: Optional[float] = None):
+    F = navros.get_message("sensor_msgs/msg/NavSatFix")
+    m = F()
+    m.header = header(r["stamp_s"] if t is None else t, "gnss")
+    m.latitude, m.longitude, m.altitude = math.degrees(r["lat_rad"]), math.degrees(r["lon_rad"]), float(r["alt_m"])
+    m.position_covariance = [float(x) for x in r["position_covariance_m2"]]
+    m.position_covariance_type = int(r["position_covariance_type"])
+    return m
+
+
+BUILD = {"gnss_fix": fix_msg, "ins": ins_msg, "gnss_velocity": gnss_msg, "diss": diss_msg, "precession": precession_msg}
 
 
 def simulate(duration_s: float, scenario_overrides: Optional[dict] = None, scenario: str = "manoeuvres") -> str:
@@ -205,47 +218,30 @@ class Collector:
 
 
 class ForeignPublisher:
-    """A publisher in a DDS participant of its own (another box on the network) on the process's
-    navros backend: Cyclone, a DataWriter of a second DomainParticipant; real rclpy, a node of a
+    """A publisher in a DDS participant of its own (another box on the network): a node of a
     second rclpy Context. One participant holds one type per topic name, so this is also how a
     test puts a second type on a topic."""
 
     def __init__(self, type_name: str, topic: str, depth: int = 200, name: str = "foreign"):
+        import rclpy
+        from rclpy.context import Context
+        from navros import _rclpy
         dom = os.environ.get("ROS_DOMAIN_ID")
         self.msg_type = navros.get_message(type_name)
-        if navros.backend_name() == "rclpy":
-            import rclpy
-            from rclpy.context import Context
-            from navros import _rclpy
-            self._ctx = Context()
-            rclpy.init(context=self._ctx, domain_id=int(dom) if dom else None)
-            self._node = rclpy.create_node(name, context=self._ctx)
-            self._pub = self._node.create_publisher(self.msg_type, topic, _rclpy.qos(depth))
-            self._count = self._pub.get_subscription_count
-        else:
-            from cyclonedds.domain import DomainParticipant
-            from cyclonedds.pub import DataWriter
-            from cyclonedds.topic import Topic
-            from navros import _cyclone, netconfig
-            netconfig.ensure_loopback_env()  # (navros.init() has set it already: loopback only)
-            self._ctx = None
-            self._dp = DomainParticipant(int(dom) if dom else 0)
-            self._pub = DataWriter(self._dp, Topic(self._dp, "rt" + topic, self.msg_type), qos=_cyclone.qos(depth))
-            self._count = lambda: len(self._pub.get_matched_subscriptions())
+        self._ctx = Context()
+        rclpy.init(context=self._ctx, domain_id=int(dom) if dom else None)
+        self._node = rclpy.create_node(name, context=self._ctx)
+        self._pub = self._node.create_publisher(self.msg_type, topic, _rclpy.qos(depth))
 
     def publish(self, m):
-        if self._ctx is not None:
-            self._pub.publish(m)
-        else:
-            self._pub.write(m)
+        self._pub.publish(m)
 
     def get_subscription_count(self) -> int:
-        return self._count()
+        return self._pub.get_subscription_count()
 
     def close(self):
-        if self._ctx is not None:
-            self._node.destroy_node()
-            self._ctx.try_shutdown()
+        self._node.destroy_node()
+        self._ctx.try_shutdown()
         self._pub = None
 
 
@@ -260,6 +256,19 @@ def wait_fresh_diagnostics(node, col: "Collector", timeout_s: float, topic: str 
     return navros.spin_until(node, lambda: len(msgs) >= n0 + 2 or any(stamp_of(m) > t_now for _, m in msgs[n0:]), timeout_s)
 
 
+# ------------------------------------------------------------------------------------------------
+# the one topic/type table (the node's defaults, docs/ros.md "Topics")
+
+# sensor inputs by simulator-log record kind: (type, topic)
+INPUTS = {
+    "ins": ("nav_correction_msgs/msg/InsSolution", "/ins/solution"),
+    "gnss_velocity": ("geometry_msgs/msg/TwistWithCovarianceStamped", "/gnss/velocity"),
+    "diss": ("nav_correction_msgs/msg/DopplerVelocity", "/doppler/velocity"),
+    "precession": ("nav_correction_msgs/msg/PrecessionAngles", "/gyro/precession_angles"),
+    "gnss_fix": ("sensor_msgs/msg/NavSatFix", "/gnss/fix"),
+}
+
+# the node's outputs: topic -> type
 OUTPUTS = {
     "/nav/corrected": "nav_correction_msgs/msg/CorrectedNavigation",
     "/nav/odometry": "nav_msgs/msg/Odometry",
@@ -267,39 +276,84 @@ OUTPUTS = {
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
 
+# what platform_sim adds: topic -> type
+SIM_OUTPUTS = {
+    "/sim/truth": "nav_correction_msgs/msg/SimTruth",
+    "/clock": "rosgraph_msgs/msg/Clock",
+}
+
+# every topic the node and the simulator speak: topic -> type
+ALL_TOPICS = {**{t: ty for ty, t in INPUTS.values()}, **OUTPUTS, **SIM_OUTPUTS}
+
+# a visible INS error: initial velocity error and misalignment (the flights of the node tests)
+BIG_ERRORS = {"ins_errors": {"initial_velocity_error_mps": [0.8, -0.6], "initial_angles_rad": [3e-4, -2e-4, 2e-3]}}
+
+# the record kinds a player publishes unless told otherwise
+PLAYED = ("ins", "gnss_velocity", "diss", "precession")
+
+
+def message(r: dict):
+    """The message of a simulator-log sensor record (by its kind)."""
+    return BUILD[r["kind"]](r)
+
+
+class Marks:
+    """System time (time.time(), the clock the node stamps /diagnostics with when use_sim_time is
+    false) at which the player published the record of each log time (INS only)."""
+
+    def __init__(self):
+        self.t: List[float] = []
+        self.wall: List[float] = []
+
+    def add(self, t: float, wall: float):
+        self.t.append(t)
+        self.wall.append(wall)
+
+    def wall_at(self, t: float) -> float:
+        i = bisect.bisect_left(self.t, t)
+        return self.wall[min(i, len(self.wall) - 1)]
+
+    def as_lists(self):
+        return list(self.t), list(self.wall)
+
 
 class Player:
-    """Plays simulator-log records onto the sensor topics at `rate_factor` × the log's time."""
+    """The one player: plays simulator-log records onto the sensor topics at `rate_factor` × the
+    log's time. Options: `kinds` (which sensors get a publisher, default PLAYED), `depth` (the
+    writers' keep-last: a reliable writer drops unacknowledged samples once its history is full,
+    so it bounds how long the node's receive path may stall), `prefix` (of the INS topic).
+    `pub` maps each kind (or any key a test adds) to its publisher; `sent` counts per key."""
 
-    def __init__(self, node, depth: int = 50, prefix: str = ""):
-        self.pub = {
-            "ins": node.create_publisher("nav_correction_msgs/msg/InsSolution", prefix + "/ins/solution", qos_depth=depth),
-            "gnss_velocity": node.create_publisher("geometry_msgs/msg/TwistWithCovarianceStamped", "/gnss/velocity", qos_depth=depth),
-            "diss": node.create_publisher("nav_correction_msgs/msg/DopplerVelocity", "/doppler/velocity", qos_depth=depth),
-            "precession": node.create_publisher("nav_correction_msgs/msg/PrecessionAngles", "/gyro/precession_angles", qos_depth=depth),
-        }
+    def __init__(self, node, depth: int = 50, prefix: str = "", kinds=PLAYED):
+        self.pub = {k: node.create_publisher(INPUTS[k][0], (prefix if k == "ins" else "") + INPUTS[k][1], qos_depth=depth)
+                    for k in kinds}
         self.sent = {k: 0 for k in self.pub}
 
-    def wait_matched(self, node, timeout_s: float = 15.0) -> bool:
-        return navros.spin_until(node, lambda: all(p.get_subscription_count() > 0 for p in self.pub.values()), timeout_s)
+    @property
+    def pubs(self) -> dict:
+        return self.pub
+
+    def wait_matched(self, node, col: Optional["Collector"] = None, timeout_s: float = 15.0) -> bool:
+        """Every publisher sees a subscription (the node's), and every subscription of `col` a publisher."""
+        subs = col.subs if col is not None else []
+        return navros.spin_until(node, lambda: all(p.get_subscription_count() > 0 for p in self.pub.values())
+                                 and all(s.get_publisher_count() > 0 for s in subs), timeout_s)
 
     def message(self, r: dict):
-        k = r["kind"]
-        if k == "ins":
-            return ins_msg(r)
-        if k == "gnss_velocity":
-            return gnss_msg(r)
-        if k == "diss":
-            return diss_msg(r)
-        if k == "precession":
-            return precession_msg(r)
-        return None
+        return message(r) if r["kind"] in BUILD else None
 
-    def play(self, node, records: List[dict], rate_factor: float, on_tick=None, t_from: float = -1.0, t_to: float = 1e18):
-        """Publish records whose time is in [t_from, t_to); GNSS goes out at its availability time."""
+    def play(self, node, records, rate_factor: float, *, edit=None, t_from: float = -1.0, t_to: float = 1e18, kinds=None,
+             marks: Optional[Marks] = None, on_tick=None) -> dict:
+        """Publish the records of `kinds` (default: every kind with a publisher) whose time is in
+        [t_from, t_to), GNSS at its availability time. `edit(r)` returns what to publish instead:
+        a list of (publisher key, record dict or message); [] drops the record. `marks` records
+        the system time each INS record went out; `on_tick(t)` runs after each INS. Returns
+        `sent` (counts per publisher key, accumulated over plays)."""
+        before = (lambda k, t: marks.add(t, time.time()) if k == "ins" else None) if marks is not None else None
         after = (lambda k, t: on_tick(t) if k == "ins" else None) if on_tick is not None else None
-        play_records(node, self.pub, records, rate_factor, t_from=t_from, t_to=t_to, sent=self.sent, build=self.message,
-                     after_publish=after)
+        return play_records(node, self.pub, records, rate_factor, edit=edit, t_from=t_from, t_to=t_to,
+                            kinds=[k for k in self.pub if k in BUILD] if kinds is None else kinds, sent=self.sent, build=message,
+                            before_publish=before, after_publish=after)
 
 
 def available_s(r: dict) -> float:
@@ -361,60 +415,6 @@ def play_records(node, pubs: dict, records, rate_factor: float, edit=None, t_fro
             after_publish(k, t)
     navros.spin_once(node, timeout_sec=0.0)
     return sent
-
-
-def horizontal_errors(corrected: list, ins_by_stamp: Dict[float, list], truth_by_stamp: Dict[float, list], settle_s: float):
-    """RMS horizontal velocity error of raw INS and of the node's output against truth, by stamp."""
-    raw = cor = 0.0
-    n = 0
-    for _, m in corrected:
-        t = round(stamp_of(m), 6)
-        if t < settle_s or t not in truth_by_stamp or t not in ins_by_stamp:
-            continue
-        tv, iv = truth_by_stamp[t], ins_by_stamp[t]
-        raw += (iv[0] - tv[0]) ** 2 + (iv[1] - tv[1]) ** 2
-        cor += (m.velocity.x - tv[0]) ** 2 + (m.velocity.y - tv[1]) ** 2
-        n += 1
-    if n == 0:
-        return float("nan"), float("nan"), 0
-    return math.sqrt(raw / (2 * n)), math.sqrt(cor / (2 * n)), n
-
-
-def level_of(s) -> int:
-    """A DiagnosticStatus level as int (real rclpy gives the byte field as bytes)."""
-    lv = s.level
-    return lv[0] if isinstance(lv, (bytes, bytearray)) else int(lv)
-
-
-def diag_values(arr, name_suffix: str) -> Dict[str, str]:
-    for s in arr.status:
-        if s.name.endswith(name_suffix):
-            return {kv.key: kv.value for kv in s.values}
-    raise KeyError(f"no diagnostics status ending in {name_suffix!r}: {[s.name for s in arr.status]}")
-
-
-def gaps(stamps, t0: float, step_s: float, t1: float, tol_s: float = 1e-3) -> List[tuple]:
-    """The runs of a regular stamp grid t0, t0+step, … ≤ t1 that are missing from `stamps`, as
-    (first, last, count): a loss report says whether it was the start (a late match) or mid-stream."""
-    have = sorted(stamps)
-    out, i = [], 0
-    n = int(math.floor((t1 - t0) / step_s + tol_s)) + 1
-    run = None
-    for k in range(n):
-        t = t0 + k * step_s
-        while i < len(have) and have[i] < t - tol_s:
-            i += 1
-        if i < len(have) and abs(have[i] - t) <= tol_s:
-            if run:
-                out.append(tuple(run))
-                run = None
-        elif run:
-            run[1], run[2] = t, run[2] + 1
-        else:
-            run = [t, t, 1]
-    if run:
-        out.append(tuple(run))
-    return out
 
 
 class Staged:

@@ -26,6 +26,8 @@ from navros.hermetic import run_in_netns
 import faultkit as fk
 import nodekit as nk
 
+pytestmark = pytest.mark.real_rclpy
+
 AFTER_S = 2.0          # filter.autonomous.after_s (default)
 STALE_S = 0.5          # filter.autonomous.stale_s (default)
 MAX_LATENCY_S = 1.0    # filter.max_latency_s (default): the estimator (and the mode) run this far behind the newest INS
@@ -86,7 +88,7 @@ def _run_sim_and_nodes(scenario: str, duration_s: float, rate_factor: float, ext
         judge = navros.create_node("judge")
         topics = {"/nav/corrected": nk.OUTPUTS["/nav/corrected"], "/nav/error_estimate": nk.OUTPUTS["/nav/error_estimate"],
                   "/diagnostics": nk.OUTPUTS["/diagnostics"], "/sim/truth": SIM_TRUTH,
-                  "/gnss/velocity": "geometry_msgs/msg/TwistWithCovarianceStamped"}
+                  "/gnss/velocity": nk.INPUTS["gnss_velocity"][0]}
         for _, _, t in others:
             topics.update(t)
         col = nk.Collector(judge, topics, depth=1000)
@@ -142,9 +144,9 @@ def _rms(errs, raw: bool) -> float:
 # ------------------------------------------------------------------------------------------------
 # 1. platform_sim → node on the autonomous scenario (no GNSS, no DISS)
 
-def test_issue10_platform_sim_autonomous_scenario_corrects_from_precession_angles(backend):
+def test_issue10_platform_sim_autonomous_scenario_corrects_from_precession_angles():
     duration_s, rate_factor, settle_s = 600.0, 20.0, 60.0
-    r = run_in_netns(_run_sim_and_nodes, "autonomous", duration_s, rate_factor, backend=backend, timeout_s=duration_s / rate_factor + 90)
+    r = run_in_netns(_run_sim_and_nodes, "autonomous", duration_s, rate_factor, timeout_s=duration_s / rate_factor + 90)
     assert r["sim_rc"] == 0, r["sim_log"][-3000:]
     assert r["alive"], r["log"][-3000:]
     cor, est, truth = r["cor"], r["est"], r["truth"]
@@ -242,7 +244,7 @@ def _steps_around(cor, truth, t_sw: float, before_s: float = 3.0, after_s: float
     return worst, len(rows)
 
 
-def test_issue10_gnss_outage_goes_autonomous_and_back_without_steps(backend):
+def test_issue10_gnss_outage_goes_autonomous_and_back_without_steps():
     duration_s, rate_factor = 340.0, 20.0
     scenario = _outage_scenario()
     baseline = ("ins_only_node", ["-r", "__node:=navc_ins_only", "-p", "filter.autonomous.enabled:=false",
@@ -250,7 +252,7 @@ def test_issue10_gnss_outage_goes_autonomous_and_back_without_steps(backend):
                                   "-r", "/nav/odometry:=/ins_only/odometry", "-r", "/diagnostics:=/ins_only/diagnostics"],
                 {"/ins_only/corrected": nk.OUTPUTS["/nav/corrected"]})
     r = run_in_netns(_run_sim_and_nodes, scenario, duration_s, rate_factor, extra_nodes=[baseline],
-                     backend=backend, timeout_s=duration_s / rate_factor + 90)
+                     timeout_s=duration_s / rate_factor + 90)
     assert r["sim_rc"] == 0, r["sim_log"][-3000:]
     assert r["alive"], r["log"][-3000:]
     cor, est, truth = r["cor"], r["est"], r["truth"]
@@ -359,11 +361,11 @@ def _prec_pub(node, pubs):
 
 
 @pytest.mark.parametrize("fault", ["nan", "stuck", "slow"])
-def test_issue10_refused_precession_angles_drop_autonomous_to_ins_only_and_recover(fault, backend):
+def test_issue10_refused_precession_angles_drop_autonomous_to_ins_only_and_recover(fault):
     records = fk.flight(FLIGHT_S, scenario="autonomous")
     t0 = time.monotonic()
     res = run_in_netns(fk.fly, records, FAULT_RATE, edit=_fault_edit(fault), setup=_prec_pub, kinds=("ins", "precession"),
-                       diag_period_s=0.25, backend=backend, timeout_s=120)
+                       diag_period_s=0.25, timeout_s=120)
     wall = time.monotonic() - t0
     assert res["alive"] and res["rc"] == 0, res["log"][-3000:]
     n_ins = sum(1 for r in records if r["kind"] == "ins")

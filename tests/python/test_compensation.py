@@ -41,10 +41,14 @@ import time
 
 import yaml
 
+import pytest
+
 import navros
 from navros.hermetic import run_in_netns
 import faultkit as fk
 import nodekit as nk
+
+pytestmark = pytest.mark.real_rclpy
 
 EARTH_RADIUS_M = 6371000.0      # the scenario's earth_radius_m (and the pipeline's)
 GRAVITY_MPS2 = 9.81
@@ -66,14 +70,7 @@ FILTER = {
     "compensation": {"enabled": True},
 }
 
-KINDS = ("ins", "precession", "gnss_velocity", "diss")
-TOPICS = {
-    "ins": ("nav_correction_msgs/msg/InsSolution", "/ins/solution"),
-    "precession": ("nav_correction_msgs/msg/PrecessionAngles", "/gyro/precession_angles"),
-    "gnss_velocity": ("geometry_msgs/msg/TwistWithCovarianceStamped", "/gnss/velocity"),
-    "diss": ("nav_correction_msgs/msg/DopplerVelocity", "/doppler/velocity"),
-}
-BUILD = {"ins": nk.ins_msg, "precession": nk.precession_msg, "gnss_velocity": nk.gnss_msg, "diss": nk.diss_msg}
+KINDS = ("ins", "precession", "gnss_velocity", "diss")   # the player's publishers, in this order
 
 
 def _key(t: float) -> float:
@@ -96,10 +93,10 @@ def _play_into_node(records, node_params: str, rate_factor: float) -> dict:
     try:
         probe = navros.create_node("probe")
         col = nk.Collector(probe, {"/nav/corrected": nk.OUTPUTS["/nav/corrected"]}, depth=5000)
-        pubs = {k: probe.create_publisher(ty, topic, qos_depth=5000) for k, (ty, topic) in TOPICS.items()}
-        assert fk.wait_matched(probe, pubs, col), "node's endpoints never matched:\n" + node_proc.output()
+        player = nk.Player(probe, depth=5000, kinds=KINDS)
+        assert player.wait_matched(probe, col), "node's endpoints never matched:\n" + node_proc.output()
         t0 = time.monotonic()
-        sent = nk.play_records(probe, pubs, records, rate_factor, kinds=KINDS, build=lambda r: BUILD[r["kind"]](r))
+        sent = player.play(probe, records, rate_factor)
         play_wall = time.monotonic() - t0
         tm = nk.time_msg([r for r in records if r["kind"] == "ins"][-1]["t_s"])
         cor = col.msgs["/nav/corrected"]
@@ -120,7 +117,7 @@ def _horizontal_m(lat_a, lon_a, lat_b, lon_b):
     return (lat_a - lat_b) * EARTH_RADIUS_M, (lon_a - lon_b) * EARTH_RADIUS_M * math.cos(lat_b)
 
 
-def test_issue10_vibration_compensation_over_dds_matches_navc_replay(backend):
+def test_issue10_vibration_compensation_over_dds_matches_navc_replay():
     t_start = time.monotonic()
     fk.wait_for_binaries(("navc", "nav_correction_node"))
     navc = nk.binary("navc")
@@ -172,7 +169,7 @@ def test_issue10_vibration_compensation_over_dds_matches_navc_replay(backend):
     assert cor_end < 0.1 * raw_end, (cor_end, raw_end)
 
     # --- the same log into the node over DDS
-    r = run_in_netns(_play_into_node, _pickoffs_ahead(records, LEAD_S), node_params, PLAY_RATE, backend=backend, timeout_s=DURATION_S / PLAY_RATE + 60)
+    r = run_in_netns(_play_into_node, _pickoffs_ahead(records, LEAD_S), node_params, PLAY_RATE, timeout_s=DURATION_S / PLAY_RATE + 60)
     assert r["alive"] and r["rc"] == 0, r["log"][-3000:]
     n_prec = sum(1 for x in records if x["kind"] == "precession")
     assert r["sent"]["ins"] == len(ins) and r["sent"]["precession"] == n_prec, r["sent"]
@@ -226,7 +223,7 @@ AUTO_PLAY_RATE = 10.0           # 20 Hz INS + 20 Hz pick-offs → 400 msg/s
 AUTO_MAX_POS_DIFF_M = 1e-5      # offline with nanosecond stamps: 2.8e-8 m; before STAMP_TOL_S, 0.23 m over DDS
 
 
-def test_issue12_autonomous_mode_over_dds_matches_navc_replay(backend):
+def test_issue12_autonomous_mode_over_dds_matches_navc_replay():
     """The autonomous mode (`autonomous`: no external velocity, the precession angles only) over
     DDS equals `navc replay` of the same log at every INS stamp, mode included. The node gets its
     stamps as whole nanoseconds and the replay as float seconds; the pipeline takes stamps within
@@ -248,7 +245,7 @@ def test_issue12_autonomous_mode_over_dds_matches_navc_replay(backend):
     assert len(rep) == n_ins == round(AUTO_DURATION_S * AUTO_RATE_HZ), (len(rep), n_ins)
 
     r = run_in_netns(_play_into_node, _pickoffs_ahead(records, LEAD_S), fk.params_file({"qos_depth": 5000}), AUTO_PLAY_RATE,
-                     backend=backend, timeout_s=AUTO_DURATION_S / AUTO_PLAY_RATE + 60)
+                     timeout_s=AUTO_DURATION_S / AUTO_PLAY_RATE + 60)
     assert r["alive"] and r["rc"] == 0, r["log"][-3000:]
     cor = r["cor"]
     keys = [_key(c[0]) for c in cor]
@@ -264,7 +261,7 @@ def test_issue12_autonomous_mode_over_dds_matches_navc_replay(backend):
         if dm > worst[0]:
             worst[0], worst[2] = dm, t
         worst[1] = max(worst[1], dv)
-    print(f"\n[{backend}] autonomous {AUTO_DURATION_S:.0f} s at {AUTO_RATE_HZ:.0f} Hz, played at {AUTO_PLAY_RATE:g}× with the "
+    print(f"\n[rclpy] autonomous {AUTO_DURATION_S:.0f} s at {AUTO_RATE_HZ:.0f} Hz, played at {AUTO_PLAY_RATE:g}× with the "
           f"pick-offs {LEAD_S} s ahead: {len(cor)}/{n_ins} corrected, modes {sorted(modes)}, the same as the replay's at every "
           f"stamp; node vs replay ≤ {worst[0]:.2e} m (at {worst[2]} s), {worst[1]:.2e} m/s")
     assert "autonomous" in modes, modes

@@ -34,7 +34,9 @@ from navros.hermetic import run_in_netns
 import faultkit as fk
 import nodekit as nk
 
-BIG = fk.BIG_ERRORS
+pytestmark = pytest.mark.real_rclpy
+
+BIG = nk.BIG_ERRORS
 RATE = 10.0  # default replay rate factor: 100 Hz INS → 1 kHz
 
 
@@ -73,11 +75,11 @@ def _first_fused_after(res, source, t0):
 # ------------------------------------------------------------------------------------------------
 # 1. GNSS latency within the fusion horizon
 @pytest.mark.parametrize("latency_s", [0.3, 0.5])
-def test_issue9_gnss_latency_within_the_horizon_is_fused_at_its_stamp(latency_s, backend):
+def test_issue9_gnss_latency_within_the_horizon_is_fused_at_its_stamp(latency_s):
     rec = fk.flight(30.0, _latency(latency_s))
     truth, ins = fk.truth_and_ins(rec)
     # 5×: the 1 s horizon leaves (1 − latency) s of sim time = 100 ms wall or more for delivery jitter
-    r = run_in_netns(fk.fly, rec, 5.0, backend=backend, timeout_s=90)
+    r = run_in_netns(fk.fly, rec, 5.0, timeout_s=90)
     aid = fk.values(r, "aid gnss_velocity")
     gin = fk.values(r, "input /gnss/velocity")
     filt = fk.values(r, "filter")
@@ -97,19 +99,19 @@ def test_issue9_gnss_latency_within_the_horizon_is_fused_at_its_stamp(latency_s,
 # ------------------------------------------------------------------------------------------------
 # 2. a forward jump of every stamp (a source restarted on another clock)
 @pytest.mark.parametrize("jump_s", [3600, int(50 * 365.25 * 86400)], ids=["1h", "50y"])
-def test_issue9_forward_time_jump_restarts_the_estimator_once_and_it_reconverges(jump_s, backend):
+def test_issue9_forward_time_jump_restarts_the_estimator_once_and_it_reconverges(jump_s):
     rec = fk.flight(40.0, BIG)
     truth, ins = fk.truth_and_ins(rec)
     t_jump = 15.0
 
     def edit(r):
-        m = fk.message(r)
+        m = nk.message(r)
         if fk.stamp_of(r) >= t_jump - 0.005:
             m.header.stamp.sec += jump_s
         return [(r["kind"], m)]
 
     last = nk.time_msg([x for x in rec if x["kind"] == "ins"][-1]["t_s"])
-    r = run_in_netns(fk.fly, rec, RATE, edit=edit, last_ins_stamp=(last.sec + jump_s, last.nanosec), backend=backend, timeout_s=90)
+    r = run_in_netns(fk.fly, rec, RATE, edit=edit, last_ins_stamp=(last.sec + jump_s, last.nanosec), timeout_s=90)
     errs = fk.errors(r["cor"], truth, ins, shift_of=lambda sec: jump_s if sec >= jump_s else 0)
     before = fk.window(errs, 10.0, t_jump)
     after = fk.window(errs, t_jump + 10.0)
@@ -139,19 +141,19 @@ def test_issue9_forward_time_jump_restarts_the_estimator_once_and_it_reconverges
 # ------------------------------------------------------------------------------------------------
 # 3. one INS sample stamped far off the time base
 @pytest.mark.parametrize("stamp_sec", [0, -2 ** 31, 2 ** 31 - 1], ids=["zero", "int32_min", "int32_max"])
-def test_issue9_a_single_ins_outlier_stamp_is_dropped_and_counted(stamp_sec, backend):
+def test_issue9_a_single_ins_outlier_stamp_is_dropped_and_counted(stamp_sec):
     rec = fk.flight(30.0, BIG)
     truth, ins = fk.truth_and_ins(rec)
     t_at = 20.0
 
     def edit(r):
         if r["kind"] == "ins" and fk.key(r["t_s"]) == t_at:
-            bad = fk.message(r)
+            bad = nk.message(r)
             bad.header.stamp.sec, bad.header.stamp.nanosec = stamp_sec, 0
             return [("ins", r), ("ins", bad)]
         return [(r["kind"], r)]
 
-    r = run_in_netns(fk.fly, rec, RATE, edit=edit, backend=backend, timeout_s=90)
+    r = run_in_netns(fk.fly, rec, RATE, edit=edit, timeout_s=90)
     filt = fk.values(r, "filter")
     iin = fk.values(r, "input /ins/solution")
     errs = fk.errors(r["cor"], truth, ins)
@@ -187,7 +189,7 @@ def _step_pair(rec, edit, rate):
 
 
 @pytest.mark.parametrize("step_mps", [5.0, 50.0])
-def test_issue9_gnss_velocity_step_is_gated_and_gnss_fused_again_after(step_mps, backend):
+def test_issue9_gnss_velocity_step_is_gated_and_gnss_fused_again_after(step_mps):
     rec = fk.flight(40.0, BIG)
     truth, ins = fk.truth_and_ins(rec)
     t0, t1 = 15.0, 20.0
@@ -197,7 +199,7 @@ def test_issue9_gnss_velocity_step_is_gated_and_gnss_fused_again_after(step_mps,
         return g
 
     n_fault = len(_gnss_in(rec, t0, t1))
-    res = run_in_netns(_step_pair, rec, _aid_edit("gnss_velocity", t0, t1, change), RATE, backend=backend, timeout_s=120)
+    res = run_in_netns(_step_pair, rec, _aid_edit("gnss_velocity", t0, t1, change), RATE, timeout_s=120)
     out = {}
     for name, r in zip(("gated", "ungated"), res):
         assert r["got_last"] and r["alive"], r["log"][-2000:]
@@ -221,7 +223,7 @@ def test_issue9_gnss_velocity_step_is_gated_and_gnss_fused_again_after(step_mps,
 
 # ------------------------------------------------------------------------------------------------
 # 5. a GNSS velocity error ramping slowly up (harder to catch than a step)
-def test_issue9_gnss_slow_ramp_keeps_the_corrected_error_bounded(backend):
+def test_issue9_gnss_slow_ramp_keeps_the_corrected_error_bounded():
     rec = fk.flight(90.0, BIG)
     truth, ins = fk.truth_and_ins(rec)
     t0, t1, top = 15.0, 75.0, 10.0
@@ -233,7 +235,7 @@ def test_issue9_gnss_slow_ramp_keeps_the_corrected_error_bounded(backend):
     # the same flight without lock-out recovery (gate_recovery_s 0), for comparison only: it
     # shows what the recovery after 30 s of rejections does to the estimate
     r, r_norec = run_in_netns(_two_flights, rec, _aid_edit("gnss_velocity", t0, 1e9, change), RATE,
-                              {"filter": {"gnss_velocity": {"gate_recovery_s": 0.0}}}, backend=backend, timeout_s=120)
+                              {"filter": {"gnss_velocity": {"gate_recovery_s": 0.0}}}, timeout_s=120)
     assert r["got_last"] and r["alive"], r["log"][-2000:]
     errs = fk.errors(r["cor"], truth, ins)
     w = fk.window(errs, t0)
@@ -272,7 +274,7 @@ def test_issue9_gnss_slow_ramp_keeps_the_corrected_error_bounded(backend):
 
 # ------------------------------------------------------------------------------------------------
 # 6. DISS faults: invalid samples (rejected on arrival) and a ground-speed step (gated)
-def test_issue9_diss_invalid_samples_are_rejected_and_a_speed_step_is_gated(backend):
+def test_issue9_diss_invalid_samples_are_rejected_and_a_speed_step_is_gated():
     rec = fk.flight(50.0, BIG)
     truth, ins = fk.truth_and_ins(rec)
     drift = (15.0, 20.0)
@@ -295,7 +297,7 @@ def test_issue9_diss_invalid_samples_are_rejected_and_a_speed_step_is_gated(back
     n_invalid = sum(1 for d in diss if drift[0] <= d["stamp_s"] < drift[1] or negative[0] <= d["stamp_s"] < negative[1])
     n_step = sum(1 for d in diss if step[0] <= d["stamp_s"] < step[1])
     # 5 Hz diagnostics: each 5 s fault is 0.5 s of wall clock
-    r = run_in_netns(fk.fly, rec, RATE, edit=edit, diag_period_s=0.2, backend=backend, timeout_s=90)
+    r = run_in_netns(fk.fly, rec, RATE, edit=edit, diag_period_s=0.2, timeout_s=90)
     assert r["got_last"] and r["alive"], r["log"][-2000:]
     errs = fk.errors(r["cor"], truth, ins)
     inv = fk.window(errs, drift[0], negative[1])
@@ -316,7 +318,7 @@ def test_issue9_diss_invalid_samples_are_rejected_and_a_speed_step_is_gated(back
 
 # ------------------------------------------------------------------------------------------------
 # 7. an overconfident GNSS receiver
-def test_issue9_overconfident_gnss_covariance_is_floored(backend):
+def test_issue9_overconfident_gnss_covariance_is_floored():
     rec = fk.flight(60.0, BIG)
     truth, ins = fk.truth_and_ins(rec)
     t0, t1 = 15.0, 25.0
@@ -326,7 +328,7 @@ def test_issue9_overconfident_gnss_covariance_is_floored(backend):
         return g
 
     n_fault = len(_gnss_in(rec, t0, t1))
-    r = run_in_netns(fk.fly, rec, RATE, edit=_aid_edit("gnss_velocity", t0, t1, change), backend=backend, timeout_s=90)
+    r = run_in_netns(fk.fly, rec, RATE, edit=_aid_edit("gnss_velocity", t0, t1, change), timeout_s=90)
     assert r["got_last"] and r["alive"], r["log"][-2000:]
     errs = fk.errors(r["cor"], truth, ins)
     pre = fk.window(errs, 10.0, t0)
@@ -343,7 +345,7 @@ def test_issue9_overconfident_gnss_covariance_is_floored(backend):
 
 # ------------------------------------------------------------------------------------------------
 # 8. a GNSS covariance that is not positive definite, GNSS the only aid
-def test_issue9_non_positive_definite_gnss_covariance_is_rejected_and_the_mode_drops(backend):
+def test_issue9_non_positive_definite_gnss_covariance_is_rejected_and_the_mode_drops():
     rec = fk.flight(40.0, BIG)
     truth, ins = fk.truth_and_ins(rec)
     t0, t1 = 15.0, 25.0
@@ -355,7 +357,7 @@ def test_issue9_non_positive_definite_gnss_covariance_is_rejected_and_the_mode_d
     n_fault = len(_gnss_in(rec, t0, t1))
     # 5× and 4 Hz diagnostics: the 10 s fault spans 2 s of wall clock, 8 reports
     r = run_in_netns(fk.fly, rec, 5.0, edit=_aid_edit("gnss_velocity", t0, t1, change), kinds=("ins", "gnss_velocity"),
-                     params={"filter": {"diss": {"enabled": False}}}, diag_period_s=0.25, backend=backend, timeout_s=90)
+                     params={"filter": {"diss": {"enabled": False}}}, diag_period_s=0.25, timeout_s=90)
     assert r["got_last"] and r["alive"], r["log"][-2000:]
     aid, gin = fk.values(r, "aid gnss_velocity"), fk.values(r, "input /gnss/velocity")
     modes = [(fk.key(fk.rel_t(c[1], c[2])), c[6]) for c in r["cor"]]
@@ -381,7 +383,7 @@ def test_issue9_non_positive_definite_gnss_covariance_is_rejected_and_the_mode_d
 
 # ------------------------------------------------------------------------------------------------
 # 9. two INS publishers on /ins/solution
-def test_issue9_two_ins_publishers_follow_the_first_then_switch_when_it_stops(backend):
+def test_issue9_two_ins_publishers_follow_the_first_then_switch_when_it_stops():
     rec = fk.flight(34.0, BIG)
     truth, ins = fk.truth_and_ins(rec)
     both, only2 = 12.0, 22.0  # first alone until `both`; both until `only2`; then the second alone
@@ -399,7 +401,7 @@ def test_issue9_two_ins_publishers_follow_the_first_then_switch_when_it_stops(ba
             return [("ins", r), ("ins2", second)]
         return [("ins2", second)]
 
-    r = run_in_netns(fk.fly, rec, 5.0, edit=edit, setup=setup, backend=backend, timeout_s=90)
+    r = run_in_netns(fk.fly, rec, 5.0, edit=edit, setup=setup, timeout_s=90)
     assert r["got_last"] and r["alive"], r["log"][-2000:]
     errs = fk.errors(r["cor"], truth, ins)
     dual = fk.window(errs, both, only2)
@@ -425,9 +427,9 @@ def test_issue9_two_ins_publishers_follow_the_first_then_switch_when_it_stops(ba
 
 # ------------------------------------------------------------------------------------------------
 # 10. every GNSS sample twice
-def test_issue9_duplicated_gnss_samples_are_fused_once_and_counted(backend):
+def test_issue9_duplicated_gnss_samples_are_fused_once_and_counted():
     rec = fk.flight(30.0, BIG)
-    r = run_in_netns(fk.fly, rec, RATE, edit=lambda x: [(x["kind"], x)] * (2 if x["kind"] == "gnss_velocity" else 1), backend=backend, timeout_s=90)
+    r = run_in_netns(fk.fly, rec, RATE, edit=lambda x: [(x["kind"], x)] * (2 if x["kind"] == "gnss_velocity" else 1), timeout_s=90)
     assert r["got_last"] and r["alive"], r["log"][-2000:]
     aid, filt = fk.values(r, "aid gnss_velocity"), fk.values(r, "filter")
     n = len(_gnss_in(rec, -1, 1e9))
@@ -460,7 +462,7 @@ BAD_INS = [("velocity x", lambda r: r.update(vel_enu_mps=[1e300, *r["vel_enu_mps
                                                  yaw_rad=math.nan, platform_rate_rps=[math.nan] * 3))]
 
 
-def test_issue9_ins_with_huge_or_nan_values_never_reaches_an_output(backend):
+def test_issue9_ins_with_huge_or_nan_values_never_reaches_an_output():
     rec = fk.flight(25.0, BIG)
     truth, ins = fk.truth_and_ins(rec)
     # one bad sample (stamped 5 ms after a good one) at t = 10.00, 10.50, 11.00, …, and a burst of
@@ -476,7 +478,7 @@ def test_issue9_ins_with_huge_or_nan_values_never_reaches_an_output(backend):
         return [(r["kind"], r)]
 
     n_bad = len(at) + len(burst)
-    r = run_in_netns(fk.fly, rec, RATE, edit=edit, outputs=("cor", "odo", "diag"), backend=backend, timeout_s=90)
+    r = run_in_netns(fk.fly, rec, RATE, edit=edit, outputs=("cor", "odo", "diag"), timeout_s=90)
     assert r["got_last"] and r["alive"], r["log"][-2000:]
     iin, filt = fk.values(r, "input /ins/solution"), fk.values(r, "filter")
     bad_cor = [c for c in r["cor"] if not all(math.isfinite(v) and abs(v) <= 3000 for v in c[3:6])]
@@ -504,7 +506,7 @@ def test_issue9_ins_with_huge_or_nan_values_never_reaches_an_output(backend):
     assert w["cor"] < 0.1, w
 
 
-def test_issue12_a_player_behind_schedule_still_takes_every_output(backend):
+def test_issue12_a_player_behind_schedule_still_takes_every_output():
     """The official CI runs of b54f1e1 and (most likely) cc30ed1 lost outputs on both output topics
     alike while the node's input counters were clean: a player behind schedule (a busy machine)
     published without taking what its subscriptions received, and the keep-last collectors (depth
@@ -521,7 +523,7 @@ def test_issue12_a_player_behind_schedule_still_takes_every_output(backend):
             time.sleep(1.5)   # no spinning: the process is busy elsewhere
         return [(r["kind"], r)]
 
-    r = run_in_netns(fk.fly, rec, RATE, edit=edit, outputs=("cor", "odo", "diag"), backend=backend, timeout_s=90)
+    r = run_in_netns(fk.fly, rec, RATE, edit=edit, outputs=("cor", "odo", "diag"), timeout_s=90)
     assert r["got_last"] and r["alive"], r["log"][-2000:]
     iin = fk.values(r, "input /ins/solution")
     missing = {name: nk.gaps([fk.rel_t(c[1], c[2]) for c in rows], min(ins), 0.01, max(ins))
@@ -538,16 +540,10 @@ def test_issue12_a_player_behind_schedule_still_takes_every_output(backend):
 # ------------------------------------------------------------------------------------------------
 # 12. SIGINT exits within 1 s
 PROBE_TOPICS = {
-    "/nav/corrected": "nav_correction_msgs/msg/CorrectedNavigation",
-    "/nav/odometry": "nav_msgs/msg/Odometry",
-    "/nav/error_estimate": "nav_correction_msgs/msg/ErrorEstimate",
-    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    **nk.OUTPUTS,
     "/rosout": "rcl_interfaces/msg/Log",
     "/nav_correction_node/parameter_result": "std_msgs/msg/String",
-    "/ins/solution": "nav_correction_msgs/msg/InsSolution",
-    "/gnss/velocity": "geometry_msgs/msg/TwistWithCovarianceStamped",
-    "/doppler/velocity": "nav_correction_msgs/msg/DopplerVelocity",
-    "/gyro/precession_angles": "nav_correction_msgs/msg/PrecessionAngles",
+    **{topic: ty for k, (ty, topic) in nk.INPUTS.items() if k != "gnss_fix"},
 }
 # the second probe: its own process and participant, a reader on every node topic; it leaves
 # (exits) once each reader on a node publication matched
@@ -575,7 +571,7 @@ def _shutdown_case(when, records):
     try:
         node = navros.create_node("probe")
         col = nk.Collector(node, {"/nav/corrected": nk.OUTPUTS["/nav/corrected"], "/diagnostics": nk.OUTPUTS["/diagnostics"]}, depth=1000)
-        pub = node.create_publisher(fk.SENSOR_TYPES["ins"][0], "/ins/solution", qos_depth=1000)
+        pub = node.create_publisher(nk.INPUTS["ins"][0], "/ins/solution", qos_depth=1000)
         t_spawn = time.monotonic()
         assert navros.spin_until(node, lambda: pub.get_subscription_count() > 0, 15.0), node_proc.output()
         extra["matched_after_s"] = time.monotonic() - t_spawn
@@ -625,9 +621,9 @@ def _shutdown_case(when, records):
 
 
 @pytest.mark.parametrize("when", ["start", "streaming", "after_probe"])
-def test_issue9_sigint_exits_within_1s(when, backend):
+def test_issue9_sigint_exits_within_1s(when):
     rec = fk.flight(30.0, BIG) if when == "streaming" else ()
-    r = run_in_netns(_shutdown_case, when, rec, backend=backend, timeout_s=60)
+    r = run_in_netns(_shutdown_case, when, rec, timeout_s=60)
     print(f"\nSIGINT ({when}): exit after {r['stop_s'] * 1e3:.0f} ms, rc {r['rc']}"
           + (f"; INS streaming at {r['rate_hz']:.0f} Hz of corrected output, {r['streamed']} sent" if when == "streaming" else "")
           + (f"; probe: {r['probe'][:2]}" if when == "after_probe" else ""))
@@ -649,9 +645,9 @@ def _ins_stops_case(records):
     try:
         node = navros.create_node("probe")
         col = nk.Collector(node, {"/diagnostics": nk.OUTPUTS["/diagnostics"]})
-        pubs = fk.sensor_pubs(node)
-        assert fk.wait_matched(node, pubs, col), node_proc.output()
-        fk.play(node, pubs, records, 5.0, t_to=10.0)
+        player = nk.Player(node, depth=fk.FLY_DEPTH, kinds=fk.FLY_KINDS)
+        assert player.wait_matched(node, col), node_proc.output()
+        player.play(node, records, 5.0, t_to=10.0)
         t_stop = time.time()  # the clock of the reports' stamps (use_sim_time false)
         navros.spin_until(node, lambda: sum(nk.stamp_of(m) >= t_stop + 3.0 for _, m in col.msgs["/diagnostics"]) >= 3, 10.0)
         alive = node_proc.alive()
@@ -662,9 +658,9 @@ def _ins_stops_case(records):
     return dict(t_stop=t_stop, diag=diags, alive=alive, log=node_proc.output())
 
 
-def test_issue9_ins_stopping_turns_the_filter_status_to_error(backend):
+def test_issue9_ins_stopping_turns_the_filter_status_to_error():
     rec = fk.flight(10.5, BIG)
-    r = run_in_netns(_ins_stops_case, rec, backend=backend, timeout_s=60)
+    r = run_in_netns(_ins_stops_case, rec, timeout_s=60)
     after = [(w - r["t_stop"], d) for w, d in r["diag"] if w >= r["t_stop"] + 3.0]
     walls = [w for w, _ in r["diag"] if w >= r["t_stop"]]
     gaps = [b - a for a, b in zip(walls, walls[1:])]
@@ -733,9 +729,9 @@ def _loaded_case(duration_s, rate_factor):
                 ins=nk.diag_values(d, "input /ins/solution") if d else None, filt=nk.diag_values(d, "filter") if d else None)
 
 
-def test_issue9_end_to_end_at_20x_with_a_busy_core_loses_no_ins(backend):
+def test_issue9_end_to_end_at_20x_with_a_busy_core_loses_no_ins():
     duration_s, rate_factor = 200.0, 20.0
-    r = run_in_netns(_loaded_case, duration_s, rate_factor, backend=backend, timeout_s=150)
+    r = run_in_netns(_loaded_case, duration_s, rate_factor, timeout_s=150)
     m = re.search(r"sent ins (\d+)", r["log"])
     print(f"\nmanoeuvres {duration_s:.0f} s at {rate_factor:.0f}× with a core busy: {r['wall']:.1f} s wall; sim sent "
           f"{m.group(1) if m else '?'} INS, node received {r['ins'] and r['ins']['received']}, lost {r['ins'] and r['ins']['lost']}, "

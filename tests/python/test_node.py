@@ -19,16 +19,17 @@ import pytest
 
 import navros
 from navros.hermetic import run_in_netns
+import judges
 import nodekit as nk
 
+pytestmark = pytest.mark.real_rclpy
+
 # the scenario with a visible INS error: initial velocity error and misalignment
-BIG_ERRORS = {"ins_errors": {"initial_velocity_error_mps": [0.8, -0.6], "initial_angles_rad": [3e-4, -2e-4, 2e-3]}}
+BIG_ERRORS = nk.BIG_ERRORS
 
 
 def _truth_and_ins(records):
-    truth = {round(r["nav"]["t_s"], 6): r["nav"]["vel_enu_mps"] for r in records if r["kind"] == "truth"}
-    ins = {round(r["t_s"], 6): r["vel_enu_mps"] for r in records if r["kind"] == "ins"}
-    return truth, ins
+    return judges.truth_and_ins(records, digits=6, axes=3)
 
 
 def _start_node(extra=(), env=None):
@@ -78,8 +79,8 @@ def _outputs_case():
                 rosout=[(m.name, m.msg) for _, m in col.msgs["/rosout"]])
 
 
-def test_issue4_node_outputs_types_frames_stamps_rates_and_beats_raw_ins(backend):
-    r = run_in_netns(_outputs_case, timeout_s=120, backend=backend)
+def test_issue4_node_outputs_types_frames_stamps_rates_and_beats_raw_ins():
+    r = run_in_netns(_outputs_case, timeout_s=120)
     # every INS message produced one corrected navigation and one odometry, stamped with its stamp
     assert r["n_cor"] == r["sent"]["ins"] and r["n_odo"] == r["sent"]["ins"], r
     assert r["first_stamps"] == pytest.approx(r["ins_stamps"], abs=1e-6)
@@ -148,8 +149,8 @@ def _switch_case():
     return dict(marks=marks, by_time=by_time, alive=alive, filt=filt)
 
 
-def test_issue4_estimator_switch_while_running_shows_in_error_estimate(backend):
-    r = run_in_netns(_switch_case, timeout_s=120, backend=backend)
+def test_issue4_estimator_switch_while_running_shows_in_error_estimate():
+    r = run_in_netns(_switch_case, timeout_s=120)
     (t1, ok1), (_, bad), (_, restart), (t3, ok3) = r["marks"]
     assert ok1.startswith("ok:") and "jazwinski" in ok1, ok1
     assert bad.startswith("error:") and "filter.estimator" in bad, bad
@@ -196,11 +197,11 @@ def _remap_params_case(params_file):
                 names=[s.name for s in diag.status], log=node_proc.output())
 
 
-def test_issue4_remaps_node_name_namespace_and_parameter_file(backend):
+def test_issue4_remaps_node_name_namespace_and_parameter_file():
     with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as f:
         f.write("/**:\n  ros__parameters:\n    qos_depth: 20\n/fleet/navc2:\n  ros__parameters:\n    diagnostics_period_s: 0.5\n"
                 "    filter:\n      estimator: bank\nnav_correction_node:\n  ros__parameters:\n    filter:\n      estimator: jazwinski\n")
-    r = run_in_netns(_remap_params_case, f.name, timeout_s=90, backend=backend)
+    r = run_in_netns(_remap_params_case, f.name, timeout_s=90)
     assert r["n_cor"] == r["sent"] > 0, r
     assert r["est"] == "bank", "the section for /fleet/navc2 applies, the one for /nav_correction_node does not"
     assert "navc2: input /aircraft/ins" in r["names"], r["names"]
@@ -222,28 +223,7 @@ def test_issue4_bad_parameters_exit_2_naming_the_key(args, key):
 
 
 # ------------------------------------------------------------------------------------------------
-WRONG_TYPE = "geometry_msgs/msg/TwistStamped"   # what the rclpy variant publishes on /ins/solution
-
-
-def _truncated_ins_writer():
-    """Cyclone: a writer of the InsSolution type name whose payload is only a header (bytes the
-    node cannot decode). It lives in its own participant (one participant holds one type per
-    topic). Returns (writer, a message to write)."""
-    from cyclonedds.domain import DomainParticipant
-    from cyclonedds.idl import make_idl_struct
-    from cyclonedds.pub import DataWriter
-    from cyclonedds.qos import Policy, Qos
-    from cyclonedds.topic import Topic
-    Time = navros.get_message("builtin_interfaces/msg/Time")
-    Header = navros.get_message("std_msgs/msg/Header")
-    Truncated = make_idl_struct("Truncated", "nav_correction_msgs::msg::dds_::InsSolution_", {"header": Header})
-    dp = DomainParticipant(int(os.environ.get("ROS_DOMAIN_ID", "0")))
-    qos = Qos(Policy.Reliability.Reliable(max_blocking_time=1_000_000_000), Policy.Durability.Volatile,
-              Policy.History.KeepLast(10), Policy.DataRepresentation(use_cdrv0_representation=True))
-    w = DataWriter(dp, Topic(dp, "rt/ins/solution", Truncated), qos=qos)
-    w.get_subscription_count = lambda: len(w.get_matched_subscriptions())
-    w.publish = w.write
-    return w, Truncated(header=Header(stamp=Time(sec=12, nanosec=7_000_000), frame_id="map"))
+WRONG_TYPE = "geometry_msgs/msg/TwistStamped"   # what the test publishes on /ins/solution beside the InsSolution
 
 
 def _wrong_type_publisher():
@@ -263,23 +243,18 @@ def _bad_input_case():
     truth, ins = _truth_and_ins(records)
     node_proc = _start_node()
     navros.init()
-    rclpy_peer = navros.backend_name() == "rclpy"
     extra = {}
     try:
         node = navros.create_node("probe")
         col = nk.Collector(node, nk.OUTPUTS)
         player = nk.Player(node)
         assert player.wait_matched(node), node_proc.output()
-        bad, bad_msg = _wrong_type_publisher() if rclpy_peer else _truncated_ins_writer()
-        # Cyclone: wait for the match (RustDDS matches on the topic name); rclpy: Fast DDS never
-        # matches a reader of another type, so give discovery as long as it ever took (2.7 s) and
-        # record what it saw
-        if rclpy_peer:
-            navros.spin_until(node, lambda: False, 3.0)
-            extra["wrong_type_matched"] = bad.get_subscription_count()
-            extra["graph_types"] = sorted({ty for i in node.get_publishers_info_by_topic("/ins/solution") for ty in [i.topic_type]})
-        else:
-            assert navros.spin_until(node, lambda: bad.get_subscription_count() > 0, 10.0), node_proc.output()
+        bad, bad_msg = _wrong_type_publisher()
+        # Fast DDS never matches a reader of another type, so give discovery as long as it ever
+        # took (2.7 s) and record what it saw
+        navros.spin_until(node, lambda: False, 3.0)
+        extra["wrong_type_matched"] = bad.get_subscription_count()
+        extra["graph_types"] = sorted({ty for i in node.get_publishers_info_by_topic("/ins/solution") for ty in [i.topic_type]})
         player.play(node, records, rate_factor=5.0, t_to=12.0)
         ins_recs = [r for r in records if r["kind"] == "ins"]
         gnss_recs = [r for r in records if r["kind"] == "gnss_velocity"]
@@ -293,7 +268,7 @@ def _bad_input_case():
         player.pub["gnss_velocity"].publish(nk.gnss_msg(neg_gnss))
         # out of order: a GNSS sample 5 s in the past (beyond the 1 s fusion horizon)
         player.pub["gnss_velocity"].publish(nk.gnss_msg(gnss_recs[70]))
-        # undecodable bytes (Cyclone) / another type on the topic name (rclpy)
+        # another type on the topic name
         for _ in range(3):
             bad.publish(bad_msg)
         navros.spin_until(node, lambda: False, 0.3)
@@ -318,26 +293,23 @@ def _bad_input_case():
     vals = [v for _, m in col.msgs["/nav/corrected"] + col2.msgs["/nav/corrected"] for v in (m.velocity.x, m.velocity.y)]
     return dict(alive=alive, stop_s=stop_s, raw=raw_rms, cor=cor_rms, n=n, all_finite=all(math.isfinite(v) for v in vals),
                 ins=nk.diag_values(diag, "input /ins/solution"), gnss=nk.diag_values(diag, "input /gnss/velocity"),
-                filt=nk.diag_values(diag, "filter"), log=node_proc.output(), rclpy_peer=rclpy_peer, **extra)
+                filt=nk.diag_values(diag, "filter"), log=node_proc.output(), **extra)
 
 
-def test_issue4_malformed_nan_out_of_order_and_a_dying_publisher_do_no_harm(backend):
-    """Cyclone: 3 undecodable samples on /ins/solution. Real rclpy cannot write those; its variant
-    puts a publisher of another type (TwistStamped) on /ins/solution instead, which Fast DDS does
-    not match with the node's InsSolution reader: nothing of it reaches the node."""
-    r = run_in_netns(_bad_input_case, timeout_s=150, backend=backend)
+def test_issue4_malformed_nan_out_of_order_and_a_dying_publisher_do_no_harm():
+    """A publisher of another type (TwistStamped) on /ins/solution, which Fast DDS does not match
+    with the node's InsSolution reader: nothing of it reaches the node. (Undecodable bytes on the
+    topic — which real rclpy cannot write — are the Cyclone interop suite's:
+    test_cyclone_interop.py::test_undecodable_ins_samples_are_counted_as_malformed.)"""
+    r = run_in_netns(_bad_input_case, timeout_s=150)
     assert r["alive"], r["log"]
-    if r["rclpy_peer"]:
-        print(f"\nwrong type on /ins/solution from real rclpy: its publisher matched {r['wrong_type_matched']} subscriptions; "
-              f"the rclpy graph shows publishers of {r['graph_types']}; node's input /ins/solution diagnostics at t = 20 s: "
-              f"{r['ins_diag_20s']}; at the end: {r['ins']}")
-        assert r["wrong_type_matched"] == 0, r["wrong_type_matched"]
-        assert WRONG_TYPE in r["graph_types"] and "nav_correction_msgs/msg/InsSolution" in r["graph_types"], r["graph_types"]
-        assert r["ins"]["malformed"] == "0", r["ins"]
-        assert "could not decode" not in r["log"]
-    else:
-        assert int(r["ins"]["malformed"]) == 3, r["ins"]
-        assert "could not decode" in r["log"]
+    print(f"\nwrong type on /ins/solution from real rclpy: its publisher matched {r['wrong_type_matched']} subscriptions; "
+          f"the rclpy graph shows publishers of {r['graph_types']}; node's input /ins/solution diagnostics at t = 20 s: "
+          f"{r['ins_diag_20s']}; at the end: {r['ins']}")
+    assert r["wrong_type_matched"] == 0, r["wrong_type_matched"]
+    assert WRONG_TYPE in r["graph_types"] and "nav_correction_msgs/msg/InsSolution" in r["graph_types"], r["graph_types"]
+    assert r["ins"]["malformed"] == "0", r["ins"]
+    assert "could not decode" not in r["log"]
     assert int(r["ins"]["rejected"]) == 1 and int(r["gnss"]["rejected"]) == 2, (r["ins"], r["gnss"])
     assert int(r["gnss"]["late"]) >= 1, r["gnss"]
     assert r["filt"]["refused_steps"] == "0"
@@ -366,8 +338,8 @@ def _sigterm_case():
     return dict(stop_s=stop_s, rc=rc, stale=nk.level_of(col.last("/diagnostics").status[0]))
 
 
-def test_issue4_sigterm_exits_cleanly_within_1s_and_reports_stale_inputs(backend):
-    r = run_in_netns(_sigterm_case, timeout_s=60, backend=backend)
+def test_issue4_sigterm_exits_cleanly_within_1s_and_reports_stale_inputs():
+    r = run_in_netns(_sigterm_case, timeout_s=60)
     assert r["rc"] == 0 and r["stop_s"] < 1.0, r
     assert r["stale"] == 3  # DiagnosticStatus.STALE: no INS message yet
 
@@ -427,9 +399,9 @@ def _end_to_end_case(duration_s, rate_factor):
                 filt=nk.diag_values(diag, "filter") if diag else None, log=logf.read())
 
 
-def test_issue4_platform_sim_and_node_end_to_end_on_manoeuvres_at_20x(backend):
+def test_issue4_platform_sim_and_node_end_to_end_on_manoeuvres_at_20x():
     duration_s, rate_factor = 400.0, 20.0
-    r = run_in_netns(_end_to_end_case, duration_s, rate_factor, timeout_s=180, backend=backend)
+    r = run_in_netns(_end_to_end_case, duration_s, rate_factor, timeout_s=180)
     print(f"\nmanoeuvres {duration_s:.0f} s at {rate_factor:.0f}×: {r['wall']:.1f} s wall; horizontal velocity RMS after 60 s: "
           f"raw INS {r['raw']:.4f} m/s, corrected {r['cor']:.4f} m/s over {r['n']} samples; late {r['filt'] and r['filt']['late']}")
     assert r["codes"].get("platform_sim") == 0, r["log"][-3000:]
@@ -490,12 +462,12 @@ def _lossless_case(duration_s, rate_factor):
                 sim_log=sim.output()[-3000:], log=node_proc.output()[-3000:], matched_node_s=matched_node_s, matched_sim_s=matched_sim_s)
 
 
-def test_issue12_platform_sim_node_subscriber_lossless_at_100hz_ins_with_error_against_truth(backend):
+def test_issue12_platform_sim_node_subscriber_lossless_at_100hz_ins_with_error_against_truth():
     """Every INS the simulator sent (100 Hz of sim time, played at 4×: 400 Hz) comes back as one
     /nav/corrected, in order, stamped on the INS grid; the corrected velocity against
     /sim/truth beats the raw INS."""
     duration_s, rate_factor, settle_s = 40.0, 4.0, 10.0
-    r = run_in_netns(_lossless_case, duration_s, rate_factor, backend=backend, timeout_s=120)
+    r = run_in_netns(_lossless_case, duration_s, rate_factor, timeout_s=120)
     assert r["sim_rc"] == 0 and r["alive"], (r["sim_log"], r["log"])
     n = r["n_ins"]
     assert n == round(duration_s * 100), (n, r["sim_log"])
@@ -516,7 +488,7 @@ def test_issue12_platform_sim_node_subscriber_lossless_at_100hz_ins_with_error_a
         cor += (vx - tvx) ** 2 + (vy - tvy) ** 2
         m += 1
     raw, cor = math.sqrt(raw / (2 * m)), math.sqrt(cor / (2 * m))
-    print(f"\n[{backend}] platform_sim → node → subscriber, {duration_s:.0f} s at {rate_factor:.0f}× ({r['wall']:.1f} s wall): "
+    print(f"\n[rclpy] platform_sim → node → subscriber, {duration_s:.0f} s at {rate_factor:.0f}× ({r['wall']:.1f} s wall): "
           f"{len(stamps)}/{n} /nav/corrected, in order; horizontal velocity RMS after {settle_s:.0f} s against /sim/truth over {m} "
           f"samples: raw INS {raw:.4f} m/s, corrected {cor:.4f} m/s; discovery: judge↔node {r['matched_node_s']:.2f} s, "
           f"judge↔sim {r['matched_sim_s']:.2f} s")
@@ -550,12 +522,12 @@ def _late_judge_case(judge_delay_s):
     return dict(truth=truth, rc=sim.proc.returncode, log=sim.output()[-2000:])
 
 
-def test_issue12_platform_sim_waits_for_a_late_truth_subscriber_so_it_sees_the_whole_flight(backend):
+def test_issue12_platform_sim_waits_for_a_late_truth_subscriber_so_it_sees_the_whole_flight():
     """CI regression (a real-rclpy judge got 3824 of 4000 /sim/truth): the simulator started
     playing when the node's INS subscription matched, and a judge whose /sim/truth subscription
     matched later missed the flight's start. With the truth topic in wait_for_topics the
     simulator waits for it, and the judge sees every truth sample from the first (0.1 s)."""
-    r = run_in_netns(_late_judge_case, 1.5, timeout_s=60, backend=backend)
+    r = run_in_netns(_late_judge_case, 1.5, timeout_s=60)
     assert r["rc"] == 0, r["log"]
     t = r["truth"]
     assert t and t[0] == 0.1, (t[:3], r["log"])
@@ -568,52 +540,16 @@ ECHO_TOPICS = ["/nav/corrected", "/nav/odometry", "/nav/error_estimate", "/diagn
                "/gnss/velocity", "/doppler/velocity", "/gyro/precession_angles", "/gnss/fix", "/clock"]
 
 
-@nk.reaped
-def _echo_case_cli():
-    """Cyclone: the harness CLI (scripts/navros_cli, Cyclone DDS) echoes, times and lists."""
-    from navros.launch import launch
-    env = dict(os.environ, PYTHONPATH=os.path.join(nk.ROOT, "scripts"))
-    demo = os.path.join(nk.ROOT, "config", "demo.yaml")
-    desc = {"launch": [
-        {"node": {"executable": nk.binary("nav_correction_node"), "name": "nav_correction_node", "parameters": [demo]}},
-        {"node": {"executable": nk.binary("platform_sim"), "name": "platform_sim",
-                  "parameters": [demo, {"duration_s": 120.0, "rate_factor": 5.0, "wait_for_subscriber_s": 10.0}]}},
-    ]}
-    cli = os.path.join(nk.ROOT, "scripts", "navros_cli")
-    echoes = {t: subprocess.Popen([sys.executable, cli, "topic", "echo", t, "--once", "--timeout", "30"], stdout=subprocess.PIPE,
-                                  stderr=subprocess.PIPE, text=True, env=env) for t in ECHO_TOPICS}
-    # no head start needed: every topic keeps publishing for the whole 24 s run, and each echo
-    # takes the first message it sees after discovering the publisher's type
-    logf = tempfile.NamedTemporaryFile("w+", suffix=".launch.log", delete=False)
-    h = launch(desc, shutdown_timeout=3.0, out=logf)
-    try:
-        out = {}
-        for t, p in echoes.items():
-            o, e = p.communicate(timeout=40)
-            out[t] = (p.returncode, o, e)
-        hz = subprocess.run([sys.executable, cli, "topic", "hz", "/nav/corrected", "--duration", "3"], capture_output=True, text=True,
-                            env=env, timeout=30)
-        listing = subprocess.run([sys.executable, cli, "topic", "list", "-t"], capture_output=True, text=True, env=env, timeout=30)
-    finally:
-        h.stop()
-    return dict(out=out, hz=hz.stdout, listing=listing.stdout)
-
-
-ECHO_TYPES = {"/nav/corrected": nk.OUTPUTS["/nav/corrected"], "/nav/odometry": nk.OUTPUTS["/nav/odometry"],
-              "/nav/error_estimate": nk.OUTPUTS["/nav/error_estimate"], "/diagnostics": nk.OUTPUTS["/diagnostics"],
-              "/sim/truth": "nav_correction_msgs/msg/SimTruth", "/ins/solution": "nav_correction_msgs/msg/InsSolution",
-              "/gnss/velocity": "geometry_msgs/msg/TwistWithCovarianceStamped", "/doppler/velocity": "nav_correction_msgs/msg/DopplerVelocity",
-              "/gyro/precession_angles": "nav_correction_msgs/msg/PrecessionAngles", "/gnss/fix": "sensor_msgs/msg/NavSatFix",
-              "/clock": "rosgraph_msgs/msg/Clock"}
+ECHO_TYPES = nk.ALL_TOPICS
 
 
 @nk.reaped
 def _echo_case_rclpy():
     """Real rclpy: what `ros2 topic echo --once` / `hz` / `list -t` do, through rclpy itself (the
-    CLI is Cyclone's; ros2cli has no wheel): one subscription per topic takes its first message
+    CLI's own tests are test_cli.py; ros2cli has no wheel): one subscription per topic takes its first message
     (printed as the echo would), /nav/corrected's arrival rate over 3 s, the ROS graph's topic
     names and types."""
-    from navros import msgs
+    from navros import msgutil as msgs
     from navros.launch import launch
     demo = os.path.join(nk.ROOT, "config", "demo.yaml")
     desc = {"launch": [
@@ -673,11 +609,11 @@ def _echo_case_rclpy():
 
 
 def _echo_case():
-    return _echo_case_rclpy() if navros.backend_name() == "rclpy" else _echo_case_cli()
+    return _echo_case_rclpy()
 
 
-def test_issue4_topic_echo_hz_and_list_of_every_node_topic(backend):
-    r = run_in_netns(_echo_case, timeout_s=120, backend=backend)
+def test_issue4_topic_echo_hz_and_list_of_every_node_topic():
+    r = run_in_netns(_echo_case, timeout_s=120)
     for t in ECHO_TOPICS:
         rc, o, e = r["out"][t]
         assert rc == 0 and o.rstrip().endswith("---"), f"{t}: rc {rc}\n{o}\n{e}"
@@ -744,8 +680,8 @@ def _loopback_case():
     return dict(tx=tx, control=control, n_cor=col.count("/nav/corrected"), sim_rc=sim.proc.returncode, log=node_proc.output())
 
 
-def test_issue4_nothing_leaves_loopback_even_with_another_interface_up(backend):
-    r = run_in_netns(_loopback_case, timeout_s=90, backend=backend)
+def test_issue4_nothing_leaves_loopback_even_with_another_interface_up():
+    r = run_in_netns(_loopback_case, timeout_s=90)
     assert r["sim_rc"] == 0 and r["n_cor"] > 1000, r
     assert r["control"] >= 1, "the TX counter missed a datagram sent through navc0: the check would see nothing"
     assert r["tx"] == 0, f"{r['tx']} packets left through navc0 with default settings"
@@ -779,8 +715,8 @@ def _time_jump_case():
                 n_second=len(second), sent=player.sent["ins"])
 
 
-def test_issue4_a_source_restarting_from_time_zero_restarts_the_estimator(backend):
-    r = run_in_netns(_time_jump_case, timeout_s=90, backend=backend)
+def test_issue4_a_source_restarting_from_time_zero_restarts_the_estimator():
+    r = run_in_netns(_time_jump_case, timeout_s=90)
     assert r["filt"]["resets"] == "1", r["filt"]
     assert "INS time base changed" in r["log"], r["log"][-2000:]
     # after the restart it corrects again, as the first time
@@ -805,8 +741,8 @@ def _domain_case():
     return dict(seen=seen, log=node_proc.output())
 
 
-def test_issue4_ros_domain_id_is_honoured(backend):
-    r = run_in_netns(_domain_case, timeout_s=60, backend=backend)
+def test_issue4_ros_domain_id_is_honoured():
+    r = run_in_netns(_domain_case, timeout_s=60)
     assert "domain 7" in r["log"], r["log"]
     assert r["seen"][0] == 0 and r["seen"][7] > 0, r["seen"]
 
@@ -840,8 +776,8 @@ def _live_degree_case(duration_s, rate_factor):
     return dict(est=est, names=names)
 
 
-def test_issue5_published_azimuth_degree_rises_in_turns_and_falls_in_level_flight(backend):
-    r = run_in_netns(_live_degree_case, 900.0, 30.0, timeout_s=150, backend=backend)
+def test_issue5_published_azimuth_degree_rises_in_turns_and_falls_in_level_flight():
+    r = run_in_netns(_live_degree_case, 900.0, 30.0, timeout_s=150)
     psi = r["names"].index("psi")
 
     def mean(t0, t1):
@@ -885,8 +821,8 @@ def _fix_case():
     return dict(n_fix=sources.count("gnss_fix"), fix_diag=fix_diag[-1] if fix_diag else None)
 
 
-def test_issue4_gnss_fixes_are_fused_when_configured(backend):
-    r = run_in_netns(_fix_case, timeout_s=90, backend=backend)
+def test_issue4_gnss_fixes_are_fused_when_configured():
+    r = run_in_netns(_fix_case, timeout_s=90)
     # 1 Hz fixes over 120 s
     assert r["n_fix"] >= 110, r
     assert r["fix_diag"] is not None and int(r["fix_diag"]["received"]) >= 110 and r["fix_diag"]["rejected"] == "0", r

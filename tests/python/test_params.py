@@ -1,9 +1,7 @@
-"""Issue 12: the node's rcl_interfaces parameter services, called as `ros2 param` calls them, on both
-backends — real rclpy's own service clients over Fast DDS (rmw_fastrtps_cpp's request/reply
-mapping) and rcl_interfaces over Cyclone DDS in rmw_cyclonedds_cpp's mapping.
-
-The node answers both RMWs' clients at once (a server per mapping); the CLI test asks from the
-other backend as well.
+"""Issue 12: the node's rcl_interfaces parameter services, called as `ros2 param` calls them: real
+rclpy's own service clients over Fast DDS (rmw_fastrtps_cpp's request/reply mapping). The node
+answers rmw_cyclonedds_cpp's mapping too (a server per mapping): that is the Cyclone interop
+suite's (test_cyclone_interop.py); `navros_cli param` is test_cli.py's.
 
 What `ros2 param` shows: list = every parameter of config/nav_correction_node.yaml; get = the values
 in force; describe = type, description, read-only; set of filter.* = validated as a parameter file
@@ -23,6 +21,8 @@ import navros
 from navros.hermetic import run_in_netns
 from navros.params import DOUBLE, INTEGER, NOT_SET, STRING, ParameterClient, event_summary, events
 import nodekit as nk
+
+pytestmark = pytest.mark.real_rclpy
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -112,8 +112,8 @@ def _params_case():
     return out
 
 
-def test_issue12_ros2_param_list_get_describe_set_against_the_node(backend):
-    r = run_in_netns(_params_case, timeout_s=150, backend=backend)
+def test_issue12_ros2_param_list_get_describe_set_against_the_node():
+    r = run_in_netns(_params_case, timeout_s=150)
     file_params = _file_parameters()
     # list: every parameter of the annotated file, nothing else
     assert sorted(r["names"]) == sorted(file_params), (set(r["names"]) ^ set(file_params))
@@ -129,7 +129,7 @@ def test_issue12_ros2_param_list_get_describe_set_against_the_node(backend):
     assert qd["read_only"] and qd["type"] == INTEGER and "keep-last depth" in qd["description"], qd
     assert not est["read_only"] and "jazwinski" in est["description"], est
     assert fix["read_only"], fix
-    print(f"[{backend}] list {len(r['names'])} parameters; describe qos_depth: {qd['description'][:60]}…")
+    print(f"[rclpy] list {len(r['names'])} parameters; describe qos_depth: {qd['description'][:60]}…")
 
     # set: the estimator switches (visible in ErrorEstimate.estimator), refusals change nothing
     assert r["set_ok"] == [(True, "")], r["set_ok"]
@@ -168,55 +168,8 @@ def test_issue12_ros2_param_list_get_describe_set_against_the_node(backend):
     assert ev[3]["changed"] == {"filter.gnss_velocity.gate_probability": 0.999}, ev[3]
     assert ev[4]["deleted"] == ["filter.gnss_velocity.gate_probability"] and not ev[4]["changed"], ev[4]
     assert r["alive"], r["log"]
-    print(f"[{backend}] set filter.estimator=jazwinski → ErrorEstimate.estimator {sorted(before)} → {sorted(after)}; "
+    print(f"[rclpy] set filter.estimator=jazwinski → ErrorEstimate.estimator {sorted(before)} → {sorted(after)}; "
           f"refused: {r['set_bad'][0][1]!r}; {len(ev)} /parameter_events")
-
-
-@nk.reaped
-def _cli_case():
-    import subprocess
-    import sys
-    node_proc = nk.NodeProcess("nav_correction_node", [])
-    cli = [sys.executable, os.path.join(ROOT, "scripts", "navros_cli")]
-
-    def run(*args, backend=None):
-        env = dict(os.environ)
-        if backend:
-            env["NAVROS_BACKEND"] = backend
-            # rcl refuses to start under another RMW's name (the wheels have Fast DDS only)
-            env["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp" if backend == "rclpy" else "rmw_cyclonedds_cpp"
-        p = subprocess.run([*cli, *args], capture_output=True, text=True, timeout=60, env=env)
-        return p.returncode, p.stdout + p.stderr
-    out = dict(set=run("param", "set", "/nav_correction_node", "filter.estimator", "adaptive"),
-               get=run("param", "get", "/nav_correction_node", "filter.estimator"),
-               refused=run("param", "set", "/nav_correction_node", "filter.jazwinski.window", "0"))
-    # the node answers both RMWs' clients at once: the other backend's client sees the same value
-    other = "cyclonedds" if os.environ.get("NAVROS_BACKEND") == "rclpy" else "rclpy"
-    out["other"] = (other, run("param", "get", "/nav_correction_node", "filter.estimator", backend=other))
-    # discovery takes 0.1–2.7 s on Fast DDS: list again until the node's topics are there
-    import time
-    deadline = time.monotonic() + 20.0
-    while True:
-        out["topics"] = run("topic", "list", "-t", "--spin-time", "0.5")
-        if "/nav/error_estimate" in out["topics"][1] or time.monotonic() > deadline:
-            break
-    out["alive"] = node_proc.alive()
-    node_proc.stop()
-    return out
-
-
-def test_issue12_navros_cli_param_and_topic_list_on_both_backends(backend):
-    r = run_in_netns(_cli_case, timeout_s=150, backend=backend)
-    assert r["set"] == (0, "Set parameter successful\n"), r["set"]
-    assert r["get"] == (0, "String value is: adaptive\n"), r["get"]
-    rc, text = r["refused"]
-    assert rc == 1 and "Setting parameter failed" in text and "filter.jazwinski.window" in text, r["refused"]
-    rc, text = r["topics"]
-    assert rc == 0 and "/nav/error_estimate [nav_correction_msgs/msg/ErrorEstimate]" in text, r["topics"]
-    other, got = r["other"]
-    assert got == (0, "String value is: adaptive\n"), (other, got)
-    assert r["alive"]
-    print(f"[{backend}] navros_cli: {r['get'][1].strip()}; refused: {r['refused'][1].strip()}")
 
 
 @nk.reaped
@@ -255,7 +208,6 @@ def _type_hash_case():
         navros.shutdown()
 
 
-@pytest.mark.real_rclpy
 def test_issue12_jazzy_graph_shows_the_node_services_and_no_type_hash():
     """The graph rclpy builds (what `ros2 node info` / `ros2 service list` print) has the node's six
     parameter services and its publishers, /parameter_events among them.
@@ -264,10 +216,7 @@ def test_issue12_jazzy_graph_shows_the_node_services_and_no_type_hash():
     neither stores nor serialises a local endpoint's user data). Measured effect on real Jazzy:
     rclpy reports the node's endpoints with type hash INVALID (`ros2 topic info -v` prints the
     same) and matches them anyway; its own endpoints carry RIHS01_…"""
-    from conftest import rclpy_available
-    if not rclpy_available():
-        pytest.skip("no rclpy (see the backend fixture)")
-    r = run_in_netns(_type_hash_case, timeout_s=90, backend="rclpy")
+    r = run_in_netns(_type_hash_case, timeout_s=90)
     assert r["theirs"] == [("nav_correction_node", "INVALID")], r
     assert len(r["mine"]) == 1 and r["mine"][0].startswith("RIHS01_"), r
     assert r["matched"], r

@@ -1,4 +1,4 @@
-"""Cyclone DDS backend: an rclpy-shaped node on PyPI cyclonedds with ROS 2 wire conventions.
+"""The Cyclone DDS peer of the interop suite (navros.cyclone): an rclpy-shaped node on PyPI cyclonedds with ROS 2 wire conventions.
 
 Why these choices (each one measured against ros2-client/RustDDS and rmw_cyclonedds_cpp):
 topic `rt/<absolute name>`; type `<pkg>::msg::dds_::<Type>_`, unkeyed; QoS reliable (max blocking
@@ -18,7 +18,7 @@ import threading
 import time
 from typing import Callable, Dict, List, Optional
 
-from . import netconfig
+from .. import netconfig
 from .msgs import get_message, message_type_name
 
 _TAKE_BATCH = 256

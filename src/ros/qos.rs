@@ -1,0 +1,439 @@
+//! Per-endpoint QoS: the nodes' defaults, the ROS 2 per-topic overrides
+//! (`qos_overrides.<topic>.<publisher|subscription>.<policy>`), and a watch over the
+//! participant's status events that names every peer whose QoS cannot match, with the
+//! parameter that fixes it. A mismatch is never silent: DDS simply does not connect the two.
+
+use super::args::ArgsError;
+use ros2_client::qos::{Durability, History, Reliability, WhenFull};
+use ros2_client::dds::rustdds;
+use ros2_client::QosProfile;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::time::Duration;
+
+/// `reliability` of an override, spelled as in ROS 2.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReliabilityKind {
+    Reliable,
+    BestEffort,
+    /// The node's default for this endpoint.
+    SystemDefault,
+}
+
+/// `durability` of an override, spelled as in ROS 2.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DurabilityKind {
+    Volatile,
+    TransientLocal,
+    SystemDefault,
+}
+
+/// `history` of an override, spelled as in ROS 2.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HistoryKind {
+    KeepLast,
+    KeepAll,
+    SystemDefault,
+}
+
+/// The policies one endpoint overrides; an unset policy keeps the node's default.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EndpointOverride {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reliability: Option<ReliabilityKind>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub durability: Option<DurabilityKind>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub history: Option<HistoryKind>,
+    /// Keep-last depth, samples (1..=10000).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub depth: Option<u32>,
+}
+
+/// `qos_overrides.<topic>`: the topic's subscription and/or publisher of this node.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TopicOverride {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub subscription: Option<EndpointOverride>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub publisher: Option<EndpointOverride>,
+}
+
+/// By fully qualified topic name after remapping (`/ins/solution`, `/nav_correction_node/parameter_request`).
+pub type QosOverrides = BTreeMap<String, TopicOverride>;
+
+/// Which side of a topic an endpoint of ours is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Role {
+    Subscription,
+    Publisher,
+}
+
+impl Role {
+    pub fn key(self) -> &'static str {
+        match self {
+            Role::Subscription => "subscription",
+            Role::Publisher => "publisher",
+        }
+    }
+}
+
+/// How long a reliable publisher waits for a full send window before the sample counts as dropped.
+const WHEN_FULL: WhenFull = WhenFull::Wait(Duration::from_millis(100));
+
+/// A reliable, volatile, keep-last(depth) profile: what every output and the request/response
+/// topics use by default (a reliable writer serves reliable and best-effort readers alike).
+pub fn reliable(depth: u32) -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability(Reliability::Reliable { when_full: WHEN_FULL })
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: depth as usize })
+}
+
+/// A best-effort, volatile, keep-last(depth) profile: the sensor inputs' default, because a
+/// best-effort reader matches reliable and best-effort (`qos_profile_sensor_data`) writers alike.
+pub fn best_effort(depth: u32) -> QosProfile {
+    reliable(depth).reliability(Reliability::BestEffort)
+}
+
+/// `base` with the override's policies applied.
+pub fn apply(base: &QosProfile, o: Option<&EndpointOverride>, default_depth: u32) -> QosProfile {
+    let Some(o) = o else { return base.clone() };
+    let mut p = base.clone();
+    match o.reliability {
+        Some(ReliabilityKind::Reliable) => p.reliability = Reliability::Reliable { when_full: WHEN_FULL },
+        Some(ReliabilityKind::BestEffort) => p.reliability = Reliability::BestEffort,
+        Some(ReliabilityKind::SystemDefault) | None => {}
+    }
+    match o.durability {
+        Some(DurabilityKind::Volatile) => p.durability = Durability::Volatile,
+        Some(DurabilityKind::TransientLocal) => p.durability = Durability::TransientLocal,
+        Some(DurabilityKind::SystemDefault) | None => {}
+    }
+    let depth = o.depth.unwrap_or(match base.history {
+        History::KeepLast { depth } => depth as u32,
+        History::KeepAll => default_depth,
+    });
+    p.history = match (o.history, base.history) {
+        (Some(HistoryKind::KeepAll), _) => History::KeepAll,
+        (Some(HistoryKind::KeepLast), _) | (Some(HistoryKind::SystemDefault) | None, History::KeepLast { .. }) => {
+            History::KeepLast { depth: depth as usize }
+        }
+        (Some(HistoryKind::SystemDefault) | None, History::KeepAll) => History::KeepAll,
+    };
+    p
+}
+
+/// Refuse overrides of topics this node has no such endpoint on, and depths out of range; the
+/// error names the parameter (`qos_overrides./ins/solution.subscription.depth`).
+pub fn validate(overrides: &QosOverrides, endpoints: &[(String, Role)]) -> Result<(), ArgsError> {
+    for (topic, t) in overrides {
+        for (role, o) in [(Role::Subscription, &t.subscription), (Role::Publisher, &t.publisher)] {
+            let Some(o) = o else { continue };
+            let key = format!("qos_overrides.{topic}.{}", role.key());
+            if !endpoints.iter().any(|(n, r)| n == topic && *r == role) {
+                let mine: Vec<&str> = endpoints.iter().filter(|(_, r)| *r == role).map(|(n, _)| n.as_str()).collect();
+                return Err(ArgsError::Param {
+                    name: key,
+                    why: format!("this node has no {} on `{topic}` (its {}s: {})", role.key(), role.key(), mine.join(", ")),
+                });
+            }
+            if let Some(d) = o.depth {
+                if !(1..=10_000).contains(&d) {
+                    return Err(ArgsError::Param { name: format!("{key}.depth"), why: format!("must be in 1..=10000 (got {d})") });
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The profile in ROS 2's words: `best_effort/volatile/keep_last(1000)`.
+pub fn describe(p: &QosProfile) -> String {
+    describe_with(p, true)
+}
+
+/// A peer's profile as discovery announces it: without history, which DDS does not announce.
+pub fn describe_remote(p: &QosProfile) -> String {
+    describe_with(p, false)
+}
+
+fn describe_with(p: &QosProfile, with_history: bool) -> String {
+    let r = match p.reliability {
+        Reliability::Reliable { .. } => "reliable",
+        Reliability::BestEffort => "best_effort",
+    };
+    let d = match p.durability {
+        Durability::Volatile => "volatile",
+        Durability::TransientLocal => "transient_local",
+    };
+    let h = match p.history {
+        History::KeepLast { depth } => format!("keep_last({depth})"),
+        History::KeepAll => "keep_all".into(),
+    };
+    let mut s = if with_history { format!("{r}/{d}/{h}") } else { format!("{r}/{d}") };
+    if let Some(x) = p.deadline {
+        s.push_str(&format!("/deadline {:.3} s", x.as_secs_f64()));
+    }
+    if let Some(x) = p.liveliness_lease {
+        s.push_str(&format!("/liveliness lease {:.3} s", x.as_secs_f64()));
+    }
+    s
+}
+
+fn policy_name(p: PolicyId) -> &'static str {
+    use rustdds::qos::QosPolicyId as Q;
+    match p {
+        Q::Durability => "durability",
+        Q::Presentation => "presentation",
+        Q::Deadline => "deadline",
+        Q::LatencyBudget => "latency_budget",
+        Q::Ownership => "ownership",
+        Q::Liveliness => "liveliness",
+        Q::TimeBasedFilter => "time_based_filter",
+        Q::Reliability => "reliability",
+        Q::DestinationOrder => "destination_order",
+        Q::History => "history",
+        Q::ResourceLimits => "resource_limits",
+        Q::Lifespan => "lifespan",
+        Q::Representation => "data_representation",
+        Q::Property => "property",
+    }
+}
+
+type PolicyId = rustdds::qos::QosPolicyId;
+
+/// What to set so our endpoint matches the peer: the parameter and value, or `None` when only
+/// the peer can change (a policy this node does not override).
+pub fn fix(topic: &str, role: Role, policy: PolicyId) -> Option<String> {
+    use rustdds::qos::QosPolicyId as Q;
+    let value = match (role, policy) {
+        // a reader asks at most what the writer offers: reliable > best_effort, transient_local > volatile
+        (Role::Subscription, Q::Reliability) => "best_effort",
+        (Role::Subscription, Q::Durability) => "volatile",
+        (Role::Publisher, Q::Reliability) => "reliable",
+        (Role::Publisher, Q::Durability) => "transient_local",
+        _ => return None,
+    };
+    Some(format!("qos_overrides.{topic}.{}.{}: {value}", role.key(), policy_name(policy)))
+}
+
+/// One peer endpoint that cannot match one of ours.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mismatch {
+    pub topic: String,
+    pub role: Role,
+    pub policy: &'static str,
+    pub ours: String,
+    pub theirs: String,
+    /// `qos_overrides.…: value`, or `None` when the peer must change.
+    pub fix: Option<String>,
+}
+
+impl Mismatch {
+    /// The sentence the log and /diagnostics give.
+    pub fn explain(&self) -> String {
+        let (peer, we) = match self.role {
+            Role::Subscription => ("a publisher", "this node's subscription requests"),
+            Role::Publisher => ("a subscription", "this node's publisher offers"),
+        };
+        let how = match &self.fix {
+            Some(f) => format!("set {f} (parameter file, or -p {})", f.replacen(": ", ":=", 1)),
+            None => format!("this node does not override {}: change the peer's QoS", self.policy),
+        };
+        let offers = if self.role == Role::Subscription { "offers" } else { "requests" };
+        format!("{}: {peer} {offers} {} but {we} {} — incompatible {}, no data flows; {how}", self.topic, self.theirs, self.ours, self.policy)
+    }
+}
+
+/// Our endpoints and the peers that cannot match them, kept from the participant's status events.
+#[derive(Default)]
+pub struct QosWatch {
+    endpoints: BTreeMap<GuidKey, (String, Role, QosProfile)>,
+    mismatches: BTreeMap<(GuidKey, GuidKey), Mismatch>,
+    /// Every mismatch ever seen (a peer that left included).
+    pub total: u64,
+}
+
+/// A GUID as a sortable key.
+type GuidKey = [u8; 16];
+
+fn key(g: rustdds::GUID) -> GuidKey {
+    g.to_bytes()
+}
+
+impl QosWatch {
+    /// Register one of our endpoints.
+    pub fn endpoint(&mut self, guid: rustdds::GUID, topic: &str, role: Role, profile: &QosProfile) {
+        self.endpoints.insert(key(guid), (topic.to_string(), role, profile.clone()));
+    }
+
+    /// Take one participant status event; a new mismatch is returned (to be logged once).
+    pub fn on_event(&mut self, ev: &rustdds::DomainParticipantStatusEvent) -> Option<Mismatch> {
+        use rustdds::DomainParticipantStatusEvent as E;
+        let (local, remote, requested, offered) = match ev {
+            E::RemoteWriterQosIncompatible { local_reader, remote_writer, requested_qos, offered_qos } => {
+                (*local_reader, *remote_writer, requested_qos, offered_qos)
+            }
+            E::RemoteReaderQosIncompatible { local_writer, remote_reader, requested_qos, offered_qos } => {
+                (*local_writer, *remote_reader, requested_qos, offered_qos)
+            }
+            E::ReaderLost { guid, .. } | E::WriterLost { guid, .. } => {
+                let g = key(*guid);
+                self.mismatches.retain(|(_, r), _| *r != g);
+                return None;
+            }
+            E::ParticipantLost { id, .. } => {
+                let prefix: &[u8] = id.as_ref();
+                self.mismatches.retain(|(_, r), _| &r[..12] != prefix);
+                return None;
+            }
+            _ => return None,
+        };
+        let (topic, role, ours) = self.endpoints.get(&key(local))?.clone();
+        let theirs_policies = if role == Role::Subscription { offered } else { requested };
+        let theirs = QosProfile::from(theirs_policies.as_ref());
+        let policy = first_incompatible(role, &ours, theirs_policies.as_ref());
+        let m = Mismatch {
+            topic: topic.clone(),
+            role,
+            policy: policy.map(policy_name).unwrap_or("policy"),
+            ours: describe(&ours),
+            theirs: describe_remote(&theirs),
+            fix: policy.and_then(|p| fix(&topic, role, p)),
+        };
+        let new = self.mismatches.insert((key(local), key(remote)), m.clone()).is_none();
+        if new {
+            self.total += 1;
+        }
+        new.then_some(m)
+    }
+
+    /// The mismatches with peers still present.
+    pub fn current(&self) -> impl Iterator<Item = &Mismatch> {
+        self.mismatches.values()
+    }
+}
+
+/// The policy that breaks the match, as DDS's request/offer rules decide it (RustDDS reports it
+/// too, but only in its per-endpoint status, which ros2-client does not expose).
+fn first_incompatible(role: Role, ours: &QosProfile, theirs: &rustdds::QosPolicies) -> Option<PolicyId> {
+    use rustdds::qos::QosPolicyId as Q;
+    let theirs = QosProfile::from(theirs);
+    let (reader, writer) = if role == Role::Subscription { (ours, &theirs) } else { (&theirs, ours) };
+    let reliable = |p: &QosProfile| matches!(p.reliability, Reliability::Reliable { .. });
+    let durable = |p: &QosProfile| matches!(p.durability, Durability::TransientLocal);
+    if reliable(reader) && !reliable(writer) {
+        Some(Q::Reliability)
+    } else if durable(reader) && !durable(writer) {
+        Some(Q::Durability)
+    } else if matches!((reader.deadline, writer.deadline), (Some(r), w) if w.is_none_or(|w| w > r)) {
+        Some(Q::Deadline)
+    } else if matches!((reader.liveliness_lease, writer.liveliness_lease), (Some(r), w) if w.is_none_or(|w| w > r)) {
+        Some(Q::Liveliness)
+    } else {
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn o(yaml: &str) -> EndpointOverride {
+        serde_yaml_ng::from_str(yaml).unwrap()
+    }
+
+    #[test]
+    fn issue19_overrides_replace_only_the_policies_they_name() {
+        let base = best_effort(1000);
+        assert_eq!(apply(&base, None, 1000), base);
+        let p = apply(&base, Some(&o("reliability: reliable\ndepth: 50")), 1000);
+        assert_eq!(describe(&p), "reliable/volatile/keep_last(50)");
+        let p = apply(&base, Some(&o("durability: transient_local\nhistory: keep_all")), 1000);
+        assert_eq!(describe(&p), "best_effort/transient_local/keep_all");
+        let p = apply(&base, Some(&o("reliability: system_default\nhistory: system_default")), 1000);
+        assert_eq!(p, base);
+        // keep_last after keep_all takes the node's depth
+        let all = apply(&base, Some(&o("history: keep_all")), 1000);
+        assert_eq!(describe(&apply(&all, Some(&o("history: keep_last")), 7)), "best_effort/volatile/keep_last(7)");
+    }
+
+    #[test]
+    fn issue19_unknown_policies_and_values_are_refused() {
+        assert!(serde_yaml_ng::from_str::<EndpointOverride>("reliabilty: reliable").is_err());
+        assert!(serde_yaml_ng::from_str::<EndpointOverride>("reliability: sometimes").is_err());
+        assert!(serde_yaml_ng::from_str::<TopicOverride>("subscriber: {depth: 1}").is_err());
+    }
+
+    #[test]
+    fn issue19_validation_names_the_parameter() {
+        let eps = vec![("/ins/solution".to_string(), Role::Subscription), ("/nav/corrected".to_string(), Role::Publisher)];
+        let mut ov = QosOverrides::new();
+        ov.insert("/ins/solution".into(), TopicOverride { subscription: Some(o("depth: 10")), publisher: None });
+        assert!(validate(&ov, &eps).is_ok());
+        ov.insert("/ins/solution".into(), TopicOverride { subscription: None, publisher: Some(o("depth: 10")) });
+        let e = validate(&ov, &eps).unwrap_err().to_string();
+        assert!(e.contains("qos_overrides./ins/solution.publisher") && e.contains("/nav/corrected"), "{e}");
+        let mut ov = QosOverrides::new();
+        ov.insert("/nav/corrected".into(), TopicOverride { subscription: None, publisher: Some(o("depth: 0")) });
+        let e = validate(&ov, &eps).unwrap_err().to_string();
+        assert!(e.contains("qos_overrides./nav/corrected.publisher.depth"), "{e}");
+        let mut ov = QosOverrides::new();
+        ov.insert("/imu".into(), TopicOverride { subscription: Some(o("depth: 5")), publisher: None });
+        assert!(validate(&ov, &eps).unwrap_err().to_string().contains("qos_overrides./imu.subscription"));
+    }
+
+    #[test]
+    fn issue19_the_incompatible_policy_and_its_fix_follow_the_request_offer_rules() {
+        use rustdds::{qos::QosPolicyId as Q, QosPolicies};
+        let pol = |p: &QosProfile| QosPolicies::from(p);
+        // a reliable reader (an override) and a sensor-data writer
+        let ours = reliable(10);
+        assert_eq!(first_incompatible(Role::Subscription, &ours, &pol(&best_effort(5))), Some(Q::Reliability));
+        assert_eq!(
+            fix("/ins/solution", Role::Subscription, Q::Reliability).unwrap(),
+            "qos_overrides./ins/solution.subscription.reliability: best_effort"
+        );
+        // our best-effort default reader matches both
+        assert_eq!(first_incompatible(Role::Subscription, &best_effort(10), &pol(&reliable(5))), None);
+        assert_eq!(first_incompatible(Role::Subscription, &best_effort(10), &pol(&best_effort(5))), None);
+        // a transient-local subscriber of a volatile output of ours
+        let latched = reliable(1).durability(Durability::TransientLocal);
+        assert_eq!(first_incompatible(Role::Publisher, &reliable(1000), &pol(&latched)), Some(Q::Durability));
+        assert_eq!(
+            fix("/diagnostics", Role::Publisher, Q::Durability).unwrap(),
+            "qos_overrides./diagnostics.publisher.durability: transient_local"
+        );
+        // a deadline we cannot promise: only the peer can change
+        let strict = best_effort(1).deadline(Some(Duration::from_millis(10)));
+        assert_eq!(first_incompatible(Role::Publisher, &reliable(1000), &pol(&strict)), Some(Q::Deadline));
+        assert_eq!(fix("/nav/corrected", Role::Publisher, Q::Deadline), None);
+    }
+
+    #[test]
+    fn issue19_a_mismatch_says_topic_both_qos_and_the_parameter() {
+        let m = Mismatch {
+            topic: "/ins/solution".into(),
+            role: Role::Subscription,
+            policy: "reliability",
+            ours: describe(&reliable(1000)),
+            theirs: describe_remote(&best_effort(5)),
+            fix: Some("qos_overrides./ins/solution.subscription.reliability: best_effort".into()),
+        };
+        let s = m.explain();
+        for want in [
+            "/ins/solution",
+            "offers best_effort/volatile but",
+            "reliable/volatile/keep_last(1000)",
+            "-p qos_overrides./ins/solution.subscription.reliability:=best_effort",
+        ] {
+            assert!(s.contains(want), "{want} not in {s}");
+        }
+    }
+}
