@@ -9,8 +9,9 @@ nav_correction_node:
                                  # per reader, so this is how long the node may stall without losing input (0.5 s at 2 kHz)
     # qos_overrides:             # per-topic QoS, the ROS 2 way (none by default; read-only while running), by the topic's final name:
     #   /ins/solution:           #   qos_overrides.<topic>.<subscription|publisher>.<policy>, also as -p qos_overrides./ins/solution.subscription.depth:=100
-    #     subscription:          # defaults: the sensor inputs and /clock best_effort (matches reliable and sensor-data publishers),
-    #       reliability: best_effort  # the rest reliable; all volatile + keep_last qos_depth. reliability: reliable | best_effort | system_default
+    #     subscription:          # defaults: a sensor input has a reliable reader + a best-effort companion for sensor-data publishers
+    #       reliability: reliable  # (setting reliability removes the companion); /clock best_effort; the rest reliable; all volatile,
+    #                            # keep_last qos_depth. reliability: reliable | best_effort | system_default
     #       durability: volatile # volatile | transient_local | system_default
     #       history: keep_last   # keep_last | keep_all | system_default
     #       depth: 1000          # keep-last depth, samples (1..10000)

@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
-"""What the node's input reader QoS loses under load (issue 19): platform_sim (reliable writers)
-→ nav_correction_node, once with the default best-effort INS reader and once with a reliable one
-(`qos_overrides./ins/solution.subscription.reliability:=reliable`), each run in its own network
+"""What the node's input reader QoS loses under load (issue 19): platform_sim → nav_correction_node
+with the INS reader as `default` (reliable + best-effort companion), `best_effort` or `reliable`
+(`qos_overrides./ins/solution.subscription.reliability:=…`), and the simulator's INS writer reliable
+(its default) or best effort (`--sim-publisher best_effort`, a sensor-data driver), each run in its own network
 namespace beside K busy loops (bounded by the run), optionally with the node stopped (SIGSTOP)
 for `--stall-ms` once a second — a node starved of CPU. Counts per run: INS the simulator sent,
 the node received, and the node's `lost` (gaps in the writer's sequence numbers), from its last
@@ -9,7 +10,8 @@ the node received, and the node's `lost` (gaps in the writer's sequence numbers)
 
 Usage (from the repo root, under the Jazzy venv's python; root, for the namespaces):
   target/jazzy-venv/bin/python scripts/qos_loss.py [--runs 3] [--sim-seconds 400] [--rate 20]
-      [--load 2] [--stall-ms 0] [--sim-depth 10]
+      [--load 2] [--stall-ms 0] [--sim-depth 10] [--readers default,best_effort,reliable]
+      [--sim-publisher reliable]
 """
 
 from __future__ import annotations
@@ -36,8 +38,8 @@ def _one(reader: str, a) -> dict:
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     rclpy.init()
     node_args = ["-p", "diagnostics_period_s:=0.5"]
-    if reader == "reliable":
-        node_args += ["-p", "qos_overrides./ins/solution.subscription.reliability:=reliable"]
+    if reader != "default":
+        node_args += ["-p", f"qos_overrides./ins/solution.subscription.reliability:={reader}"]
     logs = {k: open(f"/tmp/qos_loss_{k}.log", "w+") for k in ("node", "sim")}
     node = subprocess.Popen([os.path.join(BIN, "nav_correction_node"), "--ros-args", *node_args],
                             stdout=logs["node"], stderr=subprocess.STDOUT)
@@ -50,7 +52,8 @@ def _one(reader: str, a) -> dict:
     while not got and time.monotonic() < end:
         rclpy.spin_once(peer, timeout_sec=0.05)
     sim = subprocess.Popen([os.path.join(BIN, "platform_sim"), "--ros-args", "-p", "scenario:=manoeuvres",
-                            "-p", f"duration_s:={a.sim_seconds}", "-p", f"rate_factor:={a.rate}", "-p", f"qos_depth:={a.sim_depth}"],
+                            "-p", f"duration_s:={a.sim_seconds}", "-p", f"rate_factor:={a.rate}", "-p", f"qos_depth:={a.sim_depth}",
+                            "-p", f"qos_overrides./ins/solution.publisher.reliability:={a.sim_publisher}"],
                            stdout=logs["sim"], stderr=subprocess.STDOUT)
     stop = threading.Event()
 
@@ -100,11 +103,14 @@ def main() -> int:
     ap.add_argument("--load", type=int, default=2)
     ap.add_argument("--stall-ms", type=float, default=0.0)
     ap.add_argument("--sim-depth", type=int, default=10)
+    ap.add_argument("--readers", default="default,best_effort,reliable")
+    ap.add_argument("--sim-publisher", choices=("reliable", "best_effort"), default="reliable")
     a = ap.parse_args()
+    readers = a.readers.split(",")
     print(f"command: {' '.join([os.path.basename(sys.executable), *sys.argv])}")
-    total = {"best_effort": [0, 0, 0], "reliable": [0, 0, 0]}
+    total = {r: [0, 0, 0] for r in readers}
     for i in range(a.runs):
-        for reader in ("best_effort", "reliable"):
+        for reader in readers:
             r = run_in_netns(_one, reader, a, timeout_s=a.sim_seconds / a.rate + 90)
             t = total[reader]
             t[0] += r["sent"] or 0
@@ -112,7 +118,7 @@ def main() -> int:
             t[2] += r["lost"]
             print(f"run {i + 1} {reader:11s}: sent {r['sent']} received {r['received']} lost {r['lost']}", flush=True)
     for reader, (s, rcv, lost) in total.items():
-        print(f"{reader:11s}: {rcv}/{s} INS received ({100.0 * (s - rcv) / max(s, 1):.3f} % missing), {lost} counted lost")
+        print(f"{reader:11s} ({a.sim_publisher} publisher): {rcv}/{s} INS received ({100.0 * (s - rcv) / max(s, 1):.3f} % missing), {lost} counted lost")
     return 0
 
 

@@ -170,6 +170,22 @@ impl Inbox {
     }
 }
 
+/// An input's reliable reader and its best-effort companion (none when an override fixes the
+/// reliability).
+type Readers<M> = (Subscription<M>, Option<Subscription<M>>);
+
+/// An input's readers as one stream of `(from the companion, sample)`.
+fn input_stream<M>(r: &Readers<M>) -> futures::stream::Fuse<futures::stream::BoxStream<'_, (bool, Result<(M, ros2_client::MessageInfo), ros2_client::ReadError>)>>
+where
+    M: 'static + serde::de::DeserializeOwned + Send + Sync,
+{
+    let primary = r.0.async_stream().map(|m| (false, m));
+    match &r.1 {
+        Some(c) => futures::stream::select(primary, c.async_stream().map(|m| (true, m))).boxed().fuse(),
+        None => primary.boxed().fuse(),
+    }
+}
+
 pub struct NavNode {
     node: Node,
     name: String,
@@ -526,6 +542,26 @@ impl NavNode {
         SetParametersAtomicallyResponse { result: raw::SetParametersResult { successful: r.is_ok(), reason: r.err().unwrap_or_default() } }
     }
 
+    /// A participant status event: a QoS mismatch is logged at WARN, a publisher the companion
+    /// serves at INFO.
+    fn on_status(&mut self, ev: &ros2_client::dds::rustdds::DomainParticipantStatusEvent) {
+        match self.qos_watch.on_event(ev) {
+            Some(n @ qos::Notice::Mismatch(_)) => self.say(LogLevel::Warn, &n.explain()),
+            Some(n) => self.say(LogLevel::Info, &n.explain()),
+            None => {}
+        }
+    }
+
+    /// Whether a companion reader's sample is fused: it comes from a publisher the reliable reader
+    /// cannot match (a reliable publisher's samples reach both readers; the reliable one's count).
+    /// An undecodable one has no publisher to tell: counted only while the companion serves one.
+    fn companion_admits(&self, which: usize, m: &Taken) -> bool {
+        match m {
+            Ok((_, info)) => self.qos_watch.served_by_companion(info.publisher_gid().into()),
+            Err(_) => self.qos_watch.served().contains_key(self.inputs[which].topic.as_str()),
+        }
+    }
+
     /// Peers that cannot match one of our endpoints: WARN with the topic, both QoS and the
     /// parameter that fixes it; an input affected is also a problem of the filter's.
     fn qos_status(&self, problems: &mut Vec<(u8, String)>) -> DiagnosticStatus {
@@ -535,6 +571,7 @@ impl NavNode {
             problems.push((DiagnosticStatus::WARN, format!("a publisher on {} cannot match this node's QoS", m.topic)));
         }
         let mut values = vec![kv("incompatible_now".into(), current.len().to_string()), kv("incompatible_total".into(), self.qos_watch.total.to_string())];
+        values.extend(self.qos_watch.served().into_iter().map(|(t, n)| kv(format!("{t} best_effort_publishers"), n.to_string())));
         values.extend(current.iter().map(|m| kv(format!("{} {}", m.topic, m.role.key()), m.explain())));
         let (level, message) = match current.as_slice() {
             [] => (DiagnosticStatus::OK, "every matched peer's QoS is compatible".to_string()),
@@ -825,16 +862,22 @@ pub async fn run(
     let mut status_s = Box::pin(status.as_async_status_stream());
     let mut node = new_node(&ctx, &args, &namespace, &name)?;
     let depth = settings.qos_depth;
-    // sensor inputs and /clock best effort by default: a best-effort reader matches reliable and
-    // sensor-data publishers alike (docs/ros.md, "QoS")
-    let profile = |n: &str, role: Role| {
-        let base = match role {
-            Role::Subscription if n != preq_n => qos::best_effort(depth),
-            _ => qos::reliable(depth),
-        };
+    // Each sensor input has a reliable reader (lossless from reliable publishers: repaired, flow
+    // controlled) and, unless an override sets its reliability, a best-effort companion that fuses
+    // the publishers the reliable one cannot match (sensor-data QoS). /clock is best effort.
+    // docs/ros.md, "QoS".
+    let override_of = |n: &str, role: Role| {
         let o = settings.qos_overrides.get(n);
-        let o = o.and_then(|t| if role == Role::Subscription { t.subscription.as_ref() } else { t.publisher.as_ref() });
-        qos::apply(&base, o, depth)
+        o.and_then(|t| if role == Role::Subscription { t.subscription.as_ref() } else { t.publisher.as_ref() })
+    };
+    let profile = |n: &str, role: Role| {
+        let base = if role == Role::Subscription && n == clock_n { qos::best_effort(depth) } else { qos::reliable(depth) };
+        qos::apply(&base, override_of(n, role), depth)
+    };
+    let companion_profile = |n: &str| {
+        let o = override_of(n, Role::Subscription);
+        let fixed = o.and_then(|o| o.reliability).is_some_and(|r| r != qos::ReliabilityKind::SystemDefault);
+        (!fixed).then(|| qos::apply(&qos::best_effort(depth), o, depth))
     };
     let mut watch = QosWatch::default();
     let dds = |what: &str, e: ros2_client::CreateError| RosError::Dds(format!("{what}: {e}"));
@@ -856,12 +899,29 @@ pub async fn run(
             p
         }};
     }
-    let ins_sub: Subscription<InsSolution> = subscription!(ins_n, "nav_correction_msgs", "InsSolution");
-    let gnss_sub: Subscription<TwistWithCovarianceStamped> = subscription!(gnss_n, "geometry_msgs", "TwistWithCovarianceStamped");
-    let diss_sub: Subscription<DopplerVelocity> = subscription!(diss_n, "nav_correction_msgs", "DopplerVelocity");
-    let prec_sub: Subscription<PrecessionAngles> = subscription!(prec_n, "nav_correction_msgs", "PrecessionAngles");
-    let fix_sub: Option<Subscription<NavSatFix>> =
-        if settings.filter.gnss_fix.enabled { Some(subscription!(fix_n, "sensor_msgs", "NavSatFix")) } else { None };
+    // an input's reliable reader and its best-effort companion, if any
+    macro_rules! input {
+        ($n:expr, $pkg:expr, $ty:expr) => {{
+            let primary = subscription!($n, $pkg, $ty);
+            let companion = match companion_profile(&$n) {
+                Some(q) => {
+                    let t = context::topic(&node, &$n, ($pkg, $ty), &q)?;
+                    let c = node.create_subscription(&t, Some(q.clone())).map_err(|e| dds("subscription", e))?;
+                    watch.endpoint(c.guid(), &$n, Role::Subscription, &q);
+                    watch.companion(primary.guid(), c.guid(), &q);
+                    Some(c)
+                }
+                None => None,
+            };
+            (primary, companion)
+        }};
+    }
+    let ins_sub: Readers<InsSolution> = input!(ins_n, "nav_correction_msgs", "InsSolution");
+    let gnss_sub: Readers<TwistWithCovarianceStamped> = input!(gnss_n, "geometry_msgs", "TwistWithCovarianceStamped");
+    let diss_sub: Readers<DopplerVelocity> = input!(diss_n, "nav_correction_msgs", "DopplerVelocity");
+    let prec_sub: Readers<PrecessionAngles> = input!(prec_n, "nav_correction_msgs", "PrecessionAngles");
+    let fix_sub: Option<Readers<NavSatFix>> =
+        if settings.filter.gnss_fix.enabled { Some(input!(fix_n, "sensor_msgs", "NavSatFix")) } else { None };
     let clock_sub: Option<Subscription<Clock>> =
         if settings.use_sim_time { Some(subscription!(clock_n, "rosgraph_msgs", "Clock")) } else { None };
     let preq_sub: Subscription<StringMsg> = subscription!(preq_n, "std_msgs", "String");
@@ -872,7 +932,15 @@ pub async fn run(
         diagnostics: publisher!(diag_n, "diagnostic_msgs", "DiagnosticArray"),
         param_result: publisher!(pres_n, "std_msgs", "String"),
     };
-    let qos_summary = endpoints.iter().map(|(n, r)| format!("{n} {}", qos::describe(&profile(n, *r)))).collect::<Vec<_>>().join(", ");
+    let qos_summary = endpoints
+        .iter()
+        .map(|(n, r)| {
+            let c = if *r == Role::Subscription && (sensors.contains(&n) || *n == fix_n) { companion_profile(n) } else { None };
+            let c = c.map(|c| format!(" + companion {}", qos::describe(&c))).unwrap_or_default();
+            format!("{n} {}{c}", qos::describe(&profile(n, *r)))
+        })
+        .collect::<Vec<_>>()
+        .join(", ");
     let servers = [
         ParamServers::create(&mut node, &fqn, param_services::MAPPINGS[0])?,
         ParamServers::create(&mut node, &fqn, param_services::MAPPINGS[1])?,
@@ -923,10 +991,10 @@ pub async fn run(
         ),
     );
 
-    let mut ins_s = Box::pin(ins_sub.async_stream());
-    let mut gnss_s = Box::pin(gnss_sub.async_stream());
-    let mut diss_s = Box::pin(diss_sub.async_stream());
-    let mut prec_s = Box::pin(prec_sub.async_stream());
+    let mut ins_s = input_stream(&ins_sub);
+    let mut gnss_s = input_stream(&gnss_sub);
+    let mut diss_s = input_stream(&diss_sub);
+    let mut prec_s = input_stream(&prec_sub);
     let mut preq_s = Box::pin(preq_sub.async_stream());
     // each service's two servers (one per mapping) as one stream of (mapping index, request)
     macro_rules! both {
@@ -943,7 +1011,7 @@ pub async fn run(
     let mut set_s = both!(set);
     let mut atomic_s = both!(set_atomically);
     let mut describe_s = both!(describe);
-    let mut fix_s = fix_sub.as_ref().map(|s| s.async_stream().boxed());
+    let mut fix_s = fix_sub.as_ref().map(input_stream);
     let mut clock_s = clock_sub.as_ref().map(|s| s.async_stream().boxed());
     let mut diag_timer = tokio::time::interval(Duration::from_secs_f64(me.settings.diagnostics_period_s));
     diag_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
@@ -964,18 +1032,30 @@ pub async fn run(
     let as_precession = |m| taken(m, |m: &PrecessionAngles| Input::Precession(precession_sample(m)));
     let as_fix = |m| taken(m, |m: &NavSatFix| Input::GnssFix(fix_sample(m)));
     let mut inbox = Inbox::default();
+    // companion samples of this turn, admitted once the status events so far are taken
+    let mut from_companion: Vec<(usize, Taken)> = Vec::new();
+    macro_rules! take {
+        ($which:expr, $m:expr, $as:expr) => {{
+            let (companion, m) = $m;
+            if companion {
+                from_companion.push(($which, $as(m)));
+            } else {
+                inbox.push($which, $as(m));
+            }
+        }};
+    }
     loop {
         // unbiased: at kHz INS rates a biased select would starve the 10 Hz aids until they fall
         // out of the lateness window; what else is ready is taken below and fed in write order
         futures::select! {
             _ = sigint.recv().fuse() => break,
             _ = sigterm.recv().fuse() => break,
-            m = ins_s.select_next_some() => inbox.push(INS, as_ins(m)),
-            m = gnss_s.select_next_some() => inbox.push(GNSS, as_gnss(m)),
-            m = diss_s.select_next_some() => inbox.push(DISS, as_diss(m)),
-            m = prec_s.select_next_some() => inbox.push(PRECESSION, as_precession(m)),
+            m = ins_s.select_next_some() => take!(INS, m, as_ins),
+            m = gnss_s.select_next_some() => take!(GNSS, m, as_gnss),
+            m = diss_s.select_next_some() => take!(DISS, m, as_diss),
+            m = prec_s.select_next_some() => take!(PRECESSION, m, as_precession),
             m = maybe(&mut fix_s).fuse() => if let Some(m) = m {
-                inbox.push(FIX, as_fix(m));
+                take!(FIX, m, as_fix);
             },
             m = maybe(&mut clock_s).fuse() => if let Some(Ok((c, _))) = m {
                 let t = c.clock.as_secs_f64();
@@ -1014,21 +1094,19 @@ pub async fn run(
                 Ok((id, req)) => { let a = me.describe_parameters(&req); me.reply("describe_parameters", servers[m].describe.send_response(id, a)); }
                 Err(e) => me.bad_request(m, "describe_parameters", &e),
             },
-            ev = status_s.select_next_some() => if let Some(m) = me.qos_watch.on_event(&ev) {
-                me.say(LogLevel::Warn, &m.explain());
-            },
+            ev = status_s.select_next_some() => me.on_status(&ev),
             _ = diag_timer.tick().fuse() => {
                 let d = me.diagnostics();
                 NavNode::publish(&mut me.publish_failures, &me.pubs.diagnostics, d);
             },
         }
-        if inbox.queues.iter().any(|q| !q.is_empty()) {
+        if inbox.queues.iter().any(|q| !q.is_empty()) || !from_companion.is_empty() {
             // the backlog, if the node fell behind: whatever the readers hold now, then in write order
             macro_rules! drain {
                 ($s:expr, $which:expr, $as:expr) => {
                     for _ in 0..DRAIN_MAX {
                         match $s.next().now_or_never() {
-                            Some(Some(m)) => inbox.push($which, $as(m)),
+                            Some(Some(m)) => take!($which, m, $as),
                             _ => break,
                         }
                     }
@@ -1040,6 +1118,17 @@ pub async fn run(
             drain!(prec_s, PRECESSION, as_precession);
             if let Some(s) = fix_s.as_mut() {
                 drain!(s, FIX, as_fix);
+            }
+            if !from_companion.is_empty() {
+                // a sensor-data publisher's first samples may come before its discovery event is taken
+                while let Some(Some(ev)) = status_s.next().now_or_never() {
+                    me.on_status(&ev);
+                }
+                for (which, m) in from_companion.drain(..) {
+                    if me.companion_admits(which, &m) {
+                        inbox.push(which, m);
+                    }
+                }
             }
             while let Some((which, m)) = inbox.pop() {
                 match m {

@@ -95,8 +95,8 @@ pub fn reliable(depth: u32) -> QosProfile {
         .history(History::KeepLast { depth: depth as usize })
 }
 
-/// A best-effort, volatile, keep-last(depth) profile: the sensor inputs' default, because a
-/// best-effort reader matches reliable and best-effort (`qos_profile_sensor_data`) writers alike.
+/// A best-effort, volatile, keep-last(depth) profile: the sensor inputs' companion readers and
+/// /clock (a best-effort reader matches reliable and `qos_profile_sensor_data` writers alike).
 pub fn best_effort(depth: u32) -> QosProfile {
     reliable(depth).reliability(Reliability::BestEffort)
 }
@@ -251,10 +251,37 @@ impl Mismatch {
     }
 }
 
+/// What a status event tells about a peer, to be logged once.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Notice {
+    /// A peer that cannot match one of our endpoints: no data flows.
+    Mismatch(Mismatch),
+    /// A publisher the reliable reader cannot match but its best-effort companion does: its
+    /// samples are fused through the companion.
+    Companion { topic: String, theirs: String },
+}
+
+impl Notice {
+    pub fn explain(&self) -> String {
+        match self {
+            Notice::Mismatch(m) => m.explain(),
+            Notice::Companion { topic, theirs } => {
+                format!("{topic}: a publisher offers {theirs}; its samples are taken by the best-effort companion reader")
+            }
+        }
+    }
+}
+
 /// Our endpoints and the peers that cannot match them, kept from the participant's status events.
 #[derive(Default)]
 pub struct QosWatch {
     endpoints: BTreeMap<GuidKey, (String, Role, QosProfile)>,
+    /// Reliable input readers that have a best-effort companion: the companion's profile.
+    companions: BTreeMap<GuidKey, QosProfile>,
+    /// The companion readers themselves (their events repeat the reliable reader's).
+    companion_readers: std::collections::BTreeSet<GuidKey>,
+    /// Remote writers the companions serve, by the topic.
+    served: BTreeMap<GuidKey, String>,
     mismatches: BTreeMap<(GuidKey, GuidKey), Mismatch>,
     /// Every mismatch ever seen (a peer that left included).
     pub total: u64,
@@ -273,8 +300,29 @@ impl QosWatch {
         self.endpoints.insert(key(guid), (topic.to_string(), role, profile.clone()));
     }
 
-    /// Take one participant status event; a new mismatch is returned (to be logged once).
-    pub fn on_event(&mut self, ev: &rustdds::DomainParticipantStatusEvent) -> Option<Mismatch> {
+    /// Register the best-effort companion of the reliable reader `primary`.
+    pub fn companion(&mut self, primary: rustdds::GUID, companion: rustdds::GUID, profile: &QosProfile) {
+        self.companions.insert(key(primary), profile.clone());
+        self.companion_readers.insert(key(companion));
+    }
+
+    /// Whether a companion reader's sample from `writer` is to be fused: the writer is one the
+    /// reliable reader cannot match (the reliable reader takes everyone else's samples).
+    pub fn served_by_companion(&self, writer: rustdds::GUID) -> bool {
+        self.served.contains_key(&key(writer))
+    }
+
+    /// Publishers served by the companions now, per topic.
+    pub fn served(&self) -> BTreeMap<&str, usize> {
+        let mut n = BTreeMap::new();
+        for t in self.served.values() {
+            *n.entry(t.as_str()).or_insert(0) += 1;
+        }
+        n
+    }
+
+    /// Take one participant status event; what is new is returned (to be logged once).
+    pub fn on_event(&mut self, ev: &rustdds::DomainParticipantStatusEvent) -> Option<Notice> {
         use rustdds::DomainParticipantStatusEvent as E;
         let (local, remote, requested, offered) = match ev {
             E::RemoteWriterQosIncompatible { local_reader, remote_writer, requested_qos, offered_qos } => {
@@ -286,18 +334,29 @@ impl QosWatch {
             E::ReaderLost { guid, .. } | E::WriterLost { guid, .. } => {
                 let g = key(*guid);
                 self.mismatches.retain(|(_, r), _| *r != g);
+                self.served.remove(&g);
                 return None;
             }
             E::ParticipantLost { id, .. } => {
                 let prefix: &[u8] = id.as_ref();
                 self.mismatches.retain(|(_, r), _| &r[..12] != prefix);
+                self.served.retain(|r, _| &r[..12] != prefix);
                 return None;
             }
             _ => return None,
         };
+        if self.companion_readers.contains(&key(local)) {
+            return None;
+        }
         let (topic, role, ours) = self.endpoints.get(&key(local))?.clone();
         let theirs_policies = if role == Role::Subscription { offered } else { requested };
         let theirs = QosProfile::from(theirs_policies.as_ref());
+        if let Some(c) = self.companions.get(&key(local)) {
+            if first_incompatible(role, c, theirs_policies.as_ref()).is_none() {
+                let new = self.served.insert(key(remote), topic.clone()).is_none();
+                return new.then(|| Notice::Companion { topic, theirs: describe_remote(&theirs) });
+            }
+        }
         let policy = first_incompatible(role, &ours, theirs_policies.as_ref());
         let m = Mismatch {
             topic: topic.clone(),
@@ -311,7 +370,7 @@ impl QosWatch {
         if new {
             self.total += 1;
         }
-        new.then_some(m)
+        new.then_some(Notice::Mismatch(m))
     }
 
     /// The mismatches with peers still present.
@@ -435,5 +494,42 @@ mod tests {
         ] {
             assert!(s.contains(want), "{want} not in {s}");
         }
+    }
+
+    #[test]
+    fn issue19_a_best_effort_writer_is_served_by_the_companion_and_a_durability_mismatch_is_not() {
+        use rustdds::{DomainParticipantStatusEvent as E, QosPolicies, GUID};
+        let g = |b: u8| GUID::from_bytes([b; 16]);
+        let (primary, companion, be_writer, latched_reader, publisher) = (g(1), g(2), g(3), g(4), g(5));
+        let mut w = QosWatch::default();
+        w.endpoint(primary, "/ins/solution", Role::Subscription, &reliable(1000));
+        w.endpoint(companion, "/ins/solution", Role::Subscription, &best_effort(1000));
+        w.companion(primary, companion, &best_effort(1000));
+        w.endpoint(publisher, "/nav/corrected", Role::Publisher, &reliable(1000));
+        let incompatible_writer = |local: GUID, remote: GUID, offered: &QosProfile| E::RemoteWriterQosIncompatible {
+            local_reader: local,
+            remote_writer: remote,
+            requested_qos: Box::new(QosPolicies::from(&reliable(1000))),
+            offered_qos: Box::new(QosPolicies::from(offered)),
+        };
+        // the reliable reader cannot match a sensor-data writer: the companion serves it, no mismatch
+        let n = w.on_event(&incompatible_writer(primary, be_writer, &best_effort(5))).unwrap();
+        assert!(matches!(&n, Notice::Companion { topic, .. } if topic == "/ins/solution"), "{n:?}");
+        assert!(w.served_by_companion(be_writer) && !w.served_by_companion(g(9)));
+        assert_eq!(w.current().count(), 0);
+        assert_eq!(w.on_event(&incompatible_writer(primary, be_writer, &best_effort(5))), None, "told once");
+        // an output's transient-local subscriber is a mismatch
+        let latched = reliable(1).durability(Durability::TransientLocal);
+        let ev = E::RemoteReaderQosIncompatible {
+            local_writer: publisher,
+            remote_reader: latched_reader,
+            requested_qos: Box::new(QosPolicies::from(&latched)),
+            offered_qos: Box::new(QosPolicies::from(&reliable(1000))),
+        };
+        assert!(matches!(w.on_event(&ev), Some(Notice::Mismatch(m)) if m.policy == "durability"));
+        assert_eq!((w.current().count(), w.total), (1, 1));
+        // gone writers are forgotten
+        w.on_event(&E::WriterLost { guid: be_writer, reason: rustdds::LostReason::Disposed });
+        assert!(!w.served_by_companion(be_writer));
     }
 }

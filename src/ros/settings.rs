@@ -24,8 +24,9 @@ pub struct NodeSettings {
     /// Per-topic QoS, the ROS 2 way: `qos_overrides.<topic>.<subscription|publisher>.<policy>`
     /// with `reliability` (reliable | best_effort | system_default), `durability` (volatile |
     /// transient_local | system_default), `history` (keep_last | keep_all | system_default) and
-    /// `depth`, by the topic's final name. Defaults: sensor inputs and `/clock` best effort (a
-    /// best-effort reader matches reliable and sensor-data publishers alike), everything else
+    /// `depth`, by the topic's final name. Defaults: each sensor input a reliable reader plus a
+    /// best-effort companion that fuses the publishers the reliable one cannot match (setting the
+    /// input's reliability removes the companion); `/clock` best effort; everything else
     /// reliable; all volatile, keep-last `qos_depth`. Default: none.
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     pub qos_overrides: QosOverrides,

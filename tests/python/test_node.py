@@ -205,7 +205,7 @@ def test_issue4_remaps_node_name_namespace_and_parameter_file():
     assert r["n_cor"] == r["sent"] > 0, r
     assert r["est"] == "bank", "the section for /fleet/navc2 applies, the one for /nav_correction_node does not"
     assert "navc2: input /aircraft/ins" in r["names"], r["names"]
-    assert "keep-last 20" in r["log"] and "/fleet/navc2 up" in r["log"]
+    assert "/aircraft/ins reliable/volatile/keep_last(20) + companion best_effort/volatile/keep_last(20)" in r["log"] and "/fleet/navc2 up" in r["log"]
 
 
 @pytest.mark.parametrize("args, key", [

@@ -200,6 +200,10 @@ def test_issue19_sensor_data_qos_publishers_are_fused_as_reliable_ones_are():
         assert raw > 0.3 and cor < 0.05 and cor < raw / 10, f"{q}: raw {raw} corrected {cor}"
         lv, msg, vals = res["qos"]
         assert lv == 0 and vals["incompatible_total"] == "0", (q, msg, vals)
+        # a sensor-data publisher is served by the best-effort companion, a reliable one by the reliable reader
+        served = {k: v for k, v in vals.items() if k.endswith("best_effort_publishers")}
+        want = {"/ins/solution best_effort_publishers": "1", "/gnss/velocity best_effort_publishers": "1"} if q == "sensor_data" else {}
+        assert served == want, (q, vals)
     # the same flight through either QoS: the same estimate within what timing can change
     assert abs(line["sensor_data"][3] - line["reliable"][3]) < 0.01, line
 
