@@ -138,6 +138,41 @@ def _use_backend(backend) -> None:
         os.environ.pop("NAVROS_BACKEND", None)
 
 
+def _start_capture(fn):
+    """With NAVROS_CAPTURE_DIR set: tcpdump on this namespace's `lo` into
+    <dir>/<test>-<pid>.pcap (RTPS headers; decode with `tshark -r F -Y rtps`), for the
+    silent-reader hunt (docs/ros.md). None otherwise, or when tcpdump is missing."""
+    d = os.environ.get("NAVROS_CAPTURE_DIR")
+    if not d:
+        return None
+    import re
+    import shutil
+    import subprocess
+    import time
+    if not shutil.which("tcpdump"):
+        print("navros.hermetic: NAVROS_CAPTURE_DIR set but no tcpdump", file=sys.stderr)
+        return None
+    os.makedirs(d, exist_ok=True)
+    test = os.environ.get("PYTEST_CURRENT_TEST", getattr(fn, "__name__", "run")).split(" ")[0]
+    path = os.path.join(d, f"{re.sub(r'[^A-Za-z0-9_.-]+', '_', test)}-{os.getpid()}.pcap")
+    p = subprocess.Popen(["tcpdump", "-i", "lo", "-U", "-s", "256", "-w", path, "udp"],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    end = time.monotonic() + 3
+    while not os.path.exists(path) and time.monotonic() < end:
+        time.sleep(0.02)
+    return p
+
+
+def _stop_capture(p) -> None:
+    if p is None:
+        return
+    p.terminate()
+    try:
+        p.wait(5)
+    except Exception:
+        p.kill()
+
+
 def _child(conn, fn, args, kw, backend=None):
     try:
         # The child inherits the whole pytest heap (cached flights, earlier tests' records). Left
@@ -149,7 +184,11 @@ def _child(conn, fn, args, kw, backend=None):
         gc.freeze()
         isolate()
         _use_backend(backend)
-        result = fn(*args, **kw)
+        capture = _start_capture(fn)
+        try:
+            result = fn(*args, **kw)
+        finally:
+            _stop_capture(capture)
         try:
             payload = pickle.dumps(("ok", result))
         except Exception as e:  # unpicklable return value

@@ -662,11 +662,14 @@ def _loopback_case():
     _add_dummy_interface()
     before = _tx_packets()
     node_proc = nk.NodeProcess("nav_correction_node", [])
-    sim = nk.NodeProcess("platform_sim", ["-p", "duration_s:=20.0", "-p", "rate_factor:=10.0", "-p", "wait_for_subscriber_s:=5.0"])
     navros.init()
     try:
         node = navros.create_node("probe")
         col = nk.Collector(node, {"/nav/corrected": nk.OUTPUTS["/nav/corrected"]})
+        # the flight lasts 2 s of wall time: the probe matches the node before it starts (issue 19:
+        # a probe that came up after a flight under two pytest workers saw none of it)
+        assert col.matched(node), "the probe never matched the node's /nav/corrected"
+        sim = nk.NodeProcess("platform_sim", ["-p", "duration_s:=20.0", "-p", "rate_factor:=10.0", "-p", "wait_for_subscriber_s:=5.0"])
         navros.spin_until(node, lambda: sim.proc.poll() is not None, 30.0)
         node_proc.stop()
     finally:
