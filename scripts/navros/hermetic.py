@@ -140,7 +140,7 @@ def _use_backend(backend) -> None:
 
 def _start_capture(fn):
     """With NAVROS_CAPTURE_DIR set: tcpdump on this namespace's `lo` into
-    <dir>/<test>-<pid>.pcap (RTPS headers; decode with `tshark -r F -Y rtps`), for the
+    <dir>/<test>-<pid>.pcap (whole datagrams; decode with `tshark -r F -Y rtps`), for the
     silent-reader hunt (docs/ros.md). None otherwise, or when tcpdump is missing."""
     d = os.environ.get("NAVROS_CAPTURE_DIR")
     if not d:
@@ -155,7 +155,7 @@ def _start_capture(fn):
     os.makedirs(d, exist_ok=True)
     test = os.environ.get("PYTEST_CURRENT_TEST", getattr(fn, "__name__", "run")).split(" ")[0]
     path = os.path.join(d, f"{re.sub(r'[^A-Za-z0-9_.-]+', '_', test)}-{os.getpid()}.pcap")
-    p = subprocess.Popen(["tcpdump", "-i", "lo", "-U", "-s", "256", "-w", path, "udp"],
+    p = subprocess.Popen(["tcpdump", "-i", "lo", "-U", "-s", "0", "-w", path, "udp"],
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     end = time.monotonic() + 3
     while not os.path.exists(path) and time.monotonic() < end:
