@@ -15,12 +15,13 @@ import pytest
 
 from navros.hermetic import run_in_netns
 import faultkit
+import judges
 import nodekit as nk
 
 pytestmark = pytest.mark.real_rclpy
 
 # a visible INS error, so "corrected" is a claim that can fail
-ERRORS = {"ins_errors": {"initial_velocity_error_mps": [0.8, -0.6], "initial_angles_rad": [3e-4, -2e-4, 2e-3]}}
+ERRORS = nk.BIG_ERRORS
 FLIGHT_S = 30.0
 RATE = 5.0
 
@@ -55,42 +56,6 @@ def _profile(kind: str, depth: int | None = None):
     raise ValueError(kind)
 
 
-def _stamp(t: float):
-    from builtin_interfaces.msg import Time
-    sec = math.floor(t)
-    return Time(sec=int(sec), nanosec=min(int(round((t - sec) * 1e9)), 999_999_999))
-
-
-def _v3(v):
-    from geometry_msgs.msg import Vector3
-    return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
-
-
-def _ins(r):
-    from nav_correction_msgs.msg import InsSolution
-    m = InsSolution(latitude=float(r["lat_rad"]), longitude=float(r["lon_rad"]), altitude=float(r["alt_m"]),
-                    velocity=_v3(r["vel_enu_mps"]), specific_force=_v3(r["specific_force_enu_mps2"]), roll=float(r["roll_rad"]),
-                    pitch=float(r["pitch_rad"]), yaw=float(r["yaw_rad"]), platform_rate=_v3(r["platform_rate_rps"]))
-    m.header.stamp = _stamp(r["t_s"])
-    m.header.frame_id = "map"
-    return m
-
-
-def _gnss(r):
-    from geometry_msgs.msg import TwistWithCovarianceStamped
-    m = TwistWithCovarianceStamped()
-    m.header.stamp = _stamp(r["stamp_s"])
-    m.header.frame_id = "map"
-    m.twist.twist.linear = _v3(r["vel_enu_mps"])
-    cov = [0.0] * 36
-    for i in range(3):
-        for j in range(3):
-            cov[i * 6 + j] = float(r["covariance_m2ps2"][i * 3 + j])
-        cov[(i + 3) * 7] = 1e6
-    m.twist.covariance = cov
-    return m
-
-
 def _spin_until(rclpy, node, cond, timeout_s: float) -> bool:
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
@@ -100,13 +65,12 @@ def _spin_until(rclpy, node, cond, timeout_s: float) -> bool:
     return cond()
 
 
-def _diag(msgs, suffix: str):
-    """The last DiagnosticStatus named `*suffix` in the collected arrays: (level, message, values)."""
+def _diag(msgs, name: str):
+    """The last `<node>: name` status in the collected arrays: (level, message, values)."""
     for arr in reversed(msgs):
-        for s in arr.status:
-            if s.name.endswith(suffix):
-                lv = s.level if isinstance(s.level, int) else int.from_bytes(s.level, "little")
-                return lv, s.message, {kv.key: kv.value for kv in s.values}
+        d = judges.diag_summary(arr)
+        if name in d:
+            return d[name]
     return None
 
 
@@ -140,10 +104,10 @@ def _fly(records, pub_qos: str, params: list) -> dict:
             while time.monotonic() < due:
                 rclpy.spin_once(node, timeout_sec=min(0.005, max(0.0, due - time.monotonic())))
             if k == "ins":
-                ins_pub.publish(_ins(r))
+                ins_pub.publish(nk.ins_msg(r))
                 sent["ins"] += 1
             else:
-                gnss_pub.publish(_gnss(r))
+                gnss_pub.publish(nk.gnss_msg(r))
                 sent["gnss"] += 1
         n_diag = len(got["diag"])
         _spin_until(rclpy, node, lambda: len(got["diag"]) >= n_diag + 2, 5.0)
@@ -151,7 +115,7 @@ def _fly(records, pub_qos: str, params: list) -> dict:
             "matched": matched,
             "sent": sent,
             "cor": [(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, m.velocity.x, m.velocity.y) for m in got["cor"]],
-            "qos": _diag(got["diag"], ": qos"),
+            "qos": _diag(got["diag"], "qos"),
         }
     finally:
         node.destroy_node()
@@ -161,7 +125,7 @@ def _fly(records, pub_qos: str, params: list) -> dict:
 
 
 def _rms(cor, records, settle_s: float = 10.0):
-    truth, ins = faultkit.truth_and_ins(records)
+    truth, ins = judges.truth_and_ins(records)
     raw = err = 0.0
     n = 0
     for t, vx, vy in cor:
@@ -251,11 +215,11 @@ def _output_subscribers_case(records, params):
         _spin_until(rclpy, node, lambda: ins_pub.get_subscription_count() > 0 and got["diag"], 20.0)
         ins = [r for r in records if r["kind"] == "ins"][:300]
         for r in ins:
-            ins_pub.publish(_ins(r))
+            ins_pub.publish(nk.ins_msg(r))
             rclpy.spin_once(node, timeout_sec=0.002)
         n = len(got["diag"])
         _spin_until(rclpy, node, lambda: len(got["diag"]) >= n + 2 and len(got["sensor"]) >= len(ins), 5.0)
-        return {"sent": len(ins), "latched": len(got["latched"]), "sensor": len(got["sensor"]), "qos": _diag(got["diag"], ": qos")}
+        return {"sent": len(ins), "latched": len(got["latched"]), "sensor": len(got["sensor"]), "qos": _diag(got["diag"], "qos")}
     finally:
         node.destroy_node()
 
