@@ -286,6 +286,16 @@ SIM_OUTPUTS = {
 ALL_TOPICS = {**{t: ty for ty, t in INPUTS.values()}, **OUTPUTS, **SIM_OUTPUTS}
 
 # a visible INS error: initial velocity error and misalignment (the flights of the node tests)
+# A DiagnosticArray as message fields, with the edge cases a round trip must keep (an empty status).
+DIAG_SAMPLE = {
+    "header": {"stamp": {"sec": 5, "nanosec": 6}, "frame_id": ""},
+    "status": [
+        {"level": 1, "name": "nav_correction: estimator", "message": "window shrunk",
+         "hardware_id": "ins0", "values": [{"key": "nis", "value": "2.25"},
+                                           {"key": "window", "value": "40"}]},
+        {"level": 0, "name": "empty", "message": "", "hardware_id": "", "values": []},
+    ],
+}
 BIG_ERRORS = {"ins_errors": {"initial_velocity_error_mps": [0.8, -0.6], "initial_angles_rad": [3e-4, -2e-4, 2e-3]}}
 
 # the record kinds a player publishes unless told otherwise

@@ -27,15 +27,7 @@ ROOT = nk.ROOT
 CLI = os.path.join(ROOT, "scripts", "navros_cli")
 PY = sys.executable
 
-DIAG_VALUES = {
-    "header": {"stamp": {"sec": 5, "nanosec": 6}, "frame_id": ""},
-    "status": [
-        {"level": 1, "name": "nav_correction: estimator", "message": "window shrunk",
-         "hardware_id": "ins0", "values": [{"key": "nis", "value": "2.25"},
-                                           {"key": "window", "value": "40"}]},
-        {"level": 0, "name": "empty", "message": "", "hardware_id": "", "values": []},
-    ],
-}
+DIAG_VALUES = nk.DIAG_SAMPLE
 
 
 def _env():

@@ -23,6 +23,7 @@ import pytest
 import navros
 from navros import msgutil
 from navros.hermetic import HermeticError, run_in_netns
+import nodekit as nk
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 PY = sys.executable
@@ -189,15 +190,7 @@ INS_VALUES = {
     "platform_rate": {"x": 7.292115e-5, "y": 1e-300, "z": -0.0},
 }
 
-DIAG_VALUES = {
-    "header": {"stamp": {"sec": 5, "nanosec": 6}, "frame_id": ""},
-    "status": [
-        {"level": 1, "name": "nav_correction: estimator", "message": "window shrunk",
-         "hardware_id": "ins0", "values": [{"key": "nis", "value": "2.25"},
-                                           {"key": "window", "value": "40"}]},
-        {"level": 0, "name": "empty", "message": "", "hardware_id": "", "values": []},
-    ],
-}
+DIAG_VALUES = nk.DIAG_SAMPLE
 
 
 @pytest.mark.parametrize("ros_type,values", [
