@@ -174,7 +174,12 @@ def test_issue19_sensor_data_qos_publishers_are_fused_as_reliable_ones_are():
 
 @nk.reaped
 def _reliable_override_case(records):
-    return _fly(records[: len(records) // 6], "sensor_data", ["-p", "qos_overrides./ins/solution.subscription.reliability:=reliable"])
+    # the override from a parameter file (the other tests give theirs with -p)
+    import tempfile
+    with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as f:
+        f.write("nav_correction_node:\n  ros__parameters:\n    qos_overrides:\n      /ins/solution:\n"
+                "        subscription:\n          reliability: reliable\n")
+    return _fly(records[: len(records) // 6], "sensor_data", ["--params-file", f.name])
 
 
 def test_issue19_a_sensor_data_publisher_that_cannot_match_is_reported_with_the_fixing_parameter():
