@@ -322,7 +322,8 @@ def child_main(a) -> int:
         except subprocess.TimeoutExpired:
             p.kill()
     info["node_alive"] = node.poll() is None
-    info["writer_alive"] = writer.poll() is None
+    # the rclpy publisher ends by design at --until (before the readers do); it must have ended well
+    info["writer_alive"] = writer.poll() is None or (a.mode == "rclpy-pub" and writer.returncode == 0)
     info["snmp1"] = _snmp()
     _stop(writer)
     _stop(node)
