@@ -13,6 +13,7 @@ mod evaluate_config;
 mod evaluate_targets;
 mod issue9_faults;
 mod kalman_closed_form;
+mod layering;
 mod msg_definitions;
 mod outage_bridging;
 mod proptest_estimators;
