@@ -261,7 +261,9 @@ def child_main(a) -> int:
     if a.capture:
         tcpdump = _start(["tcpdump", "-i", "lo", "-U", "-n", "-s", "0", "-w", os.path.join(rd, "run.pcap"), "udp"],
                          open(os.path.join(rd, "tcpdump.log"), "w"), env)
-        time.sleep(0.4)
+        t_up = time.monotonic() + 3
+        while not os.path.exists(os.path.join(rd, "run.pcap")) and time.monotonic() < t_up:
+            time.sleep(0.02)                    # tcpdump has opened lo
     # self-bounded (no `timeout` wrapper, whose child outlives a kill of it), and killed by group
     busy = f"import time\nend = time.monotonic() + {2 * a.seconds + a.late_s + 30:.0f}\nwhile time.monotonic() < end: pass"
     loads = [_start([sys.executable, "-c", busy], subprocess.DEVNULL, env) for _ in range(a.load)]
@@ -286,7 +288,6 @@ def child_main(a) -> int:
     t_give_up = time.monotonic() + 60
     while not os.path.exists(ready) and r_before.poll() is None and time.monotonic() < t_give_up:
         time.sleep(0.05)                        # its subscriptions exist
-    time.sleep(0.3)
     t_w = time.monotonic()
     until = t_w + a.late_s + a.seconds
     r_with = reader("with", until)
@@ -334,8 +335,7 @@ def child_main(a) -> int:
             pass
         p.wait(3)
     if tcpdump is not None:
-        time.sleep(0.3)
-        _stop(tcpdump, signal.SIGINT)
+        _stop(tcpdump, signal.SIGINT)           # tcpdump -U flushes what it has on SIGINT
     info["t_writers"] = t_w
     info["until"] = until
     res = {}

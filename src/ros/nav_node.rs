@@ -12,11 +12,11 @@
 
 use super::args::RosArgs;
 use super::context::{self, make_context, new_node};
-use super::qos::{self, QosWatch, Role};
 use super::convert::*;
 use super::msg::*;
 use super::param_services::{self, ParamServers};
 use super::parameters;
+use super::qos::{self, QosWatch, Role};
 use super::settings::NodeSettings;
 use super::RosError;
 use crate::pipeline::{Counters, Input, Output, Pipeline};
@@ -175,7 +175,9 @@ impl Inbox {
 type Readers<M> = (Subscription<M>, Option<Subscription<M>>);
 
 /// An input's readers as one stream of `(from the companion, sample)`.
-fn input_stream<M>(r: &Readers<M>) -> futures::stream::Fuse<futures::stream::BoxStream<'_, (bool, Result<(M, ros2_client::MessageInfo), ros2_client::ReadError>)>>
+fn input_stream<M>(
+    r: &Readers<M>,
+) -> futures::stream::Fuse<futures::stream::BoxStream<'_, (bool, Result<(M, ros2_client::MessageInfo), ros2_client::ReadError>)>>
 where
     M: 'static + serde::de::DeserializeOwned + Send + Sync,
 {
@@ -570,7 +572,10 @@ impl NavNode {
         for m in current.iter().filter(|m| m.role == Role::Subscription) {
             problems.push((DiagnosticStatus::WARN, format!("a publisher on {} cannot match this node's QoS", m.topic)));
         }
-        let mut values = vec![kv("incompatible_now".into(), current.len().to_string()), kv("incompatible_total".into(), self.qos_watch.total.to_string())];
+        let mut values = vec![
+            kv("incompatible_now".into(), current.len().to_string()),
+            kv("incompatible_total".into(), self.qos_watch.total.to_string()),
+        ];
         values.extend(self.qos_watch.served().into_iter().map(|(t, n)| kv(format!("{t} best_effort_publishers"), n.to_string())));
         values.extend(current.iter().map(|m| kv(format!("{} {}", m.topic, m.role.key()), m.explain())));
         let (level, message) = match current.as_slice() {
@@ -881,23 +886,25 @@ pub async fn run(
     };
     let mut watch = QosWatch::default();
     let dds = |what: &str, e: ros2_client::CreateError| RosError::Dds(format!("{what}: {e}"));
-    macro_rules! subscription {
-        ($n:expr, $pkg:expr, $ty:expr) => {{
-            let q = profile(&$n, Role::Subscription);
+    // one endpoint of ours with QoS `q`, registered with the QoS watch
+    macro_rules! endpoint {
+        ($create:ident, $what:literal, $role:expr, $n:expr, $pkg:expr, $ty:expr, $q:expr) => {{
+            let q = $q;
             let t = context::topic(&node, &$n, ($pkg, $ty), &q)?;
-            let s = node.create_subscription(&t, Some(q.clone())).map_err(|e| dds("subscription", e))?;
-            watch.endpoint(s.guid(), &$n, Role::Subscription, &q);
-            s
+            let e = node.$create(&t, Some(q.clone())).map_err(|e| dds($what, e))?;
+            watch.endpoint(e.guid(), &$n, $role, &q);
+            e
         }};
     }
+    macro_rules! subscription {
+        ($n:expr, $pkg:expr, $ty:expr) => {
+            endpoint!(create_subscription, "subscription", Role::Subscription, $n, $pkg, $ty, profile(&$n, Role::Subscription))
+        };
+    }
     macro_rules! publisher {
-        ($n:expr, $pkg:expr, $ty:expr) => {{
-            let q = profile(&$n, Role::Publisher);
-            let t = context::topic(&node, &$n, ($pkg, $ty), &q)?;
-            let p = node.create_publisher(&t, Some(q.clone())).map_err(|e| dds("publisher", e))?;
-            watch.endpoint(p.guid(), &$n, Role::Publisher, &q);
-            p
-        }};
+        ($n:expr, $pkg:expr, $ty:expr) => {
+            endpoint!(create_publisher, "publisher", Role::Publisher, $n, $pkg, $ty, profile(&$n, Role::Publisher))
+        };
     }
     // an input's reliable reader and its best-effort companion, if any
     macro_rules! input {
@@ -905,9 +912,7 @@ pub async fn run(
             let primary = subscription!($n, $pkg, $ty);
             let companion = match companion_profile(&$n) {
                 Some(q) => {
-                    let t = context::topic(&node, &$n, ($pkg, $ty), &q)?;
-                    let c = node.create_subscription(&t, Some(q.clone())).map_err(|e| dds("subscription", e))?;
-                    watch.endpoint(c.guid(), &$n, Role::Subscription, &q);
+                    let c = endpoint!(create_subscription, "subscription", Role::Subscription, $n, $pkg, $ty, q.clone());
                     watch.companion(primary.guid(), c.guid(), &q);
                     Some(c)
                 }

@@ -4,8 +4,8 @@
 //! parameter that fixes it. A mismatch is never silent: DDS simply does not connect the two.
 
 use super::args::ArgsError;
-use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use ros2_client::dds::rustdds;
+use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use ros2_client::QosProfile;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -247,7 +247,10 @@ impl Mismatch {
             None => format!("this node does not override {}: change the peer's QoS", self.policy),
         };
         let offers = if self.role == Role::Subscription { "offers" } else { "requests" };
-        format!("{}: {peer} {offers} {} but {we} {} — incompatible {}, no data flows; {how}", self.topic, self.theirs, self.ours, self.policy)
+        format!(
+            "{}: {peer} {offers} {} but {we} {} — incompatible {}, no data flows; {how}",
+            self.topic, self.theirs, self.ours, self.policy
+        )
     }
 }
 

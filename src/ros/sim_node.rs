@@ -7,9 +7,9 @@
 
 use super::args::RosArgs;
 use super::context::{self, make_context, new_node};
-use super::qos::{self, QosWatch, Role};
 use super::convert::*;
 use super::msg::*;
+use super::qos::{self, QosWatch, Role};
 use super::settings::SimSettings;
 use super::RosError;
 use crate::sim::log::Record;

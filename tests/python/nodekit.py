@@ -286,6 +286,18 @@ SIM_OUTPUTS = {
 ALL_TOPICS = {**{t: ty for ty, t in INPUTS.values()}, **OUTPUTS, **SIM_OUTPUTS}
 
 # a visible INS error: initial velocity error and misalignment (the flights of the node tests)
+def plain(od):
+    """message_to_ordereddict of a real rclpy message as JSON-able data: a byte field (rclpy
+    gives bytes of length 1) as its int."""
+    if isinstance(od, dict):
+        return {k: plain(v) for k, v in od.items()}
+    if isinstance(od, list):
+        return [plain(v) for v in od]
+    if isinstance(od, (bytes, bytearray)) and len(od) == 1:
+        return od[0]
+    return od
+
+
 # A DiagnosticArray as message fields, with the edge cases a round trip must keep (an empty status).
 DIAG_SAMPLE = {
     "header": {"stamp": {"sec": 5, "nanosec": 6}, "frame_id": ""},

@@ -38,14 +38,7 @@ def _env():
     return env
 
 
-def _plain(od):
-    if isinstance(od, dict):
-        return {k: _plain(v) for k, v in od.items()}
-    if isinstance(od, list):
-        return [_plain(v) for v in od]
-    if isinstance(od, (bytes, bytearray)) and len(od) == 1:
-        return od[0]
-    return od
+_plain = nk.plain
 
 
 def _list_until(topic, python=PY, tries=5):

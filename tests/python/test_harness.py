@@ -37,16 +37,7 @@ def _env():
     return env
 
 
-def _plain(od):
-    """message_to_ordereddict of a real rclpy message as JSON-able data: a byte field (rclpy
-    gives bytes of length 1) as its int."""
-    if isinstance(od, dict):
-        return {k: _plain(v) for k, v in od.items()}
-    if isinstance(od, list):
-        return [_plain(v) for v in od]
-    if isinstance(od, (bytes, bytearray)) and len(od) == 1:
-        return od[0]
-    return od
+_plain = nk.plain
 
 
 def test_the_rclpy_path_never_imports_the_cyclone_peer():

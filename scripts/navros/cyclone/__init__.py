@@ -15,9 +15,9 @@ rest of the harness, the CLI and every other test run on real rclpy (navros).
     ctx.shutdown()
 """
 
-import time
-from typing import Callable, Optional
+from typing import Optional
 
+from .. import spin_until  # noqa: F401  (the one loop: it takes any node with _spin_once)
 from .facade import Context, Node, qos  # noqa: F401
 from .msgs import get_message, get_service  # noqa: F401
 
@@ -30,12 +30,3 @@ def create_node(ctx: Context, name: str, namespace: str = "") -> Node:
     return Node(ctx, name, namespace)
 
 
-def spin_until(node: Node, predicate: Callable[[], bool], timeout_sec: float) -> bool:
-    deadline = time.monotonic() + timeout_sec
-    while True:
-        if predicate():
-            return True
-        left = deadline - time.monotonic()
-        if left <= 0:
-            return bool(predicate())
-        node._spin_once(min(left, 0.05))
