@@ -48,5 +48,7 @@ for m in channel3 test4 platform8 platform10 platform14; do
 done
 "$navc" analyze lqr >"$out/analyze_lqr.txt" 2>&1
 "$navc" analyze azimuth-drift >"$out/analyze_azimuth.txt" 2>&1
+# the replay's summary names its files: the same name in every run, so two runs compare
+sed -i "s#$out/#OUT/#g" "$out"/*.txt
 (cd "$out" && sha256sum -- *.jsonl *.json *.txt | grep -v ' times.txt$' >SHA256SUMS)
 echo "$(wc -l <"$out/SHA256SUMS") files in $out/SHA256SUMS; replay time $(awk '{s+=$3} END {printf "%.1f s", s}' "$out/times.txt")"

@@ -28,18 +28,24 @@
 //! - [`measure`] — the typed inputs below everything (INS, GNSS velocity and fix, DISS,
 //!   precession angles) and the INS physical bounds; the simulator, the log, the pipeline and the
 //!   ROS conversion all use them.
-//! - [`aid`] — aiding sources, one module each (GNSS velocity, DISS, GNSS fix): validation,
-//!   measurement of any dimension on `platform11`, chi-square gate, covariance floors, lock-out
-//!   recovery, per-source status.
+//! - [`aid`] — aiding sources, one module each (GNSS velocity, DISS, GNSS fix, the precession
+//!   angles' autonomous source), identified by [`aid::AidId`]: validation, measurement of any
+//!   dimension on `platform11`, the nested `gate:` (chi-square gate, lock-out recovery),
+//!   covariance floors, and the per-source status that only the source's slot writes.
 //! - [`forecast`] — outage bridging: the multi-row GMDH with external criteria, selection
 //!   intensity, the selection-differential stop and trend reservation ([`forecast::gmdh`]),
 //!   fitted to the residual of the filter model's free motion and built off the hot path.
-//! - [`pipeline`] — the per-message pipeline shared by the ROS node and `navc replay`: a delayed
-//!   fusion horizon (late aids fused at their stamps, output predicted to each INS stamp),
-//!   time-base changes and outlier stamps, duplicates, modes, corrected navigation.
+//! - [`fusion`] — the per-message pipeline shared by the ROS node and `navc replay`, in
+//!   single-purpose parts owned by a short orchestrator: the stamp-ordered buffer
+//!   ([`fusion::buffer`]), the time base ([`fusion::timebase`]), the output predictor
+//!   ([`fusion::output`]), the mode machine with its typed reason ([`fusion::mode`]), the
+//!   precession feed ([`fusion::precession`]), the drift compensation ([`fusion::compensation`])
+//!   and the outage forecaster's hooks ([`fusion::bridging`]); every input gets a typed
+//!   [`fusion::Verdict`].
 //! - `ros` (feature `ros`) — ROS 2 message structs in `.msg` field order, parameters, the
 //!   loopback-pinned context and the two nodes.
 //! - [`stats`] — chi-square quantiles and small statistics helpers.
+//! - [`config`] — the one configuration error ([`config::ConfigError`]: key path and why).
 //! - [`yaml`] — YAML parsing with key-path errors, shared by every config reader.
 //! - `src/bin/navc/` — the CLI (`evaluate`, `simulate`, `replay`, `analyze`, `bench`).
 
@@ -48,13 +54,13 @@
 
 pub mod aid;
 pub mod analysis;
-pub mod compensation;
+pub mod config;
 pub mod estimate;
 pub mod evaluate;
 pub mod forecast;
 pub mod measure;
 pub mod model;
-pub mod pipeline;
+pub mod fusion;
 #[cfg(feature = "ros")]
 pub mod ros;
 pub mod sim;

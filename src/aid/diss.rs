@@ -6,9 +6,12 @@
 //! observable from Doppler (§4.7), and what keeps the published σ honest about the meter's
 //! along-track bias (`k V` is not white noise).
 
-use super::{checked_cov, floor_cov, Formed, GateConfig, SourceModel, N};
+use super::gate::refuse_flat_gate_keys;
+use super::{checked_cov, floor_cov, AidId, AidSample, Formed, GateConfig, SourceModel};
+use crate::config::{ConfigError, MovedKey};
+use crate::model::platform::PLATFORM11_STATES as N;
 use crate::estimate::Measurement;
-use crate::measure::{ins_bounds, Input, InsSample};
+use crate::measure::{ins_bounds, InsSample, DissSample};
 use crate::model::platform::{DISS_SCALE, DVX, DVY, PSI};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
@@ -20,10 +23,15 @@ use std::f64::consts::PI;
 pub struct DissConfig {
     /// Fuse `/doppler/velocity`. Default true.
     pub enabled: bool,
-    /// Chi-square gate probability (dof 2); null = no gate. Default 0.9999.
-    pub gate_probability: Option<f64>,
-    /// Lock-out recovery after this long of rejections, s (0 = never). Default 30.
-    pub gate_recovery_s: f64,
+    /// Gate and lock-out recovery: `gate.probability` (chi-square probability, dof 2; null = no
+    /// gate; default 0.9999) and `gate.recovery_s` (s, 0 = never; default 30).
+    pub gate: GateConfig,
+    #[doc(hidden)]
+    #[serde(rename = "gate_probability", skip_serializing)]
+    pub moved_gate_probability: Option<MovedKey>,
+    #[doc(hidden)]
+    #[serde(rename = "gate_recovery_s", skip_serializing)]
+    pub moved_gate_recovery_s: Option<MovedKey>,
     /// Prior 1σ of the ground-speed scale-factor error `k` (an estimated state), dimensionless.
     /// Default 1e-3 (0.1 %).
     pub scale_factor_std: f64,
@@ -43,8 +51,9 @@ impl Default for DissConfig {
         let g = GateConfig::default();
         DissConfig {
             enabled: true,
-            gate_probability: g.gate_probability,
-            gate_recovery_s: g.gate_recovery_s,
+            gate: g,
+            moved_gate_probability: None,
+            moved_gate_recovery_s: None,
             scale_factor_std: 1e-3,
             scale_factor_min_degree: 0.5,
             min_speed_std_mps: 0.01,
@@ -54,13 +63,11 @@ impl Default for DissConfig {
 }
 
 impl DissConfig {
-    pub fn gate(&self) -> GateConfig {
-        GateConfig { gate_probability: self.gate_probability, gate_recovery_s: self.gate_recovery_s }
-    }
-    pub fn validate(&self, prefix: &str) -> Result<(), (String, String)> {
-        self.gate().validate(prefix)?;
+    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
+        refuse_flat_gate_keys(self.moved_gate_probability, self.moved_gate_recovery_s, prefix)?;
+        self.gate.validate(prefix)?;
         if !(0.0..=1.0).contains(&self.scale_factor_min_degree) {
-            return Err((format!("{prefix}.scale_factor_min_degree"), "must be in [0, 1]".into()));
+            return Err(ConfigError::at(prefix, "scale_factor_min_degree", "must be in [0, 1]"));
         }
         for (k, v) in [
             ("scale_factor_std", self.scale_factor_std),
@@ -68,7 +75,7 @@ impl DissConfig {
             ("min_drift_angle_std_rad", self.min_drift_angle_std_rad),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err((format!("{prefix}.{k}"), "must be finite and ≥ 0".into()));
+                return Err(ConfigError::at(prefix, k, "must be finite and ≥ 0"));
             }
         }
         Ok(())
@@ -86,11 +93,13 @@ impl Diss {
 }
 
 impl SourceModel<2> for Diss {
-    fn name(&self) -> &'static str {
-        "diss"
-    }
-    fn accepts(&self, input: &Input) -> bool {
-        matches!(input, Input::Diss(_))
+    const ID: AidId = AidId::Diss;
+    type Sample = DissSample;
+    fn sample(sample: &AidSample) -> Option<&DissSample> {
+        match sample {
+            AidSample::Diss(s) => Some(s),
+            _ => None,
+        }
     }
     fn consider_states(&self) -> Vec<(usize, f64)> {
         vec![(DISS_SCALE, self.cfg.scale_factor_min_degree)]
@@ -101,8 +110,7 @@ impl SourceModel<2> for Diss {
         h[(1, DVY)] = 1.0;
         h
     }
-    fn check(&self, input: &Input) -> Result<(), String> {
-        let Input::Diss(d) = input else { return Err("not a DISS sample".into()) };
+    fn check(&self, d: &DissSample) -> Result<(), String> {
         if !(d.ground_speed_mps.is_finite() && d.ground_speed_mps >= 0.0 && d.ground_speed_mps <= ins_bounds::MAX_ABS_VEL_MPS) {
             return Err(format!("ground speed {} m/s is outside [0, {}]", d.ground_speed_mps, ins_bounds::MAX_ABS_VEL_MPS));
         }
@@ -115,8 +123,7 @@ impl SourceModel<2> for Diss {
         }
         Ok(())
     }
-    fn form(&self, input: &Input, ins: &InsSample, _earth_radius_m: f64) -> Result<Formed<2>, String> {
-        let Input::Diss(d) = input else { return Err("not a DISS sample".into()) };
+    fn form(&self, d: &DissSample, ins: &InsSample, _earth_radius_m: f64) -> Result<Formed<2>, String> {
         let floored = d.speed_std_mps < self.cfg.min_speed_std_mps || d.drift_angle_std_rad < self.cfg.min_drift_angle_std_rad;
         let s_speed = d.speed_std_mps.max(self.cfg.min_speed_std_mps);
         let s_drift = d.drift_angle_std_rad.max(self.cfg.min_drift_angle_std_rad);

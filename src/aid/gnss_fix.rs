@@ -2,9 +2,12 @@
 //! short way across the date line); `R` from the ENU position covariance (m²) over the radii of
 //! the sphere the model uses, raised to a floor.
 
-use super::{checked_cov, floor_cov, Formed, GateConfig, SourceModel, N};
+use super::gate::refuse_flat_gate_keys;
+use super::{checked_cov, floor_cov, AidId, AidSample, Formed, GateConfig, SourceModel};
+use crate::config::{ConfigError, MovedKey};
+use crate::model::platform::PLATFORM11_STATES as N;
 use crate::estimate::Measurement;
-use crate::measure::{ins_bounds, wrap_pi, Input, InsSample};
+use crate::measure::{ins_bounds, wrap_pi, InsSample, GnssFixSample};
 use crate::model::platform::{DLAT, DLON};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
@@ -16,10 +19,15 @@ pub struct GnssFixConfig {
     /// Subscribe `/gnss/fix` and fuse it (the fixes correct the latitude/longitude errors, which
     /// velocity aiding leaves to drift). Default false.
     pub enabled: bool,
-    /// Chi-square gate probability (dof 2); null = no gate. Default 0.9999.
-    pub gate_probability: Option<f64>,
-    /// Lock-out recovery after this long of rejections, s (0 = never). Default 30.
-    pub gate_recovery_s: f64,
+    /// Gate and lock-out recovery: `gate.probability` (chi-square probability, dof 2; null = no
+    /// gate; default 0.9999) and `gate.recovery_s` (s, 0 = never; default 30).
+    pub gate: GateConfig,
+    #[doc(hidden)]
+    #[serde(rename = "gate_probability", skip_serializing)]
+    pub moved_gate_probability: Option<MovedKey>,
+    #[doc(hidden)]
+    #[serde(rename = "gate_recovery_s", skip_serializing)]
+    pub moved_gate_recovery_s: Option<MovedKey>,
     /// Floor of the stated horizontal position 1σ, m. Default 0.5.
     pub min_horizontal_std_m: f64,
 }
@@ -29,21 +37,20 @@ impl Default for GnssFixConfig {
         let g = GateConfig::default();
         GnssFixConfig {
             enabled: false,
-            gate_probability: g.gate_probability,
-            gate_recovery_s: g.gate_recovery_s,
+            gate: g,
+            moved_gate_probability: None,
+            moved_gate_recovery_s: None,
             min_horizontal_std_m: 0.5,
         }
     }
 }
 
 impl GnssFixConfig {
-    pub fn gate(&self) -> GateConfig {
-        GateConfig { gate_probability: self.gate_probability, gate_recovery_s: self.gate_recovery_s }
-    }
-    pub fn validate(&self, prefix: &str) -> Result<(), (String, String)> {
-        self.gate().validate(prefix)?;
+    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
+        refuse_flat_gate_keys(self.moved_gate_probability, self.moved_gate_recovery_s, prefix)?;
+        self.gate.validate(prefix)?;
         if !(self.min_horizontal_std_m.is_finite() && self.min_horizontal_std_m >= 0.0) {
-            return Err((format!("{prefix}.min_horizontal_std_m"), "must be finite and ≥ 0".into()));
+            return Err(ConfigError::at(prefix, "min_horizontal_std_m", "must be finite and ≥ 0"));
         }
         Ok(())
     }
@@ -60,11 +67,13 @@ impl GnssFix {
 }
 
 impl SourceModel<2> for GnssFix {
-    fn name(&self) -> &'static str {
-        "gnss_fix"
-    }
-    fn accepts(&self, input: &Input) -> bool {
-        matches!(input, Input::GnssFix(_))
+    const ID: AidId = AidId::GnssFix;
+    type Sample = GnssFixSample;
+    fn sample(sample: &AidSample) -> Option<&GnssFixSample> {
+        match sample {
+            AidSample::GnssFix(s) => Some(s),
+            _ => None,
+        }
     }
     fn typical_h(&self) -> SMatrix<f64, 2, N> {
         let mut h = SMatrix::<f64, 2, N>::zeros();
@@ -72,8 +81,7 @@ impl SourceModel<2> for GnssFix {
         h[(1, DLON)] = 1.0;
         h
     }
-    fn check(&self, input: &Input) -> Result<(), String> {
-        let Input::GnssFix(f) = input else { return Err("not a GNSS fix".into()) };
+    fn check(&self, f: &GnssFixSample) -> Result<(), String> {
         if !(f.lat_rad.is_finite() && f.lat_rad.abs() <= ins_bounds::MAX_ABS_LAT_RAD) {
             return Err(format!("latitude {} rad is not finite or beyond ±89.5°", f.lat_rad));
         }
@@ -87,8 +95,7 @@ impl SourceModel<2> for GnssFix {
         checked_cov(SMatrix::<f64, 2, 2>::new(c[0], c[1], c[3], c[4]), "the east/north position covariance")?;
         Ok(())
     }
-    fn form(&self, input: &Input, ins: &InsSample, earth_radius_m: f64) -> Result<Formed<2>, String> {
-        let Input::GnssFix(f) = input else { return Err("not a GNSS fix".into()) };
+    fn form(&self, f: &GnssFixSample, ins: &InsSample, earth_radius_m: f64) -> Result<Formed<2>, String> {
         let c = &f.position_covariance_m2;
         // ENU east/north block → (north, east) order of (dlat, dlon)
         let mut enu = checked_cov(SMatrix::<f64, 2, 2>::new(c[0], c[1], c[3], c[4]), "the east/north position covariance")?;

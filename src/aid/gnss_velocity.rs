@@ -1,9 +1,12 @@
 //! GNSS velocity: `z = V_INS − V_GNSS` (east, north), `H` picks the velocity errors, `R` from the
 //! message's covariance (its east/north block), raised to a floor.
 
-use super::{checked_cov, floor_cov, Formed, GateConfig, SourceModel, N};
+use super::gate::refuse_flat_gate_keys;
+use super::{checked_cov, floor_cov, AidId, AidSample, Formed, GateConfig, SourceModel};
+use crate::config::{ConfigError, MovedKey};
+use crate::model::platform::PLATFORM11_STATES as N;
 use crate::estimate::Measurement;
-use crate::measure::{ins_bounds, Input, InsSample};
+use crate::measure::{ins_bounds, InsSample, GnssVelocitySample};
 use crate::model::platform::{DVX, DVY};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
@@ -14,10 +17,15 @@ use serde::{Deserialize, Serialize};
 pub struct GnssVelocityConfig {
     /// Fuse `/gnss/velocity`. Default true.
     pub enabled: bool,
-    /// Chi-square gate probability (dof 2); null = no gate. Default 0.9999 (NIS > 18.4 rejected).
-    pub gate_probability: Option<f64>,
-    /// Lock-out recovery after this long of rejections, s (0 = never). Default 30.
-    pub gate_recovery_s: f64,
+    /// Gate and lock-out recovery: `gate.probability` (chi-square probability, dof 2; null = no
+    /// gate; default 0.9999) and `gate.recovery_s` (s, 0 = never; default 30).
+    pub gate: GateConfig,
+    #[doc(hidden)]
+    #[serde(rename = "gate_probability", skip_serializing)]
+    pub moved_gate_probability: Option<MovedKey>,
+    #[doc(hidden)]
+    #[serde(rename = "gate_recovery_s", skip_serializing)]
+    pub moved_gate_recovery_s: Option<MovedKey>,
     /// Floor of the stated per-axis velocity 1σ, m/s: a receiver claiming less is taken at this.
     /// Default 0.01.
     pub min_std_mps: f64,
@@ -26,18 +34,16 @@ pub struct GnssVelocityConfig {
 impl Default for GnssVelocityConfig {
     fn default() -> Self {
         let g = GateConfig::default();
-        GnssVelocityConfig { enabled: true, gate_probability: g.gate_probability, gate_recovery_s: g.gate_recovery_s, min_std_mps: 0.01 }
+        GnssVelocityConfig { enabled: true, gate: g, moved_gate_probability: None, moved_gate_recovery_s: None, min_std_mps: 0.01 }
     }
 }
 
 impl GnssVelocityConfig {
-    pub fn gate(&self) -> GateConfig {
-        GateConfig { gate_probability: self.gate_probability, gate_recovery_s: self.gate_recovery_s }
-    }
-    pub fn validate(&self, prefix: &str) -> Result<(), (String, String)> {
-        self.gate().validate(prefix)?;
+    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
+        refuse_flat_gate_keys(self.moved_gate_probability, self.moved_gate_recovery_s, prefix)?;
+        self.gate.validate(prefix)?;
         if !(self.min_std_mps.is_finite() && self.min_std_mps >= 0.0) {
-            return Err((format!("{prefix}.min_std_mps"), "must be finite and ≥ 0".into()));
+            return Err(ConfigError::at(prefix, "min_std_mps", "must be finite and ≥ 0"));
         }
         Ok(())
     }
@@ -54,11 +60,13 @@ impl GnssVelocity {
 }
 
 impl SourceModel<2> for GnssVelocity {
-    fn name(&self) -> &'static str {
-        "gnss_velocity"
-    }
-    fn accepts(&self, input: &Input) -> bool {
-        matches!(input, Input::GnssVelocity(_))
+    const ID: AidId = AidId::GnssVelocity;
+    type Sample = GnssVelocitySample;
+    fn sample(sample: &AidSample) -> Option<&GnssVelocitySample> {
+        match sample {
+            AidSample::GnssVelocity(s) => Some(s),
+            _ => None,
+        }
     }
     fn typical_h(&self) -> SMatrix<f64, 2, N> {
         let mut h = SMatrix::<f64, 2, N>::zeros();
@@ -66,14 +74,7 @@ impl SourceModel<2> for GnssVelocity {
         h[(1, DVY)] = 1.0;
         h
     }
-    fn velocity_for_overload(&self, input: &Input) -> Option<(f64, [f64; 3])> {
-        match input {
-            Input::GnssVelocity(g) if g.vel_enu_mps.iter().all(|v| v.is_finite()) => Some((g.stamp_s, g.vel_enu_mps)),
-            _ => None,
-        }
-    }
-    fn check(&self, input: &Input) -> Result<(), String> {
-        let Input::GnssVelocity(g) = input else { return Err("not a GNSS velocity".into()) };
+    fn check(&self, g: &GnssVelocitySample) -> Result<(), String> {
         for (i, v) in g.vel_enu_mps.iter().enumerate() {
             if !v.is_finite() {
                 return Err(format!("velocity[{i}] is not finite"));
@@ -86,8 +87,7 @@ impl SourceModel<2> for GnssVelocity {
         checked_cov(SMatrix::<f64, 2, 2>::new(c[0], c[1], c[3], c[4]), "the east/north velocity covariance")?;
         Ok(())
     }
-    fn form(&self, input: &Input, ins: &InsSample, _earth_radius_m: f64) -> Result<Formed<2>, String> {
-        let Input::GnssVelocity(g) = input else { return Err("not a GNSS velocity".into()) };
+    fn form(&self, g: &GnssVelocitySample, ins: &InsSample, _earth_radius_m: f64) -> Result<Formed<2>, String> {
         let c = &g.covariance_m2ps2;
         let mut r = checked_cov(SMatrix::<f64, 2, 2>::new(c[0], c[1], c[3], c[4]), "the east/north velocity covariance")?;
         let floored = floor_cov(&mut r, self.cfg.min_std_mps.powi(2));

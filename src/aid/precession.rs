@@ -5,8 +5,8 @@
 //! The reconstruction starts from zero initial conditions, so it measures the platform angles
 //! relative to a reference: `z = Θ(t) − c + v` with `c` constant. The source therefore estimates
 //! with [`Platform14`] — `platform11` plus `c` — and an estimator of its own from the one registry
-//! (`filter.autonomous.estimator`; kalman by default — measured against the adaptive ones in
-//! docs/autonomous.md). Hand-over is exact in both directions:
+//! (`filter.autonomous.estimator`; kalman by default, see docs/autonomous.md). Hand-over is exact
+//! in both directions:
 //!
 //! - **seating** (entering the mode, or whenever someone else changed the estimate): `c` is a
 //!   clone of the angle states, `ĉ = Θ̂ − z`, `Cov(c) = P_ΘΘ + R`, `Cov(c, x) = P_xΘ`; the seating
@@ -14,20 +14,32 @@
 //! - **leaving**: the pipeline's estimate is the 11-state marginal after every step, so the aided
 //!   sources take over with no jump.
 //!
-//! A gated run longer than `gate_recovery_s` re-seats the reference (the natural recovery: the
+//! A gated run longer than `gate.recovery_s` re-seats the reference (the natural recovery: the
 //! reference, not the INS, is what a lock-out makes stale).
 
-use super::{Aid, AidStatus, GateConfig, Rejection, SharedEstimate, UpdateReport, N};
+use super::gate::refuse_flat_gate_keys;
+use super::{Aid, AidId, AidSample, AidStatus, EstimatorSetup, GateConfig, Implausible, Rejection, SharedEstimate, UpdateReport};
+use crate::config::{ConfigError, MovedKey};
 use crate::estimate::{registry, BuildContext, Estimate, EstimateError, EstimatorKind, EstimatorSpec, Measurement, Prior};
 use crate::measure::precession::FormationConfig;
-use crate::measure::{Input, InsSample};
-use crate::model::platform::{ALPHA, DVX, DVY, REF_ALPHA};
+use crate::measure::InsSample;
+use crate::model::platform::{ALPHA, DVX, DVY, PLATFORM11_STATES as N, PLATFORM14_STATES as NA, REF_ALPHA};
 use crate::model::{FlightConditions, Platform14};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
-/// State dimension of the autonomous estimator.
-pub const NA: usize = 14;
+/// Platform angles formed by the pipeline from the precession angles, on the platform axes: the
+/// autonomous source's sample (never read from a topic or a log).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlatformAngleSample {
+    pub t_s: f64,
+    /// (α, β, ψ) relative to where they were when the formation started, rad.
+    pub angles_rad: [f64; 3],
+    /// Stated 1σ of each angle, rad.
+    pub std_rad: f64,
+    /// Restarts of the formation so far: a new epoch has a new zero (the reference re-seats).
+    pub epoch: u64,
+}
 
 /// Which reconstruction is the measurement.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -66,10 +78,9 @@ pub struct AutonomousConfig {
     /// Precession angles older than this (no sample formed) are stale, s (> 0). Default 0.5.
     pub stale_s: f64,
     /// Estimator of the mode (parameters from its own key: `filter.kalman`, …). Default kalman:
-    /// DIGEST §16 V2 proposes an adaptive one (R and Q of the reconstruction unknown), but the
-    /// angles leave velocity errors, drifts and the azimuth unobservable apart, and the adaptive
-    /// noise models shrink P along that direction and wander along it with a σ that claims
-    /// otherwise (measured in docs/autonomous.md).
+    /// the angles leave velocity errors, drifts and the azimuth unobservable apart, and an
+    /// adaptive noise model (DIGEST §16 V2's proposal) shrinks P along that direction
+    /// (docs/autonomous.md).
     pub estimator: EstimatorKind,
     /// One reconstructed sample is fused per this period, s (> 0). Default 1.
     pub fuse_period_s: f64,
@@ -80,10 +91,15 @@ pub struct AutonomousConfig {
     /// Stated 1σ of a reconstructed angle (pick-off noise through the formation + approximation
     /// error), rad (> 0). Default 1e-6.
     pub angle_std_rad: f64,
-    /// Chi-square gate probability (dof 3); null = no gate. Default 0.9999.
-    pub gate_probability: Option<f64>,
-    /// A gated run this long re-seats the reference, s (0 = never). Default 30.
-    pub gate_recovery_s: f64,
+    /// Gate and lock-out recovery: `gate.probability` (chi-square probability, dof 3; null = no
+    /// gate; default 0.9999) and `gate.recovery_s` (s, 0 = never; default 30).
+    pub gate: GateConfig,
+    #[doc(hidden)]
+    #[serde(rename = "gate_probability", skip_serializing)]
+    pub moved_gate_probability: Option<MovedKey>,
+    #[doc(hidden)]
+    #[serde(rename = "gate_recovery_s", skip_serializing)]
+    pub moved_gate_recovery_s: Option<MovedKey>,
     /// An update that would move the velocity-error estimate by more than this since the
     /// hand-over is refused, m/s (> 0): the angle *rate* is read as velocity error (α̇ ∋ −δV/R),
     /// so pick-offs that see a motion that is not INS error (a stabilisation-loop error of 1e-4
@@ -106,8 +122,9 @@ impl Default for AutonomousConfig {
             approximation: Approximation::Second,
             method: Method::Filter,
             angle_std_rad: 1e-6,
-            gate_probability: g.gate_probability,
-            gate_recovery_s: g.gate_recovery_s,
+            gate: g,
+            moved_gate_probability: None,
+            moved_gate_recovery_s: None,
             max_velocity_error_mps: 5.0,
             formation: FormationConfig::default(),
         }
@@ -115,12 +132,9 @@ impl Default for AutonomousConfig {
 }
 
 impl AutonomousConfig {
-    pub fn gate(&self) -> GateConfig {
-        GateConfig { gate_probability: self.gate_probability, gate_recovery_s: self.gate_recovery_s }
-    }
-
-    pub fn validate(&self, prefix: &str) -> Result<(), (String, String)> {
-        self.gate().validate(prefix)?;
+    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
+        refuse_flat_gate_keys(self.moved_gate_probability, self.moved_gate_recovery_s, prefix)?;
+        self.gate.validate(prefix)?;
         for (k, v) in [
             ("after_s", self.after_s),
             ("stale_s", self.stale_s),
@@ -129,13 +143,14 @@ impl AutonomousConfig {
             ("max_velocity_error_mps", self.max_velocity_error_mps),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err((format!("{prefix}.{k}"), "must be finite and > 0".into()));
+                return Err(ConfigError::at(prefix, k, "must be finite and > 0"));
             }
         }
         self.formation.validate(&format!("{prefix}.formation"))?;
         if self.stale_s < self.formation.max_interval_s() {
-            return Err((
-                format!("{prefix}.stale_s"),
+            return Err(ConfigError::at(
+                prefix,
+                "stale_s",
                 format!("must be ≥ the longest usable sample interval {} s (formation.bandwidth_hz)", self.formation.max_interval_s()),
             ));
         }
@@ -202,7 +217,7 @@ fn h_matrix() -> SMatrix<f64, 3, NA> {
 }
 
 impl Autonomous {
-    pub fn new(cfg: AutonomousConfig, spec: &EstimatorSpec, cx: &super::Build) -> Result<Self, EstimateError> {
+    pub fn new(cfg: AutonomousConfig, spec: &EstimatorSpec, cx: &EstimatorSetup) -> Result<Self, EstimateError> {
         let model = Platform14::from_platform11(cx.model);
         let est = registry::build(
             spec,
@@ -219,10 +234,10 @@ impl Autonomous {
             },
         )?;
         Ok(Autonomous {
-            threshold: cfg.gate().threshold(3),
+            threshold: cfg.gate.threshold(3),
             cfg,
             est,
-            status: AidStatus::new("precession", cfg.enabled),
+            status: AidStatus::new(AidId::Precession, cfg.enabled),
             handed: None,
             active: false,
             seatings: 0,
@@ -234,13 +249,6 @@ impl Autonomous {
 
     pub fn config(&self) -> &AutonomousConfig {
         &self.cfg
-    }
-
-    pub fn set_active(&mut self, on: bool) {
-        self.active = on;
-        if !on {
-            self.seat = None;
-        }
     }
 
     pub fn is_active(&self) -> bool {
@@ -333,7 +341,7 @@ impl Autonomous {
     fn integrate(
         &mut self,
         shared: &mut SharedEstimate,
-        a: &crate::measure::PlatformAngleSample,
+        a: &PlatformAngleSample,
         t_s: f64,
         cond: &FlightConditions,
     ) -> Result<UpdateReport, EstimateError> {
@@ -375,11 +383,9 @@ impl Autonomous {
         self.est.set_estimate(&embed(&shared.estimate, [0.0; 3], 1.0))?;
         self.handed = Some(shared.estimate.clone());
         self.status.fused += 1;
-        self.status.last_fused_s = a.t_s;
-        self.status.consecutive_rejections = 0;
-        self.status.rejecting_since_s = f64::NAN;
+        self.status.fused_at(a.t_s);
         Ok(UpdateReport {
-            source: "precession",
+            source: AidId::Precession,
             t_s,
             fused: true,
             gated: false,
@@ -399,14 +405,11 @@ impl Autonomous {
 }
 
 impl Aid for Autonomous {
-    fn name(&self) -> &'static str {
-        "precession"
+    fn id(&self) -> AidId {
+        AidId::Precession
     }
-    fn accepts(&self, input: &Input) -> bool {
-        matches!(input, Input::PlatformAngles(_))
-    }
-    fn check(&self, input: &Input) -> Result<(), String> {
-        let Input::PlatformAngles(a) = input else { return Err("not a platform-angle sample".into()) };
+    fn check(&self, sample: &AidSample) -> Result<(), String> {
+        let AidSample::PlatformAngles(a) = sample else { return Err("not a platform-angle sample".into()) };
         if let Some(i) = a.angles_rad.iter().position(|v| !v.is_finite()) {
             return Err(format!("angle[{i}] is not finite"));
         }
@@ -418,16 +421,23 @@ impl Aid for Autonomous {
     fn status(&self) -> &AidStatus {
         &self.status
     }
-    fn status_mut(&mut self) -> &mut AidStatus {
-        &mut self.status
+    fn refuse(&mut self, why: Rejection, stamp_s: f64) {
+        self.status.received += 1;
+        self.status.reject(why, stamp_s);
+    }
+    fn carry_status(&mut self, old: AidStatus) {
+        self.status = AidStatus { enabled: self.status.enabled, ..old };
     }
     fn estimator_name(&self) -> String {
         self.est.name().to_string()
     }
-    fn overload_velocity(&self, _input: &Input) -> Option<(f64, [f64; 3])> {
-        None
-    }
     fn observe_velocity(&mut self, _t_s: f64, _vel_enu_mps: [f64; 3]) {}
+    fn set_active(&mut self, on: bool) {
+        self.active = on;
+        if !on {
+            self.seat = None;
+        }
+    }
 
     fn predict(&mut self, shared: &mut SharedEstimate, t_s: f64, cond: &FlightConditions) -> Result<(), EstimateError> {
         if !self.take_over(shared, cond).unwrap_or(false) {
@@ -447,13 +457,13 @@ impl Aid for Autonomous {
     fn fuse(
         &mut self,
         shared: &mut SharedEstimate,
-        input: &Input,
+        sample: &AidSample,
         _ins: &InsSample,
         t_s: f64,
         cond: &FlightConditions,
     ) -> Result<UpdateReport, Rejection> {
         self.status.received += 1;
-        let Input::PlatformAngles(a) = input else { return Err(Rejection::Invalid("not a platform-angle sample".into())) };
+        let AidSample::PlatformAngles(a) = sample else { return Err(Rejection::Invalid("not a platform-angle sample".into())) };
         let stamp = a.t_s;
         if !self.status.enabled {
             self.status.reject(Rejection::Disabled, stamp);
@@ -465,7 +475,7 @@ impl Aid for Autonomous {
         }
         let r = a.std_rad.max(self.cfg.angle_std_rad).powi(2);
         let refused = |s: &mut AidStatus, e: EstimateError| {
-            let r = Rejection::Refused(e.to_string());
+            let r = Rejection::Refused(e);
             s.reject(r.clone(), stamp);
             r
         };
@@ -474,9 +484,7 @@ impl Aid for Autonomous {
             self.epoch = a.epoch;
             self.handed = None;
         }
-        let lockout = self.cfg.gate_recovery_s > 0.0
-            && self.status.consecutive_rejections > 0
-            && stamp - self.status.rejecting_since_s >= self.cfg.gate_recovery_s;
+        let lockout = self.status.locked_out(stamp, self.cfg.gate.recovery_s);
         if lockout || !self.take_over(shared, cond).unwrap_or(false) {
             // the reference is (re)cloned from the estimate predicted to this stamp
             if let Err(e) = self.est.set_estimate(&embed(&shared.estimate, [0.0; 3], 1.0)) {
@@ -496,9 +504,7 @@ impl Aid for Autonomous {
                 self.seat = Some(predicted);
             }
             self.seatings += 1;
-            self.status.last_fused_s = stamp;
-            self.status.consecutive_rejections = 0;
-            self.status.rejecting_since_s = f64::NAN;
+            self.status.fused_at(stamp);
             if lockout {
                 self.status.gate_resets += 1;
             }
@@ -524,10 +530,6 @@ impl Aid for Autonomous {
         let from = self.seat.as_ref().map_or([0.0; 2], |s| [s.x[DVX], s.x[DVY]]);
         let moved = [x[DVX] - from[0], x[DVY] - from[1]];
         if report.accepted && (moved[0].abs() > limit || moved[1].abs() > limit) {
-            let why = format!(
-                "implausible: the updates would move the velocity error by ({:.2}, {:.2}) m/s since the hand-over, beyond max_velocity_error_mps = {limit} m/s — the pick-offs see motion that is not INS error",
-                moved[0], moved[1]
-            );
             // back to the hand-over estimate, propagated: what the INS-only prediction would
             // have given, instead of an estimate that followed the foreign motion
             let back = self.seat.clone().unwrap_or_else(|| shared.estimate.clone());
@@ -535,13 +537,13 @@ impl Aid for Autonomous {
                 self.hand_back(shared);
             }
             self.handed = None;
-            let r = Rejection::Refused(why);
+            let r = Rejection::Implausible(Implausible { moved_mps: moved, limit_mps: limit });
             self.status.reject(r.clone(), stamp);
             return Err(r);
         }
         self.hand_back(shared);
         let out = UpdateReport {
-            source: "precession",
+            source: AidId::Precession,
             t_s: report.t_s,
             fused: report.accepted,
             gated: report.gated,
@@ -567,17 +569,11 @@ impl Aid for Autonomous {
         });
         if report.accepted {
             self.status.fused += 1;
-            self.status.last_fused_s = stamp;
-            self.status.consecutive_rejections = 0;
-            self.status.rejecting_since_s = f64::NAN;
+            self.status.fused_at(stamp);
         } else {
             self.status.reject(Rejection::Gated, stamp);
         }
         Ok(out)
-    }
-
-    fn as_autonomous(&mut self) -> Option<&mut Autonomous> {
-        Some(self)
     }
 }
 

@@ -1036,7 +1036,7 @@ pub struct FlightConfig {
     /// Candidate sample periods T, s (the det S lever of §4.6).
     pub periods_s: Vec<f64>,
     /// The compared filter's settings (its drift model μ is also the §4.7 model's).
-    pub pipeline: crate::pipeline::PipelineConfig,
+    pub pipeline: crate::fusion::PipelineConfig,
     /// Also run both methods with the drift modelled as a random constant (the truth's model):
     /// the pipeline with μ = 1e-9 /s (μ = 0 exactly is much slower in the pipeline), §4.7 with μ = 0.
     pub constant_drift_model: bool,
@@ -1056,7 +1056,7 @@ impl FlightConfig {
             hours,
             rate_hz: 10.0,
             periods_s: vec![60.0, 120.0, 300.0, 600.0],
-            pipeline: crate::pipeline::PipelineConfig::default(),
+            pipeline: crate::fusion::PipelineConfig::default(),
             constant_drift_model: true,
             nominal: DEFAULT_NOMINAL,
             tolerance: 0.2,
@@ -1112,10 +1112,10 @@ fn fly(
     seed: u64,
     duration_s: f64,
     rate_hz: f64,
-    pipelines: &[crate::pipeline::PipelineConfig],
+    pipelines: &[crate::fusion::PipelineConfig],
     samplers: &[Vec<SamplerConfig>],
 ) -> Result<Flown, AzimuthDriftError> {
-    use crate::pipeline::{Input, Output, Pipeline};
+    use crate::fusion::{Input, Output, Pipeline};
     use crate::sim::log::Record;
     let flight = |e: String| AzimuthDriftError::Flight(e);
     let mut sim = crate::sim::Simulator::new(scenario, seed, duration_s, rate_hz).map_err(|e| flight(e.to_string()))?;
@@ -1134,7 +1134,7 @@ fn fly(
         }
         let Some(input) = r.input() else { return Ok(()) };
         for (k, p) in pipes.iter_mut().enumerate() {
-            for o in p.push(input) {
+            for o in p.push(input).outputs {
                 if let Output::Estimate(e) = o {
                     out.pipeline[k].push((e.t_s, e.values[EZ]));
                 }

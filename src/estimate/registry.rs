@@ -9,6 +9,7 @@
 //! | `jazwinski` | (3.1.38)–(3.1.41): q̂ × the configured Q shape from the innovation window | [`JazwinskiParams`] |
 //! | `bank` | moving-bank multiple-model filter that learns Q (and R if asked) | [`BankParams`] |
 
+use crate::config::ConfigError;
 use super::{
     BankConfig, CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainRule, Jazwinski, MovingBank, OverloadWindow,
     OverloadWindowConfig, Prior, SeedAdaptive, WindowSource,
@@ -125,36 +126,36 @@ impl EstimatorSpec {
     }
 
     /// Settings checked; `prefix` is the key path of the parameters (`filter.jazwinski`).
-    pub fn validate(&self, prefix: &str) -> Result<(), (String, String)> {
+    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
         let key = |k: &str| format!("{prefix}.{k}");
-        let ow = |o: &Option<OverloadWindowConfig>| -> Result<(), (String, String)> {
+        let ow = |o: &Option<OverloadWindowConfig>| -> Result<(), ConfigError> {
             match o {
-                Some(o) => o.validate().map_err(|e| (key("overload_window"), e.to_string())),
+                Some(o) => o.validate().map_err(|e| ConfigError::new(key("overload_window"), e.to_string())),
                 None => Ok(()),
             }
         };
         match self {
             EstimatorSpec::Kalman(k) => {
                 if !(k.q_scale.is_finite() && k.q_scale >= 0.0) {
-                    return Err((key("q_scale"), "must be finite and ≥ 0".into()));
+                    return Err(ConfigError::new(key("q_scale"), "must be finite and ≥ 0"));
                 }
             }
             EstimatorSpec::Adaptive(a) => {
                 if a.window == 0 {
-                    return Err((key("window"), "must be ≥ 1".into()));
+                    return Err(ConfigError::new(key("window"), "must be ≥ 1"));
                 }
                 ow(&a.overload_window)?;
             }
             EstimatorSpec::Jazwinski(j) => {
                 if j.window == 0 {
-                    return Err((key("window"), "must be ≥ 1".into()));
+                    return Err(ConfigError::new(key("window"), "must be ≥ 1"));
                 }
                 ow(&j.overload_window)?;
             }
             EstimatorSpec::Bank(b) => {
-                b.bank.validate().map_err(|e| (key("bank"), e.to_string()))?;
+                b.bank.validate().map_err(|e| ConfigError::new(key("bank"), e.to_string()))?;
                 if b.window == Some(0) {
-                    return Err((key("window"), "must be ≥ 1".into()));
+                    return Err(ConfigError::new(key("window"), "must be ≥ 1"));
                 }
                 ow(&b.overload_window)?;
             }

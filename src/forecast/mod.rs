@@ -41,7 +41,7 @@ use std::collections::VecDeque;
 use thiserror::Error;
 
 /// The state size of the pipeline's model (platform11).
-pub const N: usize = 11;
+pub use crate::model::platform::PLATFORM11_STATES as N;
 /// The error components forecast, in `platform11` order, and their names.
 pub const COMPONENTS: [usize; 2] = [DVX, DVY];
 pub const COMPONENT_NAMES: [&str; 2] = ["dvx", "dvy"];

@@ -187,21 +187,6 @@ pub enum Input {
     Diss(DissSample),
     GnssFix(GnssFixSample),
     Precession(PrecessionSample),
-    /// Platform angles formed by the pipeline from the precession angles (internal: never read
-    /// from a topic or a log; [`crate::aid::precession`]).
-    PlatformAngles(PlatformAngleSample),
-}
-
-/// Platform angles reconstructed from the precession angles, on the platform axes.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct PlatformAngleSample {
-    pub t_s: f64,
-    /// (α, β, ψ) relative to where they were when the formation started, rad.
-    pub angles_rad: [f64; 3],
-    /// Stated 1σ of each angle, rad.
-    pub std_rad: f64,
-    /// Restarts of the formation so far: a new epoch has a new zero (the reference re-seats).
-    pub epoch: u64,
 }
 
 impl Input {
@@ -213,7 +198,6 @@ impl Input {
             Input::Diss(d) => d.stamp_s,
             Input::GnssFix(f) => f.stamp_s,
             Input::Precession(p) => p.t_s,
-            Input::PlatformAngles(a) => a.t_s,
         }
     }
 }

@@ -24,6 +24,7 @@
 //! bandwidth (Nyquist for the differentiator); slower, stuck (bit-identical), non-finite or
 //! backwards samples are refused with the reason.
 
+use crate::config::ConfigError;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::SQRT_2;
 use thiserror::Error;
@@ -48,10 +49,10 @@ impl Default for GyroConstants {
 }
 
 impl GyroConstants {
-    pub fn validate(&self, prefix: &str) -> Result<(), (String, String)> {
+    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
         for (k, v) in [("inertia_kgm2", self.inertia_kgm2), ("angular_momentum", self.angular_momentum), ("damping", self.damping)] {
             if !(v.is_finite() && v > 0.0) {
-                return Err((format!("{prefix}.{k}"), format!("must be finite and > 0, got {v}")));
+                return Err(ConfigError::new(format!("{prefix}.{k}"), format!("must be finite and > 0, got {v}")));
             }
         }
         Ok(())
@@ -100,13 +101,13 @@ impl Default for AxisMap {
 }
 
 impl AxisMap {
-    pub fn validate(&self, prefix: &str) -> Result<(), (String, String)> {
+    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
         let g = self.gyro_of_axis;
         if g.iter().any(|&i| i > 2) || g[0] == g[1] || g[1] == g[2] || g[0] == g[2] {
-            return Err((format!("{prefix}.gyro_of_axis"), format!("must be a permutation of [0, 1, 2], got {g:?}")));
+            return Err(ConfigError::new(format!("{prefix}.gyro_of_axis"), format!("must be a permutation of [0, 1, 2], got {g:?}")));
         }
         if self.sign_of_axis.iter().any(|&s| s != 1.0 && s != -1.0) {
-            return Err((format!("{prefix}.sign_of_axis"), format!("each sign must be 1 or -1, got {:?}", self.sign_of_axis)));
+            return Err(ConfigError::new(format!("{prefix}.sign_of_axis"), format!("each sign must be 1 or -1, got {:?}", self.sign_of_axis)));
         }
         Ok(())
     }
@@ -150,24 +151,23 @@ impl Default for FormationConfig {
 }
 
 impl FormationConfig {
-    pub fn validate(&self, prefix: &str) -> Result<(), (String, String)> {
+    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
         self.gyro.validate(&format!("{prefix}.gyro"))?;
         self.axes.validate(&format!("{prefix}.axes"))?;
         if !(self.bandwidth_hz.is_finite() && self.bandwidth_hz > 0.0 && self.bandwidth_hz <= 1000.0) {
-            return Err((format!("{prefix}.bandwidth_hz"), "must be in (0, 1000] Hz".into()));
+            return Err(ConfigError::new(format!("{prefix}.bandwidth_hz"), "must be in (0, 1000] Hz"));
         }
         if !(self.max_abs_angle_rad.is_finite() && self.max_abs_angle_rad > 0.0 && self.max_abs_angle_rad <= std::f64::consts::PI) {
-            return Err((format!("{prefix}.max_abs_angle_rad"), "must be in (0, π]".into()));
+            return Err(ConfigError::new(format!("{prefix}.max_abs_angle_rad"), "must be in (0, π]"));
         }
         if self.stuck_samples < 2 {
-            return Err((format!("{prefix}.stuck_samples"), "must be ≥ 2".into()));
+            return Err(ConfigError::new(format!("{prefix}.stuck_samples"), "must be ≥ 2"));
         }
         if !(self.max_gap_s.is_finite() && self.max_gap_s > 0.0) {
-            return Err((format!("{prefix}.max_gap_s"), "must be finite and > 0".into()));
+            return Err(ConfigError::new(format!("{prefix}.max_gap_s"), "must be finite and > 0"));
         }
         if self.max_gap_s < self.max_interval_s() {
-            return Err((
-                format!("{prefix}.max_gap_s"),
+            return Err(ConfigError::new(format!("{prefix}.max_gap_s"),
                 format!("must be ≥ the longest usable sample interval {} s", self.max_interval_s()),
             ));
         }
@@ -452,10 +452,10 @@ mod tests {
         let m = AxisMap { gyro_of_axis: [1, 0, 2], sign_of_axis: [1.0, -1.0, 1.0] };
         assert!(m.validate("x").is_ok());
         assert_eq!(m.to_axes([1.0, 2.0, 3.0]), [2.0, -1.0, 3.0]);
-        assert!(AxisMap { gyro_of_axis: [0, 0, 2], ..m }.validate("x").unwrap_err().0.ends_with("gyro_of_axis"));
-        assert!(AxisMap { sign_of_axis: [1.0, 0.5, 1.0], ..m }.validate("x").unwrap_err().0.ends_with("sign_of_axis"));
+        assert!(AxisMap { gyro_of_axis: [0, 0, 2], ..m }.validate("x").unwrap_err().key.ends_with("gyro_of_axis"));
+        assert!(AxisMap { sign_of_axis: [1.0, 0.5, 1.0], ..m }.validate("x").unwrap_err().key.ends_with("sign_of_axis"));
         let mut c = cfg();
         c.gyro.damping = 0.0;
-        assert_eq!(c.validate("f").unwrap_err().0, "f.gyro.damping");
+        assert_eq!(c.validate("f").unwrap_err().key, "f.gyro.damping");
     }
 }

@@ -231,6 +231,12 @@ impl ErrorModel<10, 5> for Platform10 {
 
 /// State index of the DISS ground-speed scale-factor error in [`Platform11`] (dimensionless).
 pub const DISS_SCALE: usize = 10;
+/// States of [`Platform11`] (the pipeline's model).
+pub const PLATFORM11_STATES: usize = 11;
+/// States of [`Platform14`] (the autonomous mode's model).
+pub const PLATFORM14_STATES: usize = 14;
+/// Noise channels of the platform models (two accelerometers, three gyros).
+pub const PLATFORM_NOISE_CHANNELS: usize = 5;
 
 /// `platform10` plus the DISS ground-speed scale-factor error `k` as a random constant
 /// (`k̇ = 0`): the Doppler meter's along-track error is `k·V`, a bias that white measurement
@@ -252,7 +258,7 @@ impl Platform11 {
     }
 }
 
-impl ErrorModel<11, 5> for Platform11 {
+impl ErrorModel<PLATFORM11_STATES, PLATFORM_NOISE_CHANNELS> for Platform11 {
     fn name(&self) -> &'static str {
         "platform11"
     }
@@ -314,7 +320,7 @@ impl Platform14 {
     }
 }
 
-impl ErrorModel<14, 5> for Platform14 {
+impl ErrorModel<PLATFORM14_STATES, PLATFORM_NOISE_CHANNELS> for Platform14 {
     fn name(&self) -> &'static str {
         "platform14"
     }

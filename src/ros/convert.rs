@@ -2,7 +2,7 @@
 
 use super::msg::*;
 use crate::measure::{DissSample, GnssFixSample, GnssVelocitySample, InsSample, PrecessionSample};
-use crate::pipeline::{CorrectedNav, ErrorEstimate as PipeEstimate, Mode};
+use crate::fusion::{CorrectedNav, ErrorEstimate as PipeEstimate, Mode};
 
 pub fn mode_name(m: Mode) -> &'static str {
     m.name()

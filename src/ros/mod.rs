@@ -36,7 +36,7 @@ pub enum RosError {
     #[error("I/O: {0}")]
     Io(String),
     #[error(transparent)]
-    Pipeline(#[from] crate::pipeline::PipelineError),
+    Pipeline(#[from] crate::fusion::PipelineError),
     #[error("scenario: {0}")]
     Scenario(String),
     #[error("simulator: {0}")]
@@ -48,7 +48,7 @@ impl RosError {
     pub fn exit_code(&self) -> u8 {
         match self {
             RosError::Args(_) | RosError::Env { .. } | RosError::Name(_) | RosError::Scenario(_) => 2,
-            RosError::Pipeline(crate::pipeline::PipelineError::Config { .. }) => 2,
+            RosError::Pipeline(crate::fusion::PipelineError::Config { .. }) => 2,
             _ => 1,
         }
     }

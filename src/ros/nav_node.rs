@@ -19,7 +19,8 @@ use super::parameters;
 use super::qos::{self, QosWatch, Role};
 use super::settings::NodeSettings;
 use super::RosError;
-use crate::pipeline::{Counters, Input, Output, Pipeline};
+use crate::aid::AidId;
+use crate::fusion::{Counters, Input, InputKind, Outcome, Output, Pipeline, Verdict};
 use futures::{FutureExt, StreamExt};
 use ros2_client::dds::rustdds::dds::statusevents::StatusEvented;
 use ros2_client::dds::{Node, Publisher, RosoutRaw, Subscription};
@@ -279,37 +280,9 @@ impl NavNode {
         if !admitted {
             return;
         }
-        let before: Counters = self.pipeline.counters();
-        let precession_before = self.pipeline.precession_rejected();
-        let outs = self.pipeline.push(input);
-        let after = self.pipeline.counters();
-        // precession angles held ahead of the INS are judged when an INS sample releases them:
-        // theirs go to their own topic, whichever input released them
-        let precession = self.pipeline.precession_rejected() - precession_before;
-        let rejected = after.rejected_input - before.rejected_input + after.time_outliers - before.time_outliers;
-        let mut warn = None;
-        for (topic, n) in [(which, rejected.saturating_sub(precession)), (PRECESSION, precession)] {
-            let st = &mut self.inputs[topic];
-            let was = st.rejected;
-            st.rejected += n;
-            if n > 0 && (was + 1..=st.rejected).any(u64::is_power_of_two) {
-                warn = Some(format!("{}: rejected a message with non-finite or invalid values ({} so far)", st.topic, st.rejected));
-            }
-        }
-        let st = &mut self.inputs[which];
-        st.late += after.late - before.late;
-        if after.late > before.late && st.late.is_power_of_two() {
-            warn = Some(format!(
-                "{}: dropped a message older than the fusion horizon (filter.max_latency_s = {} s; {} so far)",
-                st.topic, self.settings.filter.max_latency_s, st.late
-            ));
-        }
-        if after.refused_steps > before.refused_steps && after.refused_steps.is_power_of_two() {
-            warn = Some(format!("the estimator refused a step ({} so far; state kept)", after.refused_steps));
-        }
-        if let Some(w) = warn {
-            self.say(LogLevel::Warn, &w);
-        }
+        let step = self.pipeline.push(input);
+        self.attribute(&step.verdicts);
+        let outs = step.outputs;
         self.emit(outs);
         // the node's own share of the latency: datagram received by RustDDS (or, without that
         // stamp, the message taken from the reader) → outputs published
@@ -323,6 +296,49 @@ impl NavNode {
                 self.ins_latency_us.pop_front();
             }
             self.ins_latency_us.push_back(us);
+        }
+    }
+
+    /// Count the pipeline's verdicts on the inputs' topics (a held precession sample is judged
+    /// when an INS sample releases it: on its own topic, whichever input released it).
+    fn attribute(&mut self, verdicts: &[Verdict]) {
+        let mut warn = None;
+        for v in verdicts {
+            let topic = match v.input {
+                InputKind::Ins => INS,
+                InputKind::GnssVelocity => GNSS,
+                InputKind::Diss => DISS,
+                InputKind::GnssFix => FIX,
+                InputKind::Precession => PRECESSION,
+            };
+            let st = &mut self.inputs[topic];
+            match v.outcome {
+                Outcome::Invalid(_) | Outcome::TimeOutlier => {
+                    st.rejected += 1;
+                    if st.rejected.is_power_of_two() {
+                        warn = Some(format!("{}: rejected a message with non-finite or invalid values ({} so far)", st.topic, st.rejected));
+                    }
+                }
+                Outcome::Late => {
+                    st.late += 1;
+                    if st.late.is_power_of_two() {
+                        warn = Some(format!(
+                            "{}: dropped a message older than the fusion horizon (filter.max_latency_s = {} s; {} so far)",
+                            st.topic, self.settings.filter.max_latency_s, st.late
+                        ));
+                    }
+                }
+                Outcome::Refused(_) => {
+                    let n = self.pipeline.counters().refused_steps;
+                    if n.is_power_of_two() {
+                        warn = Some(format!("the estimator refused a step ({n} so far; state kept)"));
+                    }
+                }
+                _ => {}
+            }
+        }
+        if let Some(w) = warn {
+            self.say(LogLevel::Warn, &w);
         }
     }
 
@@ -350,7 +366,7 @@ impl NavNode {
                     self.say(LogLevel::Warn, &format!("{}: {reason} (t = {t_s:.3} s)", self.inputs[INS].topic));
                 }
                 Output::Notice { level, text, .. } => {
-                    self.say(if level == crate::pipeline::Level::Warn { LogLevel::Warn } else { LogLevel::Info }, &text);
+                    self.say(if level == crate::fusion::Level::Warn { LogLevel::Warn } else { LogLevel::Info }, &text);
                 }
             }
         }
@@ -661,7 +677,7 @@ impl NavNode {
             if !a.enabled {
                 continue;
             }
-            let standby = a.name == "precession" && mode != crate::pipeline::Mode::Autonomous;
+            let standby = a.id == AidId::Precession && mode != crate::fusion::Mode::Autonomous;
             let (level, message) = if standby && a.consecutive_rejections < REJECTIONS_WARN {
                 (ok, format!("standby ({} fused while autonomous so far)", a.fused))
             } else if a.received == 0 {
@@ -734,19 +750,18 @@ impl NavNode {
             problems.push((warn, "estimator restarted on a new INS time base within the last 10 s".into()));
         }
         // the mode must name only aids that are being fused
-        let fresh = |name: &str| {
-            self.pipeline.aid_statuses().any(|a| a.name == name && horizon - a.last_fused_s <= self.settings.filter.aid_timeout_s + 1e-6)
-        };
+        let fresh = |id: AidId| horizon - self.pipeline.aid_status(id).last_fused_s <= self.settings.filter.aid_timeout_s + 1e-6;
         let claims = match mode {
-            crate::pipeline::Mode::Gnss => vec!["gnss_velocity"],
-            crate::pipeline::Mode::Diss => vec!["diss"],
-            crate::pipeline::Mode::GnssDiss => vec!["gnss_velocity", "diss"],
-            crate::pipeline::Mode::Autonomous => vec!["precession"],
-            crate::pipeline::Mode::InsOnly => vec![],
+            crate::fusion::Mode::Gnss => vec![AidId::GnssVelocity],
+            crate::fusion::Mode::Diss => vec![AidId::Diss],
+            crate::fusion::Mode::GnssDiss => vec![AidId::GnssVelocity, AidId::Diss],
+            crate::fusion::Mode::Autonomous => vec![AidId::Precession],
+            crate::fusion::Mode::InsOnly => vec![],
         };
         let (mode_reason, mode_since) = self.pipeline.mode_reason();
+        let precession_unusable = mode_reason.precession_unusable();
         let mode_reason = mode_reason.to_string();
-        if mode == crate::pipeline::Mode::InsOnly && self.settings.filter.autonomous.enabled && mode_reason.contains("precession angles") {
+        if mode == crate::fusion::Mode::InsOnly && self.settings.filter.autonomous.enabled && precession_unusable {
             problems.push((warn, format!("autonomous mode unavailable: {mode_reason}")));
         }
         for name in claims {
@@ -765,7 +780,7 @@ impl NavNode {
             _ => "none".into(),
         };
         let b = self.pipeline.bridging();
-        let (b_level, b_message) = if mode == crate::pipeline::Mode::InsOnly && b.method == "gmdh" && !b.active {
+        let (b_level, b_message) = if mode == crate::fusion::Mode::InsOnly && b.method == "gmdh" && !b.active {
             (warn, format!("outage bridged by prediction alone: {}", b.summary))
         } else if b.active {
             (ok, format!("outage bridged by the GMDH forecast: {}", b.summary))

@@ -434,7 +434,7 @@ mod tests {
         assert!(read_only_reason("filterx").is_some());
         assert!(read_only_reason("filter.gnss_fix.enabled").is_some());
         assert!(read_only_reason("filter.estimator").is_none());
-        assert!(read_only_reason("filter.gnss_fix.gate_probability").is_none());
+        assert!(read_only_reason("filter.gnss_fix.gate.probability").is_none());
         let d = descriptions();
         let f = in_force();
         let o = options(&f);

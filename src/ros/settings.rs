@@ -4,7 +4,7 @@
 
 use super::args::{nest, ArgsError};
 use super::qos::QosOverrides;
-use crate::pipeline::PipelineConfig;
+use crate::fusion::PipelineConfig;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use serde_yaml_ng::Value;
@@ -166,7 +166,7 @@ impl NodeSettings {
         positive("sensor_timeout_s", self.sensor_timeout_s)?;
         positive("publisher_timeout_s", self.publisher_timeout_s)?;
         self.filter.validate().map_err(|e| match e {
-            crate::pipeline::PipelineError::Config { key, why } => ArgsError::Param { name: format!("filter.{key}"), why },
+            crate::fusion::PipelineError::Config(crate::config::ConfigError { key, why }) => ArgsError::Param { name: format!("filter.{key}"), why },
             other => ArgsError::Param { name: "filter".into(), why: other.to_string() },
         })
     }
@@ -277,10 +277,19 @@ mod tests {
         .unwrap_err();
         assert!(matches!(&e, ArgsError::Param { name, .. } if name == "filter.jazwinski.window"), "{e}");
         let e = NodeSettings::from_params(&params(
-            "/**:\n  ros__parameters:\n    filter:\n      gnss_velocity:\n        gate_probability: 1.5\n",
+            "/**:\n  ros__parameters:\n    filter:\n      gnss_velocity:\n        gate:\n          probability: 1.5\n",
         ))
         .unwrap_err();
-        assert!(matches!(&e, ArgsError::Param { name, .. } if name == "filter.gnss_velocity.gate_probability"), "{e}");
+        assert!(matches!(&e, ArgsError::Param { name, .. } if name == "filter.gnss_velocity.gate.probability"), "{e}");
+        // the flat key of before the `gate:` group is refused naming its new place (issue 20)
+        let e = NodeSettings::from_params(&params(
+            "/**:\n  ros__parameters:\n    filter:\n      diss:\n        gate_probability: 0.99\n",
+        ))
+        .unwrap_err();
+        assert!(
+            matches!(&e, ArgsError::Param { name, why } if name == "filter.diss.gate_probability" && why.contains("diss.gate.probability")),
+            "{e}"
+        );
         let e = SimSettings::from_params(&params("/**:\n  ros__parameters:\n    rate_factor: 0\n")).unwrap_err();
         assert!(matches!(&e, ArgsError::Param { name, .. } if name == "rate_factor"), "{e}");
     }

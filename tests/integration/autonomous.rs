@@ -65,16 +65,17 @@ fn issue10_truth_follows_the_pipeline_model() {
     }
 }
 
-use nav_correction::compensation::Apply;
+use nav_correction::fusion::compensation::Apply;
 use nav_correction::estimate::EstimatorKind;
 use nav_correction::measure::precession::{FormationConfig, Reconstructor};
-use nav_correction::pipeline::{Input, Mode, Output, Pipeline, PipelineConfig};
+use nav_correction::aid::AidId;
+use nav_correction::fusion::{Input, InputKind, Mode, Output, Pipeline, PipelineConfig};
 use nav_correction::sim::log::InsErrorLog;
 use nav_correction::sim::vibration::{systematic_drift_3_2_6, PlatformVibration};
 use nav_correction::sim::TruthSample;
 
 use super::common;
-use common::{at, errors, fly, free_ins, key, rms, run, Flight};
+use common::{at, errors, fly, free_ins, key, rejected, rms, run, run_judged, Flight};
 
 fn truth_at(f: &Flight, t: f64) -> &(TruthSample, InsErrorLog) {
     f.truth.iter().min_by(|a, b| (a.0.t_s - t).abs().total_cmp(&(b.0.t_s - t).abs())).unwrap()
@@ -451,7 +452,7 @@ fn issue10_bad_precession_angles_degrade_the_mode_with_the_reason() {
             modes.iter().find(|m| m.1 == Mode::Autonomous && m.0 > down.0).unwrap_or_else(|| panic!("{fault}: no recovery: {modes:?}"));
         assert!(up.0 >= to && up.0 <= to + 1.0, "{fault}: back at {}", up.0);
         // nothing stamped inside the fault was fused
-        let fused_inside = out.iter().any(|o| matches!(o, Output::Estimate(e) if e.source == "precession" && e.report.fused && e.t_s > from + stale + lag + 0.02 && e.t_s < to));
+        let fused_inside = out.iter().any(|o| matches!(o, Output::Estimate(e) if e.source == AidId::Precession && e.report.fused && e.t_s > from + stale + lag + 0.02 && e.t_s < to));
         assert!(!fused_inside, "{fault}: fused during the fault");
         let st = p.aid_statuses().find(|a| a.name == "precession").unwrap();
         eprintln!(
@@ -629,9 +630,9 @@ fn issue10_switching_the_autonomous_estimator_in_flight() {
             assert_eq!(p.estimate(), &before, "a switch changes nothing in the estimate");
             switched_at = Some(i.stamp_s());
         }
-        out.extend(p.push(*i));
+        out.extend(p.push(*i).outputs);
     }
-    out.extend(p.flush());
+    out.extend(p.flush().outputs);
     assert_eq!(p.mode(), Mode::Autonomous);
     assert_eq!(p.estimator_name(), "adaptive");
     let after: Vec<&str> = out
@@ -653,7 +654,7 @@ fn issue10_precession_without_ins_stays_bounded() {
     let mut n = 0;
     for i in &f.inputs {
         if let Input::Precession(_) = i {
-            n += p.push(*i).len();
+            n += p.push(*i).outputs.len();
         }
     }
     let (queued, good, bad) = p.buffered();
@@ -661,7 +662,7 @@ fn issue10_precession_without_ins_stays_bounded() {
     assert!(good <= 4096 && bad <= 4096, "health stamps must stay bounded: {good} {bad}");
     assert!(queued <= 400, "one formed sample per second at most: {queued}");
     let first_ins = f.inputs.iter().find(|i| matches!(i, Input::Ins(_))).unwrap();
-    let out = p.push(*first_ins);
+    let out = p.push(*first_ins).outputs;
     assert!(out.iter().any(|o| matches!(o, Output::Corrected(_))));
     eprintln!("30 000 precession samples without INS: {n} outputs, formation restarts {}", p.formation().restarts);
 }
@@ -676,7 +677,7 @@ fn issue10_filter_input_compensation_keeps_the_autonomous_reference() {
     cfg.compensation.apply = Apply::FilterInput;
     let (out, p) = run(&f.inputs, cfg);
     let (out_o, _) = run(&f.inputs, PipelineConfig::default());
-    let fused = out.iter().filter(|o| matches!(o, Output::Estimate(e) if e.source == "precession" && e.report.fused)).count();
+    let fused = out.iter().filter(|o| matches!(o, Output::Estimate(e) if e.source == AidId::Precession && e.report.fused)).count();
     let st = p.aid_statuses().find(|a| a.name == "precession").unwrap();
     let (a, b) = (score(&f, &out, 60.0, 1200.0), score(&f, &out_o, 60.0, 1200.0));
     eprintln!(
@@ -713,7 +714,7 @@ fn issue10_a_gated_aid_does_not_starve_the_autonomous_source() {
     let (clean, _) = run(&f.inputs, PipelineConfig::default());
     let (out, p) = run(&inputs, PipelineConfig::default());
     let fused = |o: &[Output]| {
-        o.iter().filter(|x| matches!(x, Output::Estimate(e) if e.source == "precession" && e.report.fused && e.t_s > 300.0)).count()
+        o.iter().filter(|x| matches!(x, Output::Estimate(e) if e.source == AidId::Precession && e.report.fused && e.t_s > 300.0)).count()
     };
     let gnss = p.aid_statuses().find(|a| a.name == "gnss_velocity").unwrap();
     let (a, b) = (score(&f, &out, 300.0, 900.0), score(&f, &clean, 300.0, 900.0));
@@ -744,7 +745,7 @@ fn issue10_review_mode_reason_plausibility_and_reconfigure() {
     let (out, p) = run(&ins_only, PipelineConfig::default());
     let (reason, since) = p.mode_reason();
     eprintln!("INS only: {reason:?} since {since}");
-    assert!(reason.contains("precession angles never received") && since.is_finite(), "{reason} {since}");
+    assert!(reason.to_string().contains("precession angles never received") && since.is_finite(), "{reason} {since}");
     assert!(out.iter().all(|o| !matches!(o, Output::Mode { .. })));
     // plausibility on the movement since the hand-over
     let g = fly(&builtin("gnss_outage"), 4000.0, 10.0);
@@ -772,7 +773,7 @@ fn issue10_review_mode_reason_plausibility_and_reconfigure() {
             p.reconfigure(c).unwrap();
             did_b = true;
         }
-        out.extend(p.push(*i));
+        out.extend(p.push(*i).outputs);
     }
     let e = errors(&v, &out);
     let step = |t: f64| e.windows(2).filter(|w| (w[1].0 - t).abs() < 2.0).map(|w| (w[1].2 - w[0].2).abs()).fold(0.0, f64::max);
@@ -819,15 +820,15 @@ fn issue12_precession_angles_ahead_of_the_ins_give_the_log_order_output() {
         ("autonomous", fly(&builtin("autonomous"), 300.0, 10.0), PipelineConfig::default()),
     ];
     for (name, f, cfg) in flights {
-        let (base, pb) = run(&f.inputs, cfg.clone());
+        let (base, _, pb) = run_judged(&f.inputs, cfg.clone());
         let statuses = |p: &Pipeline| p.aid_statuses().map(|s| format!("{s:?}")).collect::<Vec<_>>();
         for lead in [0, 1, 7, 40] {
-            let (out, p) = run(&precession_shifted(&f.inputs, lead), cfg.clone());
+            let (out, verdicts, p) = run_judged(&precession_shifted(&f.inputs, lead), cfg.clone());
             assert_eq!(out.len(), base.len(), "{name}, lead {lead}");
             let first = out.iter().zip(&base).position(|(a, b)| a != b);
             assert!(first.is_none(), "{name}, lead {lead}: first difference at output {first:?}: {:?}", first.map(|k| &out[k]));
             assert_eq!(statuses(&p), statuses(&pb), "{name}, lead {lead}");
-            assert_eq!((p.counters(), p.precession_held(), p.precession_rejected()), (pb.counters(), 0, 0), "{name}, lead {lead}");
+            assert_eq!((p.counters(), p.precession_held(), rejected(&verdicts, InputKind::Precession)), (pb.counters(), 0, 0), "{name}, lead {lead}");
         }
         let (late, _) = run(&precession_shifted(&f.inputs, -3), cfg.clone());
         assert_ne!(late, base, "{name}: a lag of 3 samples left the output unchanged: the test would not see an ordering bug");
@@ -835,7 +836,7 @@ fn issue12_precession_angles_ahead_of_the_ins_give_the_log_order_output() {
 }
 
 /// Held precession angles are never lost silently: an INS time-base change counts them as
-/// refused, on the precession source (and the node on its topic, by `precession_rejected`).
+/// refused, on the precession source and in the verdicts (what the node counts on its topic).
 #[test]
 fn issue12_precession_angles_held_when_the_ins_time_base_changes_are_counted() {
     let cfg = PipelineConfig::default();
@@ -844,23 +845,25 @@ fn issue12_precession_angles_held_when_the_ins_time_base_changes_are_counted() {
     let ins: Vec<_> = f.inputs.iter().filter_map(|i| if let Input::Ins(s) = i { Some(*s) } else { None }).collect();
     let prec: Vec<_> = f.inputs.iter().filter_map(|i| if let Input::Precession(s) = i { Some(*s) } else { None }).collect();
     for s in &ins[..50] {
-        p.push(Input::Ins(*s));
+        p.push(Input::Ins(*s)).outputs;
     }
     // five pick-off samples ahead of the INS (its next five), then the INS restarts far away
     for q in &prec[50..55] {
-        p.push(Input::Precession(*q));
+        p.push(Input::Precession(*q)).outputs;
     }
     assert_eq!(p.precession_held(), 5);
     let before = (p.counters().rejected_input, p.aid_statuses().find(|a| a.name == "precession").unwrap().rejected_invalid);
-    let mut resets = 0;
+    let (mut resets, mut verdicts) = (0, Vec::new());
     for k in 0..cfg.time_jump_confirm_samples + 2 {
         let mut s = ins[k];
         s.t_s += 1.0e5;
-        resets += p.push(Input::Ins(s)).iter().filter(|o| matches!(o, Output::Reset { .. })).count();
+        let step = p.push(Input::Ins(s));
+        resets += step.outputs.iter().filter(|o| matches!(o, Output::Reset { .. })).count();
+        verdicts.extend(step.verdicts);
     }
     let st = p.aid_statuses().find(|a| a.name == "precession").unwrap();
     assert_eq!(resets, 1);
-    assert_eq!((p.precession_held(), p.precession_rejected()), (0, 5));
+    assert_eq!((p.precession_held(), rejected(&verdicts, InputKind::Precession)), (0, 5));
     assert_eq!((p.counters().rejected_input - before.0, st.rejected_invalid - before.1), (5, 5));
     assert!(
         matches!(&st.last_rejection, Some(nav_correction::aid::Rejection::Invalid(w)) if w.contains("time base")),
@@ -942,7 +945,6 @@ fn on_the_wire(inputs: &[Input]) -> Vec<Input> {
                 Input::Diss(s) => s.stamp_s = wire_stamp(s.stamp_s),
                 Input::GnssFix(s) => s.stamp_s = wire_stamp(s.stamp_s),
                 Input::Precession(s) => s.t_s = wire_stamp(s.t_s),
-                Input::PlatformAngles(s) => s.t_s = wire_stamp(s.t_s),
             }
             i
         })

@@ -6,7 +6,7 @@
 //! Regenerate after an intended change (and read the diff): `scripts/change_indication.sh`
 //! (= `NAVC_BLESS=1 cargo test --release --test change_indication`).
 
-use nav_correction::pipeline::{Input, Output, Pipeline, PipelineConfig};
+use nav_correction::fusion::{Input, Output, Pipeline, PipelineConfig};
 use nav_correction::sim::log::Record;
 use nav_correction::sim::{Scenario, Simulator};
 use std::fmt::Write;
@@ -44,7 +44,7 @@ fn csv(scenario: &str, duration_s: f64, cfg: PipelineConfig) -> String {
     };
     let mut sink = |r: Record| {
         if let Some(i @ (Input::Ins(_) | Input::GnssVelocity(_) | Input::Diss(_) | Input::GnssFix(_))) = r.input() {
-            for o in p.push(i) {
+            for o in p.push(i).outputs {
                 row(&o, &mut out);
             }
         }

@@ -3,9 +3,9 @@
 //! Every test is deterministic (seeded simulator, the pipeline itself); the same faults over real
 //! DDS are in tests/python/test_faults.py.
 
-use nav_correction::aid::AidStatus;
+use nav_correction::aid::{AidId, AidStatus, GateConfig};
 use nav_correction::measure::{wrap_pi, InsSample};
-use nav_correction::pipeline::{DissConfig, GnssVelocityConfig, Input, Mode, Output, Pipeline, PipelineConfig};
+use nav_correction::fusion::{DissConfig, GnssVelocityConfig, Input, Mode, Output, Pipeline, PipelineConfig};
 use nav_correction::sim::log::Record;
 use nav_correction::sim::{Scenario, Simulator};
 
@@ -39,9 +39,9 @@ fn run(inputs: &[Input], cfg: PipelineConfig) -> (Vec<Output>, Pipeline) {
     let mut p = Pipeline::new(cfg).unwrap();
     let mut out = Vec::new();
     for i in inputs {
-        out.extend(p.push(*i));
+        out.extend(p.push(*i).outputs);
     }
-    out.extend(p.flush());
+    out.extend(p.flush().outputs);
     (out, p)
 }
 
@@ -86,7 +86,7 @@ fn gnss_only() -> PipelineConfig {
 }
 
 fn no_gate() -> GnssVelocityConfig {
-    GnssVelocityConfig { gate_probability: None, ..Default::default() }
+    GnssVelocityConfig { gate: GateConfig { probability: None, ..Default::default() }, ..Default::default() }
 }
 
 #[test]
@@ -155,7 +155,6 @@ fn shifted(inputs: &[Input], at: f64, jump: f64) -> Vec<Input> {
                     Input::Diss(d) => d.stamp_s += jump,
                     Input::GnssFix(x) => x.stamp_s += jump,
                     Input::Precession(x) => x.t_s += jump,
-                    Input::PlatformAngles(x) => x.t_s += jump,
                 }
             }
             i
@@ -258,7 +257,7 @@ fn gnss_fault(inputs: &[Input], t0: f64, t1: f64, add: impl Fn(f64) -> f64) -> V
 fn fused_again(out: &[Output], after: f64) -> f64 {
     out.iter()
         .find_map(|o| match o {
-            Output::Estimate(e) if e.source == "gnss_velocity" && e.t_s >= after && e.report.fused => Some(e.t_s),
+            Output::Estimate(e) if e.source == AidId::GnssVelocity && e.t_s >= after && e.report.fused => Some(e.t_s),
             _ => None,
         })
         .unwrap_or(f64::INFINITY)
@@ -322,7 +321,7 @@ fn issue9_a_slow_gnss_ramp_is_followed_only_as_far_as_the_gate_allows() {
         let caught = out
             .iter()
             .find_map(|o| match o {
-                Output::Estimate(e) if e.source == "gnss_velocity" && e.t_s >= t0 && e.report.gated => Some(e.t_s - t0),
+                Output::Estimate(e) if e.source == AidId::GnssVelocity && e.t_s >= t0 && e.report.gated => Some(e.t_s - t0),
                 _ => None,
             })
             .unwrap_or(f64::INFINITY);

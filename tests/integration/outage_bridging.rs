@@ -2,7 +2,7 @@
 //! the filter's prediction alone and the free INS, measured on the simulator's truth.
 
 use nav_correction::forecast::{Bridging, ComponentModel};
-use nav_correction::pipeline::{Input, Mode, Output, Pipeline, PipelineConfig};
+use nav_correction::fusion::{Input, Mode, Output, Pipeline, PipelineConfig};
 use nav_correction::sim::Scenario;
 
 use super::common;
@@ -43,7 +43,7 @@ fn bridging_cfg(method: Bridging) -> PipelineConfig {
     c
 }
 
-fn corrected(out: &[Output]) -> Vec<nav_correction::pipeline::CorrectedNav> {
+fn corrected(out: &[Output]) -> Vec<nav_correction::fusion::CorrectedNav> {
     out.iter().filter_map(|x| if let Output::Corrected(c) = x { Some(c.clone()) } else { None }).collect()
 }
 
@@ -156,9 +156,9 @@ fn issue11_worker_thread_and_inline_builds_give_the_same_bytes() {
     p2.set_bridging_executor(Box::new(nav_correction::forecast::Threaded::spawn().unwrap()));
     let mut threaded = Vec::new();
     for i in &inputs {
-        threaded.extend(p2.push(*i));
+        threaded.extend(p2.push(*i).outputs);
     }
-    threaded.extend(p2.flush());
+    threaded.extend(p2.flush().outputs);
     assert!(p1.bridging().builds >= 5, "{:?}", p1.bridging());
     assert_eq!(p1.bridging().builds, p2.bridging().builds);
     let bytes = |o: &[Output]| serde_json::to_string(o).unwrap();

@@ -2,7 +2,8 @@
 //! against truth, re-orders within its fusion horizon, counts late and malformed inputs without
 //! harm, and replays to the same bytes.
 
-use nav_correction::pipeline::{DissConfig, GnssFixConfig, Input, Output, Pipeline, PipelineConfig};
+use nav_correction::aid::AidId;
+use nav_correction::fusion::{DissConfig, GnssFixConfig, Input, Output, Pipeline, PipelineConfig};
 use nav_correction::sim::log::Record;
 use nav_correction::sim::{Scenario, Simulator};
 use std::process::Command;
@@ -33,9 +34,9 @@ fn run(inputs: &[Input], cfg: PipelineConfig) -> (Vec<Output>, Pipeline) {
     let mut p = Pipeline::new(cfg).unwrap();
     let mut out = Vec::new();
     for i in inputs {
-        out.extend(p.push(i.clone()));
+        out.extend(p.push(i.clone()).outputs);
     }
-    out.extend(p.flush());
+    out.extend(p.flush().outputs);
     (out, p)
 }
 
@@ -72,7 +73,7 @@ fn issue4_pipeline_corrects_the_ins_on_the_manoeuvres_scenario() {
     eprintln!("manoeuvres 600 s: raw INS {raw:.4} m/s, corrected {cor:.4} m/s; {:?}", p.counters());
     assert!(cor < raw / 5.0, "corrected {cor} vs raw {raw}");
     assert_eq!(p.counters().refused_steps, 0);
-    assert!(out.iter().any(|o| matches!(o, Output::Estimate(e) if e.source == "gnss_velocity")));
+    assert!(out.iter().any(|o| matches!(o, Output::Estimate(e) if e.source == AidId::GnssVelocity)));
 }
 
 #[test]
@@ -83,7 +84,7 @@ fn issue4_doppler_only_corrects_and_sees_the_azimuth() {
     eprintln!("doppler_only 900 s: raw INS {raw:.4} m/s, corrected {cor:.4} m/s");
     assert!(cor < raw / 2.0, "corrected {cor} vs raw {raw}");
     let last = out.iter().rev().find_map(|o| if let Output::Estimate(e) = o { Some(e) } else { None }).unwrap();
-    assert_eq!(last.source, "diss");
+    assert_eq!(last.source, AidId::Diss);
     assert!(last.std[4] < 2e-3, "DISS rotated by the INS heading makes psi observable: std {}", last.std[4]);
 }
 
@@ -190,7 +191,7 @@ fn issue4_reconfigure_switches_estimator_from_the_running_estimate_and_refuses_b
     let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
     let mut out = Vec::new();
     for i in &inputs[..half] {
-        out.extend(p.push(i.clone()));
+        out.extend(p.push(i.clone()).outputs);
     }
     let last_kalman = out.iter().rev().find_map(|o| if let Output::Estimate(e) = o { Some(e.clone()) } else { None }).unwrap();
     // a refused switch leaves everything as it was
@@ -201,9 +202,9 @@ fn issue4_reconfigure_switches_estimator_from_the_running_estimate_and_refuses_b
     assert_eq!(p.estimator_name(), "jazwinski");
     let mut after = Vec::new();
     for i in &inputs[half..] {
-        after.extend(p.push(i.clone()));
+        after.extend(p.push(i.clone()).outputs);
     }
-    after.extend(p.flush());
+    after.extend(p.flush().outputs);
     let first_jaz = after.iter().find_map(|o| if let Output::Estimate(e) = o { Some(e.clone()) } else { None }).unwrap();
     assert_eq!(first_jaz.estimator, "jazwinski");
     // it started from the running estimate, not from the prior: the slow states (tilts, azimuth,
@@ -392,7 +393,7 @@ fn issue4_gnss_fixes_correct_the_position_errors_velocity_aiding_leaves_to_drift
     assert_eq!(p.counters().refused_steps, 0);
     // 2 m fixes at 1 Hz: the corrected position is at the metre level
     assert!(cor_fix < 3.0 && cor_fix < 0.5 * cor_vel_only && cor_vel_only < 0.1 * raw, "{raw} {cor_vel_only} {cor_fix}");
-    assert!(with.iter().any(|o| matches!(o, Output::Estimate(e) if e.source == "gnss_fix")));
+    assert!(with.iter().any(|o| matches!(o, Output::Estimate(e) if e.source == AidId::GnssFix)));
     // a fix with an unknown covariance is refused and counted, the estimate untouched
     let mut bad = inputs.clone();
     let k = bad.iter().position(|i| matches!(i, Input::GnssFix(_))).unwrap();

@@ -184,7 +184,7 @@ def _step_pair(rec, edit, rate):
     # 5 Hz diagnostics: the 5 s fault is 0.5 s of wall clock
     gated = fk.fly.__wrapped__(rec, rate, edit=edit, diag_period_s=0.2)
     ungated = fk.fly.__wrapped__(rec, rate, edit=edit, diag_period_s=0.2,
-                                 params={"filter": {"gnss_velocity": {"gate_probability": None}}})
+                                 params={"filter": {"gnss_velocity": {"gate": {"probability": None}}}})
     return gated, ungated
 
 
@@ -232,10 +232,10 @@ def test_issue9_gnss_slow_ramp_keeps_the_corrected_error_bounded():
         g["vel_enu_mps"] = [g["vel_enu_mps"][0] + top * min(1.0, (g["stamp_s"] - t0) / (t1 - t0)), *g["vel_enu_mps"][1:]]
         return g
 
-    # the same flight without lock-out recovery (gate_recovery_s 0), for comparison only: it
+    # the same flight without lock-out recovery (gate.recovery_s 0), for comparison only: it
     # shows what the recovery after 30 s of rejections does to the estimate
     r, r_norec = run_in_netns(_two_flights, rec, _aid_edit("gnss_velocity", t0, 1e9, change), RATE,
-                              {"filter": {"gnss_velocity": {"gate_recovery_s": 0.0}}}, timeout_s=120)
+                              {"filter": {"gnss_velocity": {"gate": {"recovery_s": 0.0}}}}, timeout_s=120)
     assert r["got_last"] and r["alive"], r["log"][-2000:]
     errs = fk.errors(r["cor"], truth, ins)
     w = fk.window(errs, t0)
@@ -268,7 +268,7 @@ def test_issue9_gnss_slow_ramp_keeps_the_corrected_error_bounded():
           f"peak corrected error {w['cor_peak']:.3f} m/s at t = {w['t_peak']:.2f} (bound {bound:.3f} = raw drift since t0 "
           f"{drift:.3f} + 0.1; raw INS peak {w['raw_peak']:.3f}); published σ(dvx) {sd_at(t0 + 10):.3f} at t = {t0 + 10:.0f}, "
           f"{sd_at(t0 + 40):.3f} at {t0 + 40:.0f}, {sd_at(89.0):.3f} at 89; peak/RMS corrected per 5 s: {'; '.join(bins)}. "
-          f"Without lock-out recovery (gate_recovery_s 0): peak {w_norec['cor_peak']:.3f} m/s at t = {w_norec['t_peak']:.2f}")
+          f"Without lock-out recovery (gate.recovery_s 0): peak {w_norec['cor_peak']:.3f} m/s at t = {w_norec['t_peak']:.2f}")
     assert w["cor_peak"] < bound, f"corrected error peaked at {w['cor_peak']:.3f} m/s at t = {w['t_peak']:.2f} s (bound {bound:.3f})"
 
 

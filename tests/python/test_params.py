@@ -93,11 +93,11 @@ def _params_case():
         out["option_set"] = client.set({"filter.jazwinski.overload_window.n_min": 3})
         out["option_list"] = client.list(["filter.jazwinski"], 0)[0]
         # one request, each parameter on its own: a change, a group that is no parameter, a typo
-        out["mixed"] = client.set({"filter.gnss_velocity.gate_probability": 0.999, "filter.kalman": None,
+        out["mixed"] = client.set({"filter.gnss_velocity.gate.probability": 0.999, "filter.kalman": None,
                                    "filter.gnss_velocity.gate_probabilty": 0.5})
         # NOT_SET on an option: the gate is off (rclcpp reports it deleted)
-        out["unset"] = client.set({"filter.gnss_velocity.gate_probability": None})
-        out["after_unset"] = client.get(["filter.gnss_velocity.gate_probability"])
+        out["unset"] = client.set({"filter.gnss_velocity.gate.probability": None})
+        out["after_unset"] = client.get(["filter.gnss_velocity.gate.probability"])
         out["depth1"] = client.list([], 1)[0]
         player.play(node, records, rate_factor=4.0, t_from=14.0)
         navros.spin_until(node, lambda: len(got_events) >= 5, 3.0)
@@ -165,8 +165,8 @@ def test_issue12_ros2_param_list_get_describe_set_against_the_node():
     assert ev[1]["changed"] == {"filter.jazwinski.window": 20, "filter.kalman.q_scale": 2.0}, ev[1]
     assert "filter.jazwinski.overload_window.n_min" in ev[2]["new"], ev[2]
     assert ev[2]["deleted"] == ["filter.jazwinski.overload_window"], ev[2]
-    assert ev[3]["changed"] == {"filter.gnss_velocity.gate_probability": 0.999}, ev[3]
-    assert ev[4]["deleted"] == ["filter.gnss_velocity.gate_probability"] and not ev[4]["changed"], ev[4]
+    assert ev[3]["changed"] == {"filter.gnss_velocity.gate.probability": 0.999}, ev[3]
+    assert ev[4]["deleted"] == ["filter.gnss_velocity.gate.probability"] and not ev[4]["changed"], ev[4]
     assert r["alive"], r["log"]
     print(f"[rclpy] set filter.estimator=jazwinski → ErrorEstimate.estimator {sorted(before)} → {sorted(after)}; "
           f"refused: {r['set_bad'][0][1]!r}; {len(ev)} /parameter_events")

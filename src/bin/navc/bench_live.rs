@@ -5,7 +5,7 @@
 //! its share of the pipeline — an upper bound on its share of the node, whose CPU also includes DDS.
 
 use anyhow::{Context, Result};
-use nav_correction::pipeline::{Input, Pipeline, PipelineConfig};
+use nav_correction::fusion::{Input, Pipeline, PipelineConfig};
 use nav_correction::sim::log::Record;
 use nav_correction::sim::{Scenario, Simulator};
 use std::time::Instant;
@@ -42,13 +42,13 @@ fn once(inputs: &[Input], window_s: f64) -> Result<(f64, u64)> {
     let t0 = Instant::now();
     let mut estimates = 0u64;
     for i in inputs {
-        for o in p.push(i.clone()) {
-            if matches!(o, nav_correction::pipeline::Output::Estimate(_)) {
+        for o in p.push(i.clone()).outputs {
+            if matches!(o, nav_correction::fusion::Output::Estimate(_)) {
                 estimates += 1;
             }
         }
     }
-    p.flush();
+    p.flush().outputs;
     Ok((t0.elapsed().as_secs_f64(), estimates))
 }
 
@@ -98,9 +98,9 @@ fn timed(inputs: &[Input], cfg: &PipelineConfig) -> Result<f64> {
     let mut p = Pipeline::new(cfg.clone())?;
     let t0 = Instant::now();
     for i in inputs {
-        std::hint::black_box(p.push(*i));
+        std::hint::black_box(p.push(*i).outputs);
     }
-    p.flush();
+    p.flush().outputs;
     Ok(t0.elapsed().as_secs_f64())
 }
 
@@ -179,12 +179,12 @@ fn push_times(inputs: &[Input], cfg: &PipelineConfig, threaded: bool) -> Result<
     let mut times = Vec::with_capacity(inputs.len());
     for i in inputs {
         let t0 = Instant::now();
-        std::hint::black_box(p.push(*i));
+        std::hint::black_box(p.push(*i).outputs);
         if matches!(i, Input::Ins(_)) {
             times.push(t0.elapsed().as_secs_f64() * 1e6);
         }
     }
-    p.flush();
+    p.flush().outputs;
     Ok((times, p.bridging().builds))
 }
 
@@ -202,7 +202,7 @@ pub fn run_gmdh(json: bool, rounds: usize) -> Result<()> {
     cfg.autonomous.enabled = false;
     let mut p = Pipeline::new(cfg.clone())?;
     for i in &inputs {
-        p.push(*i);
+        p.push(*i).outputs;
     }
     let job = p.bridging_job();
     let n = job.samples.len();

@@ -49,7 +49,7 @@ struct ReplayArgs {
 }
 
 fn run_replay(a: &ReplayArgs) -> Result<(), ExitCode> {
-    use nav_correction::pipeline::{Input, Output, Pipeline, PipelineConfig};
+    use nav_correction::fusion::{Input, Output, Pipeline, PipelineConfig};
     use nav_correction::sim::log::{LogReader, Record};
     use std::io::Write;
     let fail = |code: u8, msg: String| {
@@ -108,10 +108,10 @@ fn run_replay(a: &ReplayArgs) -> Result<(), ExitCode> {
         if let Input::Ins(i) = &input {
             ins_vel.push_back((i.t_s, i.vel_enu_mps));
         }
-        let outs = pipe.push(input);
+        let outs = pipe.push(input).outputs;
         write(outs, &mut truth, &mut ins_vel).map_err(|e| fail(1, e))?;
     }
-    let outs = pipe.flush();
+    let outs = pipe.flush().outputs;
     write(outs, &mut truth, &mut ins_vel).map_err(|e| fail(1, e))?;
     drop(write);
     w.flush().map_err(|e| fail(1, e.to_string()))?;

@@ -2,7 +2,7 @@
 //! and the corrected output's errors against the simulator's truth.
 #![allow(dead_code)]
 
-use nav_correction::pipeline::{Input, Output, Pipeline, PipelineConfig};
+use nav_correction::fusion::{Input, InputKind, Outcome, Output, Pipeline, PipelineConfig, Step, Verdict};
 use nav_correction::sim::ins_errors::truth_idx;
 use nav_correction::sim::log::{InsErrorLog, Record};
 use nav_correction::sim::{Scenario, Simulator, TruthSample};
@@ -27,13 +27,28 @@ pub fn fly(sc: &Scenario, duration_s: f64, rate_hz: f64) -> Flight {
 }
 
 pub fn run(inputs: &[Input], cfg: PipelineConfig) -> (Vec<Output>, Pipeline) {
-    let mut p = Pipeline::new(cfg).unwrap();
-    let mut out = Vec::new();
-    for i in inputs {
-        out.extend(p.push(*i));
-    }
-    out.extend(p.flush());
+    let (out, _, p) = run_judged(inputs, cfg);
     (out, p)
+}
+
+/// [`run`] with every verdict.
+pub fn run_judged(inputs: &[Input], cfg: PipelineConfig) -> (Vec<Output>, Vec<Verdict>, Pipeline) {
+    let mut p = Pipeline::new(cfg).unwrap();
+    let (mut out, mut verdicts) = (Vec::new(), Vec::new());
+    let mut take = |s: Step| {
+        out.extend(s.outputs);
+        verdicts.extend(s.verdicts);
+    };
+    for i in inputs {
+        take(p.push(*i));
+    }
+    take(p.flush());
+    (out, verdicts, p)
+}
+
+/// Verdicts on `kind` that refused it as unusable (invalid or off the time base).
+pub fn rejected(verdicts: &[Verdict], kind: InputKind) -> usize {
+    verdicts.iter().filter(|v| v.input == kind && matches!(v.outcome, Outcome::Invalid(_) | Outcome::TimeOutlier)).count()
 }
 
 pub fn key(t: f64) -> i64 {

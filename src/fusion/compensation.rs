@@ -13,9 +13,11 @@
 //! Both are the same linear superposition; they differ in who holds the forced part: the INS the
 //! estimator sees (`output`) or the estimate (`filter_input`).
 
-use crate::aid::N;
+use crate::config::ConfigError;
+use crate::model::platform::PLATFORM11_STATES as N;
 use crate::measure::precession::AxisMap;
 use crate::model::platform::ALPHA;
+use crate::model::{ErrorModel, FlightConditions, Platform11};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
@@ -53,12 +55,12 @@ impl Default for CompensationConfig {
 }
 
 impl CompensationConfig {
-    pub fn validate(&self, prefix: &str) -> Result<(), (String, String)> {
+    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
         if !(self.lowpass_s.is_finite() && self.lowpass_s > 0.0) {
-            return Err((format!("{prefix}.lowpass_s"), "must be finite and > 0".into()));
+            return Err(ConfigError::new(format!("{prefix}.lowpass_s"), "must be finite and > 0"));
         }
         if !(self.max_instant_drift_rps.is_finite() && self.max_instant_drift_rps > 0.0) {
-            return Err((format!("{prefix}.max_instant_drift_rps"), "must be finite and > 0".into()));
+            return Err(ConfigError::new(format!("{prefix}.max_instant_drift_rps"), "must be finite and > 0"));
         }
         Ok(())
     }
@@ -143,6 +145,55 @@ impl Compensator {
     }
 }
 
+/// Where the compensation applies: the one place that decides it.
+impl Compensator {
+    /// Whether the compensation is on (it then takes the precession angles).
+    pub fn enabled(&self) -> bool {
+        self.cfg.enabled
+    }
+
+    /// It corrects the INS output (`apply: output`) and has a drift estimate to do it with.
+    pub fn applies_to_output(&self) -> bool {
+        self.cfg.enabled && self.cfg.apply == Apply::Output && self.t_s.is_finite()
+    }
+
+    /// It is a known input of the estimator's model (`apply: filter_input`) and has a drift
+    /// estimate to give.
+    pub fn applies_to_filter(&self) -> bool {
+        self.cfg.enabled && self.cfg.apply == Apply::FilterInput && self.t_s.is_finite()
+    }
+
+    /// The response carried from the last update to `t` by the model under `cond` (either way,
+    /// within `max_latency_s + 1` s; as it stands beyond, or where the model refuses `cond`), so
+    /// the correction does not depend on whether the INS or the precession sample of a stamp
+    /// arrived first.
+    pub fn response_at(&self, t: f64, cond: &FlightConditions, model: &Platform11, max_latency_s: f64) -> SVector<f64, N> {
+        let dt = t - self.t_s;
+        if dt == 0.0 || dt.abs() > max_latency_s + 1.0 || model.check_conditions(cond).is_err() {
+            return self.response;
+        }
+        let a = model.system_matrix(cond);
+        let r = forced_step(&a, &self.response, self.drift_rps, dt);
+        if r.iter().all(|v| v.is_finite()) {
+            r
+        } else {
+            self.response
+        }
+    }
+
+    /// `filter_input`: what to take off the estimate at `from_s` before the estimator's step to
+    /// `t` so that after the step it carries the drift's effect, `B·u·dt + ½·A·B·u·dt²` (the step
+    /// carries what is added by Φ: Φ⁻¹ of the input is `B·u·dt − ½·A·B·u·dt²`). `None` when it
+    /// does not apply.
+    pub fn before_filter_step(&self, from_s: f64, t: f64, cond: &FlightConditions, model: &Platform11) -> Option<SVector<f64, N>> {
+        if !self.applies_to_filter() {
+            return None;
+        }
+        let dt = t - from_s;
+        (dt > 0.0 && model.check_conditions(cond).is_ok()).then(|| known_input(&model.system_matrix(cond), self.drift_rps, -dt))
+    }
+}
+
 /// One step of `ẋ = A x + B u` with `u` (the drift on α, β, ψ) constant over `dt`: the
 /// homogeneous part by a Taylor-4 series (mat-vec), the input to second order.
 pub fn forced_step(a: &SMatrix<f64, N, N>, x: &SVector<f64, N>, u: [f64; 3], dt: f64) -> SVector<f64, N> {
@@ -167,7 +218,7 @@ pub fn known_input(a: &SMatrix<f64, N, N>, u: [f64; 3], dt: f64) -> SVector<f64,
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::{ErrorModel, FlightConditions, Platform11, PlatformParams};
+    use crate::model::PlatformParams;
 
     /// A constant drift ε on α gives the Schuler response of §3.2 (3.2.7): the north position
     /// error `R ε (t − sin ω₀t/ω₀)` (magnitude), here through the full model at rest on the equator.
@@ -189,5 +240,48 @@ mod tests {
         let got = c.response()[crate::model::platform::DLAT] * r;
         assert!((got.abs() - expect).abs() < 2e-3 * expect, "path error {got} m vs (3.2.7) {expect} m");
         assert_eq!(c.drift_rps(), [eps, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn the_compensation_applies_only_where_it_is_set_and_once_it_has_a_drift() {
+        let axes = AxisMap::default();
+        let a = SMatrix::<f64, N, N>::zeros();
+        for (enabled, apply, out, filt) in [
+            (true, Apply::Output, true, false),
+            (true, Apply::FilterInput, false, true),
+            (false, Apply::Output, false, false),
+            (false, Apply::FilterInput, false, false),
+        ] {
+            let mut c = Compensator::new(CompensationConfig { enabled, apply, ..Default::default() }, axes);
+            assert!(!c.applies_to_output() && !c.applies_to_filter(), "nothing before the first drift");
+            c.update(1.0, [1e-7, 0.0], &a);
+            assert_eq!((c.applies_to_output(), c.applies_to_filter()), (out, filt), "{enabled} {apply:?}");
+        }
+    }
+
+    #[test]
+    fn the_filter_input_is_taken_off_before_the_step_by_the_step_s_own_length() {
+        let m = Platform11::new(PlatformParams::default()).unwrap();
+        let cond = FlightConditions::default();
+        let mut c = Compensator::new(CompensationConfig { apply: Apply::FilterInput, ..Default::default() }, AxisMap::default());
+        c.update(0.0, [2e-7, 0.0], &m.system_matrix(&cond));
+        let d = c.before_filter_step(0.0, 2.0, &cond, &m).expect("applies");
+        assert_eq!(d, known_input(&m.system_matrix(&cond), c.drift_rps(), -2.0));
+        assert!(c.before_filter_step(2.0, 2.0, &cond, &m).is_none(), "no step, nothing to add");
+    }
+
+    #[test]
+    fn the_response_is_carried_to_the_stamp_within_the_horizon_only() {
+        let m = Platform11::new(PlatformParams::default()).unwrap();
+        let cond = FlightConditions::default();
+        let mut c = Compensator::new(CompensationConfig::default(), AxisMap::default());
+        let a = m.system_matrix(&cond);
+        for k in 0..100 {
+            c.update(k as f64 * 0.1, [1e-7, 0.0], &a);
+        }
+        let t = c.time_s();
+        assert_eq!(c.response_at(t, &cond, &m, 1.0), *c.response());
+        assert_eq!(c.response_at(t + 5.0, &cond, &m, 1.0), *c.response(), "beyond the horizon: as it stands");
+        assert_eq!(c.response_at(t + 0.5, &cond, &m, 1.0), forced_step(&a, c.response(), c.drift_rps(), 0.5));
     }
 }

@@ -1,0 +1,364 @@
+//! A source in the pipeline: its model ([`SourceModel`]), its estimator, its gate and its status
+//! ([`AidSlot`], the one writer of that status), and the estimate every slot takes over and hands
+//! back ([`SharedEstimate`]).
+
+use super::{Aid, AidId, AidSample, AidStatus, GateConfig, LastSample, Rejection, W};
+use crate::analysis::live::LiveObservability;
+use crate::estimate::{registry, BuildContext, Estimate, EstimateError, EstimatorSpec, Measurement, Prior, StepReport};
+use crate::measure::InsSample;
+use crate::model::platform::PLATFORM11_STATES as N;
+use crate::model::{transition, Discretisation, ErrorModel, FlightConditions, Platform11};
+use nalgebra::SMatrix;
+use serde::Serialize;
+use std::cell::RefCell;
+use std::rc::Rc;
+
+/// A measurement formed by a source, with what it noticed on the way.
+pub struct Formed<const M: usize> {
+    pub meas: Measurement<N, M>,
+    /// The stated covariance was raised to the source's floor.
+    pub floored: bool,
+}
+
+/// What a source knows how to do: validate its sample and form `z = H x + v` against the INS
+/// solution at the sample's stamp.
+pub trait SourceModel<const M: usize> {
+    const ID: AidId;
+    type Sample;
+    /// This source's sample, if `sample` is one.
+    fn sample(sample: &AidSample) -> Option<&Self::Sample>;
+    /// Validate the sample by itself (finite, in range, a usable covariance) — on arrival, so a
+    /// bad message is refused and counted when it comes, not later at the fusion horizon.
+    fn check(&self, sample: &Self::Sample) -> Result<(), String>;
+    /// Form the measurement of a sample that passed [`SourceModel::check`] against the INS at
+    /// its stamp. `Err` carries why it is unusable after all.
+    fn form(&self, sample: &Self::Sample, ins: &InsSample, earth_radius_m: f64) -> Result<Formed<M>, String>;
+    /// A typical H (the bank sizes its R grid from it).
+    fn typical_h(&self) -> SMatrix<f64, M, N>;
+    /// States this source would estimate only where the live observability degree shows it can:
+    /// `(state, minimum degree)`. Below it (or with the degree off) the state is a Schmidt
+    /// *consider* state for this update — its uncertainty enters the gain and the covariance,
+    /// its estimate is not moved — so an unobservable bias cannot drag the estimate along a
+    /// direction the measurement does not see.
+    fn consider_states(&self) -> Vec<(usize, f64)> {
+        Vec::new()
+    }
+}
+
+/// The pipeline's estimate: what every slot takes over and hands back.
+pub struct SharedEstimate {
+    pub estimate: Prior<N>,
+    /// Live observability degree (fading information), when on.
+    pub live: Option<LiveObservability<N>>,
+    pub live_t_s: f64,
+    /// States to freeze below this degree (0 = off).
+    pub freeze_below_degree: f64,
+    pub disc: Discretisation,
+    pub model: Platform11,
+    /// The prior's diagonal (the most a lock-out recovery restores).
+    pub initial_var: [f64; N],
+    /// Accelerometer noise of the model, m/s² (the recovery's growth bound).
+    pub accel_std_mps2: f64,
+}
+
+/// The result of a fusion attempt, dimension-erased for outputs.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct UpdateReport {
+    pub source: AidId,
+    pub t_s: f64,
+    pub fused: bool,
+    pub gated: bool,
+    pub innovation: Vec<f64>,
+    pub innovation_std: Vec<f64>,
+    pub nis: f64,
+    pub test_ratio: f64,
+    pub q_hat: Option<f64>,
+    pub window: Option<usize>,
+    pub overload: Option<f64>,
+    pub covariance_repaired: bool,
+    pub observability: Option<[f64; N]>,
+    pub frozen: [bool; N],
+    /// This update followed a lock-out recovery.
+    pub recovered: bool,
+}
+
+/// What building a slot's estimator needs besides the source.
+#[derive(Clone)]
+pub struct EstimatorSetup {
+    pub model: Platform11,
+    pub disc: Discretisation,
+    pub prior: Prior<N>,
+    pub q: SMatrix<f64, W, W>,
+}
+
+/// An estimator of measurement dimension `M`, owned by one source or shared by several of that
+/// dimension ([`build_aids`] says which).
+pub type SharedEstimator<const M: usize> = Rc<RefCell<Box<dyn Estimate<N, M>>>>;
+
+/// Build the shared estimator of dimension `M` (`h`: a typical measurement of that dimension).
+pub fn shared_estimator<const M: usize>(
+    spec: &EstimatorSpec,
+    cx: &EstimatorSetup,
+    h: SMatrix<f64, M, N>,
+) -> Result<SharedEstimator<M>, EstimateError> {
+    let est = registry::build(
+        spec,
+        BuildContext {
+            name: spec.kind().name().to_string(),
+            model: &cx.model,
+            disc: cx.disc,
+            prior: cx.prior.clone(),
+            q: cx.q,
+            h,
+            dt_hint_s: 1.0,
+            gate_nis: None,
+            q_schedule: Vec::new(),
+        },
+    )?;
+    Ok(Rc::new(RefCell::new(est)))
+}
+
+/// A source, its (shared) estimator, its gate and its status.
+pub struct AidSlot<S, const M: usize> {
+    source: S,
+    gate: GateConfig,
+    est: SharedEstimator<M>,
+    /// The first slot of an estimator feeds its overload window (once per velocity sample).
+    owner: bool,
+    /// The gate's NIS threshold, computed once (the chi-square quantile is not cheap).
+    threshold: Option<f64>,
+    status: AidStatus,
+    /// Standard deviations after the last fused sample (what a lock-out recovery widens from).
+    last_fused_sd: Option<[f64; N]>,
+}
+
+impl<S: SourceModel<M>, const M: usize> AidSlot<S, M> {
+    pub fn new(source: S, gate: GateConfig, enabled: bool, est: &SharedEstimator<M>) -> Self {
+        let status = AidStatus::new(S::ID, enabled);
+        let owner = Rc::strong_count(est) == 1;
+        AidSlot { source, threshold: gate.threshold(M), gate, est: Rc::clone(est), owner, status, last_fused_sd: None }
+    }
+
+    fn update_report(&self, r: &StepReport<M>, observability: Option<[f64; N]>, frozen: [bool; N], recovered: bool) -> UpdateReport {
+        let thr = self.threshold;
+        UpdateReport {
+            source: S::ID,
+            t_s: r.t_s,
+            fused: r.accepted,
+            gated: r.gated,
+            innovation: r.innovation.iter().copied().collect(),
+            innovation_std: (0..M).map(|i| r.innovation_cov[(i, i)].max(0.0).sqrt()).collect(),
+            nis: r.nis,
+            test_ratio: thr.map_or(f64::NAN, |t| r.nis / t),
+            q_hat: r.q_hat,
+            window: r.window,
+            overload: r.overload,
+            covariance_repaired: r.covariance_repaired,
+            observability,
+            frozen,
+            recovered,
+        }
+    }
+}
+
+impl<S: SourceModel<M>, const M: usize> Aid for AidSlot<S, M> {
+    fn id(&self) -> AidId {
+        S::ID
+    }
+    fn check(&self, sample: &AidSample) -> Result<(), String> {
+        match S::sample(sample) {
+            Some(s) => self.source.check(s),
+            None => Err(format!("not a {} sample", S::ID)),
+        }
+    }
+    fn status(&self) -> &AidStatus {
+        &self.status
+    }
+    fn refuse(&mut self, why: Rejection, stamp_s: f64) {
+        self.status.received += 1;
+        self.status.reject(why, stamp_s);
+    }
+    fn carry_status(&mut self, old: AidStatus) {
+        self.status = AidStatus { enabled: self.status.enabled, ..old };
+    }
+    fn estimator_name(&self) -> String {
+        self.est.borrow().name().to_string()
+    }
+    fn observe_velocity(&mut self, t_s: f64, vel_enu_mps: [f64; 3]) {
+        // a bad velocity only costs the window its overload estimate; the fusion judges the sample
+        if self.owner {
+            let _ = self.est.borrow_mut().observe_velocity(t_s, vel_enu_mps);
+        }
+    }
+
+    fn predict(&mut self, shared: &mut SharedEstimate, t_s: f64, cond: &FlightConditions) -> Result<(), EstimateError> {
+        let mut est = self.est.borrow_mut();
+        est.set_estimate(&shared.estimate)?;
+        est.step(t_s, cond, None)?;
+        shared.estimate = Prior { t_s, x: *est.state(), p: *est.covariance() };
+        Ok(())
+    }
+
+    fn fuse(
+        &mut self,
+        shared: &mut SharedEstimate,
+        sample: &AidSample,
+        ins: &InsSample,
+        t_s: f64,
+        cond: &FlightConditions,
+    ) -> Result<UpdateReport, Rejection> {
+        self.status.received += 1;
+        let stamp = sample.stamp_s();
+        if !self.status.enabled {
+            self.status.reject(Rejection::Disabled, stamp);
+            return Err(Rejection::Disabled);
+        }
+        let earth = shared.model.earth_radius_m();
+        let Some(own) = S::sample(sample) else {
+            let r = Rejection::Invalid(format!("not a {} sample", S::ID));
+            self.status.reject(r.clone(), stamp);
+            return Err(r);
+        };
+        let formed = match self.source.form(own, ins, earth) {
+            Ok(f) => f,
+            Err(why) => {
+                let r = Rejection::Invalid(why);
+                self.status.reject(r.clone(), stamp);
+                return Err(r);
+            }
+        };
+        if formed.floored {
+            self.status.floored += 1;
+        }
+        // a lock-out: everything from this source rejected for longer than the recovery time
+        let recovered = self.status.locked_out(stamp, self.gate.recovery_s);
+        let mut widened = None;
+        if recovered {
+            let mut start = shared.estimate.clone();
+            // widen only to what the INS error could physically have grown to since the last
+            // fused sample: a sensor drifting away faster than that stays rejected (a GNSS ramp),
+            // while an estimate that was merely overconfident is let back in
+            let since = (stamp - self.status.last_fused_s).max(0.0);
+            let sd0 = self.last_fused_sd.unwrap_or_else(|| std::array::from_fn(|i| shared.initial_var[i].sqrt()));
+            for i in 0..N {
+                if formed.meas.h.column(i).iter().any(|v| *v != 0.0) {
+                    let v = start.p[(i, i)].max(shared.plausible_sd(i, &sd0, since).powi(2));
+                    for j in 0..N {
+                        start.p[(i, j)] = 0.0;
+                        start.p[(j, i)] = 0.0;
+                    }
+                    start.p[(i, i)] = v;
+                }
+            }
+            widened = Some(start);
+        }
+        // the live degree over the fading window, this measurement included; it picks the states
+        // to freeze for this update
+        let mut frozen = [false; N];
+        let observability = shared.live_degrees(&formed.meas.h, &formed.meas.r, t_s, cond);
+        if let Some(d) = &observability {
+            if shared.freeze_below_degree > 0.0 {
+                frozen = std::array::from_fn(|i| d[i] < shared.freeze_below_degree);
+            }
+        }
+        for (i, min) in self.source.consider_states() {
+            if observability.as_ref().is_none_or(|d| d[i] < min) {
+                frozen[i] = true;
+            }
+        }
+        let refused = |s: &mut AidStatus, e: EstimateError| {
+            let r = Rejection::Refused(e);
+            s.reject(r.clone(), stamp);
+            r
+        };
+        let mut est = self.est.borrow_mut();
+        if let Err(e) = est.set_estimate(widened.as_ref().unwrap_or(&shared.estimate)) {
+            return Err(refused(&mut self.status, e));
+        }
+        est.set_frozen(frozen.iter().any(|&f| f).then_some(frozen));
+        est.set_gate(self.threshold);
+        let report = match est.step(t_s, cond, Some(&formed.meas)) {
+            Ok(r) => r,
+            Err(e) => return Err(refused(&mut self.status, e)),
+        };
+        let mut after = Prior { t_s, x: *est.state(), p: *est.covariance() };
+        let failed_recovery = recovered && !report.accepted;
+        if failed_recovery {
+            // the widened covariance was only a question to the gate: the answer was no, so the
+            // estimate goes on unwidened (a plain prediction to t_s), and the next attempt comes
+            // after another gate_recovery_s of rejections, not on every sample
+            if est.set_estimate(&shared.estimate).is_ok() && est.step(t_s, cond, None).is_ok() {
+                after = Prior { t_s, x: *est.state(), p: *est.covariance() };
+            } else {
+                after = shared.estimate.clone();
+            }
+        }
+        drop(est);
+        let out = self.update_report(&report, observability, frozen, recovered);
+        self.status.last = Some(LastSample {
+            stamp_s: stamp,
+            innovation: out.innovation.clone(),
+            innovation_var: out.innovation_std.iter().map(|s| s * s).collect(),
+            nis: out.nis,
+            test_ratio: out.test_ratio,
+            fused: report.accepted,
+        });
+        // the prediction to t_s is taken either way; the measurement only when it passed the gate
+        shared.estimate = after;
+        if report.accepted {
+            self.last_fused_sd = Some(std::array::from_fn(|i| shared.estimate.p[(i, i)].max(0.0).sqrt()));
+            self.status.fused += 1;
+            self.status.fused_at(stamp);
+            if recovered {
+                self.status.gate_resets += 1;
+            }
+            Ok(out)
+        } else {
+            self.status.reject(Rejection::Gated, stamp);
+            if failed_recovery {
+                self.status.rejecting_since_s = stamp;
+            }
+            Ok(out)
+        }
+    }
+}
+
+impl SharedEstimate {
+    /// How far (1σ) state `i` can have drifted in `t_s` from standard deviations `sd0` by the
+    /// physics of a platform INS: velocity errors grow with `g·tilt + accelerometer error`, tilts
+    /// and azimuth with the gyro drift, position with the velocity error; drifts and the DISS
+    /// scale factor are constants. Capped at the prior's σ.
+    pub fn plausible_sd(&self, i: usize, sd0: &[f64; N], t_s: f64) -> f64 {
+        use crate::model::platform::*;
+        const G: f64 = 9.80665;
+        let init = |k: usize| self.initial_var[k].sqrt();
+        let dv = G * init(ALPHA).max(init(BETA)) * t_s + self.accel_std_mps2 * t_s;
+        let grown = match i {
+            DVX | DVY => sd0[i] + dv,
+            ALPHA | BETA | PSI => sd0[i] + init(EX).max(init(EY)).max(init(EZ)) * t_s,
+            DLAT | DLON => sd0[i] + (sd0[DVX].max(sd0[DVY]) * t_s + 0.5 * dv * t_s) / self.model.earth_radius_m(),
+            _ => sd0[i],
+        };
+        grown.min(init(i)).max(sd0[i])
+    }
+
+    /// Add one measurement to the live observability degree (propagated to `t_s`).
+    fn live_degrees<const M: usize>(
+        &mut self,
+        h: &SMatrix<f64, M, N>,
+        r: &SMatrix<f64, M, M>,
+        t_s: f64,
+        cond: &FlightConditions,
+    ) -> Option<[f64; N]> {
+        let live = self.live.as_mut()?;
+        let dt = if self.live_t_s.is_finite() { (t_s - self.live_t_s).max(0.0) } else { 0.0 };
+        if dt > 0.0 {
+            let a = self.model.system_matrix(cond);
+            live.propagate(&transition(&(-a), dt, self.disc), dt);
+        }
+        self.live_t_s = t_s;
+        live.add(h, r);
+        Some(live.degrees())
+    }
+}
+

@@ -1,0 +1,238 @@
+//! Building the pipeline, switching its settings while running, restarting it on a new time
+//! base, and the read-only views its callers (node diagnostics, replay summary, tests) use.
+
+use super::bridging::Bridge;
+use super::buffer::ObsBuffer;
+use super::compensation::{Apply, Compensator};
+use super::mode::{ModeMachine, ModeReason};
+use super::output::OutputPredictor;
+use super::precession::PrecessionFeed;
+use super::timebase::TimeBase;
+use super::{conditions, Counters, InputKind, Mode, Outcome, Pipeline, PipelineConfig, PipelineError, Step};
+use crate::aid::{self, AidId, AidStatus, EstimatorSetup, Rejection, SharedEstimate};
+use crate::analysis::live::LiveObservability;
+use crate::estimate::Prior;
+use crate::forecast::{BridgingStatus, Executor, Forecaster, Job};
+use crate::measure::precession::Reconstructor;
+use crate::model::platform::PLATFORM11_STATES as N;
+use crate::model::ErrorModel;
+use nalgebra::{SMatrix, SVector};
+use std::collections::VecDeque;
+
+fn live_of(cfg: &PipelineConfig, sd: &[f64; N]) -> Option<LiveObservability<N>> {
+    (cfg.observability_window_s > 0.0)
+        .then(|| LiveObservability::new(&SVector::<f64, N>::from_fn(|i, _| sd[i] * sd[i]), cfg.observability_window_s))
+}
+
+impl Pipeline {
+    pub fn new(cfg: PipelineConfig) -> Result<Self, PipelineError> {
+        cfg.validate()?;
+        let model = cfg.model()?;
+        let sd = cfg.initial_std();
+        let prior = Prior { t_s: 0.0, x: SVector::zeros(), p: SMatrix::from_diagonal(&SVector::<f64, N>::from_fn(|i, _| sd[i] * sd[i])) };
+        let setup = EstimatorSetup { model, disc: cfg.discretisation, prior: prior.clone(), q: cfg.q() };
+        let aids = aid::build_aids(&cfg.aids(), &cfg.spec(), &cfg.spec_of(cfg.autonomous.estimator), &setup)?;
+        let shared = SharedEstimate {
+            estimate: prior,
+            live: live_of(&cfg, &sd),
+            live_t_s: f64::NAN,
+            freeze_below_degree: cfg.freeze_below_degree,
+            disc: cfg.discretisation,
+            model,
+            initial_var: sd.map(|s| s * s),
+            accel_std_mps2: cfg.accel_noise_std_mps2,
+        };
+        Ok(Pipeline {
+            feed: PrecessionFeed::new(cfg.autonomous.formation),
+            compensator: Compensator::new(cfg.compensation, cfg.autonomous.formation.axes),
+            bridge: Bridge::new(cfg.bridging.clone(), cfg.outage_bridging),
+            base: TimeBase::new(cfg.max_gap_s, cfg.time_jump_s, cfg.time_jump_confirm_samples),
+            q: cfg.q(),
+            cfg,
+            setup,
+            shared,
+            aids,
+            predictor: AidId::GnssVelocity,
+            buffer: ObsBuffer::default(),
+            output: OutputPredictor::default(),
+            mode: ModeMachine::default(),
+            prev_ins: None,
+            pending: VecDeque::new(),
+            anchored: false,
+            counters: Counters::default(),
+            warned_late: [false; AidId::ALL.len()],
+        })
+    }
+
+    /// Switch estimator or settings while running: the new estimators start from the running
+    /// estimate (state, covariance, time), so a switch costs no re-convergence. On any error the
+    /// pipeline is left exactly as it was.
+    pub fn reconfigure(&mut self, cfg: PipelineConfig) -> Result<(), PipelineError> {
+        cfg.validate()?;
+        let model = cfg.model()?;
+        let setup = EstimatorSetup { model, disc: cfg.discretisation, prior: self.shared.estimate.clone(), q: cfg.q() };
+        let mut aids = aid::build_aids(&cfg.aids(), &cfg.spec(), &cfg.spec_of(cfg.autonomous.estimator), &setup)?;
+        for (new, old) in aids.iter_mut().zip(&self.aids) {
+            new.carry_status(old.status().clone());
+        }
+        if cfg.observability_window_s != self.cfg.observability_window_s {
+            self.shared.live = live_of(&cfg, &cfg.initial_std());
+            self.shared.live_t_s = f64::NAN;
+        }
+        if cfg.autonomous.formation != self.cfg.autonomous.formation {
+            self.feed.restart_formation(cfg.autonomous.formation);
+        }
+        self.hand_over_compensation(&cfg);
+        self.bridge.forecaster.set_config(cfg.bridging.clone(), cfg.outage_bridging);
+        // new settings: the autonomous mode may be tried again
+        self.mode.forgive();
+        aids[AidId::Precession.index()].set_active(self.mode.mode() == Mode::Autonomous);
+        self.shared.freeze_below_degree = cfg.freeze_below_degree;
+        self.shared.accel_std_mps2 = cfg.accel_noise_std_mps2;
+        self.shared.disc = cfg.discretisation;
+        self.shared.model = model;
+        self.base.set_limits(cfg.max_gap_s, cfg.time_jump_s, cfg.time_jump_confirm_samples);
+        self.q = cfg.q();
+        self.aids = aids;
+        self.setup = setup;
+        self.cfg = cfg;
+        Ok(())
+    }
+
+    /// The compensation keeps what it has accumulated (a new setting must not make the output
+    /// jump); where its response stops being taken out of the INS, or starts to be, the estimate
+    /// takes it over or gives it back, so the corrected output stays where it was.
+    fn hand_over_compensation(&mut self, cfg: &PipelineConfig) {
+        let out_old = self.cfg.compensation.enabled && self.cfg.compensation.apply == Apply::Output;
+        let out_new = cfg.compensation.enabled && cfg.compensation.apply == Apply::Output;
+        let axes_changed = cfg.autonomous.formation.axes != self.cfg.autonomous.formation.axes;
+        if self.compensator.time_s().is_finite() {
+            // the response at the estimate's time (the horizon), not at the newest pick-off
+            let cond = self.prev_ins.as_ref().map(|s| conditions(s, &self.shared.model)).unwrap_or_default();
+            let r = self.compensator.response_at(self.shared.estimate.t_s, &cond, &self.shared.model, self.cfg.max_latency_s);
+            if out_old && (!out_new || axes_changed) {
+                self.shared.estimate.x += r;
+            } else if out_new && !out_old && !axes_changed {
+                self.shared.estimate.x -= r;
+            }
+        }
+        if axes_changed {
+            self.compensator = Compensator::new(cfg.compensation, cfg.autonomous.formation.axes);
+        } else {
+            self.compensator.set_config(cfg.compensation);
+        }
+    }
+
+    /// Start over on a new time base: buffer, estimate and modes from scratch; the counters and
+    /// the sources' cumulative counts are kept, and precession angles held on the old base are
+    /// refused (never fused, so counted, not silently dropped).
+    pub(super) fn restart(&mut self, out: &mut Step) -> Result<(), PipelineError> {
+        let mut fresh = Pipeline::new(self.cfg.clone())?;
+        let newest = self.base.newest_s();
+        for p in self.feed.drop_held() {
+            self.aids[AidId::Precession.index()].refuse(Rejection::Invalid("held ahead of the INS when its time base changed".into()), newest);
+            self.judge(out, InputKind::Precession, p.t_s, Outcome::Invalid("held ahead of the INS when its time base changed".into()));
+        }
+        for (a, old) in fresh.aids.iter_mut().zip(&self.aids) {
+            a.carry_status(old.status().clone().restarted());
+        }
+        fresh.counters = self.counters;
+        // the forecaster keeps its executor (the node's worker thread), not its history
+        std::mem::swap(&mut fresh.bridge.forecaster, &mut self.bridge.forecaster);
+        fresh.bridge.forecaster.reset();
+        *self = fresh;
+        Ok(())
+    }
+
+    /// Build the outage forecaster's models with `e` (the node: a worker thread; default inline).
+    pub fn set_bridging_executor(&mut self, e: Box<dyn Executor>) {
+        self.bridge.forecaster.set_executor(e);
+    }
+
+    /// The outage forecaster's status.
+    pub fn bridging(&self) -> BridgingStatus {
+        self.bridge.forecaster.status()
+    }
+
+    /// The outage forecaster (its models, for analysis).
+    pub fn forecaster(&self) -> &Forecaster {
+        &self.bridge.forecaster
+    }
+
+    /// The build job the forecaster would submit now (benchmarks, analysis).
+    pub fn bridging_job(&self) -> Job {
+        self.bridge.forecaster.job_now(&self.shared.model, self.cfg.discretisation)
+    }
+
+    /// The newest stamp released to the estimator (−∞ before the first).
+    pub fn released_s(&self) -> f64 {
+        self.buffer.released_s()
+    }
+
+    /// The estimator's time (the fusion horizon), s.
+    pub fn estimate_time_s(&self) -> f64 {
+        self.shared.estimate.t_s
+    }
+
+    pub fn config(&self) -> &PipelineConfig {
+        &self.cfg
+    }
+
+    pub fn mode(&self) -> Mode {
+        self.mode.mode()
+    }
+
+    /// Why the pipeline is in its mode, and since when (stamp, s).
+    pub fn mode_reason(&self) -> (&ModeReason, f64) {
+        (self.mode.reason(), self.mode.since_s())
+    }
+
+    pub fn counters(&self) -> Counters {
+        self.counters
+    }
+
+    /// Precession samples waiting for the INS to reach their stamps.
+    pub fn precession_held(&self) -> usize {
+        self.feed.held()
+    }
+
+    /// Every aid source's status, in [`AidId::ALL`] order.
+    pub fn aid_statuses(&self) -> impl Iterator<Item = &AidStatus> {
+        self.aids.iter().map(|a| a.status())
+    }
+
+    /// One source's status.
+    pub fn aid_status(&self, id: AidId) -> &AidStatus {
+        self.aids[id.index()].status()
+    }
+
+    pub fn estimator_name(&self) -> String {
+        self.aids[self.predictor.index()].estimator_name()
+    }
+
+    /// The current estimate at the fusion horizon.
+    pub fn estimate(&self) -> &Prior<N> {
+        &self.shared.estimate
+    }
+
+    pub fn state_names(&self) -> [&'static str; N] {
+        self.shared.model.state_names()
+    }
+
+    /// The compensation's systematic drift estimate on (α, β, ψ), rad/s, and its forced response.
+    pub fn compensation(&self) -> &Compensator {
+        &self.compensator
+    }
+
+    /// What the pipeline holds: queued inputs, and precession health stamps (good, refused) —
+    /// for diagnostics and the tests that memory stays bounded.
+    pub fn buffered(&self) -> (usize, usize, usize) {
+        let (good, bad) = self.feed.health_len();
+        (self.buffer.len(), good, bad)
+    }
+
+    /// The online formation of the platform angles.
+    pub fn formation(&self) -> &Reconstructor {
+        self.feed.formation()
+    }
+}
