@@ -52,6 +52,7 @@ pub mod compensation;
 pub mod estimate;
 pub mod evaluate;
 pub mod forecast;
+mod linalg;
 pub mod measure;
 pub mod model;
 pub mod pipeline;

@@ -57,8 +57,8 @@
 //! the drift's prior σ whatever T, and averaging blocks cannot remove a bias that the constant
 //! error states fix.
 
-use super::criteria::{pinv, svd_right};
 use super::AnalysisError;
+use crate::linalg::{pinv, svd_right};
 use crate::estimate::scalar::{ProcessNoiseMode, ScalarError, ScalarKalman};
 use crate::measure::{DissSample, InsSample};
 use crate::model::platform::{DVX, DVY, EZ, PSI};
@@ -627,7 +627,7 @@ pub fn model_coefficients(b: &Block, nominal: &[f64; STATES]) -> Result<ModelCoe
     let s = b.stacked_matrix();
     finite_or("stacked S", s.as_slice())?;
     let sd = DMatrix::from_fn(7, STATES, |i, j| s[(i, j)] * nominal[j]);
-    let svd = svd_right("stacked S·D", &sd)?;
+    let svd = svd_right("stacked S·D", &sd).map_err(AnalysisError::from)?;
     let sv: Vec<f64> = svd.sv.iter().take(7).copied().collect();
     let tol = STATES as f64 * f64::EPSILON * sv[0];
     let rank = sv.iter().filter(|v| **v > tol).count();
@@ -639,7 +639,7 @@ pub fn model_coefficients(b: &Block, nominal: &[f64; STATES]) -> Result<ModelCoe
         });
     }
     let null: Vec<f64> = svd.v.column(STATES - 1).iter().copied().collect();
-    let p = pinv("stacked S·D", &sd, tol / sv[0])?;
+    let p = pinv("stacked S·D", &sd, tol / sv[0]).map_err(AnalysisError::from)?;
     let mut a = [0.0; 7];
     for (j, v) in a.iter_mut().enumerate() {
         *v = nominal[EZ] * p[(EZ, j)];

@@ -24,12 +24,9 @@
 //! [`AnalysisError`] instead of panicking.
 
 use super::AnalysisError;
+use crate::linalg::{svd_right, MAX_ITER};
 use nalgebra::{Complex, DMatrix, DVector};
 use serde::Serialize;
-
-/// Iteration cap of the SVD / Schur iterations (they converge in a few per value; the cap only
-/// turns a pathological input into an error instead of a hang).
-const MAX_ITER: usize = 20_000;
 
 /// Default relative eigenvalue gap `|λᵢ − λⱼ| ≤ tol·max|λ|` under which two eigenvalues count as
 /// repeated for the canonical criterion. A Jordan block of size k perturbs its eigenvalue by
@@ -99,7 +96,7 @@ pub struct RankReport {
 }
 
 // ---------------------------------------------------------------------------------------------
-// validation and linear-algebra helpers (shared with `degree`)
+// validation and scaling helpers (shared with `degree`; the SVD and pseudo-inverse are in `linalg`)
 
 pub(crate) fn check_finite(what: &str, m: &DMatrix<f64>) -> Result<(), AnalysisError> {
     if m.iter().all(|v| v.is_finite()) {
@@ -168,66 +165,6 @@ pub(crate) fn rel_tol_for(rows: usize, cols: usize, rel_tol: Option<f64>) -> Res
         Some(t) if t.is_finite() && (0.0..1.0).contains(&t) => Ok(t.max(floor)),
         Some(t) => Err(AnalysisError::Invalid { what: "rank tolerance".into(), detail: format!("must be in [0, 1), got {t}") }),
     }
-}
-
-/// Singular values (descending) and the matching right singular vectors (columns of `v`, all
-/// `cols` of them: the matrix is padded with zero rows when it is wide, which changes neither).
-pub(crate) struct SvdRight {
-    pub sv: Vec<f64>,
-    pub v: DMatrix<f64>,
-}
-
-pub(crate) fn svd_right(what: &str, m: &DMatrix<f64>) -> Result<SvdRight, AnalysisError> {
-    check_finite(what, m)?;
-    let (r, c) = m.shape();
-    if c == 0 {
-        return Err(dim_err(what, "at least one column".into(), format!("{r}×{c}")));
-    }
-    let padded = if r < c {
-        let mut p = DMatrix::zeros(c, c);
-        p.view_mut((0, 0), (r, c)).copy_from(m);
-        p
-    } else {
-        m.clone()
-    };
-    let svd = nalgebra::SVD::try_new_unordered(padded, false, true, f64::EPSILON, MAX_ITER)
-        .ok_or_else(|| AnalysisError::NoConvergence { what: what.to_string(), detail: "SVD iteration cap reached".into() })?;
-    let vt = svd.v_t.ok_or_else(|| AnalysisError::NoConvergence { what: what.to_string(), detail: "SVD gave no V".into() })?;
-    let s = svd.singular_values;
-    if s.iter().any(|v| !v.is_finite()) || vt.iter().any(|v| !v.is_finite()) {
-        return Err(AnalysisError::NonFinite { what: format!("{what} (SVD result)") });
-    }
-    let mut idx: Vec<usize> = (0..s.len()).collect();
-    idx.sort_by(|&i, &j| s[j].total_cmp(&s[i]));
-    let sv: Vec<f64> = idx.iter().map(|&i| s[i]).collect();
-    let mut v = DMatrix::zeros(c, c);
-    for (k, &i) in idx.iter().enumerate() {
-        for j in 0..c {
-            v[(j, k)] = vt[(i, j)];
-        }
-    }
-    Ok(SvdRight { sv, v })
-}
-
-/// Moore–Penrose pseudo-inverse by SVD, treating σ ≤ rel_tol·σ₁ as zero.
-pub(crate) fn pinv(what: &str, m: &DMatrix<f64>, rel_tol: f64) -> Result<DMatrix<f64>, AnalysisError> {
-    check_finite(what, m)?;
-    let svd = nalgebra::SVD::try_new_unordered(m.clone(), true, true, f64::EPSILON, MAX_ITER)
-        .ok_or_else(|| AnalysisError::NoConvergence { what: what.to_string(), detail: "SVD iteration cap reached".into() })?;
-    let (u, vt) = match (svd.u, svd.v_t) {
-        (Some(u), Some(vt)) => (u, vt),
-        _ => return Err(AnalysisError::NoConvergence { what: what.to_string(), detail: "SVD gave no U/V".into() }),
-    };
-    let s = svd.singular_values;
-    let smax = s.iter().cloned().fold(0.0, f64::max);
-    let mut out = DMatrix::zeros(m.ncols(), m.nrows());
-    for (k, &sk) in s.iter().enumerate() {
-        if sk > rel_tol * smax && sk > 0.0 {
-            out += (vt.row(k).transpose() * u.column(k).transpose()) / sk;
-        }
-    }
-    check_finite(what, &out)?;
-    Ok(out)
 }
 
 /// The rank report of a stacked matrix whose columns are the scaled states (`m` is `x_s`-based:

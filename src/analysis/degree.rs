@@ -11,10 +11,11 @@
 //! - [`det_s_squared`]: the model-selection criterion I = (det S)² (4.6.1).
 
 use super::criteria::{
-    check_cols, check_finite, check_square, pinv, rank_report, rel_tol_for, scale_a, scale_h, scale_of, stack_obs, svd_right,
-    time_scale_of, RankOptions, RankReport,
+    check_cols, check_finite, check_square, rank_report, rel_tol_for, scale_a, scale_h, scale_of, stack_obs, time_scale_of, RankOptions,
+    RankReport,
 };
 use super::AnalysisError;
+use crate::linalg::{pinv, svd_right};
 use nalgebra::DMatrix;
 use serde::Serialize;
 

@@ -34,3 +34,15 @@ pub enum AnalysisError {
     #[error("{what}: did not converge ({detail})")]
     NoConvergence { what: String, detail: String },
 }
+
+/// One to one: the linear-algebra helpers' errors carry the same messages as these variants.
+impl From<crate::linalg::LinalgError> for AnalysisError {
+    fn from(e: crate::linalg::LinalgError) -> Self {
+        use crate::linalg::LinalgError as L;
+        match e {
+            L::Dimension { what, expected, got } => AnalysisError::Dimension { what, expected, got },
+            L::NonFinite { what } => AnalysisError::NonFinite { what },
+            L::NoConvergence { what, detail } => AnalysisError::NoConvergence { what, detail },
+        }
+    }
+}

@@ -24,8 +24,8 @@
 //! All math is on `nalgebra::DMatrix` (any n). Every entry point validates its input and returns
 //! [`ScalarError`] instead of panicking; a refused step leaves the filter as it was.
 
-use crate::analysis::criteria::svd_right;
 use crate::analysis::AnalysisError;
+use crate::linalg::svd_right;
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 use std::collections::VecDeque;
@@ -159,7 +159,7 @@ impl ReducedInverse {
             f64::INFINITY
         } else {
             let eq = DMatrix::from_fn(n, n, |i, j| s[(i, j)] / norms[j]);
-            let sv = svd_right("reduced-measurement matrix S", &eq)?.sv;
+            let sv = svd_right("reduced-measurement matrix S", &eq).map_err(AnalysisError::from)?.sv;
             let (hi, lo) = (sv[0], sv[n - 1]);
             if lo > 0.0 {
                 hi / lo
