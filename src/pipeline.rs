@@ -27,8 +27,8 @@
 //! within `aid_timeout_s`; without aids the estimate is propagated once per `predict_period_s`.
 
 use crate::aid::{self, Aid, AidStatus, Build, Rejection, SharedEstimate, UpdateReport, N, W};
-use crate::analysis::live::LiveObservability;
 use crate::compensation::{Apply, Compensator};
+use crate::estimate::observability::LiveObservability;
 use crate::estimate::{AdaptiveParams, BankParams, EstimateError, EstimatorKind, EstimatorSpec, JazwinskiParams, KalmanParams, Prior};
 use crate::forecast::{Bridging, BridgingConfig, BridgingStatus, Executor, Forecaster, CORRECTED};
 use crate::measure::precession::{FormationError, Reconstructor};

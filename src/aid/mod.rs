@@ -22,7 +22,7 @@ pub mod gnss_fix;
 pub mod gnss_velocity;
 pub mod precession;
 
-use crate::analysis::live::LiveObservability;
+use crate::estimate::observability::LiveObservability;
 use crate::estimate::{registry, BuildContext, Estimate, EstimateError, EstimatorSpec, Measurement, Prior, StepReport};
 use crate::measure::{Input, InsSample};
 use crate::model::{transition, Discretisation, ErrorModel, FlightConditions, Platform11};

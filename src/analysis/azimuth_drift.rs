@@ -58,8 +58,8 @@
 //! error states fix.
 
 use super::AnalysisError;
-use crate::linalg::{pinv, svd_right};
 use crate::estimate::scalar::{ProcessNoiseMode, ScalarError, ScalarKalman};
+use crate::linalg::{pinv, svd_right};
 use crate::measure::{DissSample, InsSample};
 use crate::model::platform::{DVX, DVY, EZ, PSI};
 use crate::model::{transition, Discretisation, ErrorModel, FlightConditions, ModelError, Platform11, PlatformParams};

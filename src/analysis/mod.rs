@@ -8,13 +8,13 @@
 //!
 //! Layout: `criteria` (rank tests, adjoint, Cramer, modal degrees) · `degree` (numerical
 //! observability degree (4.3.x), stripped observability matrix, covariance degree, det S²) ·
-//! `lqr` (continuous and discrete Riccati, Bryson weights, the lateral model (4.4.1), sweeps) ·
-//! `live` (the sliding-window observability degree the node publishes).
+//! `lqr` (continuous and discrete Riccati, Bryson weights, the lateral model (4.4.1), sweeps). The
+//! sliding-window degree the node publishes is a run-time accumulator and lives in
+//! `estimate::observability`.
 
 pub mod azimuth_drift;
 pub mod criteria;
 pub mod degree;
-pub mod live;
 pub mod lqr;
 
 use thiserror::Error;

@@ -15,6 +15,7 @@
 pub mod bank;
 pub mod jazwinski;
 pub mod kalman;
+pub mod observability;
 pub mod registry;
 pub mod scalar;
 pub mod seed_adaptive;

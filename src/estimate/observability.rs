@@ -19,6 +19,9 @@
 //!
 //! The forgetting is what makes it a *current* degree; the pipeline's `observability_window_s` is
 //! τ. Cost per update: two 10×10 products, one transition of −A·dt, one 10×10 Cholesky.
+//!
+//! It sits with the estimators rather than in `analysis` because it runs on the hot path: the aids
+//! and the pipeline update it with every fused measurement.
 
 use nalgebra::{SMatrix, SVector};
 
