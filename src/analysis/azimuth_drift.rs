@@ -45,7 +45,7 @@
 //! **Refinement** ([`refine`]): least squares with the 7-term structure against a reference εz
 //! (a calibration value, or the long-run filter estimate as a series), Tikhonov-regularised
 //! towards an initial set in the noise metric. **Estimate** ([`DriftFilter`]): the per-block
-//! ε̂z averaged by the scalar Kalman filter of `estimate::scalar` (b = (Φ⁵)_εzεz, known input 0
+//! ε̂z averaged by the scalar Kalman filter of `analysis::scalar` (b = (Φ⁵)_εzεz, known input 0
 //! because the εz row of Φ⁵ has no other entry: the drift is decoupled, ε̇z = −μεz), with r* per
 //! block = (4.3.7) + the block's bias variance. With μ = 0 and q = 0 that filter *is* the
 //! inverse-variance weighted recursive mean.
@@ -57,8 +57,8 @@
 //! the drift's prior σ whatever T, and averaging blocks cannot remove a bias that the constant
 //! error states fix.
 
+use super::scalar::{ProcessNoiseMode, ScalarError, ScalarKalman};
 use super::AnalysisError;
-use crate::estimate::scalar::{ProcessNoiseMode, ScalarError, ScalarKalman};
 use crate::linalg::{pinv, svd_right};
 use crate::measure::{DissSample, InsSample};
 use crate::model::platform::{DVX, DVY, EZ, PSI};

@@ -8,14 +8,16 @@
 //!
 //! Layout: `criteria` (rank tests, adjoint, Cramer, modal degrees) · `degree` (numerical
 //! observability degree (4.3.x), stripped observability matrix, covariance degree, det S²) ·
-//! `lqr` (continuous and discrete Riccati, Bryson weights, the lateral model (4.4.1), sweeps). The
-//! sliding-window degree the node publishes is a run-time accumulator and lives in
-//! `estimate::observability`.
+//! `lqr` (continuous and discrete Riccati, Bryson weights, the lateral model (4.4.1), sweeps) ·
+//! `scalar` (reduced measurements and the scalar (Salychev) filter, §4.3/§4.6) · `azimuth_drift`
+//! (the §4.7 reduced-measurement model of the azimuth drift). The sliding-window degree the node
+//! publishes is a run-time accumulator and lives in `estimate::observability`.
 
 pub mod azimuth_drift;
 pub mod criteria;
 pub mod degree;
 pub mod lqr;
+pub mod scalar;
 
 use thiserror::Error;
 

@@ -17,7 +17,6 @@ pub mod jazwinski;
 pub mod kalman;
 pub mod observability;
 pub mod registry;
-pub mod scalar;
 pub mod seed_adaptive;
 pub mod window;
 

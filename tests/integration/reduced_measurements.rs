@@ -9,7 +9,7 @@ use nav_correction::analysis::azimuth_drift::{
     ESTIMATE_OFFSET, REFERENCE_TERM, STATES, TERMS,
 };
 use nav_correction::analysis::degree::{numerical_degree, seed_4_3_10_phi, DegreeInputs};
-use nav_correction::estimate::scalar::{
+use nav_correction::analysis::scalar::{
     det_s, reduced_matrix, reduced_matrix_nonstationary, ProcessNoiseMode, ReducedInverse, ScalarError, ScalarFilter, ScalarFilterConfig,
     ScalarKalman,
 };

@@ -24,7 +24,7 @@
 //! All math is on `nalgebra::DMatrix` (any n). Every entry point validates its input and returns
 //! [`ScalarError`] instead of panicking; a refused step leaves the filter as it was.
 
-use crate::analysis::AnalysisError;
+use super::AnalysisError;
 use crate::linalg::svd_right;
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
@@ -121,7 +121,7 @@ fn stack<'a>(h: &DMatrix<f64>, phis: impl Iterator<Item = &'a DMatrix<f64>>) -> 
 /// g²T³ (DIGEST §11.3).
 pub fn det_s(h: &DMatrix<f64>, phi: &DMatrix<f64>) -> Result<f64, ScalarError> {
     check_h_phi(h, phi)?;
-    let d = crate::analysis::degree::det_s_squared(phi, h, None)?;
+    let d = super::degree::det_s_squared(phi, h, None)?;
     d.det_s
         .ok_or_else(|| ScalarError::Invalid { what: "det S".into(), detail: format!("S is {}×{}, not square", d.stacked_rows, h.ncols()) })
 }
