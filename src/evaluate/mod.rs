@@ -10,7 +10,12 @@
 //! run-averaged NEES lies in it; `half_std_step` per state — the first step at which
 //! `√(mean over runs of P_ii)` falls below half of its initial value. Runs are spread over
 //! threads and merged in run order, so the output bytes depend only on the config.
+//!
+//! [`azimuth_drift`] is the flight experiment of `navc analyze azimuth-drift` (issue 11): the §4.7
+//! reduced-measurement estimate of the azimuth drift against the pipeline's filter on a simulated
+//! flight. It sits here, above the simulator and the pipeline, so that `analysis` stays pure.
 
+pub mod azimuth_drift;
 pub mod config;
 
 pub use config::{ConfigError, EstimatorSpec, EvalConfig, ManoeuvreSpec, ModelKind, ModelSpec, TruthSpec};

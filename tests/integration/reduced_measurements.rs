@@ -4,9 +4,8 @@
 
 use nalgebra::{DMatrix, DVector, Matrix1, SMatrix, Vector1};
 use nav_correction::analysis::azimuth_drift::{
-    blocks_of, candidate_degree, compare_on_flight, default_scenario, ins_step_transition, model_coefficients, refine, settling_time,
-    stack_block, Axis, Block, DriftSample, DriftSampler, FlightConfig, Reference, SamplerConfig, BLOCK_SAMPLES, DEFAULT_NOMINAL,
-    ESTIMATE_OFFSET, REFERENCE_TERM, STATES, TERMS,
+    blocks_of, candidate_degree, ins_step_transition, model_coefficients, refine, settling_time, stack_block, Axis, Block, DriftSample,
+    DriftSampler, Reference, SamplerConfig, BLOCK_SAMPLES, DEFAULT_NOMINAL, ESTIMATE_OFFSET, REFERENCE_TERM, STATES, TERMS,
 };
 use nav_correction::analysis::degree::{numerical_degree, seed_4_3_10_phi, DegreeInputs};
 use nav_correction::analysis::scalar::{
@@ -14,6 +13,7 @@ use nav_correction::analysis::scalar::{
     ScalarKalman,
 };
 use nav_correction::estimate::{Estimate, Estimator, FixedNoise, Measurement, Prior, WindowSource};
+use nav_correction::evaluate::azimuth_drift::{compare_on_flight, default_scenario, FlightConfig};
 use nav_correction::measure::{DissSample, InsSample};
 use nav_correction::model::channel3::{DV, EPS, PHI};
 use nav_correction::model::platform::{DVX, DVY, EZ, PSI};

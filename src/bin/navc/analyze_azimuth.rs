@@ -1,8 +1,8 @@
 //! `navc analyze azimuth-drift` — issue 11: on a simulated DISS-aided flight, the time until the
 //! azimuth-drift estimate stays within 20 % of the truth, the §4.7 reduced-measurement method
-//! against the pipeline's Kalman filter (`analysis::azimuth_drift::compare_on_flight`).
+//! against the pipeline's Kalman filter (`evaluate::azimuth_drift::compare_on_flight`).
 
-use nav_correction::analysis::azimuth_drift::{compare_on_flight, default_scenario, Comparison, FlightConfig, ReferenceKind};
+use nav_correction::evaluate::azimuth_drift::{compare_on_flight, default_scenario, Comparison, FlightConfig, ReferenceKind};
 use nav_correction::sim::Scenario;
 use std::process::ExitCode;
 
