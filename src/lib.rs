@@ -16,12 +16,17 @@
 //! - [`estimate`] — the one Joseph-form Kalman update ([`estimate::kalman`]), the noise adapters
 //!   that plug into it (fixed Q/R, the seed's adaptive filter (3.1.30)–(3.1.32), Jazwinski
 //!   (3.1.38)–(3.1.41)), the noise-agnostic moving-bank estimator, the overload-driven
-//!   innovation window ([`estimate::window`]) and the one registry ([`estimate::registry`]).
+//!   innovation window ([`estimate::window`]), the one registry ([`estimate::registry`]) and the
+//!   live observability degree the node publishes ([`estimate::observability`]).
+//! - `linalg` (crate-private) — the SVD with right singular vectors and the pseudo-inverse, below
+//!   `estimate` and `analysis`.
 //! - [`analysis`] — observability and controllability (ch. 4): rank tests, Cramer and modal
 //!   criteria with numerical degrees, the numerical observability degree, stripped and
-//!   covariance-based degrees, det S², LQR (`navc analyze`; live in the node).
+//!   covariance-based degrees, det S², reduced measurements and the scalar filter
+//!   ([`analysis::scalar`]), the azimuth drift by reduced measurements, LQR (`navc analyze`).
 //! - [`evaluate`] — seeded Monte-Carlo evaluation of estimators against an oracle on simulated
-//!   truth (`navc evaluate`), with its YAML config.
+//!   truth (`navc evaluate`), with its YAML config; the azimuth-drift flight experiment
+//!   ([`evaluate::azimuth_drift`], `navc analyze azimuth-drift`).
 //! - [`sim`] — the platform simulator: scenarios, trajectory, true INS errors by the full model
 //!   (1.3.1), gyro precession angles (2.2.1), platform vibration (3.2), DISS/GNSS sensors and the
 //!   versioned JSON Lines log (`navc simulate`).

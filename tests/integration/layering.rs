@@ -8,13 +8,26 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
 /// Lowest first: a module may import only modules before it.
-const LAYERS: &[&str] =
-    &["stats", "yaml", "model", "sim", "measure", "estimate", "aid", "compensation", "forecast", "analysis", "pipeline", "evaluate", "ros"];
+const LAYERS: &[&str] = &[
+    "stats",
+    "yaml",
+    "model",
+    "linalg",
+    "measure",
+    "sim",
+    "estimate",
+    "aid",
+    "compensation",
+    "forecast",
+    "analysis",
+    "pipeline",
+    "evaluate",
+    "ros",
+];
 
 /// Back-edges present when this test was written (the cycle the architecture review found). None may
 /// be added; issue 20 removes them.
-const KNOWN_BACK_EDGES: &[(&str, &str)] =
-    &[("aid", "analysis"), ("aid", "pipeline"), ("analysis", "pipeline"), ("estimate", "analysis"), ("sim", "measure")];
+const KNOWN_BACK_EDGES: &[(&str, &str)] = &[("aid", "pipeline")];
 
 /// The top-level modules `source` names through `crate::…` paths (`use crate::a::b`,
 /// `crate::{a, b::c}`, `crate::a::f()`), comments ignored.
