@@ -9,9 +9,9 @@
 use super::gate::refuse_flat_gate_keys;
 use super::{checked_cov, floor_cov, AidId, AidSample, Formed, GateConfig, SourceModel};
 use crate::config::{ConfigError, MovedKey};
-use crate::model::platform::PLATFORM11_STATES as N;
 use crate::estimate::Measurement;
-use crate::measure::{ins_bounds, InsSample, DissSample};
+use crate::measure::{ins_bounds, DissSample, InsSample};
+use crate::model::platform::PLATFORM11_STATES as N;
 use crate::model::platform::{DISS_SCALE, DVX, DVY, PSI};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};

@@ -5,9 +5,9 @@
 use super::gate::refuse_flat_gate_keys;
 use super::{checked_cov, floor_cov, AidId, AidSample, Formed, GateConfig, SourceModel};
 use crate::config::{ConfigError, MovedKey};
-use crate::model::platform::PLATFORM11_STATES as N;
 use crate::estimate::Measurement;
-use crate::measure::{ins_bounds, wrap_pi, InsSample, GnssFixSample};
+use crate::measure::{ins_bounds, wrap_pi, GnssFixSample, InsSample};
+use crate::model::platform::PLATFORM11_STATES as N;
 use crate::model::platform::{DLAT, DLON};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
@@ -35,13 +35,7 @@ pub struct GnssFixConfig {
 impl Default for GnssFixConfig {
     fn default() -> Self {
         let g = GateConfig::default();
-        GnssFixConfig {
-            enabled: false,
-            gate: g,
-            moved_gate_probability: None,
-            moved_gate_recovery_s: None,
-            min_horizontal_std_m: 0.5,
-        }
+        GnssFixConfig { enabled: false, gate: g, moved_gate_probability: None, moved_gate_recovery_s: None, min_horizontal_std_m: 0.5 }
     }
 }
 

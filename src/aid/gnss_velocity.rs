@@ -4,9 +4,9 @@
 use super::gate::refuse_flat_gate_keys;
 use super::{checked_cov, floor_cov, AidId, AidSample, Formed, GateConfig, SourceModel};
 use crate::config::{ConfigError, MovedKey};
-use crate::model::platform::PLATFORM11_STATES as N;
 use crate::estimate::Measurement;
-use crate::measure::{ins_bounds, InsSample, GnssVelocitySample};
+use crate::measure::{ins_bounds, GnssVelocitySample, InsSample};
+use crate::model::platform::PLATFORM11_STATES as N;
 use crate::model::platform::{DVX, DVY};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};

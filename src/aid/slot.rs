@@ -3,7 +3,7 @@
 //! back ([`SharedEstimate`]).
 
 use super::{Aid, AidId, AidSample, AidStatus, GateConfig, LastSample, Rejection, W};
-use crate::analysis::live::LiveObservability;
+use crate::estimate::observability::LiveObservability;
 use crate::estimate::{registry, BuildContext, Estimate, EstimateError, EstimatorSpec, Measurement, Prior, StepReport};
 use crate::measure::InsSample;
 use crate::model::platform::PLATFORM11_STATES as N;
@@ -361,4 +361,3 @@ impl SharedEstimate {
         Some(live.degrees())
     }
 }
-

@@ -262,7 +262,9 @@ mod tests {
         let why = Rejection::Implausible(Implausible { moved_mps: [6.0, 0.5], limit_mps: 5.0 });
         s.reject(why.clone(), 1.0);
         assert_eq!(s.refused, 1);
-        assert!(why.describe().starts_with("refused by the estimator: implausible: the updates would move the velocity error by (6.00, 0.50) m/s"));
+        assert!(why
+            .describe()
+            .starts_with("refused by the estimator: implausible: the updates would move the velocity error by (6.00, 0.50) m/s"));
     }
 
     #[test]

@@ -12,10 +12,9 @@
 //! ground track, y across it (to the right). In the pipeline's DISS measurement
 //! (`aid::diss`: `z = [δVx + ψV_N − kV_E, δVy − ψV_E − kV_N]`, ENU) the azimuth error enters only
 //! across track, `z_y = δV_y + Vψ`, and the scale factor only along it, `z_x = δV_x − kV` (plus
-//! ψ(u × v), second order because the DISS velocity v is along u but for the errors; kept in the
-//! row), whatever the heading. The five-y/two-x structure is therefore the one that carries ψ (and
-//! through ψ̇ = εz + …, the drift); a fixed east/north assignment would be right on one heading
-//! only (on a northbound leg ψ shows in the east difference, on an eastbound leg in the north one).
+//! ψ(u × v), second order since v ∥ u but for the errors; kept in the row), whatever the heading.
+//! The five-y/two-x structure is therefore the one that carries ψ (and through ψ̇ = εz + …, the
+//! drift); a fixed east/north assignment would be right on one heading only.
 //!
 //! **Samples.** Every period T (the seed's 1 min; a parameter) the DISS differences are averaged
 //! per axis; the model row of each average is the average of `H(t)Φ(t, t_start)` over the same
@@ -45,21 +44,19 @@
 //! **Refinement** ([`refine`]): least squares with the 7-term structure against a reference εz
 //! (a calibration value, or the long-run filter estimate as a series), Tikhonov-regularised
 //! towards an initial set in the noise metric. **Estimate** ([`DriftFilter`]): the per-block
-//! ε̂z averaged by the scalar Kalman filter of `estimate::scalar` (b = (Φ⁵)_εzεz, known input 0
+//! ε̂z averaged by the scalar Kalman filter of `analysis::scalar` (b = (Φ⁵)_εzεz, known input 0
 //! because the εz row of Φ⁵ has no other entry: the drift is decoupled, ε̇z = −μεz), with r* per
 //! block = (4.3.7) + the block's bias variance. With μ = 0 and q = 0 that filter *is* the
 //! inverse-variance weighted recursive mean.
 //!
-//! [`compare_on_flight`] is the issue-11 measurement: on a simulated DISS-aided flight, the time
-//! until the εz estimate stays within 20 % of the truth, this method against the pipeline's
-//! Kalman filter. Measured (docs/analysis.md): the filter wins. In the scaled state the direction
-//! the 7 samples cannot see is almost εz itself (|n̂_εz| ≈ 0.9–0.99), so a block's bias is about
-//! the drift's prior σ whatever T, and averaging blocks cannot remove a bias that the constant
-//! error states fix.
+//! Everything here is pure and synchronous: time is the samples' stamps. The flight experiment that
+//! compares this estimate with the pipeline's Kalman filter (issue 11) runs the simulator and the
+//! pipeline, so it lives above both, in `evaluate::azimuth_drift`; its results, and why the
+//! filter wins, are in docs/analysis.md.
 
-use super::criteria::{pinv, svd_right};
+use super::scalar::{ProcessNoiseMode, ScalarError, ScalarKalman};
 use super::AnalysisError;
-use crate::estimate::scalar::{ProcessNoiseMode, ScalarError, ScalarKalman};
+use crate::linalg::{pinv, svd_right};
 use crate::measure::{DissSample, InsSample};
 use crate::model::platform::{DVX, DVY, EZ, PSI};
 use crate::model::{transition, Discretisation, ErrorModel, FlightConditions, ModelError, Platform11, PlatformParams};
@@ -88,8 +85,6 @@ pub enum AzimuthDriftError {
     Scalar(#[from] ScalarError),
     #[error(transparent)]
     Analysis(#[from] AnalysisError),
-    #[error("flight simulation: {0}")]
-    Flight(String),
 }
 
 fn invalid(what: &str, detail: String) -> AzimuthDriftError {
@@ -627,7 +622,7 @@ pub fn model_coefficients(b: &Block, nominal: &[f64; STATES]) -> Result<ModelCoe
     let s = b.stacked_matrix();
     finite_or("stacked S", s.as_slice())?;
     let sd = DMatrix::from_fn(7, STATES, |i, j| s[(i, j)] * nominal[j]);
-    let svd = svd_right("stacked S·D", &sd)?;
+    let svd = svd_right("stacked S·D", &sd).map_err(AnalysisError::from)?;
     let sv: Vec<f64> = svd.sv.iter().take(7).copied().collect();
     let tol = STATES as f64 * f64::EPSILON * sv[0];
     let rank = sv.iter().filter(|v| **v > tol).count();
@@ -639,7 +634,7 @@ pub fn model_coefficients(b: &Block, nominal: &[f64; STATES]) -> Result<ModelCoe
         });
     }
     let null: Vec<f64> = svd.v.column(STATES - 1).iter().copied().collect();
-    let p = pinv("stacked S·D", &sd, tol / sv[0])?;
+    let p = pinv("stacked S·D", &sd, tol / sv[0]).map_err(AnalysisError::from)?;
     let mut a = [0.0; 7];
     for (j, v) in a.iter_mut().enumerate() {
         *v = nominal[EZ] * p[(EZ, j)];
@@ -945,428 +940,4 @@ pub fn settling_time(series: &[(f64, f64, f64)], tol: f64, min_hold_s: f64) -> O
         }
     }
     start.filter(|t| end - t >= min_hold_s)
-}
-
-// ---------------------------------------------------------------------------------------------
-// the flight comparison (issue 11)
-
-/// The built-in flight of `navc analyze azimuth-drift` without its legs ([`default_scenario`]
-/// adds them): DISS only (no GNSS), 15 m/s crosswind, DISS scale factor 2·10⁻³, and an azimuth
-/// drift εz = 3·10⁻⁷ rad/s (0.062 °/h: ψ grows 1.1 mrad per hour; the pipeline's prior 1σ of a
-/// drift, so the filter's prior is consistent with it).
-pub const DEFAULT_SCENARIO_YAML: &str = r#"
-seed: 1011
-description: "DISS only, 4 h of 14-min legs joined by 90-degree turns; azimuth drift 3e-7 rad/s"
-start: { lat_deg: 55.75, lon_deg: 37.62, alt_m: 5000.0, heading_deg: 0.0, speed_mps: 200.0 }
-segments:
-  - { kind: straight, duration_s: 840.0 }
-ins_errors:
-  drift_constant_rps: [1.6667e-7, -1.0e-7, 3.0e-7]
-  accel_bias_mps2: [1.0e-4, -5.0e-5]
-  initial_angles_rad: [1.0e-4, -1.0e-4, 1.0e-3]
-sensors:
-  wind_enu_mps: [15.0, 0.0]
-  gnss_velocity: { enabled: false }
-  diss:
-    rate_hz: 10.0
-    scale_factor_error: 2.0e-3
-"#;
-
-/// [`DEFAULT_SCENARIO_YAML`] with its 4 h of legs: 14-min straight legs joined by 60 s turns of
-/// 90° (28.1° bank at 200 m/s), two right, two left, repeated (16 legs).
-pub fn default_scenario() -> Result<crate::sim::Scenario, AzimuthDriftError> {
-    use crate::sim::trajectory::{Direction, Segment};
-    let what = "(built-in azimuth_drift)";
-    let flight = |e: crate::sim::scenario::ScenarioError| AzimuthDriftError::Flight(e.to_string());
-    let mut sc = crate::sim::Scenario::from_yaml(DEFAULT_SCENARIO_YAML, what).map_err(flight)?;
-    for k in 0..15 {
-        let direction = if k % 4 < 2 { Direction::Right } else { Direction::Left };
-        sc.segments.push(Segment::Turn { duration_s: 60.0, bank_deg: Some(28.1), load_factor: None, direction });
-        sc.segments.push(Segment::Straight { duration_s: 840.0 });
-    }
-    sc.validate(what).map_err(flight)?;
-    Ok(sc)
-}
-
-/// Which reference εz the refinement on the calibration flight fits to.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ReferenceKind {
-    /// The calibration flight's known εz (a calibration value).
-    Calibration,
-    /// The pipeline filter's εz estimate on the calibration flight, over its second half (the
-    /// long-run estimate, as a series).
-    Filter,
-}
-
-/// The flight the coefficients are identified on before the compared flight (the seed's
-/// "identified in the corrected mode"): the same scenario with another seed and other values of
-/// the quantities a bias-fitting set could memorise (εz and the DISS scale factor), so that only
-/// a combination that really measures εz carries over.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct CalibrationConfig {
-    pub seed: u64,
-    pub drift_z_rps: f64,
-    pub diss_scale_factor: f64,
-    pub reference: ReferenceKind,
-    /// Ridge values of the candidate refinements ([`refine`]).
-    pub ridges: Vec<f64>,
-}
-
-impl Default for CalibrationConfig {
-    fn default() -> Self {
-        CalibrationConfig {
-            seed: 7,
-            drift_z_rps: -2.0e-7,
-            diss_scale_factor: -1.0e-3,
-            reference: ReferenceKind::Calibration,
-            ridges: vec![0.1, 10.0, 1000.0],
-        }
-    }
-}
-
-/// Settings of [`compare_on_flight`].
-#[derive(Clone, Debug)]
-pub struct FlightConfig {
-    pub scenario: crate::sim::Scenario,
-    pub seed: u64,
-    pub hours: f64,
-    /// Truth/INS rate of the simulation, Hz.
-    pub rate_hz: f64,
-    /// Candidate sample periods T, s (the det S lever of §4.6).
-    pub periods_s: Vec<f64>,
-    /// The compared filter's settings (its drift model μ is also the §4.7 model's).
-    pub pipeline: crate::fusion::PipelineConfig,
-    /// Also run both methods with the drift modelled as a random constant (the truth's model):
-    /// the pipeline with μ = 1e-9 /s (μ = 0 exactly is much slower in the pipeline), §4.7 with μ = 0.
-    pub constant_drift_model: bool,
-    pub nominal: [f64; STATES],
-    /// Settling tolerance (0.2 = 20 %).
-    pub tolerance: f64,
-    /// The estimate must stay within the tolerance at least this long before the flight ends, s.
-    pub min_hold_s: f64,
-    pub calibration: Option<CalibrationConfig>,
-}
-
-impl FlightConfig {
-    pub fn new(scenario: crate::sim::Scenario, hours: f64) -> Self {
-        FlightConfig {
-            seed: scenario.seed,
-            scenario,
-            hours,
-            rate_hz: 10.0,
-            periods_s: vec![60.0, 120.0, 300.0, 600.0],
-            pipeline: crate::fusion::PipelineConfig::default(),
-            constant_drift_model: true,
-            nominal: DEFAULT_NOMINAL,
-            tolerance: 0.2,
-            min_hold_s: 1800.0,
-            calibration: Some(CalibrationConfig::default()),
-        }
-    }
-}
-
-/// One method's result.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct ComparisonRow {
-    pub method: String,
-    /// Drift model: "markov" (the pipeline's μ) or "constant".
-    pub drift_model: String,
-    pub period_s: Option<f64>,
-    /// Time until the estimate stays within the tolerance, s (None: not within it at the end).
-    pub settle_s: Option<f64>,
-    /// Last estimate and its error against the truth, %.
-    pub final_estimate: f64,
-    pub final_error_pct: f64,
-    /// Estimates the method produced.
-    pub estimates: usize,
-    /// The degree of εz the candidate selection used (§4.7 rows).
-    pub degree: Option<f64>,
-    pub selected: bool,
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct Comparison {
-    pub hours: f64,
-    pub seed: u64,
-    pub tolerance: f64,
-    pub min_hold_s: f64,
-    /// True εz at the end of the flight, rad/s.
-    pub truth_ez: f64,
-    pub rows: Vec<ComparisonRow>,
-    /// Model candidates (one per T) and, with a calibration flight, the refined candidates.
-    pub candidates: Vec<Candidate>,
-}
-
-struct Flown {
-    /// (t, εz true).
-    truth: Vec<(f64, f64)>,
-    /// Per drift-model variant: the pipeline's (t, ε̂z).
-    pipeline: Vec<Vec<(f64, f64)>>,
-    /// Per variant, per period: samples.
-    samples: Vec<Vec<Vec<DriftSample>>>,
-}
-
-fn fly(
-    scenario: &crate::sim::Scenario,
-    seed: u64,
-    duration_s: f64,
-    rate_hz: f64,
-    pipelines: &[crate::fusion::PipelineConfig],
-    samplers: &[Vec<SamplerConfig>],
-) -> Result<Flown, AzimuthDriftError> {
-    use crate::fusion::{Input, Output, Pipeline};
-    use crate::sim::log::Record;
-    let flight = |e: String| AzimuthDriftError::Flight(e);
-    let mut sim = crate::sim::Simulator::new(scenario, seed, duration_s, rate_hz).map_err(|e| flight(e.to_string()))?;
-    let mut pipes = pipelines.iter().map(|c| Pipeline::new(c.clone()).map_err(|e| flight(e.to_string()))).collect::<Result<Vec<_>, _>>()?;
-    let mut sams =
-        samplers.iter().map(|v| v.iter().map(|c| DriftSampler::new(*c)).collect::<Result<Vec<_>, _>>()).collect::<Result<Vec<_>, _>>()?;
-    let mut out = Flown {
-        truth: Vec::new(),
-        pipeline: vec![Vec::new(); pipes.len()],
-        samples: samplers.iter().map(|v| vec![Vec::new(); v.len()]).collect(),
-    };
-    let mut err: Option<AzimuthDriftError> = None;
-    let mut sink = |r: Record| -> Result<(), String> {
-        if let Record::Truth { nav, errors } = &r {
-            out.truth.push((nav.t_s, errors.drift_rps[2]));
-        }
-        let Some(input) = r.input() else { return Ok(()) };
-        for (k, p) in pipes.iter_mut().enumerate() {
-            for o in p.push(input).outputs {
-                if let Output::Estimate(e) = o {
-                    out.pipeline[k].push((e.t_s, e.values[EZ]));
-                }
-            }
-        }
-        for (v, set) in sams.iter_mut().enumerate() {
-            for (k, s) in set.iter_mut().enumerate() {
-                let res = match &input {
-                    Input::Ins(ins) => s.push_ins(ins).map(|done| out.samples[v][k].extend(done)),
-                    Input::Diss(d) => s.push_diss(d),
-                    _ => Ok(()),
-                };
-                if let Err(e) = res {
-                    let msg = e.to_string();
-                    err.get_or_insert(e);
-                    return Err(msg);
-                }
-            }
-        }
-        Ok(())
-    };
-    loop {
-        match sim.step(&mut sink) {
-            Ok(true) => {}
-            Ok(false) => break,
-            Err(e) => return Err(err.take().unwrap_or_else(|| flight(e.to_string()))),
-        }
-    }
-    Ok(out)
-}
-
-/// One sampler per candidate period, on the model with drift parameter `mu`.
-fn samplers_for(cfg: &FlightConfig, mu: f64) -> Vec<SamplerConfig> {
-    cfg.periods_s
-        .iter()
-        .map(|t| SamplerConfig {
-            period_s: *t,
-            model: PlatformParams { drift_markov_per_s: mu, ..Default::default() },
-            discretisation: cfg.pipeline.discretisation,
-            ..Default::default()
-        })
-        .collect()
-}
-
-fn truth_at(truth: &[(f64, f64)], t: f64) -> f64 {
-    let i = truth.partition_point(|p| p.0 < t).min(truth.len().saturating_sub(1));
-    truth.get(i).map_or(f64::NAN, |p| p.1)
-}
-
-fn row_of(method: &str, drift_model: &str, period_s: Option<f64>, series: &[(f64, f64, f64)], tol: f64, hold: f64) -> ComparisonRow {
-    let last = series.last().copied().unwrap_or((0.0, f64::NAN, f64::NAN));
-    ComparisonRow {
-        method: method.to_string(),
-        drift_model: drift_model.to_string(),
-        period_s,
-        settle_s: settling_time(series, tol, hold),
-        final_estimate: last.1,
-        final_error_pct: 100.0 * (last.1 - last.2) / last.2.abs(),
-        estimates: series.len(),
-        degree: None,
-        selected: false,
-    }
-}
-
-fn run_filter(
-    coefficients: Coefficients,
-    blocks: &[Block],
-    nominal: &[f64; STATES],
-    extra_var: f64,
-    truth: &[(f64, f64)],
-) -> Result<Vec<(f64, f64, f64)>, AzimuthDriftError> {
-    let mut f = DriftFilter::new(coefficients, *nominal, ProcessNoiseMode::Adaptive { window: None }, extra_var)?;
-    blocks
-        .iter()
-        .map(|b| {
-            let e = f.update(b)?;
-            Ok((e.t_available_s, e.estimate, truth_at(truth, e.t_state_s)))
-        })
-        .collect()
-}
-
-/// The issue-11 measurement (see the module docs): one simulated flight, the pipeline's εz
-/// estimate and the §4.7 estimate for each candidate period, the time each takes to stay within
-/// the tolerance of the truth; with a calibration flight, also the refined coefficients
-/// identified there and applied here.
-pub fn compare_on_flight(cfg: &FlightConfig) -> Result<Comparison, AzimuthDriftError> {
-    if !(cfg.hours.is_finite() && cfg.hours > 0.0 && cfg.hours <= 48.0) {
-        return Err(invalid("hours", format!("must be in (0, 48], got {}", cfg.hours)));
-    }
-    if !(cfg.min_hold_s.is_finite() && cfg.min_hold_s >= 0.0) {
-        return Err(invalid("min_hold_s", format!("must be finite and ≥ 0, got {}", cfg.min_hold_s)));
-    }
-    if !(cfg.tolerance.is_finite() && cfg.tolerance > 0.0) {
-        return Err(invalid("tolerance", format!("must be finite and > 0, got {}", cfg.tolerance)));
-    }
-    if cfg.periods_s.is_empty() {
-        return Err(AzimuthDriftError::TooShort { what: "candidate periods".into(), got: 0, need: 1 });
-    }
-    let duration = cfg.hours * 3600.0;
-    let mu = cfg.pipeline.drift_markov_per_s;
-    let mut variants = vec![("markov", cfg.pipeline.clone(), mu)];
-    if cfg.constant_drift_model {
-        let mut p = cfg.pipeline.clone();
-        p.drift_markov_per_s = 1e-9;
-        variants.push(("constant", p, 0.0));
-    }
-    let samplers: Vec<Vec<SamplerConfig>> = variants.iter().map(|v| samplers_for(cfg, v.2)).collect();
-    for s in samplers.iter().flatten() {
-        s.validate()?;
-    }
-    let pipelines: Vec<_> = variants.iter().map(|v| v.1.clone()).collect();
-    let flown = fly(&cfg.scenario, cfg.seed, duration, cfg.rate_hz, &pipelines, &samplers)?;
-    let tol = cfg.tolerance;
-    let mut rows = Vec::new();
-    let mut candidates = Vec::new();
-    let mut model_blocks: Vec<Vec<Block>> = Vec::new();
-    for (v, (name, _, _)) in variants.iter().enumerate() {
-        let series: Vec<(f64, f64, f64)> = flown.pipeline[v].iter().map(|&(t, e)| (t, e, truth_at(&flown.truth, t))).collect();
-        rows.push(row_of("pipeline Kalman filter", name, None, &series, tol, cfg.min_hold_s));
-        // the a-priori selection: highest degree of εz (bias counted) from the trajectory alone
-        let mut best: Option<(usize, f64)> = None;
-        for (k, &period) in cfg.periods_s.iter().enumerate() {
-            let blocks = blocks_of(&flown.samples[v][k]);
-            if blocks.is_empty() {
-                continue;
-            }
-            let cand = score(&format!("model S⁺, T = {} s", period), period, Coefficients::Model, &blocks, None, &cfg.nominal)?;
-            let series = run_filter(Coefficients::Model, &blocks, &cfg.nominal, 0.0, &flown.truth)?;
-            let mut row = row_of("§4.7 reduced measurements (model S⁺)", name, Some(period), &series, tol, cfg.min_hold_s);
-            row.degree = Some(cand.degree());
-            if best.is_none_or(|b| cand.degree() > b.1) {
-                best = Some((rows.len(), cand.degree()));
-            }
-            rows.push(row);
-            if v == 0 {
-                candidates.push(cand);
-                model_blocks.push(blocks);
-            }
-        }
-        if let Some((i, _)) = best {
-            rows[i].selected = true;
-        }
-    }
-    if let Some(cal) = &cfg.calibration {
-        let (row, mut cands) = calibrated(cfg, cal, &model_blocks, &flown.truth)?;
-        rows.extend(row);
-        candidates.append(&mut cands);
-    }
-    Ok(Comparison {
-        hours: cfg.hours,
-        seed: cfg.seed,
-        tolerance: tol,
-        min_hold_s: cfg.min_hold_s,
-        truth_ez: flown.truth.last().map_or(f64::NAN, |p| p.1),
-        rows,
-        candidates,
-    })
-}
-
-/// Identifies fixed coefficient sets on the calibration flight, keeps the one with the highest
-/// degree of εz measured on held-out blocks, and runs it on the compared flight's blocks.
-fn calibrated(
-    cfg: &FlightConfig,
-    cal: &CalibrationConfig,
-    eval_blocks: &[Vec<Block>],
-    truth: &[(f64, f64)],
-) -> Result<(Option<ComparisonRow>, Vec<Candidate>), AzimuthDriftError> {
-    let mut sc = cfg.scenario.clone();
-    sc.ins_errors.drift_constant_rps[2] = cal.drift_z_rps;
-    sc.sensors.diss.scale_factor_error = cal.diss_scale_factor;
-    let samplers = vec![samplers_for(cfg, cfg.pipeline.drift_markov_per_s)];
-    let pipelines = match cal.reference {
-        ReferenceKind::Filter => vec![cfg.pipeline.clone()],
-        ReferenceKind::Calibration => Vec::new(),
-    };
-    let duration = cfg.hours * 3600.0;
-    let flown = fly(&sc, cal.seed, duration, cfg.rate_hz, &pipelines, &samplers)?;
-    let (reference, from) = match cal.reference {
-        ReferenceKind::Calibration => (Reference::Calibration(cal.drift_z_rps), 0.0),
-        ReferenceKind::Filter => (Reference::Series(flown.pipeline[0].clone()), 0.5 * duration),
-    };
-    let mut cands: Vec<Candidate> = Vec::new();
-    for (k, &period) in cfg.periods_s.iter().enumerate() {
-        let blocks: Vec<Block> = blocks_of(&flown.samples[0][k]).into_iter().filter(|b| b.t_state_s >= from).collect();
-        if blocks.len() < 4 {
-            continue;
-        }
-        let refs = blocks.iter().map(|b| reference.at(b.t_state_s)).collect::<Result<Vec<_>, _>>()?;
-        // two windows (interleaved blocks): fit on one, score on the other, both ways
-        let split = |w: usize| -> (Vec<Block>, Vec<f64>) {
-            blocks.iter().zip(&refs).enumerate().filter(|(i, _)| i % 2 == w).map(|(_, (b, r))| (b.clone(), *r)).unzip()
-        };
-        for w in 0..2 {
-            let (fit_b, fit_r) = split(w);
-            let (hold_b, hold_r) = split(1 - w);
-            // initialised from S⁺ of the best-observed block of the fitting window
-            let init = fit_b
-                .iter()
-                .filter_map(|b| model_coefficients(b, &cfg.nominal).ok())
-                .max_by(|a, b| a.degree.lambda_with_bias.total_cmp(&b.degree.lambda_with_bias))
-                .map(|m| m.a)
-                .unwrap_or([0.0; 7]);
-            for &ridge in &cal.ridges {
-                let Ok(a) = refine(&fit_b, &fit_r, &init, ridge) else { continue };
-                let label = format!("refined T = {period} s, window {w}, ridge {ridge}");
-                cands.push(score(&label, period, Coefficients::Fixed(a), &hold_b, Some(&hold_r), &cfg.nominal)?);
-            }
-        }
-    }
-    let Some(best) = select(&cands).cloned() else { return Ok((None, cands)) };
-    let Some(k) = cfg.periods_s.iter().position(|p| *p == best.period_s) else { return Ok((None, cands)) };
-    let blocks = eval_blocks.get(k).map_or(&[][..], |b| b.as_slice());
-    // the held-out error beyond the (4.3.7) noise is the set's model error: carried as noise
-    let mean_r: f64 = blocks
-        .iter()
-        .filter_map(|b| match &best.coefficients {
-            Coefficients::Fixed(a) => block_degree(a, b, &cfg.nominal).ok().map(|d| d.r_star),
-            Coefficients::Model => None,
-        })
-        .sum::<f64>()
-        / blocks.len().max(1) as f64;
-    let extra = best.rms_error.map_or(0.0, |e| (e * e - mean_r).max(0.0));
-    let series = run_filter(best.coefficients.clone(), blocks, &cfg.nominal, extra, truth)?;
-    let mut row = row_of(
-        &format!("§4.7 refined, calibration flight ({:?})", cal.reference).to_lowercase(),
-        "markov",
-        Some(best.period_s),
-        &series,
-        cfg.tolerance,
-        cfg.min_hold_s,
-    );
-    row.degree = Some(best.degree());
-    row.selected = true;
-    Ok((Some(row), cands))
 }

@@ -9,13 +9,15 @@
 //! Layout: `criteria` (rank tests, adjoint, Cramer, modal degrees) · `degree` (numerical
 //! observability degree (4.3.x), stripped observability matrix, covariance degree, det S²) ·
 //! `lqr` (continuous and discrete Riccati, Bryson weights, the lateral model (4.4.1), sweeps) ·
-//! `live` (the sliding-window observability degree the node publishes).
+//! `scalar` (reduced measurements and the scalar (Salychev) filter, §4.3/§4.6) · `azimuth_drift`
+//! (the §4.7 reduced-measurement model of the azimuth drift). The sliding-window degree the node
+//! publishes is a run-time accumulator and lives in `estimate::observability`.
 
 pub mod azimuth_drift;
 pub mod criteria;
 pub mod degree;
-pub mod live;
 pub mod lqr;
+pub mod scalar;
 
 use thiserror::Error;
 
@@ -33,4 +35,16 @@ pub enum AnalysisError {
     Invalid { what: String, detail: String },
     #[error("{what}: did not converge ({detail})")]
     NoConvergence { what: String, detail: String },
+}
+
+/// One to one: the linear-algebra helpers' errors carry the same messages as these variants.
+impl From<crate::linalg::LinalgError> for AnalysisError {
+    fn from(e: crate::linalg::LinalgError) -> Self {
+        use crate::linalg::LinalgError as L;
+        match e {
+            L::Dimension { what, expected, got } => AnalysisError::Dimension { what, expected, got },
+            L::NonFinite { what } => AnalysisError::NonFinite { what },
+            L::NoConvergence { what, detail } => AnalysisError::NoConvergence { what, detail },
+        }
+    }
 }

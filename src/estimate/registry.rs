@@ -9,11 +9,11 @@
 //! | `jazwinski` | (3.1.38)–(3.1.41): q̂ × the configured Q shape from the innovation window | [`JazwinskiParams`] |
 //! | `bank` | moving-bank multiple-model filter that learns Q (and R if asked) | [`BankParams`] |
 
-use crate::config::ConfigError;
 use super::{
     BankConfig, CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainRule, Jazwinski, MovingBank, OverloadWindow,
     OverloadWindowConfig, Prior, SeedAdaptive, WindowSource,
 };
+use crate::config::ConfigError;
 use crate::model::{Discretisation, ErrorModel};
 use nalgebra::SMatrix;
 use serde::{Deserialize, Serialize};

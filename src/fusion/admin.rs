@@ -10,7 +10,7 @@ use super::precession::PrecessionFeed;
 use super::timebase::TimeBase;
 use super::{conditions, Counters, InputKind, Mode, Outcome, Pipeline, PipelineConfig, PipelineError, Step};
 use crate::aid::{self, AidId, AidStatus, EstimatorSetup, Rejection, SharedEstimate};
-use crate::analysis::live::LiveObservability;
+use crate::estimate::observability::LiveObservability;
 use crate::estimate::Prior;
 use crate::forecast::{BridgingStatus, Executor, Forecaster, Job};
 use crate::measure::precession::Reconstructor;
@@ -130,7 +130,8 @@ impl Pipeline {
         let mut fresh = Pipeline::new(self.cfg.clone())?;
         let newest = self.base.newest_s();
         for p in self.feed.drop_held() {
-            self.aids[AidId::Precession.index()].refuse(Rejection::Invalid("held ahead of the INS when its time base changed".into()), newest);
+            self.aids[AidId::Precession.index()]
+                .refuse(Rejection::Invalid("held ahead of the INS when its time base changed".into()), newest);
             self.judge(out, InputKind::Precession, p.t_s, Outcome::Invalid("held ahead of the INS when its time base changed".into()));
         }
         for (a, old) in fresh.aids.iter_mut().zip(&self.aids) {

@@ -23,7 +23,15 @@ impl Bridge {
 
     /// At each released INS sample `ins` (`prev` the one before), in mode `mode`, with the
     /// estimate `e` as the horizon has it.
-    pub fn on_ins(&mut self, mode: Mode, e: &Prior<N>, prev: Option<&InsSample>, ins: &InsSample, model: &Platform11, disc: Discretisation) {
+    pub fn on_ins(
+        &mut self,
+        mode: Mode,
+        e: &Prior<N>,
+        prev: Option<&InsSample>,
+        ins: &InsSample,
+        model: &Platform11,
+        disc: Discretisation,
+    ) {
         match mode {
             m if m.is_aided() => {
                 let x: [f64; N] = std::array::from_fn(|k| e.x[k]);

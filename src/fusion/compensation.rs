@@ -14,9 +14,9 @@
 //! estimator sees (`output`) or the estimate (`filter_input`).
 
 use crate::config::ConfigError;
-use crate::model::platform::PLATFORM11_STATES as N;
 use crate::measure::precession::AxisMap;
 use crate::model::platform::ALPHA;
+use crate::model::platform::PLATFORM11_STATES as N;
 use crate::model::{ErrorModel, FlightConditions, Platform11};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};

@@ -196,9 +196,7 @@ impl PipelineConfig {
         self.gnss_fix.validate("gnss_fix")?;
         self.autonomous.validate("autonomous")?;
         self.compensation.validate("compensation")?;
-        self.bridging
-            .validate("bridging")
-            .map_err(|crate::forecast::BridgingError::Config { key, why }| ConfigError::new(key, why))?;
+        self.bridging.validate("bridging").map_err(|crate::forecast::BridgingError::Config { key, why }| ConfigError::new(key, why))?;
         Ok(())
     }
 
@@ -229,4 +227,3 @@ impl PipelineConfig {
         Platform11::new(params).map_err(|e| PipelineError::Config(ConfigError::new("drift_markov_per_s", e.to_string())))
     }
 }
-

@@ -155,7 +155,8 @@ impl Pipeline {
         }
         // the compact compensation corrects the INS before anything else sees it
         let ins = if self.compensator.applies_to_output() {
-            let r = self.compensator.response_at(ins.t_s, &conditions(&ins, &self.shared.model), &self.shared.model, self.cfg.max_latency_s);
+            let r =
+                self.compensator.response_at(ins.t_s, &conditions(&ins, &self.shared.model), &self.shared.model, self.cfg.max_latency_s);
             output::remove_errors(&ins, &r)
         } else {
             ins
@@ -311,7 +312,14 @@ impl Pipeline {
             self.fuse(s, &at, out);
         }
         self.set_mode(ins.t_s, out);
-        self.bridge.on_ins(self.mode.mode(), &self.shared.estimate, self.prev_ins.as_ref(), &ins, &self.shared.model, self.cfg.discretisation);
+        self.bridge.on_ins(
+            self.mode.mode(),
+            &self.shared.estimate,
+            self.prev_ins.as_ref(),
+            &ins,
+            &self.shared.model,
+            self.cfg.discretisation,
+        );
         let unaided = matches!(self.mode.mode(), Mode::InsOnly | Mode::Autonomous);
         if unaided && ins.t_s - self.shared.estimate.t_s >= self.cfg.predict_period_s - STAMP_TOL_S {
             let cond = conditions(&ins, &self.shared.model);
@@ -413,8 +421,9 @@ impl Pipeline {
     /// flight conditions to take them with).
     fn release_precession(&mut self, out: &mut Step, all: bool) {
         let (used, newest, gap) = (self.precession_used(), self.base.newest_s(), self.cfg.max_gap_s);
-        let waits =
-            |p: &PrecessionSample| used && p.t_s.is_finite() && (!newest.is_finite() || (p.t_s > newest + STAMP_TOL_S && p.t_s <= newest + gap));
+        let waits = |p: &PrecessionSample| {
+            used && p.t_s.is_finite() && (!newest.is_finite() || (p.t_s > newest + STAMP_TOL_S && p.t_s <= newest + gap))
+        };
         while let Some(p) = self.feed.next_due(all, waits) {
             self.take_precession(p, out);
         }
@@ -463,7 +472,13 @@ impl Pipeline {
         let e = &self.shared.estimate;
         let (mut x, p) = if self.anchored {
             let known_drift_rps = self.compensator.applies_to_filter().then(|| self.compensator.drift_rps());
-            let how = Propagation { model: &self.shared.model, q: &self.q, disc: self.cfg.discretisation, max_gap_s: self.cfg.max_gap_s, known_drift_rps };
+            let how = Propagation {
+                model: &self.shared.model,
+                q: &self.q,
+                disc: self.cfg.discretisation,
+                max_gap_s: self.cfg.max_gap_s,
+                known_drift_rps,
+            };
             self.output.propagated(e, self.prev_ins.as_ref(), ins, &how)
         } else {
             (e.x, e.p)

@@ -60,9 +60,14 @@ pub enum Unaided {
     /// The newest precession sample by the horizon's stamp was refused (the formation's reason).
     PrecessionRefused(String),
     PrecessionNeverReceived,
-    PrecessionStale { last_usable_s: f64, stale_s: f64 },
+    PrecessionStale {
+        last_usable_s: f64,
+        stale_s: f64,
+    },
     /// Waiting `after_s` before switching.
-    AutonomousAfter { after_s: f64 },
+    AutonomousAfter {
+        after_s: f64,
+    },
     /// Autonomous: the precession angles are fresh.
     PrecessionFresh,
 }
@@ -276,7 +281,10 @@ mod tests {
         let mut m = started();
         let i = ModeInputs { precession_good_s: 1.0, ..inputs(&ac) };
         assert_eq!(m.decide(1.0, &i), None);
-        assert_eq!(*m.reason(), ModeReason::NoExternalVelocity { last_fused_s: f64::NEG_INFINITY, why: Unaided::AutonomousAfter { after_s: 2.0 } });
+        assert_eq!(
+            *m.reason(),
+            ModeReason::NoExternalVelocity { last_fused_s: f64::NEG_INFINITY, why: Unaided::AutonomousAfter { after_s: 2.0 } }
+        );
         let i = ModeInputs { precession_good_s: 2.2, ..inputs(&ac) };
         assert_eq!(m.decide(2.2, &i).map(|c| c.mode), Some(Mode::Autonomous));
         let i = ModeInputs { precession_good_s: 2.2, precession_refused: Some("stuck"), ..inputs(&ac) };
@@ -285,7 +293,10 @@ mod tests {
         assert!(m.reason().precession_unusable());
         let i = ModeInputs { precession_good_s: 2.2, ..inputs(&ac) };
         m.decide(3.0, &i);
-        assert_eq!(m.reason().to_string(), "no external velocity fused yet; precession angles stale (last usable sample stamped 2.200 s, stale_s = 0.5 s)");
+        assert_eq!(
+            m.reason().to_string(),
+            "no external velocity fused yet; precession angles stale (last usable sample stamped 2.200 s, stale_s = 0.5 s)"
+        );
     }
 
     #[test]

@@ -3,11 +3,11 @@
 //! the error model, so the output's latency is one step, not the horizon.
 
 use super::{conditions, CorrectedNav, Mode};
+use crate::aid::W;
 use crate::estimate::Prior;
 use crate::measure::{wrap_pi, InsSample};
 use crate::model::platform::{ALPHA, BETA, DLAT, DLON, DVX, DVY, PLATFORM11_STATES as N, PSI};
 use crate::model::{transition, Discretisation, ErrorModel, Platform11};
-use crate::aid::W;
 use nalgebra::{SMatrix, SVector};
 use std::collections::VecDeque;
 

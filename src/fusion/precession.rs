@@ -4,7 +4,7 @@
 
 use super::{Level, Output, STAMP_TOL_S};
 use crate::aid::precession::{Approximation, AutonomousConfig, PlatformAngleSample};
-use crate::measure::precession::{Formed, FormationConfig, FormationError, Reconstructor};
+use crate::measure::precession::{FormationConfig, FormationError, Formed, Reconstructor};
 use crate::measure::PrecessionSample;
 use crate::model::platform::{ALPHA, PLATFORM11_STATES as N};
 use nalgebra::SVector;

@@ -93,7 +93,13 @@ fn a_disabled_source_refuses_and_its_status_counts_it() {
     let cfg = PipelineConfig { diss: DissConfig { enabled: false, ..Default::default() }, ..Default::default() };
     let mut p = Pipeline::new(cfg).unwrap();
     p.push(ins(0.0));
-    let d = Input::Diss(DissSample { stamp_s: 0.0, ground_speed_mps: 201.0, drift_angle_rad: 0.1, speed_std_mps: 0.1, drift_angle_std_rad: 1e-3 });
+    let d = Input::Diss(DissSample {
+        stamp_s: 0.0,
+        ground_speed_mps: 201.0,
+        drift_angle_rad: 0.1,
+        speed_std_mps: 0.1,
+        drift_angle_std_rad: 1e-3,
+    });
     assert_eq!(outcomes(&p.push(d), InputKind::Diss), [Outcome::Disabled]);
     let st = p.aid_status(AidId::Diss);
     assert_eq!((st.received, st.last_rejection.clone()), (1, Some(Rejection::Disabled)));

@@ -107,7 +107,10 @@ impl AxisMap {
             return Err(ConfigError::new(format!("{prefix}.gyro_of_axis"), format!("must be a permutation of [0, 1, 2], got {g:?}")));
         }
         if self.sign_of_axis.iter().any(|&s| s != 1.0 && s != -1.0) {
-            return Err(ConfigError::new(format!("{prefix}.sign_of_axis"), format!("each sign must be 1 or -1, got {:?}", self.sign_of_axis)));
+            return Err(ConfigError::new(
+                format!("{prefix}.sign_of_axis"),
+                format!("each sign must be 1 or -1, got {:?}", self.sign_of_axis),
+            ));
         }
         Ok(())
     }
@@ -167,7 +170,8 @@ impl FormationConfig {
             return Err(ConfigError::new(format!("{prefix}.max_gap_s"), "must be finite and > 0"));
         }
         if self.max_gap_s < self.max_interval_s() {
-            return Err(ConfigError::new(format!("{prefix}.max_gap_s"),
+            return Err(ConfigError::new(
+                format!("{prefix}.max_gap_s"),
                 format!("must be ≥ the longest usable sample interval {} s", self.max_interval_s()),
             ));
         }

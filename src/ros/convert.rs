@@ -1,8 +1,8 @@
 //! Messages ↔ pipeline types. Pure functions, so the wire layer is tested without DDS.
 
 use super::msg::*;
-use crate::measure::{DissSample, GnssFixSample, GnssVelocitySample, InsSample, PrecessionSample};
 use crate::fusion::{CorrectedNav, ErrorEstimate as PipeEstimate, Mode};
+use crate::measure::{DissSample, GnssFixSample, GnssVelocitySample, InsSample, PrecessionSample};
 
 pub fn mode_name(m: Mode) -> &'static str {
     m.name()

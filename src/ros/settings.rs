@@ -166,7 +166,9 @@ impl NodeSettings {
         positive("sensor_timeout_s", self.sensor_timeout_s)?;
         positive("publisher_timeout_s", self.publisher_timeout_s)?;
         self.filter.validate().map_err(|e| match e {
-            crate::fusion::PipelineError::Config(crate::config::ConfigError { key, why }) => ArgsError::Param { name: format!("filter.{key}"), why },
+            crate::fusion::PipelineError::Config(crate::config::ConfigError { key, why }) => {
+                ArgsError::Param { name: format!("filter.{key}"), why }
+            }
             other => ArgsError::Param { name: "filter".into(), why: other.to_string() },
         })
     }
@@ -282,10 +284,8 @@ mod tests {
         .unwrap_err();
         assert!(matches!(&e, ArgsError::Param { name, .. } if name == "filter.gnss_velocity.gate.probability"), "{e}");
         // the flat key of before the `gate:` group is refused naming its new place (issue 20)
-        let e = NodeSettings::from_params(&params(
-            "/**:\n  ros__parameters:\n    filter:\n      diss:\n        gate_probability: 0.99\n",
-        ))
-        .unwrap_err();
+        let e = NodeSettings::from_params(&params("/**:\n  ros__parameters:\n    filter:\n      diss:\n        gate_probability: 0.99\n"))
+            .unwrap_err();
         assert!(
             matches!(&e, ArgsError::Param { name, why } if name == "filter.diss.gate_probability" && why.contains("diss.gate.probability")),
             "{e}"

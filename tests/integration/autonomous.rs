@@ -65,11 +65,11 @@ fn issue10_truth_follows_the_pipeline_model() {
     }
 }
 
-use nav_correction::fusion::compensation::Apply;
-use nav_correction::estimate::EstimatorKind;
-use nav_correction::measure::precession::{FormationConfig, Reconstructor};
 use nav_correction::aid::AidId;
+use nav_correction::estimate::EstimatorKind;
+use nav_correction::fusion::compensation::Apply;
 use nav_correction::fusion::{Input, InputKind, Mode, Output, Pipeline, PipelineConfig};
+use nav_correction::measure::precession::{FormationConfig, Reconstructor};
 use nav_correction::sim::log::InsErrorLog;
 use nav_correction::sim::vibration::{systematic_drift_3_2_6, PlatformVibration};
 use nav_correction::sim::TruthSample;
@@ -828,7 +828,11 @@ fn issue12_precession_angles_ahead_of_the_ins_give_the_log_order_output() {
             let first = out.iter().zip(&base).position(|(a, b)| a != b);
             assert!(first.is_none(), "{name}, lead {lead}: first difference at output {first:?}: {:?}", first.map(|k| &out[k]));
             assert_eq!(statuses(&p), statuses(&pb), "{name}, lead {lead}");
-            assert_eq!((p.counters(), p.precession_held(), rejected(&verdicts, InputKind::Precession)), (pb.counters(), 0, 0), "{name}, lead {lead}");
+            assert_eq!(
+                (p.counters(), p.precession_held(), rejected(&verdicts, InputKind::Precession)),
+                (pb.counters(), 0, 0),
+                "{name}, lead {lead}"
+            );
         }
         let (late, _) = run(&precession_shifted(&f.inputs, -3), cfg.clone());
         assert_ne!(late, base, "{name}: a lag of 3 samples left the output unchanged: the test would not see an ordering bug");

@@ -4,8 +4,8 @@
 //! DDS are in tests/python/test_faults.py.
 
 use nav_correction::aid::{AidId, AidStatus, GateConfig};
-use nav_correction::measure::{wrap_pi, InsSample};
 use nav_correction::fusion::{DissConfig, GnssVelocityConfig, Input, Mode, Output, Pipeline, PipelineConfig};
+use nav_correction::measure::{wrap_pi, InsSample};
 use nav_correction::sim::log::Record;
 use nav_correction::sim::{Scenario, Simulator};
 

@@ -1,20 +1,15 @@
-//! The crate's module layering (issue 20, item 2): which top-level module of `src/` imports which,
-//! checked against one declared order, lowest first. An import of a higher layer from a lower one
-//! fails the test unless it is one of the known back-edges below, each still to be removed by
-//! issue 20; removing one means deleting its line (the test then keeps it out). Print the graph with
+//! The crate's module layering: which top-level module of `src/` imports which, checked against one
+//! declared order, lowest first. An import of a higher layer from a lower one fails the test (a
+//! new module must be given its place). Print the graph with
 //! `cargo test --release --test integration layering:: -- --nocapture`.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
 /// Lowest first: a module may import only modules before it.
-const LAYERS: &[&str] =
-    &["stats", "yaml", "model", "sim", "measure", "estimate", "aid", "compensation", "forecast", "analysis", "pipeline", "evaluate", "ros"];
-
-/// Back-edges present when this test was written (the cycle the architecture review found). None may
-/// be added; issue 20 removes them.
-const KNOWN_BACK_EDGES: &[(&str, &str)] =
-    &[("aid", "analysis"), ("aid", "pipeline"), ("analysis", "pipeline"), ("estimate", "analysis"), ("sim", "measure")];
+const LAYERS: &[&str] = &[
+    "config", "stats", "yaml", "model", "linalg", "measure", "sim", "estimate", "aid", "forecast", "analysis", "fusion", "evaluate", "ros",
+];
 
 /// The top-level modules `source` names through `crate::…` paths (`use crate::a::b`,
 /// `crate::{a, b::c}`, `crate::a::f()`), comments ignored.
@@ -102,28 +97,24 @@ fn back_edges(g: &BTreeMap<String, BTreeSet<String>>) -> Vec<(String, String)> {
 }
 
 #[test]
-fn issue20_no_module_imports_a_higher_layer_beyond_the_known_back_edges() {
+fn no_module_imports_a_higher_layer() {
     let g = graph(&Path::new(env!("CARGO_MANIFEST_DIR")).join("src"));
     for (from, deps) in &g {
         println!("{from:>12} → {}", deps.iter().cloned().collect::<Vec<_>>().join(" "));
     }
     let unknown: Vec<String> = g.keys().filter(|m| !LAYERS.contains(&m.as_str())).cloned().collect();
     assert!(unknown.is_empty(), "modules not in LAYERS (give each its place): {unknown:?}");
-    let known: BTreeSet<(String, String)> = KNOWN_BACK_EDGES.iter().map(|(a, b)| (a.to_string(), b.to_string())).collect();
-    let found: BTreeSet<(String, String)> = back_edges(&g).into_iter().collect();
+    let found = back_edges(&g);
     println!("back-edges: {found:?}");
-    let new: Vec<_> = found.difference(&known).collect();
-    assert!(new.is_empty(), "a lower layer imports a higher one: {new:?} (layers, lowest first: {LAYERS:?})");
-    let gone: Vec<_> = known.difference(&found).collect();
-    assert!(gone.is_empty(), "known back-edges no longer present: delete them from KNOWN_BACK_EDGES: {gone:?}");
+    assert!(found.is_empty(), "a lower layer imports a higher one: {found:?} (layers, lowest first: {LAYERS:?})");
 }
 
 #[test]
-fn issue20_a_planted_back_import_is_found() {
-    // the checker itself: `model` (near the bottom) importing `pipeline` must be reported
-    let planted = "use crate::{stats::Mean, pipeline::Pipeline};\n// use crate::ros::X is a comment\nfn f() { crate::yaml::load(); }\n";
+fn a_planted_back_import_is_found() {
+    // the checker itself: `model` (near the bottom) importing `fusion` must be reported
+    let planted = "use crate::{stats::Mean, fusion::Pipeline};\n// use crate::ros::X is a comment\nfn f() { crate::yaml::load(); }\n";
     let deps = imports(planted);
-    assert_eq!(deps, ["pipeline", "stats", "yaml"].iter().map(|s| s.to_string()).collect());
+    assert_eq!(deps, ["fusion", "stats", "yaml"].iter().map(|s| s.to_string()).collect());
     let g: BTreeMap<String, BTreeSet<String>> = [("model".to_string(), deps)].into_iter().collect();
-    assert_eq!(back_edges(&g), vec![("model".to_string(), "pipeline".to_string())]);
+    assert_eq!(back_edges(&g), vec![("model".to_string(), "fusion".to_string())]);
 }

@@ -85,7 +85,7 @@ pub fn run(json: bool, rounds: usize) -> Result<()> {
         );
     } else {
         println!(
-            "live observability degree (analysis::live), 600 s of manoeuvres at 100 Hz INS, {updates} aiding updates, {rounds} rounds"
+            "live observability degree (estimate::observability), 600 s of manoeuvres at 100 Hz INS, {updates} aiding updates, {rounds} rounds"
         );
         println!("  pipeline with the degree {:.1} ms, without {:.1} ms (medians)", m_on * 1e3, m_off * 1e3);
         println!("  cost {per_update_us:.2} µs per update = {:.1} % of the pipeline", share * 100.0);

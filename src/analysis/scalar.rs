@@ -24,8 +24,8 @@
 //! All math is on `nalgebra::DMatrix` (any n). Every entry point validates its input and returns
 //! [`ScalarError`] instead of panicking; a refused step leaves the filter as it was.
 
-use crate::analysis::criteria::svd_right;
-use crate::analysis::AnalysisError;
+use super::AnalysisError;
+use crate::linalg::svd_right;
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 use std::collections::VecDeque;
@@ -121,7 +121,7 @@ fn stack<'a>(h: &DMatrix<f64>, phis: impl Iterator<Item = &'a DMatrix<f64>>) -> 
 /// g²T³ (DIGEST §11.3).
 pub fn det_s(h: &DMatrix<f64>, phi: &DMatrix<f64>) -> Result<f64, ScalarError> {
     check_h_phi(h, phi)?;
-    let d = crate::analysis::degree::det_s_squared(phi, h, None)?;
+    let d = super::degree::det_s_squared(phi, h, None)?;
     d.det_s
         .ok_or_else(|| ScalarError::Invalid { what: "det S".into(), detail: format!("S is {}×{}, not square", d.stacked_rows, h.ncols()) })
 }
@@ -159,7 +159,7 @@ impl ReducedInverse {
             f64::INFINITY
         } else {
             let eq = DMatrix::from_fn(n, n, |i, j| s[(i, j)] / norms[j]);
-            let sv = svd_right("reduced-measurement matrix S", &eq)?.sv;
+            let sv = svd_right("reduced-measurement matrix S", &eq).map_err(AnalysisError::from)?.sv;
             let (hi, lo) = (sv[0], sv[n - 1]);
             if lo > 0.0 {
                 hi / lo
