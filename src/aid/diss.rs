@@ -7,7 +7,7 @@
 //! along-track bias (`k V` is not white noise).
 
 use super::gate::refuse_flat_gate_keys;
-use super::{checked_cov, floor_cov, AidId, AidSample, Formed, GateConfig, SourceModel};
+use super::{checked_cov, floor_cov, AidId, AidSample, Formed, GateConfig, SampleError, SourceModel};
 use crate::config::{ConfigError, MovedKey};
 use crate::estimate::Measurement;
 use crate::measure::{ins_bounds, DissSample, InsSample};
@@ -110,20 +110,23 @@ impl SourceModel<2> for Diss {
         h[(1, DVY)] = 1.0;
         h
     }
-    fn check(&self, d: &DissSample) -> Result<(), String> {
+    fn check(&self, d: &DissSample) -> Result<(), SampleError> {
         if !(d.ground_speed_mps.is_finite() && d.ground_speed_mps >= 0.0 && d.ground_speed_mps <= ins_bounds::MAX_ABS_VEL_MPS) {
-            return Err(format!("ground speed {} m/s is outside [0, {}]", d.ground_speed_mps, ins_bounds::MAX_ABS_VEL_MPS));
+            let range = format!("[0, {}]", ins_bounds::MAX_ABS_VEL_MPS);
+            return Err(SampleError::OutOfRange { field: "ground speed", value: d.ground_speed_mps, unit: "m/s", range });
         }
         // the documented range is (−π, π]; −π itself is the same direction and accepted
         if !(d.drift_angle_rad.is_finite() && d.drift_angle_rad.abs() <= PI) {
-            return Err(format!("drift angle {} rad is outside (−π, π]", d.drift_angle_rad));
+            return Err(SampleError::OutOfRange {
+                field: "drift angle", value: d.drift_angle_rad, unit: "rad", range: "(−π, π]".into()
+            });
         }
         if !(d.speed_std_mps.is_finite() && d.speed_std_mps > 0.0 && d.drift_angle_std_rad.is_finite() && d.drift_angle_std_rad > 0.0) {
-            return Err("the stated ground-speed and drift-angle variances must be finite and > 0".into());
+            return Err(SampleError::Unstated("the stated ground-speed and drift-angle variances must be finite and > 0"));
         }
         Ok(())
     }
-    fn form(&self, d: &DissSample, ins: &InsSample, _earth_radius_m: f64) -> Result<Formed<2>, String> {
+    fn form(&self, d: &DissSample, ins: &InsSample, _earth_radius_m: f64) -> Result<Formed<2>, SampleError> {
         let floored = d.speed_std_mps < self.cfg.min_speed_std_mps || d.drift_angle_std_rad < self.cfg.min_drift_angle_std_rad;
         let s_speed = d.speed_std_mps.max(self.cfg.min_speed_std_mps);
         let s_drift = d.drift_angle_std_rad.max(self.cfg.min_drift_angle_std_rad);

@@ -3,7 +3,7 @@
 //! the sphere the model uses, raised to a floor.
 
 use super::gate::refuse_flat_gate_keys;
-use super::{checked_cov, floor_cov, AidId, AidSample, Formed, GateConfig, SourceModel};
+use super::{checked_cov, floor_cov, AidId, AidSample, Formed, GateConfig, SampleError, SourceModel};
 use crate::config::{ConfigError, MovedKey};
 use crate::estimate::Measurement;
 use crate::measure::{ins_bounds, wrap_pi, GnssFixSample, InsSample};
@@ -75,21 +75,21 @@ impl SourceModel<2> for GnssFix {
         h[(1, DLON)] = 1.0;
         h
     }
-    fn check(&self, f: &GnssFixSample) -> Result<(), String> {
+    fn check(&self, f: &GnssFixSample) -> Result<(), SampleError> {
         if !(f.lat_rad.is_finite() && f.lat_rad.abs() <= ins_bounds::MAX_ABS_LAT_RAD) {
-            return Err(format!("latitude {} rad is not finite or beyond ±89.5°", f.lat_rad));
+            return Err(SampleError::Absurd { field: "latitude", value: f.lat_rad, unit: "rad", why: "not finite or beyond ±89.5°" });
         }
         if !(f.lon_rad.is_finite() && f.lon_rad.abs() <= ins_bounds::MAX_ABS_LON_RAD) {
-            return Err(format!("longitude {} rad is not finite or absurd", f.lon_rad));
+            return Err(SampleError::Absurd { field: "longitude", value: f.lon_rad, unit: "rad", why: "not finite or absurd" });
         }
         if f.position_covariance_type == 0 {
-            return Err("position covariance type is UNKNOWN (0): nothing to weight the fix by".into());
+            return Err(SampleError::Unstated("position covariance type is UNKNOWN (0): nothing to weight the fix by"));
         }
         let c = &f.position_covariance_m2;
         checked_cov(SMatrix::<f64, 2, 2>::new(c[0], c[1], c[3], c[4]), "the east/north position covariance")?;
         Ok(())
     }
-    fn form(&self, f: &GnssFixSample, ins: &InsSample, earth_radius_m: f64) -> Result<Formed<2>, String> {
+    fn form(&self, f: &GnssFixSample, ins: &InsSample, earth_radius_m: f64) -> Result<Formed<2>, SampleError> {
         let c = &f.position_covariance_m2;
         // ENU east/north block → (north, east) order of (dlat, dlon)
         let mut enu = checked_cov(SMatrix::<f64, 2, 2>::new(c[0], c[1], c[3], c[4]), "the east/north position covariance")?;

@@ -2,7 +2,7 @@
 //! message's covariance (its east/north block), raised to a floor.
 
 use super::gate::refuse_flat_gate_keys;
-use super::{checked_cov, floor_cov, AidId, AidSample, Formed, GateConfig, SourceModel};
+use super::{checked_cov, floor_cov, AidId, AidSample, Formed, GateConfig, SampleError, SourceModel};
 use crate::config::{ConfigError, MovedKey};
 use crate::estimate::Measurement;
 use crate::measure::{ins_bounds, GnssVelocitySample, InsSample};
@@ -74,20 +74,25 @@ impl SourceModel<2> for GnssVelocity {
         h[(1, DVY)] = 1.0;
         h
     }
-    fn check(&self, g: &GnssVelocitySample) -> Result<(), String> {
+    fn check(&self, g: &GnssVelocitySample) -> Result<(), SampleError> {
         for (i, v) in g.vel_enu_mps.iter().enumerate() {
             if !v.is_finite() {
-                return Err(format!("velocity[{i}] is not finite"));
+                return Err(SampleError::NotFinite { field: format!("velocity[{i}]") });
             }
             if v.abs() > ins_bounds::MAX_ABS_VEL_MPS {
-                return Err(format!("velocity[{i}] = {v} m/s is beyond {} m/s", ins_bounds::MAX_ABS_VEL_MPS));
+                return Err(SampleError::Beyond {
+                    field: format!("velocity[{i}]"),
+                    value: *v,
+                    limit: ins_bounds::MAX_ABS_VEL_MPS,
+                    unit: "m/s",
+                });
             }
         }
         let c = &g.covariance_m2ps2;
         checked_cov(SMatrix::<f64, 2, 2>::new(c[0], c[1], c[3], c[4]), "the east/north velocity covariance")?;
         Ok(())
     }
-    fn form(&self, g: &GnssVelocitySample, ins: &InsSample, _earth_radius_m: f64) -> Result<Formed<2>, String> {
+    fn form(&self, g: &GnssVelocitySample, ins: &InsSample, _earth_radius_m: f64) -> Result<Formed<2>, SampleError> {
         let c = &g.covariance_m2ps2;
         let mut r = checked_cov(SMatrix::<f64, 2, 2>::new(c[0], c[1], c[3], c[4]), "the east/north velocity covariance")?;
         let floored = floor_cov(&mut r, self.cfg.min_std_mps.powi(2));

@@ -28,7 +28,7 @@ pub mod status;
 
 pub use gate::GateConfig;
 pub use slot::{shared_estimator, AidSlot, EstimatorSetup, Formed, SharedEstimate, SharedEstimator, SourceModel, UpdateReport};
-pub use status::{AidId, AidStatus, Implausible, LastSample, Rejection};
+pub use status::{AidId, AidStatus, Implausible, LastSample, Rejection, SampleError};
 
 use crate::estimate::{EstimateError, EstimatorSpec};
 use crate::measure::{DissSample, GnssFixSample, GnssVelocitySample, Input, InsSample};
@@ -96,7 +96,7 @@ pub struct AidsConfig {
 pub trait Aid {
     fn id(&self) -> AidId;
     /// [`SourceModel::check`].
-    fn check(&self, sample: &AidSample) -> Result<(), String>;
+    fn check(&self, sample: &AidSample) -> Result<(), SampleError>;
     fn status(&self) -> &AidStatus;
     /// A sample of this source that the pipeline did not pass on (late, duplicate, invalid,
     /// disabled, …): counted as received and rejected.
@@ -160,15 +160,16 @@ pub fn build_aids(
 }
 
 /// Symmetric 2×2 (or M×M) covariance from a row-major block, checked positive definite.
-pub(crate) fn checked_cov<const M: usize>(c: SMatrix<f64, M, M>, what: &str) -> Result<SMatrix<f64, M, M>, String> {
+pub(crate) fn checked_cov<const M: usize>(c: SMatrix<f64, M, M>, what: &'static str) -> Result<SMatrix<f64, M, M>, SampleError> {
+    let fault = |fault| Err(SampleError::Covariance { what, fault });
     if !c.iter().all(|v| v.is_finite()) {
-        return Err(format!("{what} is not finite"));
+        return fault("not finite");
     }
     if (c - c.transpose()).abs().max() > 1e-9 * c.abs().max().max(1e-300) {
-        return Err(format!("{what} is not symmetric"));
+        return fault("not symmetric");
     }
     if c.cholesky().is_none() {
-        return Err(format!("{what} is not positive definite"));
+        return fault("not positive definite");
     }
     Ok(c)
 }

@@ -18,9 +18,11 @@
 //! reference, not the INS, is what a lock-out makes stale).
 
 use super::gate::refuse_flat_gate_keys;
-use super::{Aid, AidId, AidSample, AidStatus, EstimatorSetup, GateConfig, Implausible, Rejection, SharedEstimate, UpdateReport};
+use super::{
+    Aid, AidId, AidSample, AidStatus, EstimatorSetup, GateConfig, Implausible, Rejection, SampleError, SharedEstimate, UpdateReport,
+};
 use crate::config::{ConfigError, MovedKey};
-use crate::estimate::{registry, BuildContext, Estimate, EstimateError, EstimatorKind, EstimatorSpec, Measurement, Prior};
+use crate::estimate::{registry, BuildContext, Estimate, EstimateError, EstimatorKind, EstimatorSpec, Measurement, Prior, StepReport};
 use crate::measure::precession::FormationConfig;
 use crate::measure::InsSample;
 use crate::model::platform::{ALPHA, DVX, DVY, PLATFORM11_STATES as N, PLATFORM14_STATES as NA, REF_ALPHA};
@@ -408,13 +410,13 @@ impl Aid for Autonomous {
     fn id(&self) -> AidId {
         AidId::Precession
     }
-    fn check(&self, sample: &AidSample) -> Result<(), String> {
-        let AidSample::PlatformAngles(a) = sample else { return Err("not a platform-angle sample".into()) };
+    fn check(&self, sample: &AidSample) -> Result<(), SampleError> {
+        let AidSample::PlatformAngles(a) = sample else { return Err(SampleError::NotThisSource(AidId::Precession)) };
         if let Some(i) = a.angles_rad.iter().position(|v| !v.is_finite()) {
-            return Err(format!("angle[{i}] is not finite"));
+            return Err(SampleError::NotFinite { field: format!("angle[{i}]") });
         }
         if !(a.std_rad.is_finite() && a.std_rad > 0.0) {
-            return Err(format!("stated std {} rad is not finite and > 0", a.std_rad));
+            return Err(SampleError::Absurd { field: "stated std", value: a.std_rad, unit: "rad", why: "not finite and > 0" });
         }
         Ok(())
     }
@@ -463,7 +465,7 @@ impl Aid for Autonomous {
         cond: &FlightConditions,
     ) -> Result<UpdateReport, Rejection> {
         self.status.received += 1;
-        let AidSample::PlatformAngles(a) = sample else { return Err(Rejection::Invalid("not a platform-angle sample".into())) };
+        let AidSample::PlatformAngles(a) = sample else { return Err(Rejection::Invalid(SampleError::NotThisSource(AidId::Precession))) };
         let stamp = a.t_s;
         if !self.status.enabled {
             self.status.reject(Rejection::Disabled, stamp);
@@ -486,23 +488,7 @@ impl Aid for Autonomous {
         }
         let lockout = self.status.locked_out(stamp, self.cfg.gate.recovery_s);
         if lockout || !self.take_over(shared, cond).unwrap_or(false) {
-            // the reference is (re)cloned from the estimate predicted to this stamp
-            if let Err(e) = self.est.set_estimate(&embed(&shared.estimate, [0.0; 3], 1.0)) {
-                return Err(refused(&mut self.status, e));
-            }
-            if let Err(e) = self.est.step(t_s, cond, None) {
-                return Err(refused(&mut self.status, e));
-            }
-            let predicted =
-                Prior { t_s, x: SVector::from_fn(|i, _| self.est.state()[i]), p: SMatrix::from_fn(|i, j| self.est.covariance()[(i, j)]) };
-            if let Err(e) = self.est.set_estimate(&embed(&predicted, a.angles_rad, r)) {
-                return Err(refused(&mut self.status, e));
-            }
-            self.hand_back(shared);
-            self.integral = Some(Integral::seat(a.angles_rad, &predicted));
-            if self.seat.is_none() {
-                self.seat = Some(predicted);
-            }
+            self.seat_reference(shared, a, r, t_s, cond).map_err(|e| refused(&mut self.status, e))?;
             self.seatings += 1;
             self.status.fused_at(stamp);
             if lockout {
@@ -524,25 +510,66 @@ impl Aid for Autonomous {
                 return Err(refused(&mut self.status, e));
             }
         };
-        let (x, limit) = (self.est.state(), self.cfg.max_velocity_error_mps);
-        // how far the angles have moved the velocity-error estimate since the hand-over (not its
-        // size: an INS may well start the mode with a large, well-estimated velocity error)
-        let from = self.seat.as_ref().map_or([0.0; 2], |s| [s.x[DVX], s.x[DVY]]);
-        let moved = [x[DVX] - from[0], x[DVY] - from[1]];
-        if report.accepted && (moved[0].abs() > limit || moved[1].abs() > limit) {
-            // back to the hand-over estimate, propagated: what the INS-only prediction would
-            // have given, instead of an estimate that followed the foreign motion
-            let back = self.seat.clone().unwrap_or_else(|| shared.estimate.clone());
-            if self.est.set_estimate(&embed(&back, [0.0; 3], 1.0)).is_ok() && self.est.step(t_s, cond, None).is_ok() {
-                self.hand_back(shared);
-            }
-            self.handed = None;
-            let r = Rejection::Implausible(Implausible { moved_mps: moved, limit_mps: limit });
+        if let Some(why) = self.implausible(&report) {
+            self.back_to_seat(shared, t_s, cond);
+            let r = Rejection::Implausible(why);
             self.status.reject(r.clone(), stamp);
             return Err(r);
         }
         self.hand_back(shared);
-        let out = UpdateReport {
+        let out = self.update_report(&report);
+        self.record(&out, stamp, report.accepted);
+        Ok(out)
+    }
+}
+
+impl Autonomous {
+    /// (Re)clone the reference from the estimate predicted to this stamp (`r`: the angles'
+    /// variance).
+    fn seat_reference(
+        &mut self,
+        shared: &mut SharedEstimate,
+        a: &PlatformAngleSample,
+        r: f64,
+        t_s: f64,
+        cond: &FlightConditions,
+    ) -> Result<(), EstimateError> {
+        self.est.set_estimate(&embed(&shared.estimate, [0.0; 3], 1.0))?;
+        self.est.step(t_s, cond, None)?;
+        let predicted =
+            Prior { t_s, x: SVector::from_fn(|i, _| self.est.state()[i]), p: SMatrix::from_fn(|i, j| self.est.covariance()[(i, j)]) };
+        self.est.set_estimate(&embed(&predicted, a.angles_rad, r))?;
+        self.hand_back(shared);
+        self.integral = Some(Integral::seat(a.angles_rad, &predicted));
+        if self.seat.is_none() {
+            self.seat = Some(predicted);
+        }
+        Ok(())
+    }
+
+    /// How far an accepted update has moved the velocity-error estimate since the hand-over (not
+    /// its size: an INS may well start the mode with a large, well-estimated velocity error),
+    /// when beyond `max_velocity_error_mps`.
+    fn implausible(&self, report: &StepReport<3>) -> Option<Implausible> {
+        let (x, limit) = (self.est.state(), self.cfg.max_velocity_error_mps);
+        let from = self.seat.as_ref().map_or([0.0; 2], |s| [s.x[DVX], s.x[DVY]]);
+        let moved = [x[DVX] - from[0], x[DVY] - from[1]];
+        (report.accepted && (moved[0].abs() > limit || moved[1].abs() > limit))
+            .then_some(Implausible { moved_mps: moved, limit_mps: limit })
+    }
+
+    /// Back to the hand-over estimate, propagated: what the INS-only prediction would have given,
+    /// instead of an estimate that followed the foreign motion.
+    fn back_to_seat(&mut self, shared: &mut SharedEstimate, t_s: f64, cond: &FlightConditions) {
+        let back = self.seat.clone().unwrap_or_else(|| shared.estimate.clone());
+        if self.est.set_estimate(&embed(&back, [0.0; 3], 1.0)).is_ok() && self.est.step(t_s, cond, None).is_ok() {
+            self.hand_back(shared);
+        }
+        self.handed = None;
+    }
+
+    fn update_report(&self, report: &StepReport<3>) -> UpdateReport {
+        UpdateReport {
             source: AidId::Precession,
             t_s: report.t_s,
             fused: report.accepted,
@@ -558,22 +585,25 @@ impl Aid for Autonomous {
             observability: None,
             frozen: [false; N],
             recovered: false,
-        };
+        }
+    }
+
+    /// The status after a judged update (fused, or gated).
+    fn record(&mut self, out: &UpdateReport, stamp: f64, accepted: bool) {
         self.status.last = Some(super::LastSample {
             stamp_s: stamp,
             innovation: out.innovation.clone(),
             innovation_var: out.innovation_std.iter().map(|s| s * s).collect(),
             nis: out.nis,
             test_ratio: out.test_ratio,
-            fused: report.accepted,
+            fused: accepted,
         });
-        if report.accepted {
+        if accepted {
             self.status.fused += 1;
             self.status.fused_at(stamp);
         } else {
             self.status.reject(Rejection::Gated, stamp);
         }
-        Ok(out)
     }
 }
 

@@ -2,7 +2,7 @@
 //! ([`AidSlot`], the one writer of that status), and the estimate every slot takes over and hands
 //! back ([`SharedEstimate`]).
 
-use super::{Aid, AidId, AidSample, AidStatus, GateConfig, LastSample, Rejection, W};
+use super::{Aid, AidId, AidSample, AidStatus, GateConfig, LastSample, Rejection, SampleError, W};
 use crate::estimate::observability::LiveObservability;
 use crate::estimate::{registry, BuildContext, Estimate, EstimateError, EstimatorSpec, Measurement, Prior, StepReport};
 use crate::measure::InsSample;
@@ -29,10 +29,10 @@ pub trait SourceModel<const M: usize> {
     fn sample(sample: &AidSample) -> Option<&Self::Sample>;
     /// Validate the sample by itself (finite, in range, a usable covariance) — on arrival, so a
     /// bad message is refused and counted when it comes, not later at the fusion horizon.
-    fn check(&self, sample: &Self::Sample) -> Result<(), String>;
+    fn check(&self, sample: &Self::Sample) -> Result<(), SampleError>;
     /// Form the measurement of a sample that passed [`SourceModel::check`] against the INS at
     /// its stamp. `Err` carries why it is unusable after all.
-    fn form(&self, sample: &Self::Sample, ins: &InsSample, earth_radius_m: f64) -> Result<Formed<M>, String>;
+    fn form(&self, sample: &Self::Sample, ins: &InsSample, earth_radius_m: f64) -> Result<Formed<M>, SampleError>;
     /// A typical H (the bank sizes its R grid from it).
     fn typical_h(&self) -> SMatrix<f64, M, N>;
     /// States this source would estimate only where the live observability degree shows it can:
@@ -165,10 +165,10 @@ impl<S: SourceModel<M>, const M: usize> Aid for AidSlot<S, M> {
     fn id(&self) -> AidId {
         S::ID
     }
-    fn check(&self, sample: &AidSample) -> Result<(), String> {
+    fn check(&self, sample: &AidSample) -> Result<(), SampleError> {
         match S::sample(sample) {
             Some(s) => self.source.check(s),
-            None => Err(format!("not a {} sample", S::ID)),
+            None => Err(SampleError::NotThisSource(S::ID)),
         }
     }
     fn status(&self) -> &AidStatus {
@@ -209,116 +209,129 @@ impl<S: SourceModel<M>, const M: usize> Aid for AidSlot<S, M> {
     ) -> Result<UpdateReport, Rejection> {
         self.status.received += 1;
         let stamp = sample.stamp_s();
-        if !self.status.enabled {
-            self.status.reject(Rejection::Disabled, stamp);
-            return Err(Rejection::Disabled);
-        }
-        let earth = shared.model.earth_radius_m();
-        let Some(own) = S::sample(sample) else {
-            let r = Rejection::Invalid(format!("not a {} sample", S::ID));
-            self.status.reject(r.clone(), stamp);
-            return Err(r);
-        };
-        let formed = match self.source.form(own, ins, earth) {
-            Ok(f) => f,
-            Err(why) => {
-                let r = Rejection::Invalid(why);
-                self.status.reject(r.clone(), stamp);
-                return Err(r);
-            }
-        };
+        let formed = self.formed(shared, sample, ins).inspect_err(|r| self.status.reject(r.clone(), stamp))?;
         if formed.floored {
             self.status.floored += 1;
         }
         // a lock-out: everything from this source rejected for longer than the recovery time
         let recovered = self.status.locked_out(stamp, self.gate.recovery_s);
-        let mut widened = None;
-        if recovered {
-            let mut start = shared.estimate.clone();
-            // widen only to what the INS error could physically have grown to since the last
-            // fused sample: a sensor drifting away faster than that stays rejected (a GNSS ramp),
-            // while an estimate that was merely overconfident is let back in
-            let since = (stamp - self.status.last_fused_s).max(0.0);
-            let sd0 = self.last_fused_sd.unwrap_or_else(|| std::array::from_fn(|i| shared.initial_var[i].sqrt()));
-            for i in 0..N {
-                if formed.meas.h.column(i).iter().any(|v| *v != 0.0) {
-                    let v = start.p[(i, i)].max(shared.plausible_sd(i, &sd0, since).powi(2));
-                    for j in 0..N {
-                        start.p[(i, j)] = 0.0;
-                        start.p[(j, i)] = 0.0;
-                    }
-                    start.p[(i, i)] = v;
-                }
-            }
-            widened = Some(start);
-        }
+        let widened = recovered.then(|| self.widened(shared, &formed.meas.h, stamp));
         // the live degree over the fading window, this measurement included; it picks the states
         // to freeze for this update
-        let mut frozen = [false; N];
         let observability = shared.live_degrees(&formed.meas.h, &formed.meas.r, t_s, cond);
-        if let Some(d) = &observability {
+        let frozen = self.frozen(shared, observability.as_ref());
+        let (report, after) = self
+            .step(shared, widened.as_ref(), &formed.meas, frozen, t_s, cond)
+            .map_err(Rejection::Refused)
+            .inspect_err(|r| self.status.reject(r.clone(), stamp))?;
+        let out = self.update_report(&report, observability, frozen, recovered);
+        // the prediction to t_s is taken either way; the measurement only when it passed the gate
+        shared.estimate = after;
+        self.record(&out, stamp, report.accepted, recovered, shared);
+        Ok(out)
+    }
+}
+
+impl<S: SourceModel<M>, const M: usize> AidSlot<S, M> {
+    /// The measurement of a sample of this source, enabled, formed against the INS at its stamp.
+    fn formed(&self, shared: &SharedEstimate, sample: &AidSample, ins: &InsSample) -> Result<Formed<M>, Rejection> {
+        if !self.status.enabled {
+            return Err(Rejection::Disabled);
+        }
+        let Some(own) = S::sample(sample) else { return Err(Rejection::Invalid(SampleError::NotThisSource(S::ID))) };
+        self.source.form(own, ins, shared.model.earth_radius_m()).map_err(Rejection::Invalid)
+    }
+
+    /// The lock-out recovery's start: the estimate with the states the measurement sees widened
+    /// — only to what the INS error could physically have grown to since the last fused sample,
+    /// so a sensor drifting away faster than that stays rejected (a GNSS ramp), while an estimate
+    /// that was merely overconfident is let back in.
+    fn widened(&self, shared: &SharedEstimate, h: &SMatrix<f64, M, N>, stamp: f64) -> Prior<N> {
+        let mut start = shared.estimate.clone();
+        let since = (stamp - self.status.last_fused_s).max(0.0);
+        let sd0 = self.last_fused_sd.unwrap_or_else(|| std::array::from_fn(|i| shared.initial_var[i].sqrt()));
+        for i in 0..N {
+            if h.column(i).iter().any(|v| *v != 0.0) {
+                let v = start.p[(i, i)].max(shared.plausible_sd(i, &sd0, since).powi(2));
+                for j in 0..N {
+                    start.p[(i, j)] = 0.0;
+                    start.p[(j, i)] = 0.0;
+                }
+                start.p[(i, i)] = v;
+            }
+        }
+        start
+    }
+
+    /// The states left out of this update: below the live degree's threshold, and this source's
+    /// consider states where the degree does not show them observable.
+    fn frozen(&self, shared: &SharedEstimate, observability: Option<&[f64; N]>) -> [bool; N] {
+        let mut frozen = [false; N];
+        if let Some(d) = observability {
             if shared.freeze_below_degree > 0.0 {
                 frozen = std::array::from_fn(|i| d[i] < shared.freeze_below_degree);
             }
         }
         for (i, min) in self.source.consider_states() {
-            if observability.as_ref().is_none_or(|d| d[i] < min) {
+            if observability.is_none_or(|d| d[i] < min) {
                 frozen[i] = true;
             }
         }
-        let refused = |s: &mut AidStatus, e: EstimateError| {
-            let r = Rejection::Refused(e);
-            s.reject(r.clone(), stamp);
-            r
-        };
+        frozen
+    }
+
+    /// The estimator's step with the measurement, from `start` (a lock-out recovery) or the
+    /// shared estimate; the estimate after it (a gated recovery goes on unwidened).
+    fn step(
+        &self,
+        shared: &SharedEstimate,
+        start: Option<&Prior<N>>,
+        meas: &Measurement<N, M>,
+        frozen: [bool; N],
+        t_s: f64,
+        cond: &FlightConditions,
+    ) -> Result<(StepReport<M>, Prior<N>), EstimateError> {
         let mut est = self.est.borrow_mut();
-        if let Err(e) = est.set_estimate(widened.as_ref().unwrap_or(&shared.estimate)) {
-            return Err(refused(&mut self.status, e));
-        }
+        est.set_estimate(start.unwrap_or(&shared.estimate))?;
         est.set_frozen(frozen.iter().any(|&f| f).then_some(frozen));
         est.set_gate(self.threshold);
-        let report = match est.step(t_s, cond, Some(&formed.meas)) {
-            Ok(r) => r,
-            Err(e) => return Err(refused(&mut self.status, e)),
-        };
+        let report = est.step(t_s, cond, Some(meas))?;
         let mut after = Prior { t_s, x: *est.state(), p: *est.covariance() };
-        let failed_recovery = recovered && !report.accepted;
-        if failed_recovery {
+        if start.is_some() && !report.accepted {
             // the widened covariance was only a question to the gate: the answer was no, so the
             // estimate goes on unwidened (a plain prediction to t_s), and the next attempt comes
-            // after another gate_recovery_s of rejections, not on every sample
+            // after another gate.recovery_s of rejections, not on every sample
             if est.set_estimate(&shared.estimate).is_ok() && est.step(t_s, cond, None).is_ok() {
                 after = Prior { t_s, x: *est.state(), p: *est.covariance() };
             } else {
                 after = shared.estimate.clone();
             }
         }
-        drop(est);
-        let out = self.update_report(&report, observability, frozen, recovered);
+        Ok((report, after))
+    }
+
+    /// The status after a judged sample (fused, or gated).
+    fn record(&mut self, out: &UpdateReport, stamp: f64, accepted: bool, recovered: bool, shared: &SharedEstimate) {
         self.status.last = Some(LastSample {
             stamp_s: stamp,
             innovation: out.innovation.clone(),
             innovation_var: out.innovation_std.iter().map(|s| s * s).collect(),
             nis: out.nis,
             test_ratio: out.test_ratio,
-            fused: report.accepted,
+            fused: accepted,
         });
-        // the prediction to t_s is taken either way; the measurement only when it passed the gate
-        shared.estimate = after;
-        if report.accepted {
+        if accepted {
             self.last_fused_sd = Some(std::array::from_fn(|i| shared.estimate.p[(i, i)].max(0.0).sqrt()));
             self.status.fused += 1;
             self.status.fused_at(stamp);
             if recovered {
                 self.status.gate_resets += 1;
             }
-            Ok(out)
         } else {
             self.status.reject(Rejection::Gated, stamp);
-            if failed_recovery {
+            if recovered {
                 self.status.rejecting_since_s = stamp;
             }
-            Ok(out)
         }
     }
 }

@@ -2,8 +2,10 @@
 //! the per-source status that the slot (the only writer) keeps (PX4's `estimator_aid_source`).
 
 use crate::estimate::EstimateError;
+use crate::measure::precession::FormationError;
 use serde::{Serialize, Serializer};
 use std::fmt;
+use thiserror::Error;
 
 /// The aiding sources, in their fixed order (the order of their status everywhere).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
@@ -66,12 +68,45 @@ impl fmt::Display for Implausible {
     }
 }
 
+/// Why a sample itself is unusable.
+#[derive(Clone, Debug, PartialEq, Error)]
+pub enum SampleError {
+    #[error("{field} is not finite")]
+    NotFinite { field: String },
+    #[error("{field} = {value} {unit} is beyond {limit} {unit}")]
+    Beyond { field: String, value: f64, limit: f64, unit: &'static str },
+    #[error("{field} {value} {unit} is outside {range}")]
+    OutOfRange { field: &'static str, value: f64, unit: &'static str, range: String },
+    #[error("{field} {value} {unit} is {why}")]
+    Absurd { field: &'static str, value: f64, unit: &'static str, why: &'static str },
+    /// A stated covariance that cannot weight the sample.
+    #[error("{what} is {fault}")]
+    Covariance { what: &'static str, fault: &'static str },
+    /// What the sample would have to state, and does not.
+    #[error("{0}")]
+    Unstated(&'static str),
+    #[error("stamp is not finite")]
+    StampNotFinite,
+    #[error("stamp {stamp_s:.3} s is far ahead of the INS ({ins_s:.3} s)")]
+    FarAhead { stamp_s: f64, ins_s: f64 },
+    #[error("held ahead of the INS when its time base changed")]
+    HeldAcrossRestart,
+    /// The precession angles refused by the online formation.
+    #[error(transparent)]
+    Formation(#[from] FormationError),
+    /// The INS solution outside its physical bounds.
+    #[error("{} {}", .0.field, .0.why)]
+    Ins(crate::measure::Invalid),
+    #[error("not a {0} sample")]
+    NotThisSource(AidId),
+}
+
 /// Why a sample is not used.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Rejection {
     /// The sample itself is unusable (non-finite, outside its documented range, a covariance
     /// that is not positive definite or not stated).
-    Invalid(String),
+    Invalid(SampleError),
     /// The normalised innovation exceeded the gate.
     Gated,
     /// The estimator refused the step (its state kept).
@@ -239,7 +274,7 @@ mod tests {
         s.reject(Rejection::Duplicate, 1.5);
         assert_eq!(s.consecutive_rejections, 0, "late and duplicate say nothing about the sensor");
         s.reject(Rejection::Gated, 2.0);
-        s.reject(Rejection::Invalid("x".into()), 3.0);
+        s.reject(Rejection::Invalid(SampleError::StampNotFinite), 3.0);
         assert_eq!((s.consecutive_rejections, s.rejecting_since_s), (2, 2.0));
         assert!(s.locked_out(32.0, 30.0) && !s.locked_out(31.9, 30.0) && !s.locked_out(99.0, 0.0));
         s.fused_at(4.0);

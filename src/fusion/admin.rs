@@ -1,19 +1,21 @@
 //! Building the pipeline, switching its settings while running, restarting it on a new time
-//! base, and the read-only views its callers (node diagnostics, replay summary, tests) use.
+//! base, and what is read off its state: the corrected navigation and error estimate outputs,
+//! and the views its callers (node diagnostics, replay summary, tests) use.
 
 use super::bridging::Bridge;
 use super::buffer::ObsBuffer;
 use super::compensation::{Apply, Compensator};
 use super::mode::{ModeMachine, ModeReason};
-use super::output::OutputPredictor;
+use super::output::{self, OutputPredictor, Propagation};
 use super::precession::PrecessionFeed;
 use super::timebase::TimeBase;
-use super::{conditions, Counters, InputKind, Mode, Outcome, Pipeline, PipelineConfig, PipelineError, Step};
-use crate::aid::{self, AidId, AidStatus, EstimatorSetup, Rejection, SharedEstimate};
+use super::{conditions, CorrectedNav, Counters, ErrorEstimate, InputKind, Mode, Outcome, Pipeline, PipelineConfig, PipelineError, Step};
+use crate::aid::{self, AidId, AidStatus, EstimatorSetup, Rejection, SampleError, SharedEstimate};
 use crate::estimate::observability::LiveObservability;
 use crate::estimate::Prior;
 use crate::forecast::{BridgingStatus, Executor, Forecaster, Job};
 use crate::measure::precession::Reconstructor;
+use crate::measure::InsSample;
 use crate::model::platform::PLATFORM11_STATES as N;
 use crate::model::ErrorModel;
 use nalgebra::{SMatrix, SVector};
@@ -130,9 +132,8 @@ impl Pipeline {
         let mut fresh = Pipeline::new(self.cfg.clone())?;
         let newest = self.base.newest_s();
         for p in self.feed.drop_held() {
-            self.aids[AidId::Precession.index()]
-                .refuse(Rejection::Invalid("held ahead of the INS when its time base changed".into()), newest);
-            self.judge(out, InputKind::Precession, p.t_s, Outcome::Invalid("held ahead of the INS when its time base changed".into()));
+            self.aids[AidId::Precession.index()].refuse(Rejection::Invalid(SampleError::HeldAcrossRestart), newest);
+            self.judge(out, InputKind::Precession, p.t_s, Outcome::Invalid(SampleError::HeldAcrossRestart));
         }
         for (a, old) in fresh.aids.iter_mut().zip(&self.aids) {
             a.carry_status(old.status().clone().restarted());
@@ -235,5 +236,46 @@ impl Pipeline {
     /// The online formation of the platform angles.
     pub fn formation(&self) -> &Reconstructor {
         self.feed.formation()
+    }
+
+    /// INS minus the estimated errors, at the INS stamp: the estimate propagated from the horizon,
+    /// bridged by the forecaster while INS only.
+    pub(super) fn correct(&self, ins: &InsSample) -> CorrectedNav {
+        let e = &self.shared.estimate;
+        let (mut x, p) = if self.anchored {
+            let known_drift_rps = self.compensator.applies_to_filter().then(|| self.compensator.drift_rps());
+            let how = Propagation {
+                model: &self.shared.model,
+                q: &self.q,
+                disc: self.cfg.discretisation,
+                max_gap_s: self.cfg.max_gap_s,
+                known_drift_rps,
+            };
+            self.output.propagated(e, self.prev_ins.as_ref(), ins, &how)
+        } else {
+            (e.x, e.p)
+        };
+        self.bridge.correct(self.mode.mode(), ins.t_s, &mut x, &p, &self.shared.model);
+        output::corrected_nav(ins, &x, &p, self.mode.mode(), self.shared.model.earth_radius_m())
+    }
+
+    pub(super) fn error_estimate(&self, t: f64, id: AidId, report: crate::aid::UpdateReport) -> ErrorEstimate {
+        let e = &self.shared.estimate;
+        let b = self.bridge.forecaster.status();
+        ErrorEstimate {
+            t_s: t,
+            estimator: self.aids[id.index()].estimator_name(),
+            mode: self.mode.mode(),
+            mode_reason: self.mode.reason().to_string(),
+            mode_time_s: t - self.mode.since_s(),
+            source: report.source,
+            bridging: format!("{}: {}", b.method, b.summary),
+            bridging_model_age_s: Some(b.model_age_s).filter(|v| v.is_finite()),
+            bridging_regularity: b.regularity.map(|v| Some(v).filter(|v| v.is_finite())),
+            state_names: self.shared.model.state_names(),
+            values: std::array::from_fn(|k| e.x[k]),
+            std: std::array::from_fn(|k| e.p[(k, k)].max(0.0).sqrt()),
+            report,
+        }
     }
 }

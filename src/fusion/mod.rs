@@ -22,7 +22,7 @@
 //! compensation of the nonlinear drift ([`compensation`]) corrects the INS or feeds the model.
 //!
 //! Layout: this file owns the parts and routes inputs between them; [`admin`] holds the
-//! settings switch, the restart and the read-only views.
+//! settings switch, the restart, and what is read off the state (outputs, views).
 
 pub mod admin;
 pub mod bridging;
@@ -40,7 +40,7 @@ pub use config::{AutonomousConfig, CompensationConfig, DissConfig, GnssFixConfig
 pub use mode::{Mode, ModeReason, Unaided};
 pub use types::{CorrectedNav, Counters, ErrorEstimate, InputKind, Level, Outcome, Output, Step, Verdict};
 
-use crate::aid::{Aid, AidId, AidSample, EstimatorSetup, Rejection, SharedEstimate, W};
+use crate::aid::{Aid, AidId, AidSample, EstimatorSetup, Rejection, SampleError, SharedEstimate, W};
 use crate::measure::{InsSample, PrecessionSample};
 use crate::model::{ErrorModel, FlightConditions, Platform11};
 use bridging::Bridge;
@@ -48,7 +48,7 @@ use buffer::{Buffered, ObsBuffer};
 use compensation::Compensator;
 use mode::{ModeInputs, ModeMachine};
 use nalgebra::SMatrix;
-use output::{OutputPredictor, Propagation};
+use output::OutputPredictor;
 use precession::{PrecessionFeed, Taken};
 use std::collections::VecDeque;
 use timebase::{BaseVerdict, TimeBase};
@@ -146,7 +146,7 @@ impl Pipeline {
 
     fn push_ins(&mut self, ins: InsSample, out: &mut Step) {
         if let Err(e) = ins.check() {
-            self.judge(out, InputKind::Ins, ins.t_s, Outcome::Invalid(format!("{} {}", e.field, e.why)));
+            self.judge(out, InputKind::Ins, ins.t_s, Outcome::Invalid(SampleError::Ins(e.clone())));
             if self.counters.rejected_input.is_power_of_two() {
                 let text = format!("INS sample refused: {} {} ({} so far)", e.field, e.why, self.counters.rejected_input);
                 out.outputs.push(Output::Notice { t_s: ins.t_s, level: Level::Warn, text });
@@ -227,8 +227,13 @@ impl Pipeline {
         let (id, stamp) = (s.id(), s.stamp_s());
         let kind = InputKind::of_aid(id);
         if !stamp.is_finite() {
-            let why = "stamp is not finite".to_string();
-            return self.refuse(out, id, stamp, Rejection::Invalid(why.clone()), Outcome::Invalid(why));
+            return self.refuse(
+                out,
+                id,
+                stamp,
+                Rejection::Invalid(SampleError::StampNotFinite),
+                Outcome::Invalid(SampleError::StampNotFinite),
+            );
         }
         if !self.aids[id.index()].status().enabled {
             return self.refuse(out, id, stamp, Rejection::Disabled, Outcome::Disabled);
@@ -237,7 +242,7 @@ impl Pipeline {
             return self.refuse(out, id, stamp, Rejection::Invalid(why.clone()), Outcome::Invalid(why));
         }
         if self.base.far_ahead(stamp) {
-            let why = format!("stamp {stamp:.3} s is far ahead of the INS ({:.3} s)", self.base.newest_s());
+            let why = SampleError::FarAhead { stamp_s: stamp, ins_s: self.base.newest_s() };
             return self.refuse(out, id, stamp, Rejection::Invalid(why), Outcome::TimeOutlier);
         }
         if self.buffer.is_late(stamp) {
@@ -438,13 +443,14 @@ impl Pipeline {
             return self.refuse(out, id, p.t_s, Rejection::Disabled, Outcome::Disabled);
         }
         if p.t_s.is_finite() && self.base.far_ahead(p.t_s) {
-            let why = format!("stamp {:.3} s is far ahead of the INS ({:.3} s)", p.t_s, self.base.newest_s());
+            let why = SampleError::FarAhead { stamp_s: p.t_s, ins_s: self.base.newest_s() };
             return self.refuse(out, id, p.t_s, Rejection::Invalid(why), Outcome::TimeOutlier);
         }
         let (f, settled, notice) = match self.feed.form(&p, self.buffer.released_s(), &self.cfg.autonomous) {
             Taken::Duplicate => return self.refuse(out, id, p.t_s, Rejection::Duplicate, Outcome::Duplicate),
             Taken::Refused { why, notice } => {
                 out.outputs.extend(notice);
+                let why = SampleError::Formation(why);
                 return self.refuse(out, id, p.t_s, Rejection::Invalid(why.clone()), Outcome::Invalid(why));
             }
             Taken::Formed { formed, settled, notice } => (formed, settled, notice),
@@ -463,47 +469,6 @@ impl Pipeline {
             if let Some(sample) = self.feed.angle_sample(&f, &self.cfg.autonomous, forced.as_ref()) {
                 self.push_aid(AidSample::PlatformAngles(sample), out);
             }
-        }
-    }
-
-    /// INS minus the estimated errors, at the INS stamp: the estimate propagated from the horizon,
-    /// bridged by the forecaster while INS only.
-    fn correct(&self, ins: &InsSample) -> CorrectedNav {
-        let e = &self.shared.estimate;
-        let (mut x, p) = if self.anchored {
-            let known_drift_rps = self.compensator.applies_to_filter().then(|| self.compensator.drift_rps());
-            let how = Propagation {
-                model: &self.shared.model,
-                q: &self.q,
-                disc: self.cfg.discretisation,
-                max_gap_s: self.cfg.max_gap_s,
-                known_drift_rps,
-            };
-            self.output.propagated(e, self.prev_ins.as_ref(), ins, &how)
-        } else {
-            (e.x, e.p)
-        };
-        self.bridge.correct(self.mode.mode(), ins.t_s, &mut x, &p, &self.shared.model);
-        output::corrected_nav(ins, &x, &p, self.mode.mode(), self.shared.model.earth_radius_m())
-    }
-
-    fn error_estimate(&self, t: f64, id: AidId, report: crate::aid::UpdateReport) -> ErrorEstimate {
-        let e = &self.shared.estimate;
-        let b = self.bridge.forecaster.status();
-        ErrorEstimate {
-            t_s: t,
-            estimator: self.aids[id.index()].estimator_name(),
-            mode: self.mode.mode(),
-            mode_reason: self.mode.reason().to_string(),
-            mode_time_s: t - self.mode.since_s(),
-            source: report.source,
-            bridging: format!("{}: {}", b.method, b.summary),
-            bridging_model_age_s: Some(b.model_age_s).filter(|v| v.is_finite()),
-            bridging_regularity: b.regularity.map(|v| Some(v).filter(|v| v.is_finite())),
-            state_names: self.shared.model.state_names(),
-            values: std::array::from_fn(|k| e.x[k]),
-            std: std::array::from_fn(|k| e.p[(k, k)].max(0.0).sqrt()),
-            report,
         }
     }
 }

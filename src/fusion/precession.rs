@@ -21,7 +21,7 @@ pub enum Taken {
     /// The same stamp as the previous sample.
     Duplicate,
     /// Refused by the formation (why), with a notice at the start of a run of refusals.
-    Refused { why: String, notice: Option<Output> },
+    Refused { why: FormationError, notice: Option<Output> },
     /// Formed; `settled` once the differentiator has settled. A notice when the angles are usable
     /// again after a run of refusals.
     Formed { formed: Formed, settled: bool, notice: Option<Output> },
@@ -135,6 +135,7 @@ impl PrecessionFeed {
             Err(FormationError::NotIncreasing { t_s, previous_s }) if t_s == previous_s => Taken::Duplicate,
             Err(e) => {
                 let why = e.to_string();
+                let error = e;
                 let mut notice = None;
                 // one notice per run of refusals, at most one per 10 s
                 if self.error.is_none() && !(p.t_s - self.notice_s < 10.0) {
@@ -147,7 +148,7 @@ impl PrecessionFeed {
                     self.bad.push_back((p.t_s, why.clone()));
                 }
                 self.prune(released_s, cfg.stale_s);
-                Taken::Refused { why, notice }
+                Taken::Refused { why: error, notice }
             }
             Ok(f) => {
                 let notice = self.error.take().filter(|e| f.t_s - e.0 >= cfg.stale_s - STAMP_TOL_S).map(|(since, _)| Output::Notice {

@@ -76,7 +76,11 @@ fn invalid_and_off_base_inputs_are_refused_with_their_reason() {
         s.lat_rad = f64::NAN;
     }
     let step = p.push(bad);
-    assert!(matches!(&outcomes(&step, InputKind::Ins)[..], [Outcome::Invalid(w)] if w.contains("latitude")), "{:?}", step.verdicts);
+    assert!(
+        matches!(&outcomes(&step, InputKind::Ins)[..], [Outcome::Invalid(w)] if w.to_string().contains("latitude")),
+        "{:?}",
+        step.verdicts
+    );
     assert!(step.outputs.iter().all(|o| !matches!(o, Output::Corrected(_))), "never corrected");
     assert_eq!(outcomes(&p.push(gnss(9999.0)), InputKind::GnssVelocity), [Outcome::TimeOutlier]);
     let mut nan = gnss(10.0);

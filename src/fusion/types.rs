@@ -3,7 +3,7 @@
 //! happened to a message from counters.
 
 use super::mode::Mode;
-use crate::aid::{AidId, Rejection, UpdateReport};
+use crate::aid::{AidId, Rejection, SampleError, UpdateReport};
 use crate::measure::Input;
 use crate::model::platform::PLATFORM11_STATES as N;
 use serde::Serialize;
@@ -158,7 +158,7 @@ pub enum Outcome {
     /// Stamped off the time base.
     TimeOutlier,
     /// Not usable (outside its bounds, not finite, refused by the formation): why.
-    Invalid(String),
+    Invalid(SampleError),
     /// Its source is disabled.
     Disabled,
     /// Released and refused at fusion by its source's estimator (why).

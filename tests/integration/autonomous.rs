@@ -870,7 +870,7 @@ fn issue12_precession_angles_held_when_the_ins_time_base_changes_are_counted() {
     assert_eq!((p.precession_held(), rejected(&verdicts, InputKind::Precession)), (0, 5));
     assert_eq!((p.counters().rejected_input - before.0, st.rejected_invalid - before.1), (5, 5));
     assert!(
-        matches!(&st.last_rejection, Some(nav_correction::aid::Rejection::Invalid(w)) if w.contains("time base")),
+        matches!(&st.last_rejection, Some(nav_correction::aid::Rejection::Invalid(w)) if w.to_string().contains("time base")),
         "{:?}",
         st.last_rejection
     );
