@@ -2,22 +2,17 @@
 //! the standard ones used, in field order, serde-shaped for ros2-client's CDR), the `ros2 run`
 //! command line and parameter files, the loopback-pinned DDS context, and the two nodes.
 //!
-//! Layout: `msg` (wire structs) · `args` (`--ros-args`, parameter files, remaps; pure) ·
-//! `settings` (typed, validated parameters) · `convert` (messages ↔ pipeline types; pure) ·
-//! `context` (participant, topics, logging) · `qos` (per-endpoint QoS, `qos_overrides`, the
-//! report of a peer that cannot match; pure) · `parameters` (the node's parameters as ROS 2 sees them;
-//! pure) · `param_services` (the rcl_interfaces services) · `nav_node` (nav_correction_node) · `sim_node`
-//! (platform_sim) · `main_support` (what both binaries' `main` share).
+//! Layout: `rcl` (what rcl/rclcpp would give a node: `--ros-args` and parameter files, the
+//! `rcl_interfaces` parameters and services, the DDS context, the binaries' start-up) · `msg`
+//! (wire structs) · `settings` (typed, validated parameters) · `convert` (messages ↔ pipeline
+//! types; pure) · `qos` (the nodes' per-endpoint QoS, `qos_overrides`, the report of a peer that
+//! cannot match) · `nav_node` (nav_correction_node) · `sim_node` (platform_sim).
 
-pub mod args;
-pub mod context;
 pub mod convert;
-pub mod main_support;
 pub mod msg;
 pub mod nav_node;
-pub mod param_services;
-pub mod parameters;
 pub mod qos;
+pub mod rcl;
 pub mod settings;
 pub mod sim_node;
 
@@ -26,7 +21,7 @@ use thiserror::Error;
 #[derive(Debug, Error)]
 pub enum RosError {
     #[error(transparent)]
-    Args(#[from] args::ArgsError),
+    Args(#[from] rcl::args::ArgsError),
     #[error("environment variable {var}: {why}")]
     Env { var: &'static str, why: String },
     #[error("DDS: {0}")]

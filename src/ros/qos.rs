@@ -3,7 +3,7 @@
 //! participant's status events that names every peer whose QoS cannot match, with the
 //! parameter that fixes it. A mismatch is never silent: DDS simply does not connect the two.
 
-use super::args::ArgsError;
+use super::rcl::args::ArgsError;
 use ros2_client::dds::rustdds;
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use ros2_client::QosProfile;
@@ -411,8 +411,9 @@ mod tests {
         serde_yaml_ng::from_str(yaml).unwrap()
     }
 
+    // See issue 19.
     #[test]
-    fn issue19_overrides_replace_only_the_policies_they_name() {
+    fn overrides_replace_only_the_policies_they_name() {
         let base = best_effort(1000);
         assert_eq!(apply(&base, None, 1000), base);
         let p = apply(&base, Some(&o("reliability: reliable\ndepth: 50")), 1000);
@@ -426,15 +427,17 @@ mod tests {
         assert_eq!(describe(&apply(&all, Some(&o("history: keep_last")), 7)), "best_effort/volatile/keep_last(7)");
     }
 
+    // See issue 19.
     #[test]
-    fn issue19_unknown_policies_and_values_are_refused() {
+    fn unknown_policies_and_values_are_refused() {
         assert!(serde_yaml_ng::from_str::<EndpointOverride>("reliabilty: reliable").is_err());
         assert!(serde_yaml_ng::from_str::<EndpointOverride>("reliability: sometimes").is_err());
         assert!(serde_yaml_ng::from_str::<TopicOverride>("subscriber: {depth: 1}").is_err());
     }
 
+    // See issue 19.
     #[test]
-    fn issue19_validation_names_the_parameter() {
+    fn validation_names_the_parameter() {
         let eps = vec![("/ins/solution".to_string(), Role::Subscription), ("/nav/corrected".to_string(), Role::Publisher)];
         let mut ov = QosOverrides::new();
         ov.insert("/ins/solution".into(), TopicOverride { subscription: Some(o("depth: 10")), publisher: None });
@@ -451,8 +454,9 @@ mod tests {
         assert!(validate(&ov, &eps).unwrap_err().to_string().contains("qos_overrides./imu.subscription"));
     }
 
+    // See issue 19.
     #[test]
-    fn issue19_the_incompatible_policy_and_its_fix_follow_the_request_offer_rules() {
+    fn the_incompatible_policy_and_its_fix_follow_the_request_offer_rules() {
         use rustdds::{qos::QosPolicyId as Q, QosPolicies};
         let pol = |p: &QosProfile| QosPolicies::from(p);
         // a reliable reader (an override) and a sensor-data writer
@@ -478,8 +482,9 @@ mod tests {
         assert_eq!(fix("/nav/corrected", Role::Publisher, Q::Deadline), None);
     }
 
+    // See issue 19.
     #[test]
-    fn issue19_a_mismatch_says_topic_both_qos_and_the_parameter() {
+    fn a_mismatch_says_topic_both_qos_and_the_parameter() {
         let m = Mismatch {
             topic: "/ins/solution".into(),
             role: Role::Subscription,
@@ -499,8 +504,9 @@ mod tests {
         }
     }
 
+    // See issue 19.
     #[test]
-    fn issue19_a_best_effort_writer_is_served_by_the_companion_and_a_durability_mismatch_is_not() {
+    fn a_best_effort_writer_is_served_by_the_companion_and_a_durability_mismatch_is_not() {
         use rustdds::{DomainParticipantStatusEvent as E, QosPolicies, GUID};
         let g = |b: u8| GUID::from_bytes([b; 16]);
         let (primary, companion, be_writer, latched_reader, publisher) = (g(1), g(2), g(3), g(4), g(5));

@@ -2,8 +2,8 @@
 //! unit (and annotated in `config/*.yaml`); unknown keys are refused, and every error names the
 //! parameter (`filter.estimator`).
 
-use super::args::{nest, ArgsError};
 use super::qos::QosOverrides;
+use super::rcl::args::{nest, ArgsError};
 use crate::pipeline::PipelineConfig;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
@@ -18,8 +18,7 @@ pub struct NodeSettings {
     pub use_sim_time: bool,
     /// Keep-last depth of every endpoint, samples. Default 1000: RustDDS keeps at most
     /// max(64, depth) unread samples per reader, evicting the oldest, so the depth is how long
-    /// the node may stall (CPU contention) without losing input — 0.5 s at 2 kHz; it is a cap,
-    /// not a delay (docs/ros.md).
+    /// the node may stall without losing input; it is a cap, not a delay (docs/ros.md, "Depth").
     pub qos_depth: u32,
     /// Per-topic QoS, the ROS 2 way: `qos_overrides.<topic>.<subscription|publisher>.<policy>`
     /// with `reliability` (reliable | best_effort | system_default), `durability` (volatile |
@@ -204,7 +203,7 @@ mod tests {
 
     fn params(yaml: &str) -> BTreeMap<String, Value> {
         let mut m = BTreeMap::new();
-        super::super::args::params_from_file_text(yaml, "t.yaml", "/nav_correction_node", &mut m).unwrap();
+        crate::ros::rcl::args::params_from_file_text(yaml, "t.yaml", "/nav_correction_node", &mut m).unwrap();
         m
     }
 
@@ -213,7 +212,7 @@ mod tests {
         let path = format!("{}/config/{name}", env!("CARGO_MANIFEST_DIR"));
         let text = std::fs::read_to_string(&path).unwrap();
         let mut m = BTreeMap::new();
-        super::super::args::params_from_file_text(&text, &path, fqn, &mut m).unwrap();
+        crate::ros::rcl::args::params_from_file_text(&text, &path, fqn, &mut m).unwrap();
         m
     }
 
@@ -230,8 +229,9 @@ mod tests {
         assert_eq!(s.filter.jazwinski.window, 30);
     }
 
+    // See issue 9.
     #[test]
-    fn issue9_the_annotated_parameter_file_is_exactly_the_defaults() {
+    fn the_annotated_parameter_file_is_exactly_the_defaults() {
         let m = shipped_file("nav_correction_node.yaml", "/nav_correction_node");
         assert_eq!(
             NodeSettings::from_params(&m).unwrap(),

@@ -2,7 +2,7 @@
 //! pinned to loopback unless the environment widens it, topics by their remapped names, and a stderr logger
 //! for RustDDS's `log` output (without one its warnings vanish).
 
-use super::RosError;
+use crate::ros::RosError;
 use ros2_client::{Context, QosProfile};
 use std::net::{IpAddr, Ipv4Addr};
 
@@ -69,14 +69,19 @@ pub fn make_context() -> Result<(Context, u16, DiscoveryRange), RosError> {
 }
 
 /// The node `namespace`/`name` on `ctx`, with /rosout as `args` say.
-pub fn new_node(ctx: &Context, args: &super::args::RosArgs, namespace: &str, name: &str) -> Result<ros2_client::dds::Node, RosError> {
+pub fn new_node(
+    ctx: &Context,
+    args: &crate::ros::rcl::args::RosArgs,
+    namespace: &str,
+    name: &str,
+) -> Result<ros2_client::dds::Node, RosError> {
     let node_name = ros2_client::NodeName::new(namespace, name).map_err(|e| RosError::Name(format!("{namespace}/{name}: {e}")))?;
     ctx.new_node(node_name, ros2_client::NodeOptions::new().enable_rosout(args.rosout)).map_err(|e| RosError::Dds(format!("node: {e}")))
 }
 
 /// The final name of the topic `default` (`/abs`, `rel` or `~/x`) after the node's remaps.
-pub fn topic_name(args: &super::args::RosArgs, node_name: &str, fqn: &str, default: &str) -> String {
-    args.remap(node_name, fqn, &super::args::resolve(fqn, default))
+pub fn topic_name(args: &crate::ros::rcl::args::RosArgs, node_name: &str, fqn: &str, default: &str) -> String {
+    args.remap(node_name, fqn, &crate::ros::rcl::args::resolve(fqn, default))
 }
 
 /// The DDS topic `name`, typed `pkg/msg/ty`, with QoS `q`.

@@ -11,7 +11,7 @@ use serde_yaml_ng::Value;
 use std::collections::BTreeMap;
 
 /// The annotated parameter file; its comments are the parameters' descriptions.
-const ANNOTATED: &str = include_str!("../../config/nav_correction_node.yaml");
+const ANNOTATED: &str = include_str!("../../../config/nav_correction_node.yaml");
 
 /// Flatten a settings value into dotted leaves (a mapping's children; everything else a leaf).
 pub fn flatten(v: &Value) -> BTreeMap<String, Value> {
@@ -355,18 +355,21 @@ mod tests {
         flatten(&serde_yaml_ng::to_value(NodeSettings::default()).unwrap())
     }
 
+    // See issue 12.
     #[test]
-    fn issue12_names_are_the_leaves_of_the_annotated_file() {
+    fn names_are_the_leaves_of_the_annotated_file() {
         let mut file = BTreeMap::new();
-        crate::ros::args::params_from_file_text(ANNOTATED, "config/nav_correction_node.yaml", "/nav_correction_node", &mut file).unwrap();
+        crate::ros::rcl::args::params_from_file_text(ANNOTATED, "config/nav_correction_node.yaml", "/nav_correction_node", &mut file)
+            .unwrap();
         let names: Vec<_> = in_force().into_keys().collect();
         let file_names: Vec<_> = file.keys().cloned().collect();
         assert_eq!(names, file_names);
         assert!(names.contains(&"filter.estimator".to_string()) && names.contains(&"filter.bank.bank.points".to_string()));
     }
 
+    // See issue 12.
     #[test]
-    fn issue12_every_parameter_has_a_description() {
+    fn every_parameter_has_a_description() {
         let d = descriptions();
         for n in in_force().keys() {
             assert!(!describe_text(&d, n).is_empty(), "{n} has no description");
@@ -465,8 +468,9 @@ mod tests {
         assert!(diff(&before, &p).is_empty());
     }
 
+    // See issue 12.
     #[test]
-    fn issue12_only_parameters_and_fields_of_unset_options_are_settable() {
+    fn only_parameters_and_fields_of_unset_options_are_settable() {
         let f = in_force();
         let o = options(&f);
         assert!(o.contains(&"filter.adaptive.overload_window".to_string()), "{o:?}");
@@ -479,22 +483,24 @@ mod tests {
         }
     }
 
+    // See issue 12.
     #[test]
-    fn issue12_no_parameters_flatten_to_none() {
+    fn no_parameters_flatten_to_none() {
         assert!(flatten(&Value::Mapping(Default::default())).is_empty());
-        let nested = crate::ros::args::nest(&BTreeMap::new()).unwrap();
+        let nested = crate::ros::rcl::args::nest(&BTreeMap::new()).unwrap();
         assert!(flatten(&nested).is_empty());
         let one = BTreeMap::from([("a".to_string(), Value::Mapping(Default::default()))]);
-        assert_eq!(flatten(&crate::ros::args::nest(&one).unwrap()), one);
+        assert_eq!(flatten(&crate::ros::rcl::args::nest(&one).unwrap()), one);
     }
 
     /// A group-valued `-p filter:="{estimator: jazwinski}"` keeps its members when another
     /// parameter of the group changes (the node merges into the flattened start-up parameters).
+    // See issue 12.
     #[test]
-    fn issue12_a_group_override_survives_a_set_of_its_sibling() {
+    fn a_group_override_survives_a_set_of_its_sibling() {
         let group: Value = serde_yaml_ng::from_str("{estimator: jazwinski, jazwinski: {window: 30}}").unwrap();
         let start = BTreeMap::from([("filter".to_string(), group)]);
-        let mut p = flatten(&crate::ros::args::nest(&start).unwrap());
+        let mut p = flatten(&crate::ros::rcl::args::nest(&start).unwrap());
         merge(&mut p, &BTreeMap::from([("filter.kalman.q_scale".to_string(), Value::Number(2.0.into()))]));
         let s = NodeSettings::from_params(&p).unwrap();
         assert_eq!(s.filter.estimator, crate::estimate::EstimatorKind::Jazwinski);
@@ -502,8 +508,9 @@ mod tests {
         assert_eq!(s.filter.kalman.q_scale, 2.0);
     }
 
+    // See issue 12.
     #[test]
-    fn issue12_unsetting_is_reported_deleted() {
+    fn unsetting_is_reported_deleted() {
         let before = BTreeMap::from([("a".to_string(), Value::Number(0.5.into()))]);
         let after = BTreeMap::from([("a".to_string(), Value::Null)]);
         let e = diff(&before, &after);
@@ -529,8 +536,9 @@ mod robustness {
 
     /// Any double of the pipeline set to NaN or ±∞ at run time is refused by the validation, so a
     /// `ros2 param set` can never put a non-finite number into the filter.
+    // See issue 12.
     #[test]
-    fn issue12_a_non_finite_double_is_refused_for_every_parameter() {
+    fn a_non_finite_double_is_refused_for_every_parameter() {
         let f = flatten(&serde_yaml_ng::to_value(NodeSettings::default()).unwrap());
         let mut accepted = vec![];
         let mut doubles = 0;

@@ -1,8 +1,8 @@
 //! What both node binaries do before their node runs: parse `--ros-args`, resolve the node name
 //! and namespace, gather parameters (files, then `-p`), install the logger.
 
-use super::args::{fqn, resolve_params, RosArgs};
-use super::RosError;
+use crate::ros::rcl::args::{fqn, resolve_params, RosArgs};
+use crate::ros::RosError;
 use serde_yaml_ng::Value;
 use std::collections::BTreeMap;
 
@@ -17,14 +17,14 @@ pub struct Startup {
 pub fn startup(default_name: &str, argv: Vec<String>) -> Result<Startup, RosError> {
     let args = RosArgs::parse(argv)?;
     if let Some(a) = args.user_args.first() {
-        return Err(RosError::Args(super::args::ArgsError::Unknown(format!(
+        return Err(RosError::Args(crate::ros::rcl::args::ArgsError::Unknown(format!(
             "{a} (outside --ros-args; usage: {default_name} [--ros-args -p name:=value --params-file FILE -r from:=to ...])"
         ))));
     }
     let name = args.node_name.clone().unwrap_or_else(|| default_name.to_string());
     let namespace = args.namespace.clone().unwrap_or_else(|| "/".to_string());
     let params = resolve_params(&args, &fqn(&namespace, &name))?;
-    super::context::init_logging(&name, args.log_level.unwrap_or(log::LevelFilter::Info), args.stdout_logs);
+    crate::ros::rcl::context::init_logging(&name, args.log_level.unwrap_or(log::LevelFilter::Info), args.stdout_logs);
     Ok(Startup { args, name, namespace, params })
 }
 

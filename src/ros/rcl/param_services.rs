@@ -12,7 +12,7 @@
 //! reaches both; it decodes in its own mapping only (the other reads 16 bytes too many or too few
 //! and fails), and a reply is correlated by the client of that mapping only.
 
-use super::RosError;
+use crate::ros::RosError;
 use ros2_client::dds::{Node, Server, ServiceMapping};
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use ros2_client::rcl_interfaces::*;
