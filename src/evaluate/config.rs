@@ -6,6 +6,7 @@
 use crate::estimate::{registry, BankConfig, CovarianceMemory, GainRule, OverloadWindowConfig};
 use crate::model::{Channel3Params, Discretisation, PlatformParams, Test4Params};
 
+use nalgebra::SMatrix;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use thiserror::Error;
@@ -327,123 +328,230 @@ impl EvalConfig {
     }
 
     fn validate(&self, path: &str) -> Result<(), ConfigError> {
-        let bad = |key: &str, message: String| Err(ConfigError::Invalid { path: path.to_string(), key: key.to_string(), message });
+        self.check().map_err(|KeyError { key, message }| ConfigError::Invalid { path: path.to_string(), key, message })
+    }
+
+    /// Every value in range, checked in the order the keys are documented (the first bad one is reported).
+    fn check(&self) -> Result<(), KeyError> {
+        self.check_run_shape()?;
+        self.truth.check()?;
+        self.trajectory.check()?;
+        if let Some(m) = &self.manoeuvre {
+            m.check(self.steps, self.dt_s)?;
+        }
+        self.check_estimators()
+    }
+
+    /// `runs`, `steps`, `dt_s` and the statistics' step ranges.
+    fn check_run_shape(&self) -> Result<(), KeyError> {
         if self.runs == 0 {
-            return bad("runs", "must be ≥ 1".into());
+            return bad("runs", "must be ≥ 1");
         }
         if self.steps == 0 {
-            return bad("steps", "must be ≥ 1".into());
+            return bad("steps", "must be ≥ 1");
         }
         if !(self.dt_s.is_finite() && self.dt_s > 0.0) {
             return bad("dt_s", format!("{} must be finite and > 0", self.dt_s));
         }
-        let check_range = |key: String, r: &[usize; 2]| {
-            if r[0] > r[1] || r[1] > self.steps || r[0] == 0 {
-                Err(ConfigError::Invalid {
-                    path: path.to_string(),
-                    key,
-                    message: format!("[{}, {}] must satisfy 1 ≤ start ≤ end ≤ steps ({})", r[0], r[1], self.steps),
-                })
-            } else {
-                Ok(())
-            }
-        };
-        check_range("rmse_range".into(), &self.rmse_range)?;
+        self.check_range("rmse_range".into(), &self.rmse_range)?;
         for (i, r) in self.extra_ranges.iter().enumerate() {
-            check_range(format!("extra_ranges[{i}]"), r)?;
+            self.check_range(format!("extra_ranges[{i}]"), r)?;
         }
-        for (k, v) in &self.truth.noise_std {
-            if !(v.is_finite() && *v >= 0.0) {
-                return bad(&format!("truth.noise_std.{k}"), format!("{v} must be finite and ≥ 0"));
-            }
+        Ok(())
+    }
+
+    fn check_range(&self, key: String, r: &[usize; 2]) -> Result<(), KeyError> {
+        if r[0] > r[1] || r[1] > self.steps || r[0] == 0 {
+            bad(key, format!("[{}, {}] must satisfy 1 ≤ start ≤ end ≤ steps ({})", r[0], r[1], self.steps))
+        } else {
+            Ok(())
         }
-        for (i, v) in self.truth.measurement_std.iter().enumerate() {
-            if !(v.is_finite() && *v > 0.0) {
-                return bad(&format!("truth.measurement_std[{i}]"), format!("{v} must be finite and > 0"));
-            }
-        }
-        for (k, v) in &self.truth.initial_std {
-            if !(v.is_finite() && *v >= 0.0) {
-                return bad(&format!("truth.initial_std.{k}"), format!("{v} must be finite and ≥ 0"));
-            }
-        }
-        let t = &self.trajectory;
-        if !(t.lat_deg.is_finite() && t.lat_deg.abs() < 89.9) {
-            return bad("trajectory.lat_deg", format!("{} must be finite and within ±89.9", t.lat_deg));
-        }
-        if !t.vel_east_mps.is_finite() || !t.vel_north_mps.is_finite() {
-            return bad("trajectory.vel_east_mps", "velocities must be finite".into());
-        }
-        if let Some(s) = &t.s_manoeuvre {
-            if !s.accel_mps2.is_finite() {
-                return bad("trajectory.s_manoeuvre.accel_mps2", "must be finite".into());
-            }
-            if !(s.half_period_s.is_finite() && s.half_period_s > 0.0) {
-                return bad("trajectory.s_manoeuvre.half_period_s", "must be finite and > 0".into());
-            }
-        }
-        if let Some(m) = &self.manoeuvre {
-            if m.start_step > m.end_step || m.end_step > self.steps {
-                return bad("manoeuvre.end_step", format!("need start_step ≤ end_step ≤ steps, got {}..{}", m.start_step, m.end_step));
-            }
-            if !(m.process_noise_factor.is_finite() && m.process_noise_factor >= 0.0) {
-                return bad("manoeuvre.process_noise_factor", "must be finite and ≥ 0".into());
-            }
-            if !(m.load_factor.is_finite() && m.load_factor >= 1.0 && m.load_factor <= 20.0) {
-                return bad("manoeuvre.load_factor", format!("{} must be in [1, 20]", m.load_factor));
-            }
-            if !(m.speed_mps.is_finite() && m.speed_mps > 0.0) {
-                return bad("manoeuvre.speed_mps", "must be finite and > 0".into());
-            }
-            if !(m.gnss_rate_hz.is_finite() && m.gnss_rate_hz > 0.0 && m.gnss_rate_hz * self.dt_s <= 1.0e4) {
-                return bad("manoeuvre.gnss_rate_hz", "must be > 0 and at most 10⁴ samples per step".into());
-            }
-            if !(m.gnss_noise_std_mps.is_finite() && m.gnss_noise_std_mps >= 0.0) {
-                return bad("manoeuvre.gnss_noise_std_mps", "must be finite and ≥ 0".into());
-            }
-        }
+    }
+
+    /// Explicit names unique, then each estimator's own settings.
+    fn check_estimators(&self) -> Result<(), KeyError> {
         let mut names = std::collections::BTreeSet::new();
         for (i, e) in self.estimators.iter().enumerate() {
-            let key = |k: &str| format!("estimators[{i}].{k}");
             if let Some(n) = e.explicit_name() {
                 if !names.insert(n.to_string()) {
-                    return bad(&key("name"), format!("duplicate estimator name `{n}`"));
+                    return bad(format!("estimators[{i}].name"), format!("duplicate estimator name `{n}`"));
                 }
             }
-            match e {
-                EstimatorSpec::Kalman { q_scale, gate_probability, .. } => {
-                    if !(q_scale.is_finite() && *q_scale >= 0.0) {
-                        return bad(&key("q_scale"), format!("{q_scale} must be finite and ≥ 0"));
-                    }
-                    if let Some(p) = gate_probability {
-                        if !(*p > 0.0 && *p < 1.0) {
-                            return bad(&key("gate_probability"), format!("{p} must be in (0, 1)"));
-                        }
-                    }
-                }
-                EstimatorSpec::Bank { bank, .. } => {
-                    if let Err(why) = bank.validate() {
-                        return bad(&key("bank"), why.to_string());
-                    }
-                }
-                _ => {}
+            e.check(i)?;
+        }
+        Ok(())
+    }
+}
+
+/// A bad value at a key path; the caller names the file (or wraps it in its own error).
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct KeyError {
+    pub key: String,
+    pub message: String,
+}
+
+fn bad(key: impl Into<String>, message: impl Into<String>) -> Result<(), KeyError> {
+    Err(KeyError { key: key.into(), message: message.into() })
+}
+
+impl TruthSpec {
+    fn check(&self) -> Result<(), KeyError> {
+        for (k, v) in &self.noise_std {
+            if !(v.is_finite() && *v >= 0.0) {
+                return bad(format!("truth.noise_std.{k}"), format!("{v} must be finite and ≥ 0"));
             }
-            let (window, overload) = match e {
-                EstimatorSpec::SeedAdaptive { window, overload_window, .. }
-                | EstimatorSpec::Jazwinski { window, overload_window, .. }
-                | EstimatorSpec::Bank { window, overload_window, .. } => (*window, overload_window.as_ref()),
-                _ => (None, None),
-            };
-            if window == Some(0) {
-                return bad(&key("window"), "must be ≥ 1".into());
+        }
+        for (i, v) in self.measurement_std.iter().enumerate() {
+            if !(v.is_finite() && *v > 0.0) {
+                return bad(format!("truth.measurement_std[{i}]"), format!("{v} must be finite and > 0"));
             }
-            if let Some(cfg) = overload {
-                if window.is_some() {
-                    return bad(&key("overload_window"), "give either `window` or `overload_window`, not both".into());
+        }
+        for (k, v) in &self.initial_std {
+            if !(v.is_finite() && *v >= 0.0) {
+                return bad(format!("truth.initial_std.{k}"), format!("{v} must be finite and ≥ 0"));
+            }
+        }
+        Ok(())
+    }
+
+    /// The true Q: `noise_std²` on the diagonal, in the order of the model's noise `channels`
+    /// (every channel given, no other).
+    pub(crate) fn noise_covariance<const W: usize>(&self, model: &str, channels: &[&str; W]) -> Result<SMatrix<f64, W, W>, KeyError> {
+        let missing = format!("missing; {model} needs {channels:?}");
+        let unknown = format!("unknown noise channel; {model} has {channels:?}");
+        squared_diagonal(&self.noise_std, "truth.noise_std", channels, missing, unknown)
+    }
+
+    /// P₀: `initial_std²` on the diagonal, in the order of the model's `states` (every state given, no other).
+    pub(crate) fn initial_covariance<const N: usize>(&self, model: &str, states: &[&str; N]) -> Result<SMatrix<f64, N, N>, KeyError> {
+        let missing = format!("missing; {model} has states {states:?}");
+        let unknown = format!("unknown state; {model} has {states:?}");
+        squared_diagonal(&self.initial_std, "truth.initial_std", states, missing, unknown)
+    }
+
+    /// The true R: `measurement_std²` on the diagonal, one value per measured component.
+    pub(crate) fn measurement_covariance<const M: usize>(&self, model: &str) -> Result<SMatrix<f64, M, M>, KeyError> {
+        if self.measurement_std.len() != M {
+            return Err(KeyError { key: "truth.measurement_std".into(), message: format!("needs {M} value(s) for {model}") });
+        }
+        let mut r = SMatrix::<f64, M, M>::zeros();
+        for i in 0..M {
+            r[(i, i)] = self.measurement_std[i].powi(2);
+        }
+        Ok(r)
+    }
+}
+
+/// diag(v²) of the values in `map` under `names`, in that order; a name without a value is
+/// `missing`, a key that is no name `unknown` (both errors at `prefix.<name>`).
+fn squared_diagonal<const K: usize>(
+    map: &BTreeMap<String, f64>,
+    prefix: &str,
+    names: &[&str; K],
+    missing: String,
+    unknown: String,
+) -> Result<SMatrix<f64, K, K>, KeyError> {
+    let mut d = SMatrix::<f64, K, K>::zeros();
+    for (i, n) in names.iter().enumerate() {
+        let v = map.get(*n).ok_or_else(|| KeyError { key: format!("{prefix}.{n}"), message: missing.clone() })?;
+        d[(i, i)] = v * v;
+    }
+    for k in map.keys() {
+        if !names.contains(&k.as_str()) {
+            return Err(KeyError { key: format!("{prefix}.{k}"), message: unknown });
+        }
+    }
+    Ok(d)
+}
+
+impl TrajectorySpec {
+    fn check(&self) -> Result<(), KeyError> {
+        if !(self.lat_deg.is_finite() && self.lat_deg.abs() < 89.9) {
+            return bad("trajectory.lat_deg", format!("{} must be finite and within ±89.9", self.lat_deg));
+        }
+        if !self.vel_east_mps.is_finite() || !self.vel_north_mps.is_finite() {
+            return bad("trajectory.vel_east_mps", "velocities must be finite");
+        }
+        if let Some(s) = &self.s_manoeuvre {
+            if !s.accel_mps2.is_finite() {
+                return bad("trajectory.s_manoeuvre.accel_mps2", "must be finite");
+            }
+            if !(s.half_period_s.is_finite() && s.half_period_s > 0.0) {
+                return bad("trajectory.s_manoeuvre.half_period_s", "must be finite and > 0");
+            }
+        }
+        Ok(())
+    }
+}
+
+impl ManoeuvreSpec {
+    /// In range for a run of `steps` steps of `dt_s`.
+    fn check(&self, steps: usize, dt_s: f64) -> Result<(), KeyError> {
+        let m = self;
+        if m.start_step > m.end_step || m.end_step > steps {
+            return bad("manoeuvre.end_step", format!("need start_step ≤ end_step ≤ steps, got {}..{}", m.start_step, m.end_step));
+        }
+        if !(m.process_noise_factor.is_finite() && m.process_noise_factor >= 0.0) {
+            return bad("manoeuvre.process_noise_factor", "must be finite and ≥ 0");
+        }
+        if !(m.load_factor.is_finite() && m.load_factor >= 1.0 && m.load_factor <= 20.0) {
+            return bad("manoeuvre.load_factor", format!("{} must be in [1, 20]", m.load_factor));
+        }
+        if !(m.speed_mps.is_finite() && m.speed_mps > 0.0) {
+            return bad("manoeuvre.speed_mps", "must be finite and > 0");
+        }
+        if !(m.gnss_rate_hz.is_finite() && m.gnss_rate_hz > 0.0 && m.gnss_rate_hz * dt_s <= 1.0e4) {
+            return bad("manoeuvre.gnss_rate_hz", "must be > 0 and at most 10⁴ samples per step");
+        }
+        if !(m.gnss_noise_std_mps.is_finite() && m.gnss_noise_std_mps >= 0.0) {
+            return bad("manoeuvre.gnss_noise_std_mps", "must be finite and ≥ 0");
+        }
+        Ok(())
+    }
+}
+
+impl EstimatorSpec {
+    /// The settings of the `i`-th estimator (errors at `estimators[i].…`).
+    fn check(&self, i: usize) -> Result<(), KeyError> {
+        let key = |k: &str| format!("estimators[{i}].{k}");
+        match self {
+            EstimatorSpec::Kalman { q_scale, gate_probability, .. } => {
+                if !(q_scale.is_finite() && *q_scale >= 0.0) {
+                    return bad(key("q_scale"), format!("{q_scale} must be finite and ≥ 0"));
                 }
-                if let Err(err) = cfg.validate() {
-                    return bad(&key("overload_window"), err.to_string());
+                if let Some(p) = gate_probability {
+                    if !(*p > 0.0 && *p < 1.0) {
+                        return bad(key("gate_probability"), format!("{p} must be in (0, 1)"));
+                    }
                 }
+            }
+            EstimatorSpec::Bank { bank, .. } => {
+                if let Err(why) = bank.validate() {
+                    return bad(key("bank"), why);
+                }
+            }
+            _ => {}
+        }
+        self.check_window().map_err(|(k, message)| KeyError { key: key(k), message })
+    }
+
+    /// A fixed window ≥ 1, or an overload window (valid) instead: the key and the message when not.
+    fn check_window(&self) -> Result<(), (&'static str, String)> {
+        let (window, overload) = match self {
+            EstimatorSpec::SeedAdaptive { window, overload_window, .. }
+            | EstimatorSpec::Jazwinski { window, overload_window, .. }
+            | EstimatorSpec::Bank { window, overload_window, .. } => (*window, overload_window.as_ref()),
+            _ => (None, None),
+        };
+        if window == Some(0) {
+            return Err(("window", "must be ≥ 1".into()));
+        }
+        if let Some(cfg) = overload {
+            if window.is_some() {
+                return Err(("overload_window", "give either `window` or `overload_window`, not both".into()));
+            }
+            if let Err(err) = cfg.validate() {
+                return Err(("overload_window", err.to_string()));
             }
         }
         Ok(())

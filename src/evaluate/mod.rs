@@ -20,7 +20,7 @@ pub mod config;
 
 pub use config::{ConfigError, EstimatorSpec, EvalConfig, ManoeuvreSpec, ModelKind, ModelSpec, TruthSpec};
 
-use crate::estimate::{CovarianceMemory, Estimate, EstimateError, GainRule, Measurement, Prior};
+use crate::estimate::{CovarianceMemory, Estimate, EstimateError, GainRule, Measurement, NoiseKnowledge, Prior, StepReport};
 use crate::model::{transition, Channel3, ErrorModel, FlightConditions, Platform10, Platform8, Test4};
 use crate::stats::{anees_band, chi2_quantile};
 use nalgebra::{SMatrix, SVector};
@@ -248,10 +248,135 @@ struct RunRecord {
     params: serde_json::Value,
 }
 
+impl RunRecord {
+    fn new(steps: usize, n: usize) -> Self {
+        RunRecord {
+            sq_err: vec![0.0; steps * n],
+            nees: vec![0.0; steps],
+            p_diag: vec![0.0; steps * n],
+            q_hat: Vec::new(),
+            errors: 0,
+            gated: 0,
+            latched: 0,
+            updates: 0,
+            branches: None,
+            params: serde_json::Value::Null,
+        }
+    }
+
+    /// Count what a step reported (`in_range`: the step is inside `rmse_range`).
+    fn count<const M: usize>(&mut self, step: Result<StepReport<M>, EstimateError>, in_range: bool) {
+        match step {
+            Ok(rep) => {
+                if rep.accepted {
+                    self.updates += 1;
+                    self.latched += u64::from(rep.latched);
+                }
+                if rep.gated {
+                    self.gated += 1;
+                }
+                if let Some(q) = rep.q_hat {
+                    if in_range {
+                        self.q_hat.push(q);
+                    }
+                }
+            }
+            Err(_) => self.errors += 1,
+        }
+    }
+
+    /// Squared error, P's diagonal and NEES of the estimate after step `k` against the truth `x`.
+    fn compare<const N: usize, const M: usize>(&mut self, k: usize, e: &dyn Estimate<N, M>, x: &SVector<f64, N>) {
+        let err = e.state() - x;
+        let p = e.covariance();
+        for i in 0..N {
+            self.sq_err[(k - 1) * N + i] = err[i] * err[i];
+            self.p_diag[(k - 1) * N + i] = p[(i, i)];
+        }
+        self.nees[k - 1] = match p.cholesky() {
+            Some(ch) => (err.transpose() * ch.solve(&err))[(0, 0)],
+            None => f64::NAN,
+        };
+    }
+}
+
 struct RunOutput {
     estimators: Vec<RunRecord>,
     true_sq: Vec<f64>, // N, summed over range
     meas_sq: Vec<f64>, // M, summed over range
+}
+
+/// The runs' records summed per estimator, in run order.
+struct Totals {
+    sum_sq: Vec<Vec<f64>>,
+    sum_nees: Vec<Vec<f64>>,
+    sum_p: Vec<Vec<f64>>,
+    q_hats: Vec<Vec<f64>>,
+    errors: Vec<u64>,
+    gated: Vec<u64>,
+    latched: Vec<u64>,
+    updates: Vec<u64>,
+    branches: Vec<Option<[u64; 2]>>,
+    params: Vec<serde_json::Value>,
+    true_sq: Vec<f64>,
+    meas_sq: Vec<f64>,
+}
+
+impl Totals {
+    /// Zeros for `ne` estimators over `steps` steps of `n` states and `m` measured components.
+    fn new(ne: usize, steps: usize, n: usize, m: usize) -> Self {
+        Totals {
+            sum_sq: vec![vec![0.0; steps * n]; ne],
+            sum_nees: vec![vec![0.0; steps]; ne],
+            sum_p: vec![vec![0.0; steps * n]; ne],
+            q_hats: vec![Vec::new(); ne],
+            errors: vec![0u64; ne],
+            gated: vec![0u64; ne],
+            latched: vec![0u64; ne],
+            updates: vec![0u64; ne],
+            branches: vec![None; ne],
+            params: vec![serde_json::Value::Null; ne],
+            true_sq: vec![0.0; n],
+            meas_sq: vec![0.0; m],
+        }
+    }
+
+    fn add(&mut self, out: RunOutput) {
+        for (e, rec) in out.estimators.into_iter().enumerate() {
+            self.add_record(e, rec);
+        }
+        for (a, b) in self.true_sq.iter_mut().zip(&out.true_sq) {
+            *a += b;
+        }
+        for (a, b) in self.meas_sq.iter_mut().zip(&out.meas_sq) {
+            *a += b;
+        }
+    }
+
+    fn add_record(&mut self, e: usize, rec: RunRecord) {
+        for (a, b) in self.sum_sq[e].iter_mut().zip(&rec.sq_err) {
+            *a += b;
+        }
+        for (a, b) in self.sum_nees[e].iter_mut().zip(&rec.nees) {
+            *a += b;
+        }
+        for (a, b) in self.sum_p[e].iter_mut().zip(&rec.p_diag) {
+            *a += b;
+        }
+        self.q_hats[e].extend(rec.q_hat);
+        self.errors[e] += rec.errors;
+        self.gated[e] += rec.gated;
+        self.latched[e] += rec.latched;
+        self.updates[e] += rec.updates;
+        if let Some(b) = rec.branches {
+            let acc = self.branches[e].get_or_insert([0, 0]);
+            acc[0] += b[0];
+            acc[1] += b[1];
+        }
+        if !rec.params.is_null() {
+            self.params[e] = rec.params;
+        }
+    }
 }
 
 fn seed_for_run(seed: u64, run: usize) -> u64 {
@@ -275,147 +400,120 @@ fn run_model<Mdl, const N: usize, const W: usize, const M: usize>(
 where
     Mdl: ErrorModel<N, W> + Clone + Send + Sync + 'static,
 {
-    let invalid = |key: String, message: String| EvalError::Invalid { key, message };
-    let state_names = model.state_names();
-    let noise_names = model.noise_names();
-    // true Q, P0, R from the name-keyed maps
-    let mut q_true = SMatrix::<f64, W, W>::zeros();
-    for (j, n) in noise_names.iter().enumerate() {
-        let v = cfg
-            .truth
-            .noise_std
-            .get(*n)
-            .ok_or_else(|| invalid(format!("truth.noise_std.{n}"), format!("missing; {} needs {:?}", model.name(), noise_names)))?;
-        q_true[(j, j)] = v * v;
-    }
-    for k in cfg.truth.noise_std.keys() {
-        if !noise_names.contains(&k.as_str()) {
-            return Err(invalid(format!("truth.noise_std.{k}"), format!("unknown noise channel; {} has {:?}", model.name(), noise_names)));
-        }
-    }
-    let mut p0 = SMatrix::<f64, N, N>::zeros();
-    for (i, n) in state_names.iter().enumerate() {
-        let v =
-            cfg.truth.initial_std.get(*n).ok_or_else(|| {
-                invalid(format!("truth.initial_std.{n}"), format!("missing; {} has states {:?}", model.name(), state_names))
-            })?;
-        p0[(i, i)] = v * v;
-    }
-    for k in cfg.truth.initial_std.keys() {
-        if !state_names.contains(&k.as_str()) {
-            return Err(invalid(format!("truth.initial_std.{k}"), format!("unknown state; {} has {:?}", model.name(), state_names)));
-        }
-    }
-    if cfg.truth.measurement_std.len() != M {
-        return Err(invalid("truth.measurement_std".into(), format!("needs {M} value(s) for {}", model.name())));
-    }
-    let mut r_true = SMatrix::<f64, M, M>::zeros();
-    for i in 0..M {
-        r_true[(i, i)] = cfg.truth.measurement_std[i].powi(2);
-    }
-    let schedule: Vec<(f64, f64, f64)> =
-        cfg.manoeuvre.iter().map(|m| (m.start_step as f64 * cfg.dt_s, m.end_step as f64 * cfg.dt_s, m.process_noise_factor)).collect();
-    let specs = resolve(cfg);
-    let prior = Prior { t_s: 0.0, x: SVector::<f64, N>::zeros(), p: p0 };
-    // build once to report configuration errors before spending time
-    // build once: configuration errors surface before any run, and each estimator's noise
-    // knowledge is taken from here
-    let mut knowledge = Vec::with_capacity(specs.len());
-    for r in &specs {
-        let e = build::<Mdl, N, W, M>(r, &model, cfg, &prior, &q_true, &h, &schedule)
-            .map_err(|source| EvalError::Build { name: r.name.clone(), source })?;
-        knowledge.push(e.knowledge());
-    }
-    let gravity = cfg.model.gravity_mps2.unwrap_or(crate::model::GRAVITY_MPS2);
-    let steps = cfg.steps;
-    let ne = specs.len();
-    let (lo, hi) = (cfg.rmse_range[0], cfg.rmse_range[1]);
+    let exp = Experiment::new(cfg, &model, h)?;
+    let knowledge = exp.knowledge()?;
+    let totals = exp.run_all(threads);
+    Ok(exp.report(&totals, &knowledge))
+}
 
-    let one_run = |run: usize| -> RunOutput {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed_for_run(cfg.seed, run));
-        let mut ests: Vec<Box<dyn Estimate<N, M>>> =
-            specs.iter().map(|r| build::<Mdl, N, W, M>(r, &model, cfg, &prior, &q_true, &h, &schedule).expect("validated above")).collect();
-        let mut recs: Vec<RunRecord> = (0..ne)
-            .map(|_| RunRecord {
-                sq_err: vec![0.0; steps * N],
-                nees: vec![0.0; steps],
-                p_diag: vec![0.0; steps * N],
-                q_hat: Vec::new(),
-                errors: 0,
-                gated: 0,
-                latched: 0,
-                updates: 0,
-                branches: None,
-                params: serde_json::Value::Null,
+/// A bad `truth:` value, named by its key.
+impl From<config::KeyError> for EvalError {
+    fn from(e: config::KeyError) -> Self {
+        EvalError::Invalid { key: e.key, message: e.message }
+    }
+}
+
+/// One evaluation: the model, the true noise and the estimators under test; shared read-only by
+/// the run threads.
+struct Experiment<'a, Mdl, const N: usize, const W: usize, const M: usize> {
+    cfg: &'a EvalConfig,
+    model: &'a Mdl,
+    h: SMatrix<f64, M, N>,
+    q_true: SMatrix<f64, W, W>,
+    r_true: SMatrix<f64, M, M>,
+    /// Every filter starts from x̂ = 0 with the true P₀ (`prior.p`).
+    prior: Prior<N>,
+    /// `(start_s, end_s, process_noise_factor)` of the manoeuvre.
+    schedule: Vec<(f64, f64, f64)>,
+    specs: Vec<Resolved>,
+    gravity: f64,
+}
+
+impl<'a, Mdl, const N: usize, const W: usize, const M: usize> Experiment<'a, Mdl, N, W, M>
+where
+    Mdl: ErrorModel<N, W> + Clone + Send + Sync + 'static,
+{
+    fn new(cfg: &'a EvalConfig, model: &'a Mdl, h: SMatrix<f64, M, N>) -> Result<Self, EvalError> {
+        // true Q, P0, R from the name-keyed maps
+        let q_true = cfg.truth.noise_covariance(model.name(), &model.noise_names())?;
+        let p0 = cfg.truth.initial_covariance(model.name(), &model.state_names())?;
+        let r_true = cfg.truth.measurement_covariance::<M>(model.name())?;
+        let schedule: Vec<(f64, f64, f64)> =
+            cfg.manoeuvre.iter().map(|m| (m.start_step as f64 * cfg.dt_s, m.end_step as f64 * cfg.dt_s, m.process_noise_factor)).collect();
+        let specs = resolve(cfg);
+        let prior = Prior { t_s: 0.0, x: SVector::<f64, N>::zeros(), p: p0 };
+        let gravity = cfg.model.gravity_mps2.unwrap_or(crate::model::GRAVITY_MPS2);
+        Ok(Experiment { cfg, model, h, q_true, r_true, prior, schedule, specs, gravity })
+    }
+
+    fn estimator(&self, r: &Resolved) -> Result<Box<dyn Estimate<N, M>>, EstimateError> {
+        build::<Mdl, N, W, M>(r, self.model, self.cfg, &self.prior, &self.q_true, &self.h, &self.schedule)
+    }
+
+    /// Build every estimator once: configuration errors surface before any run, and each
+    /// estimator's noise knowledge is taken from here.
+    fn knowledge(&self) -> Result<Vec<NoiseKnowledge>, EvalError> {
+        let mut knowledge = Vec::with_capacity(self.specs.len());
+        for r in &self.specs {
+            let e = self.estimator(r).map_err(|source| EvalError::Build { name: r.name.clone(), source })?;
+            knowledge.push(e.knowledge());
+        }
+        Ok(knowledge)
+    }
+
+    /// All runs, `threads` at a time, merged in run order.
+    fn run_all(&self, threads: usize) -> Totals {
+        let mut totals = Totals::new(self.specs.len(), self.cfg.steps, N, M);
+        let threads = threads.max(1);
+        let mut run = 0;
+        while run < self.cfg.runs {
+            let chunk: Vec<usize> = (run..(run + threads).min(self.cfg.runs)).collect();
+            for out in self.run_chunk(&chunk) {
+                totals.add(out);
+            }
+            run += chunk.len();
+        }
+        totals
+    }
+
+    /// The runs of `chunk`, one thread each (on this one when there is a single run).
+    fn run_chunk(&self, chunk: &[usize]) -> Vec<RunOutput> {
+        if chunk.len() == 1 {
+            vec![self.one_run(chunk[0])]
+        } else {
+            std::thread::scope(|s| {
+                let hs: Vec<_> = chunk.iter().map(|&r| s.spawn(move || self.one_run(r))).collect();
+                hs.into_iter().map(|h| h.join().expect("evaluation thread panicked")).collect()
             })
-            .collect();
-        let mut x = SVector::<f64, N>::from_fn(|i, _| p0[(i, i)].sqrt() * normal(&mut rng));
+        }
+    }
+
+    /// One Monte-Carlo run: the truth simulated from its own seed, every estimator on the same data.
+    fn one_run(&self, run: usize) -> RunOutput {
+        let cfg = self.cfg;
+        let (lo, hi) = (cfg.rmse_range[0], cfg.rmse_range[1]);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed_for_run(cfg.seed, run));
+        let mut ests: Vec<Box<dyn Estimate<N, M>>> = self.specs.iter().map(|r| self.estimator(r).expect("validated above")).collect();
+        let mut recs: Vec<RunRecord> = (0..self.specs.len()).map(|_| RunRecord::new(cfg.steps, N)).collect();
+        let mut x = SVector::<f64, N>::from_fn(|i, _| self.prior.p[(i, i)].sqrt() * normal(&mut rng));
         let mut true_sq = vec![0.0; N];
         let mut meas_sq = vec![0.0; M];
-        let sqrt_r = r_true.map(|v| v.sqrt());
+        let sqrt_r = self.r_true.map(|v| v.sqrt());
         let mut gnss_t = 0.0;
-        for k in 1..=steps {
-            let t_prev = (k - 1) as f64 * cfg.dt_s;
+        for k in 1..=cfg.steps {
             let t = k as f64 * cfg.dt_s;
-            let cond = conditions(cfg, t_prev + 0.5 * cfg.dt_s);
-            let a = model.system_matrix(&cond);
-            let phi = transition(&a, cfg.dt_s, cfg.truth_discretisation);
-            let g = model.noise_input(cfg.dt_s, cfg.truth_discretisation);
-            let factor: f64 = schedule.iter().filter(|(a, b, _)| t >= *a && t < *b).map(|s| s.2).product();
-            let w = SVector::<f64, W>::from_fn(|j, _| (q_true[(j, j)] * factor).sqrt() * normal(&mut rng));
-            x = phi * x + g * w;
-            let v = SVector::<f64, M>::from_fn(|i, _| sqrt_r[(i, i)] * normal(&mut rng));
-            let z = h * x + v;
-            if k >= lo && k <= hi {
-                for i in 0..N {
-                    true_sq[i] += x[i] * x[i];
-                }
-                for i in 0..M {
-                    meas_sq[i] += v[i] * v[i];
-                }
+            let (cond, v) = self.propagate_truth(k, &mut x, &sqrt_r, &mut rng);
+            let z = self.h * x + v;
+            let in_range = k >= lo && k <= hi;
+            if in_range {
+                add_squares(&mut true_sq, &x);
+                add_squares(&mut meas_sq, &v);
             }
-            if let Some(m) = &cfg.manoeuvre {
-                let step = 1.0 / m.gnss_rate_hz;
-                while gnss_t + step <= t + 1e-9 {
-                    gnss_t += step;
-                    let mut vel = track_velocity(m, cfg.dt_s, gnss_t, gravity);
-                    for c in &mut vel {
-                        *c += m.gnss_noise_std_mps * normal(&mut rng);
-                    }
-                    for e in ests.iter_mut() {
-                        let _ = e.observe_velocity(gnss_t, vel);
-                    }
-                }
-            }
-            let meas = Measurement { z, h, r: r_true };
+            self.feed_gnss(&mut gnss_t, t, &mut ests, &mut rng);
+            let meas = Measurement { z, h: self.h, r: self.r_true };
             for (e, rec) in ests.iter_mut().zip(recs.iter_mut()) {
-                match e.step(t, &cond, Some(&meas)) {
-                    Ok(rep) => {
-                        if rep.accepted {
-                            rec.updates += 1;
-                            rec.latched += u64::from(rep.latched);
-                        }
-                        if rep.gated {
-                            rec.gated += 1;
-                        }
-                        if let Some(q) = rep.q_hat {
-                            if k >= lo && k <= hi {
-                                rec.q_hat.push(q);
-                            }
-                        }
-                    }
-                    Err(_) => rec.errors += 1,
-                }
-                let err = e.state() - x;
-                let p = e.covariance();
-                for i in 0..N {
-                    rec.sq_err[(k - 1) * N + i] = err[i] * err[i];
-                    rec.p_diag[(k - 1) * N + i] = p[(i, i)];
-                }
-                rec.nees[k - 1] = match p.cholesky() {
-                    Some(ch) => (err.transpose() * ch.solve(&err))[(0, 0)],
-                    None => f64::NAN,
-                };
+                rec.count(e.step(t, &cond, Some(&meas)), in_range);
+                rec.compare(k, e.as_ref(), &x);
             }
         }
         for (e, rec) in ests.iter().zip(recs.iter_mut()) {
@@ -425,114 +523,112 @@ where
             }
         }
         RunOutput { estimators: recs, true_sq, meas_sq }
-    };
-
-    // accumulate in run order
-    let mut sum_sq = vec![vec![0.0; steps * N]; ne];
-    let mut sum_nees = vec![vec![0.0; steps]; ne];
-    let mut sum_p = vec![vec![0.0; steps * N]; ne];
-    let mut q_hats: Vec<Vec<f64>> = vec![Vec::new(); ne];
-    let mut errors = vec![0u64; ne];
-    let mut gated = vec![0u64; ne];
-    let mut latched = vec![0u64; ne];
-    let mut updates = vec![0u64; ne];
-    let mut branches: Vec<Option<[u64; 2]>> = vec![None; ne];
-    let mut params = vec![serde_json::Value::Null; ne];
-    let mut true_sq = vec![0.0; N];
-    let mut meas_sq = vec![0.0; M];
-    let threads = threads.max(1);
-    let mut run = 0;
-    while run < cfg.runs {
-        let chunk: Vec<usize> = (run..(run + threads).min(cfg.runs)).collect();
-        let outs: Vec<RunOutput> = if chunk.len() == 1 {
-            vec![one_run(chunk[0])]
-        } else {
-            std::thread::scope(|s| {
-                let hs: Vec<_> = chunk.iter().map(|&r| s.spawn(move || one_run(r))).collect();
-                hs.into_iter().map(|h| h.join().expect("evaluation thread panicked")).collect()
-            })
-        };
-        for out in outs {
-            for (e, rec) in out.estimators.into_iter().enumerate() {
-                for (a, b) in sum_sq[e].iter_mut().zip(&rec.sq_err) {
-                    *a += b;
-                }
-                for (a, b) in sum_nees[e].iter_mut().zip(&rec.nees) {
-                    *a += b;
-                }
-                for (a, b) in sum_p[e].iter_mut().zip(&rec.p_diag) {
-                    *a += b;
-                }
-                q_hats[e].extend(rec.q_hat);
-                errors[e] += rec.errors;
-                gated[e] += rec.gated;
-                latched[e] += rec.latched;
-                updates[e] += rec.updates;
-                if let Some(b) = rec.branches {
-                    let acc = branches[e].get_or_insert([0, 0]);
-                    acc[0] += b[0];
-                    acc[1] += b[1];
-                }
-                if !rec.params.is_null() {
-                    params[e] = rec.params;
-                }
-            }
-            for (a, b) in true_sq.iter_mut().zip(&out.true_sq) {
-                *a += b;
-            }
-            for (a, b) in meas_sq.iter_mut().zip(&out.meas_sq) {
-                *a += b;
-            }
-        }
-        run += chunk.len();
     }
 
-    let runs = cfg.runs as f64;
-    let count = runs * (hi - lo + 1) as f64;
-    let band = anees_band(N, cfg.runs, 0.05);
-    let rmse_over = |e: usize, a: usize, b: usize| -> BTreeMap<String, f64> {
-        let n = runs * (b - a + 1) as f64;
-        state_names
+    /// The truth from step k − 1 to k (process noise × the manoeuvre's factor); returns the
+    /// mid-step flight conditions and the measurement noise drawn for step k.
+    fn propagate_truth(
+        &self,
+        k: usize,
+        x: &mut SVector<f64, N>,
+        sqrt_r: &SMatrix<f64, M, M>,
+        rng: &mut ChaCha8Rng,
+    ) -> (FlightConditions, SVector<f64, M>) {
+        let cfg = self.cfg;
+        let t_prev = (k - 1) as f64 * cfg.dt_s;
+        let t = k as f64 * cfg.dt_s;
+        let cond = conditions(cfg, t_prev + 0.5 * cfg.dt_s);
+        let a = self.model.system_matrix(&cond);
+        let phi = transition(&a, cfg.dt_s, cfg.truth_discretisation);
+        let g = self.model.noise_input(cfg.dt_s, cfg.truth_discretisation);
+        let factor: f64 = self.schedule.iter().filter(|(a, b, _)| t >= *a && t < *b).map(|s| s.2).product();
+        let w = SVector::<f64, W>::from_fn(|j, _| (self.q_true[(j, j)] * factor).sqrt() * normal(rng));
+        *x = phi * *x + g * w;
+        let v = SVector::<f64, M>::from_fn(|i, _| sqrt_r[(i, i)] * normal(rng));
+        (cond, v)
+    }
+
+    /// The GNSS velocities of the synthetic track due by time `t` (after `gnss_t`), to every estimator.
+    fn feed_gnss(&self, gnss_t: &mut f64, t: f64, ests: &mut [Box<dyn Estimate<N, M>>], rng: &mut ChaCha8Rng) {
+        let Some(m) = &self.cfg.manoeuvre else { return };
+        let step = 1.0 / m.gnss_rate_hz;
+        while *gnss_t + step <= t + 1e-9 {
+            *gnss_t += step;
+            let mut vel = track_velocity(m, self.cfg.dt_s, *gnss_t, self.gravity);
+            for c in &mut vel {
+                *c += m.gnss_noise_std_mps * normal(rng);
+            }
+            for e in ests.iter_mut() {
+                let _ = e.observe_velocity(*gnss_t, vel);
+            }
+        }
+    }
+
+    /// The statistics of the summed runs.
+    fn report(&self, totals: &Totals, knowledge: &[NoiseKnowledge]) -> Report {
+        let cfg = self.cfg;
+        let (lo, hi) = (cfg.rmse_range[0], cfg.rmse_range[1]);
+        let count = cfg.runs as f64 * (hi - lo + 1) as f64;
+        let band = anees_band(N, cfg.runs, 0.05);
+        let oracle_rmse = self.rmse_over(totals, 0, lo, hi);
+        let estimators =
+            self.specs.iter().enumerate().map(|(e, r)| self.estimator_result(totals, e, r, knowledge[e], &oracle_rmse, band)).collect();
+        let state_names = self.model.state_names();
+        Report {
+            description: cfg.description.clone(),
+            model: self.model.name().to_string(),
+            seed: cfg.seed,
+            runs: cfg.runs,
+            steps: cfg.steps,
+            dt_s: cfg.dt_s,
+            rmse_range: cfg.rmse_range,
+            state_names: state_names.iter().map(|s| s.to_string()).collect(),
+            true_rms: state_names.iter().enumerate().map(|(i, s)| (s.to_string(), (totals.true_sq[i] / count).sqrt())).collect(),
+            measurement_error_rms: totals.meas_sq.iter().map(|v| (v / count).sqrt()).collect(),
+            anees_band: [band.0, band.1],
+            estimators,
+        }
+    }
+
+    /// RMSE per state of estimator `e` over the inclusive step range `a..=b`.
+    fn rmse_over(&self, totals: &Totals, e: usize, a: usize, b: usize) -> BTreeMap<String, f64> {
+        let n = self.cfg.runs as f64 * (b - a + 1) as f64;
+        self.model
+            .state_names()
             .iter()
             .enumerate()
-            .map(|(i, s)| (s.to_string(), ((a..=b).map(|k| sum_sq[e][(k - 1) * N + i]).sum::<f64>() / n).sqrt()))
+            .map(|(i, s)| (s.to_string(), ((a..=b).map(|k| totals.sum_sq[e][(k - 1) * N + i]).sum::<f64>() / n).sqrt()))
             .collect()
-    };
-    let oracle_rmse = rmse_over(0, lo, hi);
-    let mut results = Vec::new();
-    for (e, r) in specs.iter().enumerate() {
-        let rmse = rmse_over(e, lo, hi);
+    }
+
+    fn estimator_result(
+        &self,
+        totals: &Totals,
+        e: usize,
+        r: &Resolved,
+        kn: NoiseKnowledge,
+        oracle_rmse: &BTreeMap<String, f64>,
+        band: (f64, f64),
+    ) -> EstimatorResult {
+        let cfg = self.cfg;
+        let (lo, hi) = (cfg.rmse_range[0], cfg.rmse_range[1]);
+        let runs = cfg.runs as f64;
+        let count = runs * (hi - lo + 1) as f64;
+        let rmse = self.rmse_over(totals, e, lo, hi);
         let rmse_vs_oracle = rmse.iter().map(|(k, v)| (k.clone(), v / oracle_rmse[k])).collect();
-        let rmse_ranges = cfg.extra_ranges.iter().map(|&[a, b]| (format!("{a}-{b}"), rmse_over(e, a, b))).collect();
-        let nees_sum: f64 = (lo..=hi).map(|k| sum_nees[e][k - 1]).sum();
+        let rmse_ranges = cfg.extra_ranges.iter().map(|&[a, b]| (format!("{a}-{b}"), self.rmse_over(totals, e, a, b))).collect();
+        let nees_sum: f64 = (lo..=hi).map(|k| totals.sum_nees[e][k - 1]).sum();
         let in_band = (lo..=hi).filter(|&k| {
-            let m = sum_nees[e][k - 1] / runs;
+            let m = totals.sum_nees[e][k - 1] / runs;
             m >= band.0 && m <= band.1
         });
-        let half_std_step = state_names
-            .iter()
-            .enumerate()
-            .map(|(i, s)| {
-                let s0 = p0[(i, i)].sqrt();
-                let step = (1..=steps).find(|&k| (sum_p[e][(k - 1) * N + i] / runs).sqrt() < 0.5 * s0);
-                (s.to_string(), if s0 > 0.0 { step } else { None })
-            })
-            .collect();
-        let mut q = q_hats[e].clone();
-        let (q_med, q_pos) = if q.is_empty() {
-            (None, None)
-        } else {
-            q.sort_by(|a, b| a.total_cmp(b));
-            let pos = q.iter().filter(|v| **v > 0.0).count() as f64 / q.len() as f64;
-            (Some(q[q.len() / 2]), Some(pos))
-        };
-        let prior_branch_fraction = branches[e].and_then(|b| {
+        let (q_med, q_pos) = q_hat_stats(&totals.q_hats[e]);
+        let prior_branch_fraction = totals.branches[e].and_then(|b| {
             let total = b[0] + b[1];
             (total > 0).then(|| b[1] as f64 / total as f64)
         });
-        let latched_fraction = prior_branch_fraction.map(|_| latched[e] as f64 / updates[e].max(1) as f64);
-        let kn = knowledge[e];
-        results.push(EstimatorResult {
+        let latched_fraction = prior_branch_fraction.map(|_| totals.latched[e] as f64 / totals.updates[e].max(1) as f64);
+        EstimatorResult {
             name: r.name.clone(),
             kind: r.kind.to_string(),
             knows_q: kn.knows_q,
@@ -542,30 +638,50 @@ where
             rmse_ranges,
             nees_mean: nees_sum / count,
             nees_in_band_fraction: in_band.count() as f64 / (hi - lo + 1) as f64,
-            half_std_step,
-            params: params[e].clone(),
+            half_std_step: self.half_std_steps(totals, e),
+            params: totals.params[e].clone(),
             latched_fraction,
             prior_branch_fraction,
             q_hat_median: q_med,
             q_hat_positive_fraction: q_pos,
-            step_errors: errors[e],
-            gated: gated[e],
-        });
+            step_errors: totals.errors[e],
+            gated: totals.gated[e],
+        }
     }
-    Ok(Report {
-        description: cfg.description.clone(),
-        model: model.name().to_string(),
-        seed: cfg.seed,
-        runs: cfg.runs,
-        steps,
-        dt_s: cfg.dt_s,
-        rmse_range: cfg.rmse_range,
-        state_names: state_names.iter().map(|s| s.to_string()).collect(),
-        true_rms: state_names.iter().enumerate().map(|(i, s)| (s.to_string(), (true_sq[i] / count).sqrt())).collect(),
-        measurement_error_rms: meas_sq.iter().map(|v| (v / count).sqrt()).collect(),
-        anees_band: [band.0, band.1],
-        estimators: results,
-    })
+
+    /// Per state, the first step at which √(mean over runs of P_ii) falls below half its initial
+    /// value (None when it never does, or starts at 0).
+    fn half_std_steps(&self, totals: &Totals, e: usize) -> BTreeMap<String, Option<usize>> {
+        let runs = self.cfg.runs as f64;
+        self.model
+            .state_names()
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                let s0 = self.prior.p[(i, i)].sqrt();
+                let step = (1..=self.cfg.steps).find(|&k| (totals.sum_p[e][(k - 1) * N + i] / runs).sqrt() < 0.5 * s0);
+                (s.to_string(), if s0 > 0.0 { step } else { None })
+            })
+            .collect()
+    }
+}
+
+/// `acc[i] += v[i]²`.
+fn add_squares<const K: usize>(acc: &mut [f64], v: &SVector<f64, K>) {
+    for i in 0..K {
+        acc[i] += v[i] * v[i];
+    }
+}
+
+/// Median of the q̂ values and the fraction of them above 0 (None, None without any).
+fn q_hat_stats(q_hats: &[f64]) -> (Option<f64>, Option<f64>) {
+    if q_hats.is_empty() {
+        return (None, None);
+    }
+    let mut q = q_hats.to_vec();
+    q.sort_by(|a, b| a.total_cmp(b));
+    let pos = q.iter().filter(|v| **v > 0.0).count() as f64 / q.len() as f64;
+    (Some(q[q.len() / 2]), Some(pos))
 }
 
 fn build<Mdl, const N: usize, const W: usize, const M: usize>(
