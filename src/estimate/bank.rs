@@ -275,6 +275,151 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Movi
         self.x = x;
         self.p = p;
     }
+
+    /// Per noise group g, Σ G_j G_jᵀ over the channels j of that group.
+    fn group_ggt(&self, g: &SMatrix<f64, N, W>) -> Vec<SMatrix<f64, N, N>> {
+        let mut ggt = vec![SMatrix::<f64, N, N>::zeros(); self.n_groups];
+        for j in 0..W {
+            let col = g.column(j);
+            ggt[self.groups[j]] += col * col.transpose();
+        }
+        ggt
+    }
+
+    /// Adds member `i`'s process noise to `p`: each group's G_gG_gᵀ × the member's intensity.
+    fn add_member_noise(&self, p: &mut SMatrix<f64, N, N>, i: usize, ggt: &[SMatrix<f64, N, N>]) {
+        for (grp, gg) in ggt.iter().enumerate() {
+            *p += gg * self.log_value(i, grp).exp();
+        }
+    }
+
+    /// Member `i`'s R = r·I when R is learned (None: the measurement's R).
+    fn member_r(&self, i: usize) -> Option<SMatrix<f64, M, M>> {
+        self.cfg.learn_r.then(|| SMatrix::<f64, M, M>::identity() * self.log_value(i, self.n_groups).exp())
+    }
+
+    /// The chi-square gate on the most probable member's prior: `(innovation, S, NIS)` when the
+    /// measurement is refused.
+    #[allow(clippy::type_complexity)]
+    fn gate(
+        &self,
+        threshold: f64,
+        phi: &SMatrix<f64, N, N>,
+        ggt: &[SMatrix<f64, N, N>],
+        m: &Measurement<N, M>,
+    ) -> Result<Option<(SVector<f64, M>, SMatrix<f64, M, M>, f64)>, EstimateError> {
+        let i = (0..self.weights.len()).fold(0, |b, i| if self.weights[i] > self.weights[b] { i } else { b });
+        let x_bar = phi * self.x;
+        let mut p_bar = phi * self.p * phi.transpose();
+        self.add_member_noise(&mut p_bar, i, ggt);
+        let r = self.member_r(i).unwrap_or(m.r);
+        let innovation = m.z - m.h * x_bar;
+        let st = innovation_stats(&p_bar, &m.h, &r, &innovation)?;
+        Ok((st.nis > threshold).then_some((innovation, st.s, st.nis)))
+    }
+
+    /// Every member's predict (and update, with `meas`) into `scratch`; returns the member of the
+    /// highest log-likelihood.
+    fn propagate_members(
+        &mut self,
+        phi: &SMatrix<f64, N, N>,
+        ggt: &[SMatrix<f64, N, N>],
+        meas: Option<&Measurement<N, M>>,
+        forget: f64,
+    ) -> Result<usize, EstimateError> {
+        let mut best = (f64::NEG_INFINITY, 0usize);
+        for i in 0..self.members.len() {
+            let m = &self.members[i];
+            let x_bar = phi * m.x;
+            let mut p_prior = phi * m.p * phi.transpose();
+            self.add_member_noise(&mut p_prior, i, ggt);
+            symmetrise(&mut p_prior);
+            let r_member = self.member_r(i);
+            let out = &mut self.scratch[i];
+            match meas {
+                None => {
+                    super::kalman::ensure_psd(&mut p_prior)?;
+                    out.x = x_bar;
+                    out.p = p_prior;
+                    out.loglik = m.loglik;
+                }
+                Some(meas) => {
+                    let r = r_member.unwrap_or(meas.r);
+                    let innovation = meas.z - meas.h * x_bar;
+                    let post = joseph_update_masked_hp(&x_bar, &p_prior, meas.h * p_prior, &innovation, &meas.h, &r, self.frozen.as_ref())?;
+                    let log_det = post.log_det_s;
+                    out.x = post.x;
+                    out.p = post.p;
+                    out.loglik = forget * m.loglik - 0.5 * (log_det + post.nis);
+                }
+            }
+            if out.loglik > best.0 {
+                best = (out.loglik, i);
+            }
+        }
+        Ok(best.1)
+    }
+
+    /// The step's report without its innovation statistics.
+    fn report(&self, t_s: f64, dt: f64, offered: bool, accepted: bool, gated: bool, window: Option<usize>) -> StepReport<M> {
+        StepReport {
+            t_s,
+            dt_s: dt,
+            measured: offered,
+            accepted,
+            gated,
+            innovation: SVector::zeros(),
+            innovation_cov: SMatrix::zeros(),
+            nis: f64::NAN,
+            q_hat: None,
+            window,
+            overload: self.window.as_ref().and_then(|w| w.load_factor()),
+            branch: None,
+            latched: false,
+            covariance_repaired: false,
+        }
+    }
+
+    /// The innovation statistics of the mixture prior, with the noise of member `best`.
+    fn mixture_innovation(
+        &self,
+        report: &mut StepReport<M>,
+        phi: &SMatrix<f64, N, N>,
+        ggt: &[SMatrix<f64, N, N>],
+        best: usize,
+        meas: &Measurement<N, M>,
+    ) {
+        let x_bar = phi * self.x;
+        let mut p_bar = phi * self.p * phi.transpose();
+        self.add_member_noise(&mut p_bar, best, ggt);
+        let r = self.member_r(best).unwrap_or(meas.r);
+        report.innovation = meas.z - meas.h * x_bar;
+        if let Ok(st) = innovation_stats(&p_bar, &meas.h, &r, &report.innovation) {
+            report.innovation_cov = st.s;
+            report.nis = st.nis;
+        }
+    }
+
+    /// The members in `scratch` become the bank: reweighted, recentred after a measurement, mixed.
+    fn commit(&mut self, t_s: f64, measured: bool) -> Result<(), EstimateError> {
+        // the commit is transactional: members that took a wild innovation can spread so far
+        // apart that the mixture covariance is numerically meaningless (found by the property
+        // suite: z = 1e100 with a learned R gave |P| ≈ 1e163 with a correlation eigenvalue of −∞);
+        // such a step is refused and the bank left exactly as it was
+        let saved = (self.members.clone(), self.weights.clone(), self.centre.clone(), self.moves, self.x, self.p, self.t_s);
+        std::mem::swap(&mut self.members, &mut self.scratch);
+        self.t_s = t_s;
+        self.reweight();
+        if measured {
+            self.recentre();
+        }
+        self.mix();
+        if !mixture_sane(&self.x, &self.p) {
+            (self.members, self.weights, self.centre, self.moves, self.x, self.p, self.t_s) = saved;
+            return Err(EstimateError::Diverged { what: "the bank's mixture estimate (beyond any physical INS error)" });
+        }
+        Ok(())
+    }
 }
 
 /// A mixture estimate worth keeping: finite, |x| ≤ 1e25 and variances ≤ 1e50 in SI (no INS error
@@ -323,117 +468,27 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Esti
             m.validate()?;
         }
         let (dt, phi, g) = super::discretise_step(&self.model, self.disc, self.t_s, t_s, super::DEFAULT_MAX_STEP_S, cond)?;
-        // per-group G_g G_gᵀ
-        let mut ggt = vec![SMatrix::<f64, N, N>::zeros(); self.n_groups];
-        for j in 0..W {
-            let col = g.column(j);
-            ggt[self.groups[j]] += col * col.transpose();
-        }
+        let ggt = self.group_ggt(&g);
         let window = self.window.as_ref().map(|w| w.window_at(t_s).max(1));
         let forget = window.map_or(1.0, |n| 1.0 - 1.0 / n as f64);
         // the gate judges the measurement before any member sees it: a gated one is a prediction
-        let mut gated = None;
-        if let (Some(threshold), Some(m)) = (self.gate_nis, meas) {
-            let i = (0..self.weights.len()).fold(0, |b, i| if self.weights[i] > self.weights[b] { i } else { b });
-            let x_bar = phi * self.x;
-            let mut p_bar = phi * self.p * phi.transpose();
-            for (grp, gg) in ggt.iter().enumerate() {
-                p_bar += gg * self.log_value(i, grp).exp();
-            }
-            let r = if self.cfg.learn_r { SMatrix::<f64, M, M>::identity() * self.log_value(i, self.n_groups).exp() } else { m.r };
-            let innovation = m.z - m.h * x_bar;
-            let st = innovation_stats(&p_bar, &m.h, &r, &innovation)?;
-            if st.nis > threshold {
-                gated = Some((innovation, st.s, st.nis));
-            }
-        }
+        let gated = match (self.gate_nis, meas) {
+            (Some(threshold), Some(m)) => self.gate(threshold, &phi, &ggt, m)?,
+            _ => None,
+        };
         let offered = meas.is_some();
         let meas = if gated.is_some() { None } else { meas };
-        let mut best = (f64::NEG_INFINITY, 0usize);
-        for i in 0..self.members.len() {
-            let m = &self.members[i];
-            let x_bar = phi * m.x;
-            let mut p_prior = phi * m.p * phi.transpose();
-            for (grp, gg) in ggt.iter().enumerate() {
-                p_prior += gg * self.log_value(i, grp).exp();
-            }
-            symmetrise(&mut p_prior);
-            let r_member =
-                if self.cfg.learn_r { Some(SMatrix::<f64, M, M>::identity() * self.log_value(i, self.n_groups).exp()) } else { None };
-            let out = &mut self.scratch[i];
-            match meas {
-                None => {
-                    super::kalman::ensure_psd(&mut p_prior)?;
-                    out.x = x_bar;
-                    out.p = p_prior;
-                    out.loglik = m.loglik;
-                }
-                Some(meas) => {
-                    let r = r_member.unwrap_or(meas.r);
-                    let innovation = meas.z - meas.h * x_bar;
-                    let post = joseph_update_masked_hp(&x_bar, &p_prior, meas.h * p_prior, &innovation, &meas.h, &r, self.frozen.as_ref())?;
-                    let log_det = post.log_det_s;
-                    out.x = post.x;
-                    out.p = post.p;
-                    out.loglik = forget * m.loglik - 0.5 * (log_det + post.nis);
-                }
-            }
-            if out.loglik > best.0 {
-                best = (out.loglik, i);
-            }
-        }
-        // report the innovation statistics of the mixture prior
-        let mut report = StepReport {
-            t_s,
-            dt_s: dt,
-            measured: offered,
-            accepted: meas.is_some(),
-            gated: gated.is_some(),
-            innovation: SVector::zeros(),
-            innovation_cov: SMatrix::zeros(),
-            nis: f64::NAN,
-            q_hat: None,
-            window,
-            overload: self.window.as_ref().and_then(|w| w.load_factor()),
-            branch: None,
-            latched: false,
-            covariance_repaired: false,
-        };
+        let best = self.propagate_members(&phi, &ggt, meas, forget)?;
+        let mut report = self.report(t_s, dt, offered, meas.is_some(), gated.is_some(), window);
         if let Some(meas) = meas {
-            let x_bar = phi * self.x;
-            let mut p_bar = phi * self.p * phi.transpose();
-            let i = best.1;
-            for (grp, gg) in ggt.iter().enumerate() {
-                p_bar += gg * self.log_value(i, grp).exp();
-            }
-            let r = if self.cfg.learn_r { SMatrix::<f64, M, M>::identity() * self.log_value(i, self.n_groups).exp() } else { meas.r };
-            report.innovation = meas.z - meas.h * x_bar;
-            if let Ok(st) = innovation_stats(&p_bar, &meas.h, &r, &report.innovation) {
-                report.innovation_cov = st.s;
-                report.nis = st.nis;
-            }
+            self.mixture_innovation(&mut report, &phi, &ggt, best, meas);
         }
         if let Some((innovation, s, nis)) = gated {
             report.innovation = innovation;
             report.innovation_cov = s;
             report.nis = nis;
         }
-        // the commit is transactional: members that took a wild innovation can spread so far
-        // apart that the mixture covariance is numerically meaningless (found by the property
-        // suite: z = 1e100 with a learned R gave |P| ≈ 1e163 with a correlation eigenvalue of −∞);
-        // such a step is refused and the bank left exactly as it was
-        let saved = (self.members.clone(), self.weights.clone(), self.centre.clone(), self.moves, self.x, self.p, self.t_s);
-        std::mem::swap(&mut self.members, &mut self.scratch);
-        self.t_s = t_s;
-        self.reweight();
-        if meas.is_some() {
-            self.recentre();
-        }
-        self.mix();
-        if !mixture_sane(&self.x, &self.p) {
-            (self.members, self.weights, self.centre, self.moves, self.x, self.p, self.t_s) = saved;
-            return Err(EstimateError::Diverged { what: "the bank's mixture estimate (beyond any physical INS error)" });
-        }
+        self.commit(t_s, meas.is_some())?;
         Ok(report)
     }
     fn observe_velocity(&mut self, t_s: f64, vel_enu_mps: [f64; 3]) -> Result<(), EstimateError> {

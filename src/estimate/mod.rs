@@ -451,6 +451,23 @@ where
         g: &SMatrix<f64, N, W>,
         meas: Option<&Measurement<N, M>>,
     ) -> Result<StepReport<M>, EstimateError> {
+        self.check_step(t_s, dt, phi, g)?;
+        let pr = Prediction {
+            t_s,
+            dt,
+            window: self.window.window_at(t_s).max(1),
+            overload: self.window.load_factor(),
+            x_bar: phi * self.x,
+            p_bar: sandwich(phi, &self.p),
+        };
+        match meas {
+            None => self.predict_only(&pr, g),
+            Some(meas) => self.update(&pr, g, meas),
+        }
+    }
+
+    /// Time, step length and transition usable.
+    fn check_step(&self, t_s: f64, dt: f64, phi: &SMatrix<f64, N, N>, g: &SMatrix<f64, N, W>) -> Result<(), EstimateError> {
         if !t_s.is_finite() || !(t_s > self.t_s) || !(dt > 0.0) || !dt.is_finite() {
             return Err(EstimateError::TimeNotIncreasing { prev_s: self.t_s, got_s: t_s });
         }
@@ -460,36 +477,27 @@ where
         if !all_finite(phi.as_slice()) || !all_finite(g.as_slice()) {
             return Err(EstimateError::NonFinite { what: "transition matrix" });
         }
-        let window = self.window.window_at(t_s).max(1);
-        let overload = self.window.load_factor();
-        let x_bar = phi * self.x;
-        let p_bar = sandwich(phi, &self.p);
-        let Some(meas) = meas else {
-            let mut p = p_bar + self.adapter.process_noise_predict_only(t_s, g);
-            symmetrise(&mut p);
-            let repaired = ensure_psd(&mut p)?;
-            self.x = x_bar;
-            self.p = p;
-            self.t_s = t_s;
-            return Ok(StepReport {
-                t_s,
-                dt_s: dt,
-                measured: false,
-                accepted: false,
-                gated: false,
-                innovation: SVector::zeros(),
-                innovation_cov: SMatrix::zeros(),
-                nis: f64::NAN,
-                q_hat: None,
-                window: Some(window),
-                overload,
-                branch: None,
-                latched: false,
-                covariance_repaired: repaired,
-            });
-        };
+        Ok(())
+    }
+
+    /// A step without a measurement: the prediction with the adapter's predict-only noise.
+    fn predict_only(&mut self, pr: &Prediction<N>, g: &SMatrix<f64, N, W>) -> Result<StepReport<M>, EstimateError> {
+        let mut p = pr.p_bar + self.adapter.process_noise_predict_only(pr.t_s, g);
+        symmetrise(&mut p);
+        let repaired = ensure_psd(&mut p)?;
+        self.x = pr.x_bar;
+        self.p = p;
+        self.t_s = pr.t_s;
+        let mut report = pr.report(false, SVector::zeros(), None, None);
+        report.covariance_repaired = repaired;
+        Ok(report)
+    }
+
+    /// A step with a measurement: the adapter's noise, the gate, the Joseph update, the commit.
+    fn update(&mut self, pr: &Prediction<N>, g: &SMatrix<f64, N, W>, meas: &Measurement<N, M>) -> Result<StepReport<M>, EstimateError> {
+        let (t_s, x_bar, p_bar) = (pr.t_s, pr.x_bar, pr.p_bar);
         let innovation = meas.z - meas.h * x_bar;
-        let ctx = PriorContext { t_s, phi_p_phit: &p_bar, g, h: &meas.h, innovation: &innovation, r_nominal: &meas.r, window };
+        let ctx = PriorContext { t_s, phi_p_phit: &p_bar, g, h: &meas.h, innovation: &innovation, r_nominal: &meas.r, window: pr.window };
         let (noise, pending) = self.adapter.process_noise(&ctx);
         let mut p_prior = p_bar + noise.qd;
         symmetrise(&mut p_prior);
@@ -500,39 +508,10 @@ where
         if !all_finite(r_eff.as_slice()) {
             return Err(EstimateError::Diverged { what: "adaptive measurement noise" });
         }
-        let mut report = StepReport {
-            t_s,
-            dt_s: dt,
-            measured: true,
-            accepted: false,
-            gated: false,
-            innovation,
-            innovation_cov: SMatrix::zeros(),
-            nis: f64::NAN,
-            q_hat: noise.q_hat,
-            window: Some(window),
-            overload,
-            branch,
-            latched: false,
-            covariance_repaired: false,
-        };
+        let mut report = pr.report(true, innovation, noise.q_hat, branch);
         if let Some(threshold) = self.gate_nis {
-            // judged against the prior *before* this innovation adapted the noise: an adaptive
-            // filter would otherwise inflate Q or R until any outlier looks plausible
-            let mut p_nominal = p_bar + self.adapter.process_noise_predict_only(t_s, g);
-            symmetrise(&mut p_nominal);
-            let st = innovation_stats_hp(meas.h * p_nominal, &meas.h, &meas.r, &innovation)?;
-            if st.nis > threshold {
-                let mut p_gated = p_nominal;
-                report.covariance_repaired = ensure_psd(&mut p_gated)?;
-                report.gated = true;
-                report.innovation_cov = st.s;
-                report.nis = st.nis;
-                self.adapter.commit(pending, None, branch);
-                self.x = x_bar;
-                self.p = p_gated;
-                self.t_s = t_s;
-                return Ok(report);
+            if let Some((p_nominal, st)) = self.gate(threshold, pr, g, meas, &innovation)? {
+                return self.commit_gated(report, pending, x_bar, p_nominal, st);
             }
         }
         let post = joseph_update_masked_hp(&x_bar, &p_prior, hp, &innovation, &meas.h, &r_eff, self.frozen.as_ref())?;
@@ -546,6 +525,83 @@ where
         self.p = post.p;
         self.t_s = t_s;
         Ok(report)
+    }
+
+    /// The chi-square gate, judged against the prior *before* this innovation adapted the noise
+    /// (an adaptive filter would otherwise inflate Q or R until any outlier looks plausible):
+    /// that prior and the innovation statistics when the measurement is refused.
+    fn gate(
+        &self,
+        threshold: f64,
+        pr: &Prediction<N>,
+        g: &SMatrix<f64, N, W>,
+        meas: &Measurement<N, M>,
+        innovation: &SVector<f64, M>,
+    ) -> Result<Option<(SMatrix<f64, N, N>, kalman::InnovationStats<N, M>)>, EstimateError> {
+        let mut p_nominal = pr.p_bar + self.adapter.process_noise_predict_only(pr.t_s, g);
+        symmetrise(&mut p_nominal);
+        let st = innovation_stats_hp(meas.h * p_nominal, &meas.h, &meas.r, innovation)?;
+        Ok((st.nis > threshold).then_some((p_nominal, st)))
+    }
+
+    /// A gated step: the prediction with the nominal prior is committed, the adapter told no gain.
+    fn commit_gated(
+        &mut self,
+        mut report: StepReport<M>,
+        pending: A::Pending,
+        x_bar: SVector<f64, N>,
+        p_nominal: SMatrix<f64, N, N>,
+        st: kalman::InnovationStats<N, M>,
+    ) -> Result<StepReport<M>, EstimateError> {
+        let mut p_gated = p_nominal;
+        report.covariance_repaired = ensure_psd(&mut p_gated)?;
+        report.gated = true;
+        report.innovation_cov = st.s;
+        report.nis = st.nis;
+        self.adapter.commit(pending, None, report.branch);
+        self.x = x_bar;
+        self.p = p_gated;
+        self.t_s = report.t_s;
+        Ok(report)
+    }
+}
+
+/// What every step starts from: its time and length, the window in force, and the prediction
+/// x̄ = Φx̂ with ΦPΦᵀ (no noise yet).
+struct Prediction<const N: usize> {
+    t_s: f64,
+    dt: f64,
+    window: usize,
+    overload: Option<f64>,
+    x_bar: SVector<f64, N>,
+    p_bar: SMatrix<f64, N, N>,
+}
+
+impl<const N: usize> Prediction<N> {
+    /// The step's report before the update (not accepted, not gated, no innovation statistics).
+    fn report<const M: usize>(
+        &self,
+        measured: bool,
+        innovation: SVector<f64, M>,
+        q_hat: Option<f64>,
+        branch: Option<GainBranch>,
+    ) -> StepReport<M> {
+        StepReport {
+            t_s: self.t_s,
+            dt_s: self.dt,
+            measured,
+            accepted: false,
+            gated: false,
+            innovation,
+            innovation_cov: SMatrix::zeros(),
+            nis: f64::NAN,
+            q_hat,
+            window: Some(self.window),
+            overload: self.overload,
+            branch,
+            latched: false,
+            covariance_repaired: false,
+        }
     }
 }
 

@@ -549,133 +549,103 @@ struct Cand {
 /// Select a model of y(τ) by GMDH. `is_test[k]` marks the held-out samples (criterion B); the
 /// rest train (A). The data must be finite, τ increasing, the training part not constant.
 pub fn fit(basis: &Basis, tau_s: &[f64], y: &[f64], is_test: &[bool], cfg: &GmdhConfig) -> Result<Model, GmdhError> {
-    cfg.validate()?;
-    if basis.functions.is_empty() {
-        return Err(GmdhError::EmptyBasis);
-    }
-    check_series(tau_s, y, 1)?;
-    let a: Vec<usize> = (0..y.len()).filter(|&k| !is_test.get(k).copied().unwrap_or(false)).collect();
-    let b: Vec<usize> = (0..y.len()).filter(|&k| is_test.get(k).copied().unwrap_or(false)).collect();
-    if a.len() < cfg.min_train || b.len() < cfg.min_test {
-        return Err(GmdhError::TooShort { got: a.len(), test: b.len(), need: cfg.min_train, need_test: cfg.min_test });
-    }
-    let (lo, hi) = a.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &k| (l.min(y[k]), h.max(y[k])));
-    if hi - lo <= 1e-12 * hi.abs().max(lo.abs()).max(f64::MIN_POSITIVE) {
-        return Err(GmdhError::Constant { value: lo });
-    }
-    let energy = |idx: &[usize]| idx.iter().map(|&k| y[k] * y[k]).sum::<f64>().max(f64::MIN_POSITIVE);
-    let (e_b, e_all) = (energy(&b), energy(&(0..y.len()).collect::<Vec<_>>()));
-    let is_test_full: &Vec<bool> = &(0..y.len()).map(|k| is_test.get(k).copied().unwrap_or(false)).collect();
-    let cols: Vec<Vec<f64>> = basis.functions.iter().map(|f| tau_s.iter().map(|&t| f.eval(t)).collect()).collect();
-
-    let mut nodes: Vec<Node> = Vec::new();
-    let mut node_out: Vec<Vec<f64>> = Vec::new();
-    let mut node_mask: Vec<u8> = Vec::new();
-    // row-1 inputs: the basis functions
-    let mut inputs: Vec<(Term, u8)> = (0..basis.functions.len()).map(|k| (Term::Basis(k), basis.functions[k].family().bit())).collect();
-    let mut pending: Vec<(usize, Vec<(Term, u8)>)> = Vec::new(); // (row to re-inject at, reserves)
-    let mut best: Option<(Scores, usize)> = None; // best node so far
-    let mut rows = Vec::new();
+    let data = Data::new(basis, tau_s, y, is_test, cfg)?;
+    let mut sel = Selection::new(basis, cfg, data);
     let mut stop = format!("max_rows ({}) reached", cfg.max_rows);
-    let mut stale = 0usize;
     for row in 1..=cfg.max_rows {
-        let mut reinjected = 0;
-        pending.retain(|(at, res)| {
-            if *at == row {
-                for r in res {
-                    if !inputs.iter().any(|i| i.0 == r.0) {
-                        inputs.push(*r);
-                        reinjected += 1;
-                    }
-                }
-                false
-            } else {
-                true
-            }
-        });
-        let vals: Vec<Vec<f64>> = inputs
-            .iter()
-            .map(|(t, _)| match *t {
-                Term::Basis(i) => cols[i].clone(),
-                Term::Node(i) => node_out[i].clone(),
-            })
-            .collect();
-        let mut cands: Vec<Cand> = Vec::new();
-        let mut dropped = 0;
-        let mut total = 0;
-        for i in 0..inputs.len() {
-            for j in (i + 1)..inputs.len() {
-                let (ma, mb) = moments(&vals[i], &vals[j], y, is_test_full);
-                for product in [false, true] {
-                    if product && !cfg.products {
-                        continue;
-                    }
-                    total += 1;
-                    let p = if product { 4 } else { 3 };
-                    let det = gram_det(&ma, p);
-                    let Some(coef) = (det >= cfg.min_observability).then(|| solve_moments(&ma, p)).flatten() else {
-                        dropped += 1;
-                        continue;
-                    };
-                    let reg = sse(&mb, &coef) / e_b;
-                    let nbs = match solve_moments(&mb, p) {
-                        Some(cb) => quad(&ma, &mb, &coef.iter().zip(&cb).map(|(x, z)| x - z).collect::<Vec<_>>()) / e_all,
-                        // the held-out part cannot fix the coefficients alone: as bad as no model
-                        None => 1.0,
-                    };
-                    let base = match cfg.criterion {
-                        Criterion::Regularity => reg,
-                        Criterion::Unbiasedness => nbs,
-                        Criterion::Combined => reg + cfg.unbiasedness_weight * nbs,
-                    };
-                    // multiplicative: a tie-breaker in proportion to the error, never a floor under it
-                    let value = base * (1.0 + cfg.observability_weight * (1.0 - det));
-                    if !value.is_finite() {
-                        dropped += 1;
-                        continue;
-                    }
-                    let scores = Scores { regularity: reg, unbiasedness: nbs, observability: det, value };
-                    cands.push(Cand { u: (i, inputs[i].0), v: (j, inputs[j].0), product, coef, scores, mask: inputs[i].1 | inputs[j].1 });
-                }
-            }
+        if let Some(why) = sel.row(row)? {
+            stop = why;
+            break;
         }
+    }
+    let (scores, out_idx) = sel.best.expect("row 1 produced candidates");
+    Ok(Model { basis: basis.clone(), nodes: prune(&sel.dag.nodes, out_idx), scores, rows: sel.rows, stop })
+}
+
+/// The series as selection sees it: checked, split into training (A) and held-out (B) samples.
+struct Data<'a> {
+    y: &'a [f64],
+    is_test: Vec<bool>,
+    /// Energy of y on B and on all samples (≥ the smallest positive f64).
+    e_b: f64,
+    e_all: f64,
+    /// Each basis function's values at the samples.
+    cols: Vec<Vec<f64>>,
+}
+
+impl<'a> Data<'a> {
+    fn new(basis: &Basis, tau_s: &[f64], y: &'a [f64], is_test: &[bool], cfg: &GmdhConfig) -> Result<Self, GmdhError> {
+        cfg.validate()?;
+        if basis.functions.is_empty() {
+            return Err(GmdhError::EmptyBasis);
+        }
+        check_series(tau_s, y, 1)?;
+        let a: Vec<usize> = (0..y.len()).filter(|&k| !is_test.get(k).copied().unwrap_or(false)).collect();
+        let b: Vec<usize> = (0..y.len()).filter(|&k| is_test.get(k).copied().unwrap_or(false)).collect();
+        if a.len() < cfg.min_train || b.len() < cfg.min_test {
+            return Err(GmdhError::TooShort { got: a.len(), test: b.len(), need: cfg.min_train, need_test: cfg.min_test });
+        }
+        let (lo, hi) = a.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &k| (l.min(y[k]), h.max(y[k])));
+        if hi - lo <= 1e-12 * hi.abs().max(lo.abs()).max(f64::MIN_POSITIVE) {
+            return Err(GmdhError::Constant { value: lo });
+        }
+        let energy = |idx: &[usize]| idx.iter().map(|&k| y[k] * y[k]).sum::<f64>().max(f64::MIN_POSITIVE);
+        let (e_b, e_all) = (energy(&b), energy(&(0..y.len()).collect::<Vec<_>>()));
+        let is_test = (0..y.len()).map(|k| is_test.get(k).copied().unwrap_or(false)).collect();
+        let cols = basis.functions.iter().map(|f| tau_s.iter().map(|&t| f.eval(t)).collect()).collect();
+        Ok(Data { y, is_test, e_b, e_all, cols })
+    }
+}
+
+/// The basis functions as inputs, with their family bits (row 1's inputs).
+fn basis_inputs(basis: &Basis) -> impl Iterator<Item = (Term, u8)> + '_ {
+    (0..basis.functions.len()).map(|k| (Term::Basis(k), basis.functions[k].family().bit()))
+}
+
+/// The selection in progress: the nodes made so far and what the next row starts from.
+struct Selection<'a> {
+    basis: &'a Basis,
+    cfg: &'a GmdhConfig,
+    data: Data<'a>,
+    dag: Dag,
+    /// The next row's inputs with their family masks.
+    inputs: Vec<(Term, u8)>,
+    /// (row to re-inject at, reserves).
+    pending: Vec<(usize, Vec<(Term, u8)>)>,
+    /// The best node so far.
+    best: Option<(Scores, usize)>,
+    rows: Vec<RowStats>,
+    /// Rows since the criterion last improved.
+    stale: usize,
+}
+
+impl<'a> Selection<'a> {
+    fn new(basis: &'a Basis, cfg: &'a GmdhConfig, data: Data<'a>) -> Self {
+        let inputs = basis_inputs(basis).collect();
+        Selection { basis, cfg, data, dag: Dag::default(), inputs, pending: Vec::new(), best: None, rows: Vec::new(), stale: 0 }
+    }
+
+    /// One row of selection: every pair of inputs gives candidates; the survivors and the reserves
+    /// become nodes. Some(why) when selection stops at this row.
+    fn row(&mut self, row: usize) -> Result<Option<String>, GmdhError> {
+        let reinjected = reinject(&mut self.pending, &mut self.inputs, row);
+        let vals = self.dag.values(&self.inputs, &self.data.cols);
+        let (mut cands, dropped, total) = self.candidates(&vals);
         if cands.is_empty() {
             if row == 1 {
                 return Err(GmdhError::RankDeficient { why: format!("{dropped} of {total} candidates dropped") });
             }
-            stop = format!("row {row}: no candidate could be fitted");
-            break;
+            return Ok(Some(format!("row {row}: no candidate could be fitted")));
         }
         cands.sort_by(|p, q| p.scores.value.total_cmp(&q.scores.value));
-        let n = cands.len();
-        let keep = ((cfg.selection_intensity * n as f64).ceil() as usize).clamp(cfg.min_survivors, cfg.max_survivors).min(n);
-        let mean_pop = cands.iter().map(|c| c.scores.value).sum::<f64>() / n as f64;
-        let mean_sel = cands[..keep].iter().map(|c| c.scores.value).sum::<f64>() / keep as f64;
-        let differential = if mean_pop > 0.0 { (mean_pop - mean_sel) / mean_pop } else { 0.0 };
+        let keep = survivors(self.cfg, cands.len());
+        let differential = selection_differential(&cands, keep);
         let row_best = cands[0].scores;
-        // reserves: the best of the rest whose families differ from every survivor's
-        let mut reserves = Vec::new();
-        if cfg.reservation {
-            let masks: Vec<u8> = cands[..keep].iter().map(|c| c.mask).collect();
-            for c in cands[keep..].iter() {
-                if reserves.len() >= cfg.reserve {
-                    break;
-                }
-                if !masks.contains(&c.mask) && !reserves.iter().any(|r: &&Cand| r.mask == c.mask) {
-                    reserves.push(c);
-                }
-            }
-        }
-        let mut push_node = |c: &Cand, nodes: &mut Vec<Node>| -> Term {
-            nodes.push(Node { u: c.u.1, v: c.v.1, product: c.product, coef: c.coef.clone(), row });
-            let (u, v) = (&vals[c.u.0], &vals[c.v.0]);
-            node_out.push((0..y.len()).map(|k| predict(&c.coef, c.product, u[k], v[k])).collect());
-            node_mask.push(c.mask);
-            Term::Node(nodes.len() - 1)
-        };
+        let reserves = reserves(&cands, keep, self.cfg);
+        let n = self.data.y.len();
         let mut next: Vec<(Term, u8)> = Vec::with_capacity(keep);
         for c in &cands[..keep] {
-            next.push((push_node(c, &mut nodes), c.mask));
+            next.push((self.dag.push(c, row, &vals, n), c.mask));
         }
         let best_idx = match next[0].0 {
             Term::Node(k) => k,
@@ -683,15 +653,15 @@ pub fn fit(basis: &Basis, tau_s: &[f64], y: &[f64], is_test: &[bool], cfg: &Gmdh
         };
         let mut reserved = Vec::new();
         for c in &reserves {
-            reserved.push((push_node(c, &mut nodes), c.mask));
+            reserved.push((self.dag.push(c, row, &vals, n), c.mask));
         }
         let n_reserved = reserved.len();
         if !reserved.is_empty() {
-            pending.push((row + cfg.reinject_after_rows, reserved));
+            self.pending.push((row + self.cfg.reinject_after_rows, reserved));
         }
-        rows.push(RowStats {
+        self.rows.push(RowStats {
             row,
-            inputs: inputs.len(),
+            inputs: self.inputs.len(),
             candidates: total,
             dropped,
             survivors: keep,
@@ -701,31 +671,175 @@ pub fn fit(basis: &Basis, tau_s: &[f64], y: &[f64], is_test: &[bool], cfg: &Gmdh
             best_regularity: row_best.regularity,
             differential,
         });
-        let improved = match &best {
+        if let Some(why) = self.stop_rule(row, row_best, best_idx, differential) {
+            return Ok(Some(why));
+        }
+        if self.cfg.basis_every_row {
+            next.extend(basis_inputs(self.basis));
+        }
+        self.inputs = next;
+        Ok(None)
+    }
+
+    /// The candidates of every pair of inputs (`vals`: the inputs' values), with the number dropped
+    /// and the number tried.
+    fn candidates(&self, vals: &[Vec<f64>]) -> (Vec<Cand>, usize, usize) {
+        let (cfg, inputs) = (self.cfg, &self.inputs);
+        let mut cands: Vec<Cand> = Vec::new();
+        let mut dropped = 0;
+        let mut total = 0;
+        for i in 0..inputs.len() {
+            for j in (i + 1)..inputs.len() {
+                let (ma, mb) = moments(&vals[i], &vals[j], self.data.y, &self.data.is_test);
+                for product in [false, true] {
+                    if product && !cfg.products {
+                        continue;
+                    }
+                    total += 1;
+                    let p = if product { 4 } else { 3 };
+                    let Some((coef, scores)) = score(&ma, &mb, p, cfg, self.data.e_b, self.data.e_all) else {
+                        dropped += 1;
+                        continue;
+                    };
+                    cands.push(Cand { u: (i, inputs[i].0), v: (j, inputs[j].0), product, coef, scores, mask: inputs[i].1 | inputs[j].1 });
+                }
+            }
+        }
+        (cands, dropped, total)
+    }
+
+    /// Keeps the best node so far and applies the stop rule; Some(why) when selection stops.
+    fn stop_rule(&mut self, row: usize, row_best: Scores, best_idx: usize, differential: f64) -> Option<String> {
+        let cfg = self.cfg;
+        let improved = match &self.best {
             None => true,
             Some((s, _)) => row_best.value < s.value * (1.0 - cfg.improvement_tol),
         };
-        if improved || best.as_ref().is_some_and(|(s, _)| row_best.value < s.value) {
-            best = Some((row_best, best_idx));
+        if improved || self.best.as_ref().is_some_and(|(s, _)| row_best.value < s.value) {
+            self.best = Some((row_best, best_idx));
         }
-        stale = if improved { 0 } else { stale + 1 };
+        self.stale = if improved { 0 } else { self.stale + 1 };
+        let stale = self.stale;
         // with reservation, the reserves of the last improving row get their chance first
         let patience = if cfg.reservation { cfg.reinject_after_rows } else { 0 };
         if stale > patience {
-            stop = format!("row {row}: the criterion improved by less than {} for {stale} row(s)", cfg.improvement_tol);
-            break;
+            return Some(format!("row {row}: the criterion improved by less than {} for {stale} row(s)", cfg.improvement_tol));
         }
         if row > 1 && differential < cfg.min_differential {
-            stop = format!("row {row}: selection differential {differential:.2e} < {}", cfg.min_differential);
-            break;
+            return Some(format!("row {row}: selection differential {differential:.2e} < {}", cfg.min_differential));
         }
-        if cfg.basis_every_row {
-            next.extend((0..basis.functions.len()).map(|k| (Term::Basis(k), basis.functions[k].family().bit())));
-        }
-        inputs = next;
+        None
     }
-    let (scores, out_idx) = best.expect("row 1 produced candidates");
-    // keep only the nodes the output depends on, renumbered in order
+}
+
+/// A candidate's coefficients (least squares on A, the first `p` of [1, u, v, uv]) and criteria;
+/// None when it is dropped: below `min_observability`, rank-deficient, or a non-finite value.
+fn score(ma: &Moments, mb: &Moments, p: usize, cfg: &GmdhConfig, e_b: f64, e_all: f64) -> Option<(Vec<f64>, Scores)> {
+    let det = gram_det(ma, p);
+    let coef = (det >= cfg.min_observability).then(|| solve_moments(ma, p)).flatten()?;
+    let reg = sse(mb, &coef) / e_b;
+    let nbs = match solve_moments(mb, p) {
+        Some(cb) => quad(ma, mb, &coef.iter().zip(&cb).map(|(x, z)| x - z).collect::<Vec<_>>()) / e_all,
+        // the held-out part cannot fix the coefficients alone: as bad as no model
+        None => 1.0,
+    };
+    let base = match cfg.criterion {
+        Criterion::Regularity => reg,
+        Criterion::Unbiasedness => nbs,
+        Criterion::Combined => reg + cfg.unbiasedness_weight * nbs,
+    };
+    // multiplicative: a tie-breaker in proportion to the error, never a floor under it
+    let value = base * (1.0 + cfg.observability_weight * (1.0 - det));
+    if !value.is_finite() {
+        return None;
+    }
+    Some((coef, Scores { regularity: reg, unbiasedness: nbs, observability: det, value }))
+}
+
+/// The reserves due at `row` join the inputs (those not there already); returns how many did.
+fn reinject(pending: &mut Vec<(usize, Vec<(Term, u8)>)>, inputs: &mut Vec<(Term, u8)>, row: usize) -> usize {
+    let mut reinjected = 0;
+    pending.retain(|(at, res)| {
+        if *at == row {
+            for r in res {
+                if !inputs.iter().any(|i| i.0 == r.0) {
+                    inputs.push(*r);
+                    reinjected += 1;
+                }
+            }
+            false
+        } else {
+            true
+        }
+    });
+    reinjected
+}
+
+/// Survivors of `n` candidates: ceil(K·N) within the configured bounds (4.5.5).
+fn survivors(cfg: &GmdhConfig, n: usize) -> usize {
+    ((cfg.selection_intensity * n as f64).ceil() as usize).clamp(cfg.min_survivors, cfg.max_survivors).min(n)
+}
+
+/// D_Σ of (4.5.4), relative: the population's mean criterion minus the best `keep`'s mean (`cands` sorted).
+fn selection_differential(cands: &[Cand], keep: usize) -> f64 {
+    let n = cands.len();
+    let mean_pop = cands.iter().map(|c| c.scores.value).sum::<f64>() / n as f64;
+    let mean_sel = cands[..keep].iter().map(|c| c.scores.value).sum::<f64>() / keep as f64;
+    if mean_pop > 0.0 {
+        (mean_pop - mean_sel) / mean_pop
+    } else {
+        0.0
+    }
+}
+
+/// Trend reservation: the best of the non-survivors whose families differ from every survivor's
+/// (and from each other's), at most `reserve` of them.
+fn reserves<'c>(cands: &'c [Cand], keep: usize, cfg: &GmdhConfig) -> Vec<&'c Cand> {
+    let mut reserves = Vec::new();
+    if cfg.reservation {
+        let masks: Vec<u8> = cands[..keep].iter().map(|c| c.mask).collect();
+        for c in cands[keep..].iter() {
+            if reserves.len() >= cfg.reserve {
+                break;
+            }
+            if !masks.contains(&c.mask) && !reserves.iter().any(|r: &&Cand| r.mask == c.mask) {
+                reserves.push(c);
+            }
+        }
+    }
+    reserves
+}
+
+/// The nodes made so far, in order, with their values at the samples.
+#[derive(Default)]
+struct Dag {
+    nodes: Vec<Node>,
+    out: Vec<Vec<f64>>,
+}
+
+impl Dag {
+    /// The values of `inputs` at the samples.
+    fn values(&self, inputs: &[(Term, u8)], cols: &[Vec<f64>]) -> Vec<Vec<f64>> {
+        inputs
+            .iter()
+            .map(|(t, _)| match *t {
+                Term::Basis(i) => cols[i].clone(),
+                Term::Node(i) => self.out[i].clone(),
+            })
+            .collect()
+    }
+
+    /// Candidate `c` of `row` as a node (`vals`: the row's input values at the `n` samples).
+    fn push(&mut self, c: &Cand, row: usize, vals: &[Vec<f64>], n: usize) -> Term {
+        self.nodes.push(Node { u: c.u.1, v: c.v.1, product: c.product, coef: c.coef.clone(), row });
+        let (u, v) = (&vals[c.u.0], &vals[c.v.0]);
+        self.out.push((0..n).map(|k| predict(&c.coef, c.product, u[k], v[k])).collect());
+        Term::Node(self.nodes.len() - 1)
+    }
+}
+
+/// Only the nodes node `out_idx` depends on, renumbered in order (it is the last).
+fn prune(nodes: &[Node], out_idx: usize) -> Vec<Node> {
     let mut need = vec![false; nodes.len()];
     need[out_idx] = true;
     for k in (0..=out_idx).rev() {
@@ -750,7 +864,7 @@ pub fn fit(basis: &Basis, tau_s: &[f64], y: &[f64], is_test: &[bool], cfg: &Gmdh
             map[k] = kept.len() - 1;
         }
     }
-    Ok(Model { basis: basis.clone(), nodes: kept, scores, rows, stop })
+    kept
 }
 
 #[cfg(test)]

@@ -23,7 +23,7 @@
 //! The velocity errors (east, north) are modelled, each by its own GMDH run; the position
 //! correction is their integral (δφ̇ = δV_N/R, δλ̇ = δV_E/(R cos φ)), in closed form from the
 //! model's linear form — a position model of its own extrapolates a polynomial fitted to an
-//! integral and was measured to diverge (8× prediction's error on `outage_ramp`).
+//! integral and diverges (measured in docs/bridging.md).
 //!
 //! **Off the hot path.** Models are built from a snapshot of the history by an [`Executor`]:
 //! [`Inline`] (replay) builds when the result falls due, [`Threaded`] (the node) on a worker
@@ -294,35 +294,139 @@ pub fn build(job: &Job) -> Built {
     if t_a <= t0 {
         return refuse_all(format!("history of {:.0} s is not longer than test_s ({} s)", t_b - t0, cfg.test_s));
     }
-    // the step transitions, forward and back, with the mean system matrix of each step's ends
+    let (fw, bw) = match step_transitions(job) {
+        Ok(t) => t,
+        Err(why) => return refuse_all(why),
+    };
+    let anchor_a = s.partition_point(|h| h.t_s <= t_a).saturating_sub(1);
+    let r_b = residuals(s, &fw, &bw, s.len() - 1);
+    let tau_b: Vec<f64> = s.iter().map(|h| h.t_s - t_b).collect();
+    let basis = basis_of(job, t_b - t0);
+    let v = Validation::new(job, &fw, &bw, anchor_a, t_b);
+    let components = (0..2).map(|c| v.component(&basis, c, &tau_b, &r_b[c])).collect();
+    Built { id: job.id, anchor_s: t_b, span_s: t_b - t0, components, build_us: start.elapsed().as_micros() as u64 }
+}
+
+type Transitions = (Vec<nalgebra::SMatrix<f64, N, N>>, Vec<nalgebra::SMatrix<f64, N, N>>);
+
+/// The step transitions of the history, forward and back (`fw[k]`/`bw[k]` step k−1 → k and
+/// back), with the mean system matrix of each step's ends; why not, when a sample is unusable.
+fn step_transitions(job: &Job) -> Result<Transitions, String> {
+    let s = &job.samples;
     let mut fw = vec![nalgebra::SMatrix::<f64, N, N>::identity(); s.len()];
     let mut bw = fw.clone();
     for k in 1..s.len() {
         let dt = s[k].t_s - s[k - 1].t_s;
         let (c0, c1) = (&s[k - 1].cond, &s[k].cond);
         if job.model.check_conditions(c0).is_err() || job.model.check_conditions(c1).is_err() || !(dt > 0.0) {
-            return refuse_all(format!("history sample at {:.3} s: conditions outside the model or stamps not increasing", s[k].t_s));
+            return Err(format!("history sample at {:.3} s: conditions outside the model or stamps not increasing", s[k].t_s));
         }
         let a = (job.model.system_matrix(c0) + job.model.system_matrix(c1)) * 0.5;
         fw[k] = transition(&a, dt, job.discretisation);
         bw[k] = transition(&(-a), dt, job.discretisation);
     }
-    let anchor_a = s.partition_point(|h| h.t_s <= t_a).saturating_sub(1);
-    let r_a = residuals(s, &fw, &bw, anchor_a);
-    let r_b = residuals(s, &fw, &bw, s.len() - 1);
-    let ta = s[anchor_a].t_s;
-    let tau_a: Vec<f64> = s.iter().map(|h| h.t_s - ta).collect();
-    let tau_b: Vec<f64> = s.iter().map(|h| h.t_s - t_b).collect();
-    let is_test: Vec<bool> = tau_a.iter().map(|&t| t > 0.0).collect();
+    Ok((fw, bw))
+}
+
+/// The INS-error basis over a history of `span_s` at the newest sample's latitude (the Foucault
+/// bands only when configured).
+fn basis_of(job: &Job, span_s: f64) -> Basis {
+    let s = &job.samples;
     let lat = s[s.len() - 1].cond.lat_rad;
     let r = job.model.earth_radius_m();
-    let mut basis = Basis::ins_errors(t_b - t0, (GRAVITY_MPS2 / r).sqrt(), EARTH_RATE_RPS, lat);
-    if !cfg.foucault_bands {
+    let mut basis = Basis::ins_errors(span_s, (GRAVITY_MPS2 / r).sqrt(), EARTH_RATE_RPS, lat);
+    if !job.cfg.foucault_bands {
         basis.functions.retain(|f| f.family() != gmdh::Family::Foucault);
     }
-    // the earlier pseudo-outages: anchored `o·test_s` before the end, the data after their test
-    // part left out, so each is a forecast of data the model has not seen
-    let earlier: Vec<(usize, [Vec<f64>; 2], Vec<f64>)> = (2..=cfg.validation_origins)
+    basis
+}
+
+/// Δ²(B) of the correction as it is applied, m(τ) − m(0) (zero at the origin), over the forecast
+/// part (samples `from..`) of a residual.
+fn applied(m: &Model, tau: &[f64], r: &[f64], from: usize) -> f64 {
+    let m0 = m.eval(0.0);
+    let (num, den) = tau.iter().zip(r).skip(from).fold((0.0, 0.0), |(n, d), (&t, &y)| (n + (y - (m.eval(t) - m0)).powi(2), d + y * y));
+    num / den.max(f64::MIN_POSITIVE)
+}
+
+/// An earlier pseudo-outage: its anchor sample, the residuals through it and τ, over the data up
+/// to the end of its test part.
+type Origin = (usize, [Vec<f64>; 2], Vec<f64>);
+
+/// The pseudo-outages a model must pass: the selecting one (anchored `test_s` before the end)
+/// and the earlier ones.
+struct Validation<'a> {
+    cfg: &'a BridgingConfig,
+    tau_a: Vec<f64>,
+    r_a: [Vec<f64>; 2],
+    is_test: Vec<bool>,
+    /// The first sample of the selecting pseudo-outage's test part.
+    first_test: usize,
+    earlier: Vec<Origin>,
+}
+
+impl<'a> Validation<'a> {
+    fn new(job: &'a Job, fw: &[nalgebra::SMatrix<f64, N, N>], bw: &[nalgebra::SMatrix<f64, N, N>], anchor_a: usize, t_b: f64) -> Self {
+        let (s, cfg) = (&job.samples, &job.cfg);
+        let r_a = residuals(s, fw, bw, anchor_a);
+        let ta = s[anchor_a].t_s;
+        let tau_a: Vec<f64> = s.iter().map(|h| h.t_s - ta).collect();
+        let is_test: Vec<bool> = tau_a.iter().map(|&t| t > 0.0).collect();
+        let earlier = earlier_origins(s, fw, bw, cfg, t_b);
+        let first_test = tau_a.partition_point(|&t| t <= 0.0);
+        Validation { cfg, tau_a, r_a, is_test, first_test, earlier }
+    }
+
+    /// Component `c`: GMDH on the residual before the anchor, validated, then re-estimated on the
+    /// residual `r_b` anchored at the newest sample (τ = `tau_b`).
+    fn component(&self, basis: &Basis, c: usize, tau_b: &[f64], r_b: &[f64]) -> ComponentModel {
+        let cfg = self.cfg;
+        match gmdh::fit(basis, &self.tau_a, &self.r_a[c], &self.is_test, &cfg.gmdh).map(|m| {
+            let reg = self.worst_regularity(&m, c);
+            (m, reg)
+        }) {
+            Err(e) => ComponentModel::Refused { why: e.to_string(), test_regularity: f64::NAN },
+            Ok((_, reg)) if !(reg < cfg.accept_regularity) => ComponentModel::Refused {
+                why: format!(
+                    "held-out regularity {reg:.3} (the worst of {} pseudo-outages of {} s) is not below accept_regularity {}",
+                    cfg.validation_origins, cfg.test_s, cfg.accept_regularity
+                ),
+                test_regularity: reg,
+            },
+            Ok((m, reg)) => match m.refit(tau_b, r_b) {
+                Ok(fitted) => ComponentModel::Accepted { test_regularity: reg, model: fitted },
+                Err(e) => ComponentModel::Refused { why: format!("re-estimation at the newest sample: {e}"), test_regularity: reg },
+            },
+        }
+    }
+
+    /// The worst Δ²(B) over the pseudo-outages: the selecting one (as applied) and each earlier
+    /// one with the structure re-estimated on the data before it; a missing origin is a failure.
+    fn worst_regularity(&self, m: &Model, c: usize) -> f64 {
+        if self.earlier.len() + 1 < self.cfg.validation_origins {
+            return f64::INFINITY;
+        }
+        let mut worst = m.scores.regularity.max(applied(m, &self.tau_a, &self.r_a[c], self.first_test));
+        for (k, r, tau) in &self.earlier {
+            match m.refit(&tau[..*k + 1], &r[c][..*k + 1]) {
+                Ok(fitted) => worst = worst.max(applied(&fitted, tau, &r[c], k + 1)),
+                Err(_) => return f64::INFINITY,
+            }
+        }
+        worst
+    }
+}
+
+/// The earlier pseudo-outages: anchored `o·test_s` before the end, the data after their test
+/// part left out, so each is a forecast of data the model has not seen.
+fn earlier_origins(
+    s: &[HistorySample],
+    fw: &[nalgebra::SMatrix<f64, N, N>],
+    bw: &[nalgebra::SMatrix<f64, N, N>],
+    cfg: &BridgingConfig,
+    t_b: f64,
+) -> Vec<Origin> {
+    (2..=cfg.validation_origins)
         .filter_map(|o| {
             let t_o = t_b - o as f64 * cfg.test_s;
             let end = s.partition_point(|h| h.t_s <= t_o + cfg.test_s);
@@ -332,53 +436,7 @@ pub fn build(job: &Job) -> Built {
                 (k, r, s[..end].iter().map(|h| h.t_s - s[k].t_s).collect())
             })
         })
-        .collect();
-    // Δ²(B) of the structure re-estimated before each earlier origin, the worst of them
-    // Δ²(B) of the correction as it is applied, m(τ) − m(0) (zero at the origin), over the
-    // forecast part of a residual
-    let applied = |m: &Model, tau: &[f64], r: &[f64], from: usize| -> f64 {
-        let m0 = m.eval(0.0);
-        let (num, den) = tau.iter().zip(r).skip(from).fold((0.0, 0.0), |(n, d), (&t, &y)| (n + (y - (m.eval(t) - m0)).powi(2), d + y * y));
-        num / den.max(f64::MIN_POSITIVE)
-    };
-    let first_test = tau_a.partition_point(|&t| t <= 0.0);
-    // the worst over the pseudo-outages: the selecting one (as applied) and each earlier one
-    // with the structure re-estimated on the data before it; a missing origin is a failure
-    let worst_regularity = |m: &Model, c: usize| -> f64 {
-        if earlier.len() + 1 < cfg.validation_origins {
-            return f64::INFINITY;
-        }
-        let mut worst = m.scores.regularity.max(applied(m, &tau_a, &r_a[c], first_test));
-        for (k, r, tau) in &earlier {
-            match m.refit(&tau[..*k + 1], &r[c][..*k + 1]) {
-                Ok(fitted) => worst = worst.max(applied(&fitted, tau, &r[c], k + 1)),
-                Err(_) => return f64::INFINITY,
-            }
-        }
-        worst
-    };
-    let components = (0..2)
-        .map(|c| {
-            match gmdh::fit(&basis, &tau_a, &r_a[c], &is_test, &cfg.gmdh).map(|m| {
-                let reg = worst_regularity(&m, c);
-                (m, reg)
-            }) {
-                Err(e) => ComponentModel::Refused { why: e.to_string(), test_regularity: f64::NAN },
-                Ok((_, reg)) if !(reg < cfg.accept_regularity) => ComponentModel::Refused {
-                    why: format!(
-                        "held-out regularity {reg:.3} (the worst of {} pseudo-outages of {} s) is not below accept_regularity {}",
-                        cfg.validation_origins, cfg.test_s, cfg.accept_regularity
-                    ),
-                    test_regularity: reg,
-                },
-                Ok((m, reg)) => match m.refit(&tau_b, &r_b[c]) {
-                    Ok(fitted) => ComponentModel::Accepted { test_regularity: reg, model: fitted },
-                    Err(e) => ComponentModel::Refused { why: format!("re-estimation at the newest sample: {e}"), test_regularity: reg },
-                },
-            }
-        })
-        .collect();
-    Built { id: job.id, anchor_s: t_b, span_s: t_b - t0, components, build_us: start.elapsed().as_micros() as u64 }
+        .collect()
 }
 
 /// Runs builds. `wait` returns the result of job `id`, blocking until it is done.

@@ -139,76 +139,56 @@ fn build_system(a: &LqrArgs) -> Result<System, ExitCode> {
     if a.discrete && !(a.dt.is_finite() && a.dt > 0.0) {
         return Err(fail(2, format!("--dt must be finite and > 0, got {}", a.dt)));
     }
-    if let Some(path) = &a.system {
-        if a.sweep.is_some() || !a.set.is_empty() {
-            return Err(fail(2, "--sweep and --set apply to the lateral model, not to --system"));
-        }
-        let text = std::fs::read_to_string(path).map_err(|e| fail(2, format!("{}: {e}", path.display())))?;
-        let f: SystemFile = serde_json::from_str(&text).map_err(|e| fail(2, format!("{}: {e}", path.display())))?;
-        let m = |n: &str, r: &[Vec<f64>]| matrix_from_rows(n, r).map_err(|e| fail(2, format!("{}: {e}", path.display())));
-        let (am, bm, qm, rm) = (m("a", &f.a)?, m("b", &f.b)?, m("q", &f.q)?, m("r", &f.r)?);
-        let sm = match &f.s {
-            Some(s) => Some(m("s", s)?),
-            None => None,
-        };
-        let states = (1..=am.nrows()).map(|i| format!("x{i}")).collect();
-        if f.discrete {
-            return Ok(System {
-                model: "file".into(),
-                discrete: true,
-                dt_s: None,
-                a: am,
-                b: bm,
-                q: qm,
-                r: rm,
-                s: sm,
-                horizon_s: f.horizon,
-                states,
-                lateral: None,
-                weights: None,
-            });
-        }
-        if a.discrete {
-            let (phi, bd) = lqr::discretize_zoh(&am, &bm, a.dt).map_err(analysis)?;
-            return Ok(System {
-                model: "file".into(),
-                discrete: true,
-                dt_s: Some(a.dt),
-                a: phi,
-                b: bd,
-                q: qm * a.dt,
-                r: rm * a.dt,
-                s: sm,
-                horizon_s: f.horizon,
-                states,
-                lateral: None,
-                weights: None,
-            });
-        }
-        return Ok(System {
-            model: "file".into(),
-            discrete: false,
-            dt_s: None,
-            a: am,
-            b: bm,
-            q: qm,
-            r: rm,
-            s: sm,
-            horizon_s: f.horizon,
-            states,
-            lateral: None,
-            weights: None,
-        });
+    match &a.system {
+        Some(path) => file_system(a, path),
+        None => lateral_system(a),
     }
+}
+
+/// The system of a `--system` file: as given, or ZOH-discretised with `--discrete`.
+fn file_system(a: &LqrArgs, path: &std::path::Path) -> Result<System, ExitCode> {
+    if a.sweep.is_some() || !a.set.is_empty() {
+        return Err(fail(2, "--sweep and --set apply to the lateral model, not to --system"));
+    }
+    let text = std::fs::read_to_string(path).map_err(|e| fail(2, format!("{}: {e}", path.display())))?;
+    let f: SystemFile = serde_json::from_str(&text).map_err(|e| fail(2, format!("{}: {e}", path.display())))?;
+    let m = |n: &str, r: &[Vec<f64>]| matrix_from_rows(n, r).map_err(|e| fail(2, format!("{}: {e}", path.display())));
+    let (am, bm, qm, rm) = (m("a", &f.a)?, m("b", &f.b)?, m("q", &f.q)?, m("r", &f.r)?);
+    let sm = match &f.s {
+        Some(s) => Some(m("s", s)?),
+        None => None,
+    };
+    let states = (1..=am.nrows()).map(|i| format!("x{i}")).collect();
+    let (discrete, dt_s, am, bm, qm, rm) = if f.discrete {
+        (true, None, am, bm, qm, rm)
+    } else if a.discrete {
+        let (phi, bd) = lqr::discretize_zoh(&am, &bm, a.dt).map_err(analysis)?;
+        (true, Some(a.dt), phi, bd, qm * a.dt, rm * a.dt)
+    } else {
+        (false, None, am, bm, qm, rm)
+    };
+    Ok(System {
+        model: "file".into(),
+        discrete,
+        dt_s,
+        a: am,
+        b: bm,
+        q: qm,
+        r: rm,
+        s: sm,
+        horizon_s: f.horizon,
+        states,
+        lateral: None,
+        weights: None,
+    })
+}
+
+/// The lateral model (4.4.1) with the `--set` overrides and Bryson weights over `--horizon`.
+fn lateral_system(a: &LqrArgs) -> Result<System, ExitCode> {
     if a.model != "lateral" {
         return Err(fail(2, format!("unknown --model `{}` (known: lateral; or give --system FILE.json)", a.model)));
     }
-    let mut p = LateralParams::default();
-    for kv in &a.set {
-        let (k, v) = kv.split_once('=').ok_or_else(|| fail(2, format!("--set {kv}: expected NAME=VALUE")))?;
-        let v: f64 = v.trim().parse().map_err(|e| fail(2, format!("--set {kv}: {e}")))?;
-        p.set(k.trim(), v).map_err(|e| fail(2, e))?;
-    }
+    let p = lateral_params(&a.set)?;
     let (am, bm) = p.matrices().map_err(|e| fail(2, e))?;
     let w = lqr::bryson_weights(&lqr::LATERAL_X_MAX, None, &lqr::LATERAL_U_MAX, a.horizon).map_err(|e| fail(2, e))?;
     let states = lqr::LATERAL_STATES.iter().map(|s| s.to_string()).collect();
@@ -234,12 +214,78 @@ fn build_system(a: &LqrArgs) -> Result<System, ExitCode> {
     })
 }
 
+/// The default lateral parameters with each `NAME=VALUE` applied in turn.
+fn lateral_params(set: &[String]) -> Result<LateralParams, ExitCode> {
+    let mut p = LateralParams::default();
+    for kv in set {
+        let (k, v) = kv.split_once('=').ok_or_else(|| fail(2, format!("--set {kv}: expected NAME=VALUE")))?;
+        let v: f64 = v.trim().parse().map_err(|e| fail(2, format!("--set {kv}: {e}")))?;
+        p.set(k.trim(), v).map_err(|e| fail(2, e))?;
+    }
+    Ok(p)
+}
+
+/// Eigenvalues with their stability verdict and margin (max Re λ, or ρ for a discrete system).
+struct Spectrum {
+    eigs: Vec<Complex<f64>>,
+    stability: Stability,
+    margin: f64,
+}
+
+/// The infinite-horizon Riccati solution (CARE or DARE).
+struct Riccati {
+    gamma: DMatrix<f64>,
+    gain: DMatrix<f64>,
+    closed_loop: Spectrum,
+    residual: f64,
+    method: &'static str,
+}
+
+/// Everything the command computed, in the order the tables show it.
+struct Results {
+    open_loop: Spectrum,
+    rank: usize,
+    singular_values: Vec<f64>,
+    riccati: Riccati,
+    /// (horizon, solution, relative difference to the CARE's Γ).
+    finite: Option<(f64, lqr::FiniteHorizon, f64)>,
+    /// (corrected recursion, its relative difference to the DARE's Γ, the recursion as printed).
+    recursion: Option<(lqr::Recursion, f64, lqr::Recursion)>,
+    modal: Option<Result<lqr::ModalControllability, AnalysisError>>,
+    sweep: Option<(String, Vec<lqr::SweepPoint>)>,
+}
+
 pub fn run(args: &LqrArgs) -> Result<(), ExitCode> {
     if args.sweep.is_some() != (args.from.is_some() && args.to.is_some()) || args.from.is_some() != args.to.is_some() {
         return Err(fail(2, "--sweep needs --from and --to (and they need --sweep)"));
     }
     let sys = build_system(args)?;
-    let n = sys.a.nrows();
+    let mut doc = describe(&sys);
+    let res = analyse(args, &sys, &mut doc)?;
+    if args.json {
+        let s = serde_json::to_string_pretty(&Value::Object(doc)).map_err(|e| fail(1, e))?;
+        println!("{s}");
+        return Ok(());
+    }
+    print_tables(args, &sys, &res);
+    Ok(())
+}
+
+/// Every computation, each adding its section to the JSON document; nothing is printed before
+/// all of them have succeeded.
+fn analyse(args: &LqrArgs, sys: &System, doc: &mut serde_json::Map<String, Value>) -> Result<Results, ExitCode> {
+    let open_loop = open_loop(sys, doc)?;
+    let (rank, singular_values) = controllability(sys, doc)?;
+    let riccati = riccati(sys, doc)?;
+    let (finite, recursion) =
+        if !sys.discrete { (finite_horizon(sys, &riccati.gamma, doc)?, None) } else { (None, Some(recursion(sys, &riccati.gamma, doc)?)) };
+    let modal = modal(sys, doc);
+    let sweep = sweep(args, sys, doc)?;
+    Ok(Results { open_loop, rank, singular_values, riccati, finite, recursion, modal, sweep })
+}
+
+/// The JSON document's head: the model, its kind, parameters and matrices.
+fn describe(sys: &System) -> serde_json::Map<String, Value> {
     let mut doc = serde_json::Map::new();
     doc.insert("model".into(), json!(sys.model));
     doc.insert("kind".into(), json!(if sys.discrete { "discrete" } else { "continuous" }));
@@ -259,17 +305,35 @@ pub fn run(args: &LqrArgs) -> Result<(), ExitCode> {
         system["s"] = rows(s);
     }
     doc.insert("system".into(), system);
+    doc
+}
 
+/// Hurwitz (continuous) or Schur (discrete) verdict on `eigs`.
+fn spectrum(sys: &System, eigs: Vec<Complex<f64>>) -> Spectrum {
+    let (stability, margin) = if sys.discrete { lqr::schur_stable(&eigs) } else { lqr::hurwitz(&eigs) };
+    Spectrum { eigs, stability, margin }
+}
+
+fn open_loop(sys: &System, doc: &mut serde_json::Map<String, Value>) -> Result<Spectrum, ExitCode> {
     let ol = lqr::eigenvalues(if sys.discrete { "Φ" } else { "A" }, &sys.a).map_err(analysis)?;
-    let (ol_st, ol_margin) = if sys.discrete { lqr::schur_stable(&ol) } else { lqr::hurwitz(&ol) };
+    let ol = spectrum(sys, ol);
     doc.insert(
         "open_loop".into(),
-        json!({"eigenvalues": eigs_json(&ol), "stability": ol_st.as_str(),
-               (if sys.discrete { "spectral_radius" } else { "max_real_part" }): ol_margin}),
+        json!({"eigenvalues": eigs_json(&ol.eigs), "stability": ol.stability.as_str(),
+               (if sys.discrete { "spectral_radius" } else { "max_real_part" }): ol.margin}),
     );
+    Ok(ol)
+}
+
+/// Rank of the balanced Kalman matrix and its relative singular values.
+fn controllability(sys: &System, doc: &mut serde_json::Map<String, Value>) -> Result<(usize, Vec<f64>), ExitCode> {
+    let n = sys.a.nrows();
     let (rank, sv) = lqr::balanced_controllability_rank(&sys.a, &sys.b, 1e-10).map_err(analysis)?;
     doc.insert("controllability".into(), json!({"rank": rank, "n": n, "relative_singular_values": sv, "tolerance": 1e-10}));
+    Ok((rank, sv))
+}
 
+fn riccati(sys: &System, doc: &mut serde_json::Map<String, Value>) -> Result<Riccati, ExitCode> {
     let (gamma, gain, cl, residual, method, iters) = if sys.discrete {
         let d = lqr::solve_dare(&sys.a, &sys.b, &sys.q, &sys.r).map_err(analysis)?;
         let it = json!({"doubling": d.iterations, "hewer": d.hewer_steps});
@@ -279,96 +343,135 @@ pub fn run(args: &LqrArgs) -> Result<(), ExitCode> {
         let it = json!({"sign": c.sign_iterations, "newton_kleinman": c.newton_steps});
         (c.gamma, c.gain, c.closed_loop_eigenvalues, c.residual_rel, "Hamiltonian sign function + Newton-Kleinman", it)
     };
-    let (cl_st, cl_margin) = if sys.discrete { lqr::schur_stable(&cl) } else { lqr::hurwitz(&cl) };
+    let cl = spectrum(sys, cl);
     doc.insert(
         "riccati".into(),
         json!({"equation": if sys.discrete { "DARE" } else { "CARE" }, "method": method, "iterations": iters,
                "gamma": rows(&gamma), "gain": rows(&gain), "residual_rel": residual,
-               "closed_loop_eigenvalues": eigs_json(&cl), "closed_loop_stability": cl_st.as_str(),
-               (if sys.discrete { "closed_loop_spectral_radius" } else { "closed_loop_max_real_part" }): cl_margin}),
+               "closed_loop_eigenvalues": eigs_json(&cl.eigs), "closed_loop_stability": cl.stability.as_str(),
+               (if sys.discrete { "closed_loop_spectral_radius" } else { "closed_loop_max_real_part" }): cl.margin}),
     );
+    Ok(Riccati { gamma, gain, closed_loop: cl, residual, method })
+}
 
-    let mut finite = None;
-    let mut recursion = None;
-    if !sys.discrete {
-        if let (Some(s), Some(t)) = (&sys.s, sys.horizon_s) {
-            let fh = lqr::finite_horizon_care(&sys.a, &sys.b, &sys.q, &sys.r, s, t, None).map_err(analysis)?;
-            let rel = (&fh.gamma_t0 - &gamma).norm() / gamma.norm().max(f64::MIN_POSITIVE);
+/// Γ(t₀) of the finite horizon (continuous systems with S and a horizon), against the CARE's Γ.
+fn finite_horizon(
+    sys: &System,
+    gamma: &DMatrix<f64>,
+    doc: &mut serde_json::Map<String, Value>,
+) -> Result<Option<(f64, lqr::FiniteHorizon, f64)>, ExitCode> {
+    let (Some(s), Some(t)) = (&sys.s, sys.horizon_s) else { return Ok(None) };
+    let fh = lqr::finite_horizon_care(&sys.a, &sys.b, &sys.q, &sys.r, s, t, None).map_err(analysis)?;
+    let rel = (&fh.gamma_t0 - gamma).norm() / gamma.norm().max(f64::MIN_POSITIVE);
+    doc.insert(
+        "finite_horizon".into(),
+        json!({"horizon_s": t, "rk4_steps": fh.steps, "min_step_s": fh.min_step_s, "gamma_t0": rows(&fh.gamma_t0),
+               "gain_t0": rows(&fh.gain_t0), "rel_diff_to_care": rel}),
+    );
+    Ok(Some((t, fh, rel)))
+}
+
+/// The recursion (4.4.9) from S (or Q) with the corrected sign, against the DARE's Γ, and as printed.
+fn recursion(
+    sys: &System,
+    gamma: &DMatrix<f64>,
+    doc: &mut serde_json::Map<String, Value>,
+) -> Result<(lqr::Recursion, f64, lqr::Recursion), ExitCode> {
+    let s0 = sys.s.clone().unwrap_or_else(|| sys.q.clone());
+    let cor = lqr::riccati_recursion(&sys.a, &sys.b, &sys.q, &sys.r, &s0, RiccatiSign::Corrected, 1_000_000, lqr::RECURSION_TOL)
+        .map_err(analysis)?;
+    let rel = (&cor.gamma - gamma).norm() / gamma.norm().max(f64::MIN_POSITIVE);
+    let pr =
+        lqr::riccati_recursion(&sys.a, &sys.b, &sys.q, &sys.r, &s0, RiccatiSign::Printed, 1000, lqr::RECURSION_TOL).map_err(analysis)?;
+    doc.insert(
+        "recursion".into(),
+        json!({"start": if sys.s.is_some() { "S" } else { "Q" }, "tolerance": lqr::RECURSION_TOL,
+               "corrected": {"steps": cor.steps, "converged": cor.converged, "rel_diff_to_dare": rel},
+               "printed": {"steps": pr.steps, "converged": pr.converged, "blew_up_at": pr.blew_up_at,
+                           "last_norm": pr.norms.last().copied(), "blow_up_norm": lqr::BLOW_UP_NORM}}),
+    );
+    Ok((cor, rel, pr))
+}
+
+/// Canonical (modal) controllability of the lateral model's dominant state; a failure is a result.
+fn modal(sys: &System, doc: &mut serde_json::Map<String, Value>) -> Option<Result<lqr::ModalControllability, AnalysisError>> {
+    sys.lateral.as_ref()?;
+    let n = sys.a.nrows();
+    match lqr::modal_controllability(&sys.a, &sys.b, lqr::LATERAL_DOMINANT_STATE) {
+        Ok(m) => {
             doc.insert(
-                "finite_horizon".into(),
-                json!({"horizon_s": t, "rk4_steps": fh.steps, "min_step_s": fh.min_step_s, "gamma_t0": rows(&fh.gamma_t0),
-                       "gain_t0": rows(&fh.gain_t0), "rel_diff_to_care": rel}),
+                "modal".into(),
+                json!({"dominant_state": lqr::LATERAL_STATES[lqr::LATERAL_DOMINANT_STATE],
+                       "eigenvalues": eigs_json(&m.eigenvalues), "b_star_abs": m.b_star_norm,
+                       "participation_of_dominant_state": (0..n).map(|j| m.participation[(lqr::LATERAL_DOMINANT_STATE, j)]).collect::<Vec<_>>(),
+                       "dominant_mode": m.dominant_mode, "degree": m.degree, "eigenvector_condition": m.eigenvector_condition,
+                       "eigenvector_normalisation": "unit 2-norm, raw units"}),
             );
-            finite = Some((t, fh, rel));
+            Some(Ok(m))
         }
-    } else {
-        let s0 = sys.s.clone().unwrap_or_else(|| sys.q.clone());
-        let cor = lqr::riccati_recursion(&sys.a, &sys.b, &sys.q, &sys.r, &s0, RiccatiSign::Corrected, 1_000_000, lqr::RECURSION_TOL)
-            .map_err(analysis)?;
-        let rel = (&cor.gamma - &gamma).norm() / gamma.norm().max(f64::MIN_POSITIVE);
-        let pr = lqr::riccati_recursion(&sys.a, &sys.b, &sys.q, &sys.r, &s0, RiccatiSign::Printed, 1000, lqr::RECURSION_TOL)
-            .map_err(analysis)?;
-        doc.insert(
-            "recursion".into(),
-            json!({"start": if sys.s.is_some() { "S" } else { "Q" }, "tolerance": lqr::RECURSION_TOL,
-                   "corrected": {"steps": cor.steps, "converged": cor.converged, "rel_diff_to_dare": rel},
-                   "printed": {"steps": pr.steps, "converged": pr.converged, "blew_up_at": pr.blew_up_at,
-                               "last_norm": pr.norms.last().copied(), "blow_up_norm": lqr::BLOW_UP_NORM}}),
-        );
-        recursion = Some((cor, rel, pr));
+        Err(e) => {
+            doc.insert("modal".into(), json!({"error": e.to_string()}));
+            Some(Err(e))
+        }
     }
+}
 
-    let modal = if sys.lateral.is_some() {
-        match lqr::modal_controllability(&sys.a, &sys.b, lqr::LATERAL_DOMINANT_STATE) {
-            Ok(m) => {
-                doc.insert(
-                    "modal".into(),
-                    json!({"dominant_state": lqr::LATERAL_STATES[lqr::LATERAL_DOMINANT_STATE],
-                           "eigenvalues": eigs_json(&m.eigenvalues), "b_star_abs": m.b_star_norm,
-                           "participation_of_dominant_state": (0..n).map(|j| m.participation[(lqr::LATERAL_DOMINANT_STATE, j)]).collect::<Vec<_>>(),
-                           "dominant_mode": m.dominant_mode, "degree": m.degree, "eigenvector_condition": m.eigenvector_condition,
-                           "eigenvector_normalisation": "unit 2-norm, raw units"}),
-                );
-                Some(Ok(m))
-            }
-            Err(e) => {
-                doc.insert("modal".into(), json!({"error": e.to_string()}));
-                Some(Err(e))
-            }
-        }
-    } else {
-        None
+/// The `--sweep` of a lateral parameter, when asked for.
+fn sweep(
+    args: &LqrArgs,
+    sys: &System,
+    doc: &mut serde_json::Map<String, Value>,
+) -> Result<Option<(String, Vec<lqr::SweepPoint>)>, ExitCode> {
+    let (Some(param), Some(from), Some(to), Some(p), Some(w)) = (&args.sweep, args.from, args.to, &sys.lateral, &sys.weights) else {
+        return Ok(None);
     };
+    let design = if sys.discrete { Design::Discrete { dt_s: args.dt } } else { Design::Continuous };
+    let pts = lqr::sweep(p, param, from, to, args.steps, w, lqr::LATERAL_DOMINANT_STATE, design).map_err(|e| fail(2, e))?;
+    let arr: Vec<Value> = pts.iter().map(sweep_point_json).collect();
+    doc.insert(
+        "sweep".into(),
+        json!({"parameter": param, "dominant_state": lqr::LATERAL_STATES[lqr::LATERAL_DOMINANT_STATE], "points": arr}),
+    );
+    Ok(Some((param.clone(), pts)))
+}
 
-    let mut sweep_rows = None;
-    if let (Some(param), Some(from), Some(to), Some(p), Some(w)) = (&args.sweep, args.from, args.to, &sys.lateral, &sys.weights) {
-        let design = if sys.discrete { Design::Discrete { dt_s: args.dt } } else { Design::Continuous };
-        let pts = lqr::sweep(p, param, from, to, args.steps, w, lqr::LATERAL_DOMINANT_STATE, design).map_err(|e| fail(2, e))?;
-        let arr: Vec<Value> = pts
-            .iter()
-            .map(|pt| {
-                json!({"value": pt.value, "a2": pt.a2, "open_loop": pt.open_loop.as_str(), "open_loop_margin": pt.open_loop_margin,
-                       "controllability_rank": pt.controllability_rank,
-                       "modal": match &pt.modal { Ok(m) => json!({"mode": [m.mode.re, m.mode.im], "b_star_abs": m.b_star_abs, "degree": m.degree}),
-                                                  Err(e) => json!({"error": e.to_string()}) },
-                       "lqr": match &pt.lqr { Ok(l) => json!({"gain": l.gain, "closed_loop": l.closed_loop.as_str(), "closed_loop_margin": l.closed_loop_margin}),
-                                              Err(e) => json!({"error": e.to_string()}) }})
-            })
-            .collect();
-        doc.insert(
-            "sweep".into(),
-            json!({"parameter": param, "dominant_state": lqr::LATERAL_STATES[lqr::LATERAL_DOMINANT_STATE], "points": arr}),
-        );
-        sweep_rows = Some((param.clone(), pts));
+fn sweep_point_json(pt: &lqr::SweepPoint) -> Value {
+    json!({"value": pt.value, "a2": pt.a2, "open_loop": pt.open_loop.as_str(), "open_loop_margin": pt.open_loop_margin,
+           "controllability_rank": pt.controllability_rank,
+           "modal": match &pt.modal { Ok(m) => json!({"mode": [m.mode.re, m.mode.im], "b_star_abs": m.b_star_abs, "degree": m.degree}),
+                                      Err(e) => json!({"error": e.to_string()}) },
+           "lqr": match &pt.lqr { Ok(l) => json!({"gain": l.gain, "closed_loop": l.closed_loop.as_str(), "closed_loop_margin": l.closed_loop_margin}),
+                                  Err(e) => json!({"error": e.to_string()}) }})
+}
+
+fn print_tables(args: &LqrArgs, sys: &System, res: &Results) {
+    let ins: Vec<String> = (1..=sys.b.ncols()).map(|i| format!("u{i}")).collect();
+    print_header(args, sys);
+    println!();
+    print_open_loop(sys, res);
+    println!();
+    print_riccati(sys, &res.riccati, &ins);
+    if let Some((t, fh, rel)) = &res.finite {
+        println!();
+        print_finite_horizon(sys, *t, fh, *rel, &ins);
     }
-
-    if args.json {
-        let s = serde_json::to_string_pretty(&Value::Object(doc)).map_err(|e| fail(1, e))?;
-        println!("{s}");
-        return Ok(());
+    if let Some((cor, rel, pr)) = &res.recursion {
+        println!();
+        print_recursion(cor, *rel, pr);
     }
+    if let Some(m) = &res.modal {
+        println!();
+        print_modal(sys, m);
+    }
+    if let Some((param, pts)) = &res.sweep {
+        println!();
+        print_sweep(sys, param, pts);
+    }
+}
 
-    // ---- tables
+/// The model line, and the lateral model's parameters, coefficients and weights.
+fn print_header(args: &LqrArgs, sys: &System) {
+    let n = sys.a.nrows();
     let kind = if sys.discrete {
         format!("discrete, dt = {} s", sys.dt_s.map_or("(given Φ)".into(), |d| d.to_string()))
     } else {
@@ -393,121 +496,133 @@ pub fn run(args: &LqrArgs) -> Result<(), ExitCode> {
             if sys.discrete { "; Q_d = Q·dt, R_d = R·dt" } else { "" }
         );
     }
-    let ins: Vec<String> = (1..=sys.b.ncols()).map(|i| format!("u{i}")).collect();
-    println!();
-    println!("open loop: {} ({} = {:.6e})", ol_st.as_str(), if sys.discrete { "ρ(Φ)" } else { "max Re λ" }, ol_margin);
-    for l in &ol {
+}
+
+fn print_open_loop(sys: &System, res: &Results) {
+    let n = sys.a.nrows();
+    let ol = &res.open_loop;
+    println!("open loop: {} ({} = {:.6e})", ol.stability.as_str(), if sys.discrete { "ρ(Φ)" } else { "max Re λ" }, ol.margin);
+    for l in &ol.eigs {
         println!("  λ = {}", fmt_c(l));
     }
     println!(
-        "controllability rank {rank}/{n} (balanced Kalman matrix, σ/σmax > 1e-10); σ/σmax = {}",
-        sv.iter().map(|s| format!("{s:.2e}")).collect::<Vec<_>>().join(", ")
+        "controllability rank {}/{n} (balanced Kalman matrix, σ/σmax > 1e-10); σ/σmax = {}",
+        res.rank,
+        res.singular_values.iter().map(|s| format!("{s:.2e}")).collect::<Vec<_>>().join(", ")
     );
-    println!();
+}
+
+fn print_riccati(sys: &System, ric: &Riccati, ins: &[String]) {
+    let (method, residual) = (ric.method, ric.residual);
     print_matrix(
         &format!("Γ ({}; {method}; relative residual {residual:.2e})", if sys.discrete { "DARE" } else { "CARE" }),
-        &gamma,
+        &ric.gamma,
         &sys.states,
         &sys.states,
     );
-    print_matrix(if sys.discrete { "K = (R + BᵀΓB)⁻¹BᵀΓΦ, u = −Kx" } else { "K = R⁻¹BᵀΓ, u = −Kx" }, &gain, &ins, &sys.states);
-    println!("closed loop: {} ({} = {:.6e})", cl_st.as_str(), if sys.discrete { "ρ(Φ − BK)" } else { "max Re λ" }, cl_margin);
-    for l in &cl {
+    print_matrix(if sys.discrete { "K = (R + BᵀΓB)⁻¹BᵀΓΦ, u = −Kx" } else { "K = R⁻¹BᵀΓ, u = −Kx" }, &ric.gain, ins, &sys.states);
+    let cl = &ric.closed_loop;
+    println!("closed loop: {} ({} = {:.6e})", cl.stability.as_str(), if sys.discrete { "ρ(Φ − BK)" } else { "max Re λ" }, cl.margin);
+    for l in &cl.eigs {
         println!("  λ = {}", fmt_c(l));
     }
-    if let Some((t, fh, rel)) = &finite {
-        println!();
-        println!(
-            "finite horizon T − t0 = {t} s, Γ(T) = S, backward RK4 ({} steps, min step {:.2e} s): ‖Γ(t0) − Γ_CARE‖/‖Γ_CARE‖ = {rel:.2e}",
-            fh.steps, fh.min_step_s
-        );
-        print_matrix("K(t0)", &fh.gain_t0, &ins, &sys.states);
+}
+
+fn print_finite_horizon(sys: &System, t: f64, fh: &lqr::FiniteHorizon, rel: f64, ins: &[String]) {
+    println!(
+        "finite horizon T − t0 = {t} s, Γ(T) = S, backward RK4 ({} steps, min step {:.2e} s): ‖Γ(t0) − Γ_CARE‖/‖Γ_CARE‖ = {rel:.2e}",
+        fh.steps, fh.min_step_s
+    );
+    print_matrix("K(t0)", &fh.gain_t0, ins, &sys.states);
+}
+
+fn print_recursion(cor: &lqr::Recursion, rel: f64, pr: &lqr::Recursion) {
+    println!(
+        "recursion (4.4.9), corrected sign (T55): {} after {} steps, ‖Γ − Γ_DARE‖/‖Γ_DARE‖ = {rel:.2e}",
+        if cor.converged { "converged" } else { "NOT converged" },
+        cor.steps
+    );
+    match pr.blew_up_at {
+        Some(k) => println!("recursion (4.4.9) as printed (−ΦᵀΓΦ): diverges, ‖Γ‖ > {:.0e} at step {k}", lqr::BLOW_UP_NORM),
+        None => println!("recursion (4.4.9) as printed (−ΦᵀΓΦ): no blow-up in {} steps (converged: {})", pr.steps, pr.converged),
     }
-    if let Some((cor, rel, pr)) = &recursion {
-        println!();
-        println!(
-            "recursion (4.4.9), corrected sign (T55): {} after {} steps, ‖Γ − Γ_DARE‖/‖Γ_DARE‖ = {rel:.2e}",
-            if cor.converged { "converged" } else { "NOT converged" },
-            cor.steps
-        );
-        match pr.blew_up_at {
-            Some(k) => println!("recursion (4.4.9) as printed (−ΦᵀΓΦ): diverges, ‖Γ‖ > {:.0e} at step {k}", lqr::BLOW_UP_NORM),
-            None => println!("recursion (4.4.9) as printed (−ΦᵀΓΦ): no blow-up in {} steps (converged: {})", pr.steps, pr.converged),
-        }
-    }
-    if let Some(m) = &modal {
-        println!();
-        match m {
-            Ok(m) => {
-                println!("canonical controllability B* = V⁻¹B (unit-norm eigenvectors, raw units); dominant state V_z:");
-                println!("  {:>32} {:>13} {:>13}", "mode λ", "|B*|", "V_z particip.");
-                for j in 0..n {
-                    println!(
-                        "  {:>32} {:>13.6e} {:>13.4}{}",
-                        fmt_c(&m.eigenvalues[j]),
-                        m.b_star_norm[j],
-                        m.participation[(lqr::LATERAL_DOMINANT_STATE, j)],
-                        if j == m.dominant_mode { "  ← V_z mode" } else { "" }
-                    );
-                }
-                println!("  degree γ(V_z) = |B*_Vz| / max|B*| = {:.6}   (cond V = {:.2e})", m.degree, m.eigenvector_condition);
+}
+
+fn print_modal(sys: &System, m: &Result<lqr::ModalControllability, AnalysisError>) {
+    let n = sys.a.nrows();
+    match m {
+        Ok(m) => {
+            println!("canonical controllability B* = V⁻¹B (unit-norm eigenvectors, raw units); dominant state V_z:");
+            println!("  {:>32} {:>13} {:>13}", "mode λ", "|B*|", "V_z particip.");
+            for j in 0..n {
+                println!(
+                    "  {:>32} {:>13.6e} {:>13.4}{}",
+                    fmt_c(&m.eigenvalues[j]),
+                    m.b_star_norm[j],
+                    m.participation[(lqr::LATERAL_DOMINANT_STATE, j)],
+                    if j == m.dominant_mode { "  ← V_z mode" } else { "" }
+                );
             }
-            Err(e) => println!("canonical controllability: {e}"),
+            println!("  degree γ(V_z) = |B*_Vz| / max|B*| = {:.6}   (cond V = {:.2e})", m.degree, m.eigenvector_condition);
         }
+        Err(e) => println!("canonical controllability: {e}"),
     }
-    if let Some((param, pts)) = &sweep_rows {
-        let unit = lqr::LATERAL_PARAM_NAMES.iter().find(|(k, _)| k == param).map_or("", |(_, u)| u);
-        println!();
-        println!(
-            "sweep of {param} [{unit}] ({}; open loop / LQR closed loop: {}; γ = degree of the V_z mode)",
-            if sys.discrete { "discrete" } else { "continuous" },
-            if sys.discrete { "Schur" } else { "Hurwitz" }
-        );
-        println!(
-            "{:>12} {:>9} {:>9} {:>11} {:>4} {:>24} {:>11} {:>9} {:>9} {:>11}  K = [Z, V_z, ψ, ψ̇]",
-            param,
-            "a2",
-            "open",
-            if sys.discrete { "ρ(Φ)" } else { "maxReλ" },
-            "rank",
-            "V_z mode λ",
-            "|B*_Vz|",
-            "γ(V_z)",
-            "closed",
-            if sys.discrete { "ρ(Φ−BK)" } else { "maxReλcl" }
-        );
-        for pt in pts {
-            let (mode, babs, deg) = match &pt.modal {
-                Ok(m) => (fmt_c(&m.mode), format!("{:.4e}", m.b_star_abs), format!("{:.5}", m.degree)),
-                Err(_) => ("(error)".into(), "-".into(), "-".into()),
-            };
-            let (cls, clm, k) = match &pt.lqr {
-                Ok(l) => (
-                    l.closed_loop.as_str().to_string(),
-                    format!("{:.4e}", l.closed_loop_margin),
-                    l.gain.iter().map(|g| format!("{g:.4e}")).collect::<Vec<_>>().join(", "),
-                ),
-                Err(e) => ("-".into(), "-".into(), format!("LQR: {e}")),
-            };
-            println!(
-                "{:>12.4e} {:>9.4} {:>9} {:>11.4e} {:>4} {:>24} {:>11} {:>9} {:>9} {:>11}  [{k}]",
-                pt.value,
-                pt.a2,
-                pt.open_loop.as_str(),
-                pt.open_loop_margin,
-                pt.controllability_rank,
-                mode,
-                babs,
-                deg,
-                cls,
-                clm
-            );
-            if let Err(e) = &pt.modal {
-                println!("{:>12}   modal: {e}", "");
-            }
-        }
-        let stable = pts.iter().filter(|p| matches!(&p.lqr, Ok(l) if l.closed_loop == Stability::Stable)).count();
-        println!("{stable}/{} points with a stabilising LQR", pts.len());
+}
+
+fn print_sweep(sys: &System, param: &str, pts: &[lqr::SweepPoint]) {
+    let unit = lqr::LATERAL_PARAM_NAMES.iter().find(|(k, _)| *k == param).map_or("", |(_, u)| u);
+    println!(
+        "sweep of {param} [{unit}] ({}; open loop / LQR closed loop: {}; γ = degree of the V_z mode)",
+        if sys.discrete { "discrete" } else { "continuous" },
+        if sys.discrete { "Schur" } else { "Hurwitz" }
+    );
+    println!(
+        "{:>12} {:>9} {:>9} {:>11} {:>4} {:>24} {:>11} {:>9} {:>9} {:>11}  K = [Z, V_z, ψ, ψ̇]",
+        param,
+        "a2",
+        "open",
+        if sys.discrete { "ρ(Φ)" } else { "maxReλ" },
+        "rank",
+        "V_z mode λ",
+        "|B*_Vz|",
+        "γ(V_z)",
+        "closed",
+        if sys.discrete { "ρ(Φ−BK)" } else { "maxReλcl" }
+    );
+    for pt in pts {
+        print_sweep_point(pt);
     }
-    Ok(())
+    let stable = pts.iter().filter(|p| matches!(&p.lqr, Ok(l) if l.closed_loop == Stability::Stable)).count();
+    println!("{stable}/{} points with a stabilising LQR", pts.len());
+}
+
+fn print_sweep_point(pt: &lqr::SweepPoint) {
+    let (mode, babs, deg) = match &pt.modal {
+        Ok(m) => (fmt_c(&m.mode), format!("{:.4e}", m.b_star_abs), format!("{:.5}", m.degree)),
+        Err(_) => ("(error)".into(), "-".into(), "-".into()),
+    };
+    let (cls, clm, k) = match &pt.lqr {
+        Ok(l) => (
+            l.closed_loop.as_str().to_string(),
+            format!("{:.4e}", l.closed_loop_margin),
+            l.gain.iter().map(|g| format!("{g:.4e}")).collect::<Vec<_>>().join(", "),
+        ),
+        Err(e) => ("-".into(), "-".into(), format!("LQR: {e}")),
+    };
+    println!(
+        "{:>12.4e} {:>9.4} {:>9} {:>11.4e} {:>4} {:>24} {:>11} {:>9} {:>9} {:>11}  [{k}]",
+        pt.value,
+        pt.a2,
+        pt.open_loop.as_str(),
+        pt.open_loop_margin,
+        pt.controllability_rank,
+        mode,
+        babs,
+        deg,
+        cls,
+        clm
+    );
+    if let Err(e) = &pt.modal {
+        println!("{:>12}   modal: {e}", "");
+    }
 }
