@@ -137,6 +137,7 @@ struct VelocityScore {
 impl VelocityScore {
     /// A corrected velocity at `t_s`: the older truth and INS samples are dropped, a matching
     /// pair scored.
+    #[allow(clippy::needless_range_loop)] // the two axes of three, as the score has always summed them
     fn add(&mut self, t_s: f64, vel_enu_mps: &[f64; 3]) {
         while self.truth.front().is_some_and(|t| t.0 < t_s - 1e-9) {
             self.truth.pop_front();
