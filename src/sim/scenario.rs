@@ -146,10 +146,10 @@ mod tests {
         }
     }
 
-    /// Issue 11's outage scenarios: all external velocity off over the outage, aided before and
-    /// after it, and the unmodelled effect each is named for switched on.
+    /// The outage scenarios (issue 11): all external velocity off over the outage, aided before
+    /// and after it, and the unmodelled effect each is named for switched on.
     #[test]
-    fn issue_11_outage_scenarios_are_what_they_say() {
+    fn outage_scenarios_are_what_they_say() {
         let iv = |start_s, end_s| vec![Interval { start_s, end_s }];
         for (name, start, end, total) in [
             ("outage_gsens", 3600.0, 4800.0, 5100.0),

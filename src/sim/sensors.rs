@@ -1,5 +1,5 @@
-//! External sensors of the simulator (issue 3): DISS, GNSS velocity, the optional GNSS fix and
-//! the pick-off of the gyro precession angles.
+//! External sensors of the simulator: DISS, GNSS velocity, the optional GNSS fix and the pick-off
+//! of the gyro precession angles.
 //!
 //! All SI (m, s, rad, m/s), ENU, yaw per REP-103 (0 = east, counter-clockwise). Times are the
 //! simulator's time base (the truth's `t_s`); dropout and outage intervals are in that base too.

@@ -7,7 +7,8 @@
 //! of the gyro equations (2.2.1) (`+HΦ̇₂δ`, `+HΦ̇₁λ`) rather than the printed `−Hβ̇δ`, `−Hα̇λ`:
 //! (2.2.1) and (3.2.2) describe the same gyros with opposite signs, and the online reconstruction
 //! (2.2.4) — whose second approximation integrates exactly these terms — is built on (2.2.1)
-//! (issue 10; the magnitude (3.2.6) is the same either way, only the drift's direction flips):
+//! (the magnitude (3.2.6) is the same either way, only the drift's direction flips; the history
+//! of the sign is in docs/simulator.md):
 //!
 //! ```text
 //! J_x α̈ + D_x α̇ − H δ̇ − k₁ δ = M_x                         α, β  platform (stabilization) angles

@@ -1,4 +1,4 @@
-//! Issue 5, LQR part (monograph §4.4, DIGEST §10, §14 g/i): closed forms of the continuous and
+//! LQR (issue 5; monograph §4.4, DIGEST §10, §14 g/i): closed forms of the continuous and
 //! discrete Riccati equations, residuals, the finite-horizon integration, the corrected and the printed
 //! recursion (4.4.9), the lateral model's uncontrollable case a₃a₅ = a₂a₆, the thrust sweep, and bad
 //! input (errors, never panics).
@@ -8,7 +8,7 @@ use nav_correction::analysis::lqr::*;
 use nav_correction::analysis::AnalysisError;
 use proptest::prelude::*;
 
-fn m(r: usize, c: usize, v: &[f64]) -> DMatrix<f64> {
+pub(super) fn m(r: usize, c: usize, v: &[f64]) -> DMatrix<f64> {
     DMatrix::from_row_slice(r, c, v)
 }
 
@@ -34,7 +34,7 @@ fn lateral_discrete(dt: f64) -> Discrete {
 // ---------------------------------------------------------------- closed forms
 
 #[test]
-fn issue5_scalar_care_closed_form() {
+fn scalar_care_matches_the_closed_form() {
     // 2aγ − (b²/r)γ² + q = 0  ⇒  γ = r(a + √(a² + b²q/r))/b² (the positive, stabilising root)
     for &(a, b, q, r) in &[(1.0, 1.0, 1.0, 1.0), (-2.0, 0.5, 3.0, 0.1), (0.3, 2.0, 1e-4, 10.0), (5.0, 1e-2, 1.0, 1.0)] {
         let s = solve_care(&m(1, 1, &[a]), &m(1, 1, &[b]), &m(1, 1, &[q]), &m(1, 1, &[r])).unwrap();
@@ -46,7 +46,7 @@ fn issue5_scalar_care_closed_form() {
 }
 
 #[test]
-fn issue5_double_integrator_care_closed_form() {
+fn double_integrator_care_matches_the_closed_form() {
     // A = [[0,1],[0,0]], B = [0,1]ᵀ, Q = I, R = 1: Γ = [[√3, 1], [1, √3]], K = [1, √3].
     let s = solve_care(&m(2, 2, &[0.0, 1.0, 0.0, 0.0]), &m(2, 1, &[0.0, 1.0]), &DMatrix::identity(2, 2), &m(1, 1, &[1.0])).unwrap();
     let r3 = 3f64.sqrt();
@@ -60,7 +60,7 @@ fn issue5_double_integrator_care_closed_form() {
 }
 
 #[test]
-fn issue5_scalar_dare_closed_form() {
+fn scalar_dare_matches_the_closed_form() {
     // b²γ² + (r − φ²r − qb²)γ − qr = 0, positive root
     for &(phi, b, q, r) in &[(1.1, 1.0, 1.0, 1.0), (0.5, 0.2, 2.0, 0.3), (1.0, 0.05, 1.0, 1e-3), (3.0, 1.0, 1e-3, 1.0)] {
         let s = solve_dare(&m(1, 1, &[phi]), &m(1, 1, &[b]), &m(1, 1, &[q]), &m(1, 1, &[r])).unwrap();
@@ -74,7 +74,7 @@ fn issue5_scalar_dare_closed_form() {
 }
 
 #[test]
-fn issue5_finite_horizon_scalar_closed_form_and_convergence() {
+fn finite_horizon_scalar_matches_its_closed_forms() {
     // a = 0, b = q = r = 1, S = 0: dγ/dτ = 1 − γ², γ(0) = 0 ⇒ γ(τ) = tanh τ
     let one = m(1, 1, &[1.0]);
     for &t in &[0.1, 1.0, 3.0] {
@@ -88,7 +88,7 @@ fn issue5_finite_horizon_scalar_closed_form_and_convergence() {
 }
 
 #[test]
-fn issue5_finite_horizon_converges_to_care() {
+fn finite_horizon_converges_to_care() {
     let (a, b, w) = lateral();
     let care = solve_care(&a, &b, &w.q, &w.r).unwrap();
     // slowest closed-loop rate 0.578 1/s: Γ(t₀) − Γ_∞ ~ e^(−2·0.578·T)
@@ -105,7 +105,7 @@ fn issue5_finite_horizon_converges_to_care() {
 }
 
 #[test]
-fn issue5_zoh_double_integrator() {
+fn zoh_of_the_double_integrator_is_exact() {
     let dt = 0.3;
     let (phi, bd) = discretize_zoh(&m(2, 2, &[0.0, 1.0, 0.0, 0.0]), &m(2, 1, &[0.0, 1.0]), dt).unwrap();
     assert!(rel(&phi, &m(2, 2, &[1.0, dt, 0.0, 1.0])) <= 1e-15);
@@ -115,7 +115,7 @@ fn issue5_zoh_double_integrator() {
 // ---------------------------------------------------------------- residuals, recursion
 
 #[test]
-fn issue5_riccati_residuals_on_lateral() {
+fn riccati_residuals_on_the_lateral_model_are_small() {
     let (a, b, w) = lateral();
     let c = solve_care(&a, &b, &w.q, &w.r).unwrap();
     let r = care_residual(&a, &b, &w.q, &w.r, &c.gamma).unwrap();
@@ -134,7 +134,7 @@ fn issue5_riccati_residuals_on_lateral() {
 }
 
 #[test]
-fn issue5_discrete_recursion_equals_dare() {
+fn discrete_recursion_equals_dare() {
     let (phi, bd, q, r, s) = lateral_discrete(0.05);
     let dare = solve_dare(&phi, &bd, &q, &r).unwrap();
     let rec = dare_by_recursion(&phi, &bd, &q, &r, RECURSION_TOL, 100_000).unwrap();
@@ -147,7 +147,7 @@ fn issue5_discrete_recursion_equals_dare() {
 }
 
 #[test]
-fn issue5_printed_sign_diverges() {
+fn printed_sign_of_4_4_9_diverges() {
     // DIGEST T55 / §14(g): Γ_k = −ΦᵀΓΦ + … blows up (|Γ| > 1e30 after 95 steps on the reference case).
     let (phi, bd, q, r, s) = lateral_discrete(0.05);
     let pr = riccati_recursion(&phi, &bd, &q, &r, &s, RiccatiSign::Printed, 1000, RECURSION_TOL).unwrap();
@@ -163,7 +163,7 @@ fn issue5_printed_sign_diverges() {
 }
 
 #[test]
-fn issue5_dare_approaches_care_as_dt_shrinks() {
+fn dare_approaches_care_as_dt_shrinks() {
     // Q_d = Q·dt, R_d = R·dt sample the integral cost: Γ_d → Γ_c as dt → 0 (first order).
     let (a, b, w) = lateral();
     let c = solve_care(&a, &b, &w.q, &w.r).unwrap();
@@ -181,7 +181,7 @@ fn issue5_dare_approaches_care_as_dt_shrinks() {
 // ---------------------------------------------------------------- Bryson weights
 
 #[test]
-fn issue5_bryson_weights() {
+fn bryson_weights_follow_the_maxima_and_refuse_bad_ones() {
     let w = bryson_weights(&[10.0, 5.0], Some(&[1.0, 2.0]), &[0.2], 20.0).unwrap();
     assert_eq!(w.q, DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![1.0 / (100.0 * 20.0), 1.0 / (25.0 * 20.0)])));
     assert_eq!(w.s, DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![1.0, 0.25])));
@@ -198,7 +198,7 @@ fn issue5_bryson_weights() {
 // ---------------------------------------------------------------- lateral model
 
 #[test]
-fn issue5_lateral_matrices_and_a2() {
+fn lateral_matrices_and_a2_follow_the_parameters() {
     let p = LateralParams::default();
     assert_eq!(p.a2(), (20_000.0 + 2.0 * 45_000.0 * 0.1) / 500.0);
     let (a, b) = p.matrices().unwrap();
@@ -221,7 +221,7 @@ fn issue5_lateral_matrices_and_a2() {
 }
 
 #[test]
-fn issue5_lateral_uncontrollable_exactly_when_a3a5_eq_a2a6() {
+fn lateral_uncontrollable_exactly_when_a3a5_eq_a2a6() {
     let base = LateralParams::default();
     let a2 = base.a2();
     // make a₆ = a₃a₅/a₂ (the Z mode λ = 0 becomes uncontrollable), and a₃ = a₂a₆/a₅ likewise
@@ -263,7 +263,7 @@ fn issue5_lateral_uncontrollable_exactly_when_a3a5_eq_a2a6() {
 }
 
 #[test]
-fn issue5_thrust_sweep_is_plausible() {
+fn thrust_sweep_is_plausible() {
     let p = LateralParams::default();
     let w = bryson_weights(&LATERAL_X_MAX, None, &LATERAL_U_MAX, LATERAL_HORIZON_S).unwrap();
     let pts = sweep(&p, "thrust", 5_000.0, 50_000.0, 10, &w, LATERAL_DOMINANT_STATE, Design::Continuous).unwrap();
@@ -301,7 +301,7 @@ fn issue5_thrust_sweep_is_plausible() {
 }
 
 #[test]
-fn issue5_sweep_point_with_repeated_eigenvalue_is_reported_not_fatal() {
+fn sweep_point_with_repeated_eigenvalue_is_reported_not_fatal() {
     // P = 2250 N: a₂a₄ = a₁a₅, the cubic's constant term vanishes, λ = 0 is double.
     let p = LateralParams::default();
     let w = bryson_weights(&LATERAL_X_MAX, None, &LATERAL_U_MAX, LATERAL_HORIZON_S).unwrap();
@@ -316,7 +316,7 @@ fn issue5_sweep_point_with_repeated_eigenvalue_is_reported_not_fatal() {
 }
 
 #[test]
-fn issue5_modal_controllability_local_helper() {
+fn modal_controllability_of_a_diagonal_system_is_the_input_ratio() {
     // diagonal A: V = I, B* = B; degree of state 1's mode = |b₁|/max|b|
     let a = m(3, 3, &[-1.0, 0.0, 0.0, 0.0, -2.0, 0.0, 0.0, 0.0, -3.0]);
     let b = m(3, 1, &[4.0, 1.0, 2.0]);
@@ -332,7 +332,7 @@ fn issue5_modal_controllability_local_helper() {
 // ---------------------------------------------------------------- bad input
 
 #[test]
-fn issue5_bad_inputs_are_errors() {
+fn lqr_bad_inputs_are_errors() {
     let a = m(2, 2, &[0.0, 1.0, 0.0, 0.0]);
     let b = m(2, 1, &[0.0, 1.0]);
     let q = DMatrix::identity(2, 2);
@@ -381,24 +381,6 @@ fn issue5_bad_inputs_are_errors() {
     assert!(eigenvalues("x", &nan).is_err());
 }
 
-/// A nearly uncontrollable unstable mode (a = 1, b = ε): Γ = (a + √(a² + b²q/r))·r/b² ≈ 2/ε² is
-/// huge, the regime where the property test's flat residual bound failed in CI (issue 12). The
-/// solver matches the closed form to ~1e-12 relative at ε = 1e-5 (Γ = 2e10) and its residual stays
-/// under the floor 10·eps·‖Γ‖/‖Q‖ the property test now uses.
-#[test]
-fn issue12_nearly_uncontrollable_care_matches_the_closed_form() {
-    for eps_b in [1e-2, 1e-3, 1e-4, 1e-5] {
-        let (a, b, q, r) = (m(1, 1, &[1.0]), m(1, 1, &[eps_b]), m(1, 1, &[1.0]), m(1, 1, &[1.0]));
-        let exact = (1.0 + (1.0 + eps_b * eps_b).sqrt()) / (eps_b * eps_b);
-        let c = solve_care(&a, &b, &q, &r).unwrap();
-        let rel = (c.gamma[(0, 0)] - exact).abs() / exact;
-        assert!(rel < 1e-10, "ε = {eps_b}: Γ = {} vs {exact} (rel {rel:.2e})", c.gamma[(0, 0)]);
-        let floor = 10.0 * f64::EPSILON * c.gamma.norm() / q.norm();
-        assert!(c.residual_rel <= floor.max(1e-12), "ε = {eps_b}: residual {} > {floor}", c.residual_rel);
-        assert!((c.closed_loop_eigenvalues[0].re + (1.0 + eps_b * eps_b).sqrt()).abs() < 1e-6);
-    }
-}
-
 // ---------------------------------------------------------------- property tests
 
 fn mat(n: usize, c: usize, v: &[f64]) -> DMatrix<f64> {
@@ -429,7 +411,7 @@ proptest! {
     /// Random stabilisable systems (generic B, Q ≻ 0 so detectable): the stabilising Γ is symmetric,
     /// PSD, with a relative residual ≤ max(1e-9, 10·eps·‖Γ‖/‖Q‖), continuous and discrete.
     #[test]
-    fn issue5_prop_random_systems_residual_small(
+    fn random_systems_riccati_residual_small(
         n in 1usize..7, mi in 1usize..4,
         va in proptest::collection::vec(-3.0f64..3.0, 49),
         vb in proptest::collection::vec(-2.0f64..2.0, 21),
@@ -467,7 +449,7 @@ proptest! {
 
     /// Garbage in (any shape 0..4, NaN, ±∞, huge, zero): an error or an answer, never a panic.
     #[test]
-    fn issue5_prop_garbage_never_panics(
+    fn lqr_garbage_never_panics(
         na in 0usize..4, ma in 0usize..4, nb in 0usize..4, mb in 0usize..4, nq in 0usize..4, nr in 0usize..4,
         v in proptest::collection::vec(prop_oneof![
             4 => -10.0f64..10.0,

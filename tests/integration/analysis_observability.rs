@@ -1,4 +1,4 @@
-//! Issue 5 (observability / controllability part): the monograph's numbers reproduced by
+//! Observability and controllability (issue 5): the monograph's numbers reproduced by
 //! `nav_correction::analysis::{criteria, degree}` (DIGEST §8, §9, §11.3, §14(a, d, h)).
 //!
 //! Units: the library is unit-agnostic and the models are SI. The seed's examples are stated in
@@ -69,7 +69,7 @@ fn scaled(scale: Vec<f64>) -> RankOptions {
 // ---------------------------------------------------------------------------------------------
 
 #[test]
-fn issue5_example_4_1_observability_matrix_exact() {
+fn example_4_1_observability_matrix_exact() {
     // minutes (Example 4.1 is printed in m, min, rad)
     let (a, h) = example_4_1();
     let s = observability_matrix(&a, &h).unwrap();
@@ -93,7 +93,7 @@ fn issue5_example_4_1_observability_matrix_exact() {
 }
 
 #[test]
-fn issue5_i11_degrees_and_closed_forms() {
+fn i11_degrees_match_the_closed_forms() {
     // SI: T = 60 s, δV = 60 m/min = 1 m/s, φ = 2e-4 rad, ε = 1e-5 rad/min (DIGEST §9)
     let (g, t) = (9.81, 60.0);
     let e2 = vec![1.0, 4e-8, (1e-5f64 / 60.0).powi(2)];
@@ -146,7 +146,7 @@ fn issue5_i11_degrees_and_closed_forms() {
 }
 
 #[test]
-fn issue5_numerical_degree_any_h_least_squares() {
+fn numerical_degree_of_any_h_by_least_squares() {
     // H = [δV; φ] (2 rows): two samples stack to 4 × 3, solved by least squares
     let (g, t) = (9.81, 60.0);
     let phi = seed_4_3_10_phi(g, t, R_EARTH);
@@ -172,7 +172,7 @@ fn issue5_numerical_degree_any_h_least_squares() {
 }
 
 #[test]
-fn issue5_platform8_ranks_level_constant_accel_s_manoeuvre() {
+fn platform8_ranks_in_level_flight_constant_acceleration_and_s_manoeuvre() {
     let m = platform8(0.01 / 60.0);
     let h = h_dv8();
     let opts = scaled(platform8_scale());
@@ -215,7 +215,7 @@ fn issue5_platform8_ranks_level_constant_accel_s_manoeuvre() {
 }
 
 #[test]
-fn issue5_platform8_earth_rate_stationary_7_of_8() {
+fn platform8_with_earth_rate_stationary_is_7_of_8() {
     let lat = 55f64.to_radians();
     let u = EARTH_RATE_RPS;
     for mu in [0.01 / 60.0, 1.0 / 3600.0, 0.0] {
@@ -244,7 +244,7 @@ fn issue5_platform8_earth_rate_stationary_7_of_8() {
 }
 
 #[test]
-fn issue5_cramer_polynomials_example_4_1_and_platform8() {
+fn cramer_polynomials_of_example_4_1_and_platform8() {
     // minutes (Example 4.1): adjoint numerators Δ₁ = −s² + 0.01s, Δ₂ = −35316 s + 353.16, Δ₃ = 35316
     let (a, h) = example_4_1();
     let c = cramer_observability(&a, &h, &RankOptions::default()).unwrap();
@@ -284,7 +284,7 @@ fn issue5_cramer_polynomials_example_4_1_and_platform8() {
 }
 
 #[test]
-fn issue5_modal_gamma_raw_and_scaled_example_4_1() {
+fn modal_gamma_raw_and_scaled_of_example_4_1() {
     // minutes (raw γ depends on the units; DIGEST §8)
     let (a, h) = example_4_1();
     let raw = modal_observability(&a, &h, &RankOptions::default()).unwrap();
@@ -324,7 +324,7 @@ fn issue5_modal_gamma_raw_and_scaled_example_4_1() {
 }
 
 #[test]
-fn issue5_adjoint_duality() {
+fn adjoint_duality_preserves_the_ranks() {
     let (a, h) = example_4_1();
     let b = DMatrix::from_row_slice(3, 2, &[1.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
     let adj = adjoint(&a, &h, &b).unwrap();
@@ -346,7 +346,7 @@ fn issue5_adjoint_duality() {
 }
 
 #[test]
-fn issue5_det_s_is_g2_t3() {
+fn det_s_is_g2_t3() {
     let h = DMatrix::from_row_slice(1, 3, &[1.0, 0.0, 0.0]);
     for (g, t) in [(9.81, 60.0), (G_MIN, 1.0), (9.81, 6.0)] {
         let d = det_s_squared(&seed_4_3_10_phi(g, t, R_EARTH), &h, None).unwrap();
@@ -361,7 +361,7 @@ fn issue5_det_s_is_g2_t3() {
 }
 
 #[test]
-fn issue5_covariance_degree_ham_brown() {
+fn ham_brown_covariance_degree_leaves_psi_and_ez_at_the_prior() {
     // nothing learned: P = P₀ → all eigenvalues 1, per-state 0
     let p0 = vec![1.0, 4e-8, (1e-5f64 / 60.0).powi(2)];
     let p = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&p0));
@@ -388,7 +388,7 @@ fn issue5_covariance_degree_ham_brown() {
 }
 
 #[test]
-fn issue5_bad_input_errors_not_panics() {
+fn observability_bad_input_errors_not_panics() {
     let (a, h) = example_4_1();
     let mut an = a.clone();
     an[(1, 1)] = f64::NAN;
@@ -470,7 +470,7 @@ mod prop {
         /// Random small systems (with NaN, ∞, huge and tiny entries): every entry point returns
         /// Ok or Err and never panics.
         #[test]
-        fn issue5_random_systems_never_panic(n in 1usize..5, m in 1usize..3, vals in proptest::collection::vec(entry(), 60)) {
+        fn random_systems_never_panic(n in 1usize..5, m in 1usize..3, vals in proptest::collection::vec(entry(), 60)) {
             let mut it = vals.into_iter().cycle();
             let a = DMatrix::from_fn(n, n, |_, _| it.next().unwrap_or(0.0));
             let h = DMatrix::from_fn(m, n, |_, _| it.next().unwrap_or(0.0));

@@ -1,4 +1,4 @@
-//! Issue 5: `navc analyze` from the command line — the I-11 example by default, tables and JSON,
+//! `navc analyze` from the command line (issue 5) — the I-11 example by default, tables and JSON,
 //! and bad input as a clear error with exit code 2.
 
 use std::process::Command;
@@ -8,7 +8,7 @@ fn navc(args: &[&str]) -> std::process::Output {
 }
 
 #[test]
-fn issue5_channel3_defaults_are_the_i11_example() {
+fn analyze_observability_defaults_to_the_i11_example_on_channel3() {
     let out = navc(&["analyze", "observability", "--model", "channel3", "--json"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
@@ -29,7 +29,7 @@ fn issue5_channel3_defaults_are_the_i11_example() {
 }
 
 #[test]
-fn issue5_tables_for_every_model_and_lqr() {
+fn analyze_prints_tables_for_every_model_and_lqr_json() {
     for model in ["channel3", "test4", "platform8", "platform10", "platform14"] {
         let out = navc(&["analyze", "observability", "--model", model]);
         assert!(out.status.success(), "{model}: {}", String::from_utf8_lossy(&out.stderr));
@@ -43,7 +43,7 @@ fn issue5_tables_for_every_model_and_lqr() {
 }
 
 #[test]
-fn issue5_bad_input_exits_2_with_a_message() {
+fn analyze_bad_input_exits_2_with_a_message() {
     for args in [
         &["analyze", "observability", "--model", "nonsense"][..],
         &["analyze", "observability", "--model", "channel3", "--lat-deg", "nan"][..],
@@ -97,7 +97,7 @@ fn distance_from_null_space(v: &serde_json::Value, dir: &[(&str, f64)]) -> f64 {
 }
 
 #[test]
-fn issue10_pickoff_angle_changes_leave_azimuth_and_drift_combinations_unobservable() {
+fn pickoff_angle_changes_leave_azimuth_and_drift_combinations_unobservable() {
     // (b) the honest model: Θ_rec = Θ − c on platform14, random-constant drifts (μ = 0, as in the
     // autonomous scenario's truth)
     let b = autonomous_obs(&["--model", "platform14", "--measure", "pickoff", "--mu-per-s", "0"]);
@@ -166,7 +166,7 @@ fn issue10_pickoff_angle_changes_leave_azimuth_and_drift_combinations_unobservab
 }
 
 #[test]
-fn issue10_pickoff_needs_the_reference_states() {
+fn pickoff_measurement_needs_the_reference_states() {
     let out = navc(&["analyze", "observability", "--model", "platform10", "--measure", "pickoff"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("platform14"), "{}", String::from_utf8_lossy(&out.stderr));

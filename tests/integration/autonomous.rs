@@ -1,4 +1,4 @@
-//! Issue 10: the autonomous mode — correction from the precession angles, the mode machine,
+//! The autonomous mode (issue 10) — correction from the precession angles, the mode machine,
 //! the compact compensation — measured against the simulator's truth.
 
 use nalgebra::SVector;
@@ -8,7 +8,7 @@ use nav_correction::sim::ins_errors::truth_idx;
 use nav_correction::sim::log::Record;
 use nav_correction::sim::{Scenario, Simulator};
 
-fn builtin(name: &str) -> Scenario {
+pub(super) fn builtin(name: &str) -> Scenario {
     Scenario::builtin_or_file(name).unwrap()
 }
 
@@ -17,7 +17,7 @@ fn builtin(name: &str) -> Scenario {
 /// constant, μ = 0) agree with the truth to < 1 µrad. Velocity aiding never tested the
 /// azimuth couplings this tightly.
 #[test]
-fn issue10_truth_follows_the_pipeline_model() {
+fn truth_follows_the_pipeline_model() {
     let sc = builtin("autonomous");
     let mut sim = Simulator::new(&sc, sc.seed, 600.0, 20.0).unwrap();
     let mut rows = Vec::new();
@@ -75,7 +75,7 @@ use nav_correction::sim::vibration::{systematic_drift_3_2_6, PlatformVibration};
 use nav_correction::sim::TruthSample;
 
 use super::common;
-use common::{at, errors, fly, free_ins, key, rejected, rms, run, run_judged, Flight};
+use common::{at, errors, fly, free_ins, key, rejected, rms, run, Flight};
 
 fn truth_at(f: &Flight, t: f64) -> &(TruthSample, InsErrorLog) {
     f.truth.iter().min_by(|a, b| (a.0.t_s - t).abs().total_cmp(&(b.0.t_s - t).abs())).unwrap()
@@ -134,7 +134,7 @@ fn reconstruction_errors(name: &str, duration_s: f64, rate_hz: f64) -> ([f64; 3]
 /// Must-show 1: online reconstruction from noisy, quantised pick-offs, first vs second
 /// approximation against the true angle change, on `autonomous` and `vibration`.
 #[test]
-fn issue10_online_reconstruction_first_vs_second() {
+fn online_reconstruction_second_approximation_beats_the_first() {
     for (name, d, rate) in [("autonomous", 600.0, 20.0), ("vibration", 120.0, 100.0)] {
         let (e1, e2) = reconstruction_errors(name, d, rate);
         eprintln!("{name} ({d} s at {rate} Hz): RMS error vs true angle change, first {e1:?} rad, second {e2:?} rad (α, β, ψ)");
@@ -154,7 +154,7 @@ fn issue10_online_reconstruction_first_vs_second() {
 
 /// The configuration the vibration flights are replayed with: INS only (so the corrected output
 /// is the INS less the compensation), the formation's gyro constants those of the scenario.
-fn ins_only_with(sc: &Scenario, compensation: bool, apply: Apply) -> PipelineConfig {
+pub(super) fn ins_only_with(sc: &Scenario, compensation: bool, apply: Apply) -> PipelineConfig {
     let mut cfg = PipelineConfig::default();
     cfg.gnss_velocity.enabled = false;
     cfg.diss.enabled = false;
@@ -168,7 +168,7 @@ fn ins_only_with(sc: &Scenario, compensation: bool, apply: Apply) -> PipelineCon
 /// Must-show 3: on `vibration`, the compact compensation removes ≥ 90 % of the systematic drift
 /// (3.2.6) and of the path error it causes (both apply modes).
 #[test]
-fn issue10_compact_compensation_removes_the_systematic_drift() {
+fn compact_compensation_removes_the_systematic_drift() {
     let sc = builtin("vibration");
     let mut calm = sc.clone();
     calm.vibration = None;
@@ -254,7 +254,7 @@ fn psi_error(f: &Flight, out: &[Output], t: f64) -> (f64, f64) {
 /// RMS, corrected vs the free INS; the azimuth after 10 min vs a velocity-aided filter on the
 /// same flight.
 #[test]
-fn issue10_autonomous_flight_against_the_free_ins() {
+fn autonomous_flight_beats_the_free_ins() {
     let sc = builtin("autonomous");
     let f = fly(&sc, 3600.0, 10.0);
     let (out, p) = run(&f.inputs, PipelineConfig::default());
@@ -292,7 +292,7 @@ fn issue10_autonomous_flight_against_the_free_ins() {
 /// Must-show 5: the autonomous flights with every estimator of the registry; the default
 /// (kalman) is the best on position at the end, and the adaptive ones are overconfident.
 #[test]
-fn issue10_autonomous_estimators_table() {
+fn kalman_within_1_5_of_the_best_autonomous_estimator() {
     let flights =
         [("autonomous", 3600.0, 60.0, 3600.0), ("gnss_outage", 5400.0, 3600.0, 4800.0), ("outage_dateline", 2700.0, 1200.0, 2100.0)];
     let mut best: Vec<(EstimatorKind, f64)> = Vec::new();
@@ -343,7 +343,7 @@ fn largest_step(f: &Flight, out: &[Output], t: f64, w: f64) -> f64 {
 /// 0.3 s, manoeuvres in the outage): the switch to autonomous within the timeout, no step larger
 /// than 3σ at either switch, and the errors over the outage, autonomous vs prediction alone.
 #[test]
-fn issue10_outages_switch_to_autonomous_and_back_without_jumps() {
+fn outages_switch_to_autonomous_and_back_without_jumps() {
     for (name, start, end) in [("gnss_outage", 3600.0, 4800.0), ("outage_dateline", 1200.0, 2100.0)] {
         let sc = builtin(name);
         let f = fly(&sc, end + 300.0, 20.0);
@@ -376,7 +376,7 @@ fn issue10_outages_switch_to_autonomous_and_back_without_jumps() {
 /// Item 5: a pick-off component that is not INS error (a stabilisation-loop error, as a slow sine
 /// the gyros see): how the autonomous estimate degrades with its amplitude.
 #[test]
-fn issue10_a_pickoff_component_that_is_not_ins_error_degrades_the_autonomous_estimate() {
+fn a_pickoff_component_that_is_not_ins_error_degrades_the_autonomous_estimate() {
     let mut last = 0.0;
     for amp in [0.0, 1e-6, 1e-5, 1e-4] {
         let mut sc = builtin("autonomous");
@@ -409,7 +409,7 @@ fn issue10_a_pickoff_component_that_is_not_ins_error_degrades_the_autonomous_est
 /// `stale_s` of the fault), nothing faulty is fused, every INS sample is still corrected, and the
 /// mode comes back once good angles resume.
 #[test]
-fn issue10_bad_precession_angles_degrade_the_mode_with_the_reason() {
+fn bad_precession_angles_degrade_the_mode_with_the_reason() {
     let sc = builtin("autonomous");
     let f = fly(&sc, 90.0, 100.0);
     let (from, to) = (40.0, 60.0);
@@ -498,7 +498,7 @@ mod properties {
         /// missing), for every estimator of the autonomous mode: no panic, every output finite,
         /// the estimate's covariance symmetric with a non-negative diagonal.
         #[test]
-        fn issue10_no_precession_fault_panics_or_corrupts_the_estimate(
+        fn no_precession_fault_panics_or_corrupts_the_estimate(
             faults in proptest::collection::vec((0usize..800, 1usize..120, fault()), 0..6),
             kind in prop_oneof![Just(EstimatorKind::Kalman), Just(EstimatorKind::Adaptive), Just(EstimatorKind::Jazwinski), Just(EstimatorKind::Bank)],
         ) {
@@ -542,7 +542,7 @@ mod properties {
 /// the compensation leaves the spike's products out; autonomous, the gate and the formation keep
 /// the estimate where it was.
 #[test]
-fn issue10_a_single_pickoff_spike_does_not_corrupt_the_output() {
+fn a_single_pickoff_spike_does_not_corrupt_the_output() {
     for (name, d) in [("manoeuvres", 120.0), ("autonomous", 240.0)] {
         let f = fly(&builtin(name), d, 50.0);
         let spiked: Vec<Input> = f
@@ -573,7 +573,7 @@ fn issue10_a_single_pickoff_spike_does_not_corrupt_the_output() {
 /// filter, as the monograph says. From an unaligned start it integrates g·δΘ₀·t and is worse
 /// than the free INS (measured, printed; why the filter is the default).
 #[test]
-fn issue10_cheap_velocity_integral_variant() {
+fn velocity_integral_variant_beats_prediction_but_not_the_filter() {
     let f = fly(&builtin("gnss_outage"), 4800.0, 10.0);
     let mut cheap = PipelineConfig::default();
     cheap.autonomous.method = nav_correction::aid::precession::Method::VelocityIntegral;
@@ -616,7 +616,7 @@ fn issue10_cheap_velocity_integral_variant() {
 /// Switching the autonomous estimator while autonomous (as `~/parameter_request` does): the mode
 /// stays, the estimate carries on without a jump, and the new estimator is the one reporting.
 #[test]
-fn issue10_switching_the_autonomous_estimator_in_flight() {
+fn switching_the_autonomous_estimator_in_flight_keeps_the_mode_without_a_jump() {
     let f = fly(&builtin("autonomous"), 600.0, 10.0);
     let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
     let mut out = Vec::new();
@@ -648,7 +648,7 @@ fn issue10_switching_the_autonomous_estimator_in_flight() {
 /// Precession angles with no INS at all (nothing moves the horizon): nothing grows without
 /// bound, nothing panics, and the first INS afterwards is corrected.
 #[test]
-fn issue10_precession_without_ins_stays_bounded() {
+fn precession_without_ins_stays_bounded() {
     let f = fly(&builtin("autonomous"), 300.0, 100.0);
     let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
     let mut n = 0;
@@ -671,7 +671,7 @@ fn issue10_precession_without_ins_stays_bounded() {
 /// step; the autonomous reference must survive that (seated once, then fusing), and the
 /// autonomous flight must be as good as with `output`.
 #[test]
-fn issue10_filter_input_compensation_keeps_the_autonomous_reference() {
+fn filter_input_compensation_keeps_the_autonomous_reference() {
     let f = fly(&builtin("autonomous"), 1200.0, 10.0);
     let mut cfg = PipelineConfig::default();
     cfg.compensation.apply = Apply::FilterInput;
@@ -692,7 +692,7 @@ fn issue10_filter_input_compensation_keeps_the_autonomous_reference() {
 /// velocity stream 30 m/s off, every sample gated) must not silently starve the autonomous
 /// source by making it re-seat its reference at every sample: what it did is taken over.
 #[test]
-fn issue10_a_gated_aid_does_not_starve_the_autonomous_source() {
+fn a_gated_aid_does_not_starve_the_autonomous_source() {
     use nav_correction::measure::GnssVelocitySample;
     let f = fly(&builtin("autonomous"), 900.0, 10.0);
     let bad: Vec<Input> = f
@@ -738,7 +738,7 @@ fn issue10_a_gated_aid_does_not_starve_the_autonomous_source() {
 /// - a compensation setting changed in flight (and output → filter_input) does not make the
 ///   corrected output jump.
 #[test]
-fn issue10_review_mode_reason_plausibility_and_reconfigure() {
+fn mode_reason_follows_its_cause_plausibility_is_on_movement_and_reconfigure_does_not_jump() {
     // an INS-only flight: no precession at all
     let f = fly(&builtin("autonomous"), 60.0, 10.0);
     let ins_only: Vec<Input> = f.inputs.iter().filter(|i| matches!(i, Input::Ins(_))).copied().collect();
@@ -783,66 +783,10 @@ fn issue10_review_mode_reason_plausibility_and_reconfigure() {
     assert!(at(&e, 600.0).2 < 2.0, "the compensation must go on after both changes: {:.2} m", at(&e, 600.0).2);
 }
 
-/// Reorder a flight's inputs so that every precession sample stamped up to `lead` INS periods
-/// after an INS sample arrives before it (`lead` < 0: that many periods after it instead).
-fn precession_shifted(inputs: &[Input], lead: i32) -> Vec<Input> {
-    let ins: Vec<f64> = inputs.iter().filter_map(|i| if let Input::Ins(s) = i { Some(s.t_s) } else { None }).collect();
-    let dt = ins[1] - ins[0];
-    let (prec, rest): (Vec<Input>, Vec<Input>) = inputs.iter().partition(|i| matches!(i, Input::Precession(_)));
-    let mut out = Vec::with_capacity(inputs.len());
-    let mut p = prec.iter().peekable();
-    for i in rest {
-        if let Input::Ins(s) = i {
-            while let Some(Input::Precession(q)) = p.peek() {
-                if q.t_s > s.t_s + f64::from(lead) * dt + 1e-9 {
-                    break;
-                }
-                out.push(*p.next().unwrap());
-            }
-        }
-        out.push(i);
-    }
-    out.extend(p.copied());
-    out
-}
-
-/// Issue 12 (found in its CI: the node's output differed from `navc replay` when Fast DDS
-/// delivered the pick-offs ahead of the INS): precession angles that arrive before the INS of
-/// their time are held until the INS reaches them, so the output is the log order's exactly —
-/// the compensation on `vibration` and the autonomous mode on `autonomous`, for any lead. A lag
-/// cannot be undone (an output already published cannot wait): it does change the output.
-#[test]
-fn issue12_precession_angles_ahead_of_the_ins_give_the_log_order_output() {
-    let vib = builtin("vibration");
-    let flights = [
-        ("vibration", fly(&vib, 120.0, 50.0), ins_only_with(&vib, true, Apply::Output)),
-        ("vibration filter_input", fly(&vib, 120.0, 50.0), ins_only_with(&vib, true, Apply::FilterInput)),
-        ("autonomous", fly(&builtin("autonomous"), 300.0, 10.0), PipelineConfig::default()),
-    ];
-    for (name, f, cfg) in flights {
-        let (base, _, pb) = run_judged(&f.inputs, cfg.clone());
-        let statuses = |p: &Pipeline| p.aid_statuses().map(|s| format!("{s:?}")).collect::<Vec<_>>();
-        for lead in [0, 1, 7, 40] {
-            let (out, verdicts, p) = run_judged(&precession_shifted(&f.inputs, lead), cfg.clone());
-            assert_eq!(out.len(), base.len(), "{name}, lead {lead}");
-            let first = out.iter().zip(&base).position(|(a, b)| a != b);
-            assert!(first.is_none(), "{name}, lead {lead}: first difference at output {first:?}: {:?}", first.map(|k| &out[k]));
-            assert_eq!(statuses(&p), statuses(&pb), "{name}, lead {lead}");
-            assert_eq!(
-                (p.counters(), p.precession_held(), rejected(&verdicts, InputKind::Precession)),
-                (pb.counters(), 0, 0),
-                "{name}, lead {lead}"
-            );
-        }
-        let (late, _) = run(&precession_shifted(&f.inputs, -3), cfg.clone());
-        assert_ne!(late, base, "{name}: a lag of 3 samples left the output unchanged: the test would not see an ordering bug");
-    }
-}
-
 /// Held precession angles are never lost silently: an INS time-base change counts them as
 /// refused, on the precession source and in the verdicts (what the node counts on its topic).
 #[test]
-fn issue12_precession_angles_held_when_the_ins_time_base_changes_are_counted() {
+fn precession_angles_held_when_the_ins_time_base_changes_are_counted() {
     let cfg = PipelineConfig::default();
     let mut p = Pipeline::new(cfg.clone()).unwrap();
     let f = fly(&builtin("autonomous"), 20.0, 10.0);
@@ -883,7 +827,7 @@ fn issue12_precession_angles_held_when_the_ins_time_base_changes_are_counted() {
 /// angles α, β, ψ about E, N, U) change the east and up signs. A flight and its mirror image
 /// must give the same errors; moving only the latitude is another flight.
 #[test]
-fn issue10_autonomous_correction_is_mirror_symmetric_about_the_equator() {
+fn autonomous_correction_is_mirror_symmetric_about_the_equator() {
     let base = builtin("autonomous");
     let at_lat = |lat_deg: f64, mirror: bool| {
         let mut sc = base.clone();
@@ -927,72 +871,4 @@ fn issue10_autonomous_correction_is_mirror_symmetric_about_the_equator() {
     }
     // and the drift's direction does matter: the unmirrored southern flight is another flight
     assert!(south.vel_rms > 1.5 * north.vel_rms, "{} vs {}", south.vel_rms, north.vel_rms);
-}
-
-/// A stamp as the node sees it: through builtin_interfaces/Time (whole nanoseconds), by the
-/// arithmetic of `ros::msg::Time::from_secs_f64` and `as_secs_f64`.
-fn wire_stamp(t: f64) -> f64 {
-    let sec = t.floor();
-    let ns = ((t - sec) * 1e9).round();
-    let (sec, ns) = if ns >= 1e9 { (sec + 1.0, ns - 1e9) } else { (sec, ns) };
-    sec + ns * 1e-9
-}
-
-fn on_the_wire(inputs: &[Input]) -> Vec<Input> {
-    inputs
-        .iter()
-        .map(|i| {
-            let mut i = *i;
-            match &mut i {
-                Input::Ins(s) => s.t_s = wire_stamp(s.t_s),
-                Input::GnssVelocity(s) => s.stamp_s = wire_stamp(s.stamp_s),
-                Input::Diss(s) => s.stamp_s = wire_stamp(s.stamp_s),
-                Input::GnssFix(s) => s.stamp_s = wire_stamp(s.stamp_s),
-                Input::Precession(s) => s.t_s = wire_stamp(s.t_s),
-            }
-            i
-        })
-        .collect()
-}
-
-/// The node (nanosecond stamps) and `navc replay` (the log's float seconds) take the same
-/// decisions: the same outputs in the same order, the same modes at the same INS samples, and
-/// corrected navigation equal to rounding. Before `STAMP_TOL_S` the horizon released a tie one
-/// INS sample apart in the two (first difference 4.15 s on `autonomous`, 0.23 m at most over DDS),
-/// and an aid a few ulps before the previous INS took the next INS's solution, 10 ms off.
-#[test]
-fn issue12_nanosecond_stamps_give_the_replay_output() {
-    for (name, d, rate) in [("autonomous", 300.0, 20.0), ("gnss_outage", 400.0, 20.0), ("manoeuvres", 300.0, 50.0)] {
-        let mut sc = builtin(name);
-        if name == "gnss_outage" {
-            // the outage early, so that both switches fall within the flight
-            let gap = nav_correction::sim::sensors::Interval { start_s: 100.0, end_s: 250.0 };
-            sc.sensors.gnss_velocity.outages = vec![gap];
-            sc.sensors.gnss_fix.outages = vec![gap];
-        }
-        let f = fly(&sc, d, rate);
-        let (a, _) = run(&f.inputs, PipelineConfig::default());
-        let (b, _) = run(&on_the_wire(&f.inputs), PipelineConfig::default());
-        assert_eq!(a.len(), b.len(), "{name}: output counts");
-        let (mut worst_m, mut worst_mps, mut modes) = (0.0f64, 0.0f64, 0);
-        for (k, (x, y)) in a.iter().zip(&b).enumerate() {
-            assert_eq!(std::mem::discriminant(x), std::mem::discriminant(y), "{name}: output {k}: {x:?} vs {y:?}");
-            match (x, y) {
-                (Output::Corrected(x), Output::Corrected(y)) => {
-                    let r = nav_correction::model::EARTH_RADIUS_M;
-                    worst_m = worst_m.max((x.lat_rad - y.lat_rad).abs() * r).max((x.lon_rad - y.lon_rad).abs() * r);
-                    worst_mps = worst_mps.max((x.vel_enu_mps[0] - y.vel_enu_mps[0]).abs()).max((x.vel_enu_mps[1] - y.vel_enu_mps[1]).abs());
-                    assert_eq!(x.mode, y.mode, "{name}: output {k} at {} s", x.t_s);
-                }
-                (Output::Mode { t_s: s, mode: m, .. }, Output::Mode { t_s: u, mode: n, .. }) => {
-                    modes += 1;
-                    assert!(m == n && (s - u).abs() < 1e-6, "{name}: mode {m:?} at {s} vs {n:?} at {u}");
-                }
-                _ => {}
-            }
-        }
-        eprintln!("{name}: {} outputs, {modes} mode changes alike; corrected differs by ≤ {worst_m:.2e} m, {worst_mps:.2e} m/s", a.len());
-        // measured: ≤ 1.4e-7 m and 3.2e-10 m/s (gnss_outage, autonomous); before, 3 cm and more
-        assert!(worst_m < 1e-5 && worst_mps < 1e-8, "{name}: {worst_m} m, {worst_mps} m/s");
-    }
 }

@@ -78,11 +78,11 @@ fn check(name: &str, text: String) {
 }
 
 #[test]
-fn issue9_change_indication_manoeuvres_gnss_and_diss() {
+fn manoeuvres_with_gnss_and_diss_match_the_committed_csv() {
     check("manoeuvres_600s", csv("manoeuvres", 600.0, PipelineConfig::default()));
 }
 
 #[test]
-fn issue9_change_indication_doppler_only() {
+fn doppler_only_matches_the_committed_csv() {
     check("doppler_only_600s", csv("doppler_only", 600.0, PipelineConfig::default()));
 }

@@ -1,4 +1,5 @@
-//! Issue 2's "must show" targets, checked on the shipped evaluation configs (100 seeded runs each).
+//! The estimators' "must show" targets (issue 2), checked on the shipped evaluation configs (100
+//! seeded runs each).
 //!
 //! Every number asserted here is also printed by `navc evaluate --config config/evaluate/<file>`
 //! and recorded in docs/estimation.md.
@@ -48,7 +49,7 @@ fn best(r: &Report, knows_q: bool, knows_r: bool) -> &EstimatorResult {
 }
 
 #[test]
-fn issue2_oracle_nees_inside_95_band() {
+fn oracle_nees_inside_the_95_percent_band() {
     for r in [low(), high(), manoeuvre()] {
         let o = est(r, "oracle_kf");
         assert!(o.knows_q && o.knows_r);
@@ -64,7 +65,7 @@ fn issue2_oracle_nees_inside_95_band() {
 }
 
 #[test]
-fn issue2_noise_agnostic_within_1_2_of_oracle() {
+fn best_noise_agnostic_estimator_within_1_2_of_the_oracle() {
     for r in [low(), high()] {
         let b = best(r, false, false);
         for s in ["dv", "phi"] {
@@ -74,7 +75,7 @@ fn issue2_noise_agnostic_within_1_2_of_oracle() {
 }
 
 #[test]
-fn issue2_known_r_unknown_q_within_1_1_of_oracle() {
+fn best_known_r_unknown_q_estimator_within_1_1_of_the_oracle() {
     for r in [low(), high()] {
         let b = best(r, false, true);
         for s in ["dv", "phi"] {
@@ -87,7 +88,7 @@ fn issue2_known_r_unknown_q_within_1_1_of_oracle() {
 /// (measured 1.43, reported in docs/estimation.md); what this test pins there is that our
 /// windowed Jazwinski reproduces the independent reference of DIGEST §14(e) (26.67 m/min).
 #[test]
-fn issue2_windowed_jazwinski_n50() {
+fn jazwinski_window_50_within_1_4_at_high_noise_and_the_reference_rmse_at_low() {
     let h = est(high(), "jazwinski_w50");
     assert!(h.rmse_vs_oracle["dv"] <= 1.4, "high noise: {}", h.rmse_vs_oracle["dv"]);
     let l = est(low(), "jazwinski_w50");
@@ -102,7 +103,7 @@ fn issue2_windowed_jazwinski_n50() {
 
 /// DIGEST §6.2: the literal (3.1.30)+(3.1.31) latches onto the raw measurement.
 #[test]
-fn issue2_seed_literal_adaptive_latches() {
+fn seed_literal_adaptive_latches_onto_the_measurement() {
     for r in [low(), high()] {
         let s = est(r, "seed_adaptive_3_1_31_growing");
         assert!(!s.knows_q && !s.knows_r);
@@ -115,7 +116,7 @@ fn issue2_seed_literal_adaptive_latches() {
 }
 
 #[test]
-fn issue2_overload_window_beats_both_fixed_windows() {
+fn overload_window_beats_both_fixed_windows() {
     let r = manoeuvre();
     let during = |n: &str| est(r, n).rmse_ranges["300-340"]["dv"];
     let after = |n: &str| est(r, n).rmse_ranges["340-500"]["dv"];
@@ -128,7 +129,7 @@ fn issue2_overload_window_beats_both_fixed_windows() {
 }
 
 #[test]
-fn issue2_platform8_observability_shows_in_the_covariance() {
+fn platform8_observability_shows_in_the_covariance() {
     // only the oracle matters here: drop the listed estimators to keep the test short
     let mut level = config("platform8_level");
     level.estimators.clear();
@@ -153,7 +154,7 @@ fn issue2_platform8_observability_shows_in_the_covariance() {
 
 /// Same seed → same bytes, whatever the thread count.
 #[test]
-fn issue2_golden_same_seed_same_bytes() {
+fn evaluate_same_seed_same_bytes_whatever_the_thread_count() {
     let mut cfg = config("channel3_manoeuvre");
     cfg.runs = 6;
     let a = serde_json::to_string(&evaluate(&cfg, 1).unwrap()).unwrap();

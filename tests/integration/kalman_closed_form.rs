@@ -60,7 +60,7 @@ fn riccati_steady_state_scalar() {
 /// updates leave it indefinite beyond rounding repair; they are refused (`Diverged`), counted,
 /// and must stay rare.
 #[test]
-fn issue2_seed_literal_branch_latches_for_good() {
+fn seed_literal_branch_latches_for_good() {
     use rand::SeedableRng;
     use rand_distr::{Distribution, StandardNormal};
     let model = Channel3::new(Channel3Params::default()).unwrap();

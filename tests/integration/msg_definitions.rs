@@ -1,4 +1,4 @@
-//! Issue 4: every `msg/*.msg` matches its Rust struct field by field (names, order, kinds), and no
+//! Every `msg/*.msg` matches its Rust struct field by field (names, order, kinds), and no
 //! field name is a Python keyword (rosidl's Python generator breaks on them).
 #![cfg(feature = "ros")]
 
@@ -109,7 +109,7 @@ fn check<T: Serialize + Default>(name: &str) {
 }
 
 #[test]
-fn issue4_msg_files_match_the_rust_structs() {
+fn msg_files_match_the_rust_structs() {
     check::<InsSolution>("InsSolution");
     check::<PrecessionAngles>("PrecessionAngles");
     check::<DopplerVelocity>("DopplerVelocity");
@@ -119,7 +119,7 @@ fn issue4_msg_files_match_the_rust_structs() {
 }
 
 #[test]
-fn issue4_every_msg_file_has_a_struct_and_the_cmake_lists_them_all() {
+fn every_msg_file_has_a_struct_and_the_cmake_lists_them_all() {
     let dir = format!("{}/msg", env!("CARGO_MANIFEST_DIR"));
     let mut names: Vec<String> = std::fs::read_dir(&dir)
         .unwrap()

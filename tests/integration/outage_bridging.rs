@@ -1,4 +1,4 @@
-//! Issue 11: outage bridging by the GMDH forecaster of what the filter's model misses, against
+//! Outage bridging (issue 11) by the GMDH forecaster of what the filter's model misses, against
 //! the filter's prediction alone and the free INS, measured on the simulator's truth.
 
 use nav_correction::forecast::{Bridging, ComponentModel};
@@ -20,7 +20,7 @@ fn score(v: &[(f64, f64, f64)], from: f64, to: f64) -> Outage {
 
 fn bridging_cfg(method: Bridging) -> PipelineConfig {
     let mut c = PipelineConfig::default();
-    // overrides for exploring the settings (issue11_probe / the full table)
+    // overrides for exploring the settings (the full table)
     let env = |k: &str| std::env::var(k).ok().map(|v| v.parse::<f64>().unwrap());
     if let Some(k) = env("KSIGMA") {
         c.bridging.max_correction_sigma = k;
@@ -90,7 +90,7 @@ fn compare_seed(name: &str, start: f64, end: f64, rate_hz: f64, seed: Option<u64
 /// velocity) the bridged output departs from the prediction without a step where the bridging
 /// starts. The whole table, and the gap to the issue's goal, in docs/bridging.md.
 #[test]
-fn issue11_bridging_no_worse_where_complete_and_smooth_where_it_corrects() {
+fn bridging_no_worse_than_predict_where_the_model_is_complete_and_smooth_where_it_corrects() {
     let (g, p, f, _) = compare_seed("gnss_outage", 3600.0, 4800.0, 10.0, None);
     assert!(g.vel_rms <= p.vel_rms * 1.001 && g.pos_end_m <= p.pos_end_m * 1.001, "gnss_outage: {g:?} vs {p:?}");
     assert!(p.vel_rms < 0.2 * f.vel_rms, "the prediction itself works: {p:?} vs free {f:?}");
@@ -104,10 +104,10 @@ fn issue11_bridging_no_worse_where_complete_and_smooth_where_it_corrects() {
 /// NOT MET (docs/bridging.md): with the default settings the forecaster's models fail their
 /// criterion on these flights (the output stays the prediction's: ratio 1.000), and where they
 /// pass on other seeds the gain is 8–29 %. Kept, ignored, as the measure of the gap:
-/// `cargo test --release --test outage_bridging -- --ignored issue11_goal`.
+/// `cargo test --release --test integration bridging_25_percent -- --ignored`.
 #[test]
 #[ignore]
-fn issue11_goal_25_percent_below_predict_where_the_model_is_incomplete() {
+fn bridging_25_percent_below_predict_where_the_model_is_incomplete() {
     for name in ["outage_gsens", "outage_vibration", "outage_ramp", "outage_diss_scale"] {
         let (g, p, _, _) = compare_seed(name, 3600.0, 4800.0, 10.0, None);
         assert!(g.vel_rms <= 0.75 * p.vel_rms, "{name}: {g:?} vs {p:?}");
@@ -115,11 +115,11 @@ fn issue11_goal_25_percent_below_predict_where_the_model_is_incomplete() {
 }
 
 /// Must-show 1, every outage flight (10 Hz; ~2 min in release): `cargo test --release --test
-/// outage_bridging -- --ignored --nocapture`. Reports; asserts only the safety property (never
+/// integration outage_bridging:: -- --ignored --nocapture`. Reports; asserts only the safety property (never
 /// much worse than predict).
 #[test]
 #[ignore]
-fn issue11_outage_table_full() {
+fn every_outage_flight_bridged_never_much_worse_than_predict() {
     let seeds: Vec<Option<u64>> = match std::env::var("SEEDS") {
         Ok(v) => v.split(',').map(|s| if s == "own" { None } else { Some(s.parse().unwrap()) }).collect(),
         Err(_) => vec![None],
@@ -146,7 +146,7 @@ fn short_cfg(method: Bridging) -> PipelineConfig {
 /// The node builds on a worker thread, replay inline: the same models from the same stamps, so
 /// the same bytes out (the build is requested at t and used from t + build_delay_s in both).
 #[test]
-fn issue11_worker_thread_and_inline_builds_give_the_same_bytes() {
+fn worker_thread_and_inline_builds_give_the_same_bytes() {
     let sc = Scenario::builtin_or_file("outage_ramp").unwrap();
     let f = fly(&sc, 1500.0, 5.0);
     // an outage at 1200 s: cut the GNSS inputs there
@@ -171,7 +171,7 @@ fn issue11_worker_thread_and_inline_builds_give_the_same_bytes() {
 /// `accept_regularity` every component is refused, and the output is the prediction's, byte for
 /// byte; the refusals are counted and say why.
 #[test]
-fn issue11_a_model_that_fails_its_criterion_is_never_used() {
+fn a_model_that_fails_its_criterion_is_never_used() {
     let sc = Scenario::builtin_or_file("outage_ramp").unwrap();
     let f = fly(&sc, 1500.0, 5.0);
     let inputs: Vec<Input> = f.inputs.iter().filter(|i| matches!(i, Input::Ins(_)) || i.stamp_s() < 1200.0).copied().collect();
@@ -192,7 +192,7 @@ fn issue11_a_model_that_fails_its_criterion_is_never_used() {
 
 /// Bad settings are refused with the key path.
 #[test]
-fn issue11_bad_bridging_settings_name_the_key() {
+fn bad_bridging_settings_name_the_key() {
     let bad = |edit: &dyn Fn(&mut PipelineConfig), key: &str| {
         let mut c = PipelineConfig::default();
         edit(&mut c);

@@ -1192,7 +1192,7 @@ fn regression_exact_measurements_of_state_combinations_keep_p_psd() {
 /// correlation eigenvalue of −∞. The bank now refuses such a step (state kept) instead of storing
 /// a meaningless estimate.
 #[test]
-fn regression_issue9_huge_innovation_in_a_learning_bank_keeps_p_psd() {
+fn regression_huge_innovation_in_a_learning_bank_keeps_p_psd() {
     let s = platform8_setup(-337.3748721035422);
     for overload_memory in [false, true] {
         replay(

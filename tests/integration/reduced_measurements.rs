@@ -1,4 +1,4 @@
-//! Issue 11: reduced measurements and the scalar (Salychev) filter (§4.3, §4.6; DIGEST §7, V6)
+//! Reduced measurements (issue 11) and the scalar (Salychev) filter (§4.3, §4.6; DIGEST §7, V6)
 //! and the reduced-measurement model of the weakly observable azimuth drift (§4.7; V8, T64).
 //! Closed forms where there are any, seeded Monte Carlo otherwise.
 
@@ -45,7 +45,7 @@ fn h_dv() -> DMatrix<f64> {
 /// reduced measurements (4.3.12) and r₂* = 2r/(g²T²) (4.3.13) — in the seed's minute units and
 /// in SI.
 #[test]
-fn issue11_det_s_and_reduced_measurements_closed_form() {
+fn det_s_and_reduced_measurements_match_the_closed_form() {
     for (g, t, r_e) in [(35_316.0, 1.0, 6.371e6), (9.81, 60.0, 6.371e6)] {
         let phi = seed_4_3_10_phi(g, t, r_e);
         let d = det_s(&h_dv(), &phi).unwrap();
@@ -77,7 +77,7 @@ fn issue11_det_s_and_reduced_measurements_closed_form() {
 /// T63: the nonstationary S_k stacks H, HΦ_{k+1,k}, HΦ_{k+2,k+1}Φ_{k+1,k} — the later transition
 /// on the left. Two non-commuting transitions tell the orders apart; constant Φ's give S.
 #[test]
-fn issue11_nonstationary_s_order() {
+fn nonstationary_s_puts_the_later_transition_on_the_left() {
     let phi0 = seed_4_3_10_phi(9.81, 60.0, 6.371e6);
     let mut phi1 = phi0.clone();
     phi1[(1, 2)] = 30.0; // another tilt/drift coupling
@@ -100,7 +100,7 @@ fn channel3_phi(mu_per_s: f64, t: f64) -> (Channel3, DMatrix<f64>, SMatrix<f64, 
 /// Noise-free: the reduced measurement of every non-overlapping block is the state at the block's
 /// first sample, and the scalar filter (q = 0, tiny r) returns it.
 #[test]
-fn issue11_noise_free_reduced_measurement_recovers_the_state() {
+fn noise_free_reduced_measurement_recovers_the_state() {
     let (_, phi, _) = channel3_phi(0.01 / 60.0, 60.0);
     let mut x = DVector::from_vec(vec![0.7, -2e-4, 1.5e-7]);
     let mut xs = Vec::new();
@@ -244,7 +244,7 @@ fn monte_carlo(c: &Case, runs: usize, samples: usize, seed: u64) -> Mc {
 /// factors. The det S lever of §4.6 (det S = g²T³): at T = 10 min the φ and ε factors shrink by
 /// more than half (measured δV ×3.4, φ ×1.7, ε ×1.5).
 #[test]
-fn issue11_scalar_filter_rmse_within_a_factor_of_the_kalman_filter() {
+fn scalar_filter_rmse_within_a_factor_of_the_kalman_filter() {
     let low = Case { mu: 0.01 / 60.0, drift_std: 1e-5 / 60.0, accel_std: 1.0 / 3600.0, meas_std: 50.0 / 60.0, t: 60.0 };
     let mc = monte_carlo(&low, 100, 600, 12345);
     let ratio = [0, 1, 2].map(|i| mc.scalar[i] / mc.kalman[i]);
@@ -278,7 +278,7 @@ fn issue11_scalar_filter_rmse_within_a_factor_of_the_kalman_filter() {
 /// the true reduced q* = σ²(1 − e^(−2μ·3T)) of the block-to-block model; without process noise
 /// it stays near 0 (the clip at 0 active) — never negative either way. 20 runs × 600 samples.
 #[test]
-fn issue11_adaptive_q_converges_to_the_reduced_process_noise() {
+fn adaptive_q_converges_to_the_reduced_process_noise() {
     let (mu, sigma, t) = (1.0 / 600.0, 1e-5, 60.0);
     let case = Case { mu, drift_std: sigma, accel_std: 1e-6, meas_std: 0.01, t };
     let mc = monte_carlo(&case, 20, 600, 777);
@@ -298,7 +298,7 @@ fn issue11_adaptive_q_converges_to_the_reduced_process_noise() {
 // bad input
 
 #[test]
-fn issue11_scalar_bad_input_is_an_error() {
+fn scalar_filter_bad_input_is_an_error() {
     let (_, phi, _) = channel3_phi(0.0, 60.0);
     let mut nan_phi = phi.clone();
     nan_phi[(1, 1)] = f64::NAN;
@@ -367,7 +367,7 @@ fn issue11_scalar_bad_input_is_an_error() {
 /// and stacking puts sample k+m's measurement (and its row propagated over m + 1 periods) at the
 /// term that names it.
 #[test]
-fn issue11_t64_index_structure() {
+fn azimuth_drift_terms_follow_the_t64_index_structure() {
     let cross: Vec<i32> = TERMS.iter().filter(|t| t.axis == Axis::Cross).map(|t| t.offset).collect();
     let along: Vec<i32> = TERMS.iter().filter(|t| t.axis == Axis::Along).map(|t| t.offset).collect();
     assert_eq!(cross, vec![3, 2, 1, 0, -1], "a₁…a₅ multiply z^y_{{k+3}}, z^y_{{k+2}}, z^y_{{k+1}}, z^y_k, z^y_{{k−1}}");
@@ -481,7 +481,7 @@ fn noise_free_block(x0: [f64; STATES]) -> (Block, [f64; STATES]) {
 /// Noise-free recovery, and the documented bias when εz is not in the row space of the 7
 /// samples: ε̂z − εz = (aS − e_εz)·x exactly, (aS)_εz − 1 = −n̂²_εz, and ‖(aS − e)D‖ = d_εz|n̂_εz|.
 #[test]
-fn issue11_noise_free_azimuth_drift_and_its_documented_bias() {
+fn noise_free_azimuth_drift_has_its_documented_bias() {
     let x0 = [0.3, -0.2, 1e-4, -1e-4, 1e-3, 1.6e-7, -1e-7, 3e-7];
     let (b, x) = noise_free_block(x0);
     let m = model_coefficients(&b, &DEFAULT_NOMINAL).unwrap();
@@ -500,7 +500,7 @@ fn issue11_noise_free_azimuth_drift_and_its_documented_bias() {
 /// When εz *is* determined by the 7 samples (here: a stacked S whose null direction has no εz
 /// component), the combination is unbiased and noise-free data give εz exactly.
 #[test]
-fn issue11_noise_free_azimuth_drift_recovered_when_observable() {
+fn noise_free_azimuth_drift_recovered_when_observable() {
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let d = DEFAULT_NOMINAL;
     // the null direction (scaled) with no εz share
@@ -536,7 +536,7 @@ fn issue11_noise_free_azimuth_drift_recovered_when_observable() {
 /// The degree of εz of a candidate is (4.3.9): on a square unbiased S it is exactly
 /// `analysis::degree::numerical_degree`'s — checked on the I-11 example (λ₃ = 5.76e-6, DIGEST §9).
 #[test]
-fn issue11_candidate_degree_is_the_numerical_degree() {
+fn candidate_degree_is_the_numerical_degree() {
     let (g, t, r_e) = (35_316.0, 1.0, 6.371e6);
     let phi = seed_4_3_10_phi(g, t, r_e);
     let moments = vec![60.0f64.powi(2), 2e-4f64.powi(2), 1e-5f64.powi(2)];
@@ -569,7 +569,7 @@ fn issue11_candidate_degree_is_the_numerical_degree() {
 /// The refinement's least squares recovers a known 7-term relation from exact data, and a large
 /// ridge pulls it back to the initial set.
 #[test]
-fn issue11_refinement_recovers_a_known_relation() {
+fn refinement_recovers_a_known_relation() {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let truth = [1.5e-6, -3e-6, 2e-6, 4e-7, -1e-6, 5e-7, -5e-7];
     let template = marker_sample(0, 0.0);
@@ -597,7 +597,7 @@ fn issue11_refinement_recovers_a_known_relation() {
 }
 
 #[test]
-fn issue11_settling_time_definition() {
+fn settling_time_is_where_the_estimate_stays_within_tolerance_for_the_hold() {
     let s = [(0.0, 0.0, 1.0), (10.0, 0.9, 1.0), (20.0, 1.5, 1.0), (30.0, 1.1, 1.0), (40.0, 0.85, 1.0), (50.0, 1.0, 1.0)];
     assert_eq!(settling_time(&s, 0.2, 0.0), Some(30.0));
     assert_eq!(settling_time(&s, 0.2, 20.0), Some(30.0));
@@ -607,7 +607,7 @@ fn issue11_settling_time_definition() {
 }
 
 #[test]
-fn issue11_azimuth_bad_input_is_an_error() {
+fn azimuth_drift_bad_input_is_an_error() {
     assert!(DriftSampler::new(SamplerConfig { period_s: 0.0, ..Default::default() }).is_err());
     assert!(DriftSampler::new(SamplerConfig { min_fill: 1.5, ..Default::default() }).is_err());
     assert!(DriftSampler::new(SamplerConfig { max_pair_gap_s: f64::NAN, ..Default::default() }).is_err());
@@ -673,7 +673,7 @@ fn issue11_azimuth_bad_input_is_an_error() {
 /// cannot get within 20 %; and (release, 2 h) the filter ends within 20 % while no §4.7 row
 /// settles.
 #[test]
-fn issue11_comparison_on_a_reduced_flight() {
+fn on_a_reduced_flight_the_filter_settles_and_no_reduced_measurement_variant_does() {
     let hours = if cfg!(debug_assertions) { 1.0 } else { 2.0 };
     let mut cfg = FlightConfig::new(default_scenario().unwrap(), hours);
     cfg.periods_s = vec![60.0, 300.0, 600.0];
@@ -712,7 +712,7 @@ fn issue11_comparison_on_a_reduced_flight() {
 
 /// `navc analyze azimuth-drift`: a short run prints the table; bad input exits 2 with a message.
 #[test]
-fn issue11_cli_table_and_bad_input() {
+fn analyze_azimuth_drift_prints_the_table_and_refuses_bad_input() {
     let navc = |args: &[&str]| std::process::Command::new(env!("CARGO_BIN_EXE_navc")).args(args).output().expect("run navc");
     let out = navc(&["analyze", "azimuth-drift", "--hours", "0.5", "--periods", "300", "--no-calibration", "--no-constant-model"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -752,7 +752,7 @@ proptest! {
     #![proptest_config(config())]
 
     #[test]
-    fn issue11_scalar_filter_never_panics(
+    fn scalar_filter_never_panics(
         h in proptest::collection::vec(any_f64(), 1..5),
         phi in proptest::collection::vec(any_f64(), 1..17),
         r in any_f64(),
@@ -793,7 +793,7 @@ proptest! {
     }
 
     #[test]
-    fn issue11_azimuth_drift_never_panics(
+    fn azimuth_drift_never_panics(
         vals in proptest::collection::vec(any_f64(), 56..80),
         z in proptest::collection::vec(any_f64(), 7),
         nominal in proptest::collection::vec(any_f64(), 8),

@@ -13,7 +13,7 @@ fn scenario(name: &str) -> String {
 }
 
 /// Simulated inputs (arrival order) and the true horizontal velocity by stamp.
-fn flight(name: &str, duration_s: f64, rate_hz: f64) -> (Vec<Input>, Vec<(f64, [f64; 3])>) {
+pub(super) fn flight(name: &str, duration_s: f64, rate_hz: f64) -> (Vec<Input>, Vec<(f64, [f64; 3])>) {
     let sc = Scenario::from_file(&scenario(name)).unwrap();
     let mut sim = Simulator::new(&sc, sc.seed, duration_s, rate_hz).unwrap();
     let (mut inputs, mut truth) = (Vec::new(), Vec::new());
@@ -66,7 +66,7 @@ fn errors(inputs: &[Input], truth: &[(f64, [f64; 3])], out: &[Output], settle_s:
 }
 
 #[test]
-fn issue4_pipeline_corrects_the_ins_on_the_manoeuvres_scenario() {
+fn pipeline_corrects_the_ins_on_the_manoeuvres_scenario() {
     let (inputs, truth) = flight("manoeuvres", 600.0, 10.0);
     let (out, p) = run(&inputs, PipelineConfig::default());
     let (raw, cor) = errors(&inputs, &truth, &out, 60.0);
@@ -77,7 +77,7 @@ fn issue4_pipeline_corrects_the_ins_on_the_manoeuvres_scenario() {
 }
 
 #[test]
-fn issue4_doppler_only_corrects_and_sees_the_azimuth() {
+fn doppler_only_corrects_and_sees_the_azimuth() {
     let (inputs, truth) = flight("doppler_only", 900.0, 10.0);
     let (out, _) = run(&inputs, PipelineConfig::default());
     let (raw, cor) = errors(&inputs, &truth, &out, 60.0);
@@ -89,7 +89,7 @@ fn issue4_doppler_only_corrects_and_sees_the_azimuth() {
 }
 
 #[test]
-fn issue4_out_of_order_within_the_window_changes_nothing_late_ones_are_counted() {
+fn out_of_order_within_the_window_changes_nothing_late_ones_are_counted() {
     let (inputs, _) = flight("manoeuvres", 60.0, 20.0);
     let (ordered, _) = run(&inputs, PipelineConfig::default());
     // swap neighbours: stamps 50 ms apart arrive reversed, inside the horizon
@@ -117,7 +117,7 @@ fn issue4_out_of_order_within_the_window_changes_nothing_late_ones_are_counted()
 }
 
 #[test]
-fn issue4_malformed_inputs_are_counted_and_harmless() {
+fn malformed_inputs_are_counted_and_harmless() {
     let (inputs, _) = flight("manoeuvres", 60.0, 20.0);
     let (clean, _) = run(&inputs, PipelineConfig::default());
     let mut bad = inputs.clone();
@@ -154,7 +154,7 @@ fn issue4_malformed_inputs_are_counted_and_harmless() {
 }
 
 #[test]
-fn issue4_replay_writes_the_same_bytes_twice() {
+fn replay_writes_the_same_bytes_twice() {
     let d = std::env::temp_dir().join(format!("navc_replay_{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     let log = d.join("log.jsonl");
@@ -179,7 +179,7 @@ fn issue4_replay_writes_the_same_bytes_twice() {
 }
 
 #[test]
-fn issue4_reconfigure_switches_estimator_from_the_running_estimate_and_refuses_bad_settings() {
+fn reconfigure_switches_estimator_from_the_running_estimate_and_refuses_bad_settings() {
     use nav_correction::estimate::{EstimatorKind, JazwinskiParams};
     let jaz = |window| PipelineConfig {
         estimator: EstimatorKind::Jazwinski,
@@ -241,45 +241,6 @@ fn issue4_reconfigure_switches_estimator_from_the_running_estimate_and_refuses_b
     );
 }
 
-#[test]
-fn issue4_wall_clock_stamps_work_like_sim_time() {
-    // regression (found by the ROS benchmark): the estimator's clock started at 0, so the first
-    // step to an epoch stamp (~1.8e9 s) exceeded the maximum step and every update was refused
-    let (inputs, _) = flight("manoeuvres", 30.0, 20.0);
-    let epoch = 1.8e9;
-    let shifted: Vec<Input> = inputs
-        .iter()
-        .map(|i| match i.clone() {
-            Input::Ins(mut s) => {
-                s.t_s += epoch;
-                Input::Ins(s)
-            }
-            Input::GnssVelocity(mut g) => {
-                g.stamp_s += epoch;
-                Input::GnssVelocity(g)
-            }
-            Input::Diss(mut d) => {
-                d.stamp_s += epoch;
-                Input::Diss(d)
-            }
-            other => other,
-        })
-        .collect();
-    let (a, pa) = run(&inputs, PipelineConfig::default());
-    let (b, pb) = run(&shifted, PipelineConfig::default());
-    assert_eq!(pb.counters().refused_steps, 0);
-    let est = |o: &[Output]| o.iter().filter_map(|x| if let Output::Estimate(e) = x { Some(e.values) } else { None }).collect::<Vec<_>>();
-    let (ea, eb) = (est(&a), est(&b));
-    // at 1.8e9 s a stamp keeps ~2e-7 s of resolution, so an aid stamped with an INS sample may tie
-    // differently: one update more or less, the same estimate
-    assert!(!eb.is_empty() && ea.len().abs_diff(eb.len()) <= 1, "{} vs {}", ea.len(), eb.len());
-    assert_eq!(pa.counters().late, pb.counters().late);
-    let (x, y) = (ea.last().unwrap(), eb.last().unwrap());
-    for k in 0..2 {
-        assert!((x[k] - y[k]).abs() < 2e-3, "{x:?} vs {y:?}");
-    }
-}
-
 /// Mean live degree of `state` over estimates with stamps in [from, to).
 fn mean_degree(out: &[Output], state: usize, from: f64, to: f64) -> f64 {
     let v: Vec<f64> = out
@@ -294,7 +255,7 @@ fn mean_degree(out: &[Output], state: usize, from: f64, to: f64) -> f64 {
 }
 
 #[test]
-fn issue5_live_azimuth_degree_rises_in_turns_and_falls_in_level_flight() {
+fn live_azimuth_degree_rises_in_turns_and_falls_in_level_flight() {
     // GNSS velocity only: ψ then enters the velocity errors only through the horizontal
     // acceleration (with DISS rotated by the heading it is observable all the time)
     let (inputs, _) = flight("manoeuvres", 900.0, 10.0);
@@ -311,7 +272,7 @@ fn issue5_live_azimuth_degree_rises_in_turns_and_falls_in_level_flight() {
 }
 
 #[test]
-fn issue5_freezing_weakly_observable_states_reports_them_and_keeps_correcting() {
+fn freezing_weakly_observable_states_reports_them_and_keeps_correcting() {
     let (inputs, truth) = flight("manoeuvres", 900.0, 10.0);
     let base = PipelineConfig { diss: DissConfig { enabled: false, ..Default::default() }, ..Default::default() };
     let (free, _) = run(&inputs, base.clone());
@@ -348,7 +309,7 @@ fn issue5_freezing_weakly_observable_states_reports_them_and_keeps_correcting() 
 }
 
 #[test]
-fn issue4_gnss_fixes_correct_the_position_errors_velocity_aiding_leaves_to_drift() {
+fn gnss_fixes_correct_the_position_errors_velocity_aiding_leaves_to_drift() {
     let sc = Scenario::from_file(&scenario("manoeuvres")).unwrap();
     let mut sim = Simulator::new(&sc, sc.seed, 900.0, 10.0).unwrap();
     let (mut inputs, mut truth) = (Vec::new(), Vec::new());

@@ -1,4 +1,4 @@
-//! Issue 3: `navc simulate` end to end — determinism, placement of outages, the vibration drift in
+//! `navc simulate` end to end — determinism, placement of outages, the vibration drift in
 //! the log, and bad input (exit code 2, the key path named, nothing written).
 
 use nav_correction::sim::log::{LogReader, Record};
@@ -21,7 +21,7 @@ fn simulate(args: &[&str], out: &Path) -> std::process::Output {
 }
 
 #[test]
-fn issue3_same_seed_same_bytes() {
+fn simulate_same_seed_same_bytes() {
     let d = tmpdir("golden");
     let (a, b, c) = (d.join("a.jsonl"), d.join("b.jsonl"), d.join("c.jsonl"));
     let sc = scenario("manoeuvres");
@@ -37,7 +37,7 @@ fn issue3_same_seed_same_bytes() {
 }
 
 #[test]
-fn issue3_gnss_outage_exactly_where_the_scenario_puts_it() {
+fn gnss_outage_exactly_where_the_scenario_puts_it() {
     let d = tmpdir("outage");
     let out = d.join("o.jsonl");
     let o = simulate(&["--scenario", &scenario("gnss_outage"), "--rate", "20"], &out);
@@ -66,7 +66,7 @@ fn issue3_gnss_outage_exactly_where_the_scenario_puts_it() {
 }
 
 #[test]
-fn issue3_vibration_drift_in_the_log_matches_3_2_6() {
+fn vibration_drift_in_the_log_matches_3_2_6() {
     let d = tmpdir("vib");
     let out = d.join("v.jsonl");
     let o = simulate(&["--scenario", &scenario("vibration"), "--duration", "120"], &out);
@@ -89,7 +89,7 @@ fn issue3_vibration_drift_in_the_log_matches_3_2_6() {
 }
 
 #[test]
-fn issue3_bad_scenarios_exit_2_name_the_key_and_write_nothing() {
+fn bad_scenarios_exit_2_name_the_key_and_write_nothing() {
     let d = tmpdir("bad");
     let base = std::fs::read_to_string(scenario("manoeuvres")).unwrap();
     let cases: Vec<(String, &str, Vec<&str>)> = vec![

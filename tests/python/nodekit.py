@@ -421,8 +421,7 @@ def play_records(node, pubs: dict, records, rate_factor: float, edit=None, t_fro
             drained = time.monotonic()
         if now - drained > DRAIN_EVERY_S:
             # behind schedule (a slow or busy machine): still take what arrived, or the node's
-            # outputs overflow this process's keep-last readers while it catches up (the official
-            # CI run of b54f1e1 lost 949 of 2500 on both output topics alike)
+            # outputs overflow this process's keep-last readers while it catches up
             navros.spin_once(node, timeout_sec=0.0)
             drained = time.monotonic()
         items = edit(r) if edit is not None else [(k, r)]
@@ -463,7 +462,7 @@ def launch_staged(desc: dict, judge, subs, out=None, shutdown_timeout: float = 3
     """The description's first entry (the node) first; the rest (the simulator) once each of the
     judge's `subs` has matched a publisher. Why: every topic is volatile and the simulator starts
     when the node's INS subscription matches, while a Fast DDS judge can match the node's outputs
-    seconds later and miss the start (a CI run's judge saw 102 of the node's 121 fix updates)."""
+    seconds later and miss the start."""
     from navros.launch import launch
     entries = desc["launch"]
     first = launch({"launch": entries[:1]}, shutdown_timeout=shutdown_timeout, out=out)

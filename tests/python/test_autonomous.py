@@ -1,4 +1,4 @@
-"""Issue 10: the autonomous mode over real DDS — correction from the gyros' precession angles when
+"""The autonomous mode (issue 10) over real DDS — correction from the gyros' precession angles when
 no external velocity is fused, the mode machine around a GNSS outage, and refused precession angles.
 
 Each case runs in its own network namespace with only `lo` up (`run_in_netns`). Cases 1 and 2 run
@@ -144,7 +144,7 @@ def _rms(errs, raw: bool) -> float:
 # ------------------------------------------------------------------------------------------------
 # 1. platform_sim → node on the autonomous scenario (no GNSS, no DISS)
 
-def test_issue10_platform_sim_autonomous_scenario_corrects_from_precession_angles():
+def test_platform_sim_autonomous_scenario_corrects_from_precession_angles():
     duration_s, rate_factor, settle_s = 600.0, 20.0, 60.0
     r = run_in_netns(_run_sim_and_nodes, "autonomous", duration_s, rate_factor, timeout_s=duration_s / rate_factor + 90)
     assert r["sim_rc"] == 0, r["sim_log"][-3000:]
@@ -244,7 +244,7 @@ def _steps_around(cor, truth, t_sw: float, before_s: float = 3.0, after_s: float
     return worst, len(rows)
 
 
-def test_issue10_gnss_outage_goes_autonomous_and_back_without_steps():
+def test_gnss_outage_goes_autonomous_and_back_without_steps():
     duration_s, rate_factor = 340.0, 20.0
     scenario = _outage_scenario()
     baseline = ("ins_only_node", ["-r", "__node:=navc_ins_only", "-p", "filter.autonomous.enabled:=false",
@@ -361,7 +361,7 @@ def _prec_pub(node, pubs):
 
 
 @pytest.mark.parametrize("fault", ["nan", "stuck", "slow"])
-def test_issue10_refused_precession_angles_drop_autonomous_to_ins_only_and_recover(fault):
+def test_refused_precession_angles_drop_autonomous_to_ins_only_and_recover(fault):
     records = fk.flight(FLIGHT_S, scenario="autonomous")
     t0 = time.monotonic()
     res = run_in_netns(fk.fly, records, FAULT_RATE, edit=_fault_edit(fault), setup=_prec_pub, kinds=("ins", "precession"),

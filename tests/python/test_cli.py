@@ -202,7 +202,7 @@ def _list_under(python):
     return lst.returncode, lst.stdout, lst.stderr
 
 
-def test_issue12_navros_cli_runs_under_a_python_without_rclpy():
+def test_navros_cli_runs_under_a_python_without_rclpy():
     """A fresh machine's python3 has no rclpy (scripts/test.sh installs the wheels into the venv
     only): `scripts/navros_cli` run by its shebang re-runs itself under target/jazzy-venv. Here:
     the venv's base interpreter, which has the venv's packages only if the machine's python does."""

@@ -1,4 +1,4 @@
-"""Issue 10: the compact compensation of the systematic drift (§3.2) over real DDS.
+"""The compact compensation of the systematic drift (§3.2, issue 10) over real DDS.
 
 The `vibration` scenario (harmonic moments on the platform, systematic drift ε* ≈ 7.8e-8 rad/s by
 (3.2.6); no other INS error) is simulated once (`navc simulate`), run offline through the pipeline
@@ -21,12 +21,11 @@ orders samples per writer, never across topics: a pick-off sample the node's rea
 node's unbiased select takes after the INS behind it is behind the INS in the node, and an output
 already published cannot wait for it. Pick-offs *ahead* of the INS do not matter: the pipeline
 holds them until the INS reaches their stamps (issue 12; offline, byte-identical outputs for any
-lead: `autonomous::issue12_precession_angles_ahead_of_the_ins_give_the_log_order_output`). So the
+lead: `regression::precession_angles_ahead_of_the_ins_give_the_log_order_output`). So the
 player sends each pick-off sample LEAD_S of log time before the INS of its stamp, as a pick-off
 device with a shorter latency than the INS would, and the node must then equal the replay of the
-log order at every stamp whatever the delivery delays below LEAD_S. (Before the hold, in log order,
-the full suite measured up to 26 samples of skew on real rclpy and 1.7e-2 m.) The arrival skew
-left, in samples, is printed.
+log order at every stamp whatever the delivery delays below LEAD_S. The arrival skew left, in
+samples, is printed.
 """
 
 from __future__ import annotations
@@ -117,7 +116,7 @@ def _horizontal_m(lat_a, lon_a, lat_b, lon_b):
     return (lat_a - lat_b) * EARTH_RADIUS_M, (lon_a - lon_b) * EARTH_RADIUS_M * math.cos(lat_b)
 
 
-def test_issue10_vibration_compensation_over_dds_matches_navc_replay():
+def test_vibration_compensation_over_dds_matches_navc_replay():
     t_start = time.monotonic()
     fk.wait_for_binaries(("navc", "nav_correction_node"))
     navc = nk.binary("navc")
@@ -223,12 +222,12 @@ AUTO_PLAY_RATE = 10.0           # 20 Hz INS + 20 Hz pick-offs → 400 msg/s
 AUTO_MAX_POS_DIFF_M = 1e-5      # offline with nanosecond stamps: 2.8e-8 m; before STAMP_TOL_S, 0.23 m over DDS
 
 
-def test_issue12_autonomous_mode_over_dds_matches_navc_replay():
+def test_autonomous_mode_over_dds_matches_navc_replay():
     """The autonomous mode (`autonomous`: no external velocity, the precession angles only) over
     DDS equals `navc replay` of the same log at every INS stamp, mode included. The node gets its
     stamps as whole nanoseconds and the replay as float seconds; the pipeline takes stamps within
-    STAMP_TOL_S as one instant (docs/pipeline.md), where exact comparisons had put the
-    once-per-second autonomous update one INS sample apart (0.23 m)."""
+    STAMP_TOL_S as one instant (docs/pipeline.md), so both put the once-per-second autonomous
+    update at the same INS sample."""
     fk.wait_for_binaries(("navc", "nav_correction_node"))
     navc = nk.binary("navc")
     d = tempfile.mkdtemp(prefix="navc-autonomous-")

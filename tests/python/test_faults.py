@@ -1,4 +1,4 @@
-"""Issue 9: fault injection against nav_correction_node over real DDS.
+"""Fault injection against nav_correction_node over real DDS (issue 9).
 
 Each test flies a short simulated flight (`navc simulate`, the manoeuvres scenario with a large
 INS error so the correction is visible) through a fresh node, injects one fault on the way — late,
@@ -75,7 +75,7 @@ def _first_fused_after(res, source, t0):
 # ------------------------------------------------------------------------------------------------
 # 1. GNSS latency within the fusion horizon
 @pytest.mark.parametrize("latency_s", [0.3, 0.5])
-def test_issue9_gnss_latency_within_the_horizon_is_fused_at_its_stamp(latency_s):
+def test_gnss_latency_within_the_horizon_is_fused_at_its_stamp(latency_s):
     rec = fk.flight(30.0, _latency(latency_s))
     truth, ins = fk.truth_and_ins(rec)
     # 5×: the 1 s horizon leaves (1 − latency) s of sim time = 100 ms wall or more for delivery jitter
@@ -99,7 +99,7 @@ def test_issue9_gnss_latency_within_the_horizon_is_fused_at_its_stamp(latency_s)
 # ------------------------------------------------------------------------------------------------
 # 2. a forward jump of every stamp (a source restarted on another clock)
 @pytest.mark.parametrize("jump_s", [3600, int(50 * 365.25 * 86400)], ids=["1h", "50y"])
-def test_issue9_forward_time_jump_restarts_the_estimator_once_and_it_reconverges(jump_s):
+def test_forward_time_jump_restarts_the_estimator_once_and_it_reconverges(jump_s):
     rec = fk.flight(40.0, BIG)
     truth, ins = fk.truth_and_ins(rec)
     t_jump = 15.0
@@ -141,7 +141,7 @@ def test_issue9_forward_time_jump_restarts_the_estimator_once_and_it_reconverges
 # ------------------------------------------------------------------------------------------------
 # 3. one INS sample stamped far off the time base
 @pytest.mark.parametrize("stamp_sec", [0, -2 ** 31, 2 ** 31 - 1], ids=["zero", "int32_min", "int32_max"])
-def test_issue9_a_single_ins_outlier_stamp_is_dropped_and_counted(stamp_sec):
+def test_a_single_ins_outlier_stamp_is_dropped_and_counted(stamp_sec):
     rec = fk.flight(30.0, BIG)
     truth, ins = fk.truth_and_ins(rec)
     t_at = 20.0
@@ -189,7 +189,7 @@ def _step_pair(rec, edit, rate):
 
 
 @pytest.mark.parametrize("step_mps", [5.0, 50.0])
-def test_issue9_gnss_velocity_step_is_gated_and_gnss_fused_again_after(step_mps):
+def test_gnss_velocity_step_is_gated_and_gnss_fused_again_after(step_mps):
     rec = fk.flight(40.0, BIG)
     truth, ins = fk.truth_and_ins(rec)
     t0, t1 = 15.0, 20.0
@@ -223,7 +223,7 @@ def test_issue9_gnss_velocity_step_is_gated_and_gnss_fused_again_after(step_mps)
 
 # ------------------------------------------------------------------------------------------------
 # 5. a GNSS velocity error ramping slowly up (harder to catch than a step)
-def test_issue9_gnss_slow_ramp_keeps_the_corrected_error_bounded():
+def test_gnss_slow_ramp_keeps_the_corrected_error_bounded():
     rec = fk.flight(90.0, BIG)
     truth, ins = fk.truth_and_ins(rec)
     t0, t1, top = 15.0, 75.0, 10.0
@@ -274,7 +274,7 @@ def test_issue9_gnss_slow_ramp_keeps_the_corrected_error_bounded():
 
 # ------------------------------------------------------------------------------------------------
 # 6. DISS faults: invalid samples (rejected on arrival) and a ground-speed step (gated)
-def test_issue9_diss_invalid_samples_are_rejected_and_a_speed_step_is_gated():
+def test_diss_invalid_samples_are_rejected_and_a_speed_step_is_gated():
     rec = fk.flight(50.0, BIG)
     truth, ins = fk.truth_and_ins(rec)
     drift = (15.0, 20.0)
@@ -318,7 +318,7 @@ def test_issue9_diss_invalid_samples_are_rejected_and_a_speed_step_is_gated():
 
 # ------------------------------------------------------------------------------------------------
 # 7. an overconfident GNSS receiver
-def test_issue9_overconfident_gnss_covariance_is_floored():
+def test_overconfident_gnss_covariance_is_floored():
     rec = fk.flight(60.0, BIG)
     truth, ins = fk.truth_and_ins(rec)
     t0, t1 = 15.0, 25.0
@@ -345,7 +345,7 @@ def test_issue9_overconfident_gnss_covariance_is_floored():
 
 # ------------------------------------------------------------------------------------------------
 # 8. a GNSS covariance that is not positive definite, GNSS the only aid
-def test_issue9_non_positive_definite_gnss_covariance_is_rejected_and_the_mode_drops():
+def test_non_positive_definite_gnss_covariance_is_rejected_and_the_mode_drops():
     rec = fk.flight(40.0, BIG)
     truth, ins = fk.truth_and_ins(rec)
     t0, t1 = 15.0, 25.0
@@ -365,8 +365,7 @@ def test_issue9_non_positive_definite_gnss_covariance_is_rejected_and_the_mode_d
     dropped = min((t for t, m in modes if t >= t0 and m == "ins_only"), default=float("nan"))
     back = min((t for t, m in modes if t >= t1 and m == "gnss"), default=float("nan"))
     # a report whose horizon is within max_latency_s (1 s) of t1 was made after INS past t1: the
-    # valid GNSS stamped after the fault may already be in, and the aid rightly fresh again (the
-    # CI run of c12b8eb saw exactly that: six reports (WARN, WARN), then one (OK, OK) at the end)
+    # valid GNSS stamped after the fault may already be in, and the aid rightly fresh again
     during = fk.diags_by_estimate(r, t0 + 1.0, t1 - 1.0)
     levels = [(d["filter"][0], d["aid gnss_velocity"][0]) for d in during]
     print(f"\nGNSS covariance [[1,2],[2,1]] for {t1 - t0:.0f} s ({n_fault} samples), no DISS: aid rejected_invalid "
@@ -383,7 +382,7 @@ def test_issue9_non_positive_definite_gnss_covariance_is_rejected_and_the_mode_d
 
 # ------------------------------------------------------------------------------------------------
 # 9. two INS publishers on /ins/solution
-def test_issue9_two_ins_publishers_follow_the_first_then_switch_when_it_stops():
+def test_two_ins_publishers_follow_the_first_then_switch_when_it_stops():
     rec = fk.flight(34.0, BIG)
     truth, ins = fk.truth_and_ins(rec)
     both, only2 = 12.0, 22.0  # first alone until `both`; both until `only2`; then the second alone
@@ -427,7 +426,7 @@ def test_issue9_two_ins_publishers_follow_the_first_then_switch_when_it_stops():
 
 # ------------------------------------------------------------------------------------------------
 # 10. every GNSS sample twice
-def test_issue9_duplicated_gnss_samples_are_fused_once_and_counted():
+def test_duplicated_gnss_samples_are_fused_once_and_counted():
     rec = fk.flight(30.0, BIG)
     r = run_in_netns(fk.fly, rec, RATE, edit=lambda x: [(x["kind"], x)] * (2 if x["kind"] == "gnss_velocity" else 1), timeout_s=90)
     assert r["got_last"] and r["alive"], r["log"][-2000:]
@@ -462,7 +461,7 @@ BAD_INS = [("velocity x", lambda r: r.update(vel_enu_mps=[1e300, *r["vel_enu_mps
                                                  yaw_rad=math.nan, platform_rate_rps=[math.nan] * 3))]
 
 
-def test_issue9_ins_with_huge_or_nan_values_never_reaches_an_output():
+def test_ins_with_huge_or_nan_values_never_reaches_an_output():
     rec = fk.flight(25.0, BIG)
     truth, ins = fk.truth_and_ins(rec)
     # one bad sample (stamped 5 ms after a good one) at t = 10.00, 10.50, 11.00, …, and a burst of
@@ -499,20 +498,19 @@ def test_issue9_ins_with_huge_or_nan_values_never_reaches_an_output():
     assert not odd_stamps, odd_stamps[:3]
     assert int(iin["rejected"]) == n_bad and int(filt["rejected_input"]) == n_bad, (iin, filt)
     # every good INS reached the filter, in order: a transport loss or reordering on the way in
-    # (the official CI run of b54f1e1 got 1551 of 2500 outputs) is named before the count below
+    # is named before the count below
     assert int(iin["received"]) == r["sent"]["ins"] and int(iin["lost"]) == 0, f"INS lost on the way to the node: {iin}"
     assert int(iin["late"]) == 0 and int(filt["late"]) == 0 and int(filt["time_outliers"]) == 0, (iin, filt)
     assert len(r["cor"]) == len(r["odo"]) == r["sent"]["ins"] - n_bad
     assert w["cor"] < 0.1, w
 
 
-def test_issue12_a_player_behind_schedule_still_takes_every_output():
-    """The official CI runs of b54f1e1 and (most likely) cc30ed1 lost outputs on both output topics
-    alike while the node's input counters were clean: a player behind schedule (a busy machine)
-    published without taking what its subscriptions received, and the keep-last collectors (depth
-    1000) dropped the oldest. Before the fix, a player stalled 1.5 s at t = 5 s (so 1500 INS to
-    publish at once to catch up) lost the same 1000 stamps on both topics, and the corrected RMS
-    came out 0.0056 m/s, the official run's number (0.0062 when nothing is lost)."""
+def test_a_player_behind_schedule_still_takes_every_output():
+    """A player behind schedule (a busy machine) still takes what its subscriptions received while
+    it catches up, so the keep-last collectors (depth 1000) drop nothing: stalled 1.5 s at t = 5 s
+    (1500 INS to publish at once), it loses no stamp on either output topic. A player that only
+    published would lose the same stamps on both topics while the node's input counters stay
+    clean (docs/testing.md, "History of the harness")."""
     rec = fk.flight(25.0, BIG)
     truth, ins = fk.truth_and_ins(rec)
     stalled = []
@@ -621,7 +619,7 @@ def _shutdown_case(when, records):
 
 
 @pytest.mark.parametrize("when", ["start", "streaming", "after_probe"])
-def test_issue9_sigint_exits_within_1s(when):
+def test_sigint_exits_within_1s(when):
     rec = fk.flight(30.0, BIG) if when == "streaming" else ()
     r = run_in_netns(_shutdown_case, when, rec, timeout_s=60)
     print(f"\nSIGINT ({when}): exit after {r['stop_s'] * 1e3:.0f} ms, rc {r['rc']}"
@@ -658,7 +656,7 @@ def _ins_stops_case(records):
     return dict(t_stop=t_stop, diag=diags, alive=alive, log=node_proc.output())
 
 
-def test_issue9_ins_stopping_turns_the_filter_status_to_error():
+def test_ins_stopping_turns_the_filter_status_to_error():
     rec = fk.flight(10.5, BIG)
     r = run_in_netns(_ins_stops_case, rec, timeout_s=60)
     after = [(w - r["t_stop"], d) for w, d in r["diag"] if w >= r["t_stop"] + 3.0]
@@ -729,7 +727,7 @@ def _loaded_case(duration_s, rate_factor):
                 ins=nk.diag_values(d, "input /ins/solution") if d else None, filt=nk.diag_values(d, "filter") if d else None)
 
 
-def test_issue9_end_to_end_at_20x_with_a_busy_core_loses_no_ins():
+def test_end_to_end_at_20x_with_a_busy_core_loses_no_ins():
     duration_s, rate_factor = 200.0, 20.0
     r = run_in_netns(_loaded_case, duration_s, rate_factor, timeout_s=150)
     m = re.search(r"sent ins (\d+)", r["log"])

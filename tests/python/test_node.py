@@ -1,4 +1,4 @@
-"""Issue 4: nav_correction_node and platform_sim over real DDS, fed and watched from Python.
+"""nav_correction_node and platform_sim over real DDS, fed and watched from Python (issue 4).
 
 Each test runs in its own network namespace with only `lo` up (`run_in_netns`), so it is hermetic and
 cannot see other DDS processes. Inputs come from the simulator library (`navc simulate`) played at
@@ -79,7 +79,7 @@ def _outputs_case():
                 rosout=[(m.name, m.msg) for _, m in col.msgs["/rosout"]])
 
 
-def test_issue4_node_outputs_types_frames_stamps_rates_and_beats_raw_ins():
+def test_node_outputs_types_frames_stamps_rates_and_beats_raw_ins():
     r = run_in_netns(_outputs_case, timeout_s=120)
     # every INS message produced one corrected navigation and one odometry, stamped with its stamp
     assert r["n_cor"] == r["sent"]["ins"] and r["n_odo"] == r["sent"]["ins"], r
@@ -149,7 +149,7 @@ def _switch_case():
     return dict(marks=marks, by_time=by_time, alive=alive, filt=filt)
 
 
-def test_issue4_estimator_switch_while_running_shows_in_error_estimate():
+def test_estimator_switch_while_running_shows_in_error_estimate():
     r = run_in_netns(_switch_case, timeout_s=120)
     (t1, ok1), (_, bad), (_, restart), (t3, ok3) = r["marks"]
     assert ok1.startswith("ok:") and "jazwinski" in ok1, ok1
@@ -197,7 +197,7 @@ def _remap_params_case(params_file):
                 names=[s.name for s in diag.status], log=node_proc.output())
 
 
-def test_issue4_remaps_node_name_namespace_and_parameter_file():
+def test_remaps_node_name_namespace_and_parameter_file():
     with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as f:
         f.write("/**:\n  ros__parameters:\n    qos_depth: 20\n/fleet/navc2:\n  ros__parameters:\n    diagnostics_period_s: 0.5\n"
                 "    filter:\n      estimator: bank\nnav_correction_node:\n  ros__parameters:\n    filter:\n      estimator: jazwinski\n")
@@ -216,7 +216,7 @@ def test_issue4_remaps_node_name_namespace_and_parameter_file():
     (["--params-file", "/nonexistent.yaml"], "/nonexistent.yaml"),
     (["--bogus"], "--bogus"),
 ])
-def test_issue4_bad_parameters_exit_2_naming_the_key(args, key):
+def test_bad_parameters_exit_2_naming_the_key(args, key):
     p = subprocess.run([nk.binary("nav_correction_node"), "--ros-args", *args], capture_output=True, text=True, timeout=20)
     assert p.returncode == 2, (p.returncode, p.stderr)
     assert key in p.stderr, p.stderr
@@ -296,7 +296,7 @@ def _bad_input_case():
                 filt=nk.diag_values(diag, "filter"), log=node_proc.output(), **extra)
 
 
-def test_issue4_malformed_nan_out_of_order_and_a_dying_publisher_do_no_harm():
+def test_malformed_nan_out_of_order_and_a_dying_publisher_do_no_harm():
     """A publisher of another type (TwistStamped) on /ins/solution, which Fast DDS does not match
     with the node's InsSolution reader: nothing of it reaches the node. (Undecodable bytes on the
     topic — which real rclpy cannot write — are the Cyclone interop suite's:
@@ -338,7 +338,7 @@ def _sigterm_case():
     return dict(stop_s=stop_s, rc=rc, stale=nk.level_of(col.last("/diagnostics").status[0]))
 
 
-def test_issue4_sigterm_exits_cleanly_within_1s_and_reports_stale_inputs():
+def test_sigterm_exits_cleanly_within_1s_and_reports_stale_inputs():
     r = run_in_netns(_sigterm_case, timeout_s=60)
     assert r["rc"] == 0 and r["stop_s"] < 1.0, r
     assert r["stale"] == 3  # DiagnosticStatus.STALE: no INS message yet
@@ -363,7 +363,7 @@ def _end_to_end_case(duration_s, rate_factor):
         # The judge reads the error estimate (20 Hz) against the truth (10 Hz), not the 2 kHz
         # corrected stream: corrected − truth = (INS − x̂) − truth = e_true − x̂ exactly, and a Python
         # subscriber at 2 kHz would take the CPU the two nodes need on this 2-core machine.
-        # (test_issue4_node_outputs_* checks one /nav/corrected per INS message.)
+        # (test_node_outputs_* checks one /nav/corrected per INS message.)
         col = nk.Collector(node, {"/nav/error_estimate": nk.OUTPUTS["/nav/error_estimate"], "/sim/truth": "nav_correction_msgs/msg/SimTruth",
                                   "/diagnostics": nk.OUTPUTS["/diagnostics"]}, depth=1000)
         est_sub, _, diag_sub = col.subs
@@ -399,7 +399,7 @@ def _end_to_end_case(duration_s, rate_factor):
                 filt=nk.diag_values(diag, "filter") if diag else None, log=logf.read())
 
 
-def test_issue4_platform_sim_and_node_end_to_end_on_manoeuvres_at_20x():
+def test_platform_sim_and_node_end_to_end_on_manoeuvres_at_20x():
     duration_s, rate_factor = 400.0, 20.0
     r = run_in_netns(_end_to_end_case, duration_s, rate_factor, timeout_s=180)
     print(f"\nmanoeuvres {duration_s:.0f} s at {rate_factor:.0f}×: {r['wall']:.1f} s wall; horizontal velocity RMS after 60 s: "
@@ -462,7 +462,7 @@ def _lossless_case(duration_s, rate_factor):
                 sim_log=sim.output()[-3000:], log=node_proc.output()[-3000:], matched_node_s=matched_node_s, matched_sim_s=matched_sim_s)
 
 
-def test_issue12_platform_sim_node_subscriber_lossless_at_100hz_ins_with_error_against_truth():
+def test_platform_sim_node_subscriber_lossless_at_100hz_ins_with_error_against_truth():
     """Every INS the simulator sent (100 Hz of sim time, played at 4×: 400 Hz) comes back as one
     /nav/corrected, in order, stamped on the INS grid; the corrected velocity against
     /sim/truth beats the raw INS."""
@@ -522,11 +522,10 @@ def _late_judge_case(judge_delay_s):
     return dict(truth=truth, rc=sim.proc.returncode, log=sim.output()[-2000:])
 
 
-def test_issue12_platform_sim_waits_for_a_late_truth_subscriber_so_it_sees_the_whole_flight():
-    """CI regression (a real-rclpy judge got 3824 of 4000 /sim/truth): the simulator started
-    playing when the node's INS subscription matched, and a judge whose /sim/truth subscription
-    matched later missed the flight's start. With the truth topic in wait_for_topics the
-    simulator waits for it, and the judge sees every truth sample from the first (0.1 s)."""
+def test_platform_sim_waits_for_a_late_truth_subscriber_so_it_sees_the_whole_flight():
+    """The simulator waits for every topic in wait_for_topics, the truth topic among them, so a
+    judge whose /sim/truth subscription matches after the node's INS subscription still sees every
+    truth sample from the first (0.1 s); otherwise it would miss the flight's start."""
     r = run_in_netns(_late_judge_case, 1.5, timeout_s=60)
     assert r["rc"] == 0, r["log"]
     t = r["truth"]
@@ -612,7 +611,7 @@ def _echo_case():
     return _echo_case_rclpy()
 
 
-def test_issue4_topic_echo_hz_and_list_of_every_node_topic():
+def test_topic_echo_hz_and_list_of_every_node_topic():
     r = run_in_netns(_echo_case, timeout_s=120)
     for t in ECHO_TOPICS:
         rc, o, e = r["out"][t]
@@ -683,7 +682,7 @@ def _loopback_case():
     return dict(tx=tx, control=control, n_cor=col.count("/nav/corrected"), sim_rc=sim.proc.returncode, log=node_proc.output())
 
 
-def test_issue4_nothing_leaves_loopback_even_with_another_interface_up():
+def test_nothing_leaves_loopback_even_with_another_interface_up():
     r = run_in_netns(_loopback_case, timeout_s=90)
     assert r["sim_rc"] == 0 and r["n_cor"] > 1000, r
     assert r["control"] >= 1, "the TX counter missed a datagram sent through navc0: the check would see nothing"
@@ -718,7 +717,7 @@ def _time_jump_case():
                 n_second=len(second), sent=player.sent["ins"])
 
 
-def test_issue4_a_source_restarting_from_time_zero_restarts_the_estimator():
+def test_a_source_restarting_from_time_zero_restarts_the_estimator():
     r = run_in_netns(_time_jump_case, timeout_s=90)
     assert r["filt"]["resets"] == "1", r["filt"]
     assert "INS time base changed" in r["log"], r["log"][-2000:]
@@ -744,7 +743,7 @@ def _domain_case():
     return dict(seen=seen, log=node_proc.output())
 
 
-def test_issue4_ros_domain_id_is_honoured():
+def test_ros_domain_id_is_honoured():
     r = run_in_netns(_domain_case, timeout_s=60)
     assert "domain 7" in r["log"], r["log"]
     assert r["seen"][0] == 0 and r["seen"][7] > 0, r["seen"]
@@ -779,7 +778,7 @@ def _live_degree_case(duration_s, rate_factor):
     return dict(est=est, names=names)
 
 
-def test_issue5_published_azimuth_degree_rises_in_turns_and_falls_in_level_flight():
+def test_published_azimuth_degree_rises_in_turns_and_falls_in_level_flight():
     r = run_in_netns(_live_degree_case, 900.0, 30.0, timeout_s=150)
     psi = r["names"].index("psi")
 
@@ -824,7 +823,7 @@ def _fix_case():
     return dict(n_fix=sources.count("gnss_fix"), fix_diag=fix_diag[-1] if fix_diag else None)
 
 
-def test_issue4_gnss_fixes_are_fused_when_configured():
+def test_gnss_fixes_are_fused_when_configured():
     r = run_in_netns(_fix_case, timeout_s=90)
     # 1 Hz fixes over 120 s
     assert r["n_fix"] >= 110, r

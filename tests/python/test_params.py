@@ -1,4 +1,4 @@
-"""Issue 12: the node's rcl_interfaces parameter services, called as `ros2 param` calls them: real
+"""The node's rcl_interfaces parameter services (issue 12), called as `ros2 param` calls them: real
 rclpy's own service clients over Fast DDS (rmw_fastrtps_cpp's request/reply mapping). The node
 answers rmw_cyclonedds_cpp's mapping too (a server per mapping): that is the Cyclone interop
 suite's (test_cyclone_interop.py); `navros_cli param` is test_cli.py's.
@@ -112,7 +112,7 @@ def _params_case():
     return out
 
 
-def test_issue12_ros2_param_list_get_describe_set_against_the_node():
+def test_ros2_param_list_get_describe_set_against_the_node():
     r = run_in_netns(_params_case, timeout_s=150)
     file_params = _file_parameters()
     # list: every parameter of the annotated file, nothing else
@@ -208,7 +208,7 @@ def _type_hash_case():
         navros.shutdown()
 
 
-def test_issue12_jazzy_graph_shows_the_node_services_and_no_type_hash():
+def test_jazzy_graph_shows_the_node_services_and_no_type_hash():
     """The graph rclpy builds (what `ros2 node info` / `ros2 service list` print) has the node's six
     parameter services and its publishers, /parameter_events among them.
 

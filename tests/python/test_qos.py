@@ -1,4 +1,4 @@
-"""Issue 19: QoS that meets real ROS 2 publishers and subscribers, and a mismatch that is never
+"""QoS (issue 19) that meets real ROS 2 publishers and subscribers, and a mismatch that is never
 silent. Every peer here is real ROS 2 Jazzy rclpy (Fast DDS) with the QoS profiles a ROS user
 has: `qos_profile_sensor_data` (best effort, keep-last 5: what most IMU/GNSS drivers publish
 with), the reliable default, transient-local subscribers. Each case runs in its own network
@@ -144,10 +144,9 @@ def _sensor_data_and_reliable_case(records):
     return {q: _fly(records, q, []) for q in ("sensor_data", "reliable")}
 
 
-def test_issue19_sensor_data_qos_publishers_are_fused_as_reliable_ones_are():
+def test_sensor_data_qos_publishers_are_fused_as_reliable_ones_are():
     """The default readers are best effort: a `qos_profile_sensor_data` INS and GNSS driver is
-    fused (before issue 19: 0 of 2001 corrected, nothing said), and as well as a reliable one in
-    the same run."""
+    fused, and as well as a reliable one in the same run."""
     records = faultkit.flight(FLIGHT_S, ERRORS)
     r = run_in_netns(_sensor_data_and_reliable_case, records, timeout_s=150)
     line = {}
@@ -182,7 +181,7 @@ def _reliable_override_case(records):
     return _fly(records[: len(records) // 6], "sensor_data", ["--params-file", f.name])
 
 
-def test_issue19_a_sensor_data_publisher_that_cannot_match_is_reported_with_the_fixing_parameter():
+def test_a_sensor_data_publisher_that_cannot_match_is_reported_with_the_fixing_parameter():
     """With a reliable INS reader (an override), a best-effort INS publisher cannot match: the node
     says so in /diagnostics and its log — topic, both QoS, the parameter that fixes it — and its
     filter status is not healthy."""
@@ -229,7 +228,7 @@ def _output_subscribers_case(records, params):
         node.destroy_node()
 
 
-def test_issue19_a_transient_local_subscriber_of_an_output_is_reported_and_the_override_serves_it():
+def test_a_transient_local_subscriber_of_an_output_is_reported_and_the_override_serves_it():
     """Outputs are reliable + volatile: a sensor-data subscriber receives them; a transient-local
     one cannot match and is reported (publisher side) until
     `qos_overrides./nav/corrected.publisher.durability: transient_local` serves it."""
@@ -247,7 +246,7 @@ def test_issue19_a_transient_local_subscriber_of_an_output_is_reported_and_the_o
     assert fixed["qos"][0] == 0, fixed["qos"]
 
 
-def test_issue19_a_bad_qos_override_is_refused_at_start_naming_the_parameter(tmp_path):
+def test_a_bad_qos_override_is_refused_at_start_naming_the_parameter(tmp_path):
     """Unknown topic, policy or value: exit code 2 and the key path (no DDS needed: it fails first)."""
     import subprocess
     exe = nk.binary("nav_correction_node")

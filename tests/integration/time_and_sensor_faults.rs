@@ -1,5 +1,5 @@
-//! Issue 9: the pipeline's answers to the faults found by flying it as a new user would — late
-//! receivers, time jumps, outlier stamps, sensor faults, duplicates, absurd values, the date line.
+//! The pipeline's answers to time and sensor faults (issue 9) — late receivers, time jumps,
+//! outlier stamps, sensor faults, duplicates, absurd values, the date line.
 //! Every test is deterministic (seeded simulator, the pipeline itself); the same faults over real
 //! DDS are in tests/python/test_faults.py.
 
@@ -90,7 +90,7 @@ fn no_gate() -> GnssVelocityConfig {
 }
 
 #[test]
-fn issue9_gnss_latency_up_to_the_horizon_is_fused_at_its_stamp() {
+fn gnss_latency_up_to_the_horizon_is_fused_at_its_stamp() {
     let mut errs = Vec::new();
     for latency in [0.0, 0.3, 0.5] {
         let mut sc = builtin("manoeuvres");
@@ -118,7 +118,7 @@ fn issue9_gnss_latency_up_to_the_horizon_is_fused_at_its_stamp() {
 }
 
 #[test]
-fn issue9_beyond_the_horizon_a_late_aid_is_dropped_counted_and_named_once() {
+fn beyond_the_horizon_a_late_aid_is_dropped_counted_and_named_once() {
     let sc = builtin("manoeuvres");
     let f = fly(&sc, 60.0, 20.0);
     // every GNSS sample arrives 1.5 s after its stamp: beyond the 1 s horizon
@@ -163,7 +163,7 @@ fn shifted(inputs: &[Input], at: f64, jump: f64) -> Vec<Input> {
 }
 
 #[test]
-fn issue9_a_forward_time_jump_restarts_the_estimator_which_corrects_again_within_10s() {
+fn a_forward_time_jump_restarts_the_estimator_which_corrects_again_within_10s() {
     let sc = builtin("manoeuvres");
     let f = fly(&sc, 120.0, 20.0);
     for jump in [3600.0, 50.0 * 365.25 * 86400.0] {
@@ -195,7 +195,7 @@ fn issue9_a_forward_time_jump_restarts_the_estimator_which_corrects_again_within
 }
 
 #[test]
-fn issue9_a_single_ins_with_an_absurd_stamp_is_an_outlier_not_a_new_time_base() {
+fn a_single_ins_with_an_absurd_stamp_is_an_outlier_not_a_new_time_base() {
     let sc = builtin("manoeuvres");
     let f = fly(&sc, 60.0, 20.0);
     let (clean, _) = run(&f.inputs, PipelineConfig::default());
@@ -227,7 +227,7 @@ fn issue9_a_single_ins_with_an_absurd_stamp_is_an_outlier_not_a_new_time_base() 
 }
 
 #[test]
-fn issue9_a_source_restarting_from_zero_restarts_the_estimator() {
+fn a_source_restarting_from_zero_restarts_the_estimator() {
     let sc = builtin("manoeuvres");
     let f = fly(&sc, 40.0, 20.0);
     let mut inputs = f.inputs.clone();
@@ -277,7 +277,7 @@ fn settled(e: &[(f64, f64, f64)], after: f64, tol: f64) -> f64 {
 }
 
 #[test]
-fn issue9_a_gnss_velocity_step_is_gated_and_without_the_gate_it_is_followed() {
+fn a_gnss_velocity_step_is_gated_and_without_the_gate_it_is_followed() {
     let mut sc = builtin("manoeuvres");
     sc.sensors.diss.enabled = false;
     let f = fly(&sc, 300.0, 20.0);
@@ -306,7 +306,7 @@ fn issue9_a_gnss_velocity_step_is_gated_and_without_the_gate_it_is_followed() {
 }
 
 #[test]
-fn issue9_a_slow_gnss_ramp_is_followed_only_as_far_as_the_gate_allows() {
+fn a_slow_gnss_ramp_is_followed_only_as_far_as_the_gate_allows() {
     let mut sc = builtin("manoeuvres");
     sc.sensors.diss.enabled = false;
     let f = fly(&sc, 400.0, 20.0);
@@ -356,7 +356,7 @@ fn issue9_a_slow_gnss_ramp_is_followed_only_as_far_as_the_gate_allows() {
 }
 
 #[test]
-fn issue9_diss_faults_are_refused_or_gated_and_the_estimate_unharmed() {
+fn diss_faults_are_refused_or_gated_and_the_estimate_unharmed() {
     let sc = builtin("manoeuvres");
     let f = fly(&sc, 300.0, 20.0);
     let (clean, _) = run(&f.inputs, PipelineConfig::default());
@@ -396,7 +396,7 @@ fn issue9_diss_faults_are_refused_or_gated_and_the_estimate_unharmed() {
 }
 
 #[test]
-fn issue9_an_overconfident_gnss_covariance_is_floored_and_does_not_collapse_the_filter() {
+fn an_overconfident_gnss_covariance_is_floored_and_does_not_collapse_the_filter() {
     let mut sc = builtin("manoeuvres");
     sc.sensors.diss.enabled = false;
     let f = fly(&sc, 300.0, 20.0);
@@ -433,7 +433,7 @@ fn issue9_an_overconfident_gnss_covariance_is_floored_and_does_not_collapse_the_
 }
 
 #[test]
-fn issue9_a_non_pd_gnss_covariance_is_refused_and_the_mode_stops_claiming_gnss() {
+fn a_non_pd_gnss_covariance_is_refused_and_the_mode_stops_claiming_gnss() {
     let mut sc = builtin("manoeuvres");
     sc.sensors.diss.enabled = false;
     let f = fly(&sc, 120.0, 20.0);
@@ -461,7 +461,7 @@ fn issue9_a_non_pd_gnss_covariance_is_refused_and_the_mode_stops_claiming_gnss()
 }
 
 #[test]
-fn issue9_an_exact_duplicate_is_fused_once() {
+fn an_exact_duplicate_is_fused_once() {
     let sc = builtin("manoeuvres");
     let f = fly(&sc, 60.0, 20.0);
     let (clean, _) = run(&f.inputs, PipelineConfig::default());
@@ -479,7 +479,7 @@ fn issue9_an_exact_duplicate_is_fused_once() {
 }
 
 #[test]
-fn issue9_absurd_ins_values_never_reach_an_output() {
+fn absurd_ins_values_never_reach_an_output() {
     let sc = builtin("manoeuvres");
     let f = fly(&sc, 30.0, 20.0);
     let mut inputs = f.inputs.clone();
@@ -516,7 +516,7 @@ fn issue9_absurd_ins_values_never_reach_an_output() {
 }
 
 #[test]
-fn issue9_westbound_across_the_date_line_longitude_stays_in_range_and_errors_continuous() {
+fn westbound_across_the_date_line_longitude_stays_in_range_and_errors_continuous() {
     let mut sc = builtin("cruise");
     sc.start.lon_deg = -179.6;
     sc.start.lat_deg = 60.0;
