@@ -22,7 +22,7 @@ use super::{
     Aid, AidId, AidSample, AidStatus, EstimatorSetup, GateConfig, Implausible, Rejection, SampleError, SharedEstimate, UpdateReport,
 };
 use crate::config::{ConfigError, MovedKey};
-use crate::estimate::{registry, BuildContext, Estimate, EstimateError, EstimatorKind, EstimatorSpec, Measurement, Prior, StepReport};
+use crate::estimate::{registry, BuildContext, Estimate, EstimateError, EstimatorKind, EstimatorSpec, Gaussian, Measurement, StepReport};
 use crate::measure::precession::FormationConfig;
 use crate::measure::InsSample;
 use crate::model::platform::{ALPHA, DVX, DVY, PLATFORM11_STATES as N, PLATFORM14_STATES as NA, REF_ALPHA};
@@ -168,14 +168,14 @@ pub struct Autonomous {
     status: AidStatus,
     /// The marginal handed back last: while the pipeline's estimate is still exactly it, the
     /// reference is valid.
-    handed: Option<Prior<N>>,
+    handed: Option<Gaussian<N>>,
     /// Set by the pipeline's mode machine.
     active: bool,
     /// Re-seatings of the reference.
     pub seatings: u64,
     /// The estimate at the first seating of this autonomous episode: what an implausible
     /// episode falls back to (propagated).
-    seat: Option<Prior<N>>,
+    seat: Option<Gaussian<N>>,
     /// The formation epoch the reference belongs to.
     epoch: u64,
     /// (2.2.5): the running integral since the last seating.
@@ -196,7 +196,7 @@ struct Integral {
 }
 
 impl Integral {
-    fn seat(z0: [f64; 3], e: &Prior<N>) -> Self {
+    fn seat(z0: [f64; 3], e: &Gaussian<N>) -> Self {
         use crate::model::platform::{DLAT, DLON};
         Integral {
             z0,
@@ -304,14 +304,14 @@ impl Autonomous {
                 p[(i, j)] = e.p[(i, j)];
             }
         }
-        self.est.set_estimate(&Prior { t_s: e.t_s, x, p })?;
+        self.est.set_estimate(&Gaussian { t_s: e.t_s, x, p })?;
         self.handed = Some(e.clone());
         Ok(true)
     }
 
     fn hand_back(&mut self, shared: &mut SharedEstimate) {
         let (x, p) = (self.est.state(), self.est.covariance());
-        shared.estimate = Prior {
+        shared.estimate = Gaussian {
             t_s: self.est.time_s(),
             x: SVector::<f64, N>::from_fn(|i, _| x[i]),
             p: SMatrix::<f64, N, N>::from_fn(|i, j| p[(i, j)]),
@@ -322,7 +322,7 @@ impl Autonomous {
 
 /// The 11-state estimate with the reference cloned from its angles: `ĉ = Θ̂ − z`,
 /// `Cov(c) = P_ΘΘ + r·I`, `Cov(c, x) = P_xΘ`.
-fn embed(e: &Prior<N>, z: [f64; 3], r: f64) -> Prior<NA> {
+fn embed(e: &Gaussian<N>, z: [f64; 3], r: f64) -> Gaussian<NA> {
     let mut x = SVector::<f64, NA>::zeros();
     let mut p = SMatrix::<f64, NA, NA>::zeros();
     // the map x14 = T x11 + (0, −z): T = [I; S] with S picking the angles
@@ -335,7 +335,7 @@ fn embed(e: &Prior<N>, z: [f64; 3], r: f64) -> Prior<NA> {
         x[REF_ALPHA + i] -= z[i];
         p[(REF_ALPHA + i, REF_ALPHA + i)] += r;
     }
-    Prior { t_s: e.t_s, x, p }
+    Gaussian { t_s: e.t_s, x, p }
 }
 
 impl Autonomous {
@@ -379,7 +379,7 @@ impl Autonomous {
         x[BETA] = th[1];
         x[PSI] = th[2];
         let p = SMatrix::<f64, N, N>::from_fn(|i, j| self.est.covariance()[(i, j)]);
-        shared.estimate = Prior { t_s, x, p };
+        shared.estimate = Gaussian { t_s, x, p };
         // the estimator holds the integrated state too: a prediction between two samples goes on
         // from it, not from the plain prediction
         self.est.set_estimate(&embed(&shared.estimate, [0.0; 3], 1.0))?;
@@ -537,7 +537,7 @@ impl Autonomous {
         self.est.set_estimate(&embed(&shared.estimate, [0.0; 3], 1.0))?;
         self.est.step(t_s, cond, None)?;
         let predicted =
-            Prior { t_s, x: SVector::from_fn(|i, _| self.est.state()[i]), p: SMatrix::from_fn(|i, j| self.est.covariance()[(i, j)]) };
+            Gaussian { t_s, x: SVector::from_fn(|i, _| self.est.state()[i]), p: SMatrix::from_fn(|i, j| self.est.covariance()[(i, j)]) };
         self.est.set_estimate(&embed(&predicted, a.angles_rad, r))?;
         self.hand_back(shared);
         self.integral = Some(Integral::seat(a.angles_rad, &predicted));
@@ -621,7 +621,7 @@ mod tests {
         p[(0, ALPHA)] = 1e-7;
         let mut x = SVector::<f64, N>::zeros();
         x[ALPHA + 1] = 3e-4;
-        let e = embed(&Prior { t_s: 2.0, x, p }, [1e-4, -2e-4, 0.0], 1e-12);
+        let e = embed(&Gaussian { t_s: 2.0, x, p }, [1e-4, -2e-4, 0.0], 1e-12);
         let h = h_matrix();
         let s = h * e.p * h.transpose();
         for i in 0..3 {

@@ -4,7 +4,7 @@
 
 use super::{Aid, AidId, AidSample, AidStatus, GateConfig, LastSample, Rejection, SampleError, W};
 use crate::estimate::observability::LiveObservability;
-use crate::estimate::{registry, BuildContext, Estimate, EstimateError, EstimatorSpec, Measurement, Prior, StepReport};
+use crate::estimate::{registry, BuildContext, Estimate, EstimateError, EstimatorSpec, Gaussian, Measurement, StepReport};
 use crate::measure::InsSample;
 use crate::model::platform::PLATFORM11_STATES as N;
 use crate::model::{transition, Discretisation, ErrorModel, FlightConditions, Platform11};
@@ -47,7 +47,7 @@ pub trait SourceModel<const M: usize> {
 
 /// The pipeline's estimate: what every slot takes over and hands back.
 pub struct SharedEstimate {
-    pub estimate: Prior<N>,
+    pub estimate: Gaussian<N>,
     /// Live observability degree (fading information), when on.
     pub live: Option<LiveObservability<N>>,
     pub live_t_s: f64,
@@ -87,7 +87,7 @@ pub struct UpdateReport {
 pub struct EstimatorSetup {
     pub model: Platform11,
     pub disc: Discretisation,
-    pub prior: Prior<N>,
+    pub prior: Gaussian<N>,
     pub q: SMatrix<f64, W, W>,
 }
 
@@ -195,7 +195,7 @@ impl<S: SourceModel<M>, const M: usize> Aid for AidSlot<S, M> {
         let mut est = self.est.borrow_mut();
         est.set_estimate(&shared.estimate)?;
         est.step(t_s, cond, None)?;
-        shared.estimate = Prior { t_s, x: *est.state(), p: *est.covariance() };
+        shared.estimate = Gaussian { t_s, x: *est.state(), p: *est.covariance() };
         Ok(())
     }
 
@@ -246,7 +246,7 @@ impl<S: SourceModel<M>, const M: usize> AidSlot<S, M> {
     /// — only to what the INS error could physically have grown to since the last fused sample,
     /// so a sensor drifting away faster than that stays rejected (a GNSS ramp), while an estimate
     /// that was merely overconfident is let back in.
-    fn widened(&self, shared: &SharedEstimate, h: &SMatrix<f64, M, N>, stamp: f64) -> Prior<N> {
+    fn widened(&self, shared: &SharedEstimate, h: &SMatrix<f64, M, N>, stamp: f64) -> Gaussian<N> {
         let mut start = shared.estimate.clone();
         let since = (stamp - self.status.last_fused_s).max(0.0);
         let sd0 = self.last_fused_sd.unwrap_or_else(|| std::array::from_fn(|i| shared.initial_var[i].sqrt()));
@@ -285,24 +285,24 @@ impl<S: SourceModel<M>, const M: usize> AidSlot<S, M> {
     fn step(
         &self,
         shared: &SharedEstimate,
-        start: Option<&Prior<N>>,
+        start: Option<&Gaussian<N>>,
         meas: &Measurement<N, M>,
         frozen: [bool; N],
         t_s: f64,
         cond: &FlightConditions,
-    ) -> Result<(StepReport<M>, Prior<N>), EstimateError> {
+    ) -> Result<(StepReport<M>, Gaussian<N>), EstimateError> {
         let mut est = self.est.borrow_mut();
         est.set_estimate(start.unwrap_or(&shared.estimate))?;
         est.set_frozen(frozen.iter().any(|&f| f).then_some(frozen));
         est.set_gate(self.threshold);
         let report = est.step(t_s, cond, Some(meas))?;
-        let mut after = Prior { t_s, x: *est.state(), p: *est.covariance() };
+        let mut after = Gaussian { t_s, x: *est.state(), p: *est.covariance() };
         if start.is_some() && !report.accepted {
             // the widened covariance was only a question to the gate: the answer was no, so the
             // estimate goes on unwidened (a plain prediction to t_s), and the next attempt comes
             // after another gate.recovery_s of rejections, not on every sample
             if est.set_estimate(&shared.estimate).is_ok() && est.step(t_s, cond, None).is_ok() {
-                after = Prior { t_s, x: *est.state(), p: *est.covariance() };
+                after = Gaussian { t_s, x: *est.state(), p: *est.covariance() };
             } else {
                 after = shared.estimate.clone();
             }

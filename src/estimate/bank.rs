@@ -16,7 +16,7 @@
 //! is corrected by the data.
 
 use super::kalman::{innovation_stats, joseph_update_masked_hp, symmetrise};
-use super::{Estimate, EstimateError, Measurement, NoiseKnowledge, Prior, StepReport, WindowSource};
+use super::{Estimate, EstimateError, Gaussian, Measurement, NoiseKnowledge, StepReport, WindowSource};
 use crate::model::{group_count, Discretisation, ErrorModel, FlightConditions};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
@@ -125,7 +125,7 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Movi
         disc: Discretisation,
         cfg: BankConfig,
         window: Option<WindowSource>,
-        prior: Prior<N>,
+        prior: Gaussian<N>,
         h_hint: &SMatrix<f64, M, N>,
         dt_hint_s: f64,
     ) -> Result<Self, EstimateError> {
@@ -503,7 +503,7 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Esti
     fn set_gate(&mut self, threshold: Option<f64>) {
         self.gate_nis = threshold;
     }
-    fn set_estimate(&mut self, prior: &Prior<N>) -> Result<(), EstimateError> {
+    fn set_estimate(&mut self, prior: &Gaussian<N>) -> Result<(), EstimateError> {
         if prior.t_s == self.t_s && prior.x == self.x && prior.p == self.p {
             return Ok(()); // its own output handed back: keep the members as they are
         }

@@ -7,7 +7,7 @@
 //! (3.1.31) written as `R̂`); the one Joseph update; commit. Nothing is committed when any part
 //! fails: the estimator is left exactly as it was and the error says why.
 //!
-//! Adapters: [`FixedNoise`] (`kalman`, 3.1.27), [`SeedAdaptive`] (3.1.30 with 3.1.31/3.1.32),
+//! Adapters: [`FixedNoise`] (`kalman`, 3.1.27), [`MonographAdaptive`] (3.1.30 with 3.1.31/3.1.32),
 //! [`Jazwinski`] (3.1.38–3.1.41, single step or windowed). [`bank::MovingBank`] is the
 //! noise-agnostic estimator that learns both Q and R (a moving-bank multiple-model filter whose
 //! members are ordinary Kalman filters of this module).
@@ -15,15 +15,15 @@
 pub mod bank;
 pub mod jazwinski;
 pub mod kalman;
+pub mod monograph_adaptive;
 pub mod observability;
 pub mod registry;
-pub mod seed_adaptive;
 pub mod window;
 
 pub use bank::{BankConfig, MovingBank};
 pub use jazwinski::Jazwinski;
+pub use monograph_adaptive::{CovarianceMemory, GainRule, MonographAdaptive};
 pub use registry::{AdaptiveParams, BankParams, BuildContext, EstimatorKind, EstimatorSpec, JazwinskiParams, KalmanParams};
-pub use seed_adaptive::{CovarianceMemory, GainRule, SeedAdaptive};
 pub use window::{OverloadWindow, OverloadWindowConfig, WindowShape, WindowSource};
 
 use crate::model::{transition, Discretisation, ErrorModel, FlightConditions, ModelError};
@@ -158,7 +158,7 @@ pub trait Estimate<const N: usize, const M: usize> {
     /// Take over an estimate (time, state, covariance) from elsewhere — another estimator of the
     /// same state fed by another measurement, or a restart — keeping what the estimator has
     /// learned about the noise. Refused (nothing changed) when the estimate is not valid.
-    fn set_estimate(&mut self, estimate: &Prior<N>) -> Result<(), EstimateError>;
+    fn set_estimate(&mut self, estimate: &Gaussian<N>) -> Result<(), EstimateError>;
     /// The chi-square gate on the NIS for the following steps (`None`: no gate): one estimator
     /// may serve several sources, each with its own gate.
     fn set_gate(&mut self, threshold: Option<f64>);
@@ -323,15 +323,15 @@ pub fn discretise_step<Mdl: ErrorModel<N, W>, const N: usize, const W: usize>(
 /// positive semi-definiteness to rounding. `with_max_step` changes it.
 pub const DEFAULT_MAX_STEP_S: f64 = 3600.0;
 
-/// Initial estimate and time.
+/// A Gaussian state estimate: time, mean and covariance (an estimator's initial or current one).
 #[derive(Clone, Debug, PartialEq)]
-pub struct Prior<const N: usize> {
+pub struct Gaussian<const N: usize> {
     pub t_s: f64,
     pub x: SVector<f64, N>,
     pub p: SMatrix<f64, N, N>,
 }
 
-impl<const N: usize> Prior<N> {
+impl<const N: usize> Gaussian<N> {
     pub fn validate(&self) -> Result<(), EstimateError> {
         if !self.t_s.is_finite() {
             return Err(EstimateError::NonFinite { what: "initial time" });
@@ -374,7 +374,7 @@ where
         disc: Discretisation,
         adapter: A,
         window: WindowSource,
-        prior: Prior<N>,
+        prior: Gaussian<N>,
     ) -> Result<Self, EstimateError> {
         prior.validate()?;
         if let WindowSource::Fixed(0) = window {
@@ -642,7 +642,7 @@ where
     fn set_gate(&mut self, threshold: Option<f64>) {
         self.gate_nis = threshold;
     }
-    fn set_estimate(&mut self, estimate: &Prior<N>) -> Result<(), EstimateError> {
+    fn set_estimate(&mut self, estimate: &Gaussian<N>) -> Result<(), EstimateError> {
         if estimate.t_s == self.t_s && estimate.x == self.x && estimate.p == self.p {
             return Ok(()); // its own output handed back
         }

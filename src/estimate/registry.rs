@@ -10,8 +10,8 @@
 //! | `bank` | moving-bank multiple-model filter that learns Q (and R if asked) | [`BankParams`] |
 
 use super::{
-    BankConfig, CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainRule, Jazwinski, MovingBank, OverloadWindow,
-    OverloadWindowConfig, Prior, SeedAdaptive, WindowSource,
+    BankConfig, CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainRule, Gaussian, Jazwinski, MonographAdaptive,
+    MovingBank, OverloadWindow, OverloadWindowConfig, WindowSource,
 };
 use crate::config::ConfigError;
 use crate::model::{Discretisation, ErrorModel};
@@ -170,7 +170,7 @@ pub struct BuildContext<'a, Mdl, const N: usize, const W: usize, const M: usize>
     pub name: String,
     pub model: &'a Mdl,
     pub disc: Discretisation,
-    pub prior: Prior<N>,
+    pub prior: Gaussian<N>,
     /// The configured process noise Q (the shape for `jazwinski`, the grid centre for `bank`).
     pub q: SMatrix<f64, W, W>,
     /// A typical H of this measurement (the bank sizes its R grid from it).
@@ -209,7 +209,7 @@ where
         }
         EstimatorSpec::Adaptive(a) => {
             let src = window_source(a.window, a.overload_window.as_ref())?;
-            let adapter = SeedAdaptive::<N, M>::new(a.memory, a.gain_rule, src.max_window());
+            let adapter = MonographAdaptive::<N, M>::new(a.memory, a.gain_rule, src.max_window());
             Box::new(Estimator::new(cx.name, model, cx.disc, adapter, src, cx.prior)?.with_gate(cx.gate_nis))
         }
         EstimatorSpec::Jazwinski(j) => {

@@ -20,7 +20,7 @@ pub mod config;
 
 pub use config::{ConfigError, EstimatorSpec, EvalConfig, ManoeuvreSpec, ModelKind, ModelSpec, TruthSpec};
 
-use crate::estimate::{CovarianceMemory, Estimate, EstimateError, GainRule, Measurement, NoiseKnowledge, Prior, StepReport};
+use crate::estimate::{CovarianceMemory, Estimate, EstimateError, GainRule, Gaussian, Measurement, NoiseKnowledge, StepReport};
 use crate::model::{transition, Channel3, ErrorModel, FlightConditions, Platform10, Platform8, Test4};
 use crate::stats::{anees_band, chi2_quantile};
 use nalgebra::{SMatrix, SVector};
@@ -422,7 +422,7 @@ struct Experiment<'a, Mdl, const N: usize, const W: usize, const M: usize> {
     q_true: SMatrix<f64, W, W>,
     r_true: SMatrix<f64, M, M>,
     /// Every filter starts from x̂ = 0 with the true P₀ (`prior.p`).
-    prior: Prior<N>,
+    prior: Gaussian<N>,
     /// `(start_s, end_s, process_noise_factor)` of the manoeuvre.
     schedule: Vec<(f64, f64, f64)>,
     specs: Vec<Resolved>,
@@ -441,7 +441,7 @@ where
         let schedule: Vec<(f64, f64, f64)> =
             cfg.manoeuvre.iter().map(|m| (m.start_step as f64 * cfg.dt_s, m.end_step as f64 * cfg.dt_s, m.process_noise_factor)).collect();
         let specs = resolve(cfg);
-        let prior = Prior { t_s: 0.0, x: SVector::<f64, N>::zeros(), p: p0 };
+        let prior = Gaussian { t_s: 0.0, x: SVector::<f64, N>::zeros(), p: p0 };
         let gravity = cfg.model.gravity_mps2.unwrap_or(crate::model::GRAVITY_MPS2);
         Ok(Experiment { cfg, model, h, q_true, r_true, prior, schedule, specs, gravity })
     }
@@ -688,7 +688,7 @@ fn build<Mdl, const N: usize, const W: usize, const M: usize>(
     r: &Resolved,
     model: &Mdl,
     cfg: &EvalConfig,
-    prior: &Prior<N>,
+    prior: &Gaussian<N>,
     q_true: &SMatrix<f64, W, W>,
     h: &SMatrix<f64, M, N>,
     schedule: &[(f64, f64, f64)],

@@ -892,7 +892,7 @@ mod tests {
     /// the row before; every row-1 node omits a term, so its ratios are biased) does about as
     /// well. Both bounded here at 10 % of the amplitude up to 20 minutes.
     #[test]
-    fn issue11_recovers_and_extrapolates_a_model_in_its_class() {
+    fn recovers_and_extrapolates_a_model_in_its_class() {
         let f = |t: f64| 0.7 * (W0 * t).sin() - 0.2 * (W0 * t).cos() + 0.1 + 3e-5 * t;
         let (tau, y, is_test) = series(f, 3600, 600.0);
         let every = GmdhConfig { basis_every_row: true, ..Default::default() };
@@ -916,7 +916,7 @@ mod tests {
     }
 
     #[test]
-    fn issue11_bad_series_are_clear_errors() {
+    fn bad_series_are_clear_errors() {
         let cfg = GmdhConfig::default();
         let b = basis(3600.0);
         let (tau, y, is_test) = series(|t| (W0 * t).sin(), 50, 10.0);
@@ -941,7 +941,7 @@ mod tests {
     /// Selection intensity K (4.5.5) sets the survivors, within the bounds; the selection
     /// differential is reported per row; more rows never make the best criterion worse.
     #[test]
-    fn issue11_selection_intensity_and_stop_rule() {
+    fn selection_intensity_and_the_stop_rule_bound_the_rows() {
         let f = |t: f64| 0.5 * (W0 * t + 0.4).sin() + 2e-8 * t * t;
         let (tau, y, is_test) = series(f, 2400, 400.0);
         for k in [0.05, 0.3, 1.0] {
@@ -961,7 +961,7 @@ mod tests {
     /// Trend reservation keeps trends of other families and re-injects them: rows with
     /// reservation report reserves and re-injections, without none.
     #[test]
-    fn issue11_reservation_reserves_and_reinjects() {
+    fn reservation_reserves_and_reinjects() {
         let f = |t: f64| 0.5 * (W0 * t).sin() + 0.3 * (t / 3600.0).powi(2) + 0.05 * (7.292115e-5 * t).cos();
         let (tau, y, is_test) = series(f, 3600, 600.0);
         let on = fit(&basis(3600.0), &tau, &y, &is_test, &GmdhConfig::default()).unwrap();
@@ -978,7 +978,7 @@ mod tests {
         /// Any series: a model or a clear error, never a panic; a model's values are finite on
         /// its data.
         #[test]
-        fn issue11_fit_never_panics(ys in proptest::collection::vec(proptest::prelude::any::<f64>(), 0..150), split in 0usize..150) {
+        fn fit_never_panics(ys in proptest::collection::vec(proptest::prelude::any::<f64>(), 0..150), split in 0usize..150) {
             let n = ys.len();
             let tau: Vec<f64> = (0..n).map(|k| k as f64 * 10.0).collect();
             let is_test: Vec<bool> = (0..n).map(|k| k >= split).collect();

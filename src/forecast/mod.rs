@@ -832,7 +832,7 @@ mod tests {
     /// outage (it would be far past the horizon it was validated for), and under `predict` no
     /// outage state is kept, so a switch to gmdh mid-outage does not start a correction there.
     #[test]
-    fn issue11_review_stale_models_and_predict_outages() {
+    fn stale_models_are_not_used_and_predict_outages_correct_nothing() {
         let mut f = Forecaster::new(cfg(), Bridging::Gmdh);
         feed(&mut f, 0.0, 1400.0);
         assert!(f.current().is_some_and(|b| b.accepted() > 0), "{:?}", f.status());
@@ -863,7 +863,7 @@ mod tests {
     }
 
     #[test]
-    fn issue11_settings_that_could_never_build_are_refused() {
+    fn settings_that_could_never_build_are_refused() {
         let bad = |c: BridgingConfig, key: &str| {
             let e = c.validate("bridging").unwrap_err().to_string();
             assert!(e.contains(key), "{key}: {e}");

@@ -12,7 +12,7 @@ use super::timebase::TimeBase;
 use super::{conditions, CorrectedNav, Counters, ErrorEstimate, InputKind, Mode, Outcome, Pipeline, PipelineConfig, PipelineError, Step};
 use crate::aid::{self, AidId, AidStatus, EstimatorSetup, Rejection, SampleError, SharedEstimate};
 use crate::estimate::observability::LiveObservability;
-use crate::estimate::Prior;
+use crate::estimate::Gaussian;
 use crate::forecast::{BridgingStatus, Executor, Forecaster, Job};
 use crate::measure::precession::Reconstructor;
 use crate::measure::InsSample;
@@ -31,7 +31,8 @@ impl Pipeline {
         cfg.validate()?;
         let model = cfg.model()?;
         let sd = cfg.initial_std();
-        let prior = Prior { t_s: 0.0, x: SVector::zeros(), p: SMatrix::from_diagonal(&SVector::<f64, N>::from_fn(|i, _| sd[i] * sd[i])) };
+        let prior =
+            Gaussian { t_s: 0.0, x: SVector::zeros(), p: SMatrix::from_diagonal(&SVector::<f64, N>::from_fn(|i, _| sd[i] * sd[i])) };
         let setup = EstimatorSetup { model, disc: cfg.discretisation, prior: prior.clone(), q: cfg.q() };
         let aids = aid::build_aids(&cfg.aids(), &cfg.spec(), &cfg.spec_of(cfg.autonomous.estimator), &setup)?;
         let shared = SharedEstimate {
@@ -213,7 +214,7 @@ impl Pipeline {
     }
 
     /// The current estimate at the fusion horizon.
-    pub fn estimate(&self) -> &Prior<N> {
+    pub fn estimate(&self) -> &Gaussian<N> {
         &self.shared.estimate
     }
 

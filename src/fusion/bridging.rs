@@ -3,7 +3,7 @@
 //! has run since); the autonomous mode supersedes it; while INS only, it corrects the output.
 
 use super::{conditions, Mode, STAMP_TOL_S};
-use crate::estimate::Prior;
+use crate::estimate::Gaussian;
 use crate::forecast::{Bridging, BridgingConfig, Forecaster, CORRECTED};
 use crate::measure::InsSample;
 use crate::model::platform::PLATFORM11_STATES as N;
@@ -26,7 +26,7 @@ impl Bridge {
     pub fn on_ins(
         &mut self,
         mode: Mode,
-        e: &Prior<N>,
+        e: &Gaussian<N>,
         prev: Option<&InsSample>,
         ins: &InsSample,
         model: &Platform11,
@@ -89,9 +89,9 @@ mod tests {
     fn an_outage_starts_only_when_an_aided_mode_ends_and_nothing_corrects_outside_ins_only() {
         let m = Platform11::new(PlatformParams::default()).unwrap();
         let mut b = Bridge::new(BridgingConfig::default(), Bridging::Gmdh);
-        let e: Prior<N> = Prior { t_s: 0.0, x: SVector::zeros(), p: SMatrix::identity() };
+        let e: Gaussian<N> = Gaussian { t_s: 0.0, x: SVector::zeros(), p: SMatrix::identity() };
         for k in 0..10 {
-            let e = Prior { t_s: k as f64, ..e.clone() };
+            let e = Gaussian { t_s: k as f64, ..e.clone() };
             b.on_ins(Mode::Gnss, &e, Some(&ins(k as f64 - 1.0)), &ins(k as f64), &m, Discretisation::Taylor4);
         }
         assert_eq!(b.last_mode, Mode::Gnss);

@@ -4,7 +4,7 @@
 
 use super::{conditions, CorrectedNav, Mode};
 use crate::aid::W;
-use crate::estimate::Prior;
+use crate::estimate::Gaussian;
 use crate::measure::{wrap_pi, InsSample};
 use crate::model::platform::{ALPHA, BETA, DLAT, DLON, DVX, DVY, PLATFORM11_STATES as N, PSI};
 use crate::model::{transition, Discretisation, ErrorModel, Platform11};
@@ -54,7 +54,7 @@ impl OutputPredictor {
     /// cheap), and the covariance through one step with A's Simpson mean.
     pub fn propagated(
         &self,
-        e: &Prior<N>,
+        e: &Gaussian<N>,
         horizon_ins: Option<&InsSample>,
         ins: &InsSample,
         how: &Propagation,
@@ -171,11 +171,11 @@ mod tests {
         }
     }
 
-    fn estimate(t_s: f64) -> Prior<N> {
+    fn estimate(t_s: f64) -> Gaussian<N> {
         let mut x = SVector::zeros();
         x[DVX] = 0.5;
         x[ALPHA] = 1e-4;
-        Prior { t_s, x, p: SMatrix::identity() * 1e-6 }
+        Gaussian { t_s, x, p: SMatrix::identity() * 1e-6 }
     }
 
     fn how<'a>(model: &'a Platform11, q: &'a SMatrix<f64, W, W>) -> Propagation<'a> {

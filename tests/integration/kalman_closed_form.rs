@@ -3,8 +3,8 @@
 
 use nalgebra::{Matrix1, SMatrix, Vector1};
 use nav_correction::estimate::{
-    CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainBranch, GainRule, Measurement, NoiseAdapter, Prior, SeedAdaptive,
-    WindowSource,
+    CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainBranch, GainRule, Gaussian, Measurement, MonographAdaptive,
+    NoiseAdapter, WindowSource,
 };
 use nav_correction::model::{Channel3, Channel3Params, Discretisation, ErrorModel, FlightConditions, ModelError};
 
@@ -41,7 +41,7 @@ impl ErrorModel<1, 1> for RandomWalk {
 fn riccati_steady_state_scalar() {
     let (q, r) = (0.3, 2.0);
     let adapter = FixedNoise::<1, 1>::new(Matrix1::new(q), None).unwrap();
-    let prior = Prior { t_s: 0.0, x: Vector1::new(0.0), p: Matrix1::new(100.0) };
+    let prior = Gaussian { t_s: 0.0, x: Vector1::new(0.0), p: Matrix1::new(100.0) };
     let mut kf = Estimator::new("kf", RandomWalk, Discretisation::Exact, adapter, WindowSource::Fixed(1), prior).unwrap();
     let meas = Measurement { z: Vector1::new(0.0), h: Matrix1::new(1.0), r: Matrix1::new(r) };
     for k in 1..=200 {
@@ -65,8 +65,8 @@ fn seed_literal_branch_latches_for_good() {
     use rand_distr::{Distribution, StandardNormal};
     let model = Channel3::new(Channel3Params::default()).unwrap();
     let p0 = SMatrix::<f64, 3, 3>::from_diagonal(&nalgebra::Vector3::new(1.0, 4e-8, 2.8e-14));
-    let prior = Prior { t_s: 0.0, x: nalgebra::Vector3::zeros(), p: p0 };
-    let adapter = SeedAdaptive::<3, 1>::new(CovarianceMemory::Growing, GainRule::Literal, 1);
+    let prior = Gaussian { t_s: 0.0, x: nalgebra::Vector3::zeros(), p: p0 };
+    let adapter = MonographAdaptive::<3, 1>::new(CovarianceMemory::Growing, GainRule::Literal, 1);
     let mut f = Estimator::new("seed", model, Discretisation::Exact, adapter, WindowSource::Fixed(1), prior).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let h = SMatrix::<f64, 1, 3>::new(1.0, 0.0, 0.0);
@@ -97,7 +97,7 @@ fn seed_literal_branch_latches_for_good() {
     }
     let at = latched_at.expect("the literal filter latches");
     let later = 600 - at + 1;
-    let counts = <SeedAdaptive<3, 1> as NoiseAdapter<3, 2, 1>>::branch_counts(f.adapter()).unwrap();
+    let counts = <MonographAdaptive<3, 1> as NoiseAdapter<3, 2, 1>>::branch_counts(f.adapter()).unwrap();
     assert_eq!(counts[1] as usize, later - flips - refused);
     assert!(refused * 20 <= later, "{refused} refused steps of {later}");
     eprintln!("latched at step {at}; {flips} rounding flips and {refused} refused (collapsed P) in {later} later steps");
@@ -106,7 +106,7 @@ fn seed_literal_branch_latches_for_good() {
 #[test]
 fn rejected_step_leaves_state_untouched() {
     let adapter = FixedNoise::<1, 1>::new(Matrix1::new(1.0), None).unwrap();
-    let prior = Prior { t_s: 0.0, x: Vector1::new(0.5), p: Matrix1::new(1.0) };
+    let prior = Gaussian { t_s: 0.0, x: Vector1::new(0.5), p: Matrix1::new(1.0) };
     let mut kf = Estimator::new("kf", RandomWalk, Discretisation::Exact, adapter, WindowSource::Fixed(1), prior).unwrap();
     let good = Measurement { z: Vector1::new(1.0), h: Matrix1::new(1.0), r: Matrix1::new(1.0) };
     kf.step(1.0, &FlightConditions::default(), Some(&good)).unwrap();
@@ -126,7 +126,7 @@ fn rejected_step_leaves_state_untouched() {
 fn chi_square_gate_refuses_outliers() {
     let threshold = nav_correction::stats::chi2_quantile(0.999, 1.0);
     let adapter = FixedNoise::<1, 1>::new(Matrix1::new(0.01), None).unwrap();
-    let prior = Prior { t_s: 0.0, x: Vector1::new(0.0), p: Matrix1::new(1.0) };
+    let prior = Gaussian { t_s: 0.0, x: Vector1::new(0.0), p: Matrix1::new(1.0) };
     let mut kf =
         Estimator::new("kf", RandomWalk, Discretisation::Exact, adapter, WindowSource::Fixed(1), prior).unwrap().with_gate(Some(threshold));
     let m = |z: f64| Measurement { z: Vector1::new(z), h: Matrix1::new(1.0), r: Matrix1::new(1.0) };
@@ -142,7 +142,7 @@ fn chi_square_gate_refuses_outliers() {
     assert!(rep.accepted);
     // without a gate the outlier would have been taken
     let adapter = FixedNoise::<1, 1>::new(Matrix1::new(0.01), None).unwrap();
-    let prior = Prior { t_s: 0.0, x: Vector1::new(0.0), p: Matrix1::new(1.0) };
+    let prior = Gaussian { t_s: 0.0, x: Vector1::new(0.0), p: Matrix1::new(1.0) };
     let mut open = Estimator::new("kf", RandomWalk, Discretisation::Exact, adapter, WindowSource::Fixed(1), prior).unwrap();
     assert!(open.step(1.0, &FlightConditions::default(), Some(&m(100.0))).unwrap().accepted);
 }

@@ -1,7 +1,7 @@
 //! Property tests of the estimation core against random and adversarial input.
 //!
 //! What this suite guarantees, for every estimator kind (`Estimator` with `FixedNoise` (gated and
-//! not), `SeedAdaptive` (every `CovarianceMemory` × `GainRule`), `Jazwinski` (window 1, 50 and
+//! not), `MonographAdaptive` (every `CovarianceMemory` × `GainRule`), `Jazwinski` (window 1, 50 and
 //! overload-driven, gated and not), `MovingBank` (learned and known R, with and without an
 //! overload-driven memory)) on `channel3` and `platform8`, under every `Discretisation`:
 //!
@@ -15,7 +15,7 @@
 //! - the stored state and covariance are always finite, and after every accepted call P is
 //!   exactly symmetric and positive semi-definite (`is_psd`, and the smallest eigenvalue of the
 //!   correlation matrix `D^-½ P D^-½` is ≥ −1e-6);
-//! - a `Prior` with a non-PSD or non-finite P₀ is refused by `Estimator::new` and `MovingBank::new`;
+//! - a `Gaussian` prior with a non-PSD or non-finite P₀ is refused by `Estimator::new` and `MovingBank::new`;
 //! - plausible input (increasing times, sane conditions, z ~ 1 m/s, R ~ 0.1..10 (m/s)²) is accepted.
 //!
 //! When several ingredients of one call are bad, any of the errors naming them is accepted (the
@@ -30,8 +30,8 @@
 use nalgebra::{DMatrix, SMatrix, SVector};
 use nav_correction::estimate::kalman::is_psd;
 use nav_correction::estimate::{
-    BankConfig, CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainRule, Jazwinski, Measurement, MovingBank,
-    OverloadWindow, OverloadWindowConfig, Prior, SeedAdaptive, WindowSource,
+    BankConfig, CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainRule, Gaussian, Jazwinski, Measurement,
+    MonographAdaptive, MovingBank, OverloadWindow, OverloadWindowConfig, WindowSource,
 };
 use nav_correction::model::platform::MAX_ABS_LAT_RAD;
 use nav_correction::model::{
@@ -105,7 +105,7 @@ struct Setup<Mdl, const N: usize, const W: usize, const M: usize> {
     model: Mdl,
     /// Whether the model reads (and validates) the flight conditions.
     reads_conditions: bool,
-    prior: Prior<N>,
+    prior: Gaussian<N>,
     q: SMatrix<f64, W, W>,
     h: SMatrix<f64, M, N>,
 }
@@ -114,7 +114,7 @@ fn build<Mdl, const N: usize, const W: usize, const M: usize>(
     s: &Setup<Mdl, N, W, M>,
     kind: Kind,
     disc: Discretisation,
-    prior: Prior<N>,
+    prior: Gaussian<N>,
 ) -> Result<Box<dyn Estimate<N, M>>, EstimateError>
 where
     Mdl: ErrorModel<N, W> + Clone + 'static,
@@ -132,7 +132,7 @@ where
                 CovarianceMemory::Growing => WindowSource::Fixed(50),
                 CovarianceMemory::Sliding => overload(),
             };
-            let adapter = SeedAdaptive::<N, M>::new(memory, rule, 50);
+            let adapter = MonographAdaptive::<N, M>::new(memory, rule, 50);
             Box::new(Estimator::<Mdl, _, N, W, M>::new(name, model, disc, adapter, window, prior)?)
         }
         Kind::Jaz { window, gated } => {
@@ -158,7 +158,7 @@ fn channel3_setup(t0: f64) -> Setup<Channel3, 3, 2, 1> {
     Setup {
         model: Channel3::new(Channel3Params::default()).unwrap(),
         reads_conditions: false,
-        prior: Prior { t_s: t0, x: SVector::<f64, 3>::new(0.3, -2e-4, 5e-8), p: p0 },
+        prior: Gaussian { t_s: t0, x: SVector::<f64, 3>::new(0.3, -2e-4, 5e-8), p: p0 },
         q: SMatrix::<f64, 2, 2>::from_diagonal(&SVector::<f64, 2>::new(1e-6, 1e-14)),
         h: SMatrix::<f64, 1, 3>::new(1.0, 0.0, 0.0),
     }
@@ -172,7 +172,7 @@ fn platform8_setup(t0: f64) -> Setup<Platform8, 8, 5, 2> {
     Setup {
         model: Platform8::new(PlatformParams::default()).unwrap(),
         reads_conditions: true,
-        prior: Prior {
+        prior: Gaussian {
             t_s: t0,
             x: SVector::<f64, 8>::from_column_slice(&[0.2, -0.4, 1e-4, -3e-4, 2e-3, 1e-8, -1e-8, 2e-8]),
             p: SMatrix::from_diagonal(&d),
@@ -800,7 +800,7 @@ proptest! {
             prop_assert!(min_correlation_eigenvalue(&p) >= -1e-6);
         }
         let s = channel3_setup(0.0);
-        let prior = Prior { p, ..s.prior.clone() };
+        let prior = Gaussian { p, ..s.prior.clone() };
         for &kind in KINDS {
             let built = build(&s, kind, Discretisation::Exact, prior.clone());
             if psd {
@@ -1008,18 +1008,18 @@ fn non_psd_or_non_finite_prior_is_rejected_by_constructors() {
     for &kind in KINDS {
         for disc in DISCS {
             for p in [indefinite3, -s3.prior.p] {
-                let r = build(&s3, kind, disc, Prior { p, ..s3.prior.clone() });
+                let r = build(&s3, kind, disc, Gaussian { p, ..s3.prior.clone() });
                 assert!(matches!(r, Err(EstimateError::NotPsd { what: "initial covariance P0" })), "{kind:?}: {:?}", r.err());
             }
             for p in [negative8, asym8, nan8] {
-                let r = build(&s8, kind, disc, Prior { p, ..s8.prior.clone() });
+                let r = build(&s8, kind, disc, Gaussian { p, ..s8.prior.clone() });
                 assert!(matches!(r, Err(EstimateError::NotPsd { what: "initial covariance P0" })), "{kind:?}: {:?}", r.err());
             }
-            let r = build(&s8, kind, disc, Prior { t_s: f64::NAN, ..s8.prior.clone() });
+            let r = build(&s8, kind, disc, Gaussian { t_s: f64::NAN, ..s8.prior.clone() });
             assert!(matches!(r, Err(EstimateError::NonFinite { .. })), "{kind:?}: {:?}", r.err());
             let mut x = s3.prior.x;
             x[1] = f64::INFINITY;
-            let r = build(&s3, kind, disc, Prior { x, ..s3.prior.clone() });
+            let r = build(&s3, kind, disc, Gaussian { x, ..s3.prior.clone() });
             assert!(matches!(r, Err(EstimateError::NonFinite { .. })), "{kind:?}: {:?}", r.err());
         }
     }

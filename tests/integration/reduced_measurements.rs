@@ -12,7 +12,7 @@ use nav_correction::analysis::scalar::{
     det_s, reduced_matrix, reduced_matrix_nonstationary, ProcessNoiseMode, ReducedInverse, ScalarError, ScalarFilter, ScalarFilterConfig,
     ScalarKalman,
 };
-use nav_correction::estimate::{Estimate, Estimator, FixedNoise, Measurement, Prior, WindowSource};
+use nav_correction::estimate::{Estimate, Estimator, FixedNoise, Gaussian, Measurement, WindowSource};
 use nav_correction::evaluate::azimuth_drift::{compare_on_flight, default_scenario, FlightConfig};
 use nav_correction::measure::{DissSample, InsSample};
 use nav_correction::model::channel3::{DV, EPS, PHI};
@@ -186,7 +186,7 @@ fn monte_carlo(c: &Case, runs: usize, samples: usize, seed: u64) -> Mc {
     for _ in 0..runs {
         let mut x = nalgebra::Vector3::new(p0[0] * normal(&mut rng), p0[1] * normal(&mut rng), p0[2] * normal(&mut rng));
         let prior =
-            Prior { t_s: 0.0, x: nalgebra::Vector3::zeros(), p: SMatrix::from_diagonal(&nalgebra::Vector3::from(p0.map(|v| v * v))) };
+            Gaussian { t_s: 0.0, x: nalgebra::Vector3::zeros(), p: SMatrix::from_diagonal(&nalgebra::Vector3::from(p0.map(|v| v * v))) };
         let adapter = FixedNoise::<2, 1>::new(q_w, None).unwrap();
         let mut kf = Estimator::new("kf", model, Discretisation::Exact, adapter, WindowSource::Fixed(1), prior).unwrap();
         let cfg = ScalarFilterConfig {

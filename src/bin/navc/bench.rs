@@ -21,8 +21,8 @@
 use anyhow::{bail, Context, Result};
 use nalgebra::{SMatrix, SVector};
 use nav_correction::estimate::{
-    BankConfig, CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainRule, Jazwinski, Measurement, MovingBank,
-    NoiseAdapter, OverloadWindow, OverloadWindowConfig, Prior, SeedAdaptive, WindowSource,
+    BankConfig, CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainRule, Gaussian, Jazwinski, Measurement,
+    MonographAdaptive, MovingBank, NoiseAdapter, OverloadWindow, OverloadWindowConfig, WindowSource,
 };
 use nav_correction::model::{
     transition, Discretisation, ErrorModel, FlightConditions, Platform8, PlatformParams, EARTH_RADIUS_M, GRAVITY_MPS2,
@@ -142,7 +142,7 @@ struct Setup {
     q: SMatrix<f64, W, W>,
     r: SMatrix<f64, M, M>,
     h: SMatrix<f64, M, N>,
-    prior: Prior<N>,
+    prior: Gaussian<N>,
     phi: SMatrix<f64, N, N>,
     g: SMatrix<f64, N, W>,
     meas: Vec<Measurement<N, M>>,
@@ -186,7 +186,7 @@ fn setup(dt: f64, n_meas: usize, seed: u64) -> Result<Setup> {
         let v = SVector::<f64, M>::from_fn(|j, _| r_diag[j].sqrt() * normal());
         meas.push(Measurement { z: h * x + v, h, r });
     }
-    let prior = Prior { t_s: 0.0, x: SVector::zeros(), p: p0 };
+    let prior = Gaussian { t_s: 0.0, x: SVector::zeros(), p: p0 };
     let scenario = Scenario {
         model: "platform8",
         lat_deg,
@@ -413,7 +413,7 @@ impl Bench<'_> {
             b.estimator(
                 "seed_adaptive_known_r",
                 d,
-                SeedAdaptive::<N, M>::new(CovarianceMemory::Growing, GainRule::KnownR, 1),
+                MonographAdaptive::<N, M>::new(CovarianceMemory::Growing, GainRule::KnownR, 1),
                 WindowSource::Fixed(1),
             )
         })?;
@@ -421,7 +421,7 @@ impl Bench<'_> {
             b.estimator(
                 "seed_adaptive_literal",
                 d,
-                SeedAdaptive::<N, M>::new(CovarianceMemory::Growing, GainRule::Literal, 1),
+                MonographAdaptive::<N, M>::new(CovarianceMemory::Growing, GainRule::Literal, 1),
                 WindowSource::Fixed(1),
             )
         })?;

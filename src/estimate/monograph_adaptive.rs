@@ -40,7 +40,7 @@ pub enum GainRule {
 }
 
 #[derive(Clone, Debug, PartialEq)]
-pub struct SeedAdaptive<const N: usize, const M: usize> {
+pub struct MonographAdaptive<const N: usize, const M: usize> {
     memory: CovarianceMemory,
     rule: GainRule,
     capacity: usize,
@@ -51,10 +51,10 @@ pub struct SeedAdaptive<const N: usize, const M: usize> {
     branches: [u64; 2],
 }
 
-impl<const N: usize, const M: usize> SeedAdaptive<N, M> {
+impl<const N: usize, const M: usize> MonographAdaptive<N, M> {
     /// `capacity`: the largest sliding window (ignored for `Growing`).
     pub fn new(memory: CovarianceMemory, rule: GainRule, capacity: usize) -> Self {
-        SeedAdaptive {
+        MonographAdaptive {
             memory,
             rule,
             capacity: capacity.max(1),
@@ -87,7 +87,7 @@ pub struct SeedPending<const M: usize> {
     outer: SMatrix<f64, M, M>,
 }
 
-impl<const N: usize, const W: usize, const M: usize> NoiseAdapter<N, W, M> for SeedAdaptive<N, M> {
+impl<const N: usize, const W: usize, const M: usize> NoiseAdapter<N, W, M> for MonographAdaptive<N, M> {
     type Pending = SeedPending<M>;
     fn knowledge(&self) -> NoiseKnowledge {
         NoiseKnowledge { knows_q: false, knows_r: self.rule == GainRule::KnownR }
