@@ -328,7 +328,7 @@ impl EvalConfig {
     }
 
     fn validate(&self, path: &str) -> Result<(), ConfigError> {
-        self.check().map_err(|KeyError { key, message }| ConfigError::Invalid { path: path.to_string(), key, message })
+        self.check().map_err(|KeyError { key, why }| ConfigError::Invalid { path: path.to_string(), key, message: why })
     }
 
     /// Every value in range, checked in the order the keys are documented (the first bad one is reported).
@@ -383,15 +383,11 @@ impl EvalConfig {
     }
 }
 
-/// A bad value at a key path; the caller names the file (or wraps it in its own error).
-#[derive(Clone, Debug, PartialEq)]
-pub(crate) struct KeyError {
-    pub key: String,
-    pub message: String,
-}
+/// A bad value at a key path (the crate's one configuration error); the caller names the file.
+pub(crate) use crate::config::ConfigError as KeyError;
 
 fn bad(key: impl Into<String>, message: impl Into<String>) -> Result<(), KeyError> {
-    Err(KeyError { key: key.into(), message: message.into() })
+    Err(KeyError::new(key, message))
 }
 
 impl TruthSpec {
@@ -432,7 +428,7 @@ impl TruthSpec {
     /// The true R: `measurement_std²` on the diagonal, one value per measured component.
     pub(crate) fn measurement_covariance<const M: usize>(&self, model: &str) -> Result<SMatrix<f64, M, M>, KeyError> {
         if self.measurement_std.len() != M {
-            return Err(KeyError { key: "truth.measurement_std".into(), message: format!("needs {M} value(s) for {model}") });
+            return Err(KeyError { key: "truth.measurement_std".into(), why: format!("needs {M} value(s) for {model}") });
         }
         let mut r = SMatrix::<f64, M, M>::zeros();
         for i in 0..M {
@@ -453,12 +449,12 @@ fn squared_diagonal<const K: usize>(
 ) -> Result<SMatrix<f64, K, K>, KeyError> {
     let mut d = SMatrix::<f64, K, K>::zeros();
     for (i, n) in names.iter().enumerate() {
-        let v = map.get(*n).ok_or_else(|| KeyError { key: format!("{prefix}.{n}"), message: missing.clone() })?;
+        let v = map.get(*n).ok_or_else(|| KeyError { key: format!("{prefix}.{n}"), why: missing.clone() })?;
         d[(i, i)] = v * v;
     }
     for k in map.keys() {
         if !names.contains(&k.as_str()) {
-            return Err(KeyError { key: format!("{prefix}.{k}"), message: unknown });
+            return Err(KeyError { key: format!("{prefix}.{k}"), why: unknown });
         }
     }
     Ok(d)
@@ -532,7 +528,7 @@ impl EstimatorSpec {
             }
             _ => {}
         }
-        self.check_window().map_err(|(k, message)| KeyError { key: key(k), message })
+        self.check_window().map_err(|(k, why)| KeyError { key: key(k), why })
     }
 
     /// A fixed window ≥ 1, or an overload window (valid) instead: the key and the message when not.

@@ -409,7 +409,7 @@ where
 /// A bad `truth:` value, named by its key.
 impl From<config::KeyError> for EvalError {
     fn from(e: config::KeyError) -> Self {
-        EvalError::Invalid { key: e.key, message: e.message }
+        EvalError::Invalid { key: e.key, message: e.why }
     }
 }
 

@@ -33,12 +33,12 @@
 
 pub mod gmdh;
 
+use crate::config::ConfigError;
 use crate::model::platform::{DLAT, DLON, DVX, DVY};
 use crate::model::{transition, Discretisation, ErrorModel, FlightConditions, Platform11, EARTH_RATE_RPS, GRAVITY_MPS2};
 use gmdh::{Basis, GmdhConfig, GmdhError, Model};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
-use thiserror::Error;
 
 /// The state size of the pipeline's model (platform11).
 pub use crate::model::platform::PLATFORM11_STATES as N;
@@ -47,12 +47,6 @@ pub const COMPONENTS: [usize; 2] = [DVX, DVY];
 pub const COMPONENT_NAMES: [&str; 2] = ["dvx", "dvy"];
 /// What a correction moves: the velocity errors and, by their integral, the position errors.
 pub const CORRECTED: [usize; 4] = [DVX, DVY, DLAT, DLON];
-
-#[derive(Debug, Error)]
-pub enum BridgingError {
-    #[error("bridging setting `{key}`: {why}")]
-    Config { key: String, why: String },
-}
 
 /// What corrects the output while no external velocity is fused (and no autonomous estimate).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -128,8 +122,8 @@ impl Default for BridgingConfig {
 
 impl BridgingConfig {
     /// Every value in range; `prefix` is the key path of this block (`filter.bridging`).
-    pub fn validate(&self, prefix: &str) -> Result<(), BridgingError> {
-        let bad = |key: &str, why: String| Err(BridgingError::Config { key: format!("{prefix}.{key}"), why });
+    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
+        let bad = |key: &str, why: String| Err(ConfigError::at(prefix, key, why));
         for (key, v) in [
             ("history_s", self.history_s),
             ("min_history_s", self.min_history_s),
@@ -193,8 +187,8 @@ impl BridgingConfig {
             return bad("accept_regularity", format!("must be in (0, 1] (got {})", self.accept_regularity));
         }
         self.gmdh.validate().map_err(|e| match e {
-            GmdhError::Config { key, why } => BridgingError::Config { key: format!("{prefix}.gmdh.{key}"), why },
-            other => BridgingError::Config { key: format!("{prefix}.gmdh"), why: other.to_string() },
+            GmdhError::Config { key, why } => ConfigError::new(format!("{prefix}.gmdh.{key}"), why),
+            other => ConfigError::new(format!("{prefix}.gmdh"), other.to_string()),
         })
     }
 }

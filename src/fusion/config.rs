@@ -196,7 +196,7 @@ impl PipelineConfig {
         self.gnss_fix.validate("gnss_fix")?;
         self.autonomous.validate("autonomous")?;
         self.compensation.validate("compensation")?;
-        self.bridging.validate("bridging").map_err(|crate::forecast::BridgingError::Config { key, why }| ConfigError::new(key, why))?;
+        self.bridging.validate("bridging")?;
         Ok(())
     }
 
