@@ -424,11 +424,10 @@ impl Aid for Autonomous {
         &self.status
     }
     fn refuse(&mut self, why: Rejection, stamp_s: f64) {
-        self.status.received += 1;
-        self.status.reject(why, stamp_s);
+        self.status.refuse(why, stamp_s);
     }
     fn carry_status(&mut self, old: AidStatus) {
-        self.status = AidStatus { enabled: self.status.enabled, ..old };
+        self.status = self.status.carried(old);
     }
     fn estimator_name(&self) -> String {
         self.est.name().to_string()

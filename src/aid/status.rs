@@ -241,6 +241,17 @@ impl AidStatus {
         }
     }
 
+    /// A sample offered and refused before its estimator saw it.
+    pub(crate) fn refuse(&mut self, why: Rejection, stamp_s: f64) {
+        self.received += 1;
+        self.reject(why, stamp_s);
+    }
+
+    /// `old`'s counts with this status's `enabled` (a source rebuilt with new settings).
+    pub(crate) fn carried(&self, old: AidStatus) -> AidStatus {
+        AidStatus { enabled: self.enabled, ..old }
+    }
+
     /// A sample stamped `stamp_s` was fused (or seated the reference): the run of rejections ends.
     pub(crate) fn fused_at(&mut self, stamp_s: f64) {
         self.last_fused_s = stamp_s;

@@ -156,19 +156,9 @@ mod tests {
     use super::*;
     use crate::model::PlatformParams;
 
+    /// Eastbound near the date line.
     fn ins(t_s: f64) -> InsSample {
-        InsSample {
-            t_s,
-            lat_rad: 0.9,
-            lon_rad: 3.1,
-            alt_m: 1000.0,
-            vel_enu_mps: [200.0, 0.0, 0.0],
-            specific_force_enu_mps2: [0.0, 0.0, 9.8],
-            roll_rad: 0.0,
-            pitch_rad: 0.0,
-            yaw_rad: 0.3,
-            platform_rate_rps: [0.0; 3],
-        }
+        InsSample { lon_rad: 3.1, vel_enu_mps: [200.0, 0.0, 0.0], yaw_rad: 0.3, ..crate::measure::test_ins(t_s) }
     }
 
     fn estimate(t_s: f64) -> Gaussian<N> {

@@ -4,18 +4,8 @@ use super::*;
 use crate::measure::{DissSample, GnssVelocitySample};
 
 fn ins(t_s: f64) -> Input {
-    Input::Ins(InsSample {
-        t_s,
-        lat_rad: 0.95,
-        lon_rad: 0.65,
-        alt_m: 5000.0,
-        vel_enu_mps: [200.0, 20.0, 0.0],
-        specific_force_enu_mps2: [0.0, 0.0, 9.81],
-        roll_rad: 0.0,
-        pitch_rad: 0.0,
-        yaw_rad: 1.47,
-        platform_rate_rps: [0.0; 3],
-    })
+    let level = crate::measure::test_ins(t_s);
+    Input::Ins(InsSample { lat_rad: 0.95, lon_rad: 0.65, alt_m: 5000.0, vel_enu_mps: [200.0, 20.0, 0.0], yaw_rad: 1.47, ..level })
 }
 
 fn gnss(stamp_s: f64) -> Input {

@@ -84,18 +84,7 @@ mod tests {
     use super::*;
 
     fn ins(t_s: f64) -> InsSample {
-        InsSample {
-            t_s,
-            lat_rad: 0.9,
-            lon_rad: 0.5,
-            alt_m: 1000.0,
-            vel_enu_mps: [100.0, 0.0, 0.0],
-            specific_force_enu_mps2: [0.0, 0.0, 9.8],
-            roll_rad: 0.0,
-            pitch_rad: 0.0,
-            yaw_rad: 0.0,
-            platform_rate_rps: [0.0; 3],
-        }
+        crate::measure::test_ins(t_s)
     }
 
     fn started() -> TimeBase {
