@@ -4,7 +4,7 @@
 
 use super::{Aid, AidId, AidSample, AidStatus, GateConfig, LastSample, Rejection, SampleError, W};
 use crate::estimate::observability::LiveObservability;
-use crate::estimate::{registry, BuildContext, Estimate, EstimateError, EstimatorSpec, Gaussian, Measurement, StepReport};
+use crate::estimate::{registry, BuildContext, Estimate, EstimateError, EstimatorSpec, Gaussian, Measurement, OverloadFeed, StepReport};
 use crate::measure::InsSample;
 use crate::model::platform::PLATFORM11_STATES as N;
 use crate::model::{transition, Discretisation, ErrorModel, FlightConditions, Platform11};
@@ -123,8 +123,9 @@ pub struct AidSlot<S, const M: usize> {
     source: S,
     gate: GateConfig,
     est: SharedEstimator<M>,
-    /// The first slot of an estimator feeds its overload window (once per velocity sample).
-    owner: bool,
+    /// The overload observer of the estimator's window, fed by the first slot of an estimator
+    /// (once per velocity sample).
+    overload: Option<OverloadFeed>,
     /// The gate's NIS threshold, computed once (the chi-square quantile is not cheap).
     threshold: Option<f64>,
     status: AidStatus,
@@ -136,7 +137,8 @@ impl<S: SourceModel<M>, const M: usize> AidSlot<S, M> {
     pub fn new(source: S, gate: GateConfig, enabled: bool, est: &SharedEstimator<M>) -> Self {
         let status = AidStatus::new(S::ID, enabled);
         let owner = Rc::strong_count(est) == 1;
-        AidSlot { source, threshold: gate.threshold(M), gate, est: Rc::clone(est), owner, status, last_fused_sd: None }
+        let overload = if owner { est.borrow().overload() } else { None };
+        AidSlot { source, threshold: gate.threshold(M), gate, est: Rc::clone(est), overload, status, last_fused_sd: None }
     }
 
     fn update_report(&self, r: &StepReport<M>, observability: Option<[f64; N]>, frozen: [bool; N], recovered: bool) -> UpdateReport {
@@ -185,8 +187,8 @@ impl<S: SourceModel<M>, const M: usize> Aid for AidSlot<S, M> {
     }
     fn observe_velocity(&mut self, t_s: f64, vel_enu_mps: [f64; 3]) {
         // a bad velocity only costs the window its overload estimate; the fusion judges the sample
-        if self.owner {
-            let _ = self.est.borrow_mut().observe_velocity(t_s, vel_enu_mps);
+        if let Some(o) = &self.overload {
+            let _ = o.observe_velocity(t_s, vel_enu_mps);
         }
     }
 

@@ -491,11 +491,8 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Esti
         self.commit(t_s, meas.is_some())?;
         Ok(report)
     }
-    fn observe_velocity(&mut self, t_s: f64, vel_enu_mps: [f64; 3]) -> Result<(), EstimateError> {
-        match &mut self.window {
-            Some(w) => Ok(w.observe_velocity(t_s, vel_enu_mps)?),
-            None => Ok(()),
-        }
+    fn overload(&self) -> Option<super::OverloadFeed> {
+        self.window.as_ref().and_then(|w| w.overload())
     }
     fn set_frozen(&mut self, frozen: Option<[bool; N]>) {
         self.frozen = frozen.filter(|f| f.iter().any(|&x| x));

@@ -24,7 +24,7 @@ pub use bank::{BankConfig, MovingBank};
 pub use jazwinski::Jazwinski;
 pub use monograph_adaptive::{CovarianceMemory, GainRule, MonographAdaptive};
 pub use registry::{AdaptiveParams, BankParams, BuildContext, EstimatorKind, EstimatorSpec, JazwinskiParams, KalmanParams};
-pub use window::{OverloadWindow, OverloadWindowConfig, WindowShape, WindowSource};
+pub use window::{OverloadFeed, OverloadWindow, OverloadWindowConfig, WindowShape, WindowSource};
 
 use crate::model::{transition, Discretisation, ErrorModel, FlightConditions, ModelError};
 use kalman::{
@@ -144,8 +144,9 @@ pub trait Estimate<const N: usize, const M: usize> {
     fn params(&self) -> serde_json::Value;
     /// Advance to `t_s` (strictly after the current time) under `cond`, then update with `meas`.
     fn step(&mut self, t_s: f64, cond: &FlightConditions, meas: Option<&Measurement<N, M>>) -> Result<StepReport<M>, EstimateError>;
-    /// GNSS velocity (ENU, m/s) for the overload-driven window; ignored by fixed windows.
-    fn observe_velocity(&mut self, t_s: f64, vel_enu_mps: [f64; 3]) -> Result<(), EstimateError>;
+    /// The GNSS-overload observer of an overload-driven window (feed it GNSS velocity; `None`
+    /// for a fixed window).
+    fn overload(&self) -> Option<OverloadFeed>;
     fn state(&self) -> &SVector<f64, N>;
     fn covariance(&self) -> &SMatrix<f64, N, N>;
     fn time_s(&self) -> f64;
@@ -633,8 +634,8 @@ where
         let (dt, phi, g) = self.discretise(t_s, cond)?;
         self.step_validated(t_s, dt, &phi, &g, meas)
     }
-    fn observe_velocity(&mut self, t_s: f64, vel_enu_mps: [f64; 3]) -> Result<(), EstimateError> {
-        Ok(self.window.observe_velocity(t_s, vel_enu_mps)?)
+    fn overload(&self) -> Option<OverloadFeed> {
+        self.window.overload()
     }
     fn set_frozen(&mut self, frozen: Option<[bool; N]>) {
         self.frozen = frozen.filter(|f| f.iter().any(|&x| x));

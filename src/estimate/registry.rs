@@ -11,7 +11,7 @@
 
 use super::{
     BankConfig, CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainRule, Gaussian, Jazwinski, MonographAdaptive,
-    MovingBank, OverloadWindow, OverloadWindowConfig, WindowSource,
+    MovingBank, OverloadFeed, OverloadWindowConfig, WindowSource,
 };
 use crate::config::ConfigError;
 use crate::model::{Discretisation, ErrorModel};
@@ -185,7 +185,7 @@ pub struct BuildContext<'a, Mdl, const N: usize, const W: usize, const M: usize>
 
 fn window_source(window: usize, overload: Option<&OverloadWindowConfig>) -> Result<WindowSource, EstimateError> {
     Ok(match overload {
-        Some(cfg) => WindowSource::Overload(OverloadWindow::new(*cfg)?),
+        Some(cfg) => WindowSource::Overload(OverloadFeed::new(*cfg)?),
         None => WindowSource::Fixed(window.max(1)),
     })
 }

@@ -9,6 +9,8 @@
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
+use std::cell::RefCell;
+use std::rc::Rc;
 use thiserror::Error;
 
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -230,11 +232,58 @@ impl OverloadWindow {
     }
 }
 
+/// The GNSS-overload observer: the load factor from GNSS velocity and the window rule on it. It
+/// is fed by whoever has the GNSS velocity (the pipeline, evaluate) and read by the estimator
+/// whose window it drives. `clone` copies it (a cloned estimator gets its own); `share` hands out
+/// the same observer.
+#[derive(Debug)]
+pub struct OverloadFeed(Rc<RefCell<OverloadWindow>>);
+
+impl Clone for OverloadFeed {
+    fn clone(&self) -> Self {
+        OverloadFeed(Rc::new(RefCell::new(self.0.borrow().clone())))
+    }
+}
+
+impl PartialEq for OverloadFeed {
+    fn eq(&self, o: &Self) -> bool {
+        *self.0.borrow() == *o.0.borrow()
+    }
+}
+
+impl OverloadFeed {
+    pub fn new(cfg: OverloadWindowConfig) -> Result<Self, WindowError> {
+        Ok(OverloadFeed(Rc::new(RefCell::new(OverloadWindow::new(cfg)?))))
+    }
+
+    /// The same observer (feeding one feeds both).
+    pub fn share(&self) -> Self {
+        OverloadFeed(Rc::clone(&self.0))
+    }
+
+    /// [`OverloadWindow::observe_velocity`].
+    pub fn observe_velocity(&self, t_s: f64, vel_enu_mps: [f64; 3]) -> Result<(), WindowError> {
+        self.0.borrow_mut().observe_velocity(t_s, vel_enu_mps)
+    }
+
+    pub fn load_factor(&self) -> f64 {
+        self.0.borrow().load_factor()
+    }
+
+    pub fn window_at(&self, t_s: f64) -> usize {
+        self.0.borrow().window_at(t_s)
+    }
+
+    pub fn config(&self) -> OverloadWindowConfig {
+        self.0.borrow().cfg
+    }
+}
+
 /// Where an estimator's window length comes from.
 #[derive(Clone, Debug, PartialEq)]
 pub enum WindowSource {
     Fixed(usize),
-    Overload(OverloadWindow),
+    Overload(OverloadFeed),
 }
 
 impl WindowSource {
@@ -247,7 +296,7 @@ impl WindowSource {
     pub fn max_window(&self) -> usize {
         match self {
             WindowSource::Fixed(n) => *n,
-            WindowSource::Overload(o) => o.cfg.n_max,
+            WindowSource::Overload(o) => o.config().n_max,
         }
     }
     pub fn load_factor(&self) -> Option<f64> {
@@ -256,21 +305,17 @@ impl WindowSource {
             WindowSource::Overload(o) => Some(o.load_factor()),
         }
     }
-    pub fn observe_velocity(&mut self, t_s: f64, vel_enu_mps: [f64; 3]) -> Result<(), WindowError> {
+    /// The overload observer driving this window (shared), if it is overload-driven.
+    pub fn overload(&self) -> Option<OverloadFeed> {
         match self {
-            WindowSource::Fixed(_) => {
-                if !t_s.is_finite() || !vel_enu_mps.iter().all(|v| v.is_finite()) {
-                    return Err(WindowError::NonFiniteVelocity);
-                }
-                Ok(())
-            }
-            WindowSource::Overload(o) => o.observe_velocity(t_s, vel_enu_mps),
+            WindowSource::Fixed(_) => None,
+            WindowSource::Overload(o) => Some(o.share()),
         }
     }
     pub fn describe(&self) -> serde_json::Value {
         match self {
             WindowSource::Fixed(n) => serde_json::json!({"policy": "fixed", "n": n}),
-            WindowSource::Overload(o) => serde_json::json!({"policy": "overload", "config": o.cfg}),
+            WindowSource::Overload(o) => serde_json::json!({"policy": "overload", "config": o.config()}),
         }
     }
 }

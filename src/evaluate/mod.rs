@@ -558,8 +558,8 @@ where
             for c in &mut vel {
                 *c += m.gnss_noise_std_mps * normal(rng);
             }
-            for e in ests.iter_mut() {
-                let _ = e.observe_velocity(*gnss_t, vel);
+            for o in ests.iter().filter_map(|e| e.overload()) {
+                let _ = o.observe_velocity(*gnss_t, vel);
             }
         }
     }

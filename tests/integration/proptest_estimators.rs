@@ -31,7 +31,7 @@ use nalgebra::{DMatrix, SMatrix, SVector};
 use nav_correction::estimate::kalman::is_psd;
 use nav_correction::estimate::{
     BankConfig, CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainRule, Gaussian, Jazwinski, Measurement,
-    MonographAdaptive, MovingBank, OverloadWindow, OverloadWindowConfig, WindowSource,
+    MonographAdaptive, MovingBank, OverloadFeed, OverloadWindowConfig, WindowSource,
 };
 use nav_correction::model::platform::MAX_ABS_LAT_RAD;
 use nav_correction::model::{
@@ -97,7 +97,13 @@ const KINDS: &[Kind] = &[
 const DISCS: [Discretisation; 3] = [Discretisation::FirstOrder, Discretisation::Taylor4, Discretisation::Exact];
 
 fn overload() -> WindowSource {
-    WindowSource::Overload(OverloadWindow::new(OverloadWindowConfig::default()).expect("default overload window is valid"))
+    WindowSource::Overload(OverloadFeed::new(OverloadWindowConfig::default()).expect("default overload window is valid"))
+}
+
+/// GNSS velocity to an estimator, through its overload observer; one without an overload-driven
+/// window has no observer and takes no velocity.
+fn observe_velocity<const N: usize, const M: usize>(e: &dyn Estimate<N, M>, t: f64, v: [f64; 3]) -> Result<(), EstimateError> {
+    e.overload().map_or(Ok(()), |o| Ok(o.observe_velocity(t, v)?))
 }
 
 /// A model with its prior, noise settings and nominal measurement matrix.
@@ -646,18 +652,18 @@ where
                         v
                     }
                 };
-                let res = a.observe_velocity(t, vel);
+                let res = observe_velocity(a.as_ref(), t, vel);
                 let finite = t.is_finite() && vel.iter().all(|x| x.is_finite());
                 if !finite {
-                    // a bank without an overload memory has no use for velocity and may ignore it
-                    let ignores = matches!(kind, Kind::Bank { overload_memory: false, .. });
+                    // an estimator without an overload-driven window has no observer to take it
+                    let ignores = a.overload().is_none();
                     prop_assert!(res.is_err() || ignores, "{ctx}: non-finite velocity sample ({t}, {vel:?}) accepted");
                 } else if kind.orders_velocity() && last_vel_t.is_some_and(|p| !(t > p)) {
                     prop_assert!(res.is_err(), "{ctx}: velocity sample at {t} after {last_vel_t:?} accepted");
                 }
                 prop_assert_eq!(&snapshot(a.as_ref()), &before, "{}: observe_velocity changed the state/covariance/time", ctx);
                 if res.is_ok() {
-                    let twin = b.observe_velocity(t, vel);
+                    let twin = observe_velocity(b.as_ref(), t, vel);
                     prop_assert!(twin.is_ok(), "{ctx}: twin refused the velocity sample: {twin:?}");
                     if finite {
                         last_vel = vel;
@@ -975,19 +981,18 @@ fn nan_or_polar_condition_is_a_model_error_for_platform8() {
 
 #[test]
 fn bad_velocity_samples_are_refused_by_overload_windows() {
-    // the overload-windowed kinds order their samples; every kind that reads them rejects NaN
+    // the overload-windowed kinds order their samples and reject NaN; exactly those have an observer
     let s = platform8_setup(0.0);
     for &kind in KINDS {
-        let mut e = build(&s, kind, Discretisation::Exact, s.prior.clone()).unwrap();
-        e.observe_velocity(1.0, [100.0, 0.0, 0.0]).unwrap();
+        let e = build(&s, kind, Discretisation::Exact, s.prior.clone()).unwrap();
+        assert_eq!(e.overload().is_some(), kind.orders_velocity(), "{kind:?}");
+        observe_velocity(e.as_ref(), 1.0, [100.0, 0.0, 0.0]).unwrap();
         let label = format!("{kind:?}");
         if kind.orders_velocity() {
-            assert_refused!(e, label, e.observe_velocity(1.0, [100.0, 0.0, 0.0]), EstimateError::Window(_));
-            assert_refused!(e, label, e.observe_velocity(0.5, [100.0, 0.0, 0.0]), EstimateError::Window(_));
-        }
-        if !matches!(kind, Kind::Bank { overload_memory: false, .. }) {
-            assert_refused!(e, label, e.observe_velocity(2.0, [f64::NAN, 0.0, 0.0]), EstimateError::Window(_));
-            assert_refused!(e, label, e.observe_velocity(f64::NAN, [100.0, 0.0, 0.0]), EstimateError::Window(_));
+            assert_refused!(e, label, observe_velocity(e.as_ref(), 1.0, [100.0, 0.0, 0.0]), EstimateError::Window(_));
+            assert_refused!(e, label, observe_velocity(e.as_ref(), 0.5, [100.0, 0.0, 0.0]), EstimateError::Window(_));
+            assert_refused!(e, label, observe_velocity(e.as_ref(), 2.0, [f64::NAN, 0.0, 0.0]), EstimateError::Window(_));
+            assert_refused!(e, label, observe_velocity(e.as_ref(), f64::NAN, [100.0, 0.0, 0.0]), EstimateError::Window(_));
         }
     }
 }

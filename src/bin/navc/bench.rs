@@ -22,7 +22,7 @@ use anyhow::{bail, Context, Result};
 use nalgebra::{SMatrix, SVector};
 use nav_correction::estimate::{
     BankConfig, CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainRule, Gaussian, Jazwinski, Measurement,
-    MonographAdaptive, MovingBank, NoiseAdapter, OverloadWindow, OverloadWindowConfig, WindowSource,
+    MonographAdaptive, MovingBank, NoiseAdapter, OverloadFeed, OverloadWindowConfig, WindowSource,
 };
 use nav_correction::model::{
     transition, Discretisation, ErrorModel, FlightConditions, Platform8, PlatformParams, EARTH_RADIUS_M, GRAVITY_MPS2,
@@ -368,8 +368,8 @@ impl Bench<'_> {
         let proto = make(self, Discretisation::Exact)?;
         let timing = time_batches(&proto, p.warmup, p.batches, p.steps, |e, k| {
             let t = (k + 1) as f64 * s.dt;
-            if gnss {
-                e.observe_velocity(t, vel)?;
+            if let Some(o) = e.overload().filter(|_| gnss) {
+                o.observe_velocity(t, vel)?;
             }
             black_box(e.step_with(t, s.dt, &s.phi, &s.g, Some(&s.meas[k]))).map(drop)
         });
@@ -378,8 +378,8 @@ impl Bench<'_> {
             let proto = make(self, disc)?;
             let timing = time_batches(&proto, p.warmup, p.batches, p.steps, |e, k| {
                 let t = (k + 1) as f64 * s.dt;
-                if gnss {
-                    e.observe_velocity(t, vel)?;
+                if let Some(o) = e.overload().filter(|_| gnss) {
+                    o.observe_velocity(t, vel)?;
                 }
                 black_box(e.step(t, &s.cond, Some(&s.meas[k]))).map(drop)
             });
@@ -429,7 +429,7 @@ impl Bench<'_> {
         self.single("jazwinski_w50", false, |b, d| b.estimator("jazwinski_w50", d, Jazwinski::<W>::new(q, 50), WindowSource::Fixed(50)))?;
         self.single("jazwinski_overload", true, |b, d| {
             let cfg = OverloadWindowConfig::default();
-            b.estimator("jazwinski_overload", d, Jazwinski::<W>::new(q, cfg.n_max), WindowSource::Overload(OverloadWindow::new(cfg)?))
+            b.estimator("jazwinski_overload", d, Jazwinski::<W>::new(q, cfg.n_max), WindowSource::Overload(OverloadFeed::new(cfg)?))
         })?;
         self.bank()
     }
