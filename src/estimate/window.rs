@@ -401,4 +401,19 @@ mod tests {
         assert_eq!(o, before);
         assert!(OverloadWindow::new(OverloadWindowConfig { n_min: 10, n_max: 5, ..Default::default() }).is_err());
     }
+
+    #[test]
+    fn a_shared_feed_is_one_observer_and_a_clone_is_another() {
+        let a = OverloadFeed::new(OverloadWindowConfig::default()).unwrap();
+        let (shared, copy) = (a.share(), a.clone());
+        for k in 0..40 {
+            let t = k as f64 * 0.5;
+            a.observe_velocity(t, turn_velocity(t, 3.0, 200.0)).unwrap();
+        }
+        assert!(a.load_factor() > 2.5);
+        assert_eq!(shared.load_factor(), a.load_factor(), "the estimator reads what its holder fed");
+        assert_eq!(copy.load_factor(), 1.0, "a cloned estimator's observer is its own");
+        assert_eq!(WindowSource::Overload(a.share()).overload().map(|o| o.window_at(20.0)), Some(a.window_at(20.0)));
+        assert!(WindowSource::Fixed(5).overload().is_none());
+    }
 }

@@ -1,7 +1,7 @@
 //! The orchestrator's routing: what each input gets back as its verdict.
 
 use super::*;
-use crate::measure::{DissSample, GnssVelocitySample};
+use crate::measure::{DissSample, GnssVelocitySample, PrecessionSample};
 
 fn ins(t_s: f64) -> Input {
     let level = crate::measure::test_ins(t_s);
