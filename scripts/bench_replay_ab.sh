@@ -2,7 +2,7 @@
 # `navc replay` speed of two binaries in the same run, interleaved so load drifts hit both alike:
 #   scripts/bench_replay_ab.sh OLD_BIN_DIR NEW_BIN_DIR [ROUNDS (5)] [SCENARIOS (manoeuvres autonomous)]
 # Each scenario is simulated once (1800 s at 100 Hz INS) by the new binary; every round replays
-# it with the old and the new binary (default settings) and times each. Prints per-binary median
+# it with the old and the new binary (default settings, who goes first alternating) and times each. Prints per-binary median
 # wall time, inputs per second and the new/old ratio (< 1: the new one is faster).
 set -euo pipefail
 old=$(realpath "$1"); new=$(realpath "$2"); rounds=${3:-5}; shift $(( $# < 3 ? $# : 3 ))
@@ -14,8 +14,9 @@ for s in $scenarios; do
   "$new/navc" simulate --scenario "config/scenarios/$s.yaml" --duration 1800 --rate 100 --out "$tmp/$s.jsonl" 2>/dev/null
   n=$(grep -vc '"kind":"truth"' "$tmp/$s.jsonl" || true)
   : >"$tmp/old.t"; : >"$tmp/new.t"
-  for _ in $(seq "$rounds"); do
-    for who in old new; do
+  for r in $(seq "$rounds"); do
+    order="old new"; [ $((r % 2)) = 0 ] && order="new old"  # alternate who goes first
+    for who in $order; do
       bin=$old; [ $who = new ] && bin=$new
       t0=$(date +%s.%N)
       "$bin/navc" replay --log "$tmp/$s.jsonl" --out "$tmp/$who.out" 2>/dev/null

@@ -267,7 +267,7 @@ impl Pipeline {
             t_s: t,
             estimator: self.aids[id.index()].estimator_name(),
             mode: self.mode.mode(),
-            mode_reason: self.mode.reason().to_string(),
+            mode_reason: self.mode.reason_text().to_string(),
             mode_time_s: t - self.mode.since_s(),
             source: report.source,
             bridging: format!("{}: {}", b.method, b.summary),

@@ -102,26 +102,32 @@ impl Pipeline {
     /// Offer one input; returns the outputs that became ready and the verdicts reached.
     pub fn push(&mut self, input: Input) -> Step {
         let mut out = Step::default();
+        self.push_into(input, &mut out);
+        out
+    }
+
+    /// [`Pipeline::push`] appending to `out` (a caller that reuses one `Step` allocates nothing
+    /// per input).
+    pub fn push_into(&mut self, input: Input, out: &mut Step) {
         match input {
             Input::Ins(ins) => {
-                self.push_ins(ins, &mut out);
-                self.release_precession(&mut out, false);
+                self.push_ins(ins, out);
+                self.release_precession(out, false);
             }
             Input::Precession(p) => {
                 self.feed.hold(p);
-                self.release_precession(&mut out, false);
+                self.release_precession(out, false);
                 // held ones leave in arrival order: if any is left, this one is (judged when released)
                 if self.feed.held() > 0 {
-                    self.judge(&mut out, InputKind::Precession, p.t_s, Outcome::Held);
+                    self.judge(out, InputKind::Precession, p.t_s, Outcome::Held);
                 }
             }
             aid => {
                 if let Some(s) = AidSample::from_input(aid) {
-                    self.push_aid(s, &mut out);
+                    self.push_aid(s, out);
                 }
             }
         }
-        out
     }
 
     /// Process everything still buffered (end of a replay).

@@ -141,6 +141,8 @@ pub struct ModeChange {
 pub struct ModeMachine {
     mode: Mode,
     reason: ModeReason,
+    /// `reason` as published, written when it changes (every estimate carries it).
+    text: String,
     since_s: f64,
     first_ins_s: f64,
     abandoned: Option<Implausible>,
@@ -148,7 +150,8 @@ pub struct ModeMachine {
 
 impl Default for ModeMachine {
     fn default() -> Self {
-        ModeMachine { mode: Mode::InsOnly, reason: ModeReason::NoAidFusedYet, since_s: f64::NAN, first_ins_s: f64::NAN, abandoned: None }
+        let reason = ModeReason::NoAidFusedYet;
+        ModeMachine { mode: Mode::InsOnly, text: reason.to_string(), reason, since_s: f64::NAN, first_ins_s: f64::NAN, abandoned: None }
     }
 }
 
@@ -159,6 +162,11 @@ impl ModeMachine {
 
     pub fn reason(&self) -> &ModeReason {
         &self.reason
+    }
+
+    /// The reason as published.
+    pub fn reason_text(&self) -> &str {
+        &self.text
     }
 
     /// Since when the mode holds (stamp, s; NaN before the first INS).
@@ -201,15 +209,16 @@ impl ModeMachine {
             (false, true) => (Mode::Diss, ModeReason::Fused { gnss: false, diss: true }),
             (false, false) => self.unaided(t, i),
         };
+        // the cause can change within a mode (stale, then stuck): the published reason follows
+        if reason != self.reason {
+            self.text = reason.to_string();
+            self.reason = reason;
+        }
         if mode != self.mode {
             self.mode = mode;
             self.since_s = t;
-            let text = reason.to_string();
-            self.reason = reason;
-            return Some(ModeChange { t_s: t, mode, reason: text });
+            return Some(ModeChange { t_s: t, mode, reason: self.text.clone() });
         }
-        // the cause can change within a mode (stale, then stuck): the published reason follows
-        self.reason = reason;
         None
     }
 
@@ -267,6 +276,7 @@ mod tests {
         let i = ModeInputs { last_gnss_s: 10.0, last_diss_s: 10.0, ..inputs(&ac) };
         assert_eq!(m.decide(11.0, &i).map(|c| c.mode), Some(Mode::GnssDiss));
         assert_eq!(m.reason().to_string(), "GNSS velocity and DISS fused");
+        assert_eq!(m.reason_text(), "GNSS velocity and DISS fused");
         let i = ModeInputs { last_gnss_s: 10.0, last_diss_s: 13.0, ..inputs(&ac) };
         assert_eq!(m.decide(14.0, &i).map(|c| c.mode), Some(Mode::Diss));
         assert_eq!(m.decide(14.9, &i), None, "within the timeout");

@@ -93,6 +93,8 @@ fn play(
 ) -> Result<(), ExitCode> {
     use nav_correction::fusion::Input;
     use nav_correction::sim::log::Record;
+    // one step buffer for the whole replay: no allocation per input
+    let mut step = nav_correction::fusion::Step::default();
     for rec in reader {
         let rec = rec.map_err(|e| replay_fail(2, e.to_string()))?;
         if let Record::Truth { nav, .. } = &rec {
@@ -103,15 +105,20 @@ fn play(
         if let Input::Ins(i) = &input {
             score.ins_vel.push_back((i.t_s, i.vel_enu_mps));
         }
-        let outs = pipe.push(input).outputs;
-        write_outputs(w, outs, score).map_err(|e| replay_fail(1, e))?;
+        step.verdicts.clear();
+        pipe.push_into(input, &mut step);
+        write_outputs(w, step.outputs.drain(..), score).map_err(|e| replay_fail(1, e))?;
     }
     let outs = pipe.flush().outputs;
     write_outputs(w, outs, score).map_err(|e| replay_fail(1, e))
 }
 
 /// Outputs as JSON Lines; each corrected output is scored against the truth first.
-fn write_outputs(w: &mut impl std::io::Write, outs: Vec<nav_correction::fusion::Output>, score: &mut VelocityScore) -> Result<(), String> {
+fn write_outputs(
+    w: &mut impl std::io::Write,
+    outs: impl IntoIterator<Item = nav_correction::fusion::Output>,
+    score: &mut VelocityScore,
+) -> Result<(), String> {
     for o in outs {
         if let nav_correction::fusion::Output::Corrected(c) = &o {
             score.add(c.t_s, &c.vel_enu_mps);
