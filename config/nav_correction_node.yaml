@@ -23,7 +23,7 @@ nav_correction_node:
     sensor_timeout_s: 2.0        # an input silent this long is reported stale, s (node clock)
     publisher_timeout_s: 0.5     # two publishers on one input topic: follow the first, ignore the others (counted, WARN);
                                  # follow another only after the followed one is silent this long, s (wall clock)
-    filter:                      # the estimation pipeline, shared with `navc replay` (src/pipeline.rs)
+    filter:                      # the estimation pipeline, shared with `navc replay` (src/fusion/config.rs)
       estimator: kalman          # kalman | adaptive | jazwinski | bank  (switchable at run time, see docs/ros.md); parameters below
       kalman:
         q_scale: 1.0             # multiplies the configured Q (accel/drift noise below)
@@ -48,24 +48,24 @@ nav_correction_node:
       aid_timeout_s: 2.0         # an aid not fused for this long (by stamp) no longer sets the mode, s
       gnss_velocity:             # /gnss/velocity: z = V_INS − V_GNSS (east, north)
         enabled: true
-        gate:
-          probability: 0.9999 # chi-square gate on the NIS (dof 2: NIS > 18.4 rejected); null = no gate
-          recovery_s: 30.0    # after this long of rejecting every sample, the measured states get their prior σ back (lock-out), s; 0 = never
+        gate:                    # innovation gate and lock-out recovery of this source
+          probability: 0.9999    # chi-square gate probability on the NIS (dof 2) (NIS > 18.4 rejected); null = no gate
+          recovery_s: 30.0       # after this long of rejecting every sample, the measured states get their prior σ back (lock-out), s; 0 = never
         min_std_mps: 0.01        # floor of the stated per-axis 1σ, m/s (an overconfident receiver is taken at this)
       diss:                      # /doppler/velocity: ground speed + drift angle rotated by the INS heading (sees ψ); scale factor k estimated
         enabled: true
-        gate:
-          probability: 0.9999
-          recovery_s: 30.0
+        gate:                    # innovation gate and lock-out recovery of this source
+          probability: 0.9999    # chi-square gate probability on the NIS (dof 2) (NIS > 18.4 rejected); null = no gate
+          recovery_s: 30.0       # after this long of rejecting every sample, the measured states get their prior σ back (lock-out), s; 0 = never
         scale_factor_std: 1.0e-3 # prior 1σ of the ground-speed scale-factor error k (a state), dimensionless
         scale_factor_min_degree: 0.5  # k is estimated while its live observability degree is >= this; below it k is a consider state
         min_speed_std_mps: 0.01  # floor of the stated ground-speed 1σ, m/s
         min_drift_angle_std_rad: 1.0e-4  # floor of the stated drift-angle 1σ, rad
       gnss_fix:                  # /gnss/fix (sensor_msgs/NavSatFix): subscribed and fused only when enabled; corrects dlat/dlon
         enabled: false
-        gate:
-          probability: 0.9999
-          recovery_s: 30.0
+        gate:                    # innovation gate and lock-out recovery of this source
+          probability: 0.9999    # chi-square gate probability on the NIS (dof 2) (NIS > 18.4 rejected); null = no gate
+          recovery_s: 30.0       # after this long of rejecting every sample, the measured states get their prior σ back (lock-out), s; 0 = never
         min_horizontal_std_m: 0.5  # floor of the stated horizontal 1σ, m
       autonomous:                # no external velocity → correct from the precession angles (/gyro/precession_angles)
         enabled: true
@@ -76,9 +76,9 @@ nav_correction_node:
         approximation: second    # first (2.2.3) | second (2.2.4)
         method: filter           # filter (the estimator on z = Θ − c) | velocity_integral (the cheap variant (2.2.5))
         angle_std_rad: 1.0e-6    # stated 1σ of a reconstructed platform angle, rad
-        gate:
-          probability: 0.9999 # chi-square gate, dof 3 (null = none)
-          recovery_s: 30.0    # a gated run this long re-seats the pick-off reference, s (0 = never)
+        gate:                    # innovation gate and lock-out recovery of this source
+          probability: 0.9999    # chi-square gate probability on the NIS (dof 3); null = no gate
+          recovery_s: 30.0       # a gated run this long re-seats the pick-off reference, s; 0 = never
         max_velocity_error_mps: 5.0  # updates moving δV by more than this since the hand-over are refused (pick-offs seeing non-INS motion), m/s
         formation:               # platform angles from the precession angles, online
           gyro:                  # the gyros' constants (hardware data)

@@ -1,6 +1,7 @@
 //! The one configuration error: which key (its dotted path from the file's root) and why. Every
 //! `validate` in the crate returns it, so a user is always told the key to fix.
 
+use serde::Deserialize;
 use std::fmt;
 
 /// A configuration value that is refused.
@@ -44,10 +45,17 @@ pub fn join(prefix: &str, key: &str) -> String {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct MovedKey;
 
-impl<'de> serde::Deserialize<'de> for MovedKey {
+impl<'de> Deserialize<'de> for MovedKey {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         serde::de::IgnoredAny::deserialize(d).map(|_| MovedKey)
     }
+}
+
+/// For `#[serde(default, deserialize_with = "crate::config::moved")]` on an `Option<MovedKey>`:
+/// any value of the key, `null` included, is `Some` (a plain `Option` would read `null` as absent
+/// and a user's `gate_probability: null` would pass unnoticed).
+pub fn moved<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<MovedKey>, D::Error> {
+    serde::de::IgnoredAny::deserialize(d).map(|_| Some(MovedKey))
 }
 
 /// `Err` naming `new_key` when the moved key `old_key` was given.
@@ -68,6 +76,19 @@ mod tests {
         assert_eq!(e.key, "diss.gate_probability");
         assert!(e.why.contains("`diss.gate.probability`"), "{e}");
         assert!(refuse_moved(None, "diss", "gate_probability", "gate.probability").is_ok());
+    }
+
+    #[test]
+    fn a_moved_key_given_as_null_is_still_refused() {
+        #[derive(serde::Deserialize)]
+        struct S {
+            #[serde(default, deserialize_with = "moved")]
+            old: Option<MovedKey>,
+        }
+        let given: S = crate::yaml::parse("old: null").unwrap();
+        assert_eq!(given.old, Some(MovedKey));
+        let absent: S = crate::yaml::parse("{}").unwrap();
+        assert_eq!(absent.old, None);
     }
 
     #[test]

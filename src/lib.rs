@@ -47,8 +47,10 @@
 //!   precession feed ([`fusion::precession`]), the drift compensation ([`fusion::compensation`])
 //!   and the outage forecaster's hooks ([`fusion::bridging`]); every input gets a typed
 //!   [`fusion::Verdict`].
-//! - `ros` (feature `ros`) — ROS 2 message structs in `.msg` field order, parameters, the
-//!   loopback-pinned context and the two nodes.
+//! - `ros` (feature `ros`) — ROS 2 message structs in `.msg` field order, settings, QoS, the two
+//!   nodes (`nav_node/`: endpoints, inputs, health, publish, params; `sim_node`), and in `rcl/`
+//!   what rcl gives an rclcpp node (`--ros-args`, parameter values and services, the
+//!   loopback-pinned context).
 //! - [`stats`] — chi-square quantiles and small statistics helpers.
 //! - [`config`] — the one configuration error ([`config::ConfigError`]: key path and why).
 //! - [`yaml`] — YAML parsing with key-path errors, shared by every config reader.

@@ -27,10 +27,10 @@ pub struct DissConfig {
     /// gate; default 0.9999) and `gate.recovery_s` (s, 0 = never; default 30).
     pub gate: GateConfig,
     #[doc(hidden)]
-    #[serde(rename = "gate_probability", skip_serializing)]
+    #[serde(rename = "gate_probability", default, deserialize_with = "crate::config::moved", skip_serializing)]
     pub moved_gate_probability: Option<MovedKey>,
     #[doc(hidden)]
-    #[serde(rename = "gate_recovery_s", skip_serializing)]
+    #[serde(rename = "gate_recovery_s", default, deserialize_with = "crate::config::moved", skip_serializing)]
     pub moved_gate_recovery_s: Option<MovedKey>,
     /// Prior 1σ of the ground-speed scale-factor error `k` (an estimated state), dimensionless.
     /// Default 1e-3 (0.1 %).

@@ -23,10 +23,10 @@ pub struct GnssFixConfig {
     /// gate; default 0.9999) and `gate.recovery_s` (s, 0 = never; default 30).
     pub gate: GateConfig,
     #[doc(hidden)]
-    #[serde(rename = "gate_probability", skip_serializing)]
+    #[serde(rename = "gate_probability", default, deserialize_with = "crate::config::moved", skip_serializing)]
     pub moved_gate_probability: Option<MovedKey>,
     #[doc(hidden)]
-    #[serde(rename = "gate_recovery_s", skip_serializing)]
+    #[serde(rename = "gate_recovery_s", default, deserialize_with = "crate::config::moved", skip_serializing)]
     pub moved_gate_recovery_s: Option<MovedKey>,
     /// Floor of the stated horizontal position 1σ, m. Default 0.5.
     pub min_horizontal_std_m: f64,

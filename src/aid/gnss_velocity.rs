@@ -21,10 +21,10 @@ pub struct GnssVelocityConfig {
     /// gate; default 0.9999) and `gate.recovery_s` (s, 0 = never; default 30).
     pub gate: GateConfig,
     #[doc(hidden)]
-    #[serde(rename = "gate_probability", skip_serializing)]
+    #[serde(rename = "gate_probability", default, deserialize_with = "crate::config::moved", skip_serializing)]
     pub moved_gate_probability: Option<MovedKey>,
     #[doc(hidden)]
-    #[serde(rename = "gate_recovery_s", skip_serializing)]
+    #[serde(rename = "gate_recovery_s", default, deserialize_with = "crate::config::moved", skip_serializing)]
     pub moved_gate_recovery_s: Option<MovedKey>,
     /// Floor of the stated per-axis velocity 1σ, m/s: a receiver claiming less is taken at this.
     /// Default 0.01.

@@ -12,8 +12,10 @@
 //! ([`SharedEstimate`]) belongs to the pipeline: a slot takes it over, fuses, and hands it back.
 //! A rejected sample — invalid, gated, refused by the estimator — never changes it.
 //!
-//! Adding a source: a module with a [`SourceModel`] and its config, an [`AidId`] and an
-//! [`AidSample`] variant, one line in [`build_aids`], and its topic in `ros`.
+//! Adding a source: a module with a [`SourceModel`] and its config; an [`AidId`] and an
+//! [`AidSample`] variant (and its arm in [`AidSample::from_input`]); an `Input` and an
+//! `InputKind` variant; its config in [`AidsConfig`] and `PipelineConfig`; one line in
+//! [`build_aids`]; its topic in `ros`.
 //!
 //! The state is `platform11` ([`crate::model::Platform11`]): velocity errors, platform angles,
 //! drifts, latitude/longitude errors and the DISS scale-factor error.
@@ -150,9 +152,11 @@ pub fn build_aids(
     };
     let (e_gnss, e_diss, e_fix) = (own(gnss.typical_h())?, own(diss.typical_h())?, own(fix.typical_h())?);
     let slots: Vec<Box<dyn Aid>> = vec![
-        Box::new(AidSlot::new(gnss, cfg.gnss_velocity.gate, cfg.gnss_velocity.enabled, &e_gnss)),
-        Box::new(AidSlot::new(diss, cfg.diss.gate, cfg.diss.enabled, &e_diss)),
-        Box::new(AidSlot::new(fix, cfg.gnss_fix.gate, cfg.gnss_fix.enabled, &e_fix)),
+        // each estimator's overload observer is fed once: by every slot of its own, by the GNSS
+        // slot where one is shared
+        Box::new(AidSlot::new(gnss, cfg.gnss_velocity.gate, cfg.gnss_velocity.enabled, &e_gnss, true)),
+        Box::new(AidSlot::new(diss, cfg.diss.gate, cfg.diss.enabled, &e_diss, shared.is_none())),
+        Box::new(AidSlot::new(fix, cfg.gnss_fix.gate, cfg.gnss_fix.enabled, &e_fix, shared.is_none())),
         Box::new(precession::Autonomous::new(cfg.autonomous, autonomous_spec, cx)?),
     ];
     debug_assert!(slots.iter().zip(AidId::ALL).all(|(s, id)| s.id() == id));

@@ -97,10 +97,10 @@ pub struct AutonomousConfig {
     /// gate; default 0.9999) and `gate.recovery_s` (s, 0 = never; default 30).
     pub gate: GateConfig,
     #[doc(hidden)]
-    #[serde(rename = "gate_probability", skip_serializing)]
+    #[serde(rename = "gate_probability", default, deserialize_with = "crate::config::moved", skip_serializing)]
     pub moved_gate_probability: Option<MovedKey>,
     #[doc(hidden)]
-    #[serde(rename = "gate_recovery_s", skip_serializing)]
+    #[serde(rename = "gate_recovery_s", default, deserialize_with = "crate::config::moved", skip_serializing)]
     pub moved_gate_recovery_s: Option<MovedKey>,
     /// An update that would move the velocity-error estimate by more than this since the
     /// hand-over is refused, m/s (> 0): the angle *rate* is read as velocity error (α̇ ∋ −δV/R),

@@ -134,10 +134,11 @@ pub struct AidSlot<S, const M: usize> {
 }
 
 impl<S: SourceModel<M>, const M: usize> AidSlot<S, M> {
-    pub fn new(source: S, gate: GateConfig, enabled: bool, est: &SharedEstimator<M>) -> Self {
+    /// `feeds_overload`: this slot feeds the estimator's overload observer (the first slot of an
+    /// estimator shared by several, so each velocity sample is taken once).
+    pub fn new(source: S, gate: GateConfig, enabled: bool, est: &SharedEstimator<M>, feeds_overload: bool) -> Self {
         let status = AidStatus::new(S::ID, enabled);
-        let owner = Rc::strong_count(est) == 1;
-        let overload = if owner { est.borrow().overload() } else { None };
+        let overload = if feeds_overload { est.borrow().overload() } else { None };
         AidSlot { source, threshold: gate.threshold(M), gate, est: Rc::clone(est), overload, status, last_fused_sd: None }
     }
 

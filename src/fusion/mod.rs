@@ -202,10 +202,13 @@ impl Pipeline {
             held.len(),
             first - newest
         );
-        if self.restart(out).is_ok() {
-            self.counters.resets += 1;
-            out.outputs.push(Output::Reset { t_s: first, reason });
+        if self.restart(out).is_err() {
+            // (cannot happen with settings that built this pipeline) not replayed: they would
+            // confirm the same base again
+            return held.iter().for_each(|h| self.judge(out, InputKind::Ins, h.t_s, Outcome::TimeOutlier));
         }
+        self.counters.resets += 1;
+        out.outputs.push(Output::Reset { t_s: first, reason });
         for h in held {
             self.push_ins(h, out);
         }
@@ -337,8 +340,9 @@ impl Pipeline {
         if unaided && ins.t_s - self.shared.estimate.t_s >= self.cfg.predict_period_s - STAMP_TOL_S {
             let cond = conditions(&ins, &self.shared.model);
             self.apply_known_input(ins.t_s, &cond);
-            if self.aids[self.predictor.index()].predict(&mut self.shared, ins.t_s, &cond).is_err() {
-                self.counters.refused_steps += 1;
+            if let Err(e) = self.aids[self.predictor.index()].predict(&mut self.shared, ins.t_s, &cond) {
+                // the prediction to this INS sample's stamp: its verdict
+                self.judge(out, InputKind::Ins, ins.t_s, Outcome::Refused(Rejection::Refused(e)));
             }
         }
         self.prev_ins = Some(ins);

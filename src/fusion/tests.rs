@@ -135,3 +135,37 @@ fn the_mode_follows_fused_gnss_and_gives_its_reason_typed() {
     assert_eq!(*p.mode_reason().0, ModeReason::Fused { gnss: true, diss: false });
     assert_eq!(p.mode_reason().0.to_string(), "GNSS velocity fused");
 }
+
+#[test]
+fn a_shared_bank_estimator_s_overload_window_is_fed_by_the_gnss_velocity() {
+    // regression (issue 20 review): the bank shares one estimator among the sources, and no slot
+    // fed its overload observer, so `bank.overload_window` never saw a manoeuvre
+    let bank = crate::estimate::BankParams { overload_window: Some(Default::default()), ..Default::default() };
+    let cfg = PipelineConfig { estimator: crate::estimate::EstimatorKind::Bank, bank, ..Default::default() };
+    let mut p = Pipeline::new(cfg).unwrap();
+    let mut overload = Vec::new();
+    for k in 0..=400 {
+        let t = k as f64 * 0.05;
+        p.push(ins(t));
+        if k % 20 == 0 {
+            // a 3 g level turn seen by GNSS: 200 m/s, turn rate g·√8 / 200
+            let w = 9.81 * 8f64.sqrt() / 200.0;
+            let g = GnssVelocitySample {
+                stamp_s: t,
+                vel_enu_mps: [200.0 * (w * t).cos(), 200.0 * (w * t).sin(), 0.0],
+                covariance_m2ps2: [0.01, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.01],
+            };
+            for o in p.push(Input::GnssVelocity(g)).outputs {
+                if let Output::Estimate(e) = o {
+                    overload.extend(e.report.overload);
+                }
+            }
+        }
+    }
+    for o in p.flush().outputs {
+        if let Output::Estimate(e) = o {
+            overload.extend(e.report.overload);
+        }
+    }
+    assert!(overload.iter().any(|n| *n > 2.0), "the load factor never left 1: {overload:?}");
+}

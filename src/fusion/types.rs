@@ -161,7 +161,8 @@ pub enum Outcome {
     Invalid(SampleError),
     /// Its source is disabled.
     Disabled,
-    /// Released and refused at fusion by its source's estimator (why).
+    /// Released and refused at fusion by its source's estimator (why); for an INS sample, the
+    /// prediction to its stamp was refused (the state kept).
     Refused(Rejection),
 }
 
