@@ -61,7 +61,8 @@ pub fn moved<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<MovedKey>,
 /// `Err` naming `new_key` when the moved key `old_key` was given.
 pub fn refuse_moved(given: Option<MovedKey>, prefix: &str, old_key: &str, new_key: &str) -> Result<(), ConfigError> {
     match given {
-        Some(MovedKey) => Err(ConfigError::at(prefix, old_key, format!("moved: use `{}`", join(prefix, new_key)))),
+        // relative: the caller may root the key further (the node's `filter.`)
+        Some(MovedKey) => Err(ConfigError::at(prefix, old_key, format!("moved: use `{new_key}` in the same group"))),
         None => Ok(()),
     }
 }
@@ -74,7 +75,7 @@ mod tests {
     fn a_moved_key_is_refused_naming_its_new_place() {
         let e = refuse_moved(Some(MovedKey), "diss", "gate_probability", "gate.probability").unwrap_err();
         assert_eq!(e.key, "diss.gate_probability");
-        assert!(e.why.contains("`diss.gate.probability`"), "{e}");
+        assert_eq!(e.why, "moved: use `gate.probability` in the same group");
         assert!(refuse_moved(None, "diss", "gate_probability", "gate.probability").is_ok());
     }
 

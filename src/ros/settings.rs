@@ -287,7 +287,7 @@ mod tests {
         let e = NodeSettings::from_params(&params("/**:\n  ros__parameters:\n    filter:\n      diss:\n        gate_probability: 0.99\n"))
             .unwrap_err();
         assert!(
-            matches!(&e, ArgsError::Param { name, why } if name == "filter.diss.gate_probability" && why.contains("diss.gate.probability")),
+            matches!(&e, ArgsError::Param { name, why } if name == "filter.diss.gate_probability" && why.contains("`gate.probability` in the same group")),
             "{e}"
         );
         let e = SimSettings::from_params(&params("/**:\n  ros__parameters:\n    rate_factor: 0\n")).unwrap_err();
