@@ -33,18 +33,18 @@ impl Pipeline {
     fn take_precession(&mut self, p: PrecessionSample, out: &mut Step) {
         let id = AidId::Precession;
         if !self.precession_used() {
-            return self.refuse(out, id, p.t_s, Rejection::Disabled, Outcome::Disabled);
+            return self.refuse(out, id, p.t_s, Rejection::Disabled);
         }
         if p.t_s.is_finite() && self.base.far_ahead(p.t_s) {
             let why = SampleError::FarAhead { stamp_s: p.t_s, ins_s: self.base.newest_s() };
-            return self.refuse(out, id, p.t_s, Rejection::Invalid(why), Outcome::TimeOutlier);
+            return self.refuse(out, id, p.t_s, Rejection::Invalid(why));
         }
         let (f, settled, notice) = match self.feed.form(&p, self.buffer.released_s(), &self.cfg.autonomous) {
-            Taken::Duplicate => return self.refuse(out, id, p.t_s, Rejection::Duplicate, Outcome::Duplicate),
+            Taken::Duplicate => return self.refuse(out, id, p.t_s, Rejection::Duplicate),
             Taken::Refused { why, notice } => {
                 out.outputs.extend(notice);
                 let why = SampleError::Formation(why);
-                return self.refuse(out, id, p.t_s, Rejection::Invalid(why.clone()), Outcome::Invalid(why));
+                return self.refuse(out, id, p.t_s, Rejection::Invalid(why));
             }
             Taken::Formed { formed, settled, notice } => (formed, settled, notice),
         };

@@ -28,6 +28,14 @@ impl Buffered {
         }
     }
 
+    /// The kind of input it is (for its verdict).
+    pub fn kind(&self) -> super::InputKind {
+        match self {
+            Buffered::Ins(_) => super::InputKind::Ins,
+            Buffered::Aid(a) => super::InputKind::of_aid(a.id()),
+        }
+    }
+
     /// Tie-break at equal stamps, independent of arrival: INS first, then the aids in order.
     fn rank(&self) -> u8 {
         match self {

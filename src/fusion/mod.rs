@@ -146,8 +146,17 @@ impl Pipeline {
         out.verdicts.push(Verdict { input, t_s, outcome });
     }
 
-    /// An aid sample refused before the buffer: its source records it, and so does the verdict.
-    fn refuse(&mut self, out: &mut Step, id: AidId, t_s: f64, why: Rejection, outcome: Outcome) {
+    /// An aid sample refused before its source's estimator: the source records why, and the
+    /// verdict follows from it (a stamp far ahead of the INS is a time outlier).
+    fn refuse(&mut self, out: &mut Step, id: AidId, t_s: f64, why: Rejection) {
+        let outcome = match &why {
+            Rejection::Invalid(SampleError::FarAhead { .. }) => Outcome::TimeOutlier,
+            Rejection::Invalid(e) => Outcome::Invalid(e.clone()),
+            Rejection::Late => Outcome::Late,
+            Rejection::Duplicate => Outcome::Duplicate,
+            Rejection::Disabled => Outcome::Disabled,
+            refused => Outcome::Refused(refused.clone()),
+        };
         self.aids[id.index()].refuse(why, t_s);
         self.judge(out, InputKind::of_aid(id), t_s, outcome);
     }
@@ -238,40 +247,30 @@ impl Pipeline {
         let (id, stamp) = (s.id(), s.stamp_s());
         let kind = InputKind::of_aid(id);
         if !stamp.is_finite() {
-            return self.refuse(
-                out,
-                id,
-                stamp,
-                Rejection::Invalid(SampleError::StampNotFinite),
-                Outcome::Invalid(SampleError::StampNotFinite),
-            );
+            return self.refuse(out, id, stamp, Rejection::Invalid(SampleError::StampNotFinite));
         }
         if !self.aids[id.index()].status().enabled {
-            return self.refuse(out, id, stamp, Rejection::Disabled, Outcome::Disabled);
+            return self.refuse(out, id, stamp, Rejection::Disabled);
         }
         if let Err(why) = self.aids[id.index()].check(&s) {
-            return self.refuse(out, id, stamp, Rejection::Invalid(why.clone()), Outcome::Invalid(why));
+            return self.refuse(out, id, stamp, Rejection::Invalid(why));
         }
         if self.base.far_ahead(stamp) {
             let why = SampleError::FarAhead { stamp_s: stamp, ins_s: self.base.newest_s() };
-            return self.refuse(out, id, stamp, Rejection::Invalid(why), Outcome::TimeOutlier);
+            return self.refuse(out, id, stamp, Rejection::Invalid(why));
         }
         if self.buffer.is_late(stamp) {
-            self.refuse(out, id, stamp, Rejection::Late, Outcome::Late);
+            self.refuse(out, id, stamp, Rejection::Late);
             return self.warn_late_once(id, stamp, out);
         }
         if !self.buffer.first_aid_at(id, stamp) {
-            return self.refuse(out, id, stamp, Rejection::Duplicate, Outcome::Duplicate);
+            return self.refuse(out, id, stamp, Rejection::Duplicate);
         }
         self.judge(out, kind, stamp, Outcome::Accepted);
         self.buffer.push(Buffered::Aid(s));
         // no INS for a long while: shed the oldest queued input rather than grow without bound
         if let Some(shed) = self.buffer.shed() {
-            let kind = match shed {
-                Buffered::Ins(_) => InputKind::Ins,
-                Buffered::Aid(a) => InputKind::of_aid(a.id()),
-            };
-            self.judge(out, kind, shed.stamp_s(), Outcome::Late);
+            self.judge(out, shed.kind(), shed.stamp_s(), Outcome::Late);
         }
     }
 
@@ -310,7 +309,7 @@ impl Pipeline {
                 self.on_ins(ins, out);
             }
             // before the first INS: nothing to measure against
-            Buffered::Aid(s) if !self.anchored => self.refuse(out, s.id(), s.stamp_s(), Rejection::Late, Outcome::Late),
+            Buffered::Aid(s) if !self.anchored => self.refuse(out, s.id(), s.stamp_s(), Rejection::Late),
             Buffered::Aid(s) => self.pending.push_back(s),
         }
     }

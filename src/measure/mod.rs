@@ -225,18 +225,7 @@ mod tests {
     use super::*;
 
     fn ins() -> InsSample {
-        InsSample {
-            t_s: 1.0,
-            lat_rad: 0.9,
-            lon_rad: 3.1,
-            alt_m: 5000.0,
-            vel_enu_mps: [200.0, 10.0, 0.0],
-            specific_force_enu_mps2: [0.0, 0.0, 9.8],
-            roll_rad: 0.0,
-            pitch_rad: 0.0,
-            yaw_rad: 3.1,
-            platform_rate_rps: [0.0; 3],
-        }
+        InsSample { t_s: 1.0, lon_rad: 3.1, alt_m: 5000.0, vel_enu_mps: [200.0, 10.0, 0.0], yaw_rad: 3.1, ..test_ins(1.0) }
     }
 
     #[test]
