@@ -30,11 +30,18 @@ nav_correction_node:
       adaptive:                  # the seed's adaptive filter (3.1.30)-(3.1.32)
         memory: sliding          # growing (the seed's 1/k mean) | sliding (the last `window` innovations)
         gain_rule: known_r       # known_r (3.1.32) | literal (3.1.31 as printed; latches) | per_component (DIGEST T24)
+        injection: null          # what (3.1.30) injects: excess (the configured Q + the innovations' excess over prior, Q and R; needs known_r)
+                                 # | whole (K Ĉ Kᵀ as printed; P keeps its prior); null = excess with known_r, whole otherwise (docs/estimation.md)
         window: 50               # sliding window, samples (>= 1)
         overload_window: null    # or {n_min: 3, n_max: 50, shape: {kind: switch, on_excess: 0.5, off_excess: 0.3}, hold_s: 120, filter_tau_s: 2, gravity_mps2: 9.81}
       jazwinski:                 # (3.1.38)-(3.1.41): q̂ × the configured Q shape
         window: 50               # innovation window, samples (>= 1; 1 = the single-step 3.1.40)
         overload_window: null    # as for adaptive
+        scale:                   # how the window's samples make q̂ (docs/estimation.md, issue 21)
+          rule: thresholded      # thresholded (the configured scale, moved only by a significant innovation excess) | literal (the printed mean)
+          prior: 1.0             # the scale q̂ starts from and returns to, dimensionless (× the configured Q)
+          threshold_sigma: 4.0   # σ of its own the window's innovation excess must exceed to move q̂ (>= 0)
+          manoeuvre_threshold_sigma: 0.0  # the same while the overload window is shortened (a manoeuvre seen in GNSS), >= 0
       bank:                      # moving-bank multiple-model filter (learns Q, and R if bank.learn_r)
         bank: {points: 5, ratio: 1.5, learn_r: true, recentre_cells: 0.5, injection_fraction: 0.02}
         window: null             # likelihood memory, steps (null = infinite)

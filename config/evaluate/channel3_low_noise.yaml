@@ -30,20 +30,43 @@ truth:
 estimators:
   - kind: seed_adaptive          # (3.1.30)+(3.1.32), known R
     gain_rule: known_r
+    injection: whole             # as printed (the default with known R is `excess`, issue 21)
     memory: growing
   - kind: seed_adaptive          # (3.1.30)+(3.1.32), known R, sliding Ĉ
     gain_rule: known_r
+    injection: whole
     memory: sliding
     window: 50
   - kind: seed_adaptive          # (3.1.30)+(3.1.31): neither Q nor R, as printed
     gain_rule: literal
     memory: growing
-  - kind: jazwinski              # (3.1.40)–(3.1.41) single step
+  - kind: jazwinski              # (3.1.40)–(3.1.41) single step, as printed
     window: 1
+    scale: { rule: literal }
   - kind: jazwinski
     window: 10
+    scale: { rule: literal }
   - kind: jazwinski
     window: 50
+    scale: { rule: literal }
+  # issue 21: the conditioned estimators (the pipeline's defaults). `excess` is given the true Q
+  # as its model noise; the thresholded Jazwinski moves from its prior scale only on significant
+  # innovations, so it is shown with the true scale and with priors 100× off either way.
+  - kind: seed_adaptive
+    gain_rule: known_r
+    injection: excess
+    memory: sliding
+    window: 50
+  - kind: jazwinski
+    window: 50
+  - kind: jazwinski
+    name: jazwinski_thr_w50_prior0.01
+    window: 50
+    scale: { prior: 0.01 }
+  - kind: jazwinski
+    name: jazwinski_thr_w50_prior100
+    window: 50
+    scale: { prior: 100.0 }
   - kind: bank                   # noise-agnostic: learns Q and R
   - kind: bank                   # knows R, learns Q
     bank: { learn_r: false }

@@ -36,10 +36,13 @@ manoeuvre:
 estimators:
   - kind: jazwinski
     window: 3
+    scale: { rule: literal }
   - kind: jazwinski
     window: 50
+    scale: { rule: literal }
   - kind: jazwinski              # two-level switch N = 50 → 3
     name: jazwinski_overload_switch
+    scale: { rule: literal }
     overload_window:
       n_min: 3
       n_max: 50
@@ -48,6 +51,7 @@ estimators:
       filter_tau_s: 2.0
   - kind: jazwinski              # continuous ramp between |n − 1| = 0.2 and 1.5
     name: jazwinski_overload_ramp
+    scale: { rule: literal }
     overload_window:
       n_min: 3
       n_max: 50
@@ -56,6 +60,34 @@ estimators:
       filter_tau_s: 2.0
   - kind: seed_adaptive          # sliding Ĉ with the overload window
     gain_rule: known_r
+    injection: whole
+    memory: sliding
+    overload_window: {}
+  # issue 21: the thresholded q̂ (the default: 4σ in steady flight, none while the overload
+  # window is shortened) with the same four windows, and the excess injection
+  - kind: jazwinski
+    window: 3
+  - kind: jazwinski
+    window: 50
+  - kind: jazwinski
+    name: jazwinski_thr_overload_switch
+    overload_window:
+      n_min: 3
+      n_max: 50
+      shape: { kind: switch, on_excess: 0.5, off_excess: 0.3 }
+      hold_s: 120.0
+      filter_tau_s: 2.0
+  - kind: jazwinski
+    name: jazwinski_thr_overload_ramp
+    overload_window:
+      n_min: 3
+      n_max: 50
+      shape: { kind: ramp, lo_excess: 0.2, hi_excess: 1.5 }
+      hold_s: 120.0
+      filter_tau_s: 2.0
+  - kind: seed_adaptive
+    gain_rule: known_r
+    injection: excess
     memory: sliding
     overload_window: {}
   - kind: bank

@@ -44,6 +44,9 @@ truth:
 estimators:
   - kind: jazwinski
     window: 50
+    scale: { rule: literal }
+  - kind: jazwinski              # issue 21: thresholded q̂ (the default)
+    window: 50
   - kind: bank
   - kind: bank
     bank: { learn_r: false }

@@ -21,8 +21,8 @@ pub mod registry;
 pub mod window;
 
 pub use bank::{BankConfig, MovingBank};
-pub use jazwinski::Jazwinski;
-pub use monograph_adaptive::{CovarianceMemory, GainRule, MonographAdaptive};
+pub use jazwinski::{Jazwinski, ScaleConfig, ScaleRule};
+pub use monograph_adaptive::{CovarianceMemory, GainRule, Injection, MonographAdaptive};
 pub use registry::{AdaptiveParams, BankParams, BuildContext, EstimatorKind, EstimatorSpec, JazwinskiParams, KalmanParams};
 pub use window::{OverloadFeed, OverloadWindow, OverloadWindowConfig, WindowShape, WindowSource};
 

@@ -10,8 +10,8 @@
 //! | `bank` | moving-bank multiple-model filter that learns Q (and R if asked) | [`BankParams`] |
 
 use super::{
-    BankConfig, CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainRule, Gaussian, Jazwinski, MonographAdaptive,
-    MovingBank, OverloadFeed, OverloadWindowConfig, WindowSource,
+    BankConfig, CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainRule, Gaussian, Injection, Jazwinski,
+    MonographAdaptive, MovingBank, OverloadFeed, OverloadWindowConfig, ScaleConfig, WindowSource,
 };
 use crate::config::ConfigError;
 use crate::model::{Discretisation, ErrorModel};
@@ -66,15 +66,32 @@ pub struct AdaptiveParams {
     /// (DIGEST T24). Default known_r: the aids state their R, and the literal switch latches
     /// onto the measurement (DIGEST §6.2 e).
     pub gain_rule: GainRule,
+    /// What (3.1.30) injects: `excess` (the configured Q plus the innovations' excess over the
+    /// prior, that Q and R; needs `gain_rule: known_r`) or `whole` (`K Ĉ Kᵀ` as printed; P then
+    /// keeps its prior). Default (null): `excess` with `known_r`, `whole` otherwise.
+    pub injection: Option<Injection>,
     /// Sliding window, samples (≥ 1). Default 50.
     pub window: usize,
     /// Overload-driven window instead of the fixed one. Default none.
     pub overload_window: Option<OverloadWindowConfig>,
 }
 
+impl AdaptiveParams {
+    /// The injection in force (the default follows the gain rule).
+    pub fn injection(&self) -> Injection {
+        self.injection.unwrap_or(if self.gain_rule == GainRule::KnownR { Injection::Excess } else { Injection::Whole })
+    }
+}
+
 impl Default for AdaptiveParams {
     fn default() -> Self {
-        AdaptiveParams { memory: CovarianceMemory::Sliding, gain_rule: GainRule::KnownR, window: 50, overload_window: None }
+        AdaptiveParams {
+            memory: CovarianceMemory::Sliding,
+            gain_rule: GainRule::KnownR,
+            injection: None,
+            window: 50,
+            overload_window: None,
+        }
     }
 }
 
@@ -86,11 +103,13 @@ pub struct JazwinskiParams {
     pub window: usize,
     /// Overload-driven window instead of the fixed one. Default none.
     pub overload_window: Option<OverloadWindowConfig>,
+    /// How the window's samples make q̂, and its prior ([`ScaleConfig`]; defaults there).
+    pub scale: ScaleConfig,
 }
 
 impl Default for JazwinskiParams {
     fn default() -> Self {
-        JazwinskiParams { window: 50, overload_window: None }
+        JazwinskiParams { window: 50, overload_window: None, scale: ScaleConfig::default() }
     }
 }
 
@@ -144,6 +163,9 @@ impl EstimatorSpec {
                 if a.window == 0 {
                     return Err(ConfigError::new(key("window"), "must be ≥ 1"));
                 }
+                if a.injection == Some(Injection::Excess) && a.gain_rule != GainRule::KnownR {
+                    return Err(ConfigError::new(key("injection"), "`excess` compares with R, so it needs `gain_rule: known_r`"));
+                }
                 ow(&a.overload_window)?;
             }
             EstimatorSpec::Jazwinski(j) => {
@@ -151,6 +173,7 @@ impl EstimatorSpec {
                     return Err(ConfigError::new(key("window"), "must be ≥ 1"));
                 }
                 ow(&j.overload_window)?;
+                j.scale.validate(&key("scale"))?;
             }
             EstimatorSpec::Bank(b) => {
                 b.bank.validate().map_err(|e| ConfigError::new(key("bank"), e.to_string()))?;
@@ -209,12 +232,16 @@ where
         }
         EstimatorSpec::Adaptive(a) => {
             let src = window_source(a.window, a.overload_window.as_ref())?;
-            let adapter = MonographAdaptive::<N, M>::new(a.memory, a.gain_rule, src.max_window());
+            let adapter = MonographAdaptive::<N, W, M>::new(a.memory, a.gain_rule, src.max_window());
+            let adapter = match a.injection() {
+                Injection::Whole => adapter,
+                Injection::Excess => adapter.with_excess_over(cx.q),
+            };
             Box::new(Estimator::new(cx.name, model, cx.disc, adapter, src, cx.prior)?.with_gate(cx.gate_nis))
         }
         EstimatorSpec::Jazwinski(j) => {
             let src = window_source(j.window, j.overload_window.as_ref())?;
-            let adapter = Jazwinski::<W>::new(cx.q, src.max_window());
+            let adapter = Jazwinski::<W>::new(cx.q, src.max_window(), j.scale);
             Box::new(Estimator::new(cx.name, model, cx.disc, adapter, src, cx.prior)?.with_gate(cx.gate_nis))
         }
         EstimatorSpec::Bank(b) => {

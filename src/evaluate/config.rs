@@ -3,7 +3,7 @@
 //! All quantities are SI (m, s, rad, m/s); the shipped files show the seed's minute-based values
 //! in comments beside the conversions. See `config/evaluate/*.yaml` for annotated examples.
 
-use crate::estimate::{registry, BankConfig, CovarianceMemory, GainRule, OverloadWindowConfig};
+use crate::estimate::{registry, BankConfig, CovarianceMemory, GainRule, Injection, OverloadWindowConfig, ScaleConfig};
 use crate::model::{Channel3Params, Discretisation, PlatformParams, Test4Params};
 
 use nalgebra::SMatrix;
@@ -241,6 +241,9 @@ pub enum EstimatorSpec {
         memory: Option<CovarianceMemory>,
         #[serde(default)]
         gain_rule: Option<GainRule>,
+        /// What (3.1.30) injects (`Injection`); default `excess` with `known_r`, else `whole`.
+        #[serde(default)]
+        injection: Option<Injection>,
         /// Window for `memory: sliding`, samples. Default 50.
         #[serde(default)]
         window: Option<usize>,
@@ -252,12 +255,15 @@ pub enum EstimatorSpec {
     Jazwinski {
         #[serde(default)]
         name: Option<String>,
-        /// Innovation window, samples; 1 = the single-step (3.1.40). Default 1.
+        /// Innovation window, samples; 1 = the single-step (3.1.40). Default 50 (the registry's).
         #[serde(default)]
         window: Option<usize>,
         /// Overload-driven window instead of a fixed one.
         #[serde(default)]
         overload_window: Option<OverloadWindowConfig>,
+        /// q̂'s rule and prior (`ScaleConfig`); default the registry's (`information`).
+        #[serde(default)]
+        scale: Option<ScaleConfig>,
     },
     /// Moving-bank multiple-model estimator (learns Q, and R unless `learn_r: false`).
     Bank {
@@ -284,18 +290,20 @@ impl EstimatorSpec {
         use registry::{AdaptiveParams, BankParams, JazwinskiParams, KalmanParams};
         match *self {
             EstimatorSpec::Kalman { q_scale, .. } => registry::EstimatorSpec::Kalman(KalmanParams { q_scale }),
-            EstimatorSpec::SeedAdaptive { memory, gain_rule, window, overload_window, .. } => {
+            EstimatorSpec::SeedAdaptive { memory, gain_rule, injection, window, overload_window, .. } => {
                 let d = AdaptiveParams::default();
                 registry::EstimatorSpec::Adaptive(AdaptiveParams {
                     memory: memory.unwrap_or(d.memory),
                     gain_rule: gain_rule.unwrap_or(d.gain_rule),
+                    injection,
                     window: window.unwrap_or(d.window),
                     overload_window,
                 })
             }
-            EstimatorSpec::Jazwinski { window, overload_window, .. } => registry::EstimatorSpec::Jazwinski(JazwinskiParams {
+            EstimatorSpec::Jazwinski { window, overload_window, scale, .. } => registry::EstimatorSpec::Jazwinski(JazwinskiParams {
                 window: window.unwrap_or(JazwinskiParams::default().window),
                 overload_window,
+                scale: scale.unwrap_or(JazwinskiParams::default().scale),
             }),
             EstimatorSpec::Bank { bank, window, overload_window, .. } => {
                 registry::EstimatorSpec::Bank(BankParams { bank, window, overload_window })
@@ -528,7 +536,9 @@ impl EstimatorSpec {
             }
             _ => {}
         }
-        self.check_window().map_err(|(k, why)| KeyError { key: key(k), why })
+        self.check_window().map_err(|(k, why)| KeyError { key: key(k), why })?;
+        // what the registry checks besides (Jazwinski's scale, the adaptive injection)
+        self.registry_spec().validate(&format!("estimators[{i}]"))
     }
 
     /// A fixed window ≥ 1, or an overload window (valid) instead: the key and the message when not.

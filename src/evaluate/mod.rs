@@ -131,8 +131,18 @@ fn resolve(cfg: &EvalConfig) -> Vec<Resolved> {
     for spec in &cfg.estimators {
         let (kind, default_name) = match spec {
             EstimatorSpec::Kalman { q_scale, .. } => ("kalman", format!("kf_q{q_scale}")),
-            EstimatorSpec::SeedAdaptive { memory, gain_rule, window, overload_window, .. } => {
-                let rule = match gain_rule.unwrap_or(crate::estimate::AdaptiveParams::default().gain_rule) {
+            EstimatorSpec::SeedAdaptive { memory, gain_rule, injection, window, overload_window, .. } => {
+                let params = crate::estimate::AdaptiveParams {
+                    gain_rule: gain_rule.unwrap_or(crate::estimate::AdaptiveParams::default().gain_rule),
+                    injection: *injection,
+                    ..Default::default()
+                };
+                // the printed (3.1.30) keeps its old name; the excess injection says so
+                let excess = match params.injection() {
+                    crate::estimate::Injection::Whole => "",
+                    crate::estimate::Injection::Excess => "excess_",
+                };
+                let rule = match params.gain_rule {
                     GainRule::KnownR => "known_r",
                     GainRule::Literal => "3_1_31",
                     GainRule::PerComponent => "per_component",
@@ -142,16 +152,21 @@ fn resolve(cfg: &EvalConfig) -> Vec<Resolved> {
                     (_, _, Some(_)) => "overload".to_string(),
                     (_, w, None) => format!("w{}", w.unwrap_or(50)),
                 };
-                ("seed_adaptive", format!("seed_adaptive_{rule}_{mem}"))
+                ("seed_adaptive", format!("seed_adaptive_{excess}{rule}_{mem}"))
             }
-            EstimatorSpec::Jazwinski { window, overload_window, .. } => (
-                "jazwinski",
-                if overload_window.is_some() {
-                    "jazwinski_overload".into()
-                } else {
-                    format!("jazwinski_w{}", window.unwrap_or(crate::estimate::JazwinskiParams::default().window))
-                },
-            ),
+            EstimatorSpec::Jazwinski { window, overload_window, scale, .. } => {
+                let d = crate::estimate::JazwinskiParams::default();
+                // the printed estimator keeps its old name; the conditioned one says so
+                let rule = match scale.unwrap_or(d.scale).rule {
+                    crate::estimate::ScaleRule::Literal => "",
+                    crate::estimate::ScaleRule::Thresholded => "thr_",
+                };
+                let w = match overload_window {
+                    Some(_) => "overload".to_string(),
+                    None => format!("w{}", window.unwrap_or(d.window)),
+                };
+                ("jazwinski", format!("jazwinski_{rule}{w}"))
+            }
             EstimatorSpec::Bank { bank, window, overload_window, .. } => {
                 let mut n = String::from("bank");
                 if !bank.learn_r {

@@ -66,7 +66,7 @@ fn seed_literal_branch_latches_for_good() {
     let model = Channel3::new(Channel3Params::default()).unwrap();
     let p0 = SMatrix::<f64, 3, 3>::from_diagonal(&nalgebra::Vector3::new(1.0, 4e-8, 2.8e-14));
     let prior = Gaussian { t_s: 0.0, x: nalgebra::Vector3::zeros(), p: p0 };
-    let adapter = MonographAdaptive::<3, 1>::new(CovarianceMemory::Growing, GainRule::Literal, 1);
+    let adapter = MonographAdaptive::<3, 2, 1>::new(CovarianceMemory::Growing, GainRule::Literal, 1);
     let mut f = Estimator::new("seed", model, Discretisation::Exact, adapter, WindowSource::Fixed(1), prior).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let h = SMatrix::<f64, 1, 3>::new(1.0, 0.0, 0.0);
@@ -97,7 +97,7 @@ fn seed_literal_branch_latches_for_good() {
     }
     let at = latched_at.expect("the literal filter latches");
     let later = 600 - at + 1;
-    let counts = <MonographAdaptive<3, 1> as NoiseAdapter<3, 2, 1>>::branch_counts(f.adapter()).unwrap();
+    let counts = <MonographAdaptive<3, 2, 1> as NoiseAdapter<3, 2, 1>>::branch_counts(f.adapter()).unwrap();
     assert_eq!(counts[1] as usize, later - flips - refused);
     assert!(refused * 20 <= later, "{refused} refused steps of {later}");
     eprintln!("latched at step {at}; {flips} rounding flips and {refused} refused (collapsed P) in {later} later steps");

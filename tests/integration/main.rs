@@ -9,6 +9,7 @@ mod analyze_cli;
 mod autonomous;
 mod change_indication;
 mod common;
+mod conditioned_estimators;
 mod evaluate_config;
 mod evaluate_targets;
 mod kalman_closed_form;

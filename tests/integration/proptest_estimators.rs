@@ -30,8 +30,8 @@
 use nalgebra::{DMatrix, SMatrix, SVector};
 use nav_correction::estimate::kalman::is_psd;
 use nav_correction::estimate::{
-    BankConfig, CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainRule, Gaussian, Jazwinski, Measurement,
-    MonographAdaptive, MovingBank, OverloadFeed, OverloadWindowConfig, WindowSource,
+    BankConfig, CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainRule, Gaussian, Injection, Jazwinski, Measurement,
+    MonographAdaptive, MovingBank, OverloadFeed, OverloadWindowConfig, ScaleConfig, WindowSource,
 };
 use nav_correction::model::platform::MAX_ABS_LAT_RAD;
 use nav_correction::model::{
@@ -58,8 +58,8 @@ enum JazWindow {
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Kind {
     Fixed { gated: bool },
-    Seed { memory: CovarianceMemory, rule: GainRule },
-    Jaz { window: JazWindow, gated: bool },
+    Seed { memory: CovarianceMemory, rule: GainRule, injection: Injection },
+    Jaz { window: JazWindow, gated: bool, info: bool },
     Bank { learn_r: bool, overload_memory: bool },
 }
 
@@ -78,16 +78,20 @@ impl Kind {
 const KINDS: &[Kind] = &[
     Kind::Fixed { gated: false },
     Kind::Fixed { gated: true },
-    Kind::Seed { memory: CovarianceMemory::Growing, rule: GainRule::KnownR },
-    Kind::Seed { memory: CovarianceMemory::Growing, rule: GainRule::Literal },
-    Kind::Seed { memory: CovarianceMemory::Growing, rule: GainRule::PerComponent },
-    Kind::Seed { memory: CovarianceMemory::Sliding, rule: GainRule::KnownR },
-    Kind::Seed { memory: CovarianceMemory::Sliding, rule: GainRule::Literal },
-    Kind::Seed { memory: CovarianceMemory::Sliding, rule: GainRule::PerComponent },
-    Kind::Jaz { window: JazWindow::One, gated: false },
-    Kind::Jaz { window: JazWindow::Fifty, gated: false },
-    Kind::Jaz { window: JazWindow::Overload, gated: false },
-    Kind::Jaz { window: JazWindow::Fifty, gated: true },
+    Kind::Seed { memory: CovarianceMemory::Growing, rule: GainRule::KnownR, injection: Injection::Whole },
+    Kind::Seed { memory: CovarianceMemory::Growing, rule: GainRule::Literal, injection: Injection::Whole },
+    Kind::Seed { memory: CovarianceMemory::Growing, rule: GainRule::PerComponent, injection: Injection::Whole },
+    Kind::Seed { memory: CovarianceMemory::Sliding, rule: GainRule::KnownR, injection: Injection::Whole },
+    Kind::Seed { memory: CovarianceMemory::Sliding, rule: GainRule::Literal, injection: Injection::Whole },
+    Kind::Seed { memory: CovarianceMemory::Sliding, rule: GainRule::PerComponent, injection: Injection::Whole },
+    Kind::Seed { memory: CovarianceMemory::Growing, rule: GainRule::KnownR, injection: Injection::Excess },
+    Kind::Seed { memory: CovarianceMemory::Sliding, rule: GainRule::KnownR, injection: Injection::Excess },
+    Kind::Jaz { window: JazWindow::One, gated: false, info: false },
+    Kind::Jaz { window: JazWindow::Fifty, gated: false, info: false },
+    Kind::Jaz { window: JazWindow::Overload, gated: false, info: false },
+    Kind::Jaz { window: JazWindow::Fifty, gated: true, info: false },
+    Kind::Jaz { window: JazWindow::Fifty, gated: false, info: true },
+    Kind::Jaz { window: JazWindow::Overload, gated: true, info: true },
     Kind::Bank { learn_r: true, overload_memory: false },
     Kind::Bank { learn_r: false, overload_memory: false },
     Kind::Bank { learn_r: true, overload_memory: true },
@@ -133,21 +137,25 @@ where
             let e = Estimator::<Mdl, _, N, W, M>::new(name, model, disc, adapter, WindowSource::Fixed(1), prior)?;
             Box::new(e.with_gate(gated.then_some(GATE_NIS)))
         }
-        Kind::Seed { memory, rule } => {
+        Kind::Seed { memory, rule, injection } => {
             let window = match memory {
                 CovarianceMemory::Growing => WindowSource::Fixed(50),
                 CovarianceMemory::Sliding => overload(),
             };
-            let adapter = MonographAdaptive::<N, M>::new(memory, rule, 50);
+            let adapter = match injection {
+                Injection::Whole => MonographAdaptive::<N, W, M>::new(memory, rule, 50),
+                Injection::Excess => MonographAdaptive::<N, W, M>::new(memory, rule, 50).with_excess_over(s.q),
+            };
             Box::new(Estimator::<Mdl, _, N, W, M>::new(name, model, disc, adapter, window, prior)?)
         }
-        Kind::Jaz { window, gated } => {
+        Kind::Jaz { window, gated, info } => {
             let (source, capacity) = match window {
                 JazWindow::One => (WindowSource::Fixed(1), 1),
                 JazWindow::Fifty => (WindowSource::Fixed(50), 50),
                 JazWindow::Overload => (overload(), 50),
             };
-            let adapter = Jazwinski::<W>::new(s.q, capacity);
+            let scale = if info { ScaleConfig::default() } else { ScaleConfig::LITERAL };
+            let adapter = Jazwinski::<W>::new(s.q, capacity, scale);
             let e = Estimator::<Mdl, _, N, W, M>::new(name, model, disc, adapter, source, prior)?;
             Box::new(e.with_gate(gated.then_some(GATE_NIS)))
         }
@@ -1116,7 +1124,7 @@ fn regression_literal_gain_switch_on_vector_measurement_keeps_p_psd() {
     for memory in [CovarianceMemory::Growing, CovarianceMemory::Sliding] {
         replay(
             &s,
-            Kind::Seed { memory, rule: GainRule::Literal },
+            Kind::Seed { memory, rule: GainRule::Literal, injection: Injection::Whole },
             Discretisation::FirstOrder,
             &[step(1.0, meas([-2.0, 1.5], [0.1, 0.1], None, None)), step(10.0, None)],
         );
@@ -1130,7 +1138,7 @@ fn regression_huge_innovation_in_seed_adaptive_keeps_p_psd() {
     let s = channel3_setup(0.0);
     replay(
         &s,
-        Kind::Seed { memory: CovarianceMemory::Growing, rule: GainRule::KnownR },
+        Kind::Seed { memory: CovarianceMemory::Growing, rule: GainRule::KnownR, injection: Injection::Whole },
         Discretisation::Taylor4,
         &[
             step(
@@ -1158,7 +1166,7 @@ fn regression_huge_innovation_in_jazwinski_keeps_p_psd() {
     let ordinary = || meas([0.0, 0.0], [0.1, 0.1], None, None);
     replay(
         &s,
-        Kind::Jaz { window: JazWindow::One, gated: false },
+        Kind::Jaz { window: JazWindow::One, gated: false, info: false },
         Discretisation::Exact,
         &[
             step(10.0, meas([1e10, 1e10], [0.1, 0.1], None, None)),
@@ -1178,7 +1186,7 @@ fn regression_exact_measurements_of_state_combinations_keep_p_psd() {
     let s = channel3_setup(0.0);
     replay(
         &s,
-        Kind::Jaz { window: JazWindow::Fifty, gated: false },
+        Kind::Jaz { window: JazWindow::Fifty, gated: false, info: false },
         Discretisation::Exact,
         &[
             step(99.36556379013241, meas([0.0, 0.0], [0.1, 0.1], None, Some(MeasFault::RZero))),

@@ -183,7 +183,7 @@ fn reconfigure_switches_estimator_from_the_running_estimate_and_refuses_bad_sett
     use nav_correction::estimate::{EstimatorKind, JazwinskiParams};
     let jaz = |window| PipelineConfig {
         estimator: EstimatorKind::Jazwinski,
-        jazwinski: JazwinskiParams { window, overload_window: None },
+        jazwinski: JazwinskiParams { window, ..Default::default() },
         ..Default::default()
     };
     let (inputs, truth) = flight("manoeuvres", 120.0, 20.0);

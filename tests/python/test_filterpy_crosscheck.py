@@ -92,7 +92,8 @@ def test_the_check_can_fail(run):
 def test_navc_json_covers_every_estimator(run):
     navc, _ = run
     names = {r["estimator"] for r in navc["results"]}
-    assert names == {"kalman", "seed_adaptive_known_r", "seed_adaptive_literal", "jazwinski_w1", "jazwinski_w50", "jazwinski_overload", "bank"}
+    assert names == {"kalman", "seed_adaptive_known_r", "seed_adaptive_excess_w50", "seed_adaptive_literal", "jazwinski_w1", "jazwinski_w50",
+                     "jazwinski_thr_w50", "jazwinski_overload", "bank"}
     for r in navc["results"]:
         assert r["median_ns"] > 0 and r["min_ns"] <= r["median_ns"] <= r["max_ns"], r
     bank = [r for r in navc["results"] if r["estimator"] == "bank"]

@@ -22,7 +22,7 @@ use anyhow::{bail, Context, Result};
 use nalgebra::{SMatrix, SVector};
 use nav_correction::estimate::{
     BankConfig, CovarianceMemory, Estimate, EstimateError, Estimator, FixedNoise, GainRule, Gaussian, Jazwinski, Measurement,
-    MonographAdaptive, MovingBank, NoiseAdapter, OverloadFeed, OverloadWindowConfig, WindowSource,
+    MonographAdaptive, MovingBank, NoiseAdapter, OverloadFeed, OverloadWindowConfig, ScaleConfig, WindowSource,
 };
 use nav_correction::model::{
     transition, Discretisation, ErrorModel, FlightConditions, Platform8, PlatformParams, EARTH_RADIUS_M, GRAVITY_MPS2,
@@ -413,23 +413,37 @@ impl Bench<'_> {
             b.estimator(
                 "seed_adaptive_known_r",
                 d,
-                MonographAdaptive::<N, M>::new(CovarianceMemory::Growing, GainRule::KnownR, 1),
+                MonographAdaptive::<N, W, M>::new(CovarianceMemory::Growing, GainRule::KnownR, 1),
                 WindowSource::Fixed(1),
+            )
+        })?;
+        self.single("seed_adaptive_excess_w50", false, |b, d| {
+            b.estimator(
+                "seed_adaptive_excess_w50",
+                d,
+                MonographAdaptive::<N, W, M>::new(CovarianceMemory::Sliding, GainRule::KnownR, 50).with_excess_over(q),
+                WindowSource::Fixed(50),
             )
         })?;
         self.single("seed_adaptive_literal", false, |b, d| {
             b.estimator(
                 "seed_adaptive_literal",
                 d,
-                MonographAdaptive::<N, M>::new(CovarianceMemory::Growing, GainRule::Literal, 1),
+                MonographAdaptive::<N, W, M>::new(CovarianceMemory::Growing, GainRule::Literal, 1),
                 WindowSource::Fixed(1),
             )
         })?;
-        self.single("jazwinski_w1", false, |b, d| b.estimator("jazwinski_w1", d, Jazwinski::<W>::new(q, 1), WindowSource::Fixed(1)))?;
-        self.single("jazwinski_w50", false, |b, d| b.estimator("jazwinski_w50", d, Jazwinski::<W>::new(q, 50), WindowSource::Fixed(50)))?;
+        let lit = ScaleConfig::LITERAL;
+        self.single("jazwinski_w1", false, |b, d| b.estimator("jazwinski_w1", d, Jazwinski::<W>::new(q, 1, lit), WindowSource::Fixed(1)))?;
+        self.single("jazwinski_w50", false, |b, d| {
+            b.estimator("jazwinski_w50", d, Jazwinski::<W>::new(q, 50, lit), WindowSource::Fixed(50))
+        })?;
+        self.single("jazwinski_thr_w50", false, |b, d| {
+            b.estimator("jazwinski_thr_w50", d, Jazwinski::<W>::new(q, 50, ScaleConfig::default()), WindowSource::Fixed(50))
+        })?;
         self.single("jazwinski_overload", true, |b, d| {
             let cfg = OverloadWindowConfig::default();
-            b.estimator("jazwinski_overload", d, Jazwinski::<W>::new(q, cfg.n_max), WindowSource::Overload(OverloadFeed::new(cfg)?))
+            b.estimator("jazwinski_overload", d, Jazwinski::<W>::new(q, cfg.n_max, lit), WindowSource::Overload(OverloadFeed::new(cfg)?))
         })?;
         self.bank()
     }
