@@ -2,7 +2,8 @@
 //!
 //! A step with a measurement runs, in the seed's order (§3.1): predict the state `x̄ = Φx̂`; form
 //! the innovation `ν = z − Hx̄` (independent of the noise); let the adapter choose the process
-//! noise term from `ν` and `ΦPΦᵀ` (fixed `GQGᵀ`, `K_prev Ĉ K_prevᵀ` (3.1.30), `q̂·GQ_sGᵀ` (3.1.40));
+//! noise term from `ν` and `ΦPΦᵀ` (fixed `GQGᵀ`, `K_prev Ĉ K_prevᵀ` (3.1.30) or its excess over
+//! `GQGᵀ`, `q̂·GQ_sGᵀ` (3.1.40) literal or thresholded);
 //! `P⁻ = ΦPΦᵀ + that`; let the adapter choose the effective `R` (known `R`, or the gain rule of
 //! (3.1.31) written as `R̂`); the one Joseph update; commit. Nothing is committed when any part
 //! fails: the estimator is left exactly as it was and the error says why.

@@ -5,8 +5,8 @@
 //! | kind | what | parameters (key) |
 //! |---|---|---|
 //! | `kalman` | (3.1.27): configured Q × `q_scale`, the measurement's R | [`KalmanParams`] |
-//! | `adaptive` | the seed's adaptive filter (3.1.30) with (3.1.32) or (3.1.31) | [`AdaptiveParams`] |
-//! | `jazwinski` | (3.1.38)–(3.1.41): q̂ × the configured Q shape from the innovation window | [`JazwinskiParams`] |
+//! | `adaptive` | the seed's adaptive filter (3.1.30) with (3.1.32) or (3.1.31); by default the configured Q plus the innovations' excess | [`AdaptiveParams`] |
+//! | `jazwinski` | (3.1.38)–(3.1.41): q̂ × the configured Q shape from the innovation window; by default thresholded against the configured scale | [`JazwinskiParams`] |
 //! | `bank` | moving-bank multiple-model filter that learns Q (and R if asked) | [`BankParams`] |
 
 use super::{
