@@ -111,6 +111,8 @@ nav_correction_node:
         max_correction_sigma: 2.0  # the correction is clipped to this many of the prediction's own 1σ (propagated covariance)
         max_forecast_s: 1200.0   # the forecast runs at most this long into an outage (≤ test_s, its validated horizon), s; then the correction is held
         max_history_gap_s: 10.0  # a gap longer than this in the aided history starts it afresh, s
+        arguments: [time]        # the argument families GMDH selects among: time | specific_force | drift_ramp | ground_speed (the model's responses to inputs the INS measures, integrated through the outage; docs/bridging.md, issue 21); [time] alone = issue 11's extrapolation
+        window_step_s: 120.0     # with a measured argument: a pseudo-outage window of test_s starts this often in the history, s
         gmdh:                    # the multi-row GMDH (§4.5, V7)
           max_rows: 20           # selection rows at most
           selection_intensity: 0.15  # K = l/N (4.5.5): the share of a row's candidates that survive

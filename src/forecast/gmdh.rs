@@ -51,6 +51,8 @@ pub enum GmdhError {
     RankDeficient { why: String },
     #[error("the basis is empty")]
     EmptyBasis,
+    #[error("argument {index} of the basis is not given at each of the {samples} samples")]
+    MissingArgument { index: usize, samples: usize },
 }
 
 /// Which family a basis function belongs to (the unit of trend reservation).
@@ -61,6 +63,14 @@ pub enum Family {
     Schuler,
     Earth,
     Foucault,
+    /// The model's response to a tilt-rate input proportional to a specific-force component (a
+    /// g-sensitive drift): an argument measured by the INS, not a function of τ.
+    SpecificForce,
+    /// The model's response to a tilt-rate input growing with τ (a drift ramp).
+    DriftRamp,
+    /// The model's response to an input proportional to a ground-velocity component (a
+    /// speed-proportional error).
+    GroundSpeed,
 }
 
 impl Family {
@@ -70,8 +80,22 @@ impl Family {
             Family::Schuler => 2,
             Family::Earth => 4,
             Family::Foucault => 8,
+            Family::SpecificForce => 16,
+            Family::DriftRamp => 32,
+            Family::GroundSpeed => 64,
         }
     }
+
+    /// Every family, in report order.
+    pub const ALL: [Family; 7] = [
+        Family::Polynomial,
+        Family::Schuler,
+        Family::Earth,
+        Family::Foucault,
+        Family::SpecificForce,
+        Family::DriftRamp,
+        Family::GroundSpeed,
+    ];
 }
 
 /// One basis function of τ (s).
@@ -92,14 +116,27 @@ pub enum BasisFn {
         omega_rps: f64,
         family: Family,
     },
+    /// Argument `index` of the series (a quantity the INS measures, given with the data): not a
+    /// function of τ, so it has no value from τ alone.
+    Argument {
+        index: usize,
+        family: Family,
+    },
 }
 
 impl BasisFn {
+    /// The value at τ (NaN for an argument: it needs [`Self::eval_with`]).
     pub fn eval(&self, tau_s: f64) -> f64 {
+        self.eval_with(tau_s, &[])
+    }
+
+    /// The value at τ with the arguments `args` there (NaN for an argument not given).
+    pub fn eval_with(&self, tau_s: f64, args: &[f64]) -> f64 {
         match *self {
             BasisFn::Power { power, scale_s, .. } => (tau_s / scale_s).powi(power),
             BasisFn::Sin { omega_rps, .. } => (omega_rps * tau_s).sin(),
             BasisFn::Cos { omega_rps, .. } => (omega_rps * tau_s).cos(),
+            BasisFn::Argument { index, .. } => args.get(index).copied().unwrap_or(f64::NAN),
         }
     }
 
@@ -109,12 +146,16 @@ impl BasisFn {
             BasisFn::Power { power, scale_s, .. } => scale_s / (power + 1) as f64 * (tau_s / scale_s).powi(power + 1),
             BasisFn::Sin { omega_rps, .. } => -(omega_rps * tau_s).cos() / omega_rps,
             BasisFn::Cos { omega_rps, .. } => (omega_rps * tau_s).sin() / omega_rps,
+            BasisFn::Argument { .. } => f64::NAN,
         }
     }
 
     pub fn family(&self) -> Family {
         match *self {
-            BasisFn::Power { family, .. } | BasisFn::Sin { family, .. } | BasisFn::Cos { family, .. } => family,
+            BasisFn::Power { family, .. }
+            | BasisFn::Sin { family, .. }
+            | BasisFn::Cos { family, .. }
+            | BasisFn::Argument { family, .. } => family,
         }
     }
 
@@ -123,6 +164,7 @@ impl BasisFn {
             BasisFn::Power { power, .. } => format!("s^{power}"),
             BasisFn::Sin { omega_rps, .. } => format!("sin({omega_rps:.4e}τ)"),
             BasisFn::Cos { omega_rps, .. } => format!("cos({omega_rps:.4e}τ)"),
+            BasisFn::Argument { index, family } => format!("{family:?}[{index}]"),
         }
     }
 }
@@ -331,10 +373,15 @@ pub struct Model {
 }
 
 impl Model {
-    /// The model's value at τ.
+    /// The model's value at τ (NaN if it has an argument: see [`Self::eval_with`]).
     pub fn eval(&self, tau_s: f64) -> f64 {
+        self.eval_with(tau_s, &[])
+    }
+
+    /// The model's value at τ with the arguments `args` there.
+    pub fn eval_with(&self, tau_s: f64, args: &[f64]) -> f64 {
         let mut vals = Vec::with_capacity(self.nodes.len());
-        let basis: Vec<f64> = self.basis.functions.iter().map(|f| f.eval(tau_s)).collect();
+        let basis: Vec<f64> = self.basis.functions.iter().map(|f| f.eval_with(tau_s, args)).collect();
         for n in &self.nodes {
             let get = |t: Term| match t {
                 Term::Basis(k) => basis[k],
@@ -375,8 +422,12 @@ impl Model {
         forms.pop()
     }
 
-    /// ∫ from τ₁ to τ₂ of the model (linear form only; None with products).
+    /// ∫ from τ₁ to τ₂ of the model (linear form of functions of τ only; None with products or
+    /// an argument, which has no closed form).
     pub fn integral(&self, tau1_s: f64, tau2_s: f64) -> Option<f64> {
+        if self.basis.functions.iter().any(|f| matches!(f, BasisFn::Argument { .. })) {
+            return None;
+        }
         let c = self.linear_form()?;
         let mut s = c[0] * (tau2_s - tau1_s);
         for (k, f) in self.basis.functions.iter().enumerate() {
@@ -388,7 +439,7 @@ impl Model {
     /// Which basis families the model uses.
     pub fn families(&self) -> Vec<Family> {
         let mask = self.nodes.last().map_or(0, |_| family_mask(&self.basis, &self.nodes, Term::Node(self.nodes.len() - 1)));
-        [Family::Polynomial, Family::Schuler, Family::Earth, Family::Foucault].into_iter().filter(|f| mask & f.bit() != 0).collect()
+        Family::ALL.into_iter().filter(|f| mask & f.bit() != 0).collect()
     }
 
     /// Rows of selection the model took.
@@ -399,8 +450,19 @@ impl Model {
     /// The coefficients re-estimated on (τ, y), structure kept (bottom-up, each node's least
     /// squares on the new data). Errors as [`fit`]'s for bad data.
     pub fn refit(&self, tau_s: &[f64], y: &[f64]) -> Result<Model, GmdhError> {
-        check_series(tau_s, y, 8)?;
-        let cols: Vec<Vec<f64>> = self.basis.functions.iter().map(|f| tau_s.iter().map(|&t| f.eval(t)).collect()).collect();
+        check_series(tau_s, y, 8, true)?;
+        self.refit_columns(&columns(&self.basis, tau_s, &[]), y)
+    }
+
+    /// [`Self::refit`] on a series with arguments (`args[i][k]`: argument i at sample k), whose τ
+    /// need not increase (pseudo-outage windows one after another).
+    pub fn refit_with(&self, tau_s: &[f64], args: &[Vec<f64>], y: &[f64]) -> Result<Model, GmdhError> {
+        check_series(tau_s, y, 8, false)?;
+        check_args(&self.basis, args, y.len())?;
+        self.refit_columns(&columns(&self.basis, tau_s, args), y)
+    }
+
+    fn refit_columns(&self, cols: &[Vec<f64>], y: &[f64]) -> Result<Model, GmdhError> {
         let mut vals: Vec<Vec<f64>> = Vec::with_capacity(self.nodes.len());
         let mut nodes = Vec::with_capacity(self.nodes.len());
         for n in &self.nodes {
@@ -521,7 +583,34 @@ fn gram_det(m: &Moments, p: usize) -> f64 {
     DMatrix::from_fn(q, q, |i, j| cov(i + 1, j + 1) / (d[i] * d[j])).determinant().clamp(0.0, 1.0)
 }
 
-fn check_series(tau_s: &[f64], y: &[f64], need: usize) -> Result<(), GmdhError> {
+/// Each basis function's values at the samples (`args[i][k]`: argument i at sample k).
+fn columns(basis: &Basis, tau_s: &[f64], args: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    basis
+        .functions
+        .iter()
+        .map(|f| match *f {
+            BasisFn::Argument { index, .. } => args[index].clone(),
+            _ => tau_s.iter().map(|&t| f.eval(t)).collect(),
+        })
+        .collect()
+}
+
+/// Every argument the basis names is given, finite, at every sample.
+fn check_args(basis: &Basis, args: &[Vec<f64>], n: usize) -> Result<(), GmdhError> {
+    for f in &basis.functions {
+        if let BasisFn::Argument { index, .. } = *f {
+            let Some(a) = args.get(index).filter(|a| a.len() == n) else {
+                return Err(GmdhError::MissingArgument { index, samples: n });
+            };
+            if let Some(k) = a.iter().position(|v| !v.is_finite()) {
+                return Err(GmdhError::NonFinite { index: k, tau_s: f64::NAN });
+            }
+        }
+    }
+    Ok(())
+}
+
+fn check_series(tau_s: &[f64], y: &[f64], need: usize, increasing: bool) -> Result<(), GmdhError> {
     if tau_s.len() != y.len() || y.len() < need {
         return Err(GmdhError::TooShort { got: y.len().min(tau_s.len()), test: 0, need, need_test: 0 });
     }
@@ -529,7 +618,7 @@ fn check_series(tau_s: &[f64], y: &[f64], need: usize) -> Result<(), GmdhError> 
         if !t.is_finite() || !v.is_finite() {
             return Err(GmdhError::NonFinite { index: k, tau_s: t });
         }
-        if k > 0 && !(t > tau_s[k - 1]) {
+        if increasing && k > 0 && !(t > tau_s[k - 1]) {
             return Err(GmdhError::NotIncreasing { index: k, tau_s: t });
         }
     }
@@ -549,7 +638,23 @@ struct Cand {
 /// Select a model of y(τ) by GMDH. `is_test[k]` marks the held-out samples (criterion B); the
 /// rest train (A). The data must be finite, τ increasing, the training part not constant.
 pub fn fit(basis: &Basis, tau_s: &[f64], y: &[f64], is_test: &[bool], cfg: &GmdhConfig) -> Result<Model, GmdhError> {
-    let data = Data::new(basis, tau_s, y, is_test, cfg)?;
+    fit_data(basis, Data::new(basis, tau_s, &[], y, is_test, cfg, true)?, cfg)
+}
+
+/// [`fit`] on a series with arguments (`args[i][k]`: argument i at sample k, named in the basis
+/// by [`BasisFn::Argument`]), whose τ need not increase (pseudo-outage windows one after another).
+pub fn fit_with(
+    basis: &Basis,
+    tau_s: &[f64],
+    args: &[Vec<f64>],
+    y: &[f64],
+    is_test: &[bool],
+    cfg: &GmdhConfig,
+) -> Result<Model, GmdhError> {
+    fit_data(basis, Data::new(basis, tau_s, args, y, is_test, cfg, false)?, cfg)
+}
+
+fn fit_data<'a>(basis: &'a Basis, data: Data<'a>, cfg: &'a GmdhConfig) -> Result<Model, GmdhError> {
     let mut sel = Selection::new(basis, cfg, data);
     let mut stop = format!("max_rows ({}) reached", cfg.max_rows);
     for row in 1..=cfg.max_rows {
@@ -574,12 +679,21 @@ struct Data<'a> {
 }
 
 impl<'a> Data<'a> {
-    fn new(basis: &Basis, tau_s: &[f64], y: &'a [f64], is_test: &[bool], cfg: &GmdhConfig) -> Result<Self, GmdhError> {
+    fn new(
+        basis: &Basis,
+        tau_s: &[f64],
+        args: &[Vec<f64>],
+        y: &'a [f64],
+        is_test: &[bool],
+        cfg: &GmdhConfig,
+        increasing: bool,
+    ) -> Result<Self, GmdhError> {
         cfg.validate()?;
         if basis.functions.is_empty() {
             return Err(GmdhError::EmptyBasis);
         }
-        check_series(tau_s, y, 1)?;
+        check_series(tau_s, y, 1, increasing)?;
+        check_args(basis, args, y.len())?;
         let a: Vec<usize> = (0..y.len()).filter(|&k| !is_test.get(k).copied().unwrap_or(false)).collect();
         let b: Vec<usize> = (0..y.len()).filter(|&k| is_test.get(k).copied().unwrap_or(false)).collect();
         if a.len() < cfg.min_train || b.len() < cfg.min_test {
@@ -592,7 +706,7 @@ impl<'a> Data<'a> {
         let energy = |idx: &[usize]| idx.iter().map(|&k| y[k] * y[k]).sum::<f64>().max(f64::MIN_POSITIVE);
         let (e_b, e_all) = (energy(&b), energy(&(0..y.len()).collect::<Vec<_>>()));
         let is_test = (0..y.len()).map(|k| is_test.get(k).copied().unwrap_or(false)).collect();
-        let cols = basis.functions.iter().map(|f| tau_s.iter().map(|&t| f.eval(t)).collect()).collect();
+        let cols = columns(basis, tau_s, args);
         Ok(Data { y, is_test, e_b, e_all, cols })
     }
 }
@@ -971,6 +1085,31 @@ mod tests {
             assert!(on.rows.iter().any(|r| r.reinjected > 0), "{:?}", on.rows);
         }
         assert!(off.rows.iter().all(|r| r.reserved == 0 && r.reinjected == 0), "{:?}", off.rows);
+    }
+
+    /// Issue 21: an argument given with the data (not a function of τ) that the series is a
+    /// linear function of is selected over every function of τ and recovered; windows one after
+    /// another (τ restarting) are accepted by `fit_with`; a missing argument is a clear error.
+    #[test]
+    fn an_argument_the_series_follows_is_selected_over_functions_of_time() {
+        let n = 1200;
+        // two windows of 600 samples, τ restarting: the argument a slow chirp unrelated to τ's basis
+        let tau: Vec<f64> = (0..n).map(|k| (k % 600) as f64 + 1.0).collect();
+        let arg: Vec<f64> = (0..n).map(|k| ((k as f64 / 37.0).powf(1.3)).sin()).collect();
+        let y: Vec<f64> = arg.iter().map(|a| 0.3 * a + 0.01).collect();
+        let is_test: Vec<bool> = (0..n).map(|k| k >= 600).collect();
+        let mut b = basis(600.0);
+        b.functions.push(BasisFn::Argument { index: 0, family: Family::SpecificForce });
+        let m = fit_with(&b, &tau, std::slice::from_ref(&arg), &y, &is_test, &GmdhConfig::default()).unwrap();
+        assert!(m.scores.regularity < 1e-9, "{:?}", m.scores);
+        assert!(m.families().contains(&Family::SpecificForce), "{:?}", m.families());
+        let m = m.refit_with(&tau, std::slice::from_ref(&arg), &y).unwrap();
+        assert!((m.eval_with(5.0, &[0.7]) - (0.3 * 0.7 + 0.01)).abs() < 1e-9);
+        assert!(m.eval(5.0).is_nan(), "without its argument the model has no value");
+        assert!(m.integral(0.0, 1.0).is_none(), "an argument has no closed-form integral");
+        assert!(matches!(fit_with(&b, &tau, &[], &y, &is_test, &GmdhConfig::default()), Err(GmdhError::MissingArgument { index: 0, .. })));
+        // `fit` (functions of τ) still wants τ increasing
+        assert!(matches!(fit(&basis(600.0), &tau, &y, &is_test, &GmdhConfig::default()), Err(GmdhError::NotIncreasing { .. })));
     }
 
     proptest::proptest! {

@@ -32,11 +32,13 @@
 //! took longer than `build_delay_s` of flight).
 
 pub mod gmdh;
+mod windows;
 
 use crate::config::ConfigError;
-use crate::model::platform::{DLAT, DLON, DVX, DVY};
+use crate::model::platform::{ALPHA, BETA, DLAT, DLON, DVX, DVY, PSI};
 use crate::model::{transition, Discretisation, ErrorModel, FlightConditions, Platform11, EARTH_RATE_RPS, GRAVITY_MPS2};
-use gmdh::{Basis, GmdhConfig, GmdhError, Model};
+use gmdh::{Basis, Family, GmdhConfig, GmdhError, Model};
+use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
@@ -57,6 +59,91 @@ pub enum Bridging {
     Gmdh,
     /// The filter's prediction alone.
     Predict,
+}
+
+/// A family of arguments the forecaster offers GMDH (`filter.bridging.arguments`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Argument {
+    /// Functions of the time τ since the outage's start: polynomials, the Schuler and Earth-rate
+    /// pairs (and the Foucault bands with `foucault_bands`).
+    Time,
+    /// The model's response, from zero at the outage's start, to a tilt-rate input on each
+    /// platform axis (α, β, ψ) proportional to each measured specific-force component (f_E, f_N,
+    /// f_U − g): a g-sensitive drift K·f carried into the velocity errors (9 arguments).
+    SpecificForce,
+    /// The model's response to a tilt-rate input on each axis growing as τ: a drift ramp (3).
+    DriftRamp,
+    /// The model's response to a velocity-error rate on each axis (east, north) proportional to
+    /// each measured ground-velocity component: a speed-proportional error (4).
+    GroundSpeed,
+}
+
+/// A measured quantity that drives an argument.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Signal {
+    ForceEast,
+    ForceNorth,
+    /// f_U − g.
+    ForceUpLessG,
+    /// τ, s.
+    Tau,
+    VelEast,
+    VelNorth,
+}
+
+impl Signal {
+    fn value(self, cond: &FlightConditions, f_up_mps2: f64, tau_s: f64) -> f64 {
+        match self {
+            Signal::ForceEast => cond.accel_east_mps2,
+            Signal::ForceNorth => cond.accel_north_mps2,
+            Signal::ForceUpLessG => f_up_mps2 - GRAVITY_MPS2,
+            Signal::Tau => tau_s,
+            Signal::VelEast => cond.vel_east_mps,
+            Signal::VelNorth => cond.vel_north_mps,
+        }
+    }
+}
+
+/// One argument of the windowed forecaster: the model's response to `signal` entering the
+/// derivative of state `state` (unit coefficient; GMDH fits the coefficient).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Channel {
+    pub state: usize,
+    pub signal: Signal,
+    pub family: Argument,
+}
+
+/// The arguments of the configured families, in a fixed order.
+pub fn channels(arguments: &[Argument]) -> Vec<Channel> {
+    let mut out = Vec::new();
+    for &family in arguments {
+        let mut add = |states: &[usize], signals: &[Signal]| {
+            for &state in states {
+                for &signal in signals {
+                    out.push(Channel { state, signal, family });
+                }
+            }
+        };
+        match family {
+            Argument::Time => {}
+            Argument::SpecificForce => add(&[ALPHA, BETA, PSI], &[Signal::ForceEast, Signal::ForceNorth, Signal::ForceUpLessG]),
+            Argument::DriftRamp => add(&[ALPHA, BETA, PSI], &[Signal::Tau]),
+            Argument::GroundSpeed => add(&[DVX, DVY], &[Signal::VelEast, Signal::VelNorth]),
+        }
+    }
+    out
+}
+
+impl Argument {
+    fn gmdh_family(self) -> Family {
+        match self {
+            Argument::Time => Family::Polynomial,
+            Argument::SpecificForce => Family::SpecificForce,
+            Argument::DriftRamp => Family::DriftRamp,
+            Argument::GroundSpeed => Family::GroundSpeed,
+        }
+    }
 }
 
 /// Forecaster settings (`filter.bridging`), SI.
@@ -97,6 +184,17 @@ pub struct BridgingConfig {
     pub max_forecast_s: f64,
     /// A gap longer than this in the aided history starts it afresh, s. Default 10.
     pub max_history_gap_s: f64,
+    /// The argument families GMDH selects among (`time`, `specific_force`, `drift_ramp`,
+    /// `ground_speed`). `[time]` alone is issue 11's forecaster: a model of τ fitted to the
+    /// residual before the anchor and extrapolated. With a measured argument the model is fitted
+    /// to the errors `predict` made over pseudo-outage windows of `test_s` in the history, as a
+    /// function of τ and of the arguments, which the INS keeps measuring through an outage.
+    /// Default [time]: with the measured families every model was refused on every shipped
+    /// outage flight and seed (docs/bridging.md, issue 21), so they change nothing there.
+    pub arguments: Vec<Argument>,
+    /// With a measured argument: a pseudo-outage window of `test_s` starts every this often in the
+    /// history, s. Default 120.
+    pub window_step_s: f64,
     pub gmdh: GmdhConfig,
 }
 
@@ -115,6 +213,8 @@ impl Default for BridgingConfig {
             max_correction_sigma: 2.0,
             max_forecast_s: 1200.0,
             max_history_gap_s: 10.0,
+            arguments: vec![Argument::Time],
+            window_step_s: 120.0,
             gmdh: GmdhConfig::default(),
         }
     }
@@ -134,6 +234,7 @@ impl BridgingConfig {
             ("max_forecast_s", self.max_forecast_s),
             ("max_history_gap_s", self.max_history_gap_s),
             ("max_correction_sigma", self.max_correction_sigma),
+            ("window_step_s", self.window_step_s),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(key, format!("must be finite and > 0 (got {v})"));
@@ -183,6 +284,15 @@ impl BridgingConfig {
                 ),
             );
         }
+        if self.arguments.is_empty() {
+            return bad("arguments", "must name at least one family (time, specific_force, drift_ramp, ground_speed)".into());
+        }
+        if let Some(a) = self.arguments.iter().enumerate().find_map(|(i, a)| self.arguments[..i].contains(a).then_some(a)) {
+            return bad("arguments", format!("{a:?} is named twice"));
+        }
+        if self.window_step_s > self.test_s {
+            return bad("window_step_s", format!("must be ≤ test_s ({} > {}): windows would leave gaps", self.window_step_s, self.test_s));
+        }
         if !(self.accept_regularity > 0.0 && self.accept_regularity <= 1.0) {
             return bad("accept_regularity", format!("must be in (0, 1] (got {})", self.accept_regularity));
         }
@@ -199,6 +309,8 @@ pub struct HistorySample {
     pub t_s: f64,
     pub x: [f64; N],
     pub cond: FlightConditions,
+    /// The measured vertical specific force, m/s² (≈ g in level flight).
+    pub f_up_mps2: f64,
 }
 
 /// A model build: everything it needs, owned (it may run on another thread).
@@ -237,6 +349,9 @@ pub struct Built {
     /// History span used, s.
     pub span_s: f64,
     pub components: Vec<ComponentModel>,
+    /// The measured arguments of the models, in their order (empty: issue 11's models of τ alone,
+    /// anchored at `anchor_s`; otherwise models of τ since the outage's start and these).
+    pub channels: Vec<Channel>,
     /// Wall time of the build, µs (reported, never used for a decision: replay stays deterministic).
     pub build_us: u64,
 }
@@ -278,6 +393,7 @@ pub fn build(job: &Job) -> Built {
         anchor_s: s.last().map_or(f64::NAN, |h| h.t_s),
         span_s: 0.0,
         components: (0..2).map(|_| ComponentModel::Refused { why: why.clone(), test_regularity: f64::NAN }).collect(),
+        channels: Vec::new(),
         build_us: start.elapsed().as_micros() as u64,
     };
     if s.len() < 2 {
@@ -292,13 +408,25 @@ pub fn build(job: &Job) -> Built {
         Ok(t) => t,
         Err(why) => return refuse_all(why),
     };
+    if cfg.arguments != [Argument::Time] {
+        let chans = channels(&cfg.arguments);
+        let components = windows::components(job, &fw, &chans);
+        return Built {
+            id: job.id,
+            anchor_s: t_b,
+            span_s: t_b - t0,
+            components,
+            channels: chans,
+            build_us: start.elapsed().as_micros() as u64,
+        };
+    }
     let anchor_a = s.partition_point(|h| h.t_s <= t_a).saturating_sub(1);
     let r_b = residuals(s, &fw, &bw, s.len() - 1);
     let tau_b: Vec<f64> = s.iter().map(|h| h.t_s - t_b).collect();
     let basis = basis_of(job, t_b - t0);
     let v = Validation::new(job, &fw, &bw, anchor_a, t_b);
     let components = (0..2).map(|c| v.component(&basis, c, &tau_b, &r_b[c])).collect();
-    Built { id: job.id, anchor_s: t_b, span_s: t_b - t0, components, build_us: start.elapsed().as_micros() as u64 }
+    Built { id: job.id, anchor_s: t_b, span_s: t_b - t0, components, channels: Vec::new(), build_us: start.elapsed().as_micros() as u64 }
 }
 
 type Transitions = (Vec<nalgebra::SMatrix<f64, N, N>>, Vec<nalgebra::SMatrix<f64, N, N>>);
@@ -525,6 +653,30 @@ pub struct BridgingStatus {
     pub history_s: f64,
 }
 
+/// The arguments of a model with measured arguments, integrated from zero at the outage's
+/// start t_o with the INS's signals as they come (at `sample_period_s`, as in the history).
+#[derive(Clone, Debug)]
+struct Exo {
+    /// The newest step, s, and the conditions and vertical specific force there.
+    t_k: f64,
+    cond_k: FlightConditions,
+    f_up_k: f64,
+    /// Per channel: the response z_j and its rate at t_k.
+    z: Vec<SVector<f64, N>>,
+    dz: Vec<SVector<f64, N>>,
+    /// The velocity correction at t_k and its integral from t_o (m/s, m).
+    d_k: [f64; 2],
+    int_k: [f64; 2],
+}
+
+/// The velocity correction of a windowed build at τ with the channel responses `z`.
+fn exo_velocity(b: &Built, tau_s: f64, z: &[SVector<f64, N>]) -> [f64; 2] {
+    std::array::from_fn(|c| match &b.components[c] {
+        ComponentModel::Accepted { model, .. } => windows::correction(model, tau_s, z, c),
+        _ => 0.0,
+    })
+}
+
 /// The forecaster the pipeline owns.
 pub struct Forecaster {
     cfg: BridgingConfig,
@@ -541,6 +693,9 @@ pub struct Forecaster {
     /// The outage being bridged: its start stamp, and the model's value there per component.
     /// (and the secant of the latitude there: east velocity → longitude)
     outage: Option<(f64, [f64; 2], f64)>,
+    /// With measured arguments: their responses integrated through the outage.
+    exo: Option<Exo>,
+    last_cond: Option<(FlightConditions, f64)>,
     last_lat_rad: f64,
     last_t_s: f64,
     builds: u64,
@@ -561,6 +716,8 @@ impl Forecaster {
             current: None,
             held: None,
             outage: None,
+            exo: None,
+            last_cond: None,
             last_lat_rad: 0.0,
             last_t_s: f64::NAN,
             builds: 0,
@@ -578,11 +735,13 @@ impl Forecaster {
         if method != self.method {
             // a correction switched on (or off) mid-outage would be a step
             self.outage = None;
+            self.exo = None;
         }
         if cfg != self.cfg {
             self.current = None;
             self.held = None;
             self.outage = None;
+            self.exo = None;
             self.pending = None;
             self.last_request_s = f64::NEG_INFINITY;
         }
@@ -599,12 +758,25 @@ impl Forecaster {
         self.current = None;
         self.held = None;
         self.outage = None;
+        self.exo = None;
+        self.last_cond = None;
     }
 
-    /// An aided estimate at `t_s` (called as the horizon advances in aided flight).
-    pub fn observe(&mut self, t_s: f64, x: &[f64; N], cond: FlightConditions, model: &Platform11, discretisation: Discretisation) {
+    /// An aided estimate at `t_s` (called as the horizon advances in aided flight), with the
+    /// conditions and the measured vertical specific force `f_up_mps2` there.
+    pub fn observe(
+        &mut self,
+        t_s: f64,
+        x: &[f64; N],
+        cond: FlightConditions,
+        f_up_mps2: f64,
+        model: &Platform11,
+        discretisation: Discretisation,
+    ) {
         self.last_t_s = t_s;
         self.last_lat_rad = cond.lat_rad;
+        self.last_cond = Some((cond, f_up_mps2));
+        self.exo = None;
         // aided again: whatever outage there was is over (whatever the method)
         if self.outage.take().is_some() {
             if let Some(h) = self.held.take() {
@@ -625,7 +797,7 @@ impl Forecaster {
                 self.last_request_s = f64::NEG_INFINITY;
             }
         }
-        self.history.push_back(HistorySample { t_s, x: *x, cond });
+        self.history.push_back(HistorySample { t_s, x: *x, cond, f_up_mps2 });
         while self.history.front().is_some_and(|h| h.t_s < t_s - self.cfg.history_s) {
             self.history.pop_front();
         }
@@ -678,11 +850,49 @@ impl Forecaster {
             None => [0.0; 2],
         };
         self.outage = Some((t_o, base, 1.0 / self.last_lat_rad.cos().max(1e-3)));
+        self.exo = match (&self.current, self.last_cond) {
+            (Some(b), Some((cond_k, f_up_k))) if !b.channels.is_empty() => {
+                let z = vec![SVector::zeros(); b.channels.len()];
+                Some(Exo { t_k: t_o, cond_k, f_up_k, dz: z.clone(), z, d_k: [0.0; 2], int_k: [0.0; 2] })
+            }
+            _ => None,
+        };
+    }
+
+    /// An INS sample during an outage (`cond`, `f_up_mps2` measured at `t_s`): a model with
+    /// measured arguments integrates them through it, a step per `sample_period_s` (as in the
+    /// history), the last one landing at `max_forecast_s` (then the correction is held).
+    pub fn outage_step(&mut self, t_s: f64, cond: FlightConditions, f_up_mps2: f64, model: &Platform11, discretisation: Discretisation) {
+        let (Some((t_o, ..)), Some(b), Some(e)) = (self.outage, &self.current, &mut self.exo) else { return };
+        let t_end = t_o + self.cfg.max_forecast_s;
+        let t = t_s.min(t_end);
+        let dt = t - e.t_k;
+        let due = dt >= self.cfg.sample_period_s - 1e-9 || (t >= t_end && dt > 0.0);
+        if !due || model.check_conditions(&cond).is_err() || !(f_up_mps2.is_finite() && dt.is_finite()) {
+            return;
+        }
+        let a1 = model.system_matrix(&cond);
+        let phi = transition(&((model.system_matrix(&e.cond_k) + a1) * 0.5), dt, discretisation);
+        let g0 = windows::signals(&b.channels, &e.cond_k, e.f_up_k, e.t_k - t_o);
+        let g1 = windows::signals(&b.channels, &cond, f_up_mps2, t - t_o);
+        windows::step_channels(&mut e.z, &phi, &b.channels, &g0, &g1, dt);
+        for (j, ch) in b.channels.iter().enumerate() {
+            let mut r = a1 * e.z[j];
+            r[ch.state] += g1[j];
+            e.dz[j] = r;
+        }
+        let d1 = exo_velocity(b, t - t_o, &e.z);
+        for c in 0..2 {
+            e.int_k[c] += 0.5 * (e.d_k[c] + d1[c]) * dt;
+        }
+        e.d_k = d1;
+        (e.t_k, e.cond_k, e.f_up_k) = (t, cond, f_up_mps2);
     }
 
     /// The outage is over without having been bridged to its end (autonomous took over).
     pub fn cancel_outage(&mut self) {
         self.outage = None;
+        self.exo = None;
         if let Some(h) = self.held.take() {
             self.current = Some(h);
         }
@@ -701,7 +911,20 @@ impl Forecaster {
         // beyond max_forecast_s the correction is held where it got to (no step, no extrapolation)
         let (t1, t2) = (t_o - b.anchor_s, t_s.min(t_o + self.cfg.max_forecast_s) - b.anchor_s);
         let mut d = [0.0; 4];
-        for c in 0..2 {
+        if !b.channels.is_empty() {
+            // the arguments as integrated to the newest step, carried on by their rate to t_s
+            let e = self.exo.as_ref()?;
+            let h = (t_s.min(t_o + self.cfg.max_forecast_s) - e.t_k).max(0.0);
+            let (v, int) = if h > 0.0 {
+                let z: Vec<SVector<f64, N>> = e.z.iter().zip(&e.dz).map(|(z, dz)| z + dz * h).collect();
+                let v = exo_velocity(b, e.t_k + h - t_o, &z);
+                (v, std::array::from_fn(|c| e.int_k[c] + 0.5 * (e.d_k[c] + v[c]) * h))
+            } else {
+                (e.d_k, e.int_k)
+            };
+            d = [v[0], v[1], int[1] / earth_radius_m, int[0] / earth_radius_m * sec];
+        }
+        for c in (0..2).filter(|_| b.channels.is_empty()) {
             if let ComponentModel::Accepted { model, .. } = &b.components[c] {
                 d[c] = model.eval(t2) - base[c];
                 // ∫ (m − m(t₁)) dτ; a model with products has no closed form: velocity only
@@ -816,7 +1039,7 @@ mod tests {
             let mut x = [0.0; N];
             x[DVX] = 0.05 * (t / 600.0).powi(2);
             x[DVY] = -0.03 * (t / 600.0);
-            f.observe(t, &x, cond, &model, Discretisation::Taylor4);
+            f.observe(t, &x, cond, GRAVITY_MPS2, &model, Discretisation::Taylor4);
             f.poll(t);
             t += 1.0;
         }
@@ -856,6 +1079,95 @@ mod tests {
         assert!(g.correction(anchor + g.max_model_age_s() + 50.0, r, &std).is_none());
     }
 
+    /// An aided history whose estimate is the model's free motion plus its exact response to an
+    /// unmodelled g-sensitive drift ε_N = θ·f_E (S-turns: f_E alternates) and, with `noise`, a
+    /// velocity error independent of every argument (a seeded random walk).
+    fn gsens_job(theta: f64, noise: f64, arguments: Vec<Argument>) -> Job {
+        let model = Platform11::new(crate::model::PlatformParams::default()).unwrap();
+        let cfg = BridgingConfig { arguments, ..Default::default() };
+        let chans = [Channel { state: BETA, signal: Signal::ForceEast, family: Argument::SpecificForce }];
+        let cond_at = |t: f64| {
+            let mut c = FlightConditions::level(0.97, 200.0, 0.0, model.earth_radius_m());
+            // a 60 s S-turn every 400 s (the second half of each 400 s straight)
+            c.accel_east_mps2 = if t % 400.0 >= 340.0 { 4.0 * (std::f64::consts::PI * (t % 400.0 - 340.0) / 30.0).sin() } else { 0.0 };
+            c
+        };
+        let (mut x, mut z) = (SVector::<f64, N>::zeros(), vec![SVector::<f64, N>::zeros()]);
+        x[DVX] = 0.1;
+        let (mut walk, mut seed) = (0.0, 7u64);
+        let mut samples = vec![HistorySample { t_s: 0.0, x: x.into(), cond: cond_at(0.0), f_up_mps2: GRAVITY_MPS2 }];
+        for k in 1..=3599 {
+            let (t, c0, c1) = (k as f64, cond_at(k as f64 - 1.0), cond_at(k as f64));
+            let a = (model.system_matrix(&c0) + model.system_matrix(&c1)) * 0.5;
+            let phi = transition(&a, 1.0, Discretisation::Taylor4);
+            let before = z[0];
+            windows::step_channels(&mut z, &phi, &chans, &[c0.accel_east_mps2], &[c1.accel_east_mps2], 1.0);
+            x = phi * x + (z[0] - phi * before) * theta;
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            walk += noise * ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5);
+            let mut xs: [f64; N] = x.into();
+            xs[DVX] += walk;
+            xs[DVY] += walk;
+            samples.push(HistorySample { t_s: t, x: xs, cond: c1, f_up_mps2: GRAVITY_MPS2 });
+        }
+        Job { id: 1, samples, model, discretisation: Discretisation::Taylor4, cfg }
+    }
+
+    /// Issue 21: a residual that is exactly the model's response to θ·f_E is recovered by the
+    /// specific-force argument, selected over the functions of time, validated far below
+    /// predict's error, and forecasts the response to manoeuvres it has not seen; with time alone
+    /// (issue 11's forecaster) the same history gives no usable model of it.
+    #[test]
+    fn a_residual_that_is_the_response_to_the_specific_force_is_recovered_by_its_argument() {
+        let job = gsens_job(2e-7, 0.0, vec![Argument::Time, Argument::SpecificForce]);
+        let b = build(&job);
+        let ComponentModel::Accepted { model, test_regularity } = &b.components[0] else { panic!("{:?}", b.components[0]) };
+        assert!(*test_regularity < 1e-3, "{test_regularity}");
+        assert!(model.families().contains(&Family::SpecificForce), "{:?}", model.families());
+        // forecast an S-turn after the history: the arguments integrated as an outage would
+        let chans = &b.channels;
+        let mut z = vec![SVector::<f64, N>::zeros(); chans.len()];
+        let (mut zt, mut worst, mut peak) = (SVector::<f64, N>::zeros(), 0.0f64, 0.0f64);
+        let one = [Channel { state: BETA, signal: Signal::ForceEast, family: Argument::SpecificForce }];
+        for k in 1..=600 {
+            let f = |t: f64| if (120.0..180.0).contains(&t) { 4.0 * (std::f64::consts::PI * (t - 120.0) / 30.0).sin() } else { 0.0 };
+            let mut c0 = job.samples[0].cond;
+            let mut c1 = c0;
+            (c0.accel_east_mps2, c1.accel_east_mps2) = (f(k as f64 - 1.0), f(k as f64));
+            let a = (job.model.system_matrix(&c0) + job.model.system_matrix(&c1)) * 0.5;
+            let phi = transition(&a, 1.0, Discretisation::Taylor4);
+            let g0 = windows::signals(chans, &c0, GRAVITY_MPS2, k as f64 - 1.0);
+            let g1 = windows::signals(chans, &c1, GRAVITY_MPS2, k as f64);
+            windows::step_channels(&mut z, &phi, chans, &g0, &g1, 1.0);
+            let mut zz = [zt];
+            windows::step_channels(&mut zz, &phi, &one, &[c0.accel_east_mps2], &[c1.accel_east_mps2], 1.0);
+            zt = zz[0];
+            let truth = 2e-7 * zt[DVX];
+            worst = worst.max((windows::correction(model, k as f64, &z, 0) - truth).abs());
+            peak = peak.max(truth.abs());
+        }
+        assert!(peak > 1e-3 && worst < 0.05 * peak, "forecast error {worst:.2e} of a response peaking at {peak:.2e}");
+        // time alone: no usable model of a response to manoeuvres (refused)
+        let old = build(&gsens_job(2e-7, 0.0, vec![Argument::Time]));
+        assert!(
+            matches!(old.components[0], ComponentModel::Refused { .. }) || old.components[0].test_regularity() > 0.1,
+            "{:?}",
+            old.components[0]
+        );
+    }
+
+    /// Issue 21: a residual independent of every argument (a random walk) is refused: its models
+    /// would not have beaten predict on the pseudo-outages.
+    #[test]
+    fn a_residual_independent_of_the_arguments_is_refused() {
+        let all = vec![Argument::Time, Argument::SpecificForce, Argument::DriftRamp, Argument::GroundSpeed];
+        let b = build(&gsens_job(0.0, 2e-3, all));
+        for c in &b.components {
+            // refused by the criterion on the pseudo-outages, not for want of data
+            assert!(matches!(c, ComponentModel::Refused { .. }) && c.test_regularity().is_finite(), "{c:?}");
+        }
+    }
+
     #[test]
     fn settings_that_could_never_build_are_refused() {
         let bad = |c: BridgingConfig, key: &str| {
@@ -866,6 +1178,10 @@ mod tests {
         bad(BridgingConfig { max_history_gap_s: 1.0, ..Default::default() }, "bridging.max_history_gap_s");
         bad(BridgingConfig { max_forecast_s: 1800.0, ..Default::default() }, "bridging.max_forecast_s");
         bad(BridgingConfig { validation_origins: 3, ..Default::default() }, "bridging.validation_origins");
+        bad(BridgingConfig { arguments: vec![], ..Default::default() }, "bridging.arguments");
+        bad(BridgingConfig { arguments: vec![Argument::Time, Argument::Time], ..Default::default() }, "bridging.arguments");
+        bad(BridgingConfig { window_step_s: 1500.0, ..Default::default() }, "bridging.window_step_s");
+        bad(BridgingConfig { window_step_s: f64::NAN, ..Default::default() }, "bridging.window_step_s");
         assert!(BridgingConfig::default().validate("bridging").is_ok());
     }
 }

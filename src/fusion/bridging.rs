@@ -40,11 +40,15 @@ impl Bridge {
                     Some(p) if p.t_s < ins.t_s && e.t_s >= p.t_s - STAMP_TOL_S && e.t_s < ins.t_s => p.interpolate(ins, e.t_s),
                     _ => *ins,
                 };
-                self.forecaster.observe(e.t_s, &x, conditions(&at, model), model, disc);
+                self.forecaster.observe(e.t_s, &x, conditions(&at, model), at.specific_force_enu_mps2[2], model, disc);
             }
             Mode::InsOnly if self.last_mode.is_aided() => self.forecaster.start_outage(e.t_s),
             Mode::Autonomous => self.forecaster.cancel_outage(),
             _ => {}
+        }
+        if mode == Mode::InsOnly {
+            // the INS keeps measuring: a model with measured arguments integrates them
+            self.forecaster.outage_step(ins.t_s, conditions(ins, model), ins.specific_force_enu_mps2[2], model, disc);
         }
         self.last_mode = mode;
         self.forecaster.poll(ins.t_s);

@@ -1,7 +1,7 @@
 //! Outage bridging (issue 11) by the GMDH forecaster of what the filter's model misses, against
 //! the filter's prediction alone and the free INS, measured on the simulator's truth.
 
-use nav_correction::forecast::{Bridging, ComponentModel};
+use nav_correction::forecast::{Argument, Bridging, ComponentModel};
 use nav_correction::fusion::{Input, Mode, Output, Pipeline, PipelineConfig};
 use nav_correction::sim::Scenario;
 
@@ -18,8 +18,21 @@ fn score(v: &[(f64, f64, f64)], from: f64, to: f64) -> Outage {
     Outage { vel_rms: rms(v, from, to), pos_end_m: at(v, to - 0.05).2 }
 }
 
+/// Every argument family (issue 21): functions of τ and the model's responses to what the INS
+/// measures.
+fn all_arguments() -> Vec<Argument> {
+    vec![Argument::Time, Argument::SpecificForce, Argument::DriftRamp, Argument::GroundSpeed]
+}
+
 fn bridging_cfg(method: Bridging) -> PipelineConfig {
+    bridging_cfg_with(method, None)
+}
+
+fn bridging_cfg_with(method: Bridging, arguments: Option<Vec<Argument>>) -> PipelineConfig {
     let mut c = PipelineConfig::default();
+    if let Some(a) = arguments {
+        c.bridging.arguments = a;
+    }
     // overrides for exploring the settings (the full table)
     let env = |k: &str| std::env::var(k).ok().map(|v| v.parse::<f64>().unwrap());
     if let Some(k) = env("KSIGMA") {
@@ -36,6 +49,12 @@ fn bridging_cfg(method: Bridging) -> PipelineConfig {
     }
     if let Some(v) = env("ACCEPT") {
         c.bridging.accept_regularity = v;
+    }
+    if let Ok(v) = std::env::var("ARGS") {
+        c.bridging.arguments = nav_correction::yaml::parse(&format!("[{v}]")).unwrap();
+    }
+    if let Some(v) = env("WSTEP") {
+        c.bridging.window_step_s = v;
     }
     // the forecaster bridges where the autonomous mode is not running
     c.autonomous.enabled = false;
@@ -67,14 +86,33 @@ fn departure(g: &[Output], p: &[Output], start: f64) -> (f64, f64) {
 
 /// Outage: gmdh vs predict vs free INS. Returns (gmdh, predict, free, departure from predict).
 fn compare_seed(name: &str, start: f64, end: f64, rate_hz: f64, seed: Option<u64>) -> (Outage, Outage, Outage, (f64, f64)) {
+    compare_seed_with(name, start, end, rate_hz, seed, None)
+}
+
+/// [`compare_seed`] with the forecaster's argument families (None: the configured ones).
+fn compare_seed_with(
+    name: &str,
+    start: f64,
+    end: f64,
+    rate_hz: f64,
+    seed: Option<u64>,
+    arguments: Option<Vec<Argument>>,
+) -> (Outage, Outage, Outage, (f64, f64)) {
     let mut sc = Scenario::builtin_or_file(name).unwrap();
     if let Some(s) = seed {
         sc.seed = s;
     }
     let f = fly(&sc, end + 60.0, rate_hz);
-    let (out_g, p) = run(&f.inputs, bridging_cfg(Bridging::Gmdh));
+    let (out_g, p) = run(&f.inputs, bridging_cfg_with(Bridging::Gmdh, arguments.clone()));
     let (out_p, _) = run(&f.inputs, bridging_cfg(Bridging::Predict));
-    let (g, pr, fr) = (score(&errors(&f, &out_g), start, end), score(&errors(&f, &out_p), start, end), score(&free_ins(&f), start, end));
+    let (eg, ep) = (errors(&f, &out_g), errors(&f, &out_p));
+    let (g, pr, fr) = (score(&eg, start, end), score(&ep, start, end), score(&free_ins(&f), start, end));
+    eprintln!("{name} (seed {}): position error at the outage's start {:.1} m (predict)", sc.seed, at(&ep, start).2);
+    if std::env::var("SHOW_MODEL").is_ok() {
+        let before: Vec<Input> = f.inputs.iter().filter(|i| i.stamp_s() < start).copied().collect();
+        let (_, pb) = run(&before, bridging_cfg_with(Bridging::Gmdh, arguments.clone()));
+        eprintln!("{name} (seed {}): model at the outage's start: {}", sc.seed, pb.bridging().summary);
+    }
     let dep = departure(&out_g, &out_p, start);
     let st = p.bridging();
     eprintln!(
@@ -100,6 +138,18 @@ fn bridging_no_worse_than_predict_where_the_model_is_complete_and_smooth_where_i
     assert!(early < 1e-3 && late > 10.0 * early, "departure from predict: {early} then {late}");
 }
 
+/// Issue 21: with every argument family (the INS's measured specific force, a drift ramp, the
+/// ground speed, and τ) the forecaster is still never worse than the prediction where the model
+/// is complete (`gnss_outage`) or its drift constant (`outage_vibration`): a model that would not
+/// have beaten it on the pseudo-outages is refused.
+#[test]
+fn measured_arguments_never_worse_than_predict_where_the_model_is_complete() {
+    for name in ["gnss_outage", "outage_vibration"] {
+        let (g, p, _, _) = compare_seed_with(name, 3600.0, 4800.0, 10.0, None, Some(all_arguments()));
+        assert!(g.vel_rms <= p.vel_rms * 1.001 && g.pos_end_m <= p.pos_end_m * 1.001, "{name}: {g:?} vs {p:?}");
+    }
+}
+
 /// The issue's goal: ≥ 25 % below `predict` in velocity RMS where the model is incomplete.
 /// NOT MET (docs/bridging.md): with the default settings the forecaster's models fail their
 /// criterion on these flights (the output stays the prediction's: ratio 1.000), and where they
@@ -114,6 +164,34 @@ fn bridging_25_percent_below_predict_where_the_model_is_incomplete() {
     }
 }
 
+/// Issue 21's goal for the forecaster with measured arguments: ≥ 25 % below `predict` in velocity
+/// RMS and in position error at the outage's end on the incomplete-model outages (g-sensitive
+/// drift, DISS scale ramp, drift ramp) over the shipped seed and seeds 1–3, and never worse on
+/// the model-consistent ones. NOT MET (docs/bridging.md, issue 21): every model is refused by its
+/// criterion on these flights (ratio 1.000). Kept, ignored, as the measure of the gap:
+/// `cargo test --release --test integration outage_bridging::measured_arguments_25 -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn measured_arguments_25_percent_below_predict_where_the_model_is_incomplete_on_every_seed() {
+    let mut missed = Vec::new();
+    for name in ["outage_gsens", "outage_diss_scale", "outage_ramp", "gnss_outage", "outage_vibration", "outage_dateline"] {
+        let (start, end) = if name == "outage_dateline" { (1200.0, 2100.0) } else { (3600.0, 4800.0) };
+        let incomplete = ["outage_gsens", "outage_diss_scale", "outage_ramp"].contains(&name);
+        for seed in [None, Some(1), Some(2), Some(3)] {
+            let (g, p, _, _) = compare_seed_with(name, start, end, 10.0, seed, Some(all_arguments()));
+            let ok = if incomplete {
+                g.vel_rms <= 0.75 * p.vel_rms && g.pos_end_m <= 0.75 * p.pos_end_m
+            } else {
+                g.vel_rms <= p.vel_rms * 1.001 && g.pos_end_m <= p.pos_end_m * 1.001
+            };
+            if !ok {
+                missed.push(format!("{name} seed {seed:?}: {g:?} vs {p:?}"));
+            }
+        }
+    }
+    assert!(missed.is_empty(), "{}", missed.join("\n"));
+}
+
 /// Must-show 1, every outage flight (10 Hz; ~2 min in release): `cargo test --release --test
 /// integration outage_bridging:: -- --ignored --nocapture`. Reports; asserts only the safety property (never
 /// much worse than predict).
@@ -124,9 +202,15 @@ fn every_outage_flight_bridged_never_much_worse_than_predict() {
         Ok(v) => v.split(',').map(|s| if s == "own" { None } else { Some(s.parse().unwrap()) }).collect(),
         Err(_) => vec![None],
     };
-    for name in ["gnss_outage", "outage_gsens", "outage_vibration", "outage_ramp", "outage_diss_scale"] {
+    let flights: Vec<String> = match std::env::var("FLIGHTS") {
+        Ok(v) => v.split(',').map(str::to_string).collect(),
+        Err(_) => ["gnss_outage", "outage_gsens", "outage_vibration", "outage_ramp", "outage_diss_scale"].map(String::from).to_vec(),
+    };
+    for name in flights.iter().map(String::as_str) {
+        // outage_dateline's outage is 1200–2100 s; every other flight's 3600–4800 s
+        let (start, end) = if name == "outage_dateline" { (1200.0, 2100.0) } else { (3600.0, 4800.0) };
         for &seed in &seeds {
-            let (g, p, _, _) = compare_seed(name, 3600.0, 4800.0, 10.0, seed);
+            let (g, p, _, _) = compare_seed(name, start, end, 10.0, seed);
             if std::env::var("NOASSERT").is_err() {
                 assert!(g.vel_rms <= p.vel_rms * 1.25, "{name}: {g:?} vs {p:?}");
             }
@@ -165,6 +249,34 @@ fn worker_thread_and_inline_builds_give_the_same_bytes() {
     assert_eq!(bytes(&inline), bytes(&threaded), "node and replay must agree");
     let (predict, _) = run(&inputs, short_cfg(Bridging::Predict));
     assert_ne!(bytes(&inline), bytes(&predict), "the forecast did correct something");
+}
+
+/// Issue 21: with measured arguments too, node = replay: the arguments integrated through the
+/// outage from the same INS samples, the same models from the same stamps, the same bytes. (The
+/// criterion is relaxed to 1 so that models pass and the integration through the outage is
+/// exercised: the bytes differ from the prediction's.)
+#[test]
+fn worker_thread_and_inline_builds_give_the_same_bytes_with_measured_arguments() {
+    let sc = Scenario::builtin_or_file("outage_gsens").unwrap();
+    let f = fly(&sc, 1500.0, 5.0);
+    let inputs: Vec<Input> = f.inputs.iter().filter(|i| matches!(i, Input::Ins(_)) || i.stamp_s() < 1200.0).copied().collect();
+    let mut cfg = short_cfg(Bridging::Gmdh);
+    cfg.bridging.arguments = all_arguments();
+    cfg.bridging.window_step_s = 60.0;
+    cfg.bridging.accept_regularity = 1.0;
+    let (inline, p1) = run(&inputs, cfg.clone());
+    let mut p2 = Pipeline::new(cfg).unwrap();
+    p2.set_bridging_executor(Box::new(nav_correction::forecast::Threaded::spawn().unwrap()));
+    let mut threaded = Vec::new();
+    for i in &inputs {
+        threaded.extend(p2.push(*i).outputs);
+    }
+    threaded.extend(p2.flush().outputs);
+    assert!(p1.bridging().builds >= 5, "{:?}", p1.bridging());
+    let bytes = |o: &[Output]| serde_json::to_string(o).unwrap();
+    assert_eq!(bytes(&inline), bytes(&threaded), "node and replay must agree");
+    let (predict, _) = run(&inputs, short_cfg(Bridging::Predict));
+    assert_ne!(bytes(&inline), bytes(&predict), "the forecast did correct something: {:?}", p1.bridging());
 }
 
 /// A model that fails its external criterion is never used: with an unreachable
