@@ -25,6 +25,11 @@
 //! model's linear form — a position model of its own extrapolates a polynomial fitted to an
 //! integral and diverges (measured in docs/bridging.md).
 //!
+//! **Measured arguments** (issue 21, `arguments` beyond `[time]`): the models are functions of τ
+//! since the outage's start and of the filter model's responses to inputs the INS measures
+//! (specific force, ground velocity), fitted on pseudo-outage windows and integrated through an
+//! outage from the measured signals (`windows.rs`).
+//!
 //! **Off the hot path.** Models are built from a snapshot of the history by an [`Executor`]:
 //! [`Inline`] (replay) builds when the result falls due, [`Threaded`] (the node) on a worker
 //! thread. A build requested at stamp t takes effect at t + `build_delay_s`, in both: node and

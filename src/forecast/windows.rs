@@ -205,11 +205,14 @@ pub(super) fn components(job: &Job, fw: &[SMatrix<f64, N, N>], chans: &[Channel]
             for (o, before) in origins.iter().zip(&training) {
                 let train: Vec<(&Window, bool)> = before.iter().map(|w| (w, false)).collect();
                 let (tau, args, y, _) = rows(&train, c, n_args);
-                let Ok(fitted) = m.refit_with(&tau, &args, &y) else {
-                    return ComponentModel::Refused {
-                        why: format!("the pseudo-outage at {:.0} s: too few windows before it to re-estimate on", o.t_a),
-                        test_regularity: f64::INFINITY,
-                    };
+                let fitted = match m.refit_with(&tau, &args, &y) {
+                    Ok(f) => f,
+                    Err(e) => {
+                        return ComponentModel::Refused {
+                            why: format!("the pseudo-outage at {:.0} s: re-estimation on the windows before it: {e}", o.t_a),
+                            test_regularity: f64::INFINITY,
+                        }
+                    }
                 };
                 let (n, d) = applied(&fitted, o, c, n_args);
                 num += n;
