@@ -111,7 +111,11 @@ fn compare_seed_with(
     if std::env::var("SHOW_MODEL").is_ok() {
         let before: Vec<Input> = f.inputs.iter().filter(|i| i.stamp_s() < start).copied().collect();
         let (_, pb) = run(&before, bridging_cfg_with(Bridging::Gmdh, arguments.clone()));
-        eprintln!("{name} (seed {}): model at the outage's start: {}", sc.seed, pb.bridging().summary);
+        let st = pb.bridging();
+        eprintln!(
+            "{name} (seed {}): model at the outage's start ({} builds, the last {} µs): {}",
+            sc.seed, st.builds, st.last_build_us, st.summary
+        );
     }
     let dep = departure(&out_g, &out_p, start);
     let st = p.bridging();
