@@ -158,6 +158,10 @@ pub struct SamplerConfig {
     pub min_fill: f64,
     /// A DISS sample more than this after the latest INS sample is left out, s.
     pub max_pair_gap_s: f64,
+    /// Also propagate the rows with the latitude error δφ as a ninth state ([`ExtSample`]): the
+    /// model the information bound of `analysis::drift_information` uses (δφ feeds δV̇, β̇ and ψ̇;
+    /// the 8-state §4.7 model leaves it out). Default false (it costs a second propagation).
+    pub extended: bool,
 }
 
 impl Default for SamplerConfig {
@@ -169,6 +173,7 @@ impl Default for SamplerConfig {
             min_speed_mps: 10.0,
             min_fill: 0.5,
             max_pair_gap_s: 0.5,
+            extended: false,
         }
     }
 }
@@ -189,6 +194,19 @@ impl SamplerConfig {
     }
 }
 
+/// States of the extended rows: the 8 INS states and the latitude error δφ (platform11 order).
+pub const EXT_STATES: usize = 9;
+
+/// The rows of a [`DriftSample`] over the 8 INS states and δφ (`SamplerConfig::extended`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ExtSample {
+    /// Mean of H(t)Φ₉(t, t_start) over the period's DISS samples.
+    pub row_along: [f64; EXT_STATES],
+    pub row_cross: [f64; EXT_STATES],
+    /// Φ₉(t_end, t_start), row-major.
+    pub transition: [[f64; EXT_STATES]; EXT_STATES],
+}
+
 /// One period's averaged DISS differences on track axes with their model rows.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct DriftSample {
@@ -200,6 +218,12 @@ pub struct DriftSample {
     /// Mean of H(t)Φ(t, t_start) over the same DISS samples (8 states at t_start).
     pub row_along: [f64; STATES],
     pub row_cross: [f64; STATES],
+    /// Coefficient of the DISS scale-factor error k in the two means (the pipeline's `diss_k`
+    /// column, −(axis · v_DISS) averaged; ≈ −V along, ≈ 0 across). The 8-state §4.7 model leaves
+    /// k out; the information bound of `analysis::drift_information` counts it as a ninth
+    /// unknown, as the pipeline does.
+    pub k_along: f64,
+    pub k_cross: f64,
     /// Noise variance of the two means, (m/s)².
     pub var_along: f64,
     pub var_cross: f64,
@@ -211,12 +235,16 @@ pub struct DriftSample {
     pub raw_var_cross: f64,
     /// The DISS samples covered at least `min_fill` of the period.
     pub valid: bool,
+    /// With `SamplerConfig::extended`: the rows with δφ.
+    pub ext: Option<ExtSample>,
 }
 
 #[derive(Clone, Debug, Default)]
 struct Accum {
     z: [f64; 2],
     rows: [[f64; STATES]; 2],
+    rows_ext: [[f64; EXT_STATES]; 2],
+    k: [f64; 2],
     var: [f64; 2],
     raw_var_cross: f64,
     speed: f64,
@@ -237,6 +265,8 @@ pub struct DriftSampler {
     last_ins: Option<InsSample>,
     /// Φ(t_last_ins, period_start).
     phi_run: SMatrix<f64, STATES, STATES>,
+    /// The same with δφ (`extended`).
+    phi_ext: SMatrix<f64, EXT_STATES, EXT_STATES>,
     acc: Accum,
     skipped: u64,
 }
@@ -257,6 +287,26 @@ pub fn ins_step_transition(
     next: &InsSample,
     method: Discretisation,
 ) -> Result<SMatrix<f64, STATES, STATES>, AzimuthDriftError> {
+    step_transition::<STATES>(model, prev, next, method)
+}
+
+/// [`ins_step_transition`] over the 8 INS states and δφ ([`EXT_STATES`]).
+pub fn ins_step_transition_ext(
+    model: &Platform11,
+    prev: &InsSample,
+    next: &InsSample,
+    method: Discretisation,
+) -> Result<SMatrix<f64, EXT_STATES, EXT_STATES>, AzimuthDriftError> {
+    step_transition::<EXT_STATES>(model, prev, next, method)
+}
+
+/// The leading N×N block of platform11 (N = 8: the INS states; N = 9: with δφ) over one step.
+fn step_transition<const N: usize>(
+    model: &Platform11,
+    prev: &InsSample,
+    next: &InsSample,
+    method: Discretisation,
+) -> Result<SMatrix<f64, N, N>, AzimuthDriftError> {
     let r = model.earth_radius_m();
     let (a, b) = (conditions(prev, r), conditions(next, r));
     for c in [&a, &b] {
@@ -279,8 +329,8 @@ pub fn ins_step_transition(
         vel_north_mps: m(a.vel_north_mps, b.vel_north_mps),
     };
     let a11 = model.system_matrix(&mid);
-    let a8: SMatrix<f64, STATES, STATES> = a11.fixed_view::<STATES, STATES>(0, 0).into();
-    let step = transition(&a8, dt, method);
+    let a_n: SMatrix<f64, N, N> = a11.fixed_view::<N, N>(0, 0).into();
+    let step = transition(&a_n, dt, method);
     finite_or("transition of an INS step", step.as_slice())?;
     Ok(step)
 }
@@ -296,6 +346,7 @@ impl DriftSampler {
             period_start: 0.0,
             last_ins: None,
             phi_run: SMatrix::identity(),
+            phi_ext: SMatrix::identity(),
             acc: Accum::default(),
             skipped: 0,
         })
@@ -320,7 +371,12 @@ impl DriftSampler {
             return Ok(Vec::new());
         };
         let step = ins_step_transition(&self.model, &prev, ins, self.cfg.discretisation)?;
+        let step_ext =
+            if self.cfg.extended { Some(ins_step_transition_ext(&self.model, &prev, ins, self.cfg.discretisation)?) } else { None };
         self.phi_run = step * self.phi_run;
+        if let Some(e) = step_ext {
+            self.phi_ext = e * self.phi_ext;
+        }
         self.last_ins = Some(*ins);
         let mut out = Vec::new();
         let t0 = self.t0.unwrap_or(ins.t_s);
@@ -357,6 +413,8 @@ impl DriftSampler {
             z_cross: a.z[1] / n,
             row_along: a.rows[0].map(|v| v / n),
             row_cross: a.rows[1].map(|v| v / n),
+            k_along: a.k[0] / n,
+            k_cross: a.k[1] / n,
             var_along: a.var[0] / (n * n),
             var_cross: a.var[1] / (n * n),
             transition,
@@ -364,9 +422,15 @@ impl DriftSampler {
             mean_speed_mps: a.speed / n,
             raw_var_cross: a.raw_var_cross / n,
             valid: a.count >= 2 && len > 0.0 && span >= self.cfg.min_fill * len - 1e-9 * len,
+            ext: self.cfg.extended.then(|| ExtSample {
+                row_along: a.rows_ext[0].map(|v| v / n),
+                row_cross: a.rows_ext[1].map(|v| v / n),
+                transition: std::array::from_fn(|i| std::array::from_fn(|j| self.phi_ext[(i, j)])),
+            }),
         };
         self.period_start = t_end;
         self.phi_run = SMatrix::identity();
+        self.phi_ext = SMatrix::identity();
         s
     }
 
@@ -407,7 +471,15 @@ impl DriftSampler {
             for j in 0..STATES {
                 a.rows[k][j] += (0..STATES).map(|l| h[l] * self.phi_run[(l, j)]).sum::<f64>();
             }
+            if self.cfg.extended {
+                // H has no δφ entry; δφ enters the rows through the propagation
+                for j in 0..EXT_STATES {
+                    a.rows_ext[k][j] += (0..STATES).map(|l| h[l] * self.phi_ext[(l, j)]).sum::<f64>();
+                }
+            }
         }
+        a.k[0] -= ue * v[0] + un * v[1];
+        a.k[1] -= ce * v[0] + cn * v[1];
         a.z[0] += ue * z[0] + un * z[1];
         a.z[1] += ce * z[0] + cn * z[1];
         let cross_var = (d.ground_speed_mps * d.drift_angle_std_rad).powi(2);
@@ -434,6 +506,8 @@ pub struct Block {
     pub t_available_s: f64,
     /// S: 7 rows (the terms) × 8 states at `t_state_s`.
     pub stacked: Vec<[f64; STATES]>,
+    /// The DISS scale factor's coefficient in each term (k is constant: no propagation).
+    pub stacked_k: [f64; 7],
     /// z*: the 7 measured values in term order.
     pub z: [f64; 7],
     /// Noise variance of each term, (m/s)².
@@ -476,13 +550,15 @@ pub fn stack_block(samples: &[DriftSample]) -> Result<Block, AzimuthDriftError> 
     let mut stacked = Vec::with_capacity(7);
     let mut z = [0.0; 7];
     let mut noise_var = [0.0; 7];
+    let mut stacked_k = [0.0; 7];
     for (t, term) in TERMS.iter().enumerate() {
         let m = (term.offset - ESTIMATE_OFFSET) as usize;
         let s = &samples[m];
-        let (row, zi, var) = match term.axis {
-            Axis::Along => (&s.row_along, s.z_along, s.var_along),
-            Axis::Cross => (&s.row_cross, s.z_cross, s.var_cross),
+        let (row, zi, var, k) = match term.axis {
+            Axis::Along => (&s.row_along, s.z_along, s.var_along, s.k_along),
+            Axis::Cross => (&s.row_cross, s.z_cross, s.var_cross, s.k_cross),
         };
+        stacked_k[t] = k;
         let mut out = [0.0; STATES];
         for (j, o) in out.iter_mut().enumerate() {
             *o = (0..STATES).map(|l| row[l] * trans[m][(l, j)]).sum();
@@ -502,13 +578,14 @@ pub fn stack_block(samples: &[DriftSample]) -> Result<Block, AzimuthDriftError> 
         t_state_s: samples[0].t_start_s,
         t_available_s: samples[BLOCK_SAMPLES - 1].t_end_s,
         stacked,
+        stacked_k,
         z,
         noise_var,
         transition,
         mean_speed_mps: samples.iter().map(|s| s.mean_speed_mps).sum::<f64>() / BLOCK_SAMPLES as f64,
         raw_var_cross: samples.iter().map(|s| s.raw_var_cross).sum::<f64>() / BLOCK_SAMPLES as f64,
     };
-    finite_or("stacked block", block.stacked.iter().flatten().copied().collect::<Vec<_>>().as_slice())?;
+    finite_or("stacked block", block.stacked.iter().flatten().chain(&block.stacked_k).copied().collect::<Vec<_>>().as_slice())?;
     Ok(block)
 }
 

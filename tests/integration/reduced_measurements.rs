@@ -409,6 +409,8 @@ fn marker_sample(m: usize, t0: f64) -> DriftSample {
         z_cross: 10.0 + m as f64,
         row_along,
         row_cross,
+        k_along: -200.0,
+        k_cross: 0.0,
         var_along: 1e-4,
         var_cross: 1e-4,
         transition,
@@ -416,6 +418,7 @@ fn marker_sample(m: usize, t0: f64) -> DriftSample {
         mean_speed_mps: 200.0,
         raw_var_cross: 0.04,
         valid: true,
+        ext: None,
     }
 }
 
@@ -520,6 +523,7 @@ fn noise_free_azimuth_drift_recovered_when_observable() {
         t_state_s: 0.0,
         t_available_s: 300.0,
         stacked,
+        stacked_k: [0.0; 7],
         z,
         noise_var: [1e-4; 7],
         transition,
@@ -806,7 +810,7 @@ proptest! {
         let d: [f64; STATES] = std::array::from_fn(|i| nominal[i]);
         let mut transition = [[0.0; STATES]; STATES];
         for (i, r) in transition.iter_mut().enumerate() { r[i] = vals[i]; }
-        let b = Block { t_state_s: vals[0], t_available_s: vals[1], stacked, z: zz, noise_var: std::array::from_fn(|i| vals[i + 2]), transition, mean_speed_mps: vals[9], raw_var_cross: vals[10] };
+        let b = Block { t_state_s: vals[0], t_available_s: vals[1], stacked, stacked_k: [vals[9]; 7], z: zz, noise_var: std::array::from_fn(|i| vals[i + 2]), transition, mean_speed_mps: vals[9], raw_var_cross: vals[10] };
         let _ = model_coefficients(&b, &d);
         let _ = model_coefficients(&b, &DEFAULT_NOMINAL);
         let _ = candidate_degree(&z, &b.stacked_matrix(), &b.noise_var, &nominal, vals[11], EZ, &nominal);
