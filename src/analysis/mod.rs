@@ -10,12 +10,14 @@
 //! observability degree (4.3.x), stripped observability matrix, covariance degree, det S²) ·
 //! `lqr` (continuous and discrete Riccati, Bryson weights, the lateral model (4.4.1), sweeps) ·
 //! `scalar` (reduced measurements and the scalar (Salychev) filter, §4.3/§4.6) · `azimuth_drift`
-//! (the §4.7 reduced-measurement model of the azimuth drift). The sliding-window degree the node
+//! (the §4.7 reduced-measurement model of the azimuth drift) · `drift_information` (what any
+//! estimator can learn about it: Fisher information, Cramér–Rao and Bayesian bounds). The sliding-window degree the node
 //! publishes is a run-time accumulator and lives in `estimate::observability`.
 
 pub mod azimuth_drift;
 pub mod criteria;
 pub mod degree;
+pub mod drift_information;
 pub mod lqr;
 pub mod scalar;
 
