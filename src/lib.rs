@@ -23,10 +23,12 @@
 //! - [`analysis`] — observability and controllability (ch. 4): rank tests, Cramer and modal
 //!   criteria with numerical degrees, the numerical observability degree, stripped and
 //!   covariance-based degrees, det S², reduced measurements and the scalar filter
-//!   ([`analysis::scalar`]), the azimuth drift by reduced measurements, LQR (`navc analyze`).
+//!   ([`analysis::scalar`]), the azimuth drift by reduced measurements and what any estimator can
+//!   know about it ([`analysis::drift_information`]), LQR (`navc analyze`).
 //! - [`evaluate`] — seeded Monte-Carlo evaluation of estimators against an oracle on simulated
-//!   truth (`navc evaluate`), with its YAML config; the azimuth-drift flight experiment
-//!   ([`evaluate::azimuth_drift`], `navc analyze azimuth-drift`).
+//!   truth (`navc evaluate`), with its YAML config; the azimuth-drift flight experiment and its
+//!   information bound ([`evaluate::azimuth_drift`], [`evaluate::azimuth_bound`],
+//!   `navc analyze azimuth-drift [--bound]`).
 //! - [`sim`] — the platform simulator: scenarios, trajectory, true INS errors by the full model
 //!   (1.3.1), gyro precession angles (2.2.1), platform vibration (3.2), DISS/GNSS sensors and the
 //!   versioned JSON Lines log (`navc simulate`).

@@ -88,6 +88,43 @@ pub fn default_scenario() -> Result<Scenario, FlightError> {
     Ok(sc)
 }
 
+/// The flight of issue 21 (not the seed's): southern hemisphere (33.9° S), heading 225°, 230 m/s,
+/// a racetrack of 25-min legs joined by 120 s left turns of 180° (1.5 °/s, 31.5° bank), wind
+/// (−10, 20) m/s, other INS error constants and DISS scale factor, εz = −2.2·10⁻⁷ rad/s.
+pub const RACETRACK_SCENARIO_YAML: &str = r#"
+seed: 2121
+description: "DISS only, 33.9 S, racetrack of 25-min legs and 180-degree left turns; azimuth drift -2.2e-7 rad/s"
+start: { lat_deg: -33.9, lon_deg: 151.2, alt_m: 7000.0, heading_deg: 225.0, speed_mps: 230.0 }
+segments:
+  - { kind: straight, duration_s: 1500.0 }
+ins_errors:
+  drift_constant_rps: [-1.2e-7, 0.8e-7, -2.2e-7]
+  accel_bias_mps2: [-8.0e-5, 6.0e-5]
+  initial_angles_rad: [-1.5e-4, 2.0e-4, -1.5e-3]
+sensors:
+  wind_enu_mps: [-10.0, 20.0]
+  gnss_velocity: { enabled: false }
+  diss:
+    rate_hz: 10.0
+    scale_factor_error: -1.5e-3
+"#;
+
+/// [`RACETRACK_SCENARIO_YAML`] with its legs: 9 legs of 25 min and 8 left turns of 180° in
+/// 120 s (4.02 h).
+pub fn racetrack_scenario() -> Result<Scenario, FlightError> {
+    let what = "(built-in azimuth_drift_racetrack)";
+    let flight = |e: ScenarioError| FlightError::Flight(e.to_string());
+    let mut sc = Scenario::from_yaml(RACETRACK_SCENARIO_YAML, what).map_err(flight)?;
+    // 180° in 120 s at 230 m/s: tan(bank) = Vω/g
+    let bank = (230.0 * std::f64::consts::PI / 120.0 / 9.81f64).atan().to_degrees();
+    for _ in 0..8 {
+        sc.segments.push(Segment::Turn { duration_s: 120.0, bank_deg: Some(bank), load_factor: None, direction: Direction::Left });
+        sc.segments.push(Segment::Straight { duration_s: 1500.0 });
+    }
+    sc.validate(what).map_err(flight)?;
+    Ok(sc)
+}
+
 /// Which reference εz the refinement on the calibration flight fits to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -198,16 +235,17 @@ pub struct Comparison {
     pub candidates: Vec<Candidate>,
 }
 
-struct Flown {
+pub(super) struct Flown {
     /// (t, εz true).
-    truth: Vec<(f64, f64)>,
-    /// Per drift-model variant: the pipeline's (t, ε̂z).
-    pipeline: Vec<Vec<(f64, f64)>>,
+    pub truth: Vec<(f64, f64)>,
+    /// Per drift-model variant: the pipeline's (t, ε̂z, its σ from P).
+    pub pipeline: Vec<Vec<(f64, f64, f64)>>,
     /// Per variant, per period: samples.
-    samples: Vec<Vec<Vec<DriftSample>>>,
+    pub samples: Vec<Vec<Vec<DriftSample>>>,
 }
 
-fn fly(
+/// Flies `scenario` once, feeding every pipeline and every sampler the same inputs.
+pub(super) fn fly(
     scenario: &Scenario,
     seed: u64,
     duration_s: f64,
@@ -234,7 +272,7 @@ fn fly(
         for (k, p) in pipes.iter_mut().enumerate() {
             for o in p.push(input).outputs {
                 if let Output::Estimate(e) = o {
-                    out.pipeline[k].push((e.t_s, e.values[EZ]));
+                    out.pipeline[k].push((e.t_s, e.values[EZ], e.std[EZ]));
                 }
             }
         }
@@ -277,7 +315,7 @@ fn samplers_for(cfg: &FlightConfig, mu: f64) -> Vec<SamplerConfig> {
         .collect()
 }
 
-fn truth_at(truth: &[(f64, f64)], t: f64) -> f64 {
+pub(super) fn truth_at(truth: &[(f64, f64)], t: f64) -> f64 {
     let i = truth.partition_point(|p| p.0 < t).min(truth.len().saturating_sub(1));
     truth.get(i).map_or(f64::NAN, |p| p.1)
 }
@@ -350,7 +388,7 @@ pub fn compare_on_flight(cfg: &FlightConfig) -> Result<Comparison, FlightError> 
     let mut candidates = Vec::new();
     let mut model_blocks: Vec<Vec<Block>> = Vec::new();
     for (v, (name, _, _)) in variants.iter().enumerate() {
-        let series: Vec<(f64, f64, f64)> = flown.pipeline[v].iter().map(|&(t, e)| (t, e, truth_at(&flown.truth, t))).collect();
+        let series: Vec<(f64, f64, f64)> = flown.pipeline[v].iter().map(|&(t, e, _)| (t, e, truth_at(&flown.truth, t))).collect();
         rows.push(row_of("pipeline Kalman filter", name, None, &series, tol, cfg.min_hold_s));
         // the a-priori selection: highest degree of εz (bias counted) from the trajectory alone
         let mut best: Option<(usize, f64)> = None;
@@ -412,7 +450,7 @@ fn calibrated(
     let flown = fly(&sc, cal.seed, duration, cfg.rate_hz, &pipelines, &samplers)?;
     let (reference, from) = match cal.reference {
         ReferenceKind::Calibration => (Reference::Calibration(cal.drift_z_rps), 0.0),
-        ReferenceKind::Filter => (Reference::Series(flown.pipeline[0].clone()), 0.5 * duration),
+        ReferenceKind::Filter => (Reference::Series(flown.pipeline[0].iter().map(|p| (p.0, p.1)).collect()), 0.5 * duration),
     };
     let mut cands: Vec<Candidate> = Vec::new();
     for (k, &period) in cfg.periods_s.iter().enumerate() {

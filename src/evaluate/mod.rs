@@ -13,8 +13,11 @@
 //!
 //! [`azimuth_drift`] is the flight experiment of `navc analyze azimuth-drift` (issue 11): the §4.7
 //! reduced-measurement estimate of the azimuth drift against the pipeline's filter on a simulated
-//! flight. It sits here, above the simulator and the pipeline, so that `analysis` stays pure.
+//! flight, and [`azimuth_bound`] (issue 21) the information each method has about it (the
+//! Cramér–Rao and Bayesian bounds against the filter). They sit here, above the simulator and the
+//! pipeline, so that `analysis` stays pure.
 
+pub mod azimuth_bound;
 pub mod azimuth_drift;
 pub mod config;
 

@@ -1,8 +1,15 @@
 //! `navc analyze azimuth-drift` — issue 11: on a simulated DISS-aided flight, the time until the
 //! azimuth-drift estimate stays within 20 % of the truth, the §4.7 reduced-measurement method
-//! against the pipeline's Kalman filter (`evaluate::azimuth_drift::compare_on_flight`).
+//! against the pipeline's Kalman filter (`evaluate::azimuth_drift::compare_on_flight`); with
+//! `--bound` (issue 21), the information each has about εz and the time to a target σ: the full
+//! data's Cramér–Rao and Bayesian bounds, the filter's σ from P and its actual error, and per
+//! candidate T the §4.7 block alone, the blocks jointly, and the §4.7 estimate's exact RMS error
+//! (`evaluate::azimuth_bound::bound_on_flight`).
 
-use nav_correction::evaluate::azimuth_drift::{compare_on_flight, default_scenario, Comparison, FlightConfig, ReferenceKind};
+use nav_correction::evaluate::azimuth_bound::{bound_on_flight, BoundConfig, BoundReport};
+use nav_correction::evaluate::azimuth_drift::{
+    compare_on_flight, default_scenario, racetrack_scenario, Comparison, FlightConfig, ReferenceKind,
+};
 use nav_correction::sim::Scenario;
 use std::process::ExitCode;
 
@@ -16,8 +23,9 @@ pub enum RefArg {
 
 #[derive(clap::Args, Debug)]
 pub struct AzimuthArgs {
-    /// `azimuth_drift` (built in: DISS only, 90° turns every 15 min, εz = 3e-7 rad/s), a built-in
-    /// scenario name (e.g. `doppler_only`) or a scenario file.
+    /// `azimuth_drift` (built in: DISS only, 90° turns every 15 min, εz = 3e-7 rad/s),
+    /// `azimuth_drift_racetrack` (built in, issue 21: 33.9° S, heading 225°, 25-min legs and 180°
+    /// turns, εz = −2.2e-7 rad/s), a built-in scenario name (e.g. `doppler_only`) or a scenario file.
     #[arg(long, default_value = "azimuth_drift")]
     pub scenario: String,
     /// Flight duration, h (a scenario shorter than this flies straight on).
@@ -38,6 +46,14 @@ pub struct AzimuthArgs {
     /// Leave out the runs with the drift modelled as a random constant.
     #[arg(long)]
     pub no_constant_model: bool,
+    /// Instead of the settling table: the information comparison (issue 21) — time to
+    /// σ(εz) ≤ the target for the full data's bounds, the filter and every §4.7 variant; the
+    /// lower bound on any estimator built from the blocks; the verdict.
+    #[arg(long)]
+    pub bound: bool,
+    /// The σ(εz) the comparison asks for, rad/s (default 20 % of the prior σ, 6e-8).
+    #[arg(long)]
+    pub target_sigma: Option<f64>,
     /// Print one JSON document instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -98,17 +114,181 @@ fn print_table(name: &str, c: &Comparison) {
     }
 }
 
-pub fn run(a: &AzimuthArgs) -> Result<(), ExitCode> {
-    let sc: Scenario = if a.scenario == "azimuth_drift" {
-        default_scenario().map_err(|e| fail(1, e))?
+fn opt_h(t: Option<f64>) -> String {
+    t.map_or("never".into(), |t| format!("{:.2} h", t / 3600.0))
+}
+
+fn sig(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:.2e}")
     } else {
-        Scenario::builtin_or_file(&a.scenario).map_err(|e| fail(2, e))?
+        "∞".into()
+    }
+}
+
+fn kmin(d: f64) -> String {
+    if d == 0.0 {
+        ", k always estimated".into()
+    } else {
+        String::new()
+    }
+}
+
+fn print_bound(name: &str, r: &BoundReport) {
+    println!(
+        "azimuth drift εz on `{name}` (seed {}, {} h): truth εz = {:+.3e} rad/s, prior σ {:.1e}; target σ(εz) ≤ {:.2e} rad/s",
+        r.seed, r.hours, r.truth_ez, r.prior_sigma, r.target_sigma
+    );
+    println!();
+    println!("time to the target σ (the full data: every DISS sample, averaged over 1 s; actual errors held ≥ 30 min to the end):");
+    println!("  {:<72} {:>9}", "full data, Bayesian bound (prior; = P of a KF with the truth's model)", opt_h(r.full_time_bayes_s));
+    println!("  {:<72} {:>9}", "full data, Cramér–Rao bound of an unbiased estimator (no prior)", opt_h(r.full_time_unbiased_s));
+    println!(
+        "  {:<72} {:>9}   (end: error {:+.2e})",
+        "full data, batch estimator (posterior mean, square-root information), actual |error|",
+        opt_h(r.full_estimator.time_to_error_s),
+        r.full_estimator.final_error
+    );
+    for f in &r.filters {
+        println!(
+            "  {:<72} {:>9}   (end: σ {:.2e}, error {:+.2e})",
+            format!("pipeline Kalman filter, {} drift model{}, σ from P", f.drift_model, kmin(f.scale_factor_min_degree)),
+            opt_h(f.time_to_sigma_s),
+            f.final_sigma,
+            f.final_error
+        );
+        println!(
+            "  {:<72} {:>9}",
+            format!("pipeline Kalman filter, {} drift model{}, actual |error|", f.drift_model, kmin(f.scale_factor_min_degree)),
+            opt_h(f.time_to_error_s)
+        );
+    }
+    println!("  full data: information about εz grows as t^{:.2} over the second half of the flight", r.information_exponent);
+    println!();
+    println!("§4.7 blocks (5 cross-track + 2 along-track samples) per period T; 10 unknowns (8 INS states, δφ, DISS scale factor):");
+    println!(
+        "{:>7} {:>6} {:>10} {:>7} {:>9} {:>10} {:>11} {:>10} {:>10} {:>11} {:>10} {:>10} {:>10} {:>10}",
+        "T",
+        "blocks",
+        "λ εz",
+        "|n̂_εz|",
+        "alone:",
+        "alone Σ I",
+        "alone σ",
+        "joint:",
+        "joint:",
+        "joint σ",
+        "joint est",
+        "§4.7 S⁺",
+        "§4.7",
+        "§4.7"
+    );
+    println!(
+        "{:>7} {:>6} {:>10} {:>7} {:>9} {:>10} {:>11} {:>10} {:>10} {:>11} {:>10} {:>10} {:>10} {:>10}",
+        "",
+        "",
+        "(4.3.9)",
+        "",
+        "estim.",
+        "(rad/s)⁻²",
+        "(1 blk+pr)",
+        "t unbiased",
+        "t Bayes",
+        "end Bayes",
+        "t |error|",
+        "RMS end",
+        "t target",
+        "end error"
+    );
+    for p in &r.periods {
+        println!(
+            "{:>7} {:>6} {:>10.2e} {:>7.3} {:>9} {:>10.2e} {:>11.2e} {:>10} {:>10} {:>11} {:>10} {:>10.2e} {:>10} {:>+10.2e}",
+            format!("{:.0} min", p.period_s / 60.0),
+            p.blocks,
+            p.lambda_with_bias,
+            p.mean_null_share,
+            format!("{}/{}", p.alone_estimable_blocks, p.blocks),
+            p.alone_information,
+            p.alone_posterior_sigma_median,
+            opt_h(p.joint_time_unbiased_s),
+            opt_h(p.joint_time_bayes_s),
+            sig(p.joint_final.bayes),
+            opt_h(p.joint_estimator.time_to_error_s),
+            p.s47_final_rms,
+            opt_h(p.s47_time_s),
+            p.s47_final_error
+        );
+    }
+    println!();
+    println!("independent windows of the full data (every sample of the window, all unknowns free; information summed):");
+    for w in &r.windows {
+        println!(
+            "  {:>4.0} min windows: εz estimable in {}/{}, σ at the end {}, time to the target {}",
+            w.window_s / 60.0,
+            w.estimable,
+            w.windows,
+            sig(w.final_sigma),
+            opt_h(w.time_s)
+        );
+    }
+    println!();
+    println!("σ(εz) over the flight, rad/s:");
+    println!(
+        "{:>6} {:>12} {:>12} {:>14} {:>12} {:>12} {:>12} {:>14}",
+        "t", "full Bayes", "full CR", "blocks jointly", "§4.7 RMS", "filter σ", "filter |err|", "filter k |err|"
+    );
+    for c in &r.checkpoints {
+        println!(
+            "{:>6} {:>12} {:>12} {:>14} {:>12} {:>12} {:>12} {:>14}",
+            format!("{:.1} h", c.t_s / 3600.0),
+            sig(c.full.bayes),
+            sig(c.full.unbiased),
+            sig(c.best_joint_bayes),
+            sig(c.best_s47_rms),
+            sig(c.filter_sigma),
+            sig(c.filter_error),
+            sig(c.filter_k_error)
+        );
+    }
+    println!("(blocks jointly and §4.7 RMS: the best T at that time; filter: constant drift model; filter k: with k always estimated)");
+    println!();
+    println!("verdict:");
+    for line in r.verdict.lines() {
+        println!("  {line}");
+    }
+}
+
+pub fn run(a: &AzimuthArgs) -> Result<(), ExitCode> {
+    let sc: Scenario = match a.scenario.as_str() {
+        "azimuth_drift" => default_scenario().map_err(|e| fail(1, e))?,
+        "azimuth_drift_racetrack" => racetrack_scenario().map_err(|e| fail(1, e))?,
+        other => Scenario::builtin_or_file(other).map_err(|e| fail(2, e))?,
     };
     if !(a.hours.is_finite() && a.hours > 0.0 && a.hours <= 48.0) {
         return Err(fail(2, format!("--hours {} must be in (0, 48]", a.hours)));
     }
     if let Some(p) = a.periods.iter().find(|p| !(p.is_finite() && **p > 0.0)) {
         return Err(fail(2, format!("--periods: {p} is not a positive number of seconds")));
+    }
+    if a.bound {
+        let mut cfg = BoundConfig::new(sc, a.hours);
+        if let Some(s) = a.seed {
+            cfg.seed = s;
+        }
+        cfg.periods_s = a.periods.clone();
+        if let Some(t) = a.target_sigma {
+            if !(t.is_finite() && t > 0.0) {
+                return Err(fail(2, format!("--target-sigma {t} must be finite and > 0")));
+            }
+            cfg.target_sigma = t;
+        }
+        let r = bound_on_flight(&cfg).map_err(|e| fail(1, e))?;
+        if a.json {
+            println!("{}", serde_json::to_string_pretty(&r).map_err(|e| fail(1, e))?);
+        } else {
+            print_bound(&a.scenario, &r);
+        }
+        return Ok(());
     }
     let mut cfg = FlightConfig::new(sc, a.hours);
     if let Some(s) = a.seed {
