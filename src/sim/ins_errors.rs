@@ -73,6 +73,13 @@ pub struct InsErrorParams {
     pub drift_markov_std_rps: [f64; 3],
     /// Markov inverse correlation time μ, 1/s. Default 1.667e-4 (0.01 /min).
     pub drift_markov_per_s: f64,
+    /// The Markov drift's value at t = 0 (east, north, up), rad/s, instead of a draw from its
+    /// stationary distribution: a drift that starts off its stationary spread and relaxes to it,
+    /// as the pipeline's prior states it (initial σ `initial_drift_std_rps`, stationary σ
+    /// `drift_std_rps`; `navc analyze autonomous-mc --errors prior`). Default none: the stationary
+    /// draw (then left out of the serialised form, and the random draws are those of before).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub drift_markov_initial_rps: Option<[f64; 3]>,
     /// Drift ramp (east, north, up): ε_i += ramp_i·t, t the simulator's time from 0 (the drift
     /// grows linearly over the whole flight); rad/s per s. Default 0. (Left out of the
     /// serialised form when zero, so logs of scenarios without it are as before.)
@@ -119,6 +126,7 @@ impl Default for InsErrorParams {
             drift_constant_rps: [0.0; 3],
             drift_markov_std_rps: [0.0; 3],
             drift_markov_per_s: 0.01 / 60.0,
+            drift_markov_initial_rps: None,
             drift_ramp_rps_per_s: [0.0; 3],
             drift_steps: Vec::new(),
             drift_g_sensitivity: [[0.0; 3]; 3],
@@ -165,6 +173,11 @@ impl InsErrorParams {
                 if !v.is_finite() {
                     return bad(format!("drift_g_sensitivity[{i}][{j}]"), v, "must be finite");
                 }
+            }
+        }
+        for (i, &v) in self.drift_markov_initial_rps.iter().flatten().enumerate() {
+            if !v.is_finite() {
+                return bad(format!("drift_markov_initial_rps[{i}]"), v, "must be finite");
             }
         }
         for (i, step) in self.drift_steps.iter().enumerate() {
@@ -250,8 +263,9 @@ pub struct InsErrors {
 }
 
 impl InsErrors {
-    /// Starts from the configured initial errors; the Markov drift starts from its stationary
-    /// distribution (drawn from `rng`).
+    /// Starts from the configured initial errors; the Markov drift starts from
+    /// `drift_markov_initial_rps` when given, else from its stationary distribution (drawn from
+    /// `rng`).
     pub fn new<R: Rng + ?Sized>(p: InsErrorParams, t0_s: f64, rng: &mut R) -> Result<Self, InsErrorError> {
         p.validate()?;
         let mut x = SVector::<f64, 7>::zeros();
@@ -260,8 +274,12 @@ impl InsErrors {
         x[ALPHA] = p.initial_angles_rad[0];
         x[BETA] = p.initial_angles_rad[1];
         x[PSI] = p.initial_angles_rad[2];
-        let markov =
-            std::array::from_fn(|i| p.drift_markov_std_rps[i] * <StandardNormal as Distribution<f64>>::sample(&StandardNormal, rng));
+        let markov = match p.drift_markov_initial_rps {
+            Some(m) => m,
+            None => {
+                std::array::from_fn(|i| p.drift_markov_std_rps[i] * <StandardNormal as Distribution<f64>>::sample(&StandardNormal, rng))
+            }
+        };
         let state = InsErrorState { t_s: t0_s, x, drift_rps: [0.0; 3], accel_error_mps2: p.accel_bias_mps2 };
         Ok(InsErrors { p, state, markov })
     }
