@@ -111,7 +111,7 @@ impl Pipeline {
         let axes_changed = cfg.autonomous.formation.axes != self.cfg.autonomous.formation.axes;
         if self.compensator.time_s().is_finite() {
             // the response at the estimate's time (the horizon), not at the newest pick-off
-            let cond = self.prev_ins.as_ref().map(|s| conditions(s, &self.shared.model)).unwrap_or_default();
+            let cond = self.prev_ins.as_ref().map(|s| conditions(s, &self.shared.estimate.x, &self.shared.model)).unwrap_or_default();
             let r = self.compensator.response_at(self.shared.estimate.t_s, &cond, &self.shared.model, self.cfg.max_latency_s);
             if out_old && (!out_new || axes_changed) {
                 self.shared.estimate.x += r;

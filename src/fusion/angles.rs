@@ -52,7 +52,8 @@ impl Pipeline {
         self.judge(out, InputKind::Precession, p.t_s, Outcome::Formed);
         if self.compensator.enabled() {
             let model = self.shared.model;
-            let cond = self.output.newest().or(self.prev_ins.as_ref()).map(|s| conditions(s, &model));
+            let x = self.shared.estimate.x;
+            let cond = self.output.newest().or(self.prev_ins.as_ref()).map(|s| conditions(s, &x, &model));
             if let Some(c) = cond.filter(|c| model.check_conditions(c).is_ok()) {
                 self.compensator.update(f.t_s, f.nonlinear_drift_rps, &model.system_matrix(&c));
             }

@@ -40,7 +40,7 @@ impl Bridge {
                     Some(p) if p.t_s < ins.t_s && e.t_s >= p.t_s - STAMP_TOL_S && e.t_s < ins.t_s => p.interpolate(ins, e.t_s),
                     _ => *ins,
                 };
-                self.forecaster.observe(e.t_s, &x, conditions(&at, model), model, disc);
+                self.forecaster.observe(e.t_s, &x, conditions(&at, &e.x, model), model, disc);
             }
             Mode::InsOnly if self.last_mode.is_aided() => self.forecaster.start_outage(e.t_s),
             Mode::Autonomous => self.forecaster.cancel_outage(),

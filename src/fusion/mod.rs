@@ -49,7 +49,7 @@ use bridging::Bridge;
 use buffer::{Buffered, ObsBuffer};
 use compensation::Compensator;
 use mode::{ModeInputs, ModeMachine};
-use nalgebra::SMatrix;
+use nalgebra::{SMatrix, SVector};
 use output::OutputPredictor;
 use precession::PrecessionFeed;
 use std::collections::VecDeque;
@@ -64,9 +64,24 @@ use timebase::{BaseVerdict, TimeBase};
 /// any sensor period and above the rounding of either (one ulp is 0.24 µs at epoch times).
 pub const STAMP_TOL_S: f64 = 1e-6;
 
-/// The model's flight conditions at an INS sample.
-pub(crate) fn conditions(ins: &InsSample, model: &Platform11) -> FlightConditions {
-    let mut c = FlightConditions::level(ins.lat_rad, ins.vel_enu_mps[0], ins.vel_enu_mps[1], model.earth_radius_m());
+/// The model's flight conditions at an INS sample, about the trajectory the estimate `x` says is
+/// the true one (the INS less its estimated latitude and velocity errors).
+///
+/// Why not the INS as it stands: the error model is linear in the errors only about the true
+/// trajectory; taken about the INS's own latitude and velocity, its coefficients (transport and
+/// Earth rates, 1/cos φ) are off by the INS errors themselves, a second-order error. It is
+/// invisible while the INS is aided (cm/s), but an INS left free for an hour is metres per second
+/// and kilometres off: then the longitude integration drifts tens of metres from the truth within
+/// a σ of 4 m, and on the precession angles alone the filter reads a signature of the azimuth
+/// into that error (issue 21, docs/autonomous.md, "Over draws").
+pub(crate) fn conditions(
+    ins: &InsSample,
+    x: &SVector<f64, { crate::model::platform::PLATFORM11_STATES }>,
+    model: &Platform11,
+) -> FlightConditions {
+    use crate::model::platform::{DLAT, DVX, DVY};
+    let (lat, ve, vn) = (ins.lat_rad - x[DLAT], ins.vel_enu_mps[0] - x[DVX], ins.vel_enu_mps[1] - x[DVY]);
+    let mut c = FlightConditions::level(lat, ve, vn, model.earth_radius_m());
     c.accel_east_mps2 = ins.specific_force_enu_mps2[0];
     c.accel_north_mps2 = ins.specific_force_enu_mps2[1];
     c
@@ -172,8 +187,12 @@ impl Pipeline {
         }
         // the compact compensation corrects the INS before anything else sees it
         let ins = if self.compensator.applies_to_output() {
-            let r =
-                self.compensator.response_at(ins.t_s, &conditions(&ins, &self.shared.model), &self.shared.model, self.cfg.max_latency_s);
+            let r = self.compensator.response_at(
+                ins.t_s,
+                &conditions(&ins, &self.shared.estimate.x, &self.shared.model),
+                &self.shared.model,
+                self.cfg.max_latency_s,
+            );
             output::remove_errors(&ins, &r)
         } else {
             ins
@@ -337,7 +356,7 @@ impl Pipeline {
         );
         let unaided = matches!(self.mode.mode(), Mode::InsOnly | Mode::Autonomous);
         if unaided && ins.t_s - self.shared.estimate.t_s >= self.cfg.predict_period_s - STAMP_TOL_S {
-            let cond = conditions(&ins, &self.shared.model);
+            let cond = conditions(&ins, &self.shared.estimate.x, &self.shared.model);
             self.apply_known_input(ins.t_s, &cond);
             if let Err(e) = self.aids[self.predictor.index()].predict(&mut self.shared, ins.t_s, &cond) {
                 // the prediction to this INS sample's stamp: its verdict
@@ -357,7 +376,7 @@ impl Pipeline {
         // two aids with one stamp: the second is applied 1 µs later (the model barely moves)
         let now = self.shared.estimate.t_s;
         let t = if at.t_s <= now { now + 1e-6 } else { at.t_s };
-        let cond = conditions(at, &self.shared.model);
+        let cond = conditions(at, &self.shared.estimate.x, &self.shared.model);
         self.apply_known_input(t, &cond);
         let id = s.id();
         match self.aids[id.index()].fuse(&mut self.shared, &s, at, t, &cond) {

@@ -65,7 +65,7 @@ impl OutputPredictor {
         }
         let model = how.model;
         let a_of = |s: &InsSample| {
-            let c = conditions(s, model);
+            let c = conditions(s, &e.x, model);
             model.check_conditions(&c).is_ok().then(|| model.system_matrix(&c))
         };
         let Some(a_now) = a_of(ins) else { return (e.x, e.p) };
