@@ -79,7 +79,8 @@ nav_correction_node:
         gate:                    # innovation gate and lock-out recovery of this source
           probability: 0.9999    # chi-square gate probability on the NIS (dof 3); null = no gate
           recovery_s: 30.0       # a gated run this long re-seats the pick-off reference, s; 0 = never
-        max_velocity_error_mps: 5.0  # updates moving δV by more than this since the hand-over are refused (pick-offs seeing non-INS motion), m/s
+        max_velocity_error_mps: 5.0  # updates moving δV by more than this from prediction alone since the hand-over are refused (pick-offs seeing non-INS motion), m/s
+        max_velocity_error_sigma: 5.0  # ... or by more than this many σ of the movement prediction alone allows, whichever is larger (issue 21)
         formation:               # platform angles from the precession angles, online
           gyro:                  # the gyros' constants (hardware data)
             inertia_kgm2: 0.001  # J, inertia about the precession axis, kg·m²

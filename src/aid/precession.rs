@@ -108,6 +108,12 @@ pub struct AutonomousConfig {
     /// rad at a 10-min period already means 30 m/s) must not be followed silently. Default 5 (a
     /// platform INS's Schuler-bounded velocity error changes by well below that).
     pub max_velocity_error_mps: f64,
+    /// ... or by more than this many σ of what prediction alone allows the velocity error to have
+    /// done since the hand-over, whichever is larger (> 0). Default 5. Why: from a cold start
+    /// the prior itself allows the velocity error to move by several m/s within the hour (tilt
+    /// 3e-4 rad alone swings it by 2.4 m/s), so a fixed 5 m/s abandoned the mode in 30 of 50
+    /// draws of the pipeline's own prior (issue 21, docs/autonomous.md, "Over draws").
+    pub max_velocity_error_sigma: f64,
     /// The online formation (gyro constants, axis map, differentiator).
     pub formation: FormationConfig,
 }
@@ -128,6 +134,7 @@ impl Default for AutonomousConfig {
             moved_gate_probability: None,
             moved_gate_recovery_s: None,
             max_velocity_error_mps: 5.0,
+            max_velocity_error_sigma: 5.0,
             formation: FormationConfig::default(),
         }
     }
@@ -143,6 +150,7 @@ impl AutonomousConfig {
             ("fuse_period_s", self.fuse_period_s),
             ("angle_std_rad", self.angle_std_rad),
             ("max_velocity_error_mps", self.max_velocity_error_mps),
+            ("max_velocity_error_sigma", self.max_velocity_error_sigma),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(ConfigError::at(prefix, k, "must be finite and > 0"));
@@ -176,6 +184,11 @@ pub struct Autonomous {
     /// The estimate at the first seating of this autonomous episode: what an implausible
     /// episode falls back to (propagated).
     seat: Option<Gaussian<N>>,
+    /// `seat` propagated by prediction alone to the last step: what the plausibility of the
+    /// episode is judged against.
+    predicted: Option<Gaussian<N>>,
+    /// The 11-state model and noise the prediction goes with.
+    setup: EstimatorSetup,
     /// The formation epoch the reference belongs to.
     epoch: u64,
     /// (2.2.5): the running integral since the last seating.
@@ -244,6 +257,8 @@ impl Autonomous {
             active: false,
             seatings: 0,
             seat: None,
+            predicted: None,
+            setup: cx.clone(),
             epoch: 0,
             integral: None,
         })
@@ -437,10 +452,12 @@ impl Aid for Autonomous {
         self.active = on;
         if !on {
             self.seat = None;
+            self.predicted = None;
         }
     }
 
     fn predict(&mut self, shared: &mut SharedEstimate, t_s: f64, cond: &FlightConditions) -> Result<(), EstimateError> {
+        self.advance_prediction(t_s, cond);
         if !self.take_over(shared, cond).unwrap_or(false) {
             // no reference without a sample: propagate with an uninformative one, and seat anew
             // at the next sample
@@ -509,6 +526,7 @@ impl Aid for Autonomous {
                 return Err(refused(&mut self.status, e));
             }
         };
+        self.advance_prediction(t_s, cond);
         if let Some(why) = self.implausible(&report) {
             self.back_to_seat(shared, t_s, cond);
             let r = Rejection::Implausible(why);
@@ -541,19 +559,42 @@ impl Autonomous {
         self.hand_back(shared);
         self.integral = Some(Integral::seat(a.angles_rad, &predicted));
         if self.seat.is_none() {
+            self.predicted = Some(predicted.clone());
             self.seat = Some(predicted);
         }
         Ok(())
     }
 
-    /// How far an accepted update has moved the velocity-error estimate since the hand-over (not
-    /// its size: an INS may well start the mode with a large, well-estimated velocity error),
-    /// when beyond `max_velocity_error_mps`.
+    /// Carry the hand-over estimate to `t_s` by prediction alone.
+    fn advance_prediction(&mut self, t_s: f64, cond: &FlightConditions) {
+        use crate::model::{transition, ErrorModel};
+        let Some(g) = &mut self.predicted else { return };
+        let dt = t_s - g.t_s;
+        if !(dt > 0.0) || self.setup.model.check_conditions(cond).is_err() {
+            return;
+        }
+        let (m, disc) = (&self.setup.model, self.setup.disc);
+        let phi = transition(&m.system_matrix(cond), dt, disc);
+        let gn = m.noise_input(dt, disc);
+        let (x, p) = (phi * g.x, phi * g.p * phi.transpose() + gn * self.setup.q * gn.transpose());
+        if x.iter().chain(p.iter()).all(|v| v.is_finite()) {
+            *g = Gaussian { t_s, x, p };
+        }
+    }
+
+    /// How far an accepted update has moved the velocity-error estimate from what prediction
+    /// alone gives since the hand-over (not its size: an INS may well start the mode with a
+    /// large, well-estimated velocity error), when beyond, on either axis, the larger of
+    /// `max_velocity_error_mps` and `max_velocity_error_sigma` × the σ of that movement the model
+    /// allows (`P_predicted − P`, the variance the angles took out).
     fn implausible(&self, report: &StepReport<3>) -> Option<Implausible> {
-        let (x, limit) = (self.est.state(), self.cfg.max_velocity_error_mps);
-        let from = self.seat.as_ref().map_or([0.0; 2], |s| [s.x[DVX], s.x[DVY]]);
+        let (x, p) = (self.est.state(), self.est.covariance());
+        let base = self.predicted.as_ref().or(self.seat.as_ref());
+        let from = base.map_or([0.0; 2], |s| [s.x[DVX], s.x[DVY]]);
+        let allowed = |i: usize| base.map_or(0.0, |s| (s.p[(i, i)] - p[(i, i)]).max(0.0).sqrt());
+        let limit = [DVX, DVY].map(|i| self.cfg.max_velocity_error_mps.max(self.cfg.max_velocity_error_sigma * allowed(i)));
         let moved = [x[DVX] - from[0], x[DVY] - from[1]];
-        (report.accepted && (moved[0].abs() > limit || moved[1].abs() > limit))
+        (report.accepted && (moved[0].abs() > limit[0] || moved[1].abs() > limit[1]))
             .then_some(Implausible { moved_mps: moved, limit_mps: limit })
     }
 

@@ -54,16 +54,17 @@ impl fmt::Display for AidId {
 pub struct Implausible {
     /// Movement of the (east, north) velocity-error estimate since the hand-over, m/s.
     pub moved_mps: [f64; 2],
-    /// `autonomous.max_velocity_error_mps`.
-    pub limit_mps: f64,
+    /// The bound per axis: the larger of `autonomous.max_velocity_error_mps` and
+    /// `max_velocity_error_sigma` × the σ of the change prediction alone allows, m/s.
+    pub limit_mps: [f64; 2],
 }
 
 impl fmt::Display for Implausible {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
             f,
-            "implausible: the updates would move the velocity error by ({:.2}, {:.2}) m/s since the hand-over, beyond max_velocity_error_mps = {} m/s — the pick-offs see motion that is not INS error",
-            self.moved_mps[0], self.moved_mps[1], self.limit_mps
+            "implausible: the updates would move the velocity error by ({:.2}, {:.2}) m/s from what prediction alone gives since the hand-over, beyond ({:.2}, {:.2}) m/s (max_velocity_error_mps, or max_velocity_error_sigma × the σ prediction alone allows) — the pick-offs see motion that is not INS error",
+            self.moved_mps[0], self.moved_mps[1], self.limit_mps[0], self.limit_mps[1]
         )
     }
 }
@@ -305,7 +306,7 @@ mod tests {
     #[test]
     fn an_implausible_update_counts_as_refused_and_says_why() {
         let mut s = AidStatus::new(AidId::Precession, true);
-        let why = Rejection::Implausible(Implausible { moved_mps: [6.0, 0.5], limit_mps: 5.0 });
+        let why = Rejection::Implausible(Implausible { moved_mps: [6.0, 0.5], limit_mps: [5.0, 5.0] });
         s.reject(why.clone(), 1.0);
         assert_eq!(s.refused, 1);
         assert!(why

@@ -313,7 +313,7 @@ mod tests {
     fn an_abandoned_autonomous_mode_stays_off_until_external_velocity_returns() {
         let ac = AutonomousConfig::default();
         let mut m = started();
-        let why = Implausible { moved_mps: [6.0, 0.0], limit_mps: 5.0 };
+        let why = Implausible { moved_mps: [6.0, 0.0], limit_mps: [5.0, 5.0] };
         assert!(m.abandon(&why) && !m.abandon(&why), "abandoned once");
         let i = ModeInputs { precession_good_s: 10.0, ..inputs(&ac) };
         m.decide(10.0, &i);
