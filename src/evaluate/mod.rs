@@ -14,7 +14,10 @@
 //! [`azimuth_drift`] is the flight experiment of `navc analyze azimuth-drift` (issue 11): the §4.7
 //! reduced-measurement estimate of the azimuth drift against the pipeline's filter on a simulated
 //! flight. It sits here, above the simulator and the pipeline, so that `analysis` stays pure.
+//! [`autonomous_mc`] is `navc analyze autonomous-mc` (issue 21): the autonomous mode over seeded
+//! draws of the INS errors, headings and manoeuvres, through the simulator and the pipeline.
 
+pub mod autonomous_mc;
 pub mod azimuth_drift;
 pub mod config;
 

@@ -7,6 +7,7 @@ mod analysis_lqr;
 mod analysis_observability;
 mod analyze_cli;
 mod autonomous;
+mod autonomous_mc;
 mod change_indication;
 mod common;
 mod evaluate_config;

@@ -1,6 +1,9 @@
-//! `navc analyze observability|controllability|lqr|azimuth-drift` — the analysis tools of ch. 4 on
-//! the models (channel3, test4, platform8, platform10, lateral), as tables or `--json`.
+//! `navc analyze observability|controllability|lqr|azimuth-drift|autonomous-mc` — the analysis
+//! tools of ch. 4 on the models (channel3, test4, platform8, platform10, lateral), and the flight
+//! experiments above the simulator and the pipeline, as tables or `--json`.
 
+#[path = "analyze_autonomous.rs"]
+mod analyze_autonomous;
 #[path = "analyze_azimuth.rs"]
 mod analyze_azimuth;
 #[path = "analyze_lqr.rs"]
@@ -27,6 +30,9 @@ pub enum AnalyzeWhat {
     Lqr(analyze_lqr::LqrArgs),
     /// Issue 11: time to a 20 % azimuth-drift estimate on a DISS-aided flight, §4.7 vs the filter.
     AzimuthDrift(analyze_azimuth::AzimuthArgs),
+    /// Issue 21: the autonomous mode over seeded draws of the INS errors, headings and
+    /// manoeuvres (cold start, or aided → outage → aided): percentiles and ±3σ coverage.
+    AutonomousMc(analyze_autonomous::McArgs),
 }
 
 pub fn run(a: &AnalyzeArgs) -> Result<(), ExitCode> {
@@ -35,5 +41,6 @@ pub fn run(a: &AnalyzeArgs) -> Result<(), ExitCode> {
         AnalyzeWhat::Controllability(c) => analyze_obs::run_controllability(c),
         AnalyzeWhat::Lqr(l) => analyze_lqr::run(l),
         AnalyzeWhat::AzimuthDrift(z) => analyze_azimuth::run(z),
+        AnalyzeWhat::AutonomousMc(m) => analyze_autonomous::run(m),
     }
 }
