@@ -79,3 +79,53 @@ fn cold_start_over_fifty_draws_of_the_prior_is_covered_by_its_sigma() {
         assert_eq!(r.abandoned, 0);
     }
 }
+
+/// Issue 21: a draw is an ordinary scenario: flown into a log and replayed through the pipeline
+/// (what `navc simulate` + `navc replay` do with `--scenario-out`), it gives the Monte-Carlo's
+/// numbers — the Monte-Carlo is the replay without the file (to 1e-6 m; measured 6e-8 m: the log's
+/// JSON floats come back within an ulp, not always bit-exact).
+#[test]
+fn a_draw_flown_into_a_log_and_replayed_gives_the_monte_carlo_numbers() {
+    use nav_correction::evaluate::autonomous_mc::draw_scenario;
+    use nav_correction::fusion::{Output, Pipeline};
+    use nav_correction::sim::log::{LogHeader, LogReader, LogWriter, Record, SCHEMA, VERSION};
+    use nav_correction::sim::Simulator;
+    let cfg = McConfig { manoeuvres: true, ..cold(1, 600.0) };
+    let k = 3;
+    let mc = run_draw(&cfg, k).unwrap();
+    let sc = draw_scenario(&cfg, k).unwrap();
+    let path = std::env::temp_dir().join(format!("autonomous_mc_draw_{}.jsonl", std::process::id()));
+    let header = LogHeader {
+        schema: SCHEMA.into(),
+        version: VERSION,
+        seed: sc.seed,
+        truth_rate_hz: sc.truth_rate_hz,
+        duration_s: sc.duration(),
+        scenario: serde_json::to_value(&sc).unwrap(),
+    };
+    let mut w = LogWriter::create(&path, &header).unwrap();
+    let mut sim = Simulator::new(&sc, sc.seed, sc.duration(), sc.truth_rate_hz).unwrap();
+    while sim.step(&mut |r| w.write(&r).map_err(|e| e.to_string())).unwrap() {}
+    w.finish().unwrap();
+    let mut p = Pipeline::new(cfg.pipeline.clone()).unwrap();
+    let (mut truth, mut last) = (None, None);
+    for rec in LogReader::open(&path).unwrap() {
+        let rec = rec.unwrap();
+        if let Record::Truth { nav, .. } = &rec {
+            truth = Some(*nav);
+        }
+        let Some(input) = rec.input() else { continue };
+        for o in p.push(input).outputs {
+            if let (Output::Corrected(c), Some(t)) = (o, truth) {
+                let r = nav_correction::model::EARTH_RADIUS_M;
+                last = Some([nav_correction::measure::wrap_pi(c.lon_rad - t.lon_rad) * r * t.lat_rad.cos(), (c.lat_rad - t.lat_rad) * r]);
+            }
+        }
+    }
+    let _ = std::fs::remove_file(&path);
+    let replayed = last.unwrap();
+    eprintln!("draw {k}: Monte-Carlo {:?} m, replayed {replayed:?} m", mc.corrected.pos_en_m);
+    for i in 0..2 {
+        assert!((replayed[i] - mc.corrected.pos_en_m[i]).abs() < 1e-6, "{replayed:?} vs {:?}", mc.corrected.pos_en_m);
+    }
+}
