@@ -133,7 +133,7 @@ impl McConfig {
             return bad(format!("rate {} Hz: must be in [10, 1000] (the formation needs samples at most 0.1 s apart)", self.rate_hz));
         }
         for (k, v) in [("duration_s", self.duration_s), ("aided_s", self.aided_s), ("outage_s", self.outage_s)] {
-            if !(v.is_finite() && v >= 60.0 && v <= 48.0 * 3600.0) {
+            if !(60.0..=48.0 * 3600.0).contains(&v) {
                 return bad(format!("{k} = {v}: must be in [60 s, 48 h]"));
             }
         }
@@ -398,8 +398,17 @@ struct Acc {
     vel_in: u64,
 }
 
+/// One sample's horizontal errors (east, north) and their published 1σ.
+struct Errors {
+    pos: [f64; 2],
+    pos_std: [f64; 2],
+    vel: [f64; 2],
+    vel_std: [f64; 2],
+}
+
 impl Track {
-    fn add(&mut self, t: f64, window: (f64, f64), pos: [f64; 2], pos_std: [f64; 2], vel: [f64; 2], vel_std: [f64; 2], mode: Option<Mode>) {
+    fn add(&mut self, t: f64, window: (f64, f64), e: Errors, mode: Option<Mode>) {
+        let Errors { pos, pos_std, vel, vel_std } = e;
         if t < window.0 - 1e-9 || t > window.1 + 1e-9 {
             return;
         }
@@ -497,7 +506,7 @@ impl Runner {
                     let r = EARTH_RADIUS_M;
                     let pos = [wrap_pi(c.lon_rad - truth.lon_rad) * r * truth.lat_rad.cos(), (c.lat_rad - truth.lat_rad) * r];
                     let vel = [c.vel_enu_mps[0] - truth.vel_enu_mps[0], c.vel_enu_mps[1] - truth.vel_enu_mps[1]];
-                    self.track.add(c.t_s, window, pos, c.pos_std_m, vel, c.vel_std_mps, Some(c.mode));
+                    self.track.add(c.t_s, window, Errors { pos, pos_std: c.pos_std_m, vel, vel_std: c.vel_std_mps }, Some(c.mode));
                 }
                 Output::Mode { mode: Mode::InsOnly, reason, .. } if reason.contains("abandoned") => self.track.abandoned = true,
                 Output::Estimate(e) if e.t_s >= window.0 && e.t_s <= window.1 + 1e-9 => {
@@ -537,7 +546,8 @@ pub fn run_draw(cfg: &McConfig, k: usize) -> Result<DrawResult, McError> {
             let r = EARTH_RADIUS_M;
             use crate::sim::ins_errors::truth_idx::{DLAT, DLON, DVX, DVY};
             let nan = [f64::NAN; 2];
-            free.add(nav.t_s, window, [x[DLON] * r * nav.lat_rad.cos(), x[DLAT] * r], nan, [x[DVX], x[DVY]], nan, None);
+            let e = Errors { pos: [x[DLON] * r * nav.lat_rad.cos(), x[DLAT] * r], pos_std: nan, vel: [x[DVX], x[DVY]], vel_std: nan };
+            free.add(nav.t_s, window, e, None);
             initial_drift.get_or_insert(errors.drift_rps);
             truth = Some(*nav);
             return Ok(());
@@ -549,7 +559,6 @@ pub fn run_draw(cfg: &McConfig, k: usize) -> Result<DrawResult, McError> {
         Ok(())
     };
     while sim.step(&mut sink).map_err(|e| fail(e.to_string()))? {}
-    drop(sink);
     free.finish(&truth_states, rate);
     let mut tracks: Vec<Track> = runners
         .into_iter()
@@ -668,16 +677,17 @@ pub struct StateSummary {
     pub rms_truth: [f64; 4],
 }
 
+/// A draw's state errors at the end and the truth of the states then.
+type StateAtEnd<'a> = (&'a StateErrors, [f64; 4]);
+
 impl StateSummary {
     fn of(draws: &[DrawResult], cfg: &PipelineConfig) -> Option<Self> {
-        let s: Vec<(&StateErrors, [f64; 4])> =
-            draws.iter().filter_map(|d| d.corrected.states.as_ref().map(|e| (e, d.truth_states_at_end))).collect();
+        let s: Vec<StateAtEnd> = draws.iter().filter_map(|d| d.corrected.states.as_ref().map(|e| (e, d.truth_states_at_end))).collect();
         if s.is_empty() {
             return None;
         }
         let n = s.len() as f64;
-        let rms =
-            |f: &dyn Fn(&(&StateErrors, [f64; 4]), usize) -> f64, i: usize| (s.iter().map(|x| f(x, i).powi(2)).sum::<f64>() / n).sqrt();
+        let rms = |f: &dyn Fn(&StateAtEnd, usize) -> f64, i: usize| (s.iter().map(|x| f(x, i).powi(2)).sum::<f64>() / n).sqrt();
         Some(StateSummary {
             names: ["psi", "ex", "ey", "ez"],
             prior_std: [cfg.initial_azimuth_std_rad, cfg.initial_drift_std_rps, cfg.initial_drift_std_rps, cfg.initial_drift_std_rps],
