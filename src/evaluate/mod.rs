@@ -15,8 +15,11 @@
 //! reduced-measurement estimate of the azimuth drift against the pipeline's filter on a simulated
 //! flight, and [`azimuth_bound`] (issue 21) the information each method has about it (the
 //! Cramér–Rao and Bayesian bounds against the filter). They sit here, above the simulator and the
-//! pipeline, so that `analysis` stays pure.
+//! pipeline, so that `analysis` stays pure. [`autonomous_mc`] is `navc analyze autonomous-mc`
+//! (issue 21): the autonomous mode over seeded draws of the INS errors, headings and manoeuvres,
+//! through the simulator and the pipeline.
 
+pub mod autonomous_mc;
 pub mod azimuth_bound;
 pub mod azimuth_drift;
 pub mod config;
