@@ -198,14 +198,17 @@ def _remap_params_case(params_file):
 
 
 def test_remaps_node_name_namespace_and_parameter_file():
+    # qos_depth 400: a second of the 4x flight's 400 Hz on every reliable keep-last channel (20,
+    # 50 ms, lost 371 of 1200 outputs once on a loaded CI machine, issue 21: KEEP_LAST drops what a
+    # late reader has not taken, which is DDS, not the remaps under test)
     with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as f:
-        f.write("/**:\n  ros__parameters:\n    qos_depth: 20\n/fleet/navc2:\n  ros__parameters:\n    diagnostics_period_s: 0.5\n"
+        f.write("/**:\n  ros__parameters:\n    qos_depth: 400\n/fleet/navc2:\n  ros__parameters:\n    diagnostics_period_s: 0.5\n"
                 "    filter:\n      estimator: bank\nnav_correction_node:\n  ros__parameters:\n    filter:\n      estimator: jazwinski\n")
     r = run_in_netns(_remap_params_case, f.name, timeout_s=90)
     assert r["n_cor"] == r["sent"] > 0, r
     assert r["est"] == "bank", "the section for /fleet/navc2 applies, the one for /nav_correction_node does not"
     assert "navc2: input /aircraft/ins" in r["names"], r["names"]
-    assert "/aircraft/ins reliable/volatile/keep_last(20) + companion best_effort/volatile/keep_last(20)" in r["log"] and "/fleet/navc2 up" in r["log"]
+    assert "/aircraft/ins reliable/volatile/keep_last(400) + companion best_effort/volatile/keep_last(400)" in r["log"] and "/fleet/navc2 up" in r["log"]
 
 
 @pytest.mark.parametrize("args, key", [
