@@ -181,7 +181,7 @@ def _remap_params_case(params_file):
         col = nk.Collector(node, {"/fleet/corrected": nk.OUTPUTS["/nav/corrected"], "/nav/error_estimate": nk.OUTPUTS["/nav/error_estimate"],
                                   "/diagnostics": nk.OUTPUTS["/diagnostics"]})
         player = nk.Player(node, prefix="/aircraft")
-        player.pub["ins"] = node.create_publisher("nav_correction_msgs/msg/InsSolution", "/aircraft/ins", qos_depth=50)
+        player.pub["ins"] = node.create_publisher("nav_correction_msgs/msg/InsSolution", "/aircraft/ins", qos_depth=400)
         assert player.wait_matched(node), node_proc.output()
         # our subscriptions too: a corrected message the node writes before they match is gone
         assert col.matched(node), node_proc.output()
@@ -198,9 +198,9 @@ def _remap_params_case(params_file):
 
 
 def test_remaps_node_name_namespace_and_parameter_file():
-    # qos_depth 400: a second of the 4x flight's 400 Hz on every reliable keep-last channel (20,
-    # 50 ms, lost 371 of 1200 outputs once on a loaded CI machine, issue 21: KEEP_LAST drops what a
-    # late reader has not taken, which is DDS, not the remaps under test)
+    # qos_depth 400 (and the player's 400): a second of the 4x flight's 400 Hz on every reliable
+    # keep-last channel. 20 (50 ms) lost 371 of 1200 outputs once on a loaded CI machine (issue 21):
+    # KEEP_LAST drops what a late reader has not taken, which is DDS, not the remaps under test.
     with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as f:
         f.write("/**:\n  ros__parameters:\n    qos_depth: 400\n/fleet/navc2:\n  ros__parameters:\n    diagnostics_period_s: 0.5\n"
                 "    filter:\n      estimator: bank\nnav_correction_node:\n  ros__parameters:\n    filter:\n      estimator: jazwinski\n")
