@@ -1,5 +1,14 @@
 //! Chi-square quantiles (for NIS gates and NEES consistency bands) and small helpers.
 
+use rand::Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+/// One draw of N(0, 1): the one definition every seeded draw (simulator, evaluation, Monte-Carlo)
+/// takes, so the same seed gives the same stream everywhere.
+pub fn standard_normal<R: Rng + ?Sized>(rng: &mut R) -> f64 {
+    <StandardNormal as Distribution<f64>>::sample(&StandardNormal, rng)
+}
+
 /// ln Γ(x) for x > 0 (Lanczos, g = 7, 9 terms; ~1e-15 relative).
 pub fn ln_gamma(x: f64) -> f64 {
     const C: [f64; 9] = [

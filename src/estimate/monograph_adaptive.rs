@@ -68,8 +68,9 @@ pub struct MonographAdaptive<const N: usize, const W: usize, const M: usize> {
     memory: CovarianceMemory,
     rule: GainRule,
     injection: Injection,
-    /// The model's process noise (`excess` only).
+    /// The model's process noise (`excess` only) and its diagonal, found once.
     q_model: SMatrix<f64, W, W>,
+    q_model_diag: Option<[f64; W]>,
     capacity: usize,
     /// Per innovation: ννᵀ and the predicted `H(ΦPΦᵀ + GQGᵀ)Hᵀ + R` (Ŝ₀'s term).
     outer: VecDeque<(SMatrix<f64, M, M>, SMatrix<f64, M, M>)>,
@@ -87,6 +88,7 @@ impl<const N: usize, const W: usize, const M: usize> MonographAdaptive<N, W, M> 
             rule,
             injection: Injection::Whole,
             q_model: SMatrix::zeros(),
+            q_model_diag: None,
             capacity: capacity.max(1),
             outer: VecDeque::new(),
             sum: (SMatrix::zeros(), SMatrix::zeros()),
@@ -101,13 +103,14 @@ impl<const N: usize, const W: usize, const M: usize> MonographAdaptive<N, W, M> 
     pub fn with_excess_over(mut self, q_model: SMatrix<f64, W, W>) -> Self {
         self.injection = Injection::Excess;
         self.q_model = q_model;
+        self.q_model_diag = super::kalman::diagonal_of(&q_model);
         self
     }
 
     fn model_noise(&self, g: &SMatrix<f64, N, W>) -> SMatrix<f64, N, N> {
         match self.injection {
             Injection::Whole => SMatrix::zeros(),
-            Injection::Excess => super::kalman::gqgt(g, &self.q_model, None),
+            Injection::Excess => super::kalman::gqgt(g, &self.q_model, self.q_model_diag.as_ref()),
         }
     }
 

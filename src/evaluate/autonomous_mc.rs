@@ -36,9 +36,9 @@ use crate::sim::log::Record;
 use crate::sim::sensors::Interval;
 use crate::sim::trajectory::{Direction, Segment, StartSpec};
 use crate::sim::{Scenario, Simulator};
+use crate::stats::standard_normal as normal;
 use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
 use serde::Serialize;
 use thiserror::Error;
 
@@ -243,10 +243,6 @@ impl DrawSigmas {
 /// formation's group delay before a tick; ψ and the drifts move by < 1e-8 of themselves in it).
 fn tick(t_s: f64, rate_hz: f64) -> i64 {
     (t_s * rate_hz).round() as i64
-}
-
-fn normal(rng: &mut impl Rng) -> f64 {
-    <StandardNormal as Distribution<f64>>::sample(&StandardNormal, rng)
 }
 
 fn stream(seed: u64, s: u64) -> ChaCha8Rng {

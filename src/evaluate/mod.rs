@@ -28,11 +28,11 @@ pub use config::{ConfigError, EstimatorSpec, EvalConfig, ManoeuvreSpec, ModelKin
 
 use crate::estimate::{CovarianceMemory, Estimate, EstimateError, GainRule, Gaussian, Measurement, NoiseKnowledge, StepReport};
 use crate::model::{transition, Channel3, ErrorModel, FlightConditions, Platform10, Platform8, Test4};
+use crate::stats::standard_normal as normal;
 use crate::stats::{anees_band, chi2_quantile};
 use nalgebra::{SMatrix, SVector};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use thiserror::Error;
@@ -406,10 +406,6 @@ fn seed_for_run(seed: u64, run: usize) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
-}
-
-fn normal(rng: &mut ChaCha8Rng) -> f64 {
-    StandardNormal.sample(rng)
 }
 
 fn run_model<Mdl, const N: usize, const W: usize, const M: usize>(

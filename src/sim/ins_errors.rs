@@ -21,9 +21,9 @@
 //! step: no first-order growth (DIGEST T10) — a test runs 10 h against the matrix exponential.
 
 use crate::model::{expm, EARTH_RADIUS_M, EARTH_RATE_RPS, GRAVITY_MPS2};
+use crate::stats::standard_normal;
 use nalgebra::{SMatrix, SVector, Vector3};
 use rand::Rng;
-use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -276,9 +276,7 @@ impl InsErrors {
         x[PSI] = p.initial_angles_rad[2];
         let markov = match p.drift_markov_initial_rps {
             Some(m) => m,
-            None => {
-                std::array::from_fn(|i| p.drift_markov_std_rps[i] * <StandardNormal as Distribution<f64>>::sample(&StandardNormal, rng))
-            }
+            None => std::array::from_fn(|i| p.drift_markov_std_rps[i] * standard_normal(rng)),
         };
         let state = InsErrorState { t_s: t0_s, x, drift_rps: [0.0; 3], accel_error_mps2: p.accel_bias_mps2 };
         Ok(InsErrors { p, state, markov })
@@ -349,7 +347,7 @@ impl InsErrors {
         }
         k.validate()?;
         let p = &self.p;
-        let mut normal = || <StandardNormal as Distribution<f64>>::sample(&StandardNormal, rng);
+        let mut normal = || standard_normal(rng);
         // drifts held over the step: constant (+ ramp and steps at the step's mid-point, where the
         // mean of the ramp over the step is exact) + Markov + K·f
         let f = Vector3::new(k.accel_east_mps2, k.accel_north_mps2, k.accel_up_mps2 + p.gravity_mps2);
@@ -614,7 +612,7 @@ mod tests {
             let (sa, sb) = (*a.step(0.01, &k, &mut r1).unwrap(), *b.step(0.01, &k, &mut r2).unwrap());
             assert_eq!(format!("{sa:?}"), format!("{sb:?}"));
         }
-        let next = |r: &mut ChaCha8Rng| <StandardNormal as Distribution<f64>>::sample(&StandardNormal, r);
+        let next = |r: &mut ChaCha8Rng| crate::stats::standard_normal(r);
         assert_eq!(next(&mut r1), next(&mut r2));
     }
 

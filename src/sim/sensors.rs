@@ -43,8 +43,8 @@
 
 use super::trajectory::TruthSample;
 use crate::model::EARTH_RADIUS_M;
+use crate::stats::standard_normal as normal;
 use rand::Rng;
-use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::f64::consts::PI;
@@ -112,10 +112,6 @@ fn validate_intervals(prefix: &str, name: &str, intervals: &[Interval]) -> Resul
 
 fn is_zero(v: &f64) -> bool {
     *v == 0.0
-}
-
-fn normal<R: Rng + ?Sized>(rng: &mut R) -> f64 {
-    <StandardNormal as Distribution<f64>>::sample(&StandardNormal, rng)
 }
 
 /// Wraps an angle to (−π, π] — the drift angle's documented range; longitudes use

@@ -18,7 +18,7 @@ use nav_correction::analysis::scalar::{reduced_matrix, ReducedInverse};
 use nav_correction::evaluate::azimuth_bound::{bound_on_flight, prior_of, BoundConfig, BoundReport};
 use nav_correction::evaluate::azimuth_drift::{default_scenario, racetrack_scenario};
 use nav_correction::fusion::PipelineConfig;
-use nav_correction::measure::{DissSample, InsSample};
+use nav_correction::measure::DissSample;
 use nav_correction::model::platform::{EZ, PSI};
 use nav_correction::model::PlatformParams;
 use rand::SeedableRng;
@@ -283,19 +283,7 @@ fn synthetic_samples(periods: &[f64]) -> Vec<Vec<DriftSample>> {
     for k in 0..=6000 {
         let t = k as f64 * dt;
         let rate = if (200.0..260.0).contains(&t) { 0.02 } else { 0.0 };
-        let vel = [v * yaw.cos(), v * yaw.sin()];
-        let ins = InsSample {
-            t_s: t,
-            lat_rad: 0.97,
-            lon_rad: 0.66,
-            alt_m: 5000.0,
-            vel_enu_mps: [vel[0], vel[1], 0.0],
-            specific_force_enu_mps2: [-v * rate * yaw.sin(), v * rate * yaw.cos(), 9.81],
-            roll_rad: 0.0,
-            pitch_rad: 0.0,
-            yaw_rad: yaw,
-            platform_rate_rps: [0.0; 3],
-        };
+        let ins = crate::common::level_turning_ins(t, yaw, v, rate);
         let d = DissSample {
             stamp_s: t,
             ground_speed_mps: v + 0.1 * normal(&mut rng),

@@ -231,6 +231,17 @@ fn short_cfg(method: Bridging) -> PipelineConfig {
     c
 }
 
+/// [`run`] with the forecaster's builds on a worker thread, as the node runs them.
+fn run_threaded(inputs: &[Input], cfg: PipelineConfig) -> (Vec<Output>, Pipeline) {
+    let mut p = Pipeline::new(cfg).unwrap();
+    p.set_bridging_executor(Box::new(nav_correction::forecast::Threaded::spawn().unwrap()));
+    let mut out = Vec::new();
+    for i in inputs {
+        out.extend(p.push(*i).outputs);
+    }
+    out.extend(p.flush().outputs);
+    (out, p)
+}
 /// The node builds on a worker thread, replay inline: the same models from the same stamps, so
 /// the same bytes out (the build is requested at t and used from t + build_delay_s in both).
 #[test]
@@ -240,13 +251,7 @@ fn worker_thread_and_inline_builds_give_the_same_bytes() {
     // an outage at 1200 s: cut the GNSS inputs there
     let inputs: Vec<Input> = f.inputs.iter().filter(|i| matches!(i, Input::Ins(_)) || i.stamp_s() < 1200.0).copied().collect();
     let (inline, p1) = run(&inputs, short_cfg(Bridging::Gmdh));
-    let mut p2 = Pipeline::new(short_cfg(Bridging::Gmdh)).unwrap();
-    p2.set_bridging_executor(Box::new(nav_correction::forecast::Threaded::spawn().unwrap()));
-    let mut threaded = Vec::new();
-    for i in &inputs {
-        threaded.extend(p2.push(*i).outputs);
-    }
-    threaded.extend(p2.flush().outputs);
+    let (threaded, p2) = run_threaded(&inputs, short_cfg(Bridging::Gmdh));
     assert!(p1.bridging().builds >= 5, "{:?}", p1.bridging());
     assert_eq!(p1.bridging().builds, p2.bridging().builds);
     let bytes = |o: &[Output]| serde_json::to_string(o).unwrap();
@@ -269,13 +274,7 @@ fn worker_thread_and_inline_builds_give_the_same_bytes_with_measured_arguments()
     cfg.bridging.window_step_s = 60.0;
     cfg.bridging.accept_regularity = 1.0;
     let (inline, p1) = run(&inputs, cfg.clone());
-    let mut p2 = Pipeline::new(cfg).unwrap();
-    p2.set_bridging_executor(Box::new(nav_correction::forecast::Threaded::spawn().unwrap()));
-    let mut threaded = Vec::new();
-    for i in &inputs {
-        threaded.extend(p2.push(*i).outputs);
-    }
-    threaded.extend(p2.flush().outputs);
+    let (threaded, _) = run_threaded(&inputs, cfg);
     assert!(p1.bridging().builds >= 5, "{:?}", p1.bridging());
     let bytes = |o: &[Output]| serde_json::to_string(o).unwrap();
     assert_eq!(bytes(&inline), bytes(&threaded), "node and replay must agree");

@@ -439,19 +439,7 @@ fn noise_free_block(x0: [f64; STATES]) -> (Block, [f64; STATES]) {
     for k in 0..=3000 {
         let t = k as f64 * dt;
         let rate = if (120.0..180.0).contains(&t) { 0.02 } else { 0.0 };
-        let vel = [v * yaw.cos(), v * yaw.sin()];
-        let ins_truth = InsSample {
-            t_s: t,
-            lat_rad: 0.97,
-            lon_rad: 0.66,
-            alt_m: 5000.0,
-            vel_enu_mps: [vel[0], vel[1], 0.0],
-            specific_force_enu_mps2: [-v * rate * yaw.sin(), v * rate * yaw.cos(), 9.81],
-            roll_rad: 0.0,
-            pitch_rad: 0.0,
-            yaw_rad: yaw,
-            platform_rate_rps: [0.0; 3],
-        };
+        let ins_truth = crate::common::level_turning_ins(t, yaw, v, rate);
         if let Some(p) = prev {
             x = ins_step_transition(&model, &p, &ins_truth, cfg.discretisation).unwrap() * x;
         }

@@ -3,6 +3,7 @@
 #![allow(dead_code)]
 
 use nav_correction::fusion::{Input, InputKind, Outcome, Output, Pipeline, PipelineConfig, Step, Verdict};
+use nav_correction::measure::InsSample;
 use nav_correction::sim::ins_errors::truth_idx;
 use nav_correction::sim::log::{InsErrorLog, Record};
 use nav_correction::sim::{Scenario, Simulator, TruthSample};
@@ -91,4 +92,22 @@ pub fn rms(v: &[(f64, f64, f64)], from: f64, to: f64) -> f64 {
 
 pub fn at(v: &[(f64, f64, f64)], t: f64) -> (f64, f64, f64) {
     *v.iter().min_by(|a, b| (a.0 - t).abs().total_cmp(&(b.0 - t).abs())).unwrap()
+}
+
+/// A level INS sample at 55.6° N of an aircraft flying `speed_mps` on heading `yaw_rad` (ENU,
+/// from east) and turning at `yaw_rate_rps` (its centripetal specific force), with no INS error.
+pub fn level_turning_ins(t_s: f64, yaw_rad: f64, speed_mps: f64, yaw_rate_rps: f64) -> InsSample {
+    let (v, r) = (speed_mps, yaw_rate_rps);
+    InsSample {
+        t_s,
+        lat_rad: 0.97,
+        lon_rad: 0.66,
+        alt_m: 5000.0,
+        vel_enu_mps: [v * yaw_rad.cos(), v * yaw_rad.sin(), 0.0],
+        specific_force_enu_mps2: [-v * r * yaw_rad.sin(), v * r * yaw_rad.cos(), 9.81],
+        roll_rad: 0.0,
+        pitch_rad: 0.0,
+        yaw_rad,
+        platform_rate_rps: [0.0; 3],
+    }
 }
