@@ -1,7 +1,7 @@
 //! The autonomous mode over seeded draws (issue 21, item 3; `navc analyze autonomous-mc`,
 //! `evaluate::autonomous_mc`): determinism, the plausibility bound against the pipeline's own
 //! prior, the linearisation about the corrected trajectory, and the ±3σ coverage. The full
-//! measurement (50 draws, 1 h) is `#[ignore]`d; docs/autonomous.md ("Over draws") has its numbers.
+//! measurement (50 draws, 1 h, straight and turning) runs too; docs/autonomous.md ("Over draws") has its numbers.
 
 use nav_correction::evaluate::autonomous_mc::{run, run_draw, ErrorDraws, McConfig, Profile};
 
@@ -68,9 +68,8 @@ fn the_model_taken_about_the_corrected_trajectory_keeps_the_aided_position_sigma
 
 /// The full measurement of docs/autonomous.md: 50 draws of the prior, 1 h cold start, straight and
 /// with turns; ≥ 95 % of draws inside ±3σ. `cargo test --release --test integration
-/// autonomous_mc:: -- --ignored --nocapture` (~1 min).
+/// autonomous_mc:: -- --nocapture` (~20 s on two cores).
 #[test]
-#[ignore]
 fn cold_start_over_fifty_draws_of_the_prior_is_covered_by_its_sigma() {
     for manoeuvres in [false, true] {
         let r = run(&McConfig { manoeuvres, threads: 2, ..cold(50, 3600.0) }).unwrap();

@@ -3,7 +3,7 @@
 //! cases for the accumulator (Fisher information = the inverse of the least-squares covariance,
 //! the (4.3.7) reduced noise, the Kalman filter with Q = 0, data processing, monotone in time),
 //! a Monte Carlo of the §4.7 estimate's exact error, a reduced flight, and the 4 h flights of
-//! docs/analysis.md (`#[ignore]`).
+//! docs/analysis.md (~20 s each in release).
 
 use nalgebra::{DMatrix, DVector};
 use nav_correction::analysis::azimuth_drift::{
@@ -526,7 +526,7 @@ fn common_assertions(r: &BoundReport) {
 
 /// A reduced run of the seed's flight (1 h; 0.6 h in debug builds): the full data reach the target
 /// σ within ~0.5 h, the filter's σ as fast (no reduced method can be 2× faster), and the common
-/// properties. The 4 h numbers are the `#[ignore]` tests below and docs/analysis.md.
+/// properties. The 4 h numbers are the two tests below and docs/analysis.md.
 #[test]
 fn on_a_reduced_seed_flight_no_reduced_measurement_can_beat_the_filter_twice() {
     let hours = if cfg!(debug_assertions) { 0.6 } else { 1.0 };
@@ -579,7 +579,6 @@ fn analyze_azimuth_drift_bound_prints_the_comparison() {
 
 /// docs/analysis.md, issue 21: the seed's flight over 4 h (`navc analyze azimuth-drift --bound`).
 #[test]
-#[ignore = "4 h flight, ~20 s release: cargo test --release --test integration azimuth_bound:: -- --ignored --nocapture"]
 fn seed_flight_4h_the_bound_and_the_filter() {
     let r = bound_on_flight(&BoundConfig::new(default_scenario().unwrap(), 4.0)).unwrap();
     print(&r);
@@ -599,7 +598,6 @@ fn seed_flight_4h_the_bound_and_the_filter() {
 
 /// docs/analysis.md, issue 21: the racetrack flight (33.9° S, heading 225°, 180° turns) over 4 h.
 #[test]
-#[ignore = "4 h flight, ~20 s release: cargo test --release --test integration azimuth_bound:: -- --ignored --nocapture"]
 fn racetrack_flight_4h_the_bound_and_the_filter() {
     let r = bound_on_flight(&BoundConfig::new(racetrack_scenario().unwrap(), 4.0)).unwrap();
     print(&r);
