@@ -49,7 +49,10 @@
 //!   precession feed ([`fusion::precession`]), the drift compensation ([`fusion::compensation`])
 //!   and the outage forecaster's hooks ([`fusion::bridging`]); every input gets a typed
 //!   [`fusion::Verdict`].
-//! - `ros` (feature `ros`) — ROS 2 message structs in `.msg` field order, settings, QoS, the two
+//! - [`wire`] — ROS 2 message structs in `.msg` field order (ours and the standard ones used) and
+//!   their conversion to and from the pipeline's types; pure, so bags are read and written without
+//!   middleware.
+//! - `ros` (feature `ros`) — settings, QoS, the two
 //!   nodes (`nav_node/`: endpoints, inputs, health, publish, params; `sim_node`), and in `rcl/`
 //!   what rcl gives an rclcpp node (`--ros-args`, parameter values and services, the
 //!   loopback-pinned context).
@@ -75,4 +78,5 @@ pub mod model;
 pub mod ros;
 pub mod sim;
 pub mod stats;
+pub mod wire;
 pub mod yaml;

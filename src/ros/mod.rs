@@ -1,15 +1,12 @@
-//! Everything that touches ROS 2 (feature `ros`): message structs (one per `.msg` in `msg/` plus
-//! the standard ones used, in field order, serde-shaped for ros2-client's CDR), the `ros2 run`
-//! command line and parameter files, the loopback-pinned DDS context, and the two nodes.
+//! Everything that touches ROS 2 middleware (feature `ros`): the `ros2 run` command line and
+//! parameter files, the loopback-pinned DDS context, and the two nodes. The message structs and
+//! their conversions are in [`crate::wire`], below this layer.
 //!
 //! Layout: `rcl` (what rcl/rclcpp would give a node: `--ros-args` and parameter files, the
-//! `rcl_interfaces` parameters and services, the DDS context, the binaries' start-up) · `msg`
-//! (wire structs) · `settings` (typed, validated parameters) · `convert` (messages ↔ pipeline
-//! types; pure) · `qos` (the nodes' per-endpoint QoS, `qos_overrides`, the report of a peer that
+//! `rcl_interfaces` parameters and services, the DDS context, the binaries' start-up) ·
+//! `settings` (typed, validated parameters) · `qos` (the nodes' per-endpoint QoS, `qos_overrides`, the report of a peer that
 //! cannot match) · `nav_node` (nav_correction_node) · `sim_node` (platform_sim).
 
-pub mod convert;
-pub mod msg;
 pub mod nav_node;
 pub mod qos;
 pub mod rcl;

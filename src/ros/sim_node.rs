@@ -5,8 +5,8 @@
 //! GNSS velocity goes out when it becomes available (`stamp + latency`), stamped with its
 //! measurement time, as a real receiver's would: the node's lateness window must cover it.
 
-use super::convert::*;
-use super::msg::*;
+use crate::wire::convert::*;
+use crate::wire::msg::*;
 use super::qos::{self, QosWatch, Role};
 use super::rcl::args::RosArgs;
 use super::rcl::context::{self, make_context, new_node};

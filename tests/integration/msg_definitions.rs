@@ -1,8 +1,7 @@
 //! Every `msg/*.msg` matches its Rust struct field by field (names, order, kinds), and no
 //! field name is a Python keyword (rosidl's Python generator breaks on them).
-#![cfg(feature = "ros")]
 
-use nav_correction::ros::msg::*;
+use nav_correction::wire::msg::*;
 use serde::Serialize;
 
 const PY_KEYWORDS: &[&str] = &[

@@ -111,7 +111,7 @@ fn precession_angles_ahead_of_the_ins_give_the_log_order_output() {
 }
 
 /// A stamp as the node sees it: through builtin_interfaces/Time (whole nanoseconds), by the
-/// arithmetic of `ros::msg::Time::from_secs_f64` and `as_secs_f64`.
+/// arithmetic of `wire::msg::Time::from_secs_f64` and `as_secs_f64`.
 fn wire_stamp(t: f64) -> f64 {
     let sec = t.floor();
     let ns = ((t - sec) * 1e9).round();

@@ -4,8 +4,8 @@
 
 use super::inputs::Taken;
 use crate::fusion::Input;
-use crate::ros::convert::*;
-use crate::ros::msg::*;
+use crate::wire::convert::*;
+use crate::wire::msg::*;
 use crate::ros::qos::{self, QosOverrides, QosWatch, Role};
 use crate::ros::rcl::args::{self, RosArgs};
 use crate::ros::rcl::context::{self, make_context, new_node, DiscoveryRange};

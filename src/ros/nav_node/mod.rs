@@ -20,7 +20,7 @@ mod inputs;
 mod params;
 mod publish;
 
-use super::msg::Clock;
+use crate::wire::msg::Clock;
 use super::qos::{self, QosWatch};
 use super::rcl::args::RosArgs;
 use super::rcl::{main_support, parameters};

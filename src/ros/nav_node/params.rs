@@ -4,7 +4,7 @@
 
 use super::publish::send;
 use super::NavNode;
-use crate::ros::msg::StringMsg;
+use crate::wire::msg::StringMsg;
 use crate::ros::rcl::{args, param_services, parameters};
 use crate::ros::settings::NodeSettings;
 use ros2_client::dds::Server;

@@ -1,0 +1,8 @@
+//! What goes over the wire and into bags: the ROS 2 message structs in `.msg` field order (serde
+//! in field order is the CDR layout) and their conversion to and from the pipeline's types. Pure:
+//! the DDS nodes (`ros`) and the bag reader and writer (`bag`) share it.
+//!
+//! Layout: `msg` (the structs) · `convert` (messages ↔ pipeline types).
+
+pub mod convert;
+pub mod msg;
