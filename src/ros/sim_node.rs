@@ -5,8 +5,6 @@
 //! GNSS velocity goes out when it becomes available (`stamp + latency`), stamped with its
 //! measurement time, as a real receiver's would: the node's lateness window must cover it.
 
-use crate::wire::convert::*;
-use crate::wire::msg::*;
 use super::qos::{self, QosWatch, Role};
 use super::rcl::args::RosArgs;
 use super::rcl::context::{self, make_context, new_node};
@@ -16,6 +14,8 @@ use crate::measure::{GnssFixSample, PrecessionSample};
 use crate::sim::log::{InsErrorLog, Record};
 use crate::sim::sensors::LatentGnssVelocity;
 use crate::sim::{Scenario, Simulator, TruthSample};
+use crate::wire::convert::*;
+use crate::wire::msg::*;
 use futures::{FutureExt, Stream, StreamExt};
 use ros2_client::dds::rustdds::dds::statusevents::{DomainParticipantStatusEvent, StatusEvented};
 use ros2_client::dds::rustdds::GUID;

@@ -4,14 +4,14 @@
 
 use super::inputs::Taken;
 use crate::fusion::Input;
-use crate::wire::convert::*;
-use crate::wire::msg::*;
 use crate::ros::qos::{self, QosOverrides, QosWatch, Role};
 use crate::ros::rcl::args::{self, RosArgs};
 use crate::ros::rcl::context::{self, make_context, new_node, DiscoveryRange};
 use crate::ros::rcl::param_services::{self, ParamServers};
 use crate::ros::settings::NodeSettings;
 use crate::ros::RosError;
+use crate::wire::convert::*;
+use crate::wire::msg::*;
 use futures::stream::{BoxStream, Fuse, FusedStream};
 use futures::StreamExt;
 use ros2_client::dds::rustdds::DomainParticipantStatusListener;

@@ -20,13 +20,13 @@ mod inputs;
 mod params;
 mod publish;
 
-use crate::wire::msg::Clock;
 use super::qos::{self, QosWatch};
 use super::rcl::args::RosArgs;
 use super::rcl::{main_support, parameters};
 use super::settings::NodeSettings;
 use super::RosError;
 use crate::fusion::{Counters, Pipeline};
+use crate::wire::msg::Clock;
 use endpoints::{Opened, Publishers, Sources};
 use futures::{FutureExt, Stream, StreamExt};
 use inputs::{InputStats, Latency, Turn, DISS, FIX, GNSS, INS, PRECESSION};

@@ -4,9 +4,9 @@
 
 use super::publish::send;
 use super::NavNode;
-use crate::wire::msg::StringMsg;
 use crate::ros::rcl::{args, param_services, parameters};
 use crate::ros::settings::NodeSettings;
+use crate::wire::msg::StringMsg;
 use ros2_client::dds::Server;
 use ros2_client::log::LogLevel;
 use ros2_client::parameters::raw;
