@@ -10,10 +10,9 @@ use super::rcl::args::RosArgs;
 use super::rcl::context::{self, make_context, new_node};
 use super::settings::SimSettings;
 use super::RosError;
-use crate::measure::{GnssFixSample, PrecessionSample};
-use crate::sim::log::{InsErrorLog, Record};
+use crate::sim::log::Record;
 use crate::sim::sensors::LatentGnssVelocity;
-use crate::sim::{Scenario, Simulator, TruthSample};
+use crate::sim::{Scenario, Simulator};
 use crate::wire::convert::*;
 use crate::wire::msg::*;
 use futures::{FutureExt, Stream, StreamExt};
@@ -22,9 +21,6 @@ use ros2_client::dds::rustdds::GUID;
 use ros2_client::dds::{Node, Publisher};
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
-
-const ERROR_NAMES: [&str; 12] =
-    ["dvx", "dvy", "alpha", "beta", "psi", "dlat", "dlon", "drift_x", "drift_y", "drift_z", "accel_err_x", "accel_err_y"];
 
 struct Pubs {
     ins: Publisher<InsSolution>,
@@ -356,42 +352,6 @@ impl Player<'_> {
             sent.truth,
             sent.failed
         );
-    }
-}
-
-fn truth_msg(nav: &TruthSample, errors: &InsErrorLog, frame: &str) -> SimTruth {
-    let mut e = Vec::with_capacity(12);
-    e.extend_from_slice(&errors.x);
-    e.extend_from_slice(&errors.drift_rps);
-    e.extend_from_slice(&errors.accel_error_mps2);
-    SimTruth {
-        header: header(nav.t_s, frame),
-        latitude: nav.lat_rad,
-        longitude: nav.lon_rad,
-        altitude: nav.alt_m,
-        velocity: Vector3 { x: nav.vel_enu_mps[0], y: nav.vel_enu_mps[1], z: nav.vel_enu_mps[2] },
-        roll: nav.roll_rad,
-        pitch: nav.pitch_rad,
-        yaw: nav.yaw_rad,
-        load_factor: nav.load_factor,
-        error_names: ERROR_NAMES.iter().map(|s| s.to_string()).collect(),
-        errors: e,
-    }
-}
-
-fn precession_msg(p: &PrecessionSample, body: &str) -> PrecessionAngles {
-    PrecessionAngles { header: header(p.t_s, body), delta: p.angles_rad[0], lambda_angle: p.angles_rad[1], theta: p.angles_rad[2] }
-}
-
-fn fix_msg(f: &GnssFixSample, frame: &str) -> NavSatFix {
-    NavSatFix {
-        header: header(f.stamp_s, frame),
-        status: NavSatStatus { status: 0, service: 1 },
-        latitude: f.lat_rad.to_degrees(),
-        longitude: f.lon_rad.to_degrees(),
-        altitude: f.alt_m,
-        position_covariance: f.position_covariance_m2,
-        position_covariance_type: f.position_covariance_type,
     }
 }
 

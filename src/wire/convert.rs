@@ -3,6 +3,8 @@
 use super::msg::*;
 use crate::fusion::{CorrectedNav, ErrorEstimate as PipeEstimate, Mode};
 use crate::measure::{DissSample, GnssFixSample, GnssVelocitySample, InsSample, PrecessionSample};
+use crate::sim::log::InsErrorLog;
+use crate::sim::TruthSample;
 
 pub fn mode_name(m: Mode) -> &'static str {
     m.name()
@@ -217,6 +219,46 @@ pub fn estimate_msg(e: &PipeEstimate, frame_id: &str) -> ErrorEstimate {
         bridging: e.bridging.clone(),
         bridging_model_age_s: e.bridging_model_age_s.unwrap_or(f64::NAN),
         bridging_regularity: e.bridging_regularity.iter().map(|v| v.unwrap_or(f64::NAN)).collect(),
+    }
+}
+
+/// `SimTruth.error_names`: the true INS errors (`sim::log::InsErrorLog`: x, drifts, accelerometer errors).
+pub const ERROR_NAMES: [&str; 12] =
+    ["dvx", "dvy", "alpha", "beta", "psi", "dlat", "dlon", "drift_x", "drift_y", "drift_z", "accel_err_x", "accel_err_y"];
+
+pub fn truth_msg(nav: &TruthSample, errors: &InsErrorLog, frame: &str) -> SimTruth {
+    let mut e = Vec::with_capacity(12);
+    e.extend_from_slice(&errors.x);
+    e.extend_from_slice(&errors.drift_rps);
+    e.extend_from_slice(&errors.accel_error_mps2);
+    SimTruth {
+        header: header(nav.t_s, frame),
+        latitude: nav.lat_rad,
+        longitude: nav.lon_rad,
+        altitude: nav.alt_m,
+        velocity: Vector3 { x: nav.vel_enu_mps[0], y: nav.vel_enu_mps[1], z: nav.vel_enu_mps[2] },
+        roll: nav.roll_rad,
+        pitch: nav.pitch_rad,
+        yaw: nav.yaw_rad,
+        load_factor: nav.load_factor,
+        error_names: ERROR_NAMES.iter().map(|s| s.to_string()).collect(),
+        errors: e,
+    }
+}
+
+pub fn precession_msg(p: &PrecessionSample, body: &str) -> PrecessionAngles {
+    PrecessionAngles { header: header(p.t_s, body), delta: p.angles_rad[0], lambda_angle: p.angles_rad[1], theta: p.angles_rad[2] }
+}
+
+pub fn fix_msg(f: &GnssFixSample, frame: &str) -> NavSatFix {
+    NavSatFix {
+        header: header(f.stamp_s, frame),
+        status: NavSatStatus { status: 0, service: 1 },
+        latitude: f.lat_rad.to_degrees(),
+        longitude: f.lon_rad.to_degrees(),
+        altitude: f.alt_m,
+        position_covariance: f.position_covariance_m2,
+        position_covariance_type: f.position_covariance_type,
     }
 }
 
