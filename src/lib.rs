@@ -66,6 +66,8 @@
 
 pub mod aid;
 pub mod analysis;
+#[cfg(feature = "bag")]
+pub mod bag;
 pub mod config;
 pub mod estimate;
 pub mod evaluate;

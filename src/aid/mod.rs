@@ -30,7 +30,7 @@ pub mod status;
 
 pub use gate::GateConfig;
 pub use slot::{shared_estimator, AidSlot, EstimatorSetup, Formed, SharedEstimate, SharedEstimator, SourceModel, UpdateReport};
-pub use status::{AidId, AidStatus, Implausible, LastSample, Rejection, SampleError};
+pub use status::{AidHealth, AidId, AidStatus, Implausible, LastSample, Rejection, SampleError};
 
 use crate::estimate::{EstimateError, EstimatorSpec};
 use crate::measure::{DissSample, GnssFixSample, GnssVelocitySample, Input, InsSample};

@@ -195,7 +195,67 @@ pub struct AidStatus {
     pub last_rejection: Option<Rejection>,
 }
 
+/// How a source is doing, as /diagnostics reports it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AidHealth {
+    Ok,
+    Warn,
+    /// No sample yet.
+    Stale,
+}
+
+/// Consecutive rejections of one source that turn its status to WARN.
+pub const REJECTIONS_WARN: u64 = 5;
+
 impl AidStatus {
+    /// Rejecting: `REJECTIONS_WARN` samples or more in a row.
+    pub fn rejecting(&self) -> bool {
+        self.consecutive_rejections >= REJECTIONS_WARN
+    }
+
+    /// The source's health and a line saying why; `standby`: the source is not meant to fuse
+    /// now, `horizon_s`: the estimator's time.
+    pub fn health(&self, standby: bool, horizon_s: f64) -> (AidHealth, String) {
+        if standby && !self.rejecting() {
+            (AidHealth::Ok, format!("standby ({} fused while autonomous so far)", self.fused))
+        } else if self.received == 0 {
+            (AidHealth::Stale, "no sample yet".to_string())
+        } else if self.rejecting() {
+            let why = self.last_rejection.as_ref().map(|r| r.describe()).unwrap_or_default();
+            (AidHealth::Warn, format!("rejecting: {} in a row, last {why}", self.consecutive_rejections))
+        } else if self.fused == 0 {
+            (AidHealth::Warn, "nothing fused yet".to_string())
+        } else {
+            (AidHealth::Ok, format!("fusing (last fused {:.2} s behind the horizon)", (horizon_s - self.last_fused_s).max(0.0)))
+        }
+    }
+
+    /// The counters and the last sample as /diagnostics key/values.
+    pub fn key_values(&self) -> Vec<(String, String)> {
+        let kv = |k: &str, v: String| (k.to_string(), v);
+        let last = self.last.as_ref();
+        let list = |v: Option<&Vec<f64>>| v.map(|v| v.iter().map(|x| format!("{x:.4e}")).collect::<Vec<_>>().join(",")).unwrap_or_default();
+        let none = || "none".to_string();
+        vec![
+            kv("received", self.received.to_string()),
+            kv("fused", self.fused.to_string()),
+            kv("rejected_gate", self.rejected_gate.to_string()),
+            kv("rejected_invalid", self.rejected_invalid.to_string()),
+            kv("refused", self.refused.to_string()),
+            kv("late", self.late.to_string()),
+            kv("duplicate", self.duplicate.to_string()),
+            kv("floored", self.floored.to_string()),
+            kv("gate_resets", self.gate_resets.to_string()),
+            kv("consecutive_rejections", self.consecutive_rejections.to_string()),
+            kv("last_fused_s", if self.last_fused_s.is_finite() { format!("{:.3}", self.last_fused_s) } else { "never".into() }),
+            kv("test_ratio", last.map(|l| format!("{:.3}", l.test_ratio)).unwrap_or_else(none)),
+            kv("nis", last.map(|l| format!("{:.3}", l.nis)).unwrap_or_else(none)),
+            kv("innovation", list(last.map(|l| &l.innovation))),
+            kv("innovation_var", list(last.map(|l| &l.innovation_var))),
+            kv("last_rejection", self.last_rejection.as_ref().map(|r| r.describe()).unwrap_or_else(none)),
+        ]
+    }
+
     pub(crate) fn new(id: AidId, enabled: bool) -> Self {
         AidStatus {
             id,

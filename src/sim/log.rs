@@ -66,6 +66,28 @@ pub enum Record {
 }
 
 impl Record {
+    /// When the record reached a receiver, s: its stamp, a GNSS velocity's release time.
+    pub fn arrival_s(&self) -> f64 {
+        match self {
+            Record::Truth { nav, .. } => nav.t_s,
+            Record::Ins(i) => i.t_s,
+            Record::Precession(p) => p.t_s,
+            Record::Diss(d) => d.stamp_s,
+            Record::GnssVelocity(g) => g.available_s,
+            Record::GnssFix(f) => f.stamp_s,
+        }
+    }
+
+    /// [`Record::arrival_s`] in whole nanoseconds (0 before the epoch or for what is not a time).
+    pub fn arrival_ns(&self) -> u64 {
+        let t_s = self.arrival_s();
+        if t_s.is_finite() && t_s > 0.0 {
+            (t_s * 1e9).round() as u64
+        } else {
+            0
+        }
+    }
+
     /// The pipeline input this record carries (truth carries none): the one conversion from a
     /// log record to an input, shared by `navc replay`, the benchmarks and the tests.
     pub fn input(&self) -> Option<Input> {

@@ -2,7 +2,11 @@
 //! in field order is the CDR layout) and their conversion to and from the pipeline's types. Pure:
 //! the DDS nodes (`ros`) and the bag reader and writer (`bag`) share it.
 //!
-//! Layout: `msg` (the structs) · `convert` (messages ↔ pipeline types).
+//! Layout: `msg` (the structs) · `types` (each struct's ROS 2 type name and `.msg` definition,
+//! the bag schema check) · `convert` (messages ↔ pipeline types) · `outputs` (the pipeline's outputs as the
+//! node publishes them).
 
 pub mod convert;
 pub mod msg;
+pub mod outputs;
+pub mod types;

@@ -330,6 +330,23 @@ pub struct SimTruth {
     pub errors: Vec<f64>,
 }
 
+/// rcl_interfaces/Log (`/rosout`; `level`: DEBUG 10, INFO 20, WARN 30, ERROR 40, FATAL 50).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Log {
+    pub stamp: Time,
+    pub level: u8,
+    pub name: String,
+    pub msg: String,
+    pub file: String,
+    pub function: String,
+    pub line: u32,
+}
+
+impl Log {
+    pub const INFO: u8 = 20;
+    pub const WARN: u8 = 30;
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

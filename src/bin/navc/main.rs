@@ -51,8 +51,12 @@ struct SimulateArgs {
     #[arg(long)]
     rate: Option<f64>,
     /// Output log (JSON Lines; written to a temporary file and renamed when complete).
+    #[arg(long, required_unless_present = "bag")]
+    out: Option<std::path::PathBuf>,
+    /// Output bag (a rosbag2 directory, MCAP): the simulator's topics (the inputs, `/sim/truth`,
+    /// `/clock`), each message received at its release time.
     #[arg(long)]
-    out: std::path::PathBuf,
+    bag: Option<std::path::PathBuf>,
 }
 
 fn run_simulate(a: &SimulateArgs) -> Result<(), ExitCode> {
@@ -84,11 +88,25 @@ fn run_simulate(a: &SimulateArgs) -> Result<(), ExitCode> {
         duration_s: duration,
         scenario: serde_json::to_value(&sc).map_err(|e| fail(1, e.to_string()))?,
     };
-    let mut w = LogWriter::create(&a.out, &header).map_err(|e| fail(1, e.to_string()))?;
+    let mut w = match &a.out {
+        Some(out) => Some(LogWriter::create(out, &header).map_err(|e| fail(1, e.to_string()))?),
+        None => None,
+    };
+    let mut bag = flight_bag(a.bag.as_deref()).map_err(|e| fail(1, e))?;
     let progress = std::io::stderr().is_terminal();
     let total = sim.ticks().max(1);
     let started = std::time::Instant::now();
-    let mut sink = |r| w.write(&r).map_err(|e| e.to_string());
+    let mut records = 0u64;
+    let mut sink = |r: nav_correction::sim::log::Record| {
+        records += 1;
+        if let Some(b) = &mut bag {
+            b.record(&r)?;
+        }
+        match &mut w {
+            Some(w) => w.write(&r).map_err(|e| e.to_string()),
+            None => Ok(()),
+        }
+    };
     loop {
         match sim.step(&mut sink) {
             Ok(true) => {}
@@ -104,7 +122,13 @@ fn run_simulate(a: &SimulateArgs) -> Result<(), ExitCode> {
             );
         }
     }
-    let records = w.finish().map_err(|e| fail(1, e.to_string()))?;
+    if let Some(w) = w {
+        w.finish().map_err(|e| fail(1, e.to_string()))?;
+    }
+    if let Some(b) = bag {
+        b.finish().map_err(|e| fail(1, e))?;
+    }
+    let written: Vec<String> = a.out.iter().chain(&a.bag).map(|p| p.display().to_string()).collect();
     let wall = started.elapsed().as_secs_f64();
     if progress {
         eprintln!();
@@ -113,9 +137,51 @@ fn run_simulate(a: &SimulateArgs) -> Result<(), ExitCode> {
         "navc simulate: {} records, {duration:.0} s simulated in {wall:.2} s ({:.0}× real time) → {}",
         records,
         duration / wall.max(1e-9),
-        a.out.display()
+        written.join(" and ")
     );
     Ok(())
+}
+
+/// `--bag`: the flight as a bag too.
+#[cfg(feature = "bag")]
+fn flight_bag(dir: Option<&std::path::Path>) -> Result<Option<FlightSink>, String> {
+    dir.map(|d| nav_correction::bag::flight::FlightBag::create(d, "map", "base_link").map(FlightSink))
+        .transpose()
+        .map_err(|e| e.to_string())
+}
+
+#[cfg(not(feature = "bag"))]
+fn flight_bag(dir: Option<&std::path::Path>) -> Result<Option<FlightSink>, String> {
+    match dir {
+        Some(_) => Err("--bag: this navc was built without the `bag` feature".into()),
+        None => Ok(None),
+    }
+}
+
+#[cfg(feature = "bag")]
+struct FlightSink(nav_correction::bag::flight::FlightBag);
+
+#[cfg(feature = "bag")]
+impl FlightSink {
+    fn record(&mut self, r: &nav_correction::sim::log::Record) -> Result<(), String> {
+        self.0.record(r).map_err(|e| e.to_string())
+    }
+    fn finish(self) -> Result<u64, String> {
+        self.0.finish().map_err(|e| e.to_string())
+    }
+}
+
+#[cfg(not(feature = "bag"))]
+enum FlightSink {}
+
+#[cfg(not(feature = "bag"))]
+impl FlightSink {
+    fn record(&mut self, _: &nav_correction::sim::log::Record) -> Result<(), String> {
+        match *self {}
+    }
+    fn finish(self) -> Result<u64, String> {
+        match self {}
+    }
 }
 
 #[derive(clap::Args, Debug)]

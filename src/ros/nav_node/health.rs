@@ -2,15 +2,13 @@
 //! pipeline report to the statuses of /diagnostics (OK, WARN, ERROR or STALE, with a message and
 //! key/values). Pure, so every decision is unit-tested without DDS.
 
-use crate::aid::{AidId, AidStatus};
+use crate::aid::{AidHealth, AidId, AidStatus};
 use crate::estimate::EstimatorKind;
 use crate::forecast::{Bridging, BridgingStatus};
 use crate::fusion::{Counters, Mode, Pipeline, PipelineConfig};
 use crate::ros::qos::{Mismatch, Role};
 use std::time::Duration;
 
-/// Consecutive rejections of one source that turn its status to WARN.
-const REJECTIONS_WARN: u64 = 5;
 /// How long an estimator restart keeps the filter at WARN.
 const RESTART_WARN: Duration = Duration::from_secs(10);
 
@@ -243,44 +241,17 @@ fn qos_status(s: &Snapshot, problems: &mut Problems) -> Status {
 fn aid_status(s: &Snapshot, aid: &AidSnapshot, problems: &mut Problems) -> Status {
     let a = &aid.status;
     let standby = aid.kind == AidId::Precession && s.filter.mode != Mode::Autonomous;
-    let (level, message) = if standby && a.consecutive_rejections < REJECTIONS_WARN {
-        (Level::Ok, format!("standby ({} fused while autonomous so far)", a.fused))
-    } else if a.received == 0 {
-        (Level::Stale, "no sample yet".to_string())
-    } else if a.consecutive_rejections >= REJECTIONS_WARN {
+    let (health, message) = a.health(standby, s.filter.horizon_s);
+    let level = match health {
+        AidHealth::Ok => Level::Ok,
+        AidHealth::Warn => Level::Warn,
+        AidHealth::Stale => Level::Stale,
+    };
+    if a.rejecting() {
         let why = a.last_rejection.as_ref().map(|r| r.describe()).unwrap_or_default();
         problems.push((Level::Warn, format!("{} rejected {} samples in a row ({why})", a.name, a.consecutive_rejections)));
-        (Level::Warn, format!("rejecting: {} in a row, last {why}", a.consecutive_rejections))
-    } else if a.fused == 0 {
-        (Level::Warn, "nothing fused yet".to_string())
-    } else {
-        (Level::Ok, format!("fusing (last fused {:.2} s behind the horizon)", (s.filter.horizon_s - a.last_fused_s).max(0.0)))
-    };
-    Status { level, name: format!("{}: aid {}", s.node, a.name), message, hardware_id: a.name.to_string(), values: aid_values(a) }
-}
-
-fn aid_values(a: &AidStatus) -> Vec<(String, String)> {
-    let last = a.last.as_ref();
-    let list = |v: Option<&Vec<f64>>| v.map(|v| v.iter().map(|x| format!("{x:.4e}")).collect::<Vec<_>>().join(",")).unwrap_or_default();
-    let none = || "none".to_string();
-    vec![
-        kv("received", a.received.to_string()),
-        kv("fused", a.fused.to_string()),
-        kv("rejected_gate", a.rejected_gate.to_string()),
-        kv("rejected_invalid", a.rejected_invalid.to_string()),
-        kv("refused", a.refused.to_string()),
-        kv("late", a.late.to_string()),
-        kv("duplicate", a.duplicate.to_string()),
-        kv("floored", a.floored.to_string()),
-        kv("gate_resets", a.gate_resets.to_string()),
-        kv("consecutive_rejections", a.consecutive_rejections.to_string()),
-        kv("last_fused_s", if a.last_fused_s.is_finite() { format!("{:.3}", a.last_fused_s) } else { "never".into() }),
-        kv("test_ratio", last.map(|l| format!("{:.3}", l.test_ratio)).unwrap_or_else(none)),
-        kv("nis", last.map(|l| format!("{:.3}", l.nis)).unwrap_or_else(none)),
-        kv("innovation", list(last.map(|l| &l.innovation))),
-        kv("innovation_var", list(last.map(|l| &l.innovation_var))),
-        kv("last_rejection", a.last_rejection.as_ref().map(|r| r.describe()).unwrap_or_else(none)),
-    ]
+    }
+    Status { level, name: format!("{}: aid {}", s.node, a.name), message, hardware_id: a.name.to_string(), values: a.key_values() }
 }
 
 /// The filter over the last period: refused steps, dropped outliers, a recent restart.

@@ -48,9 +48,10 @@ pub struct NavNode {
     pubs: Publishers,
     inputs: Vec<InputStats>,
     sim_time_s: Option<f64>,
-    /// The odometry's origin: the first corrected fix since the start or the last restart.
-    origin: Option<(f64, f64, f64)>,
-    r_earth_m: f64,
+    /// Outputs → messages (and the odometry's origin).
+    messages: crate::wire::outputs::OutputMessages,
+    /// Reused buffer of one output's messages.
+    out_msgs: Vec<crate::wire::outputs::OutMsg>,
     publish_failures: u64,
     /// NIS of the last error estimate.
     last_nis: Option<f64>,
@@ -113,6 +114,7 @@ impl NavNode {
         let up = o.startup_line(&pipeline.estimator_name(), &settings);
         let n = &o.names;
         let defaults = parameters::flatten(&serde_yaml_ng::to_value(NodeSettings::default()).unwrap_or(Value::Null));
+        let messages = crate::wire::outputs::OutputMessages::new(&settings.frame_id, &settings.child_frame_id, &n.ins);
         let me = NavNode {
             name,
             fqn: o.fqn,
@@ -122,8 +124,8 @@ impl NavNode {
             pipeline,
             pubs: o.pubs,
             sim_time_s: None,
-            origin: None,
-            r_earth_m: crate::model::PlatformParams::default().earth_radius_m,
+            messages,
+            out_msgs: Vec::new(),
             publish_failures: 0,
             last_nis: None,
             last_report: Instant::now(),

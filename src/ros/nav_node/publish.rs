@@ -5,9 +5,10 @@
 use super::health::{self, FilterSnapshot, Level, QosSnapshot, Snapshot, Status};
 use super::inputs::{FIX, INS};
 use super::NavNode;
-use crate::fusion::{CorrectedNav, ErrorEstimate as PipeEstimate, Mode, Output};
+use crate::fusion::Output;
 use crate::wire::convert::*;
 use crate::wire::msg::*;
+use crate::wire::outputs::OutMsg;
 use ros2_client::dds::Publisher;
 use ros2_client::log::LogLevel;
 use std::time::{Duration, Instant};
@@ -20,54 +21,33 @@ pub(super) fn send<M: serde::Serialize>(failures: &mut u64, p: &Publisher<M>, m:
 }
 
 impl NavNode {
-    /// What one input produced, out.
+    /// What one input produced, out (the messages as `wire::outputs` makes them for the node
+    /// and for `navc replay --out-bag`).
     pub(super) fn emit(&mut self, outs: Vec<Output>) {
         for o in outs {
-            match o {
-                Output::Corrected(c) => {
-                    self.publish_corrected(&c);
-                    self.publish_odometry(&c);
-                }
-                Output::Estimate(e) => self.publish_estimate(&e),
-                Output::Mode { t_s, mode, reason } => self.log_mode(t_s, mode, &reason),
-                Output::Reset { t_s, reason } => self.log_reset(t_s, &reason),
-                Output::Notice { level, text, .. } => self.log_notice(level, &text),
+            if matches!(o, Output::Reset { .. }) {
+                self.last_reset = Some(Instant::now());
             }
+            if let Output::Estimate(e) = &o {
+                self.last_nis = Some(e.report.nis);
+            }
+            let mut msgs = std::mem::take(&mut self.out_msgs);
+            self.messages.messages(&o, |m| msgs.push(m));
+            for m in msgs.drain(..) {
+                self.publish(m);
+            }
+            self.out_msgs = msgs;
         }
     }
 
-    /// `/nav/corrected`.
-    fn publish_corrected(&mut self, c: &CorrectedNav) {
-        send(&mut self.publish_failures, &self.pubs.corrected, corrected_msg(c, &self.settings.frame_id));
-    }
-
-    /// `/nav/odometry`: ENU from the first corrected fix after a start or restart.
-    fn publish_odometry(&mut self, c: &CorrectedNav) {
-        let origin = *self.origin.get_or_insert((c.lat_rad, c.lon_rad, c.alt_m));
-        let s = &self.settings;
-        let odo = odometry_msg(c, origin, self.r_earth_m, &s.frame_id, &s.child_frame_id);
-        send(&mut self.publish_failures, &self.pubs.odometry, odo);
-    }
-
-    /// `/nav/error_estimate`.
-    fn publish_estimate(&mut self, e: &PipeEstimate) {
-        self.last_nis = Some(e.report.nis);
-        send(&mut self.publish_failures, &self.pubs.estimate, estimate_msg(e, &self.settings.frame_id));
-    }
-
-    fn log_mode(&self, t_s: f64, mode: Mode, reason: &str) {
-        self.say(LogLevel::Info, &format!("mode → {} at t = {t_s:.3} s: {reason}", mode_name(mode)));
-    }
-
-    /// The estimator restarted: the odometry's origin goes with it.
-    fn log_reset(&mut self, t_s: f64, reason: &str) {
-        self.origin = None;
-        self.last_reset = Some(Instant::now());
-        self.say(LogLevel::Warn, &format!("{}: {reason} (t = {t_s:.3} s)", self.inputs[INS].topic));
-    }
-
-    fn log_notice(&self, level: crate::fusion::Level, text: &str) {
-        self.say(if level == crate::fusion::Level::Warn { LogLevel::Warn } else { LogLevel::Info }, text);
+    fn publish(&mut self, m: OutMsg) {
+        let f = &mut self.publish_failures;
+        match m {
+            OutMsg::Corrected(c) => send(f, &self.pubs.corrected, c),
+            OutMsg::Odometry(o) => send(f, &self.pubs.odometry, o),
+            OutMsg::Estimate(e) => send(f, &self.pubs.estimate, e),
+            OutMsg::Log { level, text } => self.say(if level >= Log::WARN { LogLevel::Warn } else { LogLevel::Info }, &text),
+        }
     }
 
     /// `/diagnostics`: the health statuses of the period since the last report.

@@ -1,0 +1,4 @@
+# This represents an estimated twist with reference coordinate frame and timestamp.
+
+std_msgs/Header header
+TwistWithCovariance twist
