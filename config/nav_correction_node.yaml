@@ -1,6 +1,7 @@
 # nav_correction_node parameters (ROS 2 parameter-file shape). Every key is shown with its default
 # and unit; unknown keys are refused at start with the key named, as are out-of-range values.
 # Use: nav_correction_node --ros-args --params-file config/nav_correction_node.yaml [-p key:=value]
+# Offline, read by the same code: navc replay --log L --params config/nav_correction_node.yaml [-p key:=value] --out O
 # Keys also accept a namespaced node section (/ns/nav_correction_node:) or the wildcard /**.
 nav_correction_node:
   ros__parameters:

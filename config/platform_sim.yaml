@@ -1,5 +1,6 @@
 # platform_sim parameters (ROS 2 parameter-file shape); every key with its default and unit.
 # Use: platform_sim --ros-args --params-file config/platform_sim.yaml [-p rate_factor:=20]
+# Offline: navc simulate --params config/platform_sim.yaml [-p seed:=7] --out LOG (scenario, seed, duration_s, truth_rate_hz)
 platform_sim:
   ros__parameters:
     scenario: manoeuvres         # built-in: cruise manoeuvres gnss_outage doppler_only autonomous vibration; or a file path

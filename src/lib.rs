@@ -52,7 +52,11 @@
 //! - [`wire`] — ROS 2 message structs in `.msg` field order (ours and the standard ones used) and
 //!   their conversion to and from the pipeline's types; pure, so bags are read and written without
 //!   middleware.
-//! - `ros` (feature `ros`) — settings, QoS, the two
+//! - [`params`] — the nodes' parameters, pure: ROS 2 parameter files and `-p name:=value`
+//!   ([`params::file`]), the typed settings of both nodes with every key's default and unit
+//!   ([`params::settings`]), the QoS override keys ([`params::qos`]), and what `navc replay` /
+//!   `navc simulate` make of a node's own file or the shorthand ([`params::offline`]).
+//! - `ros` (feature `ros`) — QoS profiles, the two
 //!   nodes (`nav_node/`: endpoints, inputs, health, publish, params; `sim_node`), and in `rcl/`
 //!   what rcl gives an rclcpp node (`--ros-args`, parameter values and services, the
 //!   loopback-pinned context).
@@ -74,6 +78,7 @@ pub mod fusion;
 mod linalg;
 pub mod measure;
 pub mod model;
+pub mod params;
 #[cfg(feature = "ros")]
 pub mod ros;
 pub mod sim;

@@ -2,7 +2,8 @@
 //! `nav_correction_node --ros-args --params-file config/nav_correction_node.yaml -p filter.estimator:=jazwinski`.
 //! See README.md for topics and docs/ros.md for parameters, remaps and runtime switching.
 
-use nav_correction::ros::{nav_node, rcl::main_support, settings::NodeSettings};
+use nav_correction::params::settings::NodeSettings;
+use nav_correction::ros::{nav_node, rcl::main_support};
 use std::process::ExitCode;
 
 fn main() -> ExitCode {

@@ -1,7 +1,8 @@
 //! `platform_sim` — plays a simulator scenario onto the sensor topics, with `/sim/truth` and
 //! `/clock`: `platform_sim --ros-args -p scenario:=manoeuvres -p rate_factor:=20`.
 
-use nav_correction::ros::{rcl::main_support, settings::SimSettings, sim_node};
+use nav_correction::params::settings::SimSettings;
+use nav_correction::ros::{rcl::main_support, sim_node};
 use std::process::ExitCode;
 
 fn main() -> ExitCode {

@@ -4,13 +4,13 @@
 //!
 //! Layout: `rcl` (what rcl/rclcpp would give a node: `--ros-args` and parameter files, the
 //! `rcl_interfaces` parameters and services, the DDS context, the binaries' start-up) ·
-//! `settings` (typed, validated parameters) · `qos` (the nodes' per-endpoint QoS, `qos_overrides`, the report of a peer that
-//! cannot match) · `nav_node` (nav_correction_node) · `sim_node` (platform_sim).
+//! `qos` (the nodes' per-endpoint QoS profiles, the report of a peer that cannot match) ·
+//! `nav_node` (nav_correction_node) · `sim_node` (platform_sim). The typed, validated settings and
+//! the parameter-file reader are [`crate::params`], below this layer, shared with `navc`.
 
 pub mod nav_node;
 pub mod qos;
 pub mod rcl;
-pub mod settings;
 pub mod sim_node;
 
 use thiserror::Error;
@@ -43,5 +43,11 @@ impl RosError {
             RosError::Pipeline(crate::fusion::PipelineError::Config { .. }) => 2,
             _ => 1,
         }
+    }
+}
+
+impl From<crate::params::ParamError> for RosError {
+    fn from(e: crate::params::ParamError) -> Self {
+        RosError::Args(e.into())
     }
 }

@@ -5,11 +5,13 @@
 //! GNSS velocity goes out when it becomes available (`stamp + latency`), stamped with its
 //! measurement time, as a real receiver's would: the node's lateness window must cover it.
 
-use super::qos::{self, QosWatch, Role};
+use super::qos::{self, QosWatch};
 use super::rcl::args::RosArgs;
 use super::rcl::context::{self, make_context, new_node};
-use super::settings::SimSettings;
 use super::RosError;
+use crate::params::qos::Role;
+use crate::params::settings::{SimSettings, SIM_TOPICS as TOPICS};
+use crate::params::ParamError;
 use crate::sim::log::Record;
 use crate::sim::sensors::LatentGnssVelocity;
 use crate::sim::{Scenario, Simulator};
@@ -60,19 +62,16 @@ fn awaited_writers<G: Copy>(wanted: &[String], writers: &[(String, G)]) -> Resul
             Some(_) => {}
             None => {
                 let names: Vec<&str> = writers.iter().map(|(n, _)| n.as_str()).collect();
-                return Err(RosError::Args(super::rcl::args::ArgsError::Param {
+                return Err(ParamError::Param {
                     name: "wait_for_topics".into(),
                     why: format!("`{w}` is not one of this simulator's topics ({})", names.join(", ")),
-                }));
+                }
+                .into());
             }
         }
     }
     Ok(out)
 }
-
-/// The simulator's topics, in the order of [`Pubs`].
-const TOPICS: [&str; 7] =
-    ["/ins/solution", "/gyro/precession_angles", "/doppler/velocity", "/gnss/velocity", "/gnss/fix", "/sim/truth", "/clock"];
 
 /// One publisher of ours, with its QoS (the default, reliable, with the topic's override), on the
 /// QoS watch.
@@ -194,10 +193,10 @@ pub async fn run(args: RosArgs, name: String, namespace: String, s: SimSettings)
     let rate = s.truth_rate_hz.unwrap_or(sc.truth_rate_hz);
     let mut sim = Simulator::new(&sc, seed, duration, rate).map_err(|e| RosError::Sim(e.to_string()))?;
 
-    let fqn = super::rcl::args::fqn(&namespace, &name);
+    let fqn = crate::params::file::fqn(&namespace, &name);
     let names = TOPICS.map(|default| context::topic_name(&args, &name, &fqn, default));
-    let endpoints: Vec<(String, Role)> = names.iter().map(|n| (n.to_string(), Role::Publisher)).collect();
-    qos::validate(&s.qos_overrides, &endpoints)?;
+    let endpoints = SimSettings::endpoints(|default| context::topic_name(&args, &name, &fqn, default));
+    crate::params::qos::validate(&s.qos_overrides, &endpoints)?;
     let (ctx, domain, range) = make_context()?;
     // listen before any endpoint exists so no match event is missed
     let status = ctx.domain_participant().status_listener();

@@ -6,6 +6,7 @@ mod analyze;
 mod bench;
 mod bench_live;
 mod gmdh_cli;
+mod params_cli;
 mod replay;
 
 use anyhow::Context;
@@ -38,18 +39,25 @@ enum Command {
 
 #[derive(clap::Args, Debug)]
 struct SimulateArgs {
-    /// Scenario file, e.g. config/scenarios/manoeuvres.yaml.
+    /// Scenario file, e.g. config/scenarios/manoeuvres.yaml. Default: platform_sim's `scenario`
+    /// parameter (a built-in name or a file) when parameters are given.
     #[arg(long)]
-    scenario: String,
-    /// Override the scenario's seed.
+    scenario: Option<String>,
+    /// Override the scenario's seed (and the `seed` parameter).
     #[arg(long)]
     seed: Option<u64>,
-    /// Override the simulated duration, s.
+    /// Override the simulated duration, s (and the `duration_s` parameter).
     #[arg(long)]
     duration: Option<f64>,
-    /// Override the truth rate, Hz.
+    /// Override the truth rate, Hz (and the `truth_rate_hz` parameter).
     #[arg(long)]
     rate: Option<f64>,
+    /// platform_sim's parameters (e.g. `--params config/platform_sim.yaml -p seed:=7`): its
+    /// `scenario`, `seed`, `duration_s` and `truth_rate_hz` drive the simulation; the others
+    /// (rate factor, QoS, frames, waits) are checked as platform_sim checks them and otherwise
+    /// concern only the live simulator.
+    #[command(flatten)]
+    params: params_cli::ParamArgs,
     /// Output log (JSON Lines; written to a temporary file and renamed when complete).
     #[arg(long)]
     out: std::path::PathBuf,
@@ -63,7 +71,20 @@ fn run_simulate(a: &SimulateArgs) -> Result<(), ExitCode> {
         eprintln!("navc simulate: {msg}");
         ExitCode::from(code)
     };
-    let mut sc = Scenario::from_file(&a.scenario).map_err(|e| fail(2, e.to_string()))?;
+    let settings = params_cli::sim_settings(&a.params).map_err(|e| fail(2, e))?;
+    let (name, sc) = match (&a.scenario, &settings) {
+        (Some(path), _) => (path.clone(), Scenario::from_file(path)),
+        (None, Some(s)) => (s.scenario.clone(), Scenario::builtin_or_file(&s.scenario)),
+        (None, None) => {
+            return Err(fail(2, "give --scenario FILE, or platform_sim's parameters (--params FILE, -p scenario:=NAME)".into()))
+        }
+    };
+    let mut sc = sc.map_err(|e| fail(2, e.to_string()))?;
+    if let Some(s) = &settings {
+        sc.seed = s.seed.unwrap_or(sc.seed);
+        sc.duration_s = s.duration_s.or(sc.duration_s);
+        sc.truth_rate_hz = s.truth_rate_hz.unwrap_or(sc.truth_rate_hz);
+    }
     if let Some(d) = a.duration {
         sc.duration_s = Some(d);
     }
@@ -73,7 +94,7 @@ fn run_simulate(a: &SimulateArgs) -> Result<(), ExitCode> {
     if let Some(s) = a.seed {
         sc.seed = s;
     }
-    sc.validate(&a.scenario).map_err(|e| fail(2, format!("after command-line overrides: {e}")))?;
+    sc.validate(&name).map_err(|e| fail(2, format!("after command-line overrides: {e}")))?;
     let duration = sc.duration();
     let mut sim = Simulator::new(&sc, sc.seed, duration, sc.truth_rate_hz).map_err(|e| fail(2, e.to_string()))?;
     let header = LogHeader {

@@ -8,9 +8,9 @@ pub struct ReplayArgs {
     /// Simulator log (`navc simulate --out`).
     #[arg(long)]
     log: std::path::PathBuf,
-    /// Pipeline settings (YAML, keys of `PipelineConfig`); default: all defaults.
-    #[arg(long)]
-    params: Option<String>,
+    /// The node's parameters (`--params`, `-p`, `--node-name`); default: all defaults.
+    #[command(flatten)]
+    params: crate::params_cli::ParamArgs,
     /// Output (JSON Lines: corrected navigation, error estimates, mode changes).
     #[arg(long)]
     out: std::path::PathBuf,
@@ -25,7 +25,7 @@ pub fn run(a: &ReplayArgs) -> Result<(), ExitCode> {
     use nav_correction::fusion::Pipeline;
     use nav_correction::sim::log::LogReader;
     use std::io::Write;
-    let cfg = replay_config(a.params.as_deref())?;
+    let cfg = replay_config(&a.params)?;
     let reader = LogReader::open(&a.log).map_err(|e| replay_fail(2, e.to_string()))?;
     let mut pipe = Pipeline::new(cfg).map_err(|e| replay_fail(2, e.to_string()))?;
     let tmp = a.out.with_extension("partial");
@@ -40,15 +40,9 @@ pub fn run(a: &ReplayArgs) -> Result<(), ExitCode> {
     Ok(())
 }
 
-/// `--params` (YAML, keys of `PipelineConfig`), or the defaults.
-fn replay_config(params: Option<&str>) -> Result<nav_correction::fusion::PipelineConfig, ExitCode> {
-    match params {
-        None => Ok(nav_correction::fusion::PipelineConfig::default()),
-        Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|e| replay_fail(2, format!("{p}: {e}")))?;
-            nav_correction::yaml::parse(&text).map_err(|e| replay_fail(2, format!("{p}: at `{}`: {}", e.key, e.message)))
-        }
-    }
+/// The pipeline nav_correction_node would run with `--params`/`-p`, or the defaults.
+fn replay_config(params: &crate::params_cli::ParamArgs) -> Result<nav_correction::fusion::PipelineConfig, ExitCode> {
+    crate::params_cli::pipeline_config(params).map_err(|e| replay_fail(2, e))
 }
 
 /// Every record of the log through the pipeline, its outputs written as they come (and the

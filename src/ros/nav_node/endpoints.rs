@@ -4,11 +4,12 @@
 
 use super::inputs::Taken;
 use crate::fusion::Input;
-use crate::ros::qos::{self, QosOverrides, QosWatch, Role};
-use crate::ros::rcl::args::{self, RosArgs};
+use crate::params::qos::{QosOverrides, Role};
+use crate::params::settings::{node_topics as t, NodeSettings};
+use crate::ros::qos::{self, QosWatch};
+use crate::ros::rcl::args::RosArgs;
 use crate::ros::rcl::context::{self, make_context, new_node, DiscoveryRange};
 use crate::ros::rcl::param_services::{self, ParamServers};
-use crate::ros::settings::NodeSettings;
 use crate::ros::RosError;
 use crate::wire::convert::*;
 use crate::wire::msg::*;
@@ -39,33 +40,19 @@ impl Names {
     fn resolve(args: &RosArgs, name: &str, fqn: &str) -> Self {
         let n = |default: &str| context::topic_name(args, name, fqn, default);
         Names {
-            ins: n("/ins/solution"),
-            gnss: n("/gnss/velocity"),
-            diss: n("/doppler/velocity"),
-            prec: n("/gyro/precession_angles"),
-            fix: n("/gnss/fix"),
-            clock: n("/clock"),
-            preq: n("~/parameter_request"),
-            cor: n("/nav/corrected"),
-            odo: n("/nav/odometry"),
-            est: n("/nav/error_estimate"),
-            diag: n("/diagnostics"),
-            pres: n("~/parameter_result"),
+            ins: n(t::INS),
+            gnss: n(t::GNSS_VELOCITY),
+            diss: n(t::DISS),
+            prec: n(t::PRECESSION),
+            fix: n(t::GNSS_FIX),
+            clock: n(t::CLOCK),
+            preq: n(t::PARAMETER_REQUEST),
+            cor: n(t::CORRECTED),
+            odo: n(t::ODOMETRY),
+            est: n(t::ERROR_ESTIMATE),
+            diag: n(t::DIAGNOSTICS),
+            pres: n(t::PARAMETER_RESULT),
         }
-    }
-
-    /// Every endpoint the node will have with `s`.
-    fn endpoints(&self, s: &NodeSettings) -> Vec<(String, Role)> {
-        let mut e: Vec<(String, Role)> = self.sensors().map(|n| (n.to_string(), Role::Subscription)).collect();
-        if s.filter.gnss_fix.enabled {
-            e.push((self.fix.clone(), Role::Subscription));
-        }
-        if s.use_sim_time {
-            e.push((self.clock.clone(), Role::Subscription));
-        }
-        e.push((self.preq.clone(), Role::Subscription));
-        e.extend([&self.cor, &self.odo, &self.est, &self.diag, &self.pres].map(|n| (n.to_string(), Role::Publisher)));
-        e
     }
 
     /// The sensor inputs always subscribed.
@@ -92,7 +79,7 @@ struct Profiles<'a> {
 }
 
 impl Profiles<'_> {
-    fn override_of(&self, n: &str, role: Role) -> Option<&qos::EndpointOverride> {
+    fn override_of(&self, n: &str, role: Role) -> Option<&crate::params::qos::EndpointOverride> {
         let o = self.overrides.get(n);
         o.and_then(|t| if role == Role::Subscription { t.subscription.as_ref() } else { t.publisher.as_ref() })
     }
@@ -104,7 +91,7 @@ impl Profiles<'_> {
 
     fn companion(&self, n: &str) -> Option<QosProfile> {
         let o = self.override_of(n, Role::Subscription);
-        let fixed = o.and_then(|o| o.reliability).is_some_and(|r| r != qos::ReliabilityKind::SystemDefault);
+        let fixed = o.and_then(|o| o.reliability).is_some_and(|r| r != crate::params::qos::ReliabilityKind::SystemDefault);
         (!fixed).then(|| qos::apply(&qos::best_effort(self.depth), o, self.depth))
     }
 
@@ -213,10 +200,10 @@ pub(super) struct Sources {
 
 /// Open the node `namespace`/`name` with every endpoint `settings` call for.
 pub(super) fn open(args: &RosArgs, name: &str, namespace: &str, settings: &NodeSettings) -> Result<(Opened, Sources), RosError> {
-    let fqn = args::fqn(namespace, name);
+    let fqn = crate::params::file::fqn(namespace, name);
     let names = Names::resolve(args, name, &fqn);
-    let endpoints = names.endpoints(settings);
-    qos::validate(&settings.qos_overrides, &endpoints)?;
+    let endpoints = settings.endpoints(|default| context::topic_name(args, name, &fqn, default));
+    crate::params::qos::validate(&settings.qos_overrides, &endpoints)?;
     // the participant only once the overrides are known to be valid
     let (ctx, domain, range) = make_context()?;
     // listen before any endpoint exists so no QoS mismatch is missed

@@ -6,7 +6,8 @@ use crate::aid::{AidId, AidStatus};
 use crate::estimate::EstimatorKind;
 use crate::forecast::{Bridging, BridgingStatus};
 use crate::fusion::{Counters, Mode, Pipeline, PipelineConfig};
-use crate::ros::qos::{Mismatch, Role};
+use crate::params::qos::Role;
+use crate::ros::qos::Mismatch;
 use std::time::Duration;
 
 /// Consecutive rejections of one source that turn its status to WARN.

@@ -4,8 +4,9 @@
 
 use super::publish::send;
 use super::NavNode;
-use crate::ros::rcl::{args, param_services, parameters};
-use crate::ros::settings::NodeSettings;
+use crate::params::file::nest;
+use crate::params::settings::NodeSettings;
+use crate::ros::rcl::{param_services, parameters};
 use crate::wire::msg::StringMsg;
 use ros2_client::dds::Server;
 use ros2_client::log::LogLevel;
@@ -58,7 +59,7 @@ impl NavNode {
         let req = self.admissible(req, &before)?;
         // the start-up parameters as leaves, so a group-valued `-p filter:="{…}"` keeps its other
         // members when one of them changes (nest() is what from_params reads them with)
-        let mut params = parameters::flatten(&args::nest(&self.params).map_err(|e| e.to_string())?);
+        let mut params = parameters::flatten(&nest(&self.params).map_err(|e| e.to_string())?);
         parameters::merge(&mut params, &req);
         let s = NodeSettings::from_params(&params).map_err(|e| e.to_string())?;
         if s.filter.gnss_fix.enabled != self.settings.filter.gnss_fix.enabled {

@@ -81,7 +81,7 @@ pub fn new_node(
 
 /// The final name of the topic `default` (`/abs`, `rel` or `~/x`) after the node's remaps.
 pub fn topic_name(args: &crate::ros::rcl::args::RosArgs, node_name: &str, fqn: &str, default: &str) -> String {
-    args.remap(node_name, fqn, &crate::ros::rcl::args::resolve(fqn, default))
+    args.remap(node_name, fqn, &crate::params::file::resolve(fqn, default))
 }
 
 /// The DDS topic `name`, typed `pkg/msg/ty`, with QoS `q`.

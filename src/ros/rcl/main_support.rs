@@ -1,7 +1,8 @@
 //! What both node binaries do before their node runs: parse `--ros-args`, resolve the node name
 //! and namespace, gather parameters (files, then `-p`), install the logger.
 
-use crate::ros::rcl::args::{fqn, resolve_params, RosArgs};
+use crate::params::file::fqn;
+use crate::ros::rcl::args::{resolve_params, RosArgs};
 use crate::ros::RosError;
 use serde_yaml_ng::Value;
 use std::collections::BTreeMap;

@@ -349,7 +349,7 @@ pub fn coerce(current: Option<&Value>, requested: Value) -> Value {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ros::settings::NodeSettings;
+    use crate::params::settings::NodeSettings;
 
     fn in_force() -> BTreeMap<String, Value> {
         flatten(&serde_yaml_ng::to_value(NodeSettings::default()).unwrap())
@@ -359,7 +359,7 @@ mod tests {
     #[test]
     fn names_are_the_leaves_of_the_annotated_file() {
         let mut file = BTreeMap::new();
-        crate::ros::rcl::args::params_from_file_text(ANNOTATED, "config/nav_correction_node.yaml", "/nav_correction_node", &mut file)
+        crate::params::file::params_from_file_text(ANNOTATED, "config/nav_correction_node.yaml", "/nav_correction_node", &mut file)
             .unwrap();
         let names: Vec<_> = in_force().into_keys().collect();
         let file_names: Vec<_> = file.keys().cloned().collect();
@@ -487,10 +487,10 @@ mod tests {
     #[test]
     fn no_parameters_flatten_to_none() {
         assert!(flatten(&Value::Mapping(Default::default())).is_empty());
-        let nested = crate::ros::rcl::args::nest(&BTreeMap::new()).unwrap();
+        let nested = crate::params::file::nest(&BTreeMap::new()).unwrap();
         assert!(flatten(&nested).is_empty());
         let one = BTreeMap::from([("a".to_string(), Value::Mapping(Default::default()))]);
-        assert_eq!(flatten(&crate::ros::rcl::args::nest(&one).unwrap()), one);
+        assert_eq!(flatten(&crate::params::file::nest(&one).unwrap()), one);
     }
 
     /// A group-valued `-p filter:="{estimator: jazwinski}"` keeps its members when another
@@ -500,7 +500,7 @@ mod tests {
     fn a_group_override_survives_a_set_of_its_sibling() {
         let group: Value = serde_yaml_ng::from_str("{estimator: jazwinski, jazwinski: {window: 30}}").unwrap();
         let start = BTreeMap::from([("filter".to_string(), group)]);
-        let mut p = flatten(&crate::ros::rcl::args::nest(&start).unwrap());
+        let mut p = flatten(&crate::params::file::nest(&start).unwrap());
         merge(&mut p, &BTreeMap::from([("filter.kalman.q_scale".to_string(), Value::Number(2.0.into()))]));
         let s = NodeSettings::from_params(&p).unwrap();
         assert_eq!(s.filter.estimator, crate::estimate::EstimatorKind::Jazwinski);
@@ -531,7 +531,7 @@ mod tests {
 #[cfg(test)]
 mod robustness {
     use super::*;
-    use crate::ros::settings::NodeSettings;
+    use crate::params::settings::NodeSettings;
     use proptest::prelude::*;
 
     /// Any double of the pipeline set to NaN or ±∞ at run time is refused by the validation, so a

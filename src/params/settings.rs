@@ -2,8 +2,9 @@
 //! unit (and annotated in `config/*.yaml`); unknown keys are refused, and every error names the
 //! parameter (`filter.estimator`).
 
-use super::qos::QosOverrides;
-use super::rcl::args::{nest, ArgsError};
+use super::file::nest;
+use super::qos::{QosOverrides, Role};
+use super::ParamError;
 use crate::fusion::PipelineConfig;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
@@ -127,59 +128,106 @@ impl Default for SimSettings {
     }
 }
 
-fn positive(name: &str, v: f64) -> Result<(), ArgsError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(ArgsError::Param { name: name.into(), why: format!("must be finite and > 0 (got {v})") })
+/// `nav_correction_node`'s topics by their names before remapping (`~/` is under the node).
+pub mod node_topics {
+    pub const INS: &str = "/ins/solution";
+    pub const GNSS_VELOCITY: &str = "/gnss/velocity";
+    pub const DISS: &str = "/doppler/velocity";
+    pub const PRECESSION: &str = "/gyro/precession_angles";
+    pub const GNSS_FIX: &str = "/gnss/fix";
+    pub const CLOCK: &str = "/clock";
+    pub const PARAMETER_REQUEST: &str = "~/parameter_request";
+    pub const CORRECTED: &str = "/nav/corrected";
+    pub const ODOMETRY: &str = "/nav/odometry";
+    pub const ERROR_ESTIMATE: &str = "/nav/error_estimate";
+    pub const DIAGNOSTICS: &str = "/diagnostics";
+    pub const PARAMETER_RESULT: &str = "~/parameter_result";
+}
+
+/// `platform_sim`'s topics (all published) by their names before remapping: INS, precession
+/// angles, DISS, GNSS velocity, GNSS fix, truth, clock.
+pub const SIM_TOPICS: [&str; 7] =
+    ["/ins/solution", "/gyro/precession_angles", "/doppler/velocity", "/gnss/velocity", "/gnss/fix", "/sim/truth", "/clock"];
+
+impl NodeSettings {
+    /// Every endpoint the node has with these settings, each topic by its final name
+    /// (`name(default)`: resolved against the node, remapped). `qos_overrides` are checked
+    /// against these ([`super::qos::validate`]).
+    pub fn endpoints(&self, name: impl Fn(&str) -> String) -> Vec<(String, Role)> {
+        use node_topics::*;
+        let mut e: Vec<(String, Role)> = [INS, GNSS_VELOCITY, DISS, PRECESSION].map(|t| (name(t), Role::Subscription)).into();
+        if self.filter.gnss_fix.enabled {
+            e.push((name(GNSS_FIX), Role::Subscription));
+        }
+        if self.use_sim_time {
+            e.push((name(CLOCK), Role::Subscription));
+        }
+        e.push((name(PARAMETER_REQUEST), Role::Subscription));
+        e.extend([CORRECTED, ODOMETRY, ERROR_ESTIMATE, DIAGNOSTICS, PARAMETER_RESULT].map(|t| (name(t), Role::Publisher)));
+        e
     }
 }
 
-fn depth(d: u32) -> Result<(), ArgsError> {
+impl SimSettings {
+    /// The simulator's endpoints, each topic by its final name (`name(default)`).
+    pub fn endpoints(name: impl Fn(&str) -> String) -> Vec<(String, Role)> {
+        SIM_TOPICS.iter().map(|t| (name(t), Role::Publisher)).collect()
+    }
+}
+
+fn positive(name: &str, v: f64) -> Result<(), ParamError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(ParamError::Param { name: name.into(), why: format!("must be finite and > 0 (got {v})") })
+    }
+}
+
+fn depth(d: u32) -> Result<(), ParamError> {
     if (1..=10_000).contains(&d) {
         Ok(())
     } else {
-        Err(ArgsError::Param { name: "qos_depth".into(), why: format!("must be in 1..=10000 (got {d})") })
+        Err(ParamError::Param { name: "qos_depth".into(), why: format!("must be in 1..=10000 (got {d})") })
     }
 }
 
 /// Deserialise flat dotted parameters into `T`, naming the parameter of the first error.
-pub fn from_params<T: DeserializeOwned>(params: &BTreeMap<String, Value>) -> Result<T, ArgsError> {
+pub fn from_params<T: DeserializeOwned>(params: &BTreeMap<String, Value>) -> Result<T, ParamError> {
     let v = nest(params)?;
     serde_path_to_error::deserialize(v).map_err(|e| {
         let path = e.path().to_string();
-        ArgsError::Param { name: if path == "." { "(all)".into() } else { path }, why: e.into_inner().to_string() }
+        ParamError::Param { name: if path == "." { "(all)".into() } else { path }, why: e.into_inner().to_string() }
     })
 }
 
 impl NodeSettings {
-    pub fn from_params(params: &BTreeMap<String, Value>) -> Result<Self, ArgsError> {
+    pub fn from_params(params: &BTreeMap<String, Value>) -> Result<Self, ParamError> {
         let s: NodeSettings = from_params(params)?;
         s.validate()?;
         Ok(s)
     }
 
-    pub fn validate(&self) -> Result<(), ArgsError> {
+    pub fn validate(&self) -> Result<(), ParamError> {
         depth(self.qos_depth)?;
         positive("diagnostics_period_s", self.diagnostics_period_s)?;
         positive("sensor_timeout_s", self.sensor_timeout_s)?;
         positive("publisher_timeout_s", self.publisher_timeout_s)?;
         self.filter.validate().map_err(|e| match e {
             crate::fusion::PipelineError::Config(crate::config::ConfigError { key, why }) => {
-                ArgsError::Param { name: format!("filter.{key}"), why }
+                ParamError::Param { name: format!("filter.{key}"), why }
             }
-            other => ArgsError::Param { name: "filter".into(), why: other.to_string() },
+            other => ParamError::Param { name: "filter".into(), why: other.to_string() },
         })
     }
 }
 
 impl SimSettings {
-    pub fn from_params(params: &BTreeMap<String, Value>) -> Result<Self, ArgsError> {
+    pub fn from_params(params: &BTreeMap<String, Value>) -> Result<Self, ParamError> {
         let s: SimSettings = from_params(params)?;
         depth(s.qos_depth)?;
         positive("rate_factor", s.rate_factor)?;
         if s.rate_factor > 10_000.0 {
-            return Err(ArgsError::Param { name: "rate_factor".into(), why: "must be ≤ 10000".into() });
+            return Err(ParamError::Param { name: "rate_factor".into(), why: "must be ≤ 10000".into() });
         }
         if let Some(d) = s.duration_s {
             positive("duration_s", d)?;
@@ -188,11 +236,11 @@ impl SimSettings {
             positive("truth_rate_hz", r)?;
         }
         if s.truth_decimation == 0 {
-            return Err(ArgsError::Param { name: "truth_decimation".into(), why: "must be ≥ 1".into() });
+            return Err(ParamError::Param { name: "truth_decimation".into(), why: "must be ≥ 1".into() });
         }
         for (k, v) in [("wait_for_subscriber_s", s.wait_for_subscriber_s), ("linger_s", s.linger_s)] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(ArgsError::Param { name: k.into(), why: "must be finite and ≥ 0".into() });
+                return Err(ParamError::Param { name: k.into(), why: "must be finite and ≥ 0".into() });
             }
         }
         Ok(s)
@@ -205,7 +253,7 @@ mod tests {
 
     fn params(yaml: &str) -> BTreeMap<String, Value> {
         let mut m = BTreeMap::new();
-        crate::ros::rcl::args::params_from_file_text(yaml, "t.yaml", "/nav_correction_node", &mut m).unwrap();
+        crate::params::file::params_from_file_text(yaml, "t.yaml", "/nav_correction_node", &mut m).unwrap();
         m
     }
 
@@ -214,7 +262,7 @@ mod tests {
         let path = format!("{}/config/{name}", env!("CARGO_MANIFEST_DIR"));
         let text = std::fs::read_to_string(&path).unwrap();
         let mut m = BTreeMap::new();
-        crate::ros::rcl::args::params_from_file_text(&text, &path, fqn, &mut m).unwrap();
+        crate::params::file::params_from_file_text(&text, &path, fqn, &mut m).unwrap();
         m
     }
 
@@ -259,38 +307,56 @@ mod tests {
         assert_eq!(s.wait_for_topics, vec!["/ins/solution".to_string(), "/sim/truth".to_string()]);
     }
 
+    /// issue 22: the endpoint list both the node and `navc` check `qos_overrides` against.
+    #[test]
+    fn the_node_has_the_optional_endpoints_its_settings_ask_for() {
+        let name = |t: &str| crate::params::file::resolve("/fleet/navc", t);
+        let base = NodeSettings::default().endpoints(name);
+        assert_eq!(base.len(), 10);
+        assert_eq!(base[4], ("/fleet/navc/parameter_request".to_string(), Role::Subscription));
+        assert_eq!(base[9], ("/fleet/navc/parameter_result".to_string(), Role::Publisher));
+        let mut s = NodeSettings { use_sim_time: true, ..Default::default() };
+        s.filter.gnss_fix.enabled = true;
+        let all = s.endpoints(name);
+        assert_eq!(all.len(), 12);
+        assert_eq!(all[4..6], [("/gnss/fix".to_string(), Role::Subscription), ("/clock".to_string(), Role::Subscription)]);
+        let sim = SimSettings::endpoints(|t| t.to_string());
+        assert_eq!(sim.len(), SIM_TOPICS.len());
+        assert!(sim.iter().all(|(_, r)| *r == Role::Publisher));
+    }
+
     #[test]
     fn errors_name_the_parameter() {
         let e = NodeSettings::from_params(&params("/**:\n  ros__parameters:\n    filter:\n      estimatr: bank\n")).unwrap_err();
-        assert!(matches!(&e, ArgsError::Param { name, .. } if name == "filter.estimatr" || name == "filter"), "{e}");
+        assert!(matches!(&e, ParamError::Param { name, .. } if name == "filter.estimatr" || name == "filter"), "{e}");
         assert!(e.to_string().contains("estimatr"), "{e}");
         let e = NodeSettings::from_params(&params("/**:\n  ros__parameters:\n    filter:\n      estimator: best\n")).unwrap_err();
-        assert!(matches!(&e, ArgsError::Param { name, .. } if name == "filter.estimator"), "{e}");
+        assert!(matches!(&e, ParamError::Param { name, .. } if name == "filter.estimator"), "{e}");
         let e = NodeSettings::from_params(&params("/**:\n  ros__parameters:\n    qos_depth: 0\n")).unwrap_err();
-        assert!(matches!(&e, ArgsError::Param { name, .. } if name == "qos_depth"), "{e}");
+        assert!(matches!(&e, ParamError::Param { name, .. } if name == "qos_depth"), "{e}");
         let e = NodeSettings::from_params(&params("/**:\n  ros__parameters:\n    filter:\n      max_latency_s: -1.0\n")).unwrap_err();
-        assert!(matches!(&e, ArgsError::Param { name, .. } if name == "filter.max_latency_s"), "{e}");
+        assert!(matches!(&e, ParamError::Param { name, .. } if name == "filter.max_latency_s"), "{e}");
         let e =
             NodeSettings::from_params(&params("/**:\n  ros__parameters:\n    filter:\n      jazwinski:\n        window: 0\n")).unwrap_err();
-        assert!(matches!(&e, ArgsError::Param { name, .. } if name == "filter.jazwinski.window"), "{e}");
+        assert!(matches!(&e, ParamError::Param { name, .. } if name == "filter.jazwinski.window"), "{e}");
         let e = NodeSettings::from_params(&params(
             "/**:\n  ros__parameters:\n    filter:\n      estimator: jazwinski\n      jazwinski:\n        window: 0\n",
         ))
         .unwrap_err();
-        assert!(matches!(&e, ArgsError::Param { name, .. } if name == "filter.jazwinski.window"), "{e}");
+        assert!(matches!(&e, ParamError::Param { name, .. } if name == "filter.jazwinski.window"), "{e}");
         let e = NodeSettings::from_params(&params(
             "/**:\n  ros__parameters:\n    filter:\n      gnss_velocity:\n        gate:\n          probability: 1.5\n",
         ))
         .unwrap_err();
-        assert!(matches!(&e, ArgsError::Param { name, .. } if name == "filter.gnss_velocity.gate.probability"), "{e}");
+        assert!(matches!(&e, ParamError::Param { name, .. } if name == "filter.gnss_velocity.gate.probability"), "{e}");
         // the flat key of before the `gate:` group is refused naming its new place (issue 20)
         let e = NodeSettings::from_params(&params("/**:\n  ros__parameters:\n    filter:\n      diss:\n        gate_probability: 0.99\n"))
             .unwrap_err();
         assert!(
-            matches!(&e, ArgsError::Param { name, why } if name == "filter.diss.gate_probability" && why.contains("`gate.probability` in the same group")),
+            matches!(&e, ParamError::Param { name, why } if name == "filter.diss.gate_probability" && why.contains("`gate.probability` in the same group")),
             "{e}"
         );
         let e = SimSettings::from_params(&params("/**:\n  ros__parameters:\n    rate_factor: 0\n")).unwrap_err();
-        assert!(matches!(&e, ArgsError::Param { name, .. } if name == "rate_factor"), "{e}");
+        assert!(matches!(&e, ParamError::Param { name, .. } if name == "rate_factor"), "{e}");
     }
 }
