@@ -4,6 +4,7 @@
 //! recording has it.
 
 use nav_correction::fusion::{Input, Output, Pipeline, Step};
+use nav_correction::params::settings::NodeSettings;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -20,9 +21,9 @@ pub struct ReplayArgs {
     /// `--topic /ins/solution=/my_ins/solution` (repeatable).
     #[arg(long = "topic", value_name = "NODE_TOPIC=BAG_TOPIC")]
     topics: Vec<String>,
-    /// Pipeline settings (YAML, keys of `PipelineConfig`); default: all defaults.
-    #[arg(long)]
-    params: Option<String>,
+    /// The node's parameters (`--params`, `-p`, `--node-name`); default: all defaults.
+    #[command(flatten)]
+    params: crate::params_cli::ParamArgs,
     /// Output (JSON Lines: corrected navigation, error estimates, mode changes).
     #[arg(long, required_unless_present = "out_bag")]
     out: Option<PathBuf>,
@@ -38,9 +39,9 @@ fn replay_fail(code: u8, msg: String) -> ExitCode {
 }
 
 pub fn run(a: &ReplayArgs) -> Result<(), ExitCode> {
-    let cfg = replay_config(a.params.as_deref())?;
-    let mut pipe = Pipeline::new(cfg).map_err(|e| replay_fail(2, e.to_string()))?;
-    let mut sinks = Sinks::open(a)?;
+    let settings = replay_config(&a.params)?;
+    let mut pipe = Pipeline::new(settings.filter.clone()).map_err(|e| replay_fail(2, e.to_string()))?;
+    let mut sinks = Sinks::open(a, &settings)?;
     let mut score = VelocityScore::default();
     let source = match (&a.log, &a.bag) {
         (Some(log), _) => {
@@ -59,15 +60,9 @@ pub fn run(a: &ReplayArgs) -> Result<(), ExitCode> {
     Ok(())
 }
 
-/// `--params` (YAML, keys of `PipelineConfig`), or the defaults.
-fn replay_config(params: Option<&str>) -> Result<nav_correction::fusion::PipelineConfig, ExitCode> {
-    match params {
-        None => Ok(nav_correction::fusion::PipelineConfig::default()),
-        Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|e| replay_fail(2, format!("{p}: {e}")))?;
-            nav_correction::yaml::parse(&text).map_err(|e| replay_fail(2, format!("{p}: at `{}`: {}", e.key, e.message)))
-        }
-    }
+/// The settings nav_correction_node would run with `--params`/`-p`, or the defaults.
+fn replay_config(params: &crate::params_cli::ParamArgs) -> Result<NodeSettings, ExitCode> {
+    crate::params_cli::node_settings(params).map_err(|e| replay_fail(2, e))
 }
 
 /// Where the outputs go: JSON Lines, a bag, or both.
@@ -78,7 +73,7 @@ struct Sinks {
 }
 
 impl Sinks {
-    fn open(a: &ReplayArgs) -> Result<Sinks, ExitCode> {
+    fn open(a: &ReplayArgs, settings: &NodeSettings) -> Result<Sinks, ExitCode> {
         let jsonl = match &a.out {
             Some(out) => {
                 let tmp = out.with_extension("partial");
@@ -89,9 +84,11 @@ impl Sinks {
         };
         #[cfg(feature = "bag")]
         let bag = match &a.out_bag {
-            Some(dir) => Some(bag_sink::OutBag::create(dir).map_err(|e| replay_fail(1, e.to_string()))?),
+            Some(dir) => Some(bag_sink::OutBag::create(dir, settings).map_err(|e| replay_fail(1, e.to_string()))?),
             None => None,
         };
+        #[cfg(not(feature = "bag"))]
+        let _ = settings;
         #[cfg(not(feature = "bag"))]
         if a.out_bag.is_some() {
             return Err(replay_fail(2, "--out-bag: this navc was built without the `bag` feature".into()));
@@ -280,7 +277,7 @@ mod bag_sink {
     }
 
     impl OutBag {
-        pub(super) fn create(dir: &std::path::Path) -> Result<OutBag, BagError> {
+        pub(super) fn create(dir: &std::path::Path, s: &nav_correction::params::settings::NodeSettings) -> Result<OutBag, BagError> {
             let mut w = BagWriter::create(dir)?;
             Ok(OutBag {
                 corrected: w.add_topic::<msg::CorrectedNavigation>("/nav/corrected", Qos::NODE)?,
@@ -289,7 +286,7 @@ mod bag_sink {
                 diagnostics: w.add_topic::<DiagnosticArray>("/diagnostics", Qos::NODE)?,
                 rosout: w.add_topic::<Log>("/rosout", Qos::NODE)?,
                 w,
-                messages: OutputMessages::new("map", "base_link", "/ins/solution"),
+                messages: OutputMessages::new(&s.frame_id, &s.child_frame_id, nav_correction::bag::read::Kind::Ins.topic()),
                 next_diagnostics_ns: None,
                 buf: Vec::new(),
             })
