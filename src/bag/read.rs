@@ -225,26 +225,39 @@ struct FileStream {
     channels: HashMap<u16, Channel>,
 }
 
-/// Ordered by receive time, then by place in the bag.
-struct Queued {
-    key: (u64, u64),
-    item: Item,
+/// Messages waiting to be put back in receive-time order: the heap orders small keys (receive
+/// time, place in the bag, slot), the messages stay in their slots.
+#[derive(Default)]
+struct Reorder {
+    heap: BinaryHeap<std::cmp::Reverse<(u64, u64, usize)>>,
+    slots: Vec<Option<Item>>,
+    free: Vec<usize>,
 }
 
-impl PartialEq for Queued {
-    fn eq(&self, o: &Self) -> bool {
-        self.key == o.key
+impl Reorder {
+    fn push(&mut self, key: (u64, u64), item: Item) {
+        let slot = match self.free.pop() {
+            Some(i) => {
+                self.slots[i] = Some(item);
+                i
+            }
+            None => {
+                self.slots.push(Some(item));
+                self.slots.len() - 1
+            }
+        };
+        self.heap.push(std::cmp::Reverse((key.0, key.1, slot)));
     }
-}
-impl Eq for Queued {}
-impl PartialOrd for Queued {
-    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
-        Some(self.cmp(o))
+
+    /// The earliest receive time waiting.
+    fn first_ns(&self) -> Option<u64> {
+        self.heap.peek().map(|r| r.0 .0)
     }
-}
-impl Ord for Queued {
-    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
-        o.key.cmp(&self.key) // a min-heap
+
+    fn pop(&mut self) -> Option<Item> {
+        let std::cmp::Reverse((_, _, slot)) = self.heap.pop()?;
+        self.free.push(slot);
+        self.slots[slot].take()
     }
 }
 
@@ -256,7 +269,7 @@ pub struct BagReader {
     current: Option<FileStream>,
     topics: Topics,
     counts: BTreeMap<String, TopicCount>,
-    queue: BinaryHeap<Queued>,
+    queue: Reorder,
     /// Messages read, for the tie-break and the per-topic index in errors.
     read: u64,
     newest_ns: u64,
@@ -334,7 +347,7 @@ impl BagReader {
             current: None,
             topics,
             counts: BTreeMap::new(),
-            queue: BinaryHeap::new(),
+            queue: Reorder::default(),
             read: 0,
             newest_ns: 0,
             released_ns: 0,
@@ -392,11 +405,10 @@ impl Iterator for BagReader {
             return None;
         }
         loop {
-            if let Some(top) = self.queue.peek() {
-                if top.key.0.saturating_add(REORDER_WINDOW_NS) <= self.newest_ns {
-                    let q = self.queue.pop().expect("peeked");
-                    self.released_ns = q.key.0;
-                    return Some(Ok(q.item));
+            if let Some(first) = self.queue.first_ns() {
+                if first.saturating_add(REORDER_WINDOW_NS) <= self.newest_ns {
+                    self.released_ns = first;
+                    return self.queue.pop().map(Ok);
                 }
             }
             match self.next_in_file() {
@@ -407,13 +419,11 @@ impl Iterator for BagReader {
                         return Some(Ok(item));
                     }
                     self.newest_ns = self.newest_ns.max(t);
-                    self.queue.push(Queued { key: (t, self.read), item });
+                    self.queue.push((t, self.read), item);
                 }
                 Ok(None) => {
-                    return self.queue.pop().map(|q| {
-                        self.released_ns = q.key.0;
-                        Ok(q.item)
-                    });
+                    self.released_ns = self.queue.first_ns().unwrap_or(self.released_ns);
+                    return self.queue.pop().map(Ok);
                 }
                 Err(e) => {
                     self.failed = true;
@@ -455,6 +465,9 @@ impl FileStream {
         loop {
             let event = match self.reader.next_event() {
                 None => return Ok(None),
+                Some(Err(mcap::McapError::UnexpectedEof)) => {
+                    return Err(BagError::Truncated { path: self.path.clone(), offset: self.consumed })
+                }
                 Some(Err(e)) => return Err(BagError::Corrupt { path: self.path.clone(), offset: self.consumed, why: e.to_string() }),
                 Some(Ok(ev)) => ev,
             };

@@ -9,6 +9,7 @@ mod analyze_cli;
 mod autonomous;
 mod autonomous_mc;
 mod azimuth_bound;
+mod bag_read;
 mod change_indication;
 mod common;
 mod conditioned_estimators;
