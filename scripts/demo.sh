@@ -8,8 +8,9 @@
 #    (`cargo build --release --bins`; set DEMO_NO_BUILD=1 to skip);
 # 3. runs scripts/demo_monitor.py, which launches platform_sim + nav_correction_node from
 #    config/launch/demo.yaml (parameters config/demo.yaml: manoeuvres at 20x on sim time), scores
-#    the corrected velocity against /sim/truth live, and writes demo_out/velocity_error.svg and
-#    demo_out/summary.json.
+#    the corrected velocity against /sim/truth live, records what it received to
+#    demo_out/received.jsonl, writes demo_out/summary.json, and draws demo_out/report.html with
+#    `navc plot --messages` (docs/plots.md).
 # Network: everything runs inside a fresh network namespace holding only `lo` (needs root or
 # CAP_SYS_ADMIN; python3 -m navros.hermetic). Without that it runs loopback-pinned on a unique
 # ROS_DOMAIN_ID and says so. Nothing is sent off the host either way.
@@ -21,7 +22,7 @@ t0=$(date +%s.%N)
 
 PIP_ROOT_USER_ACTION=ignore "$PY" -m pip install --quiet --disable-pip-version-check -r scripts/requirements.txt
 
-bins=(target/release/nav_correction_node target/release/platform_sim)
+bins=(target/release/nav_correction_node target/release/platform_sim target/release/navc)
 need_build=0
 if [ "${DEMO_NO_BUILD:-0}" != 1 ]; then
   for b in "${bins[@]}"; do

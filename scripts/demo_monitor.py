@@ -10,8 +10,12 @@ What it does (scripts/demo.sh runs it inside a private network namespace when it
      playing when /ins/solution has its first subscriber, and that should be the node);
   4. matches INS and corrected samples (100 Hz) to truth (10 Hz) by header stamp (within 1 ms) and
      prints a table line about every 10 s of sim time;
-  5. when the simulator exits (scenario end) the launcher SIGINTs the node; we drain, print the
-     summary, write demo_out/velocity_error.svg and demo_out/summary.json.
+  5. records every message it receives (/nav/corrected, /nav/error_estimate, /sim/truth,
+     /ins/solution, /diagnostics) to demo_out/received.jsonl, one `{"topic", "t_rx_ns", "msg"}` per
+     line, the message's fields as in its .msg;
+  6. when the simulator exits (scenario end) the launcher SIGINTs the node; we drain, print the
+     summary, write demo_out/summary.json, and draw demo_out/report.html with
+     `navc plot --messages demo_out/received.jsonl` (figures of what the node published).
 Ctrl-C (or SIGTERM) stops everything the same way and still prints the partial summary.
 
 Exit status: 0 when the corrected horizontal-velocity RMS (after the settle time) is below the raw
@@ -43,6 +47,7 @@ os.environ.setdefault("NAVROS_BACKEND", "cyclonedds")
 
 import navros  # noqa: E402
 from navros import launch as navlaunch  # noqa: E402
+from navros.msgutil import message_to_ordereddict  # noqa: E402
 
 # ---------------------------------------------------------------------------------------------
 # matching and statistics
@@ -163,7 +168,9 @@ def _fast_decoder(cls, tail: str):
     here, which made this monitor the largest CPU user of the demo (2 x 2000 msg/s at 20x) and
     perturbed the system it measures. XCDR1 of these types is fixed by the .msg: Header
     (int32 sec, uint32 nanosec, string frame_id), then for CorrectedNavigation a string `mode`,
-    then float64s. tail 'ins': latitude..velocity; 'cor': ...velocity, roll, pitch, yaw, cov[4].
+    then float64s. Every field is read (the recorder writes whole messages): tail 'ins':
+    latitude, longitude, altitude, velocity, specific_force, roll, pitch, yaw, platform_rate;
+    'cor': latitude, longitude, altitude, velocity, roll, pitch, yaw, velocity_covariance[4].
     """
     import struct
 
@@ -172,6 +179,7 @@ def _fast_decoder(cls, tail: str):
         base = 4 if has_header else 0
         e = "<" if (not has_header or buf[1] & 1) else ">"
         sec, nsec, n = struct.unpack_from(e + "iII", buf, base)
+        frame_id = bytes(buf[base + 12: base + 12 + max(0, n - 1)]).decode("utf-8")
         pos = 12 + n
         mode = None
         if tail == "cor":
@@ -181,15 +189,19 @@ def _fast_decoder(cls, tail: str):
             pos += 4 + m
         pos = (pos + 7) & ~7
         obj = object.__new__(cls)
-        obj.header = _NS(stamp=_NS(sec=sec, nanosec=nsec))
+        obj.header = _NS(stamp=_NS(sec=sec, nanosec=nsec), frame_id=frame_id)
         if tail == "ins":
-            vals = struct.unpack_from(e + "6d", buf, base + pos)
-            obj.velocity = _NS(x=vals[3], y=vals[4], z=vals[5])
+            vals = struct.unpack_from(e + "15d", buf, base + pos)
+            obj.specific_force = _NS(x=vals[6], y=vals[7], z=vals[8])
+            obj.roll, obj.pitch, obj.yaw = vals[9:12]
+            obj.platform_rate = _NS(x=vals[12], y=vals[13], z=vals[14])
         else:
             vals = struct.unpack_from(e + "13d", buf, base + pos)
-            obj.velocity = _NS(x=vals[3], y=vals[4], z=vals[5])
             obj.mode = mode
+            obj.roll, obj.pitch, obj.yaw = vals[6:9]
             obj.velocity_covariance = list(vals[9:13])
+        obj.latitude, obj.longitude, obj.altitude = vals[0:3]
+        obj.velocity = _NS(x=vals[3], y=vals[4], z=vals[5])
         return obj
 
     return decode
@@ -199,9 +211,11 @@ def install_fast_decoders(Ins, Cor) -> bool:
     """Install the fast decoders after checking them against the generic one; False if they differ."""
     V3 = navros.get_message("geometry_msgs/msg/Vector3")
     ins = Ins(latitude=0.97, longitude=0.65, altitude=6000.0,
-              velocity=V3(x=1.25, y=-220.5, z=0.125))
+              velocity=V3(x=1.25, y=-220.5, z=0.125), specific_force=V3(x=0.5, y=-0.25, z=9.75),
+              roll=0.1, pitch=-0.2, yaw=1.5, platform_rate=V3(x=1e-5, y=-2e-5, z=3e-5))
     ins.header.stamp.sec, ins.header.stamp.nanosec, ins.header.frame_id = 123, 450000000, "map"
-    cor = Cor(mode="gnss_diss", velocity=V3(x=-3.5, y=219.75, z=-0.5),
+    cor = Cor(mode="gnss_diss", latitude=0.96, longitude=0.66, altitude=5000.0,
+              velocity=V3(x=-3.5, y=219.75, z=-0.5), roll=0.3, pitch=0.05, yaw=-2.5,
               velocity_covariance=[1e-4, 2e-6, 2e-6, 3e-4])
     cor.header.stamp.sec, cor.header.stamp.nanosec, cor.header.frame_id = 7, 10000000, "mapx"
     fi, fc = _fast_decoder(Ins, "ins"), _fast_decoder(Cor, "cor")
@@ -209,10 +223,8 @@ def install_fast_decoders(Ins, Cor) -> bool:
         for msg, f in ((ins, fi), (cor, fc)):
             data = msg.serialize(use_version_2=False)
             a, b = type(msg).deserialize(data), f(data)
-            same = (a.header.stamp.sec == b.header.stamp.sec and a.header.stamp.nanosec == b.header.stamp.nanosec
-                    and a.velocity.x == b.velocity.x and a.velocity.y == b.velocity.y)
-            if isinstance(msg, Cor):
-                same = same and a.mode == b.mode and list(a.velocity_covariance) == b.velocity_covariance
+            # every field, compared through what the recorder writes
+            same = ins_json(a) == ins_json(b) if isinstance(msg, Ins) else cor_json(a) == cor_json(b)
             if not same:
                 return False
     except Exception:
@@ -223,203 +235,100 @@ def install_fast_decoders(Ins, Cor) -> bool:
 
 
 # ---------------------------------------------------------------------------------------------
-# SVG (hand-written: no plotting dependency)
+# the record of what was received (for `navc plot --messages`)
 
 
-def nice_ticks(lo: float, hi: float, n: int = 6):
-    if not (math.isfinite(lo) and math.isfinite(hi)) or hi <= lo:
-        hi = lo + 1.0
-    raw = (hi - lo) / max(1, n)
-    mag = 10 ** math.floor(math.log10(raw))
-    step = next(m * mag for m in (1, 2, 2.5, 5, 10) if m * mag >= raw)
-    first = math.ceil(lo / step - 1e-9) * step
-    ticks = []
-    t = first
-    while t <= hi + step * 1e-9:
-        ticks.append(0.0 if abs(t) < step * 1e-9 else t)
-        t += step
-    return ticks, step
+def jnum(x) -> str:
+    """A float as JSON: shortest repr; NaN and ±inf as null (JSON has no NaN; navc plot reads null
+    as NaN where a float belongs)."""
+    x = float(x)
+    return repr(x) if math.isfinite(x) else "null"
 
 
-def fmt_tick(v: float, step: float) -> str:
-    if step >= 1:
-        return f"{v:.0f}"
-    digits = max(0, -int(math.floor(math.log10(step))))
-    if abs(step * 10 ** digits - round(step * 10 ** digits)) > 1e-6:
-        digits += 1
-    return f"{v:.{digits}f}"
+def _v3(v) -> str:
+    return '{"x":%s,"y":%s,"z":%s}' % (jnum(v.x), jnum(v.y), jnum(v.z))
 
 
-def decimate(ts, ys, buckets: int):
-    """Min/max per time bucket: keeps the envelope of a noisy series with few points."""
-    n = len(ts)
-    if n <= 2 * buckets:
-        return list(zip(ts, ys))
-    out = []
-    t0, t1 = ts[0], ts[-1]
-    width = (t1 - t0) / buckets or 1.0
-    i = 0
-    for b in range(buckets):
-        hi_t = t0 + (b + 1) * width
-        j = i
-        while j < n and (ts[j] <= hi_t or b == buckets - 1):
-            j += 1
-        if j > i:
-            seg = range(i, j)
-            imin = min(seg, key=lambda q: ys[q])
-            imax = max(seg, key=lambda q: ys[q])
-            for q in sorted({imin, imax}):
-                out.append((ts[q], ys[q]))
-        i = j
-    return out
+def _header(h) -> str:
+    return '{"stamp":{"sec":%d,"nanosec":%d},"frame_id":%s}' % (
+        int(h.stamp.sec), int(h.stamp.nanosec), json.dumps(getattr(h, "frame_id", "")))
 
 
-def esc(s: str) -> str:
-    return s.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+def ins_json(m) -> str:
+    """nav_correction_msgs/InsSolution as JSON, by hand: 2000 of these a second at 20x."""
+    return ('{"header":%s,"latitude":%s,"longitude":%s,"altitude":%s,"velocity":%s,"specific_force":%s,'
+            '"roll":%s,"pitch":%s,"yaw":%s,"platform_rate":%s}') % (
+        _header(m.header), jnum(m.latitude), jnum(m.longitude), jnum(m.altitude), _v3(m.velocity),
+        _v3(m.specific_force), jnum(m.roll), jnum(m.pitch), jnum(m.yaw), _v3(m.platform_rate))
 
 
-def write_svg(path: str, samples: List[dict], settle_s: float, title: str, subtitle: str):
-    """Two panels (east, north); each a full-scale plot of raw vs corrected error and a zoom strip
-    on the corrected error with its ±3σ band."""
-    W, left, right = 1000, 80, 20
-    pw = W - left - right
-    top = 98
-    main_h, zoom_h, gap_in, gap_panel = 210, 130, 46, 64
-    H = top + 2 * (main_h + gap_in + zoom_h) + gap_panel + 50
-    ts = [s["t"] for s in samples]
-    t_lo = min(ts) if ts else 0.0
-    t_hi = max(ts) if ts else 1.0
-    if t_hi <= t_lo:
-        t_hi = t_lo + 1.0
-    xt, xstep = nice_ticks(0.0 if t_lo < 0.1 * (t_hi - t_lo) else t_lo, t_hi, 10)
-    x_lo, x_hi = min(t_lo, xt[0]), max(t_hi, xt[-1])
+def cor_json(m) -> str:
+    """nav_correction_msgs/CorrectedNavigation as JSON, by hand (as ins_json)."""
+    return ('{"header":%s,"mode":%s,"latitude":%s,"longitude":%s,"altitude":%s,"velocity":%s,'
+            '"roll":%s,"pitch":%s,"yaw":%s,"velocity_covariance":[%s]}') % (
+        _header(m.header), json.dumps(m.mode), jnum(m.latitude), jnum(m.longitude), jnum(m.altitude),
+        _v3(m.velocity), jnum(m.roll), jnum(m.pitch), jnum(m.yaw),
+        ",".join(jnum(c) for c in m.velocity_covariance))
 
-    def X(t):
-        return left + (t - x_lo) / (x_hi - x_lo) * pw
 
-    C_RAW, C_COR, C_BAND = "#d95f02", "#1f4e9c", "#9ecae1"
-    o = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" '
-         f'viewBox="0 0 {W} {H}" font-family="DejaVu Sans, Arial, sans-serif" font-size="12">',
-         f'<rect x="0" y="0" width="{W}" height="{H}" fill="white"/>',
-         f'<text x="{W / 2}" y="24" text-anchor="middle" font-size="16" font-weight="bold">{esc(title)}</text>',
-         f'<text x="{W / 2}" y="42" text-anchor="middle" font-size="12" fill="#444">{esc(subtitle)}</text>']
-    # legend
-    lx, ly = left + 10, 60
-    o.append(f'<line x1="{lx}" y1="{ly}" x2="{lx + 28}" y2="{ly}" stroke="{C_RAW}" stroke-width="2"/>'
-             f'<text x="{lx + 34}" y="{ly + 4}">raw INS error (INS − truth)</text>')
-    lx += 230
-    o.append(f'<line x1="{lx}" y1="{ly}" x2="{lx + 28}" y2="{ly}" stroke="{C_COR}" stroke-width="1.5"/>'
-             f'<text x="{lx + 34}" y="{ly + 4}">corrected error (corrected − truth)</text>')
-    lx += 270
-    o.append(f'<rect x="{lx}" y="{ly - 6}" width="28" height="12" fill="{C_BAND}" fill-opacity="0.7"/>'
-             f'<text x="{lx + 34}" y="{ly + 4}">±3σ from velocity_covariance</text>')
-    lx += 220
-    o.append(f'<line x1="{lx}" y1="{ly}" x2="{lx + 28}" y2="{ly}" stroke="#888" stroke-dasharray="4,3"/>'
-             f'<text x="{lx + 34}" y="{ly + 4}">end of settle ({settle_s:g} s)</text>')
+class Recorder:
+    """Every message received, one JSON line each: {"topic", "t_rx_ns" (this host's wall clock),
+    "msg" (the message's fields as in its .msg)} — the input of `navc plot --messages`."""
 
-    def axes(y0, h, ylo, yhi, label, show_xlabels):
-        yt, ystep = nice_ticks(ylo, yhi, 5)
-        ylo, yhi = min(ylo, yt[0]), max(yhi, yt[-1])
+    def __init__(self, path: str):
+        self.path = path
+        self.f = open(path, "w", encoding="utf-8", buffering=1 << 20)
+        self.lines = 0
 
-        def Y(v):
-            v = min(max(v, ylo), yhi)
-            return y0 + h - (v - ylo) / (yhi - ylo) * h
+    def _line(self, topic: str, body: str):
+        self.f.write('{"topic":"%s","t_rx_ns":%d,"msg":%s}\n' % (topic, time.time_ns(), body))
+        self.lines += 1
 
-        g = [f'<rect x="{left}" y="{y0}" width="{pw}" height="{h}" fill="none" stroke="#222"/>']
-        for v in yt:
-            y = Y(v)
-            g.append(f'<line x1="{left}" y1="{y:.1f}" x2="{left + pw}" y2="{y:.1f}" stroke="#e4e4e4"/>'
-                     f'<line x1="{left - 5}" y1="{y:.1f}" x2="{left}" y2="{y:.1f}" stroke="#222"/>'
-                     f'<text x="{left - 8}" y="{y + 4:.1f}" text-anchor="end">{fmt_tick(v, ystep)}</text>')
-        for v in xt:
-            x = X(v)
-            g.append(f'<line x1="{x:.1f}" y1="{y0}" x2="{x:.1f}" y2="{y0 + h}" stroke="#f0f0f0"/>'
-                     f'<line x1="{x:.1f}" y1="{y0 + h}" x2="{x:.1f}" y2="{y0 + h + 5}" stroke="#222"/>')
-            if show_xlabels:
-                g.append(f'<text x="{x:.1f}" y="{y0 + h + 18}" text-anchor="middle">{fmt_tick(v, xstep)}</text>')
-        if ylo < 0 < yhi:
-            g.append(f'<line x1="{left}" y1="{Y(0):.1f}" x2="{left + pw}" y2="{Y(0):.1f}" stroke="#999"/>')
-        if x_lo < settle_s < x_hi:
-            g.append(f'<line x1="{X(settle_s):.1f}" y1="{y0}" x2="{X(settle_s):.1f}" y2="{y0 + h}" '
-                     f'stroke="#888" stroke-dasharray="4,3"/>')
-        g.append(f'<text transform="translate({left - 58},{y0 + h / 2}) rotate(-90)" '
-                 f'text-anchor="middle">{esc(label)}</text>')
-        return g, Y
+    def ins(self, m):
+        self._line("/ins/solution", ins_json(m))
 
-    gap_s = max(2.0, 3.0 * (t_hi - t_lo) / 700)  # a hole in the data longer than this is drawn as one
+    def cor(self, m):
+        self._line("/nav/corrected", cor_json(m))
 
-    def runs(pts):
-        run = []
-        for p in pts:
-            if run and p[0] - run[-1][0] > gap_s:
-                yield run
-                run = []
-            run.append(p)
-        if run:
-            yield run
+    def generic(self, topic: str, m):
+        """Any other message, through its field list (20 Hz estimates, 10 Hz truth, 1 Hz diagnostics)."""
+        self._line(topic, json.dumps(clean(message_to_ordereddict(m)), separators=(",", ":"), allow_nan=False))
 
-    def polyline(pts, Y, color, width):
-        out = []
-        for run in runs(pts):
-            d = " ".join(f"{X(t):.1f},{Y(v):.1f}" for t, v in run)
-            out.append(f'<polyline points="{d}" fill="none" stroke="{color}" stroke-width="{width}" '
-                       f'stroke-linejoin="round"/>')
-        return "\n".join(out)
+    def close(self):
+        self.f.close()
 
-    def band(Y, t_band, s_band):
-        out = []
-        for run in runs(list(zip(t_band, s_band))):
-            up = [f"{X(t):.1f},{Y(3 * s):.1f}" for t, s in run]
-            dn = [f"{X(t):.1f},{Y(-3 * s):.1f}" for t, s in reversed(run)]
-            out.append(f'<polygon points="{" ".join(up + dn)}" fill="{C_BAND}" fill-opacity="0.7" stroke="none"/>')
-        return "\n".join(out)
 
-    buckets = 700
-    y = top
-    for axis, name in ((0, "east"), (1, "north")):
-        raw = [s["raw"][axis] for s in samples]
-        cor = [s["cor"][axis] for s in samples]
-        sig = [s["sig"][axis] for s in samples]
-        # band: keep the max sigma per bucket (an envelope, as for the error series)
-        band_pts = decimate(ts, sig, buckets // 2) if samples else []
-        tb = [p[0] for p in band_pts]
-        sb = [p[1] for p in band_pts]
-        raw_pts = decimate(ts, raw, buckets)
-        cor_pts = decimate(ts, cor, buckets)
-        # full scale: fits the raw and corrected errors; the band (huge at the prior) is clipped
-        allv = raw + cor
-        m = max((abs(v) for v in allv if math.isfinite(v)), default=1.0) or 1.0
-        o.append(f'<text x="{left}" y="{y - 8}" font-weight="bold" font-size="13">'
-                 f'{name.capitalize()} velocity error</text>')
-        g, Y = axes(y, main_h, -m * 1.05, m * 1.05, f"{name}, m/s", False)
-        o += g
-        clip = f"clipm{axis}"
-        o.append(f'<clipPath id="{clip}"><rect x="{left}" y="{y}" width="{pw}" height="{main_h}"/></clipPath>')
-        o.append(f'<g clip-path="url(#{clip})">')
-        o.append(band(Y, tb, sb))
-        o.append(polyline(raw_pts, Y, C_RAW, 2))
-        o.append(polyline(cor_pts, Y, C_COR, 1.2))
-        o.append("</g>")
-        y += main_h + gap_in
-        # zoom: after the settle, scaled to the corrected error and its band
-        post = [i for i, t in enumerate(ts) if t >= settle_s] or list(range(len(ts)))
-        zv = [abs(cor[i]) for i in post] + [3 * sig[i] for i in post]
-        zm = max((v for v in zv if math.isfinite(v)), default=1.0) or 1.0
-        o.append(f'<text x="{left}" y="{y - 8}" fill="#333">{name}, zoomed: corrected error and its '
-                 f'±3σ band (y fitted after the settle; the raw INS error is off this scale)</text>')
-        g, Y = axes(y, zoom_h, -zm * 1.1, zm * 1.1, "zoom, m/s", True)
-        o += g
-        clip = f"clipz{axis}"
-        o.append(f'<clipPath id="{clip}"><rect x="{left}" y="{y}" width="{pw}" height="{zoom_h}"/></clipPath>')
-        o.append(f'<g clip-path="url(#{clip})">')
-        o.append(band(Y, tb, sb))
-        o.append(polyline(cor_pts, Y, C_COR, 1.0))
-        o.append("</g>")
-        y += zoom_h + gap_panel
-    o.append(f'<text x="{left + pw / 2}" y="{H - 14}" text-anchor="middle">sim time, s</text>')
-    o.append("</svg>")
-    with open(path, "w", encoding="utf-8") as f:
-        f.write("\n".join(x for x in o if x) + "\n")
+def run_navc_plot(received: str, out_html: str, title: str, pipeline_params: Optional[str]) -> Optional[str]:
+    """`navc plot --messages` on the record; None when it worked, else why not."""
+    navc = os.path.join(REPO, "target", "release", "navc")
+    if not os.access(navc, os.X_OK):
+        return f"{show_path(navc)} missing (cargo build --release)"
+    cmd = [navc, "plot", "--messages", received, "--out", out_html, "--title", title]
+    if pipeline_params:
+        cmd += ["--params", pipeline_params]
+    try:
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    except (OSError, subprocess.SubprocessError) as e:
+        return f"navc plot: {e}"
+    for line in r.stderr.splitlines():
+        print(f"  {line}")
+    return None if r.returncode == 0 else f"navc plot exited with code {r.returncode}"
+
+
+def pipeline_params(params_file: str, out_path: str) -> Optional[str]:
+    """The node's `filter` parameters (= the pipeline's PipelineConfig keys) as a file for
+    `navc plot --params`, so the gate lines are the node's; None without any."""
+    import yaml
+    with open(params_file, encoding="utf-8") as f:
+        data = yaml.safe_load(f) or {}
+    filt = (data.get("nav_correction_node") or {}).get("ros__parameters", {}).get("filter")
+    if not filt:
+        return None
+    with open(out_path, "w", encoding="utf-8") as f:
+        f.write(f"# the `filter` parameters of nav_correction_node in {show_path(params_file)} "
+                f"(written by scripts/demo_monitor.py for navc plot --params)\n")
+        yaml.safe_dump(filt, f, sort_keys=False)
+    return out_path
 
 
 CSV_FIELDS = ["t_s", "raw_e", "raw_n", "cor_e", "cor_n", "sigma_e", "sigma_n", "mode", "load_factor"]
@@ -432,17 +341,6 @@ def write_csv(path: str, samples: List[dict]):
         for r in samples:
             f.write(f"{r['t']:.3f},{r['raw'][0]:.6e},{r['raw'][1]:.6e},{r['cor'][0]:.6e},{r['cor'][1]:.6e},"
                     f"{r['sig'][0]:.6e},{r['sig'][1]:.6e},{r['mode']},{r['lf']:.4f}\n")
-
-
-def read_csv(path: str) -> List[dict]:
-    out = []
-    with open(path, encoding="utf-8") as f:
-        next(f)
-        for line in f:
-            v = line.rstrip("\n").split(",")
-            out.append({"t": float(v[0]), "raw": (float(v[1]), float(v[2])), "cor": (float(v[3]), float(v[4])),
-                        "sig": (float(v[5]), float(v[6])), "mode": v[7], "lf": float(v[8])})
-    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -613,14 +511,16 @@ def main(argv=None) -> int:
                    help="extra launch argument for the launch description (e.g. node_qos_depth:=100)")
     p.add_argument("--slow-decode", action="store_true",
                    help="decode /ins/solution and /nav/corrected with cyclonedds's generic deserializer")
-    p.add_argument("--plot-only", metavar="CSV",
-                   help="only redraw OUT/velocity_error.svg from a samples.csv of an earlier run")
+    p.add_argument("--plot-only", metavar="RECEIVED",
+                   help="only redraw OUT/report.html (navc plot) from an earlier run's received.jsonl")
     a = p.parse_args(argv)
     if a.plot_only:
         os.makedirs(a.out, exist_ok=True)
-        samples = read_csv(a.plot_only)
-        write_svg(os.path.join(a.out, "velocity_error.svg"), samples, a.settle,
-                  "nav_correction demo — manoeuvres (redrawn)", f"from {a.plot_only}")
+        why = run_navc_plot(a.plot_only, os.path.join(a.out, "report.html"),
+                            f"nav_correction demo — redrawn from {show_path(a.plot_only)}", None)
+        if why:
+            print(f"demo: {why}")
+            return 2
         return 0
 
     os.chdir(REPO)
@@ -644,6 +544,7 @@ def main(argv=None) -> int:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
 
+    recorder = Recorder(os.path.join(a.out, "received.jsonl"))
     navros.init()
     node = navros.create_node("demo_monitor")
     M = navros.get_message
@@ -693,6 +594,7 @@ def main(argv=None) -> int:
     def on_truth(m):
         mark_rx()
         counts["/sim/truth"] += 1
+        recorder.generic("/sim/truth", m)
         k = stamp_ms(m.header)
         t = k / 1000.0
         state["sim_t"] = max(state["sim_t"], t)
@@ -704,16 +606,19 @@ def main(argv=None) -> int:
     def on_ins(m):
         mark_rx()
         counts["/ins/solution"] += 1
+        recorder.ins(m)
         finish(matcher.add("ins", stamp_ms(m.header), (m.velocity.x, m.velocity.y)))
 
     def on_cor(m):
         mark_rx()
         counts["/nav/corrected"] += 1
+        recorder.cor(m)
         c = m.velocity_covariance
         finish(matcher.add("cor", stamp_ms(m.header), (m.velocity.x, m.velocity.y, c[0], c[3], m.mode)))
 
     def on_est(m):
         counts["/nav/error_estimate"] += 1
+        recorder.generic("/nav/error_estimate", m)
         state["estimator"], state["est_mode"] = m.estimator, m.mode
         state["nis"], state["window"] = m.nis, m.window
         if m.accepted:
@@ -727,6 +632,7 @@ def main(argv=None) -> int:
 
     def on_diag(m):
         counts["/diagnostics"] += 1
+        recorder.generic("/diagnostics", m)
         if any("nav_correction" in s.name for s in m.status):
             state["final_diag"] = m
             # the simulator's linger keeps /clock running after the data stop, so the very last
@@ -815,6 +721,7 @@ def main(argv=None) -> int:
     wall_total = time.monotonic() - t_wall0
     play_wall = t_end_play - (state["first_rx"] or t_end_play)
     navros.shutdown()
+    recorder.close()
     out.close()
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
@@ -920,19 +827,29 @@ def main(argv=None) -> int:
     if out.sim_done_line:
         print(f"simulator       : {out.sim_done_line.split('] ', 1)[-1]}")
 
-    svg = os.path.join(a.out, "velocity_error.svg")
+    report_html = os.path.join(a.out, "report.html")
+    names = ["summary.json"]
     if samples:
         write_csv(os.path.join(a.out, "samples.csv"), samples)
-        write_svg(svg, samples, a.settle,
-                  f"nav_correction demo — manoeuvres, {state['estimator']}, {summary['duration_sim_s']:.0f} s sim",
-                  f"horizontal velocity error vs /sim/truth: raw INS RMS {raw_rms:.3f} m/s, corrected "
-                  f"RMS {cor_rms:.3f} m/s after {a.settle:g} s; {100 * inside_both / max(1, len(post)):.0f} % "
-                  f"inside ±3σ")
-        summary["plot"] = show_path(svg)
+        names.append("samples.csv")
+    summary["received_lines"] = recorder.lines
+    if counts["/nav/corrected"]:
+        print(f"report          : navc plot --messages {show_path(recorder.path)} ({recorder.lines} messages)")
+        why = run_navc_plot(recorder.path, report_html,
+                            f"nav_correction demo — manoeuvres, {state['estimator']}, {summary['duration_sim_s']:.0f} s sim "
+                            f"(what the monitor received from the node over DDS)",
+                            pipeline_params(a.params, os.path.join(a.out, "pipeline_params.yaml")))
+        if why:
+            print(f"demo: NOTICE: no report: {why}")
+            summary["report_failure"] = why
+        else:
+            summary["plot"] = show_path(report_html)
+            names.append("report.html")
+    names.append("received.jsonl")
     with open(os.path.join(a.out, "summary.json"), "w", encoding="utf-8") as f:
         json.dump(clean(summary), f, indent=2, allow_nan=False)
         f.write("\n")
-    names = ["summary.json"] + (["velocity_error.svg", "samples.csv"] if samples else []) + ["launch.log"]
+    names.append("launch.log")
     print("wrote           : " + ", ".join(show_path(os.path.join(a.out, n)) for n in names))
 
     if interrupted:

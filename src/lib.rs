@@ -52,6 +52,9 @@
 //! - [`wire`] — ROS 2 message structs in `.msg` field order (ours and the standard ones used) and
 //!   their conversion to and from the pipeline's types; pure, so bags are read and written without
 //!   middleware.
+//! - [`report`] — a flight as its ROS messages tell it (replay outputs, received messages, bags):
+//!   matching by stamp, the error, NIS and mode statistics, decimation for drawing, and (feature
+//!   `plot`) the self-contained HTML report of `navc plot`.
 //! - `ros` (feature `ros`) — settings, QoS, the two
 //!   nodes (`nav_node/`: endpoints, inputs, health, publish, params; `sim_node`), and in `rcl/`
 //!   what rcl gives an rclcpp node (`--ros-args`, parameter values and services, the
@@ -59,7 +62,7 @@
 //! - [`stats`] — chi-square quantiles and small statistics helpers.
 //! - [`config`] — the one configuration error ([`config::ConfigError`]: key path and why).
 //! - [`yaml`] — YAML parsing with key-path errors, shared by every config reader.
-//! - `src/bin/navc/` — the CLI (`evaluate`, `simulate`, `replay`, `analyze`, `bench`).
+//! - `src/bin/navc/` — the CLI (`evaluate`, `simulate`, `replay`, `plot`, `analyze`, `bench`).
 
 // `!(x > y)` is how this crate says "not greater, or NaN": the NaN-aware form is the point.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -74,6 +77,7 @@ pub mod fusion;
 mod linalg;
 pub mod measure;
 pub mod model;
+pub mod report;
 #[cfg(feature = "ros")]
 pub mod ros;
 pub mod sim;

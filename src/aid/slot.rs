@@ -9,7 +9,7 @@ use crate::measure::InsSample;
 use crate::model::platform::PLATFORM11_STATES as N;
 use crate::model::{transition, Discretisation, ErrorModel, FlightConditions, Platform11};
 use nalgebra::SMatrix;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::cell::RefCell;
 use std::rc::Rc;
 
@@ -61,8 +61,9 @@ pub struct SharedEstimate {
     pub accel_std_mps2: f64,
 }
 
-/// The result of a fusion attempt, dimension-erased for outputs.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+/// The result of a fusion attempt, dimension-erased for outputs (read back from `navc replay`'s
+/// output by `navc plot`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct UpdateReport {
     pub source: AidId,
     pub t_s: f64,
@@ -70,7 +71,10 @@ pub struct UpdateReport {
     pub gated: bool,
     pub innovation: Vec<f64>,
     pub innovation_std: Vec<f64>,
+    #[serde(deserialize_with = "nan_from_null")]
     pub nis: f64,
+    /// NIS over the gate threshold (NaN without a gate).
+    #[serde(deserialize_with = "nan_from_null")]
     pub test_ratio: f64,
     pub q_hat: Option<f64>,
     pub window: Option<usize>,
@@ -80,6 +84,11 @@ pub struct UpdateReport {
     pub frozen: [bool; N],
     /// This update followed a lock-out recovery.
     pub recovered: bool,
+}
+
+/// JSON writes NaN as `null`: read it back as NaN.
+fn nan_from_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Option::<f64>::deserialize(d).map(|v| v.unwrap_or(f64::NAN))
 }
 
 /// What building a slot's estimator needs besides the source.

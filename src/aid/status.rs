@@ -3,12 +3,12 @@
 
 use crate::estimate::EstimateError;
 use crate::measure::precession::FormationError;
-use serde::{Serialize, Serializer};
+use serde::{Deserialize, Serialize, Serializer};
 use std::fmt;
 use thiserror::Error;
 
 /// The aiding sources, in their fixed order (the order of their status everywhere).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum AidId {
     GnssVelocity,

@@ -5,11 +5,11 @@
 use super::STAMP_TOL_S;
 use crate::aid::precession::AutonomousConfig;
 use crate::aid::Implausible;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::fmt;
 
 /// Aiding mode, from which aids were fused recently.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Mode {
     InsOnly,

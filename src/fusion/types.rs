@@ -6,10 +6,10 @@ use super::mode::Mode;
 use crate::aid::{AidId, Rejection, SampleError, UpdateReport};
 use crate::measure::Input;
 use crate::model::platform::PLATFORM11_STATES as N;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Corrected navigation at an INS sample.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CorrectedNav {
     pub t_s: f64,
     pub mode: Mode,
@@ -30,7 +30,7 @@ pub struct CorrectedNav {
 }
 
 /// The error estimate after an update (fused or gated).
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ErrorEstimate {
     pub t_s: f64,
     pub estimator: String,
@@ -47,10 +47,21 @@ pub struct ErrorEstimate {
     /// (Options, not NaN, so that estimates compare equal: replay's golden tests.)
     pub bridging_model_age_s: Option<f64>,
     pub bridging_regularity: [Option<f64>; 2],
+    #[serde(deserialize_with = "platform11_names")]
     pub state_names: [&'static str; N],
     pub values: [f64; N],
     pub std: [f64; N],
     pub report: UpdateReport,
+}
+
+/// The state names read back: they must be `platform11`'s, in order (the names are `'static`).
+fn platform11_names<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[&'static str; N], D::Error> {
+    use crate::model::platform::PLATFORM11_STATE_NAMES;
+    let names = Vec::<String>::deserialize(d)?;
+    if names.iter().map(String::as_str).ne(PLATFORM11_STATE_NAMES) {
+        return Err(serde::de::Error::custom(format!("state_names {names:?} are not platform11's {PLATFORM11_STATE_NAMES:?}")));
+    }
+    Ok(PLATFORM11_STATE_NAMES)
 }
 
 /// Counters for diagnostics (per-source counts are in each [`crate::aid::AidStatus`]).
@@ -76,15 +87,15 @@ pub struct Counters {
 }
 
 /// Severity of a notice.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Level {
     Info,
     Warn,
 }
 
-/// What one input produced.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+/// What one input produced (`navc replay` writes one per line; `navc plot` reads them back).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Output {
     Corrected(CorrectedNav),

@@ -233,6 +233,10 @@ impl ErrorModel<10, 5> for Platform10 {
 pub const DISS_SCALE: usize = 10;
 /// States of [`Platform11`] (the pipeline's model).
 pub const PLATFORM11_STATES: usize = 11;
+
+/// `platform11`'s state names, in state order.
+pub const PLATFORM11_STATE_NAMES: [&str; PLATFORM11_STATES] =
+    ["dvx", "dvy", "alpha", "beta", "psi", "ex", "ey", "ez", "dlat", "dlon", "diss_k"];
 /// States of [`Platform14`] (the autonomous mode's model).
 pub const PLATFORM14_STATES: usize = 14;
 /// Noise channels of the platform models (two accelerometers, three gyros).
@@ -263,7 +267,7 @@ impl ErrorModel<PLATFORM11_STATES, PLATFORM_NOISE_CHANNELS> for Platform11 {
         "platform11"
     }
     fn state_names(&self) -> [&'static str; 11] {
-        ["dvx", "dvy", "alpha", "beta", "psi", "ex", "ey", "ez", "dlat", "dlon", "diss_k"]
+        PLATFORM11_STATE_NAMES
     }
     fn noise_names(&self) -> [&'static str; 5] {
         PLATFORM_NOISE

@@ -9,7 +9,7 @@ use std::path::Path;
 /// Lowest first: a module may import only modules before it.
 const LAYERS: &[&str] = &[
     "yaml", "config", "stats", "model", "linalg", "measure", "sim", "estimate", "aid", "forecast", "analysis", "fusion", "evaluate",
-    "wire", "ros",
+    "wire", "report", "ros",
 ];
 
 /// The top-level modules `source` names through `crate::…` paths (`use crate::a::b`,

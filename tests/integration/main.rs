@@ -18,6 +18,7 @@ mod kalman_closed_form;
 mod layering;
 mod msg_definitions;
 mod outage_bridging;
+mod plot_report;
 mod proptest_estimators;
 mod reduced_measurements;
 mod regression;

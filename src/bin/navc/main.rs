@@ -6,6 +6,7 @@ mod analyze;
 mod bench;
 mod bench_live;
 mod gmdh_cli;
+mod plot;
 mod replay;
 
 use anyhow::Context;
@@ -30,6 +31,8 @@ enum Command {
     Simulate(SimulateArgs),
     /// Run a recorded log through the pipeline the node uses; write its outputs (JSON Lines).
     Replay(replay::ReplayArgs),
+    /// One self-contained HTML report of a replay (or of received messages) against the truth.
+    Plot(plot::PlotArgs),
     /// Observability / controllability analysis and LQR (monograph ch. 4; docs/analysis.md).
     Analyze(analyze::AnalyzeArgs),
     /// Fit the GMDH forecaster to a CSV series and forecast past it (JSON; docs/bridging.md).
@@ -192,6 +195,7 @@ fn main() -> ExitCode {
         Command::Evaluate(a) => run_evaluate(a),
         Command::Simulate(a) => run_simulate(a),
         Command::Replay(a) => replay::run(a),
+        Command::Plot(a) => plot::run(a),
         Command::Analyze(a) => analyze::run(a),
         Command::Gmdh(a) => gmdh_cli::run(a),
         Command::Bench(a) => bench::run(a).map_err(|e| {

@@ -471,6 +471,25 @@ mod tests {
     }
 
     #[test]
+    fn the_report_reads_every_aid_counter_the_node_publishes() {
+        // what /diagnostics carries, read as `navc plot` reads it (report::AID_COUNTER_KEYS)
+        let status = statuses(&healthy()).into_iter().map(super::super::publish::diagnostic_status).collect();
+        let msg = crate::wire::msg::DiagnosticArray { header: crate::wire::convert::header(12.0, ""), status };
+        let mut f = crate::report::Flight::default();
+        f.push_diagnostics(&msg).unwrap();
+        let aids: Vec<&str> = healthy().filter.aids.iter().filter(|a| a.status.enabled).map(|a| a.status.name).collect();
+        assert_eq!(f.diagnostics.iter().map(|d| d.source.as_str()).collect::<Vec<_>>(), aids);
+        for d in &f.diagnostics {
+            assert!(
+                d.counters.iter().all(Option::is_some),
+                "{}: a counter key the report reads is not published: {:?}",
+                d.source,
+                d.counters
+            );
+        }
+    }
+
+    #[test]
     fn a_healthy_node_is_ok_everywhere_in_a_fixed_order() {
         let v = statuses(&healthy());
         let names: Vec<&str> = v.iter().map(|s| s.name.as_str()).collect();

@@ -132,7 +132,7 @@ impl NavNode {
     }
 }
 
-fn diagnostic_status(s: Status) -> DiagnosticStatus {
+pub(super) fn diagnostic_status(s: Status) -> DiagnosticStatus {
     let level = match s.level {
         Level::Ok => DiagnosticStatus::OK,
         Level::Warn => DiagnosticStatus::WARN,
