@@ -479,8 +479,16 @@ fn rejection_figure(f: &Flight, span: (f64, f64)) -> Result<String, ReportError>
         lines.push(Count { label: format!("{name}: gated, {last:.0}"), points: v, node: false });
     }
     for (s, cause, v) in series::diagnostic_counters(f) {
+        // each report's count, held until the next report (a step, not a ramp between reports)
+        let mut points = Vec::with_capacity(2 * v.len());
+        for (k, p) in v.iter().enumerate() {
+            if k > 0 {
+                points.push((p.0, v[k - 1].1));
+            }
+            points.push(*p);
+        }
         let total = v.last().map_or(0.0, |p| p.1);
-        lines.push(Count { label: format!("{s}: {cause} (node), {total:.0}"), points: v, node: true });
+        lines.push(Count { label: format!("{s}: {cause} (node), {total:.0}"), points, node: true });
     }
     let entries: Vec<(Swatch, String)> =
         lines.iter().enumerate().map(|(k, l)| (Swatch::Line(PALETTE[k % PALETTE.len()]), l.label.clone())).collect();
@@ -495,7 +503,7 @@ fn rejection_figure(f: &Flight, span: (f64, f64)) -> Result<String, ReportError>
             let caption = if node.is_empty() {
                 "node counters by cause (/diagnostics): no rejection counted"
             } else {
-                "node counters by cause (/diagnostics), cumulative"
+                "node counters by cause (/diagnostics), cumulative, as of each report"
             };
             cumulative_panel(&panels[1], caption, span, &node)?;
         }

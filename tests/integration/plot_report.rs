@@ -173,5 +173,7 @@ fn bad_inputs_are_named_by_file_and_line_with_exit_code_2() {
     std::fs::write(&bad_msg, "{\"topic\": \"/nav/corrected\", \"msg\": {\"header\": 1}}\n").unwrap();
     let e = fails(&["plot", "--messages", s(&bad_msg), "--out", s(&out)]);
     assert!(e.contains(&format!("{}:1:", bad_msg.display())) && e.contains("CorrectedNavigation"), "{e}");
+    let e = fails(&["plot", "--outputs", s(&f.outputs), "--messages", s(&bad_msg), "--out", s(&out)]);
+    assert!(e.contains("not both"), "{e}");
     assert!(!out.exists(), "nothing written on bad input");
 }

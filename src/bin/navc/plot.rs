@@ -183,8 +183,11 @@ mod imp {
         if let Some(p) = &a.messages {
             sources.push(Source::Messages(p.clone()));
         }
-        if a.outputs.is_none() && a.messages.is_none() {
-            return Err(fail(2, "give --outputs (a navc replay output) or --messages (received messages)".into()));
+        match (&a.outputs, &a.messages) {
+            (None, None) => return Err(fail(2, "give --outputs (a navc replay output) or --messages (received messages)".into())),
+            // both carry the corrected navigation: one flight's outputs would be counted twice
+            (Some(_), Some(_)) => return Err(fail(2, "give --outputs or --messages, not both".into())),
+            _ => {}
         }
         let mut flight = Flight::default();
         flight.gates = gates(a.params.as_deref()).map_err(|b| fail(2, b.0))?;
