@@ -56,6 +56,10 @@
 //!   ([`params::file`]), the typed settings of both nodes with every key's default and unit
 //!   ([`params::settings`]), the QoS override keys ([`params::qos`]), and what `navc replay` /
 //!   `navc simulate` make of a node's own file or the shorthand ([`params::offline`]).
+//! - [`report`] — a flight as its ROS messages tell it (replay outputs, received messages, bags):
+//!   matching by stamp, the error, NIS and mode statistics, decimation for drawing, and (feature
+//!   `plot`) the self-contained HTML report of `navc plot`.
+//! - [`bag`] (feature `bag`) — rosbag2 MCAP bags read and written without middleware.
 //! - `ros` (feature `ros`) — QoS profiles, the two
 //!   nodes (`nav_node/`: endpoints, inputs, health, publish, params; `sim_node`), and in `rcl/`
 //!   what rcl gives an rclcpp node (`--ros-args`, parameter values and services, the
@@ -63,7 +67,7 @@
 //! - [`stats`] — chi-square quantiles and small statistics helpers.
 //! - [`config`] — the one configuration error ([`config::ConfigError`]: key path and why).
 //! - [`yaml`] — YAML parsing with key-path errors, shared by every config reader.
-//! - `src/bin/navc/` — the CLI (`evaluate`, `simulate`, `replay`, `analyze`, `bench`).
+//! - `src/bin/navc/` — the CLI (`evaluate`, `simulate`, `replay`, `plot`, `analyze`, `bench`).
 
 // `!(x > y)` is how this crate says "not greater, or NaN": the NaN-aware form is the point.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -81,6 +85,7 @@ mod linalg;
 pub mod measure;
 pub mod model;
 pub mod params;
+pub mod report;
 #[cfg(feature = "ros")]
 pub mod ros;
 pub mod sim;

@@ -20,6 +20,7 @@ mod layering;
 mod msg_definitions;
 mod outage_bridging;
 mod params_file;
+mod plot_report;
 mod proptest_estimators;
 mod reduced_measurements;
 mod regression;
