@@ -298,14 +298,14 @@ class Recorder:
         self.f.close()
 
 
-def run_navc_plot(received: str, out_html: str, title: str, pipeline_params: Optional[str]) -> Optional[str]:
+def run_navc_plot(received: str, out_html: str, title: str, node_params: Optional[str]) -> Optional[str]:
     """`navc plot --messages` on the record; None when it worked, else why not."""
     navc = os.path.join(REPO, "target", "release", "navc")
     if not os.access(navc, os.X_OK):
         return f"{show_path(navc)} missing (cargo build --release)"
     cmd = [navc, "plot", "--messages", received, "--out", out_html, "--title", title]
-    if pipeline_params:
-        cmd += ["--params", pipeline_params]
+    if node_params:
+        cmd += ["--params", node_params]  # the node's own parameter file: its gates
     try:
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     except (OSError, subprocess.SubprocessError) as e:
@@ -313,22 +313,6 @@ def run_navc_plot(received: str, out_html: str, title: str, pipeline_params: Opt
     for line in r.stderr.splitlines():
         print(f"  {line}")
     return None if r.returncode == 0 else f"navc plot exited with code {r.returncode}"
-
-
-def pipeline_params(params_file: str, out_path: str) -> Optional[str]:
-    """The node's `filter` parameters (= the pipeline's PipelineConfig keys) as a file for
-    `navc plot --params`, so the gate lines are the node's; None without any."""
-    import yaml
-    with open(params_file, encoding="utf-8") as f:
-        data = yaml.safe_load(f) or {}
-    filt = (data.get("nav_correction_node") or {}).get("ros__parameters", {}).get("filter")
-    if not filt:
-        return None
-    with open(out_path, "w", encoding="utf-8") as f:
-        f.write(f"# the `filter` parameters of nav_correction_node in {show_path(params_file)} "
-                f"(written by scripts/demo_monitor.py for navc plot --params)\n")
-        yaml.safe_dump(filt, f, sort_keys=False)
-    return out_path
 
 
 CSV_FIELDS = ["t_s", "raw_e", "raw_n", "cor_e", "cor_n", "sigma_e", "sigma_n", "mode", "load_factor"]
@@ -838,7 +822,7 @@ def main(argv=None) -> int:
         why = run_navc_plot(recorder.path, report_html,
                             f"nav_correction demo — manoeuvres, {state['estimator']}, {summary['duration_sim_s']:.0f} s sim "
                             f"(what the monitor received from the node over DDS)",
-                            pipeline_params(a.params, os.path.join(a.out, "pipeline_params.yaml")))
+                            a.params)
         if why:
             print(f"demo: NOTICE: no report: {why}")
             summary["report_failure"] = why

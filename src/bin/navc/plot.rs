@@ -18,10 +18,18 @@ pub struct PlotArgs {
     /// scripts/demo_monitor.py writes of the node's topics).
     #[arg(long)]
     messages: Option<PathBuf>,
-    /// The pipeline settings the flight ran with (YAML, keys of `PipelineConfig`, as `navc replay
-    /// --params`): the gate probabilities are taken from it; default: the pipeline's defaults.
-    #[arg(long)]
-    params: Option<PathBuf>,
+    /// A rosbag2 bag (directory or .mcap; repeatable): its `/nav/corrected`, `/nav/error_estimate`,
+    /// `/diagnostics`, `/sim/truth` and `/ins/solution` (a recording of the node, a `navc replay
+    /// --out-bag` output, a `navc simulate --bag` flight).
+    #[arg(long = "bag")]
+    bags: Vec<PathBuf>,
+    /// Read a topic of the bags under another name, as `navc replay --topic`.
+    #[arg(long = "topic", value_name = "NODE_TOPIC=BAG_TOPIC")]
+    topics: Vec<String>,
+    /// The node's parameters the flight ran with (`--params`, `-p`, `--node-name`, as `navc
+    /// replay`): the gate probabilities are taken from them; default: the node's defaults.
+    #[command(flatten)]
+    params: crate::params_cli::ParamArgs,
     /// The report (HTML; written to a temporary file and renamed when complete).
     #[arg(long)]
     out: PathBuf,
@@ -64,6 +72,9 @@ mod imp {
         SimLog(PathBuf),
         /// Received messages as JSON Lines (`report::received`).
         Messages(PathBuf),
+        /// A rosbag2 bag, its topics read by type.
+        #[cfg(feature = "bag")]
+        Bag(PathBuf),
     }
 
     /// A bad input: exit code 2 and a message naming the file (and line).
@@ -86,9 +97,40 @@ mod imp {
             .filter(|l| !matches!(l, Ok((_, s)) if s.trim().is_empty())))
     }
 
-    /// Feed one source to the flight; what was read, for the report's list of inputs.
-    fn feed(source: &Source, flight: &mut Flight) -> Result<String, Bad> {
-        match source {
+    /// A bag's messages into the flight; whether it held corrected navigation.
+    #[cfg(feature = "bag")]
+    fn feed_bag(path: &Path, remaps: &[String], flight: &mut Flight) -> Result<(String, bool), Bad> {
+        use nav_correction::bag::read::{BagReader, Msg, Topics};
+        let topics = Topics::with_remaps(remaps).map_err(|e| Bad(e.to_string()))?;
+        let mut reader = BagReader::open(path, topics).map_err(|e| Bad(e.to_string()))?;
+        let mut corrected = false;
+        for item in reader.by_ref() {
+            let item = item.map_err(|e| Bad(e.to_string()))?;
+            let r = match &item.msg {
+                Msg::Corrected(m) => {
+                    corrected = true;
+                    flight.push_corrected(m)
+                }
+                Msg::Estimate(m) => flight.push_estimate(m),
+                Msg::Truth(m) => flight.push_truth(m),
+                Msg::Ins(m) => flight.push_ins(m),
+                Msg::Diagnostics(m) => flight.push_diagnostics(m),
+                _ => Ok(()),
+            };
+            r.map_err(|e| Bad(format!("{}: message at receive time {} ns: {e}", path.display(), item.log_time_ns)))?;
+        }
+        let list: Vec<String> =
+            reader.topics().iter().map(|(t, c)| format!("{t} {}{}", c.messages, if c.decoded { "" } else { " (not read)" })).collect();
+        Ok((format!("{}: bag: {}", path.display(), list.join(", ")), corrected))
+    }
+
+    /// Feed one source to the flight; what was read, for the report's list of inputs, and
+    /// whether it held corrected navigation.
+    fn feed(source: &Source, remaps: &[String], flight: &mut Flight) -> Result<(String, bool), Bad> {
+        let _ = remaps;
+        let desc = match source {
+            #[cfg(feature = "bag")]
+            Source::Bag(path) => return feed_bag(path, remaps, flight),
             Source::ReplayOutputs(path) => {
                 let (mut cor, mut est, mut modes) = (0usize, 0usize, 0usize);
                 for l in lines(path)? {
@@ -116,7 +158,7 @@ mod imp {
                         path.display()
                     )));
                 }
-                Ok(format!("{}: navc replay outputs: {cor} corrected, {est} error estimates, {modes} mode events", path.display()))
+                format!("{}: navc replay outputs: {cor} corrected, {est} error estimates, {modes} mode events", path.display())
             }
             Source::SimLog(path) => {
                 let reader = LogReader::open(path).map_err(|e| Bad(e.to_string()))?;
@@ -138,7 +180,7 @@ mod imp {
                     // line k + 2: the header is line 1
                     r.map_err(|e| at(path, k + 2, e))?;
                 }
-                Ok(format!("{}: simulator log: {truth} truth, {ins} INS records", path.display()))
+                format!("{}: simulator log: {truth} truth, {ins} INS records", path.display())
             }
             Source::Messages(path) => {
                 let mut taken = std::collections::BTreeMap::<String, usize>::new();
@@ -153,19 +195,21 @@ mod imp {
                     return Err(Bad(format!("{}: no corrected navigation (no /nav/corrected line)", path.display())));
                 }
                 let list: Vec<String> = taken.iter().map(|(t, n)| format!("{t} {n}")).collect();
-                Ok(format!("{}: received messages: {}", path.display(), list.join(", ")))
+                format!("{}: received messages: {}", path.display(), list.join(", "))
             }
-        }
+        };
+        Ok((desc, !matches!(source, Source::SimLog(_))))
     }
 
-    fn gates(params: Option<&Path>) -> Result<GateSettings, Bad> {
-        let Some(p) = params else {
-            return Ok(GateSettings::from_config(Default::default(), "the pipeline defaults (no --params given)"));
+    /// The gates of the node's parameters (its own file, `-p`), or of its defaults.
+    fn gates(params: &crate::params_cli::ParamArgs) -> Result<GateSettings, Bad> {
+        let settings = crate::params_cli::node_settings(params).map_err(Bad)?;
+        let origin = if params.is_empty() {
+            "the node's defaults (no --params given)".to_string()
+        } else {
+            format!("the node's parameters ({})", params.params.join(", "))
         };
-        let text = std::fs::read_to_string(p).map_err(|e| Bad(format!("{}: {e}", p.display())))?;
-        let cfg: nav_correction::fusion::PipelineConfig =
-            nav_correction::yaml::parse(&text).map_err(|e| Bad(format!("{}: at `{}`: {}", p.display(), e.key, e.message)))?;
-        Ok(GateSettings::from_config(cfg, format!("--params {}", p.display())))
+        Ok(GateSettings::from_config(settings.filter, origin))
     }
 
     pub fn run(a: &PlotArgs) -> Result<(), ExitCode> {
@@ -183,22 +227,40 @@ mod imp {
         if let Some(p) = &a.messages {
             sources.push(Source::Messages(p.clone()));
         }
-        match (&a.outputs, &a.messages) {
-            (None, None) => return Err(fail(2, "give --outputs (a navc replay output) or --messages (received messages)".into())),
+        #[cfg(feature = "bag")]
+        sources.extend(a.bags.iter().cloned().map(Source::Bag));
+        #[cfg(not(feature = "bag"))]
+        if !a.bags.is_empty() {
+            return Err(fail(2, "--bag: this navc was built without the `bag` feature".into()));
+        }
+        if a.outputs.is_some() && a.messages.is_some() {
             // both carry the corrected navigation: one flight's outputs would be counted twice
-            (Some(_), Some(_)) => return Err(fail(2, "give --outputs or --messages, not both".into())),
-            _ => {}
+            return Err(fail(2, "give --outputs or --messages, not both".into()));
+        }
+        if a.outputs.is_none() && a.messages.is_none() && a.bags.is_empty() {
+            return Err(fail(2, "give --outputs (a navc replay output), --messages (received messages) or --bag".into()));
         }
         let mut flight = Flight::default();
-        flight.gates = gates(a.params.as_deref()).map_err(|b| fail(2, b.0))?;
+        flight.gates = gates(&a.params).map_err(|b| fail(2, b.0))?;
         let mut inputs = Vec::new();
+        let mut with_corrected = Vec::new();
         for s in &sources {
-            inputs.push(feed(s, &mut flight).map_err(|b| fail(2, b.0))?);
+            let (desc, corrected) = feed(s, &a.topics, &mut flight).map_err(|b| fail(2, b.0))?;
+            if corrected {
+                with_corrected.push(desc.split(": ").next().unwrap_or("").to_string());
+            }
+            inputs.push(desc);
+        }
+        match with_corrected.len() {
+            0 => return Err(fail(2, "no input holds corrected navigation (/nav/corrected or a navc replay output)".into())),
+            1 => {}
+            // one flight's outputs would be counted twice
+            _ => return Err(fail(2, format!("more than one input holds corrected navigation ({}): give one", with_corrected.join(", ")))),
         }
         flight.finish();
         inputs.push(format!("gate probabilities: {}", flight.gates.origin));
         let title = a.title.clone().unwrap_or_else(|| {
-            let name = a.outputs.as_ref().or(a.messages.as_ref()).map(|p| p.display().to_string()).unwrap_or_default();
+            let name = a.outputs.as_ref().or(a.messages.as_ref()).or(a.bags.first()).map(|p| p.display().to_string()).unwrap_or_default();
             format!("nav_correction flight report — {name}")
         });
         let report = render::html(&flight, &render::Meta { title, inputs }).map_err(|e| fail(1, e.to_string()))?;
