@@ -16,7 +16,9 @@ directory BAG (metadata.yaml version 9 + one .mcap), until SIGINT/SIGTERM or --d
 - log_time (the bag's timestamp) is the receive time on the recorder's clock, in ns: system time
   at start plus the monotonic time since (so it never steps), less the sample's age at take (the
   rmw's reception timestamp against the system clock), so the order across topics is the order
-  of arrival, not that of the drain loop. Messages are written in log_time order.
+  of arrival, not that of the drain loop; within a topic it is never earlier than the sample
+  before (a sample repaired after a lost datagram holds back the ones after it, so they arrive
+  with it, as a reader delivers them). Messages are written in log_time order (ties: take order).
 - Each topic's connection carries the `offered_qos_profiles` of its publishers (as the graph
   shows them when the first message came) and the message definition + RIHS01 hash from a
   rosbags typestore: the Jazzy standard types plus nav_correction_msgs from msg/*.msg.
@@ -157,6 +159,7 @@ class Recorder:
         self.heap: List[tuple] = []
         self.seq = 0
         self.newest = 0
+        self.last_log: Dict[str, int] = {}
         self.writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
         self.writer.open()
         self.closed = False
@@ -212,6 +215,11 @@ class Recorder:
                 take = self.clock.now()
                 age = time.time_ns() - int(info.get("received_timestamp", 0) or 0) if isinstance(info, dict) else -1
                 log_time = take - age if 0 <= age < 10_000_000_000 else take
+                # a reader delivers one writer's samples in order; a repaired sample (its first
+                # datagram lost) has a later reception stamp than the ones after it, and they
+                # were not available before it: never earlier than the topic's previous sample
+                log_time = max(log_time, self.last_log.get(topic, 0))
+                self.last_log[topic] = log_time
                 self.seq += 1
                 heapq.heappush(self.heap, (log_time, self.seq, topic, bytes(data)))
                 self.counts[topic] = self.counts.get(topic, 0) + 1

@@ -61,9 +61,9 @@ def _has_bag_replay() -> bool:
 # end to end: platform_sim → nav_correction_node, recorded; replayed offline
 
 @nk.reaped
-def _record_flight(out_dir: str, duration_s: float, rate_factor: float) -> dict:
-    """In the test's network namespace: the recorder and the node, then the simulator; the bag
-    closed once the node has stopped."""
+def _record_flight(out_dir: str, duration_s: float, rate_factor: float, node_args=()) -> dict:
+    """In the test's network namespace: the recorder and the node (`node_args` after --ros-args),
+    then the simulator; the bag closed once the node has stopped."""
     bag = os.path.join(out_dir, "flight")
     ready = os.path.join(out_dir, "recorder.ready")
     rec_log = open(os.path.join(out_dir, "recorder.log"), "w+")
@@ -71,7 +71,7 @@ def _record_flight(out_dir: str, duration_s: float, rate_factor: float) -> dict:
     rec = subprocess.Popen([sys.executable, BAG_RECORD, "-o", bag, "--wait-for", *OUTPUTS, "/diagnostics", "--ready-file", ready],
                            stdout=rec_log, stderr=subprocess.STDOUT)
     try:
-        node = nk.NodeProcess("nav_correction_node", [])
+        node = nk.NodeProcess("nav_correction_node", list(node_args))
         end = time.monotonic() + 30.0
         while not os.path.exists(ready) and rec.poll() is None and node.alive() and time.monotonic() < end:
             time.sleep(0.02)
@@ -101,23 +101,41 @@ def _record_flight(out_dir: str, duration_s: float, rate_factor: float) -> dict:
                 node_log=node.output(), matched_s=matched_s, sim_wall=sim_wall, wall=time.monotonic() - t0)
 
 
-_FLIGHT = {}
+# the node's settings of a flight: name -> the node's parameter file text (None: the node's defaults).
+# `compensation_off`: without the compact compensation (filter.compensation, on by default), the
+# one consumer of the precession angles in manoeuvres (no autonomous mode); see the replay test.
+NODE_SETTINGS = {
+    "defaults": None,
+    "compensation_off": "nav_correction_node:\n  ros__parameters:\n    filter:\n      compensation:\n        enabled: false\n",
+}
+_FLIGHTS = {}
+
+
+def _flight(settings: str) -> dict:
+    """The flight of `settings`, recorded once per worker."""
+    from navros.hermetic import run_in_netns
+    import conftest
+    conftest._need_rclpy()
+    if settings not in _FLIGHTS:
+        out_dir = tempfile.mkdtemp(prefix=f"navc-bag-{settings}-")
+        params = None
+        if NODE_SETTINGS[settings] is not None:
+            params = os.path.join(out_dir, "node_params.yaml")
+            with open(params, "w", encoding="utf-8") as f:
+                f.write(NODE_SETTINGS[settings])
+        t0 = time.monotonic()
+        r = run_in_netns(_record_flight, out_dir, DURATION_S, RATE_FACTOR, ["--params-file", params] if params else [],
+                         timeout_s=DURATION_S / RATE_FACTOR + 90)
+        r["record_wall"] = time.monotonic() - t0
+        r["params"] = params
+        _FLIGHTS[settings] = r
+    return _FLIGHTS[settings]
 
 
 @pytest.fixture(scope="module")
 def flight():
-    """One recorded flight for the module (recorded once per worker)."""
-    from navros.hermetic import run_in_netns
-    import conftest
-    if not conftest.rclpy_available():
-        conftest._need_rclpy()
-    if "r" not in _FLIGHT:
-        out_dir = tempfile.mkdtemp(prefix="navc-bag-")
-        t0 = time.monotonic()
-        r = run_in_netns(_record_flight, out_dir, DURATION_S, RATE_FACTOR, timeout_s=DURATION_S / RATE_FACTOR + 90)
-        r["record_wall"] = time.monotonic() - t0
-        _FLIGHT["r"] = r
-    return _FLIGHT["r"]
+    """A flight through the node with its defaults."""
+    return _flight("defaults")
 
 
 def _sent(sim_log: str) -> dict:
@@ -127,30 +145,44 @@ def _sent(sim_log: str) -> dict:
     return dict(zip(keys, map(int, m.groups())))
 
 
-def _bag_counts(bag: str) -> dict:
+def _bag_counts_and_order(bag: str):
+    """Messages per topic, and per topic the samples (index, stamp, stamp before) whose header
+    stamp goes back, in the bag's log_time order."""
     from pathlib import Path
     from rosbags.highlevel import AnyReader
+    counts, back, last = {}, {}, {}
     with AnyReader([Path(bag)]) as r:
-        counts = {}
-        for c in r.connections:
-            counts[c.topic] = counts.get(c.topic, 0) + c.msgcount
-        return counts
+        for c, _t, raw in r.messages():
+            m = r.deserialize(raw, c.msgtype)
+            i = counts[c.topic] = counts.get(c.topic, 0) + 1
+            h = getattr(m, "header", None)
+            if h is None:
+                continue
+            st = h.stamp.sec * 1_000_000_000 + h.stamp.nanosec
+            if st < last.get(c.topic, st):
+                back.setdefault(c.topic, []).append((i - 1, st * 1e-9, last[c.topic] * 1e-9))
+            last[c.topic] = st
+    return counts, back
 
 
 @pytest.mark.real_rclpy
 def test_recorder_loses_nothing_the_simulator_sent_or_the_node_published(flight):
-    """issue 22: every input the simulator sent is in the bag (counted against its own log), and
-    every INS gave one /nav/corrected and one /nav/odometry in it; nothing the node refused."""
+    """issue 22: every input the simulator sent is in the bag (counted against its own log), every
+    INS gave one /nav/corrected and one /nav/odometry in it, nothing the node refused, and every
+    topic is in its publisher's order (header stamps never go back)."""
     r = flight
     assert r["sim_rc"] == 0, r["sim_log"][-3000:]
     assert r["rec_rc"] == 0, r["rec_log"]
     sent = _sent(r["sim_log"])
-    counts = _bag_counts(r["bag"])
+    counts, back = _bag_counts_and_order(r["bag"])
     print(f"\nrecorded {DURATION_S:.0f} s of manoeuvres at {RATE_FACTOR:.0f}x: {r['record_wall']:.1f} s wall (recorder matched the node "
           f"in {r['matched_s']:.2f} s, simulator {r['sim_wall']:.2f} s); bag: " + ", ".join(f"{t} {n}" for t, n in sorted(counts.items())))
     assert sent["failed"] == 0 and sent["ins"] == round(DURATION_S * 100), sent
     assert {SENT_TOPIC[k]: counts.get(SENT_TOPIC[k], 0) for k in SENT_TOPIC} == {SENT_TOPIC[k]: sent[k] for k in SENT_TOPIC}, (counts, sent)
     assert counts.get("/nav/corrected") == sent["ins"] and counts.get("/nav/odometry") == sent["ins"], (counts, sent)
+    # each topic in its publisher's order: a sample repaired after a lost datagram (its reception
+    # stamp later than the next one's) must not be put after the next one (seen before the fix)
+    assert back == {}, back
     # one error estimate per fused aid sample (GNSS 10 Hz + DISS 10 Hz), but the last horizon's (1 s)
     assert counts.get("/nav/error_estimate", 0) >= sent["gnss"] + sent["diss"] - 2 * 10 * 1.5, counts
     m = re.search(r"shutting down: (\d+) inputs accepted, (\d+) late, (\d+) rejected, (\d+) malformed, (\d+) refused steps", r["node_log"])
@@ -158,27 +190,30 @@ def test_recorder_loses_nothing_the_simulator_sent_or_the_node_published(flight)
 
 
 @pytest.mark.real_rclpy
-def test_node_outputs_replay_bit_for_bit_from_the_recorded_bag(flight, tmp_path):
-    """issue 22, item 4: `navc replay --bag` of the recorded inputs gives exactly the node's
-    /nav/corrected, /nav/odometry and /nav/error_estimate: the same count, every field bit-equal
-    (tolerance 0), message by message in order."""
+@pytest.mark.parametrize("settings", list(NODE_SETTINGS))
+def test_node_outputs_replay_bit_for_bit_from_the_recorded_bag(settings, tmp_path):
+    """issue 22, item 4: `navc replay --bag` of the recorded inputs (with the node's parameter
+    file, if it had one) gives exactly the node's /nav/corrected, /nav/odometry and
+    /nav/error_estimate: the same count, every field bit-equal (tolerance 0), message by message
+    in order. With the node's defaults and without the compensation."""
     if not _has_bag_replay():
         pytest.skip(f"`navc replay --bag` missing: {_navc()} replay --help has no --bag (the rosbag2 replay of issue 22 "
-                    f"has not landed in this build); the recording itself is checked by the test above")
-    r = flight
+                    f"has not landed in this build); the recording itself is checked by test_recorder_loses_nothing_*")
+    r = _flight(settings)
     assert r["sim_rc"] == 0 and r["rec_rc"] == 0, (r["sim_log"][-2000:], r["rec_log"])
+    params = ["--params", r["params"]] if r["params"] else []
     out = str(tmp_path / "replay")
     t0 = time.monotonic()
-    p = subprocess.run([_navc(), "replay", "--bag", r["bag"], "--out-bag", out], capture_output=True, text=True)
+    p = subprocess.run([_navc(), "replay", "--bag", r["bag"], "--out-bag", out, *params], capture_output=True, text=True)
     replay_s = time.monotonic() - t0
     assert p.returncode == 0, p.stderr
     report = check_replay.compare_bags(r["bag"], out, tol=None)
     import io
     text = io.StringIO()
     check_replay.print_report(report, text)
-    print(f"\nnavc replay --bag: {replay_s:.2f} s\n{text.getvalue()}")
+    print(f"\n[{settings}] navc replay --bag: {replay_s:.2f} s\n{text.getvalue()}")
     # the user's command agrees (it replays on its own and compares the same way)
-    sh = subprocess.run([CHECK_SH, r["bag"], "--navc", _navc()], capture_output=True, text=True,
+    sh = subprocess.run([CHECK_SH, r["bag"], "--navc", _navc(), *params], capture_output=True, text=True,
                         env={**os.environ, "NAVC_JAZZY_VENV": os.path.dirname(os.path.dirname(sys.executable))})
     assert sh.returncode == (0 if report["ok"] else 1), (sh.returncode, sh.stdout, sh.stderr)
     assert sorted(report["topics"]) == sorted(OUTPUTS), report["topics"].keys()
