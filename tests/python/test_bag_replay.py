@@ -293,6 +293,32 @@ def test_check_replay_passes_identical_bags_and_names_a_one_ulp_field_and_its_me
     assert _run_check("--compare", a, b, "--tolerance", "1e-14").returncode == 1
 
 
+def test_check_replay_reads_a_bag_written_by_another_writer_with_its_own_definitions(tmp_path):
+    """issue 22: nothing only bag_record.py writes is needed: a bare .mcap from Foxglove's
+    mcap-ros2 writer (schema = the concatenated .msg text, as `ros2 bag record` embeds it; no
+    metadata.yaml, no QoS) compares bit-identical to the same messages written with rosbags."""
+    from mcap_ros2.writer import Writer as McapWriter
+    ts = bag_record.typestore()
+    ys = [219.25, 219.5, 219.75]
+    ours = _write_bag(str(tmp_path / "ours"), [("/nav/corrected", CN, _corrected(ts, i, y)) for i, y in enumerate(ys)])
+    msgdef, _ = ts.generate_msgdef(CN, ros_version=2)
+    foreign = str(tmp_path / "foreign.mcap")
+    with open(foreign, "wb") as f:
+        w = McapWriter(f)
+        schema = w.register_msgdef(CN, msgdef)
+        for i, y in enumerate(ys):
+            m = _corrected(ts, i, y)
+            w.write_message("/nav/corrected", schema, {
+                "header": {"stamp": {"sec": m.header.stamp.sec, "nanosec": m.header.stamp.nanosec}, "frame_id": "map"},
+                "mode": m.mode, "latitude": m.latitude, "longitude": m.longitude, "altitude": m.altitude,
+                "velocity": {"x": m.velocity.x, "y": m.velocity.y, "z": m.velocity.z}, "roll": m.roll, "pitch": m.pitch, "yaw": m.yaw,
+                "velocity_covariance": [float(c) for c in m.velocity_covariance]},
+                log_time=1_000_000_000 + i, publish_time=1_000_000_000 + i, sequence=i)
+        w.finish()
+    p = _run_check("--compare", foreign, ours)
+    assert p.returncode == 0 and "/nav/corrected: recorded 3, replayed 3" in p.stdout, (p.stdout, p.stderr)
+
+
 def test_check_replay_counts_a_missing_message_as_a_difference(tmp_path):
     """issue 22: a replay with one message fewer is not identical, even where the common
     messages agree."""
