@@ -169,7 +169,10 @@ class Recorder:
     def _subscribe(self, topic: str, type_name: str) -> None:
         if type_name not in self.ts.fielddefs:
             raise ValueError(f"{topic}: type {type_name} is in neither ROS 2 Jazzy's standard types nor {MSG_DIR}")
-        cls = message_class(type_name)
+        try:
+            cls = message_class(type_name)
+        except (ImportError, AttributeError, ValueError):
+            raise ValueError(f"{topic}: no Python message class for {type_name} in {sys.executable}'s packages") from None
         self.subs[topic] = self.node.create_subscription(cls, topic, lambda _m: None, subscription_qos(self.depth), raw=True)
         self.types[topic] = type_name
 
@@ -187,7 +190,10 @@ class Recorder:
         for t in missing:
             if graph.get(t):
                 self.wanted[t] = graph[t][0]
-                self._subscribe(t, graph[t][0])
+                try:
+                    self._subscribe(t, graph[t][0])
+                except (ValueError, ImportError, AttributeError) as e:
+                    print(f"bag_record.py: not recording {t}: {e}", file=sys.stderr, flush=True)
 
     def matched(self, topics) -> bool:
         """Every one of `topics` has a subscription that matched a publisher."""
