@@ -6,6 +6,7 @@ mod analyze;
 mod bench;
 mod bench_live;
 mod gmdh_cli;
+mod params_cli;
 mod replay;
 
 use anyhow::Context;
@@ -38,21 +39,32 @@ enum Command {
 
 #[derive(clap::Args, Debug)]
 struct SimulateArgs {
-    /// Scenario file, e.g. config/scenarios/manoeuvres.yaml.
+    /// Scenario file, e.g. config/scenarios/manoeuvres.yaml. Default: platform_sim's `scenario`
+    /// parameter (a built-in name or a file) when parameters are given.
     #[arg(long)]
-    scenario: String,
-    /// Override the scenario's seed.
+    scenario: Option<String>,
+    /// Override the scenario's seed (and the `seed` parameter).
     #[arg(long)]
     seed: Option<u64>,
-    /// Override the simulated duration, s.
+    /// Override the simulated duration, s (and the `duration_s` parameter).
     #[arg(long)]
     duration: Option<f64>,
-    /// Override the truth rate, Hz.
+    /// Override the truth rate, Hz (and the `truth_rate_hz` parameter).
     #[arg(long)]
     rate: Option<f64>,
+    /// platform_sim's parameters (e.g. `--params config/platform_sim.yaml -p seed:=7`): its
+    /// `scenario`, `seed`, `duration_s` and `truth_rate_hz` drive the simulation; the others
+    /// (rate factor, QoS, frames, waits) are checked as platform_sim checks them and otherwise
+    /// concern only the live simulator.
+    #[command(flatten)]
+    params: params_cli::ParamArgs,
     /// Output log (JSON Lines; written to a temporary file and renamed when complete).
+    #[arg(long, required_unless_present = "bag")]
+    out: Option<std::path::PathBuf>,
+    /// Output bag (a rosbag2 directory, MCAP): the simulator's topics (the inputs, `/sim/truth`,
+    /// `/clock`), each message received at its release time.
     #[arg(long)]
-    out: std::path::PathBuf,
+    bag: Option<std::path::PathBuf>,
 }
 
 fn run_simulate(a: &SimulateArgs) -> Result<(), ExitCode> {
@@ -63,7 +75,20 @@ fn run_simulate(a: &SimulateArgs) -> Result<(), ExitCode> {
         eprintln!("navc simulate: {msg}");
         ExitCode::from(code)
     };
-    let mut sc = Scenario::from_file(&a.scenario).map_err(|e| fail(2, e.to_string()))?;
+    let settings = params_cli::sim_settings(&a.params).map_err(|e| fail(2, e))?;
+    let (name, sc) = match (&a.scenario, &settings) {
+        (Some(path), _) => (path.clone(), Scenario::from_file(path)),
+        (None, Some(s)) => (s.scenario.clone(), Scenario::builtin_or_file(&s.scenario)),
+        (None, None) => {
+            return Err(fail(2, "give --scenario FILE, or platform_sim's parameters (--params FILE, -p scenario:=NAME)".into()))
+        }
+    };
+    let mut sc = sc.map_err(|e| fail(2, e.to_string()))?;
+    if let Some(s) = &settings {
+        sc.seed = s.seed.unwrap_or(sc.seed);
+        sc.duration_s = s.duration_s.or(sc.duration_s);
+        sc.truth_rate_hz = s.truth_rate_hz.unwrap_or(sc.truth_rate_hz);
+    }
     if let Some(d) = a.duration {
         sc.duration_s = Some(d);
     }
@@ -73,7 +98,7 @@ fn run_simulate(a: &SimulateArgs) -> Result<(), ExitCode> {
     if let Some(s) = a.seed {
         sc.seed = s;
     }
-    sc.validate(&a.scenario).map_err(|e| fail(2, format!("after command-line overrides: {e}")))?;
+    sc.validate(&name).map_err(|e| fail(2, format!("after command-line overrides: {e}")))?;
     let duration = sc.duration();
     let mut sim = Simulator::new(&sc, sc.seed, duration, sc.truth_rate_hz).map_err(|e| fail(2, e.to_string()))?;
     let header = LogHeader {
@@ -84,11 +109,25 @@ fn run_simulate(a: &SimulateArgs) -> Result<(), ExitCode> {
         duration_s: duration,
         scenario: serde_json::to_value(&sc).map_err(|e| fail(1, e.to_string()))?,
     };
-    let mut w = LogWriter::create(&a.out, &header).map_err(|e| fail(1, e.to_string()))?;
+    let mut w = match &a.out {
+        Some(out) => Some(LogWriter::create(out, &header).map_err(|e| fail(1, e.to_string()))?),
+        None => None,
+    };
+    let mut bag = flight_bag(a.bag.as_deref()).map_err(|e| fail(1, e))?;
     let progress = std::io::stderr().is_terminal();
     let total = sim.ticks().max(1);
     let started = std::time::Instant::now();
-    let mut sink = |r| w.write(&r).map_err(|e| e.to_string());
+    let mut records = 0u64;
+    let mut sink = |r: nav_correction::sim::log::Record| {
+        records += 1;
+        if let Some(b) = &mut bag {
+            b.record(&r)?;
+        }
+        match &mut w {
+            Some(w) => w.write(&r).map_err(|e| e.to_string()),
+            None => Ok(()),
+        }
+    };
     loop {
         match sim.step(&mut sink) {
             Ok(true) => {}
@@ -104,7 +143,13 @@ fn run_simulate(a: &SimulateArgs) -> Result<(), ExitCode> {
             );
         }
     }
-    let records = w.finish().map_err(|e| fail(1, e.to_string()))?;
+    if let Some(w) = w {
+        w.finish().map_err(|e| fail(1, e.to_string()))?;
+    }
+    if let Some(b) = bag {
+        b.finish().map_err(|e| fail(1, e))?;
+    }
+    let written: Vec<String> = a.out.iter().chain(&a.bag).map(|p| p.display().to_string()).collect();
     let wall = started.elapsed().as_secs_f64();
     if progress {
         eprintln!();
@@ -113,9 +158,51 @@ fn run_simulate(a: &SimulateArgs) -> Result<(), ExitCode> {
         "navc simulate: {} records, {duration:.0} s simulated in {wall:.2} s ({:.0}× real time) → {}",
         records,
         duration / wall.max(1e-9),
-        a.out.display()
+        written.join(" and ")
     );
     Ok(())
+}
+
+/// `--bag`: the flight as a bag too.
+#[cfg(feature = "bag")]
+fn flight_bag(dir: Option<&std::path::Path>) -> Result<Option<FlightSink>, String> {
+    dir.map(|d| nav_correction::bag::flight::FlightBag::create(d, "map", "base_link").map(FlightSink))
+        .transpose()
+        .map_err(|e| e.to_string())
+}
+
+#[cfg(not(feature = "bag"))]
+fn flight_bag(dir: Option<&std::path::Path>) -> Result<Option<FlightSink>, String> {
+    match dir {
+        Some(_) => Err("--bag: this navc was built without the `bag` feature".into()),
+        None => Ok(None),
+    }
+}
+
+#[cfg(feature = "bag")]
+struct FlightSink(nav_correction::bag::flight::FlightBag);
+
+#[cfg(feature = "bag")]
+impl FlightSink {
+    fn record(&mut self, r: &nav_correction::sim::log::Record) -> Result<(), String> {
+        self.0.record(r).map_err(|e| e.to_string())
+    }
+    fn finish(self) -> Result<u64, String> {
+        self.0.finish().map_err(|e| e.to_string())
+    }
+}
+
+#[cfg(not(feature = "bag"))]
+enum FlightSink {}
+
+#[cfg(not(feature = "bag"))]
+impl FlightSink {
+    fn record(&mut self, _: &nav_correction::sim::log::Record) -> Result<(), String> {
+        match *self {}
+    }
+    fn finish(self) -> Result<u64, String> {
+        match self {}
+    }
 }
 
 #[derive(clap::Args, Debug)]
