@@ -195,7 +195,13 @@ def test_node_outputs_replay_bit_for_bit_from_the_recorded_bag(settings, tmp_pat
     """issue 22, item 4: `navc replay --bag` of the recorded inputs (with the node's parameter
     file, if it had one) gives exactly the node's /nav/corrected, /nav/odometry and
     /nav/error_estimate: the same count, every field bit-equal (tolerance 0), message by message
-    in order. With the node's defaults and without the compensation."""
+    in order. With the node's defaults and without the compensation.
+
+    Measured (docs/check_replay.md): both fail, the gap reported, not hidden: the replay has 20
+    more /nav/error_estimate (it flushes the last 1 s horizon at the end of the bag, the node never
+    does); without the compensation everything else is bit-identical; with it (the default) the
+    node's outputs depend on the pick-offs' arrival relative to the INS (two node runs of one
+    flight differ by ~1e-14 as well), so no replay order can match them bit for bit."""
     if not _has_bag_replay():
         pytest.skip(f"`navc replay --bag` missing: {_navc()} replay --help has no --bag (the rosbag2 replay of issue 22 "
                     f"has not landed in this build); the recording itself is checked by test_recorder_loses_nothing_*")
