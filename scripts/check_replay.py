@@ -254,7 +254,8 @@ def has_bag_replay(navc: str) -> bool:
 def replay(navc: str, bag: str, out_bag: str, extra: List[str]) -> None:
     if not has_bag_replay(navc):
         raise InputError(f"{navc} has no `navc replay --bag` (build a navc with the rosbag2 replay of issue 22)")
-    p = subprocess.run([navc, "replay", "--bag", bag, "--out-bag", out_bag, *extra], capture_output=True, text=True)
+    # --no-flush: end as the node ends (what is inside the fusion horizon at the end stays unfused)
+    p = subprocess.run([navc, "replay", "--bag", bag, "--no-flush", "--out-bag", out_bag, *extra], capture_output=True, text=True)
     if p.returncode != 0:
         lines = [ln for ln in (p.stderr or p.stdout).splitlines() if ln.strip()]
         raise InputError(f"navc replay failed (exit {p.returncode}): {lines[-1] if lines else 'no message'}")

@@ -78,14 +78,16 @@ impl Record {
         }
     }
 
-    /// [`Record::arrival_s`] in whole nanoseconds (0 before the epoch or for what is not a time).
+    /// [`Record::arrival_s`] in whole nanoseconds, rounded as a message stamp rounds it (whole
+    /// seconds, then the fraction), so a record received at its stamp has exactly its stamp's
+    /// nanoseconds; 0 before the epoch or for what is not a time.
     pub fn arrival_ns(&self) -> u64 {
         let t_s = self.arrival_s();
-        if t_s.is_finite() && t_s > 0.0 {
-            (t_s * 1e9).round() as u64
-        } else {
-            0
+        if !(t_s.is_finite() && t_s > 0.0 && t_s < 1.8e10) {
+            return 0;
         }
+        let sec = t_s.floor();
+        sec as u64 * 1_000_000_000 + ((t_s - sec) * 1e9).round() as u64
     }
 
     /// The pipeline input this record carries (truth carries none): the one conversion from a

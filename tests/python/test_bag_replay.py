@@ -210,7 +210,7 @@ def test_node_outputs_replay_bit_for_bit_from_the_recorded_bag(settings, tmp_pat
     params = ["--params", r["params"]] if r["params"] else []
     out = str(tmp_path / "replay")
     t0 = time.monotonic()
-    p = subprocess.run([_navc(), "replay", "--bag", r["bag"], "--out-bag", out, *params], capture_output=True, text=True)
+    p = subprocess.run([_navc(), "replay", "--bag", r["bag"], "--no-flush", "--out-bag", out, *params], capture_output=True, text=True)
     replay_s = time.monotonic() - t0
     assert p.returncode == 0, p.stderr
     report = check_replay.compare_bags(r["bag"], out, tol=None)

@@ -27,6 +27,11 @@ pub struct ReplayArgs {
     /// Output (JSON Lines: corrected navigation, error estimates, mode changes).
     #[arg(long, required_unless_present = "out_bag")]
     out: Option<PathBuf>,
+    /// End as the node ends: what is still inside the fusion horizon when the recording ends
+    /// (aids of the last `filter.max_latency_s`) is not fused. Default: it is (the replay's last
+    /// error estimates go beyond the node's). `scripts/check_replay.sh` replays this way.
+    #[arg(long)]
+    no_flush: bool,
     /// Output bag (a directory): the node's output topics `/nav/corrected`, `/nav/odometry`,
     /// `/nav/error_estimate`, `/diagnostics` (1 Hz) and `/rosout` (mode changes, restarts).
     #[arg(long)]
@@ -46,11 +51,11 @@ pub fn run(a: &ReplayArgs) -> Result<(), ExitCode> {
     let source = match (&a.log, &a.bag) {
         (Some(log), _) => {
             let reader = nav_correction::sim::log::LogReader::open(log).map_err(|e| replay_fail(2, e.to_string()))?;
-            play_log(reader, &mut pipe, &mut sinks, &mut score)?;
+            play_log(reader, &mut pipe, &mut sinks, &mut score, !a.no_flush)?;
             log.display().to_string()
         }
         (None, Some(bag)) => {
-            bag_source::play(bag, &a.topics, &mut pipe, &mut sinks, &mut score)?;
+            bag_source::play(bag, &a.topics, &mut pipe, &mut sinks, &mut score, !a.no_flush)?;
             bag.display().to_string()
         }
         (None, None) => return Err(replay_fail(2, "give --log or --bag".into())),
@@ -170,6 +175,7 @@ fn play_log(
     pipe: &mut Pipeline,
     sinks: &mut Sinks,
     score: &mut VelocityScore,
+    flush: bool,
 ) -> Result<(), ExitCode> {
     use nav_correction::sim::log::Record;
     // one step buffer for the whole replay: no allocation per input
@@ -185,8 +191,16 @@ fn play_log(
         let Some(input) = rec.input() else { continue };
         feed(input, arrival_ns, pipe, &mut step, sinks, score)?;
     }
-    let outs = pipe.flush().outputs;
-    sinks.outputs(arrival_ns, outs, score)
+    finish(pipe, arrival_ns, sinks, score, flush)
+}
+
+/// The end of the recording: the horizon flushed (or left, as the node leaves it).
+fn finish(pipe: &mut Pipeline, last_ns: u64, sinks: &mut Sinks, score: &mut VelocityScore, flush: bool) -> Result<(), ExitCode> {
+    if flush {
+        let outs = pipe.flush().outputs;
+        sinks.outputs(last_ns, outs, score)?;
+    }
+    Ok(())
 }
 
 /// `--bag`.
@@ -201,6 +215,7 @@ mod bag_source {
         pipe: &mut Pipeline,
         sinks: &mut Sinks,
         score: &mut VelocityScore,
+        flush: bool,
     ) -> Result<(), ExitCode> {
         let topics = Topics::with_remaps(remaps).map_err(|e| replay_fail(2, e.to_string()))?;
         let mut reader = BagReader::open(path, topics.clone()).map_err(|e| replay_fail(2, e.to_string()))?;
@@ -216,8 +231,7 @@ mod bag_source {
             let Some(input) = item.msg.input() else { continue };
             feed(input, item.log_time_ns, pipe, &mut step, sinks, score)?;
         }
-        let outs = pipe.flush().outputs;
-        sinks.outputs(last_ns, outs, score)?;
+        finish(pipe, last_ns, sinks, score, flush)?;
         report_topics(&reader, &topics);
         Ok(())
     }
@@ -245,7 +259,14 @@ mod bag_source {
 #[cfg(not(feature = "bag"))]
 mod bag_source {
     use super::*;
-    pub(super) fn play(_: &std::path::Path, _: &[String], _: &mut Pipeline, _: &mut Sinks, _: &mut VelocityScore) -> Result<(), ExitCode> {
+    pub(super) fn play(
+        _: &std::path::Path,
+        _: &[String],
+        _: &mut Pipeline,
+        _: &mut Sinks,
+        _: &mut VelocityScore,
+        _: bool,
+    ) -> Result<(), ExitCode> {
         Err(replay_fail(2, "--bag: this navc was built without the `bag` feature".into()))
     }
 }
