@@ -3,12 +3,16 @@
 - `typestore()`: rosbags' ROS 2 Jazzy typestore with our `msg/*.msg` (nav_correction_msgs)
   registered from the .msg text via `rosbags.typesys.get_types_from_msg`;
 - time: a float time → builtin_interfaces/Time by exact rounding to the nearest nanosecond
-  (exact integer arithmetic on the double's ratio, not float arithmetic), and a Time → the float the Rust reader computes
-  (`Time::as_secs_f64`: `sec as f64 + nanosec as f64 * 1e-9`, the same two IEEE operations);
+  (exact integer arithmetic on the double's ratio), and a Time → the float the Rust reader
+  computes (`Time::as_secs_f64`: `sec as f64 + nanosec as f64 * 1e-9`, the same two IEEE operations);
 - `decode_rosbags` / `decode_mcap`: every message of a bag, decoded by rosbags (our typestore) and
   by Foxglove's mcap + mcap-ros2-support (the schemas embedded in the bag), as plain Python
   values (`plain`), so the two can be compared with each other and with the expectations;
-- `same`: exact equality of plain values, floats bit for bit (NaN equal to NaN).
+- `assert_same_sequence` / `first_difference`: exact equality of plain values, floats bit for bit
+  (NaN equal to NaN), a failure naming the first differing message index and field;
+- `serde_f64` / `json_text`: navc's JSON number parser (serde_json without `float_roundtrip`) and
+  a text it parses to a given double, for the JSONL twin; `LogToBag`: a log record as the rosbags
+  messages of a foreign recorder and the twin record.
 """
 from __future__ import annotations
 
