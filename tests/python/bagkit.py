@@ -20,9 +20,7 @@ import dataclasses
 import functools
 import json
 import math
-import re
 import struct
-from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -181,70 +179,22 @@ def decode_mcap(bag: Path) -> dict[str, list[tuple[int, dict]]]:
 
 # ---------------------------------------------------------------- navc's JSON number parser
 #
-# navc reads JSON Lines with serde_json 1.0.157 built WITHOUT its `float_roundtrip` feature: a
-# number is `f64_from_parts` = fl(significand as f64) × or ÷ POW10[|exp|] — two roundings, so
-# about one float in ten of a simulator log is read 1 ulp away from the double the simulator wrote
-# (docs/bag_interop.md). A JSONL twin of a bag must therefore carry, for every double of the bag,
-# a text that *this* parser turns into that double: `serde_f64` is the parser, `json_text` finds
-# such a text (None: no text reaches the double; then the bag's value is moved, see LogToBag).
-
-U64_MAX = 2**64 - 1
-POW10 = [float(f"1e{i}") for i in range(309)]  # the same correctly rounded literals as serde_json's table
-_NUM = re.compile(r"(-?)(\d+)(?:\.(\d+))?(?:[eE]([+-]?\d+))?$")
+# navc reads JSON Lines with serde_json's `float_roundtrip` feature: a number is read to the
+# correctly rounded double, as Python's float() reads it (before, without the feature, about one
+# float in ten of a simulator log was read 1 ulp off; docs/bag_interop.md). `serde_f64` is that
+# parser, `json_text` the text that reads back to a double (None: not a finite number).
 
 
-@functools.lru_cache(maxsize=1 << 20)
 def serde_f64(text: str) -> float:
-    """What serde_json 1.0.157 (no float_roundtrip) parses the JSON number `text` to, as f64."""
-    m = _NUM.match(text)
-    if not m:
-        raise ValueError(f"not a JSON number: {text!r}")
-    neg, ip, fp, ex = m.groups()
-    if fp is None and ex is None:  # an integer: u64/i64, then `as f64` (correctly rounded)
-        return float(-int(ip)) if neg else float(int(ip))
-    fp = fp or ""
-    s, e = int(ip + fp), -len(fp)
-    if s > U64_MAX:  # the digit that would overflow u64 and all after it are dropped
-        s, e = 0, 0
-        for i, c in enumerate(ip):
-            if s * 10 + int(c) > U64_MAX:  # parse_long_integer: the rest of the integer part scales
-                e, fp = len(ip) - i, ""
-                break
-            s = s * 10 + int(c)
-        for c in fp:
-            if s * 10 + int(c) > U64_MAX:  # parse_decimal_overflow: further digits ignored
-                break
-            s, e = s * 10 + int(c), e - 1
-    if ex is not None:
-        e += int(ex)
-    f = float(s)
-    while True:
-        if abs(e) < len(POW10):
-            f = f * POW10[e] if e >= 0 else f / POW10[-e]
-            break
-        if f == 0.0:
-            break
-        f /= 1e308
-        e += 308
-    return -f if neg else f
+    """What navc's serde_json (float_roundtrip) parses the JSON number `text` to."""
+    return float(text)
 
 
 def json_text(w: float) -> str | None:
-    """A JSON number that serde_json (as navc reads it) parses to exactly `w`, or None."""
+    """A JSON number that navc parses to exactly `w` (shortest round trip), or None."""
     if not math.isfinite(w):
         return None  # navc's logs hold no NaN or infinity (serde_json writes them as null)
-    t = repr(w)
-    if serde_f64(t) == w:
-        return t
-    F, sign = abs(Fraction(w)), "-" if w < 0 else ""
-    for k in range(-20, 40):
-        s = round(F * Fraction(10) ** k)
-        for c in (s, s - 1, s + 1, s - 2, s + 2, s - 3, s + 3):
-            if 0 < c <= U64_MAX:
-                t = f"{sign}{c}e{-k}"
-                if serde_f64(t) == w:
-                    return t
-    return None
+    return repr(w)
 
 
 class Num(str):

@@ -385,12 +385,10 @@ def test_simulate_bag_decodes_in_rosbags_and_mcap_ros2_as_the_log_records(flight
         check_simulate_bag(log, bag, with_log_time=True)
 
 
-@pytest.mark.xfail(strict=True, reason="navc's log_time is round(t*1e9) in floating point (sim::log::Record::arrival_ns): "
-                                       "1 ns above the nearest nanosecond, and above the message's own header stamp, "
-                                       "for a near-tie such as t = 1754.2999999995 s (docs/bag_interop.md)")
 def test_simulate_bag_log_time_is_the_nearest_nanosecond_of_a_near_tie_release_time(tmp_path):
     """The date-line flight at 10 Hz has release times just below a half nanosecond (t = 1754.2999999995 s
-    is 1754299999999.49999... ns): every log_time must still be the nearest nanosecond."""
+    is 1754299999999.49999... ns): every log_time must still be the nearest nanosecond, the message's
+    own stamp (regression, issue 22: `(t*1e9).round()` made it 1 ns more)."""
     log, bag = tmp_path / "d10.jsonl", tmp_path / "d10_bag"
     run("simulate", "--scenario", DATELINE, "--duration", 1760, "--rate", 10, "--out", log, "--bag", bag)
     want = {}
