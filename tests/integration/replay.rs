@@ -364,3 +364,30 @@ fn gnss_fixes_correct_the_position_errors_velocity_aiding_leaves_to_drift() {
     let (_, pb) = run(&bad, PipelineConfig { gnss_fix: GnssFixConfig { enabled: true, ..Default::default() }, ..Default::default() });
     assert_eq!(pb.counters().rejected_input, 1);
 }
+
+/// Regression (issue 22): `navc replay --out /dev/null` wrote `/dev/null.partial` and renamed it
+/// over the device. A special file (here a FIFO, read by a thread) is written directly and stays
+/// what it was.
+#[test]
+fn replay_to_a_device_or_pipe_writes_it_directly_and_leaves_it_in_place() {
+    use std::os::unix::fs::FileTypeExt;
+    let d = std::env::temp_dir().join(format!("navc_replay_fifo_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let (log, fifo) = (d.join("f.jsonl"), d.join("out.fifo"));
+    let navc = env!("CARGO_BIN_EXE_navc");
+    let sim =
+        Command::new(navc).args(["simulate", "--scenario", &scenario("cruise"), "--duration", "20", "--out"]).arg(&log).output().unwrap();
+    assert!(sim.status.success(), "{}", String::from_utf8_lossy(&sim.stderr));
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let reader = {
+        let fifo = fifo.clone();
+        std::thread::spawn(move || std::fs::read(&fifo).unwrap().len())
+    };
+    let o = Command::new(navc).args(["replay", "--log"]).arg(&log).arg("--out").arg(&fifo).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(reader.join().unwrap() > 1000, "the outputs went through the pipe");
+    assert!(std::fs::metadata(&fifo).unwrap().file_type().is_fifo(), "still a FIFO, not replaced by a file");
+    assert!(!d.join("out.partial").exists());
+    std::fs::remove_dir_all(&d).unwrap();
+}

@@ -265,9 +265,14 @@ mod imp {
         });
         let report = render::html(&flight, &render::Meta { title, inputs }).map_err(|e| fail(1, e.to_string()))?;
         let name = a.out.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_else(|| "report.html".into());
-        let tmp = a.out.with_file_name(format!(".{name}.partial"));
-        std::fs::write(&tmp, &report.html).map_err(|e| fail(1, format!("{}: {e}", tmp.display())))?;
-        std::fs::rename(&tmp, &a.out).map_err(|e| fail(1, format!("{}: {e}", a.out.display())))?;
+        // a device or pipe (/dev/null) is written directly: renaming over it would replace it
+        if a.out.exists() && !a.out.is_file() {
+            std::fs::write(&a.out, &report.html).map_err(|e| fail(1, format!("{}: {e}", a.out.display())))?;
+        } else {
+            let tmp = a.out.with_file_name(format!(".{name}.partial"));
+            std::fs::write(&tmp, &report.html).map_err(|e| fail(1, format!("{}: {e}", tmp.display())))?;
+            std::fs::rename(&tmp, &a.out).map_err(|e| fail(1, format!("{}: {e}", a.out.display())))?;
+        }
         let s = flight.summary();
         eprintln!(
             "navc plot: {} figures, {:.0} kB → {}; horizontal velocity error RMS after {:.0} s: raw INS {:.4} m/s, corrected {:.4} m/s",

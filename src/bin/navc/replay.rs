@@ -81,7 +81,9 @@ impl Sinks {
     fn open(a: &ReplayArgs, settings: &NodeSettings) -> Result<Sinks, ExitCode> {
         let jsonl = match &a.out {
             Some(out) => {
-                let tmp = out.with_extension("partial");
+                // a device or pipe (/dev/null) is written directly: renaming over it would replace it
+                let special = out.exists() && !out.is_file();
+                let tmp = if special { out.clone() } else { out.with_extension("partial") };
                 let file = std::fs::File::create(&tmp).map_err(|e| replay_fail(1, format!("{}: {e}", tmp.display())))?;
                 Some((out.clone(), tmp, std::io::BufWriter::new(file)))
             }
@@ -140,7 +142,9 @@ impl Sinks {
         if let Some((out, tmp, mut w)) = self.jsonl {
             w.flush().map_err(|e| replay_fail(1, e.to_string()))?;
             drop(w);
-            std::fs::rename(&tmp, &out).map_err(|e| replay_fail(1, e.to_string()))?;
+            if tmp != out {
+                std::fs::rename(&tmp, &out).map_err(|e| replay_fail(1, e.to_string()))?;
+            }
         }
         #[cfg(feature = "bag")]
         if let Some(b) = self.bag {
