@@ -244,7 +244,7 @@ impl Pipeline {
     pub(super) fn correct(&self, ins: &InsSample) -> CorrectedNav {
         let e = &self.shared.estimate;
         let (mut x, p) = if self.anchored {
-            let known_drift_rps = self.compensator.applies_to_filter().then(|| self.compensator.drift_rps());
+            let known_drift_rps = self.compensator.applies_to_filter().then(|| self.compensator.drift_at(e.t_s));
             let how = Propagation {
                 model: &self.shared.model,
                 q: &self.q,

@@ -52,8 +52,11 @@ impl Pipeline {
         self.judge(out, InputKind::Precession, p.t_s, Outcome::Formed);
         if self.compensator.enabled() {
             let model = self.shared.model;
-            let x = self.shared.estimate.x;
-            let cond = self.output.newest().or(self.prev_ins.as_ref()).map(|s| conditions(s, &x, &model));
+            // the flight of the sample's own time, however late it came behind the INS
+            let cond = match self.output.at_or_before(f.t_s) {
+                Some((ins, x)) => Some(conditions(ins, x, &model)),
+                None => self.output.newest().or(self.prev_ins.as_ref()).map(|s| conditions(s, &self.shared.estimate.x, &model)),
+            };
             if let Some(c) = cond.filter(|c| model.check_conditions(c).is_ok()) {
                 self.compensator.update(f.t_s, f.nonlinear_drift_rps, &model.system_matrix(&c));
             }

@@ -20,6 +20,7 @@ use crate::model::platform::PLATFORM11_STATES as N;
 use crate::model::{ErrorModel, FlightConditions, Platform11};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
 
 /// How the compensation is applied.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -79,11 +80,31 @@ pub struct Compensator {
     response: SVector<f64, N>,
     /// Instantaneous drifts left out as outliers.
     pub outliers: u64,
+    /// The states after each update, oldest first, back to the fusion horizon: the INS
+    /// correction is taken from the state of its horizon (`response_from_horizon`).
+    history: VecDeque<State>,
+}
+
+/// The compensation as it stood after one update.
+#[derive(Clone, Copy, Debug)]
+struct State {
+    t_s: f64,
+    drift_rps: [f64; 3],
+    response: SVector<f64, N>,
 }
 
 impl Compensator {
     pub fn new(cfg: CompensationConfig, axes: AxisMap) -> Self {
-        Compensator { cfg, axes, drift_rps: [0.0; 3], t0_s: f64::NAN, t_s: f64::NAN, response: SVector::zeros(), outliers: 0 }
+        Compensator {
+            cfg,
+            axes,
+            drift_rps: [0.0; 3],
+            t0_s: f64::NAN,
+            t_s: f64::NAN,
+            response: SVector::zeros(),
+            outliers: 0,
+            history: VecDeque::new(),
+        }
     }
 
     pub fn config(&self) -> &CompensationConfig {
@@ -98,6 +119,14 @@ impl Compensator {
     /// The systematic drift estimate on (α, β, ψ), rad/s.
     pub fn drift_rps(&self) -> [f64; 3] {
         self.drift_rps
+    }
+
+    /// The drift estimate as it stood at `t_s` (the newest update at or before it; the current
+    /// one when none is kept that old): what the estimator's step from `t_s` takes, whenever
+    /// the pick-offs after `t_s` arrived.
+    pub fn drift_at(&self, t_s: f64) -> [f64; 3] {
+        let k = self.history.partition_point(|s| s.t_s <= t_s + crate::fusion::STAMP_TOL_S);
+        k.checked_sub(1).and_then(|i| self.history.get(i)).map_or(self.drift_rps, |s| s.drift_rps)
     }
 
     /// The forced error so far (velocity, angles, position, … in `platform11` order).
@@ -120,7 +149,7 @@ impl Compensator {
             if inst.iter().all(|v| v.abs() <= self.cfg.max_instant_drift_rps) {
                 self.drift_rps = inst;
             }
-            return;
+            return self.remember();
         }
         let dt = t_s - self.t_s;
         if !(dt > 0.0) || !drift_gyro_rps.iter().all(|v| v.is_finite()) {
@@ -142,6 +171,35 @@ impl Compensator {
             self.response = response;
         }
         self.t_s = t_s;
+        self.remember();
+    }
+
+    fn remember(&mut self) {
+        self.history.push_back(State { t_s: self.t_s, drift_rps: self.drift_rps, response: self.response });
+    }
+
+    /// Forget the states before `t_s`, keeping the newest at or before it.
+    pub fn forget_before(&mut self, t_s: f64) {
+        while self.history.len() >= 2 && self.history[1].t_s <= t_s {
+            self.history.pop_front();
+        }
+    }
+
+    /// The response at the INS stamp `t` from the state of its fusion horizon — the newest update
+    /// at or before `t − horizon_s` — carried to `t` by the model under `cond` (within
+    /// `horizon_s + 1` s; as it stands beyond, or where the model refuses `cond`). A pick-off
+    /// newer than the horizon does not change it, so the INS sample's correction is the same
+    /// whenever the precession samples arrive within `horizon_s` of their stamps: node and replay
+    /// agree bit for bit (issue 22). `None` before the first update of that horizon.
+    pub fn response_from_horizon(&self, t: f64, horizon_s: f64, cond: &FlightConditions, model: &Platform11) -> Option<SVector<f64, N>> {
+        let k = self.history.partition_point(|s| s.t_s <= t - horizon_s + crate::fusion::STAMP_TOL_S);
+        let s = self.history.get(k.checked_sub(1)?)?;
+        let dt = t - s.t_s;
+        if dt == 0.0 || dt.abs() > horizon_s + 1.0 || model.check_conditions(cond).is_err() {
+            return Some(s.response);
+        }
+        let r = forced_step(&model.system_matrix(cond), &s.response, s.drift_rps, dt);
+        Some(if r.iter().all(|v| v.is_finite()) { r } else { s.response })
     }
 }
 
@@ -190,7 +248,7 @@ impl Compensator {
             return None;
         }
         let dt = t - from_s;
-        (dt > 0.0 && model.check_conditions(cond).is_ok()).then(|| known_input(&model.system_matrix(cond), self.drift_rps, -dt))
+        (dt > 0.0 && model.check_conditions(cond).is_ok()).then(|| known_input(&model.system_matrix(cond), self.drift_at(from_s), -dt))
     }
 }
 

@@ -186,16 +186,13 @@ impl Pipeline {
             return;
         }
         // the compact compensation corrects the INS before anything else sees it
-        let ins = if self.compensator.applies_to_output() {
-            let r = self.compensator.response_at(
-                ins.t_s,
-                &conditions(&ins, &self.shared.estimate.x, &self.shared.model),
-                &self.shared.model,
-                self.cfg.max_latency_s,
-            );
-            output::remove_errors(&ins, &r)
-        } else {
-            ins
+        let response = self.compensator.applies_to_output().then(|| {
+            let cond = conditions(&ins, &self.shared.estimate.x, &self.shared.model);
+            self.compensator.response_from_horizon(ins.t_s, self.cfg.max_latency_s, &cond, &self.shared.model)
+        });
+        let ins = match response.flatten() {
+            Some(r) => output::remove_errors(&ins, &r),
+            None => ins,
         };
         match self.base.offer(ins) {
             BaseVerdict::OnBase { outliers } => self.drop_outliers(outliers, ins.t_s, out),
@@ -258,7 +255,9 @@ impl Pipeline {
         self.output.push(ins);
         self.base.advance(stamp);
         self.release(out);
+        self.output.set_newest_state(&self.shared.estimate.x);
         self.output.release_to(self.buffer.released_s());
+        self.compensator.forget_before(self.buffer.released_s() - 1.0);
         out.outputs.push(Output::Corrected(self.correct(&ins)));
     }
 

@@ -11,10 +11,12 @@ use crate::model::{transition, Discretisation, ErrorModel, Platform11};
 use nalgebra::{SMatrix, SVector};
 use std::collections::VecDeque;
 
-/// The flight between the horizon and now: accepted INS samples not yet released.
+/// The flight between the horizon and now: accepted INS samples not yet released, each with
+/// the delayed estimate's state as it stood once that sample had been taken.
 #[derive(Default)]
 pub struct OutputPredictor {
     window: VecDeque<InsSample>,
+    states: VecDeque<SVector<f64, N>>,
 }
 
 /// What propagating the estimate needs besides the flight.
@@ -32,12 +34,30 @@ impl OutputPredictor {
     /// An accepted INS sample, ahead of the horizon.
     pub fn push(&mut self, ins: InsSample) {
         self.window.push_back(ins);
+        self.states.push_back(SVector::zeros());
+    }
+
+    /// The delayed estimate's state once the newest sample was taken (its release done).
+    pub fn set_newest_state(&mut self, x: &SVector<f64, N>) {
+        if let Some(s) = self.states.back_mut() {
+            *s = *x;
+        }
+    }
+
+    /// The newest sample stamped at or before `t_s` (within [`super::STAMP_TOL_S`]) and the
+    /// state it was taken with: what a sample of `t_s` meets whenever it arrives, so an input that
+    /// comes behind later INS samples sees the flight of its own time (issue 22).
+    pub fn at_or_before(&self, t_s: f64) -> Option<(&InsSample, &SVector<f64, N>)> {
+        let k = self.window.partition_point(|s| s.t_s <= t_s + super::STAMP_TOL_S);
+        let i = k.checked_sub(1)?;
+        Some((&self.window[i], &self.states[i]))
     }
 
     /// Forget what the horizon has passed.
     pub fn release_to(&mut self, released_s: f64) {
         while self.window.front().is_some_and(|s| s.t_s <= released_s) {
             self.window.pop_front();
+            self.states.pop_front();
         }
     }
 

@@ -488,7 +488,7 @@ fn rejection_figure(f: &Flight, span: (f64, f64)) -> Result<String, ReportError>
             points.push(*p);
         }
         let total = v.last().map_or(0.0, |p| p.1);
-        lines.push(Count { label: format!("{s}: {cause} (node), {total:.0}"), points, node: true });
+        lines.push(Count { label: format!("{s}: {cause} (/diagnostics), {total:.0}"), points, node: true });
     }
     let entries: Vec<(Swatch, String)> =
         lines.iter().enumerate().map(|(k, l)| (Swatch::Line(PALETTE[k % PALETTE.len()]), l.label.clone())).collect();
@@ -501,9 +501,9 @@ fn rejection_figure(f: &Flight, span: (f64, f64)) -> Result<String, ReportError>
         if rows == 2 {
             let node = pick(true);
             let caption = if node.is_empty() {
-                "node counters by cause (/diagnostics): no rejection counted"
+                "counters by cause (/diagnostics): no rejection counted"
             } else {
-                "node counters by cause (/diagnostics), cumulative, as of each report"
+                "counters by cause (/diagnostics), cumulative, as of each report"
             };
             cumulative_panel(&panels[1], caption, span, &node)?;
         }

@@ -76,12 +76,12 @@ fn precession_shifted(inputs: &[Input], lead: i32) -> Vec<Input> {
     out
 }
 
-// See issue 12.
+// See issues 12 and 22.
 /// Precession angles that arrive before the INS of their time (as DDS may deliver them: another
 /// topic, another writer) are held until the INS reaches them, so the output is the log order's
 /// exactly — the compensation on `vibration` and the autonomous mode on `autonomous`, for any
-/// lead. A lag cannot be undone (an output already published cannot wait): it does change the
-/// output.
+/// lead; and since issue 22, for any lag within the fusion horizon too. A lag beyond the horizon
+/// cannot be undone (an output already published cannot wait): it does change the output.
 #[test]
 fn precession_angles_ahead_of_the_ins_give_the_log_order_output() {
     let vib = builtin("vibration");
@@ -105,8 +105,21 @@ fn precession_angles_ahead_of_the_ins_give_the_log_order_output() {
                 "{name}, lead {lead}"
             );
         }
-        let (late, _) = run(&precession_shifted(&f.inputs, -3), cfg.clone());
-        assert_ne!(late, base, "{name}: a lag of 3 samples left the output unchanged: the test would not see an ordering bug");
+        // issue 22: behind the INS by less than the fusion horizon, the output is the log
+        // order's too (the compensation takes each sample with the flight of its own stamp, and
+        // corrects an INS sample from the state of its horizon), so a node fed by DDS in any
+        // interleaving and a replay agree bit for bit
+        for lag in [1, 3, 9] {
+            let (late, _) = run(&precession_shifted(&f.inputs, -lag), cfg.clone());
+            let first = late.iter().zip(&base).position(|(a, b)| a != b);
+            assert!(late.len() == base.len() && first.is_none(), "{name}, lag {lag}: first difference at output {first:?}");
+        }
+        // beyond the horizon a lag cannot be undone (an output already published cannot wait)
+        let (late, _) = run(&precession_shifted(&f.inputs, -60), cfg.clone());
+        assert_ne!(
+            late, base,
+            "{name}: a lag of 60 samples (beyond the 1 s horizon) left the output unchanged: the test would not see an ordering bug"
+        );
     }
 }
 
@@ -136,7 +149,7 @@ fn on_the_wire(inputs: &[Input]) -> Vec<Input> {
         .collect()
 }
 
-// See issue 12.
+// See issues 12 and 22.
 /// The node (nanosecond stamps) and `navc replay` (the log's float seconds) take the same
 /// decisions: the same outputs in the same order, the same modes at the same INS samples, and
 /// corrected navigation equal to rounding. Stamps within `STAMP_TOL_S` are one instant; compared
@@ -179,7 +192,7 @@ fn nanosecond_stamps_give_the_replay_output() {
     }
 }
 
-// See issue 12.
+// See issues 12 and 22.
 /// A nearly uncontrollable unstable mode (a = 1, b = ε): Γ = (a + √(a² + b²q/r))·r/b² ≈ 2/ε² is
 /// huge, the regime where a flat residual bound is too tight. The solver matches the closed form
 /// to ~1e-12 relative at ε = 1e-5 (Γ = 2e10) and its residual stays under the floor

@@ -108,12 +108,11 @@ NODE_SETTINGS = {
     "defaults": None,
     "compensation_off": "nav_correction_node:\n  ros__parameters:\n    filter:\n      compensation:\n        enabled: false\n",
 }
-# The tolerance each setting is held to (None: bit for bit). With the compensation on (the node's
-# default) the node's own outputs depend on when a pick-off arrives relative to the INS samples
-# (the compensation's response corrects each INS sample on arrival with the pick-offs taken so
-# far), so two node runs of one flight differ too; measured largest difference 4.6e-9 on a
-# twist covariance entry of ~100 (m/s)², ~5e-15 rad on attitude (docs/check_replay.md).
-TOLERANCE = {"defaults": 1e-8, "compensation_off": None}
+# The tolerance each setting is held to (None: bit for bit). Both bit for bit since the
+# compensation takes each pick-off with the flight of its own stamp and corrects an INS sample from
+# the state of its fusion horizon (before: the node's outputs depended on when a pick-off arrived
+# relative to the INS samples, 4.6e-9 on a ~100 (m/s)² twist covariance entry; docs/check_replay.md).
+TOLERANCE = {"defaults": None, "compensation_off": None}
 _FLIGHTS = {}
 
 
@@ -200,8 +199,8 @@ def test_recorder_loses_nothing_the_simulator_sent_or_the_node_published(flight)
 def test_node_outputs_replay_bit_for_bit_from_the_recorded_bag(settings, tmp_path):
     """issue 22, item 4: `navc replay --bag` of the recorded inputs (with the node's parameter
     file, if it had one) gives exactly the node's /nav/corrected, /nav/odometry and
-    /nav/error_estimate: the same count, every field bit-equal without the compensation, within
-    TOLERANCE with it (the node's defaults; why: see TOLERANCE), message by message in order.
+    /nav/error_estimate: the same count, every field bit-equal (TOLERANCE), with the node's
+    defaults and without the compensation, message by message in order.
     The replay ends as the node ends (`--no-flush`: the last horizon's aids stay unfused)."""
     if not _has_bag_replay():
         pytest.skip(f"`navc replay --bag` missing: {_navc()} replay --help has no --bag (the rosbag2 replay of issue 22 "
