@@ -406,3 +406,31 @@ def test_simulate_bag_log_time_is_the_nearest_nanosecond_of_a_near_tie_release_t
     assert set(got) == set(want)
     for topic in want:
         bk.assert_same_sequence(got[topic], want[topic], f"{topic} log_time")
+
+
+def test_an_lz4_chunked_mcap_from_foxglove_s_writer_replays_as_the_golden_bag_does(tmp_path):
+    """The golden bag's messages copied by Foxglove's `mcap` writer into one lz4-chunked `.mcap`
+    (no metadata.yaml, another library's summary and indexes) replay to byte-identical outputs
+    (issue 22: rosbag2 may record with lz4 as well as zstd)."""
+    from mcap.reader import make_reader
+    from mcap.writer import CompressionType, Writer
+    golden = ROOT / "tests" / "golden" / "dateline_outage_300s"
+    src = next(golden.glob("*.mcap"))
+    lz4 = tmp_path / "golden_lz4.mcap"
+    with open(src, "rb") as f, open(lz4, "wb") as g:
+        r = make_reader(f)
+        s = r.get_summary()
+        w = Writer(g, compression=CompressionType.LZ4)
+        w.start(profile="ros2", library="test_bag_interop lz4 copy")
+        sid = {k: w.register_schema(sc.name, sc.encoding, sc.data) for k, sc in s.schemas.items()}
+        cid = {k: w.register_channel(c.topic, c.message_encoding, sid[c.schema_id], c.metadata) for k, c in s.channels.items()}
+        for _sc, ch, m in r.iter_messages(log_time_order=False):
+            w.add_message(cid[ch.id], m.log_time, m.data, m.publish_time, m.sequence)
+        w.finish()
+    with open(lz4, "rb") as g:
+        chunks = make_reader(g).get_summary().chunk_indexes
+    assert chunks and {c.compression for c in chunks} == {"lz4"}, "the copy is lz4-chunked"
+    a, b = tmp_path / "zstd.jsonl", tmp_path / "lz4.jsonl"
+    run("replay", "--bag", golden, "--out", a)
+    run("replay", "--bag", lz4, "--out", b)
+    assert a.read_bytes() == b.read_bytes() and a.stat().st_size > 1_000_000
