@@ -18,6 +18,7 @@ mod evaluate_targets;
 mod kalman_closed_form;
 mod layering;
 mod msg_definitions;
+mod node_help;
 mod outage_bridging;
 mod params_file;
 mod plot_report;

@@ -181,6 +181,11 @@ pub fn descriptions() -> BTreeMap<String, String> {
     d
 }
 
+/// platform_sim's descriptions, from its annotated parameter file.
+pub fn sim_descriptions() -> BTreeMap<String, String> {
+    parse_descriptions(include_str!("../../../config/platform_sim.yaml"))
+}
+
 fn parse_descriptions(text: &str) -> BTreeMap<String, String> {
     let mut out: BTreeMap<String, String> = BTreeMap::new();
     let mut stack: Vec<(usize, String)> = Vec::new();
