@@ -2,7 +2,7 @@
 """A rosbag2 recorder on real rclpy, as `ros2 bag record -s mcap` does it, written with rosbags
 (issue 22: "recorded with a real recorder, written with rosbags").
 
-    scripts/bag_record.py -o BAG [--topics T ...] [--depth 10000] [--wait-for T ...] [--ready-file F]
+    scripts/bag_record.py -o BAG [--topics T ...] [--depth 10000] [--wait-for T ...] [--ready-file F] [--counts-file F]
                           [--duration S]
 
 Records the given topics (default: the node's five inputs, its outputs /nav/corrected,
@@ -36,6 +36,7 @@ import argparse
 import glob
 import heapq
 import importlib
+import json
 import os
 import signal
 import sys
@@ -279,6 +280,9 @@ def _parse(argv):
     p.add_argument("--wait-for", nargs="+", default=[], metavar="TOPIC",
                    help="say ready (stderr, and --ready-file) once these topics' subscriptions have matched a publisher")
     p.add_argument("--ready-file", default=None, help="file to create when --wait-for is met (at once without --wait-for)")
+    p.add_argument("--counts-file", default=None,
+                   help="keep the messages received per topic in this JSON file (rewritten whole as they come), "
+                        "so a caller can wait for what it expects instead of sleeping")
     p.add_argument("--duration", type=float, default=None, help="stop after this many seconds (default: at SIGINT/SIGTERM)")
     p.add_argument("--node-name", default="bag_record")
     a = p.parse_args(argv)
@@ -324,9 +328,15 @@ def main(argv=None) -> int:
     if ready and a.ready_file:
         open(a.ready_file, "w").close()
     end = time.monotonic() + a.duration if a.duration is not None else None
+    written = None
     try:
         while not stop["now"] and (end is None or time.monotonic() < end):
             rec.poll()
+            if a.counts_file and rec.counts != written:
+                written = dict(rec.counts)
+                with open(a.counts_file + ".tmp", "w", encoding="utf-8") as f:
+                    json.dump(written, f)
+                os.replace(a.counts_file + ".tmp", a.counts_file)
             if not ready and rec.matched(a.wait_for):
                 ready = True
                 print(f"bag_record.py: ready: {', '.join(a.wait_for)} matched", file=sys.stderr, flush=True)

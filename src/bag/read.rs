@@ -380,10 +380,9 @@ impl BagReader {
             }
             let fs = self.current.as_mut().expect("opened above");
             match fs.next_message(&self.topics, &mut self.counts)? {
-                Some((header, kind, msg)) => {
+                Some((header, msg)) => {
                     self.read += 1;
                     let Some(msg) = msg else { continue };
-                    let _ = kind;
                     let log_time_ns = match (header.log_time, header.publish_time) {
                         (0, 0) => self.newest_ns.max(self.released_ns),
                         (0, p) => p,
@@ -453,14 +452,13 @@ impl FileStream {
         })
     }
 
-    /// The next message record: its header, its topic's kind, and the message if the topic is
-    /// one the tools decode. `None` at the end of the file.
-    #[allow(clippy::type_complexity)]
+    /// The next message record: its header, and the message if the topic is one the tools
+    /// decode. `None` at the end of the file.
     fn next_message(
         &mut self,
         topics: &Topics,
         counts: &mut BTreeMap<String, TopicCount>,
-    ) -> Result<Option<(mcap::records::MessageHeader, Option<Kind>, Option<Msg>)>, BagError> {
+    ) -> Result<Option<(mcap::records::MessageHeader, Option<Msg>)>, BagError> {
         let mut starved = false;
         loop {
             let event = match self.reader.next_event() {
@@ -512,7 +510,7 @@ impl FileStream {
                             };
                             let count = counts.get_mut(&ch.topic).expect("counted at its channel record");
                             count.messages += 1;
-                            let Some(kind) = ch.kind else { return Ok(Some((header, None, None))) };
+                            let Some(kind) = ch.kind else { return Ok(Some((header, None))) };
                             let msg = Msg::decode(kind, &data).map_err(|why| BagError::Decode {
                                 path: self.path.clone(),
                                 topic: ch.topic.clone(),
@@ -522,7 +520,7 @@ impl FileStream {
                                 offset: self.consumed,
                                 why,
                             })?;
-                            return Ok(Some((header, Some(kind), Some(msg))));
+                            return Ok(Some((header, Some(msg))));
                         }
                         _ => {}
                     }

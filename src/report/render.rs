@@ -211,6 +211,13 @@ struct Panel<'a> {
 
 type Linear = Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>;
 
+/// Every panel's frame: its caption, margins and axis-label areas (`y_label_px` wide).
+fn frame<'a, 'b>(area: &'a Area<'b>, caption: &str, y_label_px: u32) -> ChartBuilder<'a, 'b, SVGBackend<'b>> {
+    let mut b = ChartBuilder::on(area);
+    b.caption(caption, ("sans-serif", 15)).margin(8).margin_right(24).x_label_area_size(32).y_label_area_size(y_label_px);
+    b
+}
+
 /// The grid and labels of a linear panel of y range ±`half_y`; a tick within a millionth of the
 /// range of 0 is 0 (the axis steps leave rounding residue such as −2.78e-17).
 fn mesh(chart: &mut ChartContext<SVGBackend, Linear>, y_desc: &str, half_y: f64) -> Result<(), ReportError> {
@@ -237,14 +244,7 @@ fn draw_linear(area: &Area, p: &Panel, band: Option<(&[f64], &[f64])>, lines: &[
         Some(b) => format!("{} (±3σ reaches {}: beyond the frame)", p.caption, sig3(b)),
         None => p.caption.clone(),
     };
-    let mut chart = ChartBuilder::on(area)
-        .caption(caption, ("sans-serif", 15))
-        .margin(8)
-        .margin_right(24)
-        .x_label_area_size(32)
-        .y_label_area_size(70)
-        .build_cartesian_2d(t0..t1, -h..h)
-        .map_err(err)?;
+    let mut chart = frame(area, &caption, 70).build_cartesian_2d(t0..t1, -h..h).map_err(err)?;
     mesh(&mut chart, p.y_desc, h)?;
     let clip = |v: f64| v.clamp(-h, h);
     if let Some((ts, s)) = band {
@@ -357,12 +357,7 @@ fn draw_nis(area: &Area, s: &SourceSeries, gate: &super::Gate, span: (f64, f64))
         (Some(g), Some(p)) => format!("gate {} = χ²({} dof) quantile at p = {p}", sig3(g), s.dim),
         _ => "no gate".into(),
     };
-    let mut chart = ChartBuilder::on(area)
-        .caption(format!("{}: NIS (log scale); {gate_text}; {gated_n} gated", s.name), ("sans-serif", 15))
-        .margin(8)
-        .margin_right(24)
-        .x_label_area_size(32)
-        .y_label_area_size(70)
+    let mut chart = frame(area, &format!("{}: NIS (log scale); {gate_text}; {gated_n} gated", s.name), 70)
         .build_cartesian_2d(t0..t1, (lo..hi).log_scale())
         .map_err(err)?;
     chart
@@ -426,14 +421,7 @@ fn mode_figure(f: &Flight, span: (f64, f64)) -> Result<String, ReportError> {
     figure(WIDTH_PX, height(1, PANEL_PX + 20, 1), |root| {
         let area = legend(root, &entries)?;
         let names2 = names.clone();
-        let mut chart = ChartBuilder::on(&area)
-            .caption("mode", ("sans-serif", 15))
-            .margin(8)
-            .margin_right(24)
-            .x_label_area_size(32)
-            .y_label_area_size(90)
-            .build_cartesian_2d(t0..t1, -0.5..(names.len() as f64 - 0.5))
-            .map_err(err)?;
+        let mut chart = frame(&area, "mode", 90).build_cartesian_2d(t0..t1, -0.5..(names.len() as f64 - 0.5)).map_err(err)?;
         chart
             .configure_mesh()
             .x_desc("time, s")
@@ -513,14 +501,7 @@ fn rejection_figure(f: &Flight, span: (f64, f64)) -> Result<String, ReportError>
 
 fn cumulative_panel(area: &Area, caption: &str, span: (f64, f64), lines: &[(usize, &Vec<(f64, f64)>)]) -> Result<(), ReportError> {
     let hi = lines.iter().flat_map(|(_, v)| v.iter().map(|p| p.1)).fold(0.0f64, f64::max).max(1.0) * 1.15;
-    let mut chart = ChartBuilder::on(area)
-        .caption(caption, ("sans-serif", 15))
-        .margin(8)
-        .margin_right(24)
-        .x_label_area_size(32)
-        .y_label_area_size(70)
-        .build_cartesian_2d(span.0..span.1, 0.0..hi)
-        .map_err(err)?;
+    let mut chart = frame(area, caption, 70).build_cartesian_2d(span.0..span.1, 0.0..hi).map_err(err)?;
     chart
         .configure_mesh()
         .x_desc("time, s")

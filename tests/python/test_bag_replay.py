@@ -68,7 +68,9 @@ def _record_flight(out_dir: str, duration_s: float, rate_factor: float, node_arg
     ready = os.path.join(out_dir, "recorder.ready")
     rec_log = open(os.path.join(out_dir, "recorder.log"), "w+")
     t0 = time.monotonic()
-    rec = subprocess.Popen([sys.executable, BAG_RECORD, "-o", bag, "--wait-for", *OUTPUTS, "/diagnostics", "--ready-file", ready],
+    counts_file = os.path.join(out_dir, "recorder_counts.json")
+    rec = subprocess.Popen([sys.executable, BAG_RECORD, "-o", bag, "--wait-for", *OUTPUTS, "/diagnostics", "--ready-file", ready,
+                            "--counts-file", counts_file],
                            stdout=rec_log, stderr=subprocess.STDOUT)
     try:
         node = nk.NodeProcess("nav_correction_node", list(node_args))
@@ -85,11 +87,23 @@ def _record_flight(out_dir: str, duration_s: float, rate_factor: float, node_arg
         t_sim = time.monotonic()
         sim.proc.wait(timeout=duration_s / rate_factor + 40.0)
         sim_wall = time.monotonic() - t_sim
-        # the node's last outputs reach the recorder (reliable, on lo: well under 0.5 s), then the node stops
-        time.sleep(0.5)
+        # the node's last outputs reach the recorder (one corrected and one odometry per INS), then
+        # the node stops
+        def recorded():
+            try:
+                with open(counts_file, encoding="utf-8") as f:
+                    return json.load(f)
+            except (OSError, ValueError):
+                return {}
+        end = time.monotonic() + 20.0
+        while time.monotonic() < end and rec.poll() is None:
+            c = recorded()
+            n_ins = c.get("/ins/solution", 0)
+            if n_ins and c.get("/nav/corrected") == n_ins and c.get("/nav/odometry") == n_ins:
+                break
+            time.sleep(0.02)
         assert node.alive(), node.output()
         node.stop()
-        time.sleep(0.3)
         rec.send_signal(signal.SIGINT)
         rec.wait(timeout=20.0)
     finally:

@@ -126,8 +126,8 @@ mod imp {
 
     /// Feed one source to the flight; what was read, for the report's list of inputs, and
     /// whether it held corrected navigation.
+    #[cfg_attr(not(feature = "bag"), allow(unused_variables))] // the bag source is `remaps`' user
     fn feed(source: &Source, remaps: &[String], flight: &mut Flight) -> Result<(String, bool), Bad> {
-        let _ = remaps;
         let desc = match source {
             #[cfg(feature = "bag")]
             Source::Bag(path) => return feed_bag(path, remaps, flight),

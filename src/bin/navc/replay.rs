@@ -78,6 +78,7 @@ struct Sinks {
 }
 
 impl Sinks {
+    #[cfg_attr(not(feature = "bag"), allow(unused_variables))] // the bag sink is the parameter's user
     fn open(a: &ReplayArgs, settings: &NodeSettings) -> Result<Sinks, ExitCode> {
         let jsonl = match &a.out {
             Some(out) => {
@@ -95,8 +96,6 @@ impl Sinks {
             None => None,
         };
         #[cfg(not(feature = "bag"))]
-        let _ = settings;
-        #[cfg(not(feature = "bag"))]
         if a.out_bag.is_some() {
             return Err(replay_fail(2, "--out-bag: this navc was built without the `bag` feature".into()));
         }
@@ -108,6 +107,7 @@ impl Sinks {
     }
 
     /// One input's outputs, received at `log_time_ns`; each corrected output is scored first.
+    #[cfg_attr(not(feature = "bag"), allow(unused_variables))] // the bag sink is the parameter's user
     fn outputs(&mut self, log_time_ns: u64, outs: impl IntoIterator<Item = Output>, score: &mut VelocityScore) -> Result<(), ExitCode> {
         use std::io::Write;
         for o in outs {
@@ -123,17 +123,16 @@ impl Sinks {
                 b.output(log_time_ns, &o).map_err(|e| replay_fail(1, e.to_string()))?;
             }
         }
-        let _ = log_time_ns;
         Ok(())
     }
 
     /// After each input: the bag's `/diagnostics` when a period has passed.
+    #[cfg_attr(not(feature = "bag"), allow(unused_variables))] // the bag sink is the parameter's user
     fn after_input(&mut self, log_time_ns: u64, pipe: &Pipeline) -> Result<(), ExitCode> {
         #[cfg(feature = "bag")]
         if let Some(b) = &mut self.bag {
             b.diagnostics(log_time_ns, pipe).map_err(|e| replay_fail(1, e.to_string()))?;
         }
-        let _ = (log_time_ns, pipe);
         Ok(())
     }
 
