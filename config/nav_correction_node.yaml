@@ -18,8 +18,14 @@ nav_correction_node:
     #       depth: 1000          # keep-last depth, samples (1..10000)
     #   /nav/corrected:
     #     publisher: {durability: transient_local}   # e.g. for a late-joining transient-local subscriber
-    frame_id: map                # header frame of /nav/corrected and /nav/odometry (REP-105 ENU)
-    child_frame_id: base_link    # /nav/odometry twist frame (body)
+    frame_id: map                # header frame of /nav/corrected, /nav/odometry, /nav/error_estimate (REP-105 ENU about the first fix)
+    child_frame_id: base_link    # /nav/odometry's child (its twist) and /nav/fix's header frame (body)
+    publish_tf: true             # publish the pose on /tf (tf2_msgs/TFMessage; reliable, volatile, keep_last 100 as tf2_ros); read-only while running
+    tf_rate_hz: 0.0              # most transforms per second on /tf, Hz of stamps; 0 = every corrected INS sample (>= 0)
+    map_frame: map               # /tf's world-fixed frame (REP-105 map): the same ENU frame as /nav/odometry's pose
+    odom_frame: ''               # '' = /tf carries map_frame -> base_link_frame (= /nav/odometry's pose); set (e.g. odom):
+                                 # map_frame -> odom_frame (the corrections) + odom_frame -> base_link_frame (corrected velocity integrated: no jumps)
+    base_link_frame: base_link   # /tf's body frame; keep frame_id = map_frame and child_frame_id = base_link_frame (the defaults) so /tf and /nav/odometry agree
     diagnostics_period_s: 1.0    # /diagnostics period, s (wall clock)
     sensor_timeout_s: 2.0        # an input silent this long is reported stale, s (node clock)
     publisher_timeout_s: 0.5     # two publishers on one input topic: follow the first, ignore the others (counted, WARN);

@@ -3,7 +3,8 @@
 # DDS) and the standard messages (scripts/requirements-jazzy.txt) plus the harness's own
 # requirements (scripts/requirements.txt), and nav_correction_msgs built from msg/ with the real
 # rosidl generators of those wheels and installed into the venv's prefix, where rclpy finds it
-# with no environment variables.
+# with no environment variables; beside it tf2_msgs (TFMessage, the /tf message: no wheel of it on
+# PyPI) from msg/tf2_msgs/ and msg/standard/tf2_msgs/msg/, built the same way at the same time.
 #
 # Usage: scripts/jazzy_env.sh          progress on stderr; the venv's python on stdout (last line)
 #        PY=$(scripts/jazzy_env.sh) && "$PY" -c 'from nav_correction_msgs.msg import InsSolution'
@@ -12,7 +13,8 @@
 #                           must be CPython 3.11, the only Python the Jazzy wheels are built for
 #
 # Idempotent: a stamp in the venv holds a hash of everything the result depends on (msg/*.msg,
-# msg/package/*, both requirement files, the CMake fix-up, make_msg_package.sh and this script);
+# msg/package/*, msg/tf2_msgs/*, the TFMessage definition, both requirement files, the CMake
+# fix-up, make_msg_package.sh and this script);
 # when it matches, nothing is done (well under a second).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -21,11 +23,13 @@ root=$PWD
 venv=${NAVC_JAZZY_VENV:-$root/target/jazzy-venv}
 case "$venv" in /*) ;; *) venv=$root/$venv ;; esac
 build=$venv.msgs-build
+tfbuild=$venv.tf2-msgs-build
 stamp=$venv/.navc-jazzy-stamp
 log() { echo "jazzy_env: $*" >&2; }
 
 inputs=(scripts/requirements-jazzy.txt scripts/requirements.txt scripts/cmake/rosidl_wheel_fixup.cmake
-        scripts/make_msg_package.sh scripts/jazzy_env.sh msg/package/* msg/*.msg)
+        scripts/make_msg_package.sh scripts/jazzy_env.sh msg/package/* msg/*.msg
+        msg/tf2_msgs/* msg/standard/tf2_msgs/msg/*.msg)
 want=$(sha256sum "${inputs[@]}" | sha256sum | cut -d' ' -f1)
 
 if [ -x "$venv/bin/python" ] && [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
@@ -61,15 +65,8 @@ log "pip install -r scripts/requirements-jazzy.txt -r scripts/requirements.txt"
 "$py" -m pip install --quiet --disable-pip-version-check -r scripts/requirements-jazzy.txt -r scripts/requirements.txt >&2
 log "wheels installed in $(since "$t") s"
 
-# --- nav_correction_msgs with real rosidl ----------------------------------------------------
+# --- nav_correction_msgs and tf2_msgs with real rosidl ---------------------------------------
 t=$(date +%s.%N)
-# what an earlier build installed goes first (a message removed from msg/ must not stay importable)
-if [ -f "$build/install_manifest.txt" ]; then
-  while IFS= read -r f; do rm -f "$f"; done < "$build/install_manifest.txt"
-fi
-rm -rf "$build"
-mkdir -p "$build"
-scripts/make_msg_package.sh "$build/src" >/dev/null
 # AMENT_PREFIX_PATH / CMAKE_PREFIX_PATH: the wheels install their ament index and CMake configs
 # under the venv prefix, which nothing else points CMake at.
 # -DPython3_EXECUTABLE: rosidl_generator_py must generate and link for the venv's interpreter.
@@ -77,19 +74,42 @@ scripts/make_msg_package.sh "$build/src" >/dev/null
 # directories of the manylinux image that built them (/opt/python/cp311-cp311/...), which the
 # generate step rejects as non-existent; the fix-up swaps them for this interpreter's (see there).
 # -DBUILD_TESTING=OFF: no lint tests (their ament_lint packages are not installed).
-(
-  export AMENT_PREFIX_PATH=$venv CMAKE_PREFIX_PATH=$venv
-  cd "$build"
-  "$venv/bin/cmake" "$build/src/nav_correction_msgs" -DCMAKE_INSTALL_PREFIX="$venv" -DPython3_EXECUTABLE="$py" \
-    -DBUILD_TESTING=OFF -DCMAKE_PROJECT_INCLUDE="$root/scripts/cmake/rosidl_wheel_fixup.cmake" >cmake.log 2>&1 \
-    || { tail -40 cmake.log >&2; log "configure of nav_correction_msgs failed (log: $build/cmake.log)"; exit 1; }
-  make -j"$(nproc)" >make.log 2>&1 && make install >>make.log 2>&1 \
-    || { tail -40 make.log >&2; log "build of nav_correction_msgs failed (log: $build/make.log)"; exit 1; }
-)
-# the check a test relies on: the generated package imports in the venv's python, nothing set
-"$py" -c 'from nav_correction_msgs.msg import InsSolution, CorrectedNavigation; import rclpy' >&2 \
-  || { log "nav_correction_msgs built but does not import"; exit 1; }
-log "nav_correction_msgs built with rosidl and installed in $(since "$t") s"
+# build_pkg NAME BUILD_DIR: configure, build and install BUILD_DIR/src/NAME into the venv.
+build_pkg() {
+  local name=$1 dir=$2
+  (
+    export AMENT_PREFIX_PATH=$venv CMAKE_PREFIX_PATH=$venv
+    cd "$dir"
+    "$venv/bin/cmake" "$dir/src/$name" -DCMAKE_INSTALL_PREFIX="$venv" -DPython3_EXECUTABLE="$py" \
+      -DBUILD_TESTING=OFF -DCMAKE_PROJECT_INCLUDE="$root/scripts/cmake/rosidl_wheel_fixup.cmake" >cmake.log 2>&1 \
+      || { tail -40 cmake.log >&2; log "configure of $name failed (log: $dir/cmake.log)"; exit 1; }
+    make -j"$(nproc)" >make.log 2>&1 && make install >>make.log 2>&1 \
+      || { tail -40 make.log >&2; log "build of $name failed (log: $dir/make.log)"; exit 1; }
+  )
+}
+# what an earlier build installed goes first (a message removed from msg/ must not stay importable)
+for b in "$build" "$tfbuild"; do
+  if [ -f "$b/install_manifest.txt" ]; then
+    while IFS= read -r f; do rm -f "$f"; done < "$b/install_manifest.txt"
+  fi
+  rm -rf "$b"
+  mkdir -p "$b"
+done
+scripts/make_msg_package.sh "$build/src" >/dev/null
+mkdir -p "$tfbuild/src/tf2_msgs/msg"
+cp msg/tf2_msgs/package.xml msg/tf2_msgs/CMakeLists.txt "$tfbuild/src/tf2_msgs/"
+cp msg/standard/tf2_msgs/msg/*.msg "$tfbuild/src/tf2_msgs/msg/"
+# the two packages do not depend on each other: built side by side (most of a configure is one
+# Python process: on 2 cores the pair costs about what the larger one does alone)
+build_pkg tf2_msgs "$tfbuild" & tf_pid=$!
+ok=1
+build_pkg nav_correction_msgs "$build" || ok=0
+wait "$tf_pid" || ok=0
+[ "$ok" = 1 ] || exit 1
+# the check a test relies on: the generated packages import in the venv's python, nothing set
+"$py" -c 'from nav_correction_msgs.msg import InsSolution, CorrectedNavigation; from tf2_msgs.msg import TFMessage; import rclpy' >&2 \
+  || { log "nav_correction_msgs / tf2_msgs built but do not import"; exit 1; }
+log "nav_correction_msgs and tf2_msgs built with rosidl and installed in $(since "$t") s"
 
 echo "$want" > "$stamp"
 log "ready in $(since "$t_all") s: $py"

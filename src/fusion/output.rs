@@ -135,6 +135,18 @@ pub fn corrected_nav(ins: &InsSample, x: &SVector<f64, N>, p: &SMatrix<f64, N, N
     let sd = |i: usize| p[(i, i)].max(0.0).sqrt();
     let r = earth_radius_m;
     let c = remove_errors(ins, x);
+    // J: the pose's error on each output axis from the states (east, north, then the tilts
+    // resolved on the body axes by heading, as in `remove_errors`, and the azimuth); cov = J P Jᵀ
+    let mut j = SMatrix::<f64, 5, N>::zeros();
+    j[(0, DLON)] = r * ins.lat_rad.cos();
+    j[(1, DLAT)] = r;
+    (j[(2, ALPHA)], j[(2, BETA)]) = (cy, sy);
+    (j[(3, ALPHA)], j[(3, BETA)]) = (-sy, cy);
+    j[(4, PSI)] = 1.0;
+    let pc = j * p * j.transpose();
+    let pose_covariance = std::array::from_fn(|a| std::array::from_fn(|b| 0.5 * (pc[(a, b)] + pc[(b, a)])));
+    let vxy = 0.5 * (p[(DVX, DVY)] + p[(DVY, DVX)]);
+    let vel_covariance_m2ps2 = [[p[(DVX, DVX)], vxy], [vxy, p[(DVY, DVY)]]];
     CorrectedNav {
         t_s: ins.t_s,
         mode,
@@ -153,6 +165,8 @@ pub fn corrected_nav(ins: &InsSample, x: &SVector<f64, N>, p: &SMatrix<f64, N, N
             (p[(ALPHA, ALPHA)] * sy * sy - 2.0 * p[(ALPHA, BETA)] * cy * sy + p[(BETA, BETA)] * cy * cy).max(0.0).sqrt(),
             sd(PSI),
         ],
+        pose_covariance,
+        vel_covariance_m2ps2,
     }
 }
 
@@ -229,5 +243,30 @@ mod tests {
         assert!((c.lon_rad - wrap_pi(3.2)).abs() < 1e-12 && c.lon_rad < 0.0);
         assert!((c.yaw_rad - 0.299).abs() < 1e-12);
         assert_eq!(c.vel_std_mps, [1.0, 1.0]);
+    }
+
+    /// issue 23, item 3: the pose covariance /nav/odometry and /nav/fix carry is the filter's P
+    /// on the output axes, cross terms included, its diagonal the published σ².
+    #[test]
+    fn the_pose_covariance_is_p_mapped_to_east_north_and_the_body_angles() {
+        let mut p = SMatrix::<f64, N, N>::identity() * 1e-12;
+        (p[(DLAT, DLAT)], p[(DLON, DLON)], p[(DLAT, DLON)], p[(DLON, DLAT)]) = (4e-12, 9e-12, 3e-12, 3e-12);
+        (p[(ALPHA, ALPHA)], p[(BETA, BETA)], p[(PSI, PSI)]) = (1e-8, 4e-8, 1e-6);
+        (p[(DVX, DVY)], p[(DVY, DVX)]) = (2e-13, 2e-13);
+        let (r, i) = (6.371e6, ins(1.0));
+        let c = corrected_nav(&i, &SVector::zeros(), &p, Mode::Gnss, r);
+        let pc = &c.pose_covariance;
+        let e_m = r * i.lat_rad.cos();
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs().max(1e-30);
+        assert!(close(pc[0][0], 9e-12 * e_m * e_m) && close(pc[1][1], 4e-12 * r * r), "{pc:?}");
+        assert!(close(pc[0][1], 3e-12 * e_m * r) && pc[0][1] == pc[1][0], "the east-north cross term");
+        let (cy, sy) = (i.yaw_rad.cos(), i.yaw_rad.sin());
+        assert!(close(pc[2][2], 1e-8 * cy * cy + 4e-8 * sy * sy) && close(pc[3][3], 1e-8 * sy * sy + 4e-8 * cy * cy));
+        assert!(close(pc[2][3], (4e-8 - 1e-8) * cy * sy), "roll-pitch cross term from the tilts");
+        assert!(close(pc[4][4], 1e-6) && pc[0][4] == 0.0);
+        for (k, s) in [c.pos_std_m[0], c.pos_std_m[1], c.att_std_rad[0], c.att_std_rad[1], c.att_std_rad[2]].into_iter().enumerate() {
+            assert!(close(pc[k][k].sqrt(), s), "axis {k}: {} vs {s}", pc[k][k].sqrt());
+        }
+        assert_eq!(c.vel_covariance_m2ps2, [[1e-12, 2e-13], [2e-13, 1e-12]]);
     }
 }

@@ -27,6 +27,12 @@ pub struct CorrectedNav {
     pub pos_std_m: [f64; 2],
     /// 1σ of the corrected roll, pitch, yaw, rad.
     pub att_std_rad: [f64; 3],
+    /// Covariance of the corrected pose's errors on the axes east m, north m, roll rad, pitch
+    /// rad, yaw rad (m², m·rad, rad²), the filter's P mapped to these
+    /// axes (its diagonal is the σ above squared). What /nav/odometry and /nav/fix carry.
+    pub pose_covariance: [[f64; 5]; 5],
+    /// Covariance of the corrected east/north velocity, (m/s)².
+    pub vel_covariance_m2ps2: [[f64; 2]; 2],
 }
 
 /// The error estimate after an update (fused or gated).

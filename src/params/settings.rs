@@ -34,6 +34,20 @@ pub struct NodeSettings {
     pub frame_id: String,
     /// Body frame of `/nav/odometry`'s twist. Default `base_link`.
     pub child_frame_id: String,
+    /// Publish the pose on `/tf` (tf2_msgs/TFMessage, REP-105). Default true.
+    pub publish_tf: bool,
+    /// Most transforms per second on `/tf`, Hz of stamps (measurement time); 0 = every corrected
+    /// INS sample. Default 0.
+    pub tf_rate_hz: f64,
+    /// `/tf`'s world-fixed frame (REP-105 `map`): ENU about the first corrected fix, as
+    /// `/nav/odometry`'s pose. Default `map`.
+    pub map_frame: String,
+    /// `/tf`'s continuous frame (REP-105 `odom`): empty = none, `/tf` carries `map_frame →
+    /// base_link_frame`; set, it carries `map_frame → odom_frame` (the correction) and
+    /// `odom_frame → base_link_frame` (the corrected velocity integrated: no jumps). Default empty.
+    pub odom_frame: String,
+    /// `/tf`'s body frame. Default `base_link`.
+    pub base_link_frame: String,
     /// `/diagnostics` period, s. Default 1.0.
     pub diagnostics_period_s: f64,
     /// A sensor with no message for this long (node clock) is reported stale, s. Default 2.0.
@@ -56,6 +70,11 @@ impl Default for NodeSettings {
             qos_overrides: QosOverrides::new(),
             frame_id: "map".into(),
             child_frame_id: "base_link".into(),
+            publish_tf: true,
+            tf_rate_hz: 0.0,
+            map_frame: "map".into(),
+            odom_frame: String::new(),
+            base_link_frame: "base_link".into(),
             diagnostics_period_s: 1.0,
             sensor_timeout_s: 2.0,
             publisher_timeout_s: 0.5,
@@ -142,6 +161,8 @@ pub mod node_topics {
     pub const ERROR_ESTIMATE: &str = "/nav/error_estimate";
     pub const DIAGNOSTICS: &str = "/diagnostics";
     pub const PARAMETER_RESULT: &str = "~/parameter_result";
+    pub const TF: &str = "/tf";
+    pub const FIX: &str = "/nav/fix";
 }
 
 /// `platform_sim`'s topics (all published) by their names before remapping: INS, precession
@@ -164,6 +185,10 @@ impl NodeSettings {
         }
         e.push((name(PARAMETER_REQUEST), Role::Subscription));
         e.extend([CORRECTED, ODOMETRY, ERROR_ESTIMATE, DIAGNOSTICS, PARAMETER_RESULT].map(|t| (name(t), Role::Publisher)));
+        e.push((name(FIX), Role::Publisher));
+        if self.publish_tf {
+            e.push((name(TF), Role::Publisher));
+        }
         e
     }
 }
@@ -212,12 +237,39 @@ impl NodeSettings {
         positive("diagnostics_period_s", self.diagnostics_period_s)?;
         positive("sensor_timeout_s", self.sensor_timeout_s)?;
         positive("publisher_timeout_s", self.publisher_timeout_s)?;
+        self.validate_frames()?;
         self.filter.validate().map_err(|e| match e {
             crate::fusion::PipelineError::Config(crate::config::ConfigError { key, why }) => {
                 ParamError::Param { name: format!("filter.{key}"), why }
             }
             other => ParamError::Param { name: "filter".into(), why: other.to_string() },
         })
+    }
+}
+
+impl NodeSettings {
+    /// `tf_rate_hz` and the frame names: valid tf2 frame ids (no leading `/`, no whitespace; the
+    /// odom frame may be empty), three distinct frames.
+    fn validate_frames(&self) -> Result<(), ParamError> {
+        let bad = |name: &str, why: String| Err(ParamError::Param { name: name.into(), why });
+        if !(self.tf_rate_hz.is_finite() && self.tf_rate_hz >= 0.0) {
+            return bad("tf_rate_hz", format!("must be finite and >= 0 (0 = every corrected sample; got {})", self.tf_rate_hz));
+        }
+        for (name, v) in [("map_frame", &self.map_frame), ("odom_frame", &self.odom_frame), ("base_link_frame", &self.base_link_frame)] {
+            if v.is_empty() && name != "odom_frame" {
+                return bad(name, "must not be empty".into());
+            }
+            if v.starts_with('/') || v.chars().any(char::is_whitespace) {
+                return bad(name, format!("`{v}` is not a tf2 frame id (no leading `/`, no whitespace)"));
+            }
+        }
+        if self.map_frame == self.base_link_frame {
+            return bad("base_link_frame", format!("must differ from map_frame (both `{}`)", self.map_frame));
+        }
+        if !self.odom_frame.is_empty() && (self.odom_frame == self.map_frame || self.odom_frame == self.base_link_frame) {
+            return bad("odom_frame", format!("`{}` must differ from map_frame and base_link_frame (or be empty)", self.odom_frame));
+        }
+        Ok(())
     }
 }
 
@@ -312,13 +364,16 @@ mod tests {
     fn the_node_has_the_optional_endpoints_its_settings_ask_for() {
         let name = |t: &str| crate::params::file::resolve("/fleet/navc", t);
         let base = NodeSettings::default().endpoints(name);
-        assert_eq!(base.len(), 10);
+        assert_eq!(base.len(), 12);
         assert_eq!(base[4], ("/fleet/navc/parameter_request".to_string(), Role::Subscription));
         assert_eq!(base[9], ("/fleet/navc/parameter_result".to_string(), Role::Publisher));
+        assert_eq!(base[10..], [("/nav/fix".to_string(), Role::Publisher), ("/tf".to_string(), Role::Publisher)]);
+        let no_tf = NodeSettings { publish_tf: false, ..Default::default() }.endpoints(name);
+        assert!(no_tf.len() == 11 && no_tf.iter().all(|(t, _)| t != "/tf"), "publish_tf: false → no /tf publisher");
         let mut s = NodeSettings { use_sim_time: true, ..Default::default() };
         s.filter.gnss_fix.enabled = true;
         let all = s.endpoints(name);
-        assert_eq!(all.len(), 12);
+        assert_eq!(all.len(), 14);
         assert_eq!(all[4..6], [("/gnss/fix".to_string(), Role::Subscription), ("/clock".to_string(), Role::Subscription)]);
         let sim = SimSettings::endpoints(|t| t.to_string());
         assert_eq!(sim.len(), SIM_TOPICS.len());
@@ -358,5 +413,29 @@ mod tests {
         );
         let e = SimSettings::from_params(&params("/**:\n  ros__parameters:\n    rate_factor: 0\n")).unwrap_err();
         assert!(matches!(&e, ParamError::Param { name, .. } if name == "rate_factor"), "{e}");
+    }
+
+    /// issue 23, item 3: the /tf parameters are validated, each error naming its key.
+    #[test]
+    fn tf_frames_and_rate_are_validated_naming_the_key() {
+        let refused = |yaml: &str, key: &str| {
+            let e = NodeSettings::from_params(&params(&format!("/**:\n  ros__parameters:\n{yaml}"))).unwrap_err();
+            assert!(matches!(&e, ParamError::Param { name, .. } if name == key), "{yaml}: {e}");
+        };
+        refused("    tf_rate_hz: -1.0\n", "tf_rate_hz");
+        refused("    tf_rate_hz: .nan\n", "tf_rate_hz");
+        refused("    tf_rate_hz: fast\n", "tf_rate_hz");
+        refused("    publish_tf: maybe\n", "publish_tf");
+        refused("    map_frame: ''\n", "map_frame");
+        refused("    base_link_frame: /base_link\n", "base_link_frame");
+        refused("    map_frame: 'my map'\n", "map_frame");
+        refused("    base_link_frame: map\n", "base_link_frame");
+        refused("    odom_frame: base_link\n", "odom_frame");
+        let s = NodeSettings::from_params(&params("/**:\n  ros__parameters:\n    odom_frame: odom\n    tf_rate_hz: 50.0\n    publish_tf: false\n"))
+            .unwrap();
+        assert_eq!((s.odom_frame.as_str(), s.tf_rate_hz, s.publish_tf), ("odom", 50.0, false));
+        // a parameter file of before issue 23 (frame_id / child_frame_id only) still loads
+        let s = NodeSettings::from_params(&params("/**:\n  ros__parameters:\n    frame_id: odom\n    child_frame_id: body\n")).unwrap();
+        assert_eq!((s.frame_id.as_str(), s.map_frame.as_str()), ("odom", "map"));
     }
 }

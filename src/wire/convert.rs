@@ -154,29 +154,43 @@ fn rotation_enu_from_body(roll: f64, pitch: f64, yaw: f64) -> [[f64; 3]; 3] {
     ]
 }
 
-/// nav_msgs/Odometry (REP-105): pose in `frame_id`, a local ENU frame with its origin at
-/// `origin` (lat, lon, alt; flat-earth about the origin, radius `r_earth_m`); twist in the body
-/// frame `child_frame_id`. Unknown covariance entries get [`UNKNOWN_VARIANCE`].
-pub fn odometry_msg(c: &CorrectedNav, origin: (f64, f64, f64), r_earth_m: f64, frame_id: &str, child_frame_id: &str) -> Odometry {
-    let east = (c.lon_rad - origin.1) * r_earth_m * origin.0.cos();
+/// East, north, up of `c` in the local ENU frame about `origin` (lat, lon, alt), m: flat earth
+/// of radius `r_earth_m` about the origin, the longitude difference wrapped to [−π, π) so that
+/// crossing the date line is no jump.
+pub fn enu_offset_m(c: &CorrectedNav, origin: (f64, f64, f64), r_earth_m: f64) -> [f64; 3] {
+    let east = crate::measure::wrap_pi(c.lon_rad - origin.1) * r_earth_m * origin.0.cos();
     let north = (c.lat_rad - origin.0) * r_earth_m;
-    let up = c.alt_m - origin.2;
+    [east, north, c.alt_m - origin.2]
+}
+
+/// Where each axis of `CorrectedNav::pose_covariance` (east, north, roll, pitch, yaw) sits in a
+/// 6×6 pose covariance (x, y, z, rot x, rot y, rot z); z is not estimated.
+const POSE_AXES_IN_6X6: [usize; 5] = [0, 1, 3, 4, 5];
+
+/// nav_msgs/Odometry (REP-105): pose in `frame_id`, a local ENU frame with its origin at
+/// `origin` (lat, lon, alt; [`enu_offset_m`]); twist in the body frame `child_frame_id`. The
+/// covariances are the filter's (`pose_covariance`, `vel_covariance_m2ps2`, cross terms
+/// included); what it does not estimate (altitude, vertical velocity, angular rates) gets
+/// [`UNKNOWN_VARIANCE`].
+pub fn odometry_msg(c: &CorrectedNav, origin: (f64, f64, f64), r_earth_m: f64, frame_id: &str, child_frame_id: &str) -> Odometry {
+    let [east, north, up] = enu_offset_m(c, origin, r_earth_m);
     let mut pcov = [0.0; 36];
-    pcov[0] = c.pos_std_m[0].powi(2);
-    pcov[7] = c.pos_std_m[1].powi(2);
-    pcov[14] = UNKNOWN_VARIANCE;
-    for (i, s) in c.att_std_rad.iter().enumerate() {
-        pcov[(i + 3) * 7] = s.powi(2);
+    for (a, &i) in POSE_AXES_IN_6X6.iter().enumerate() {
+        for (b, &j) in POSE_AXES_IN_6X6.iter().enumerate() {
+            pcov[i * 6 + j] = c.pose_covariance[a][b];
+        }
     }
+    pcov[14] = UNKNOWN_VARIANCE;
     let rot = rotation_enu_from_body(c.roll_rad, c.pitch_rad, c.yaw_rad);
     let v = c.vel_enu_mps;
     let body: [f64; 3] = std::array::from_fn(|j| (0..3).map(|i| rot[i][j] * v[i]).sum());
-    // Σ_body = Rᵀ Σ_enu R with Σ_enu = diag(σe², σn², unknown)
-    let s_enu = [c.vel_std_mps[0].powi(2), c.vel_std_mps[1].powi(2), UNKNOWN_VARIANCE];
+    // Σ_body = Rᵀ Σ_enu R with Σ_enu = [[the filter's east/north block, 0], [0, unknown]]
+    let vc = &c.vel_covariance_m2ps2;
+    let s_enu = [[vc[0][0], vc[0][1], 0.0], [vc[1][0], vc[1][1], 0.0], [0.0, 0.0, UNKNOWN_VARIANCE]];
     let mut tcov = [0.0; 36];
     for a in 0..3 {
         for b in 0..3 {
-            tcov[a * 6 + b] = (0..3).map(|i| rot[i][a] * s_enu[i] * rot[i][b]).sum();
+            tcov[a * 6 + b] = (0..3).map(|i| (0..3).map(|k| rot[i][a] * s_enu[i][k] * rot[k][b]).sum::<f64>()).sum();
         }
         tcov[(a + 3) * 7] = UNKNOWN_VARIANCE;
     }
@@ -191,6 +205,35 @@ pub fn odometry_msg(c: &CorrectedNav, origin: (f64, f64, f64), r_earth_m: f64, f
             covariance: FixedArray(pcov),
         },
         twist: TwistWithCovariance { twist: Twist { linear: vec3(body), angular: Vector3::default() }, covariance: FixedArray(tcov) },
+    }
+}
+
+/// The corrected position as sensor_msgs/NavSatFix (`/nav/fix`): degrees (longitude in
+/// [−180, 180)), the filter's east/north position covariance with its cross term in ENU m²
+/// (`COVARIANCE_TYPE_KNOWN`: the full matrix is given; up, which the filter does not estimate,
+/// gets [`UNKNOWN_VARIANCE`]). Status: `STATUS_FIX` (the INS always has a position; how good it
+/// is, the covariance says), service GPS while GNSS velocity is fused, else none.
+pub fn corrected_fix_msg(c: &CorrectedNav, frame_id: &str) -> NavSatFix {
+    let p = &c.pose_covariance;
+    let gnss = matches!(c.mode, Mode::Gnss | Mode::GnssDiss);
+    NavSatFix {
+        header: header(c.t_s, frame_id),
+        status: NavSatStatus { status: NavSatStatus::STATUS_FIX, service: if gnss { NavSatStatus::SERVICE_GPS } else { 0 } },
+        latitude: c.lat_rad.to_degrees(),
+        longitude: c.lon_rad.to_degrees(),
+        altitude: c.alt_m,
+        position_covariance: [p[0][0], p[0][1], 0.0, p[1][0], p[1][1], 0.0, 0.0, 0.0, UNKNOWN_VARIANCE],
+        position_covariance_type: NavSatFix::COVARIANCE_TYPE_KNOWN,
+    }
+}
+
+/// One transform `parent → child` at `t_s`: `translation` (m) and `rotation` of `child` in
+/// `parent`.
+pub fn transform_msg(t_s: f64, parent: &str, child: &str, translation: [f64; 3], rotation: Quaternion) -> TransformStamped {
+    TransformStamped {
+        header: header(t_s, parent),
+        child_frame_id: child.to_string(),
+        transform: Transform { translation: vec3(translation), rotation },
     }
 }
 
@@ -295,6 +338,10 @@ mod tests {
         assert_eq!(gnss_sample(&m), s);
     }
 
+    fn diag5(d: [f64; 5]) -> [[f64; 5]; 5] {
+        std::array::from_fn(|a| std::array::from_fn(|b| if a == b { d[a] } else { 0.0 }))
+    }
+
     #[test]
     fn odometry_twist_is_in_the_body_frame() {
         // heading north (yaw = 90°), flying north at 100 m/s: body x forward = 100
@@ -311,6 +358,8 @@ mod tests {
             vel_std_mps: [0.1, 0.2],
             pos_std_m: [3.0, 4.0],
             att_std_rad: [1e-4, 1e-4, 1e-3],
+            pose_covariance: diag5([9.0, 16.0, 1e-8, 1e-8, 1e-6]),
+            vel_covariance_m2ps2: [[0.01, 0.0], [0.0, 0.04]],
         };
         let o = odometry_msg(&c, (0.5, 0.1, 400.0), 6.371e6, "map", "base_link");
         assert!((o.twist.twist.linear.x - 100.0).abs() < 1e-9 && o.twist.twist.linear.y.abs() < 1e-9);

@@ -270,6 +270,12 @@ pub struct NavSatStatus {
     pub service: u16,
 }
 
+impl NavSatStatus {
+    pub const STATUS_NO_FIX: i8 = -1;
+    pub const STATUS_FIX: i8 = 0;
+    pub const SERVICE_GPS: u16 = 1;
+}
+
 /// sensor_msgs/NavSatFix.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct NavSatFix {
@@ -281,6 +287,34 @@ pub struct NavSatFix {
     pub altitude: f64,
     pub position_covariance: [f64; 9],
     pub position_covariance_type: u8,
+}
+
+impl NavSatFix {
+    pub const COVARIANCE_TYPE_UNKNOWN: u8 = 0;
+    pub const COVARIANCE_TYPE_APPROXIMATED: u8 = 1;
+    pub const COVARIANCE_TYPE_DIAGONAL_KNOWN: u8 = 2;
+    pub const COVARIANCE_TYPE_KNOWN: u8 = 3;
+}
+
+/// geometry_msgs/Transform.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Transform {
+    pub translation: Vector3,
+    pub rotation: Quaternion,
+}
+
+/// geometry_msgs/TransformStamped.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TransformStamped {
+    pub header: Header,
+    pub child_frame_id: String,
+    pub transform: Transform,
+}
+
+/// tf2_msgs/TFMessage (`/tf`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TFMessage {
+    pub transforms: Vec<TransformStamped>,
 }
 
 /// diagnostic_msgs/KeyValue.

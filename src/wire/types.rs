@@ -32,6 +32,7 @@ ros_messages!(
     Clock => "rosgraph_msgs/msg/Clock",
     Log => "rcl_interfaces/msg/Log",
     StringMsg => "std_msgs/msg/String",
+    TFMessage => "tf2_msgs/msg/TFMessage",
 );
 
 /// Every type's `.msg` text: ours from `msg/`, the standard ones as Jazzy installs them
@@ -62,6 +63,9 @@ const DEFINITIONS: &[(&str, &str)] = &[
     ("diagnostic_msgs/msg/DiagnosticArray", include_str!("../../msg/standard/diagnostic_msgs/msg/DiagnosticArray.msg")),
     ("rosgraph_msgs/msg/Clock", include_str!("../../msg/standard/rosgraph_msgs/msg/Clock.msg")),
     ("rcl_interfaces/msg/Log", include_str!("../../msg/standard/rcl_interfaces/msg/Log.msg")),
+    ("geometry_msgs/msg/Transform", include_str!("../../msg/standard/geometry_msgs/msg/Transform.msg")),
+    ("geometry_msgs/msg/TransformStamped", include_str!("../../msg/standard/geometry_msgs/msg/TransformStamped.msg")),
+    ("tf2_msgs/msg/TFMessage", include_str!("../../msg/standard/tf2_msgs/msg/TFMessage.msg")),
 ];
 
 /// The `.msg` text of `type_name` (`pkg/msg/Type`).
@@ -229,6 +233,7 @@ mod tests {
             Clock::TYPE_NAME,
             Log::TYPE_NAME,
             StringMsg::TYPE_NAME,
+            TFMessage::TYPE_NAME,
         ] {
             let full = full_definition(name).unwrap_or_else(|| panic!("{name}: a nested type has no definition"));
             assert!(check_schema(name, &full).is_ok(), "{name}: its own schema must pass");

@@ -281,7 +281,7 @@ mod bag_sink {
     use nav_correction::bag::BagError;
     use nav_correction::fusion::{Output, Pipeline};
     use nav_correction::wire::msg::{DiagnosticArray, DiagnosticStatus, KeyValue, Log, Time};
-    use nav_correction::wire::outputs::{OutMsg, OutputMessages};
+    use nav_correction::wire::outputs::{OutMsg, OutputMessages, TF_QOS_DEPTH};
     use nav_correction::wire::{convert, msg};
 
     /// `/diagnostics` period, ns of receive time (the node's `diagnostics_period_s` default).
@@ -293,6 +293,9 @@ mod bag_sink {
         messages: OutputMessages,
         corrected: TopicId,
         odometry: TopicId,
+        fix: TopicId,
+        /// None with `publish_tf: false`.
+        tf: Option<TopicId>,
         estimate: TopicId,
         diagnostics: TopicId,
         rosout: TopicId,
@@ -306,11 +309,13 @@ mod bag_sink {
             Ok(OutBag {
                 corrected: w.add_topic::<msg::CorrectedNavigation>("/nav/corrected", Qos::NODE)?,
                 odometry: w.add_topic::<msg::Odometry>("/nav/odometry", Qos::NODE)?,
+                fix: w.add_topic::<msg::NavSatFix>("/nav/fix", Qos::NODE)?,
+                tf: if s.publish_tf { Some(w.add_topic::<msg::TFMessage>("/tf", Qos { reliable: true, depth: TF_QOS_DEPTH })?) } else { None },
                 estimate: w.add_topic::<msg::ErrorEstimate>("/nav/error_estimate", Qos::NODE)?,
                 diagnostics: w.add_topic::<DiagnosticArray>("/diagnostics", Qos::NODE)?,
                 rosout: w.add_topic::<Log>("/rosout", Qos::NODE)?,
                 w,
-                messages: OutputMessages::new(&s.frame_id, &s.child_frame_id, nav_correction::bag::read::Kind::Ins.topic()),
+                messages: OutputMessages::for_node(s, nav_correction::bag::read::Kind::Ins.topic()),
                 next_diagnostics_ns: None,
                 buf: Vec::new(),
             })
@@ -323,6 +328,12 @@ mod bag_sink {
                 match m {
                     OutMsg::Corrected(c) => self.w.write(self.corrected, log_time_ns, &c)?,
                     OutMsg::Odometry(c) => self.w.write(self.odometry, log_time_ns, &c)?,
+                    OutMsg::Fix(c) => self.w.write(self.fix, log_time_ns, &c)?,
+                    OutMsg::Tf(c) => {
+                        if let Some(t) = self.tf {
+                            self.w.write(t, log_time_ns, &c)?
+                        }
+                    }
                     OutMsg::Estimate(c) => self.w.write(self.estimate, log_time_ns, &c)?,
                     OutMsg::Log { level, text } => {
                         let stamp = stamp_of(log_time_ns);

@@ -34,6 +34,8 @@ pub(super) struct Names {
     est: String,
     diag: String,
     pres: String,
+    nav_fix: String,
+    tf: String,
 }
 
 impl Names {
@@ -52,6 +54,8 @@ impl Names {
             est: n(t::ERROR_ESTIMATE),
             diag: n(t::DIAGNOSTICS),
             pres: n(t::PARAMETER_RESULT),
+            nav_fix: n(t::FIX),
+            tf: n(t::TF),
         }
     }
 
@@ -76,6 +80,8 @@ struct Profiles<'a> {
     overrides: &'a QosOverrides,
     depth: u32,
     clock: &'a str,
+    /// `/tf`: keep-last `TF_QOS_DEPTH` as tf2_ros's TransformBroadcaster.
+    tf: &'a str,
 }
 
 impl Profiles<'_> {
@@ -86,6 +92,7 @@ impl Profiles<'_> {
 
     fn profile(&self, n: &str, role: Role) -> QosProfile {
         let base = if role == Role::Subscription && n == self.clock { qos::best_effort(self.depth) } else { qos::reliable(self.depth) };
+        let base = if role == Role::Publisher && n == self.tf { qos::reliable(crate::wire::outputs::TF_QOS_DEPTH) } else { base };
         qos::apply(&base, self.override_of(n, role), self.depth)
     }
 
@@ -166,6 +173,10 @@ pub(super) struct Publishers {
     pub(super) estimate: Publisher<ErrorEstimate>,
     pub(super) diagnostics: Publisher<DiagnosticArray>,
     pub(super) param_result: Publisher<StringMsg>,
+    /// `/nav/fix`: the corrected position.
+    pub(super) fix: Publisher<NavSatFix>,
+    /// `/tf` (none with `publish_tf: false`).
+    pub(super) tf: Option<Publisher<TFMessage>>,
     /// `/parameter_events`.
     pub(super) param_events: Publisher<raw::ParameterEvent>,
 }
@@ -209,7 +220,7 @@ pub(super) fn open(args: &RosArgs, name: &str, namespace: &str, settings: &NodeS
     // listen before any endpoint exists so no QoS mismatch is missed
     let status = ctx.domain_participant().status_listener();
     let mut node = new_node(&ctx, args, namespace, name)?;
-    let profiles = Profiles { overrides: &settings.qos_overrides, depth: settings.qos_depth, clock: &names.clock };
+    let profiles = Profiles { overrides: &settings.qos_overrides, depth: settings.qos_depth, clock: &names.clock, tf: &names.tf };
     let mut f = Factory { node: &mut node, profiles: &profiles, watch: QosWatch::default() };
     let ins = f.input(&names.ins, ("nav_correction_msgs", "InsSolution"))?;
     let gnss = f.input(&names.gnss, ("geometry_msgs", "TwistWithCovarianceStamped"))?;
@@ -223,6 +234,8 @@ pub(super) fn open(args: &RosArgs, name: &str, namespace: &str, settings: &NodeS
     let estimate = f.publisher(&names.est, ("nav_correction_msgs", "ErrorEstimate"))?;
     let diagnostics = f.publisher(&names.diag, ("diagnostic_msgs", "DiagnosticArray"))?;
     let param_result = f.publisher(&names.pres, ("std_msgs", "String"))?;
+    let fix_pub = f.publisher(&names.nav_fix, ("sensor_msgs", "NavSatFix"))?;
+    let tf = if settings.publish_tf { Some(f.publisher(&names.tf, ("tf2_msgs", "TFMessage"))?) } else { None };
     let watch = f.watch;
     let qos_summary = profiles.summary(&endpoints, &names);
     let servers = [
@@ -232,7 +245,7 @@ pub(super) fn open(args: &RosArgs, name: &str, namespace: &str, settings: &NodeS
     let param_events = node
         .create_publisher(&ctx.get_parameter_events_topic(), Some(param_services::parameter_events_qos()))
         .map_err(|e| dds("publisher", e))?;
-    let pubs = Publishers { corrected, odometry, estimate, diagnostics, param_result, param_events };
+    let pubs = Publishers { corrected, odometry, estimate, diagnostics, param_result, fix: fix_pub, tf, param_events };
     let opened = Opened { node, fqn, names, pubs, watch, qos_summary, domain, range };
     Ok((opened, Sources { _ctx: ctx, status, ins, gnss, diss, prec, fix, clock, preq, servers }))
 }
@@ -242,7 +255,7 @@ impl Opened {
     pub(super) fn startup_line(&self, estimator: &str, settings: &NodeSettings) -> String {
         let n = &self.names;
         format!(
-            "{} up: domain {}, discovery {:?}, estimator {estimator}, sim time {}; in: {} {} {} {}{}; out: {} {} {} {}; qos: {}; parameter services for {}",
+            "{} up: domain {}, discovery {:?}, estimator {estimator}, sim time {}; in: {} {} {} {}{}; out: {} {} {} {} {}{}; qos: {}; parameter services for {}",
             self.fqn,
             self.domain,
             self.range,
@@ -256,6 +269,8 @@ impl Opened {
             n.odo,
             n.est,
             n.diag,
+            n.nav_fix,
+            if settings.publish_tf { format!(" {}", n.tf) } else { String::new() },
             self.qos_summary,
             param_services::MAPPINGS.map(param_services::mapping_name).join(" and "),
         )

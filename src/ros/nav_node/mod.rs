@@ -114,7 +114,7 @@ impl NavNode {
         let up = o.startup_line(&pipeline.estimator_name(), &settings);
         let n = &o.names;
         let defaults = parameters::flatten(&serde_yaml_ng::to_value(NodeSettings::default()).unwrap_or(Value::Null));
-        let messages = crate::wire::outputs::OutputMessages::new(&settings.frame_id, &settings.child_frame_id, &n.ins);
+        let messages = crate::wire::outputs::OutputMessages::for_node(&settings, &n.ins);
         let me = NavNode {
             name,
             fqn: o.fqn,

@@ -1,5 +1,5 @@
 //! The node's outputs, one function per topic (PX4's `PublishX()`): what the pipeline produced
-//! goes out as corrected navigation, odometry, error estimates and log lines, and the health
+//! goes out as corrected navigation, odometry, the corrected fix, /tf, error estimates and log lines, and the health
 //! statuses as /diagnostics.
 
 use super::health::{self, FilterSnapshot, Level, QosSnapshot, Snapshot, Status};
@@ -45,6 +45,12 @@ impl NavNode {
         match m {
             OutMsg::Corrected(c) => send(f, &self.pubs.corrected, c),
             OutMsg::Odometry(o) => send(f, &self.pubs.odometry, o),
+            OutMsg::Fix(m) => send(f, &self.pubs.fix, m),
+            OutMsg::Tf(m) => {
+                if let Some(p) = &self.pubs.tf {
+                    send(f, p, m)
+                }
+            }
             OutMsg::Estimate(e) => send(f, &self.pubs.estimate, e),
             OutMsg::Log { level, text } => self.say(if level >= Log::WARN { LogLevel::Warn } else { LogLevel::Info }, &text),
         }

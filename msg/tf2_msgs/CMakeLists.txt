@@ -1,0 +1,10 @@
+# tf2_msgs/msg/TFMessage only (see package.xml); msg/ is assembled from msg/standard/tf2_msgs/msg/.
+cmake_minimum_required(VERSION 3.8)
+project(tf2_msgs)
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(geometry_msgs REQUIRED)
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/TFMessage.msg"
+  DEPENDENCIES geometry_msgs)
+ament_package()
