@@ -6,7 +6,7 @@
                           [--duration S]
 
 Records the given topics (default: the node's five inputs, its outputs /nav/corrected,
-/nav/odometry, /nav/error_estimate, /diagnostics, and /sim/truth, /clock) into the rosbag2 bag
+/nav/odometry, /nav/error_estimate, /diagnostics, /nav/fix, /tf, and /sim/truth, /clock) into the rosbag2 bag
 directory BAG (metadata.yaml version 9 + one .mcap), until SIGINT/SIGTERM or --duration.
 
 - Lossless as far as a subscriber can be: every subscription is reliable, volatile, keep_last
@@ -61,6 +61,8 @@ OUTPUT_TOPICS = {
     "/nav/odometry": "nav_msgs/msg/Odometry",
     "/nav/error_estimate": "nav_correction_msgs/msg/ErrorEstimate",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    "/nav/fix": "sensor_msgs/msg/NavSatFix",
+    "/tf": "tf2_msgs/msg/TFMessage",
 }
 SIM_TOPICS = {
     "/sim/truth": "nav_correction_msgs/msg/SimTruth",

@@ -13,7 +13,7 @@ with `navc replay --bag BAG --out-bag OUT` (every other argument, e.g. `--params
 bags that exist already.
 
 Compared, message by message in order (the bag's log_time order), every field of
-/nav/corrected, /nav/odometry, /nav/error_estimate: floats by their bits (NaN == NaN only with the
+/nav/corrected, /nav/odometry, /nav/error_estimate, /nav/fix, /tf (those the recording has): floats by their bits (NaN == NaN only with the
 same bits, -0.0 != 0.0) unless --tolerance X is given (then |a - b| <= X; integers, strings,
 booleans and array lengths stay exact). Printed per topic: the counts, and per field that differs
 the largest absolute difference, how many messages differ and the first one.
@@ -36,7 +36,7 @@ from typing import Dict, List, Optional
 
 HERE = os.path.dirname(os.path.realpath(__file__))
 ROOT = os.path.dirname(HERE)
-OUTPUT_TOPICS = ["/nav/corrected", "/nav/odometry", "/nav/error_estimate"]
+OUTPUT_TOPICS = ["/nav/corrected", "/nav/odometry", "/nav/error_estimate", "/nav/fix", "/tf"]
 USAGE = ("usage: check_replay.py BAG [--tolerance X] [--out-bag DIR] [--json FILE] [--navc PATH] [NAVC REPLAY ARGS...]\n"
          "       check_replay.py --compare RECORDED REPLAYED [--tolerance X] [--json FILE]")
 

@@ -7,8 +7,8 @@ records the node's five inputs, its outputs, /sim/truth and /clock while platfor
 `manoeuvres` into nav_correction_node (the node's defaults). The recorder and the node start
 first; the simulator plays once the recorder's subscriptions have matched the node's outputs and
 every simulator topic has a subscriber. Then `navc replay --bag BAG --out-bag OUT` (the node's
-defaults too) and scripts/check_replay.py compare /nav/corrected, /nav/odometry and
-/nav/error_estimate message by message: tolerance 0 (floats by their bits).
+defaults too) and scripts/check_replay.py compare /nav/corrected, /nav/odometry,
+/nav/error_estimate, /nav/fix and /tf message by message: tolerance 0 (floats by their bits).
 
 Without DDS: check_replay.py's comparison on tiny bags written with rosbags (identical; one field
 one ulp off; not a bag; a bag without the outputs).
@@ -61,15 +61,17 @@ def _has_bag_replay() -> bool:
 # end to end: platform_sim → nav_correction_node, recorded; replayed offline
 
 @nk.reaped
-def _record_flight(out_dir: str, duration_s: float, rate_factor: float, node_args=()) -> dict:
-    """In the test's network namespace: the recorder and the node (`node_args` after --ros-args),
-    then the simulator; the bag closed once the node has stopped."""
+def _record_flight(out_dir: str, duration_s: float, rate_factor: float, node_args=(), outputs=tuple(OUTPUTS)) -> dict:
+    """In the test's network namespace: the recorder (the default topics but only `outputs` of
+    the compared outputs) and the node (`node_args` after --ros-args), then the simulator; the
+    bag closed once the node has stopped."""
     bag = os.path.join(out_dir, "flight")
     ready = os.path.join(out_dir, "recorder.ready")
     rec_log = open(os.path.join(out_dir, "recorder.log"), "w+")
     t0 = time.monotonic()
     counts_file = os.path.join(out_dir, "recorder_counts.json")
-    rec = subprocess.Popen([sys.executable, BAG_RECORD, "-o", bag, "--wait-for", *OUTPUTS, "/diagnostics", "--ready-file", ready,
+    topics = [t for t in bag_record.DEFAULT_TOPICS if t in outputs or t not in OUTPUTS]
+    rec = subprocess.Popen([sys.executable, BAG_RECORD, "-o", bag, "--topics", *topics, "--wait-for", *outputs, "/diagnostics", "--ready-file", ready,
                             "--counts-file", counts_file],
                            stdout=rec_log, stderr=subprocess.STDOUT)
     try:
@@ -99,7 +101,7 @@ def _record_flight(out_dir: str, duration_s: float, rate_factor: float, node_arg
         while time.monotonic() < end and rec.poll() is None:
             c = recorded()
             n_ins = c.get("/ins/solution", 0)
-            if n_ins and c.get("/nav/corrected") == n_ins and c.get("/nav/odometry") == n_ins:
+            if n_ins and all(c.get(t) == n_ins for t in ("/nav/corrected", "/nav/odometry", "/nav/fix", "/tf") if t in outputs):
                 break
             time.sleep(0.02)
         assert node.alive(), node.output()
@@ -127,6 +129,10 @@ NODE_SETTINGS = {
 # the state of its fusion horizon (before: the node's outputs depended on when a pick-off arrived
 # relative to the INS samples, 4.6e-9 on a ~100 (m/s)² twist covariance entry; docs/check_replay.md).
 TOLERANCE = {"defaults": None, "compensation_off": None}
+# The outputs each setting's flight records and compares: /nav/fix and /tf (issue 23: one each per
+# INS, built from the same corrected sample as /nav/odometry) once, with the defaults: comparing
+# their 45 fields × 6000 messages costs ~6 s of this suite per flight.
+COMPARED = {"defaults": OUTPUTS, "compensation_off": ["/nav/corrected", "/nav/odometry", "/nav/error_estimate"]}
 _FLIGHTS = {}
 
 
@@ -144,7 +150,7 @@ def _flight(settings: str) -> dict:
                 f.write(NODE_SETTINGS[settings])
         t0 = time.monotonic()
         r = run_in_netns(_record_flight, out_dir, DURATION_S, RATE_FACTOR, ["--params-file", params] if params else [],
-                         timeout_s=DURATION_S / RATE_FACTOR + 90)
+                         COMPARED[settings], timeout_s=DURATION_S / RATE_FACTOR + 90)
         r["record_wall"] = time.monotonic() - t0
         r["params"] = params
         _FLIGHTS[settings] = r
@@ -199,6 +205,8 @@ def test_recorder_loses_nothing_the_simulator_sent_or_the_node_published(flight)
     assert sent["failed"] == 0 and sent["ins"] == round(DURATION_S * 100), sent
     assert {SENT_TOPIC[k]: counts.get(SENT_TOPIC[k], 0) for k in SENT_TOPIC} == {SENT_TOPIC[k]: sent[k] for k in SENT_TOPIC}, (counts, sent)
     assert counts.get("/nav/corrected") == sent["ins"] and counts.get("/nav/odometry") == sent["ins"], (counts, sent)
+    # issue 23: one corrected fix and one transform (tf_rate_hz 0) per INS too
+    assert counts.get("/nav/fix") == sent["ins"] and counts.get("/tf") == sent["ins"], (counts, sent)
     # each topic in its publisher's order: a sample repaired after a lost datagram (its reception
     # stamp later than the next one's) must not be put after the next one (seen before the fix)
     assert back == {}, back
@@ -238,7 +246,7 @@ def test_node_outputs_replay_bit_for_bit_from_the_recorded_bag(settings, tmp_pat
     sh = subprocess.run([CHECK_SH, r["bag"], "--navc", _navc(), *tol_args, *params], capture_output=True, text=True,
                         env={**os.environ, "NAVC_JAZZY_VENV": os.path.dirname(os.path.dirname(sys.executable))})
     assert sh.returncode == (0 if report["ok"] else 1), (sh.returncode, sh.stdout, sh.stderr)
-    assert sorted(report["topics"]) == sorted(OUTPUTS), report["topics"].keys()
+    assert sorted(report["topics"]) == sorted(COMPARED[settings]), report["topics"].keys()
     for t, tr in report["topics"].items():
         assert tr["in_replay"], f"{t} absent from the replay"
         assert tr["recorded"] == tr["replayed"], f"{t}: recorded {tr['recorded']}, replayed {tr['replayed']}\n{text.getvalue()}"
