@@ -431,8 +431,10 @@ mod tests {
         refused("    map_frame: 'my map'\n", "map_frame");
         refused("    base_link_frame: map\n", "base_link_frame");
         refused("    odom_frame: base_link\n", "odom_frame");
-        let s = NodeSettings::from_params(&params("/**:\n  ros__parameters:\n    odom_frame: odom\n    tf_rate_hz: 50.0\n    publish_tf: false\n"))
-            .unwrap();
+        let s = NodeSettings::from_params(&params(
+            "/**:\n  ros__parameters:\n    odom_frame: odom\n    tf_rate_hz: 50.0\n    publish_tf: false\n",
+        ))
+        .unwrap();
         assert_eq!((s.odom_frame.as_str(), s.tf_rate_hz, s.publish_tf), ("odom", 50.0, false));
         // a parameter file of before issue 23 (frame_id / child_frame_id only) still loads
         let s = NodeSettings::from_params(&params("/**:\n  ros__parameters:\n    frame_id: odom\n    child_frame_id: body\n")).unwrap();

@@ -160,7 +160,8 @@ impl OutputMessages {
                     _ => {
                         self.not_finite += 1;
                         if self.not_finite == 1 {
-                            let text = format!("/tf and /nav/fix: a corrected sample at t = {:.3} s is not finite: left out (counted)", c.t_s);
+                            let text =
+                                format!("/tf and /nav/fix: a corrected sample at t = {:.3} s is not finite: left out (counted)", c.t_s);
                             out(OutMsg::Log { level: Log::WARN, text })
                         }
                     }
@@ -305,7 +306,10 @@ mod tests {
             let v = t.transform.translation;
             assert!((v.x - 500.0).abs() < 1e-6 && (v.y - 1000.0).abs() < 1e-6 && (v.z - 20.0).abs() < 1e-9, "{lat_deg}°: {v:?}");
             let q = t.transform.rotation;
-            assert!(q.x.abs() < 1e-15 && q.y.abs() < 1e-15 && (q.z - FRAC_1_SQRT_2).abs() < 1e-15 && (q.w - FRAC_1_SQRT_2).abs() < 1e-15, "{q:?}");
+            assert!(
+                q.x.abs() < 1e-15 && q.y.abs() < 1e-15 && (q.z - FRAC_1_SQRT_2).abs() < 1e-15 && (q.w - FRAC_1_SQRT_2).abs() < 1e-15,
+                "{q:?}"
+            );
             assert!((norm(&q) - 1.0).abs() < 1e-15);
             assert_eq!((t.header.stamp.sec, t.header.stamp.nanosec), (1, 0));
             // the transform is the odometry's pose, exactly

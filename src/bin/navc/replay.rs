@@ -310,7 +310,11 @@ mod bag_sink {
                 corrected: w.add_topic::<msg::CorrectedNavigation>("/nav/corrected", Qos::NODE)?,
                 odometry: w.add_topic::<msg::Odometry>("/nav/odometry", Qos::NODE)?,
                 fix: w.add_topic::<msg::NavSatFix>("/nav/fix", Qos::NODE)?,
-                tf: if s.publish_tf { Some(w.add_topic::<msg::TFMessage>("/tf", Qos { reliable: true, depth: TF_QOS_DEPTH })?) } else { None },
+                tf: if s.publish_tf {
+                    Some(w.add_topic::<msg::TFMessage>("/tf", Qos { reliable: true, depth: TF_QOS_DEPTH })?)
+                } else {
+                    None
+                },
                 estimate: w.add_topic::<msg::ErrorEstimate>("/nav/error_estimate", Qos::NODE)?,
                 diagnostics: w.add_topic::<DiagnosticArray>("/diagnostics", Qos::NODE)?,
                 rosout: w.add_topic::<Log>("/rosout", Qos::NODE)?,
