@@ -29,11 +29,12 @@ pytestmark = pytest.mark.real_rclpy
 DURATION_S, RATE_FACTOR, TF_RATE_HZ, C_TF_RATE_HZ = 20.0, 5.0, 20.0, 10.0
 R_EARTH_M = 6.371e6          # model::EARTH_RADIUS_M: the node's flat-earth ENU about the first fix
 UNKNOWN_VARIANCE = 1e6       # wire::convert::UNKNOWN_VARIANCE: what the filter does not estimate (up)
-B_REMAPS = [f"{t}:=/b/{t.rsplit('/', 1)[1]}" for t in ("/nav/corrected", "/nav/odometry", "/nav/error_estimate", "/nav/fix", "/diagnostics")]
 
 
-def _stamp(h) -> float:
-    return h.stamp.sec + h.stamp.nanosec * 1e-9
+def _outputs_under(prefix: str) -> list:
+    """`-r` arguments that move a node's outputs but /tf under `prefix` (/nav/fix → /b/fix)."""
+    topics = ("/nav/corrected", "/nav/odometry", "/nav/error_estimate", "/nav/fix", "/diagnostics")
+    return [a for t in topics for a in ("-r", f"{t}:={prefix}/{t.rsplit('/', 1)[1]}")]
 
 
 def _key(h):
@@ -44,12 +45,9 @@ def _key(h):
 def _tf_case():
     from tf2_msgs.msg import TFMessage   # the rosidl-generated package, as a tf2 user imports it
     node_a = nk.NodeProcess("nav_correction_node", ["-p", f"tf_rate_hz:={TF_RATE_HZ}"])
-    node_b = nk.NodeProcess("nav_correction_node", ["-r", "__node:=navc_no_tf", "-p", "publish_tf:=false",
-                                                    *sum((["-r", r] for r in B_REMAPS), [])])
+    node_b = nk.NodeProcess("nav_correction_node", ["-r", "__node:=navc_no_tf", "-p", "publish_tf:=false", *_outputs_under("/b")])
     node_c = nk.NodeProcess("nav_correction_node", ["-r", "__node:=navc_odom", "-p", "odom_frame:=odom", "-p", f"tf_rate_hz:={C_TF_RATE_HZ}",
-                                                    "-r", "/tf:=/c/tf", *sum((["-r", f"{t}:=/c/{t.rsplit('/', 1)[1]}"] for t in
-                                                                              ("/nav/corrected", "/nav/odometry", "/nav/error_estimate",
-                                                                               "/nav/fix", "/diagnostics")), [])])
+                                                    "-r", "/tf:=/c/tf", *_outputs_under("/c")])
     navros.init()
     sim = None
     try:
