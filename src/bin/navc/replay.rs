@@ -33,7 +33,8 @@ pub struct ReplayArgs {
     #[arg(long)]
     no_flush: bool,
     /// Output bag (a directory): the node's output topics `/nav/corrected`, `/nav/odometry`,
-    /// `/nav/error_estimate`, `/diagnostics` (1 Hz) and `/rosout` (mode changes, restarts).
+    /// `/nav/fix`, `/tf` (with `publish_tf`), `/nav/error_estimate`, `/diagnostics` (1 Hz) and
+    /// `/rosout` (mode changes, restarts).
     #[arg(long)]
     out_bag: Option<PathBuf>,
 }
