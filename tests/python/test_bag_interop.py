@@ -244,7 +244,7 @@ def check_decoders_agree(a: dict, b: dict):
         bk.assert_same_sequence(a[topic], b[topic], f"{topic}: rosbags vs mcap_ros2")
 
 
-def check_bag_container(bag: Path, want_topics: dict[str, tuple[str, int]], qos_best_effort=("/clock",)):
+def check_bag_container(bag: Path, want_topics: dict[str, tuple[str, int]], qos_best_effort=("/clock",), depth_of=None):
     """metadata.yaml through rosbags (topics, types, counts, offered QoS); MCAP profile and encodings."""
     from mcap.reader import make_reader
     from rosbags.rosbag2 import Reader
@@ -256,7 +256,8 @@ def check_bag_container(bag: Path, want_topics: dict[str, tuple[str, int]], qos_
         for c in r.connections:
             (q,) = c.ext.offered_qos_profiles
             rel = "BEST_EFFORT" if c.topic in qos_best_effort else "RELIABLE"
-            assert (q.reliability.name, q.durability.name, q.history.name, q.depth) == (rel, "VOLATILE", "KEEP_LAST", 1000), (c.topic, q)
+            depth = (depth_of or {}).get(c.topic, 1000)
+            assert (q.reliability.name, q.durability.name, q.history.name, q.depth) == (rel, "VOLATILE", "KEEP_LAST", depth), (c.topic, q)
             assert c.ext.serialization_format == "cdr"
     with open(bk.mcap_file(bag), "rb") as f:
         m = make_reader(f)
@@ -293,6 +294,25 @@ def test_replay_out_bag_decodes_in_rosbags_and_mcap_ros2_field_for_field(flights
         assert math.isclose(math.hypot(v["x"], v["y"], v["z"]), math.hypot(w["x"], w["y"], w["z"]), rel_tol=1e-12, abs_tol=1e-12), i
         q = o["pose"]["pose"]["orientation"]
         assert math.isclose(q["x"] ** 2 + q["y"] ** 2 + q["z"] ** 2 + q["w"] ** 2, 1.0, rel_tol=1e-12), i
+    # issue 23: /tf (map → base_link, every sample) is the odometry's pose; /nav/fix the corrected
+    # position with the odometry's east/north covariance; across the date line no jump
+    tf, fix = got["/tf"], got["/nav/fix"]
+    assert len(tf) == len(odo) and len(fix) == len(odo)
+    for i, (t, f, o) in enumerate(zip(tf, fix, odo)):
+        (x,) = t["transforms"]
+        assert (x["header"], x["child_frame_id"]) == (o["header"], "base_link"), i
+        p = o["pose"]["pose"]
+        assert x["transform"]["translation"] == p["position"] and x["transform"]["rotation"] == p["orientation"], i
+        assert f["header"]["stamp"] == o["header"]["stamp"] and f["position_covariance_type"] == 3, i
+        c = o["pose"]["covariance"]
+        assert list(f["position_covariance"])[:2] == list(c[:2]) and f["position_covariance"][4] == c[7], i
+    steps = [math.hypot(b["transforms"][0]["transform"]["translation"]["x"] - a["transforms"][0]["transform"]["translation"]["x"],
+                        b["transforms"][0]["transform"]["translation"]["y"] - a["transforms"][0]["transform"]["translation"]["y"])
+             for a, b in zip(tf, tf[1:])]
+    assert max(steps) < 100.0, max(steps)      # a 20 Hz sample of an aircraft: metres, never the 2πR·cos φ of a wrap
+    if flight == "dateline":
+        lons = [f["longitude"] for f in fix]
+        assert min(lons) < -179.0 and max(lons) > 179.0, (min(lons), max(lons))    # it did cross
     # /rosout: every mode change, in order, as the node words it
     lines = [m["msg"] for m in got["/rosout"]]
     modes = [f"mode → {o['mode']} at t = {o['t_s']:.3f} s: {o['reason']}" for o in outputs if o["kind"] == "mode"]
@@ -303,7 +323,8 @@ def test_replay_out_bag_decodes_in_rosbags_and_mcap_ros2_field_for_field(flights
     check_bag_container(bag, {t: (ty, len(got[t])) for t, ty in (
         ("/nav/corrected", "nav_correction_msgs/msg/CorrectedNavigation"), ("/nav/odometry", "nav_msgs/msg/Odometry"),
         ("/nav/error_estimate", "nav_correction_msgs/msg/ErrorEstimate"),
-        ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"), ("/rosout", "rcl_interfaces/msg/Log"))})
+        ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"), ("/rosout", "rcl_interfaces/msg/Log"),
+        ("/nav/fix", "sensor_msgs/msg/NavSatFix"), ("/tf", "tf2_msgs/msg/TFMessage"))}, depth_of={"/tf": 100})
 
 
 def simulated_expected(recs: list[dict]) -> dict[str, list[tuple[int, dict]]]:
