@@ -10,6 +10,7 @@ No DDS, no network: nothing here starts a participant.
 from __future__ import annotations
 
 import ast
+import filecmp
 import os
 import re
 import shutil
@@ -29,7 +30,8 @@ PKG = "nav_correction"
 EXECUTABLES = ("nav_correction_node", "platform_sim", "navc")
 
 ament_index_python = pytest.importorskip(
-    "ament_index_python", reason="ament_index_python (PyPI ros-jazzy-ament-index-python, in the venv of scripts/jazzy_env.sh)")
+    "ament_index_python",
+    reason="ament_index_python (PyPI ros-jazzy-ament-index-python, in the venv of scripts/jazzy_env.sh)")
 from ament_index_python.packages import get_package_prefix, get_package_share_directory  # noqa: E402
 from ament_index_python.resources import get_resource  # noqa: E402
 
@@ -256,3 +258,41 @@ def test_ros2_cli_finds_and_runs_the_installed_package(on_ament_path):
     for exe in EXECUTABLES:
         r = run("run", PKG, exe, "--help")
         assert r.returncode == 0 and re.search(rf"^Usage: {exe} ", r.stdout, re.M), r.stderr
+
+
+def _colcon() -> str | None:
+    return os.environ.get("NAVC_COLCON") or shutil.which("colcon")
+
+
+@pytest.mark.skipif(_colcon() is None, reason="no `colcon` (PyPI colcon-core + colcon-ros + colcon-cmake; "
+                                                "set NAVC_COLCON or put one on PATH)")
+def test_colcon_build_of_scripts_ament_installs_what_the_script_installs(prefix, tmp_path):
+    """scripts/ament as a colcon ament_cmake package, against this venv's ament_cmake (the
+    binaries taken from NAVC_BIN_DIR, no cargo): the script's files of nav_correction, byte for
+    byte, plus the hooks and CMake config that ament_package() and colcon add."""
+    venv = Path(sys.prefix)
+    if not (venv / "share" / "ament_cmake").is_dir() or not (venv / "bin" / "cmake").exists():
+        pytest.skip(f"{venv} has no ament_cmake / cmake (scripts/jazzy_env.sh)")
+    env = dict(os.environ, AMENT_PREFIX_PATH=str(venv), CMAKE_PREFIX_PATH=str(venv),
+               PATH=f"{venv}/bin{os.pathsep}{os.environ['PATH']}")
+    cmd = [_colcon(), "--log-base", str(tmp_path / "log"), "build", "--merge-install",
+           "--build-base", str(tmp_path / "build"), "--install-base", str(tmp_path / "install"),
+           "--base-paths", str(ROOT / "scripts" / "ament"), "--cmake-args", f"-DPython3_EXECUTABLE={sys.executable}",
+           "-DBUILD_TESTING=OFF", f"-DNAVC_BIN_DIR={_bin_dir()}"]
+    r = subprocess.run(cmd, env=env, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    ws = tmp_path / "install"
+
+    def files(p):
+        return {str(f.relative_to(p)) for f in p.rglob("*") if f.is_file() and "nav_correction_msgs" not in str(f)
+                and (f.relative_to(p).parts[:2] in (("lib", PKG), ("share", PKG))
+                     or f.relative_to(p).parts[:3] == ("share", "ament_index", "resource_index"))}
+
+    mine, theirs = files(prefix), files(ws)
+    assert mine <= theirs, f"missing from the colcon install: {sorted(mine - theirs)}"
+    added = (f"share/{PKG}/cmake/", f"share/{PKG}/environment/", f"share/{PKG}/hook/", f"share/{PKG}/local_setup.",
+             f"share/{PKG}/package.", "share/ament_index/resource_index/")
+    assert all(f.startswith(added) for f in theirs - mine), sorted(theirs - mine)
+    for f in mine:
+        assert filecmp.cmp(ws / f, prefix / f, shallow=False), f
+        assert os.access(ws / f, os.X_OK) == os.access(prefix / f, os.X_OK), f
