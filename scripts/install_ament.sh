@@ -47,6 +47,17 @@ while [ $# -gt 0 ]; do
   esac
 done
 
+venv=${NAVC_JAZZY_VENV:-$root/target/jazzy-venv}
+case "$venv" in /*) ;; *) venv=$root/$venv ;; esac
+build_root=${NAVC_AMENT_BUILD:-$root/target/ament-build}
+case "$build_root" in /*) ;; *) build_root=$root/$build_root ;; esac
+if [ "$msgs" = 1 ] && [ ! -x "$venv/bin/python" ] && [ -n "${ROS_DISTRO:-}" ]; then
+  # a sourced ROS 2 has its own Python: a venv build (CPython 3.11, PyPI wheels) would not import there
+  die "ROS 2 $ROS_DISTRO is sourced and there is no venv at $venv: nav_correction_msgs" \
+    "from a venv would be built for the venv's CPython 3.11, not this ROS 2; install with --no-msgs and build" \
+    "nav_correction_msgs with colcon (scripts/make_msg_package.sh; docs/ros.md), or make the venv first (scripts/jazzy_env.sh)"
+fi
+
 # --- PREFIX ------------------------------------------------------------------------------------
 [ -n "$prefix" ] || die "usage: scripts/install_ament.sh [--bin-dir DIR] [--build-msgs] [--no-msgs] PREFIX"
 case "$prefix" in *:*) die "PREFIX '$prefix' has a ':' (it could not be an entry of AMENT_PREFIX_PATH)" ;; esac
@@ -83,10 +94,6 @@ for b in "${bins[@]}"; do
 done
 
 # --- nav_correction_msgs: the venv's build, or one made here -------------------------------------
-venv=${NAVC_JAZZY_VENV:-$root/target/jazzy-venv}
-case "$venv" in /*) ;; *) venv=$root/$venv ;; esac
-build_root=${NAVC_AMENT_BUILD:-$root/target/ament-build}
-case "$build_root" in /*) ;; *) build_root=$root/$build_root ;; esac
 
 # the files of nav_correction_msgs in a prefix (relative), as its ament_cmake install lays them out
 msgs_files() {
