@@ -260,6 +260,41 @@ def test_ros2_cli_finds_and_runs_the_installed_package(on_ament_path):
         assert r.returncode == 0 and re.search(rf"^Usage: {exe} ", r.stdout, re.M), r.stderr
 
 
+
+def _ros2_launch() -> str | None:
+    """A `ros2` whose `launch` verb loads (ros2launch + launch_ros, which imports composition_interfaces)."""
+    ros2 = _ros2()
+    if ros2 is None:
+        return None
+    r = subprocess.run([ros2, "launch", "-h"], capture_output=True, text=True, timeout=60)
+    return ros2 if r.returncode == 0 else None
+
+
+def test_ros2_launch_runs_the_demo_on_loopback_and_ends_with_the_simulator(on_ament_path, tmp_path):
+    """The real `ros2 launch nav_correction demo.launch.py` (when a ros2 with launch_ros is found),
+    in a fresh network namespace (navros.hermetic), with demo.yaml cut to 40 s of flight (2 s wall)."""
+    ros2 = _ros2_launch()
+    if ros2 is None:
+        pytest.skip("no `ros2 launch` (ros2launch, launch, launch_ros and composition_interfaces: none on PyPI)")
+    demo = (on_ament_path / "share" / PKG / "config" / "demo.yaml").read_text()
+    assert "    rate_factor: 20.0\n" in demo
+    short = tmp_path / "short_demo.yaml"
+    short.write_text(demo.replace("    rate_factor: 20.0\n", "    rate_factor: 20.0\n    duration_s: 40.0\n"))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / "scripts"), os.environ.get("PYTHONPATH", "")]))
+    env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
+    r = subprocess.run([sys.executable, "-m", "navros.hermetic", "--", ros2, "launch", PKG, "demo.launch.py",
+                        f"params:={short}"], env=env, capture_output=True, text=True, timeout=120)
+    out = r.stdout + r.stderr
+    assert r.returncode == 0, out[-3000:]
+    assert re.search(r"\[platform_sim-\d+\] .*discovery Localhost", out), out[-3000:]
+    assert re.search(r"\[nav_correction_node-\d+\] .*discovery Localhost", out), out[-3000:]
+    assert re.search(r"platform_sim\]: done at 40\.0 s sim", out), out[-3000:]
+    assert re.search(r"process\[platform_sim-\d+\] was required: shutting down launched system", out), out[-3000:]
+    accepted = re.search(r"nav_correction_node\]: shutting down: (\d+) inputs accepted", out)
+    assert accepted and int(accepted.group(1)) > 0, out[-3000:]
+    print(f"ros2 launch: {accepted.group(0)}", file=sys.stderr)
+
+
 def _colcon() -> str | None:
     return os.environ.get("NAVC_COLCON") or shutil.which("colcon")
 
