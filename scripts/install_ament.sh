@@ -30,6 +30,7 @@
 # libraries or Python of its own in PREFIX), so AMENT_PREFIX_PATH is all `ros2 run` needs.
 # Idempotent: what an earlier run installed of these two packages is removed first.
 set -euo pipefail
+caller=$PWD   # PREFIX and --bin-dir are relative to where the script was called from
 cd "$(dirname "$0")/.."
 root=$PWD
 die() { echo "install_ament.sh: $*" >&2; exit 2; }
@@ -61,7 +62,7 @@ fi
 # --- PREFIX ------------------------------------------------------------------------------------
 [ -n "$prefix" ] || die "usage: scripts/install_ament.sh [--bin-dir DIR] [--build-msgs] [--no-msgs] PREFIX"
 case "$prefix" in *:*) die "PREFIX '$prefix' has a ':' (it could not be an entry of AMENT_PREFIX_PATH)" ;; esac
-prefix=$(realpath -m -- "$prefix")
+prefix=$(cd "$caller" && realpath -m -- "$prefix")
 [ "$prefix" != / ] || die "PREFIX is /: give a folder of its own (e.g. ~/nav_ws/install)"
 [ "$prefix" != "$root" ] || die "PREFIX is the repository itself: give a folder of its own (e.g. target/ament)"
 if [ -e "$prefix" ] && [ ! -d "$prefix" ]; then
@@ -75,7 +76,9 @@ mkdir -p "$prefix" 2>/dev/null || die "cannot create PREFIX $prefix"
 
 # --- the binaries ------------------------------------------------------------------------------
 bins=(nav_correction_node platform_sim navc)
-if [ -z "$bin_dir" ]; then
+if [ -n "$bin_dir" ]; then
+  bin_dir=$(cd "$caller" && realpath -m -- "$bin_dir")
+else
   bin_dir=$root/target/release
   need_build=0
   for b in "${bins[@]}"; do

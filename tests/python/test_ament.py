@@ -43,12 +43,13 @@ def _bin_dir() -> Path:
     return d
 
 
-def _install(prefix: Path, *extra: str, check: bool = True) -> subprocess.CompletedProcess:
+def _install(prefix: Path | str, *extra: str, check: bool = True,
+             cwd: Path | None = None) -> subprocess.CompletedProcess:
     env = dict(os.environ)
     # this interpreter's venv holds rosidl's nav_correction_msgs (scripts/jazzy_env.sh); only read
     env["NAVC_JAZZY_VENV"] = sys.prefix
     cmd = ["bash", str(SCRIPT), "--bin-dir", str(_bin_dir()), *extra, str(prefix)]
-    r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
+    r = subprocess.run(cmd, env=env, cwd=cwd, capture_output=True, text=True, timeout=120)
     if check:
         assert r.returncode == 0, f"{' '.join(cmd)} -> {r.returncode}\n{r.stdout}\n{r.stderr}"
     return r
@@ -214,7 +215,7 @@ def test_package_xml_is_format_3_and_depends_on_the_interfaces_the_nodes_use(on_
 
 def test_reinstall_replaces_what_an_earlier_install_left(tmp_path):
     p = tmp_path / "install"
-    _install(p, "--no-msgs")
+    _install("install", "--no-msgs", cwd=tmp_path)  # relative to the caller's folder, not the repo's
     before = sorted(str(f.relative_to(p)) for f in p.rglob("*"))
     (p / "lib" / PKG / "old_tool").write_text("#!/bin/sh\n")
     (p / "lib" / PKG / "old_tool").chmod(0o755)
