@@ -631,6 +631,9 @@ def test_sigint_exits_within_1s(when):
         assert 700 < r["rate_hz"] < 1300, r["rate_hz"]
     assert r["rc"] == 0, r["log"][-2000:]
     assert "shutting down" in r["log"]
+    # issue 23: RustDDS's endpoint drops once logged ~30 "Cannot remove Reader/Writer GUID" errors here
+    teardown = r["log"][r["log"].index("shutting down"):]
+    assert "[ERROR]" not in teardown, teardown[-2000:]
     assert r["stop_s"] < 1.0, f"SIGINT exit took {r['stop_s']:.3f} s\n{r['log'][-2000:]}"
 
 

@@ -95,6 +95,16 @@ pub fn topic(
     node.create_topic(&parsed, ros2_client::MessageTypeName::new(pkg, ty), q).map_err(|e| RosError::Dds(format!("topic {name}: {e}")))
 }
 
+/// Set once the node has published everything and its endpoints are being dropped.
+static TEARING_DOWN: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// From here on RustDDS's records are dropped (below debug): its endpoint drops after its event
+/// loop has stopped log one "Cannot remove Reader/Writer GUID … Disconnected" error each, ~30 per
+/// node, which is teardown noise, not a fault.
+pub fn begin_teardown() {
+    TEARING_DOWN.store(true, std::sync::atomic::Ordering::Relaxed);
+}
+
 /// stderr logger: ours at `level`; RustDDS/ros2-client at error only (their warnings on loopback
 /// are per-datagram chatter such as "Message size = …"), or at `level` when it is debug.
 struct StderrLogger {
@@ -115,7 +125,11 @@ impl log::Log for StderrLogger {
         if self.enabled(r.metadata()) {
             // RustDDS reports leaving multicast groups that a loopback-only (or namespaced) setup
             // never had; it is shutdown noise, not a fault
-            if !r.target().starts_with("nav_correction") && r.args().to_string().starts_with("leave_multicast_group") {
+            let ours = r.target().starts_with("nav_correction") || r.target().starts_with("platform_sim");
+            if !ours && r.args().to_string().starts_with("leave_multicast_group") {
+                return;
+            }
+            if !ours && self.level < log::LevelFilter::Debug && TEARING_DOWN.load(std::sync::atomic::Ordering::Relaxed) {
                 return;
             }
             let t = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();

@@ -79,6 +79,7 @@ pub fn runtime() -> Result<tokio::runtime::Runtime, RosError> {
 /// ROS 2 tools had queried the node. Everything the node had to publish is out by now; a forced
 /// exit only skips the discovery disposes (peers then drop the node when its lease ends).
 pub fn arm_exit_watchdog(deadline: std::time::Duration) {
+    crate::ros::rcl::context::begin_teardown();
     let spawned = std::thread::Builder::new().name("exit-watchdog".into()).spawn(move || {
         let code = match tokio::runtime::Builder::new_current_thread().enable_all().build() {
             Ok(rt) => rt.block_on(async move {
