@@ -361,7 +361,7 @@ mod tests {
     #[test]
     fn the_fix_carries_the_filters_position_covariance_in_enu_with_its_cross_term() {
         let c = nav(3.25, 0.9, -1.2, 350.0, 0.4);
-        let out = run(&mut settings(|_| {}), &[c.clone()]);
+        let out = run(&mut settings(|_| {}), std::slice::from_ref(&c));
         let f = fixes(&out)[0];
         assert_eq!(f.position_covariance, [9.0, 2.5, 0.0, 2.5, 16.0, 0.0, 0.0, 0.0, crate::wire::convert::UNKNOWN_VARIANCE]);
         assert_eq!(f.position_covariance_type, NavSatFix::COVARIANCE_TYPE_KNOWN);
