@@ -4,7 +4,7 @@
 # requirements (scripts/requirements.txt), and nav_correction_msgs built from msg/ with the real
 # rosidl generators of those wheels and installed into the venv's prefix, where rclpy finds it
 # with no environment variables; beside it tf2_msgs (TFMessage, the /tf message: no wheel of it on
-# PyPI) from msg/tf2_msgs/ and msg/standard/tf2_msgs/msg/, built the same way at the same time.
+# PyPI) from msg/tf2_msgs/ and msg/standard/tf2_msgs/msg/, built the same way after it.
 #
 # Usage: scripts/jazzy_env.sh          progress on stderr; the venv's python on stdout (last line)
 #        PY=$(scripts/jazzy_env.sh) && "$PY" -c 'from nav_correction_msgs.msg import InsSolution'
@@ -99,13 +99,10 @@ scripts/make_msg_package.sh "$build/src" >/dev/null
 mkdir -p "$tfbuild/src/tf2_msgs/msg"
 cp msg/tf2_msgs/package.xml msg/tf2_msgs/CMakeLists.txt "$tfbuild/src/tf2_msgs/"
 cp msg/standard/tf2_msgs/msg/*.msg "$tfbuild/src/tf2_msgs/msg/"
-# the two packages do not depend on each other: built side by side (most of a configure is one
-# Python process: on 2 cores the pair costs about what the larger one does alone)
-build_pkg tf2_msgs "$tfbuild" & tf_pid=$!
-ok=1
-build_pkg nav_correction_msgs "$build" || ok=0
-wait "$tf_pid" || ok=0
-[ "$ok" = 1 ] || exit 1
+# one after the other: side by side (each make -j$(nproc)) took longer on 2 cores than in turn
+# (40 s against 21 + 7.5 s measured here, docs/testing.md)
+build_pkg nav_correction_msgs "$build"
+build_pkg tf2_msgs "$tfbuild"
 # the check a test relies on: the generated packages import in the venv's python, nothing set
 "$py" -c 'from nav_correction_msgs.msg import InsSolution, CorrectedNavigation; from tf2_msgs.msg import TFMessage; import rclpy' >&2 \
   || { log "nav_correction_msgs / tf2_msgs built but do not import"; exit 1; }
