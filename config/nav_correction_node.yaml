@@ -24,6 +24,8 @@ nav_correction_node:
     sensor_timeout_s: 2.0        # an input silent this long is reported stale, s (node clock)
     publisher_timeout_s: 0.5     # two publishers on one input topic: follow the first, ignore the others (counted, WARN);
                                  # follow another only after the followed one is silent this long, s (wall clock)
+    autostart: true              # managed lifecycle (REP-2006): configure → activate at start; false = start unconfigured, driven by
+                                 # ~/change_state (lifecycle_msgs); read-only while running (docs/ros.md, "Lifecycle")
     filter:                      # the estimation pipeline, shared with `navc replay` (src/fusion/config.rs)
       estimator: kalman          # kalman | adaptive | jazwinski | bank  (switchable at run time, see docs/ros.md); parameters below
       kalman:

@@ -49,6 +49,8 @@
 //!   precession feed ([`fusion::precession`]), the drift compensation ([`fusion::compensation`])
 //!   and the outage forecaster's hooks ([`fusion::bridging`]); every input gets a typed
 //!   [`fusion::Verdict`].
+//! - [`lifecycle`] — the REP-2006 managed-node state machine (rcl_lifecycle's states, transitions
+//!   and callback outcomes), pure; the node serves it as `lifecycle_msgs` services.
 //! - [`wire`] — ROS 2 message structs in `.msg` field order (ours and the standard ones used) and
 //!   their conversion to and from the pipeline's types; pure, so bags are read and written without
 //!   middleware.
@@ -81,6 +83,7 @@ pub mod estimate;
 pub mod evaluate;
 pub mod forecast;
 pub mod fusion;
+pub mod lifecycle;
 mod linalg;
 pub mod measure;
 pub mod model;

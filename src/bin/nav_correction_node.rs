@@ -34,7 +34,7 @@ fn main() -> ExitCode {
     }
     let run = || -> Result<(), nav_correction::ros::RosError> {
         let st = main_support::startup("nav_correction_node", argv)?;
-        let settings = NodeSettings::from_params(&st.params)?;
+        let settings = NodeSettings::at_start(&st.params)?;
         main_support::runtime()?.block_on(nav_node::run(st.args, st.name, st.namespace, settings, st.params))
     };
     match run() {

@@ -42,6 +42,10 @@ pub struct NodeSettings {
     /// samples (counted, WARN in /diagnostics); it follows another only once the followed one has
     /// been silent this long, s (wall clock). Default 0.5.
     pub publisher_timeout_s: f64,
+    /// Managed lifecycle (REP-2006): at start, go configure → activate by itself (what a plain
+    /// `ros2 run` expects); false = start unconfigured and wait for `~/change_state`. Read-only
+    /// while running. Default true (docs/ros.md, "Lifecycle").
+    pub autostart: bool,
     /// The estimation pipeline (shared with `navc replay`); see `PipelineConfig` for every key.
     /// `/gnss/fix` is subscribed exactly when `filter.gnss_fix.enabled`; time jumps (a source
     /// restarting, sim → wall time) are `filter.max_gap_s` / `filter.time_jump_s`.
@@ -59,6 +63,7 @@ impl Default for NodeSettings {
             diagnostics_period_s: 1.0,
             sensor_timeout_s: 2.0,
             publisher_timeout_s: 0.5,
+            autostart: true,
             filter: PipelineConfig::default(),
         }
     }
@@ -207,11 +212,30 @@ impl NodeSettings {
         Ok(s)
     }
 
-    pub fn validate(&self) -> Result<(), ParamError> {
+    /// The settings a node process starts with: all validated under `autostart` (an error stops
+    /// the node before any DDS participant, as ever); without it all but `filter.*`, which the
+    /// lifecycle's `configure` validates (as an rclcpp lifecycle node reads its parameters in
+    /// `on_configure`), so a bad pipeline setting is a refused configure, not an exit.
+    pub fn at_start(params: &BTreeMap<String, Value>) -> Result<Self, ParamError> {
+        let s: NodeSettings = from_params(params)?;
+        if s.autostart {
+            s.validate()?;
+        } else {
+            s.validate_node()?;
+        }
+        Ok(s)
+    }
+
+    /// Everything but the pipeline (`filter.*`).
+    fn validate_node(&self) -> Result<(), ParamError> {
         depth(self.qos_depth)?;
         positive("diagnostics_period_s", self.diagnostics_period_s)?;
         positive("sensor_timeout_s", self.sensor_timeout_s)?;
-        positive("publisher_timeout_s", self.publisher_timeout_s)?;
+        positive("publisher_timeout_s", self.publisher_timeout_s)
+    }
+
+    pub fn validate(&self) -> Result<(), ParamError> {
+        self.validate_node()?;
         self.filter.validate().map_err(|e| match e {
             crate::fusion::PipelineError::Config(crate::config::ConfigError { key, why }) => {
                 ParamError::Param { name: format!("filter.{key}"), why }
@@ -356,6 +380,14 @@ mod tests {
             matches!(&e, ParamError::Param { name, why } if name == "filter.diss.gate_probability" && why.contains("`gate.probability` in the same group")),
             "{e}"
         );
+        // without autostart a bad pipeline setting waits for `configure`; the rest is refused at start
+        let bad_filter = params("/**:\n  ros__parameters:\n    autostart: false\n    filter:\n      max_latency_s: -1.0\n");
+        let s = NodeSettings::at_start(&bad_filter).unwrap();
+        assert!(matches!(s.validate(), Err(ParamError::Param { name, .. }) if name == "filter.max_latency_s"));
+        let e = NodeSettings::at_start(&params("/**:\n  ros__parameters:\n    autostart: false\n    qos_depth: 0\n")).unwrap_err();
+        assert!(matches!(&e, ParamError::Param { name, .. } if name == "qos_depth"), "{e}");
+        let e = NodeSettings::at_start(&params("/**:\n  ros__parameters:\n    filter:\n      max_latency_s: -1.0\n")).unwrap_err();
+        assert!(matches!(&e, ParamError::Param { name, .. } if name == "filter.max_latency_s"), "{e}");
         let e = SimSettings::from_params(&params("/**:\n  ros__parameters:\n    rate_factor: 0\n")).unwrap_err();
         assert!(matches!(&e, ParamError::Param { name, .. } if name == "rate_factor"), "{e}");
     }

@@ -33,13 +33,16 @@ pub enum RosError {
     Scenario(String),
     #[error("simulator: {0}")]
     Sim(String),
+    /// The managed lifecycle could not reach its start-up state (`autostart`).
+    #[error("lifecycle: {0}")]
+    Lifecycle(String),
 }
 
 impl RosError {
     /// Exit code: 2 for what the user can fix in arguments, files or environment, 1 otherwise.
     pub fn exit_code(&self) -> u8 {
         match self {
-            RosError::Args(_) | RosError::Env { .. } | RosError::Name(_) | RosError::Scenario(_) => 2,
+            RosError::Args(_) | RosError::Env { .. } | RosError::Name(_) | RosError::Scenario(_) | RosError::Lifecycle(_) => 2,
             RosError::Pipeline(crate::fusion::PipelineError::Config { .. }) => 2,
             _ => 1,
         }

@@ -4,9 +4,10 @@
 //!
 //! Layout: `msg` (the structs) · `types` (each struct's ROS 2 type name and `.msg` definition,
 //! the bag schema check) · `convert` (messages ↔ pipeline types) · `outputs` (the pipeline's outputs as the
-//! node publishes them).
+//! node publishes them) · `lifecycle` (lifecycle_msgs).
 
 pub mod convert;
+pub mod lifecycle;
 pub mod msg;
 pub mod outputs;
 pub mod types;

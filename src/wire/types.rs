@@ -1,6 +1,7 @@
 //! Each message struct's ROS 2 type name and `.msg` definition: what a bag's schema (`ros2msg`)
 //! carries, and the check that a bag's schema is the layout this build decodes.
 
+use super::lifecycle::TransitionEvent;
 use super::msg::*;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
@@ -32,6 +33,7 @@ ros_messages!(
     Clock => "rosgraph_msgs/msg/Clock",
     Log => "rcl_interfaces/msg/Log",
     StringMsg => "std_msgs/msg/String",
+    TransitionEvent => "lifecycle_msgs/msg/TransitionEvent",
 );
 
 /// Every type's `.msg` text: ours from `msg/`, the standard ones as Jazzy installs them
@@ -62,6 +64,10 @@ const DEFINITIONS: &[(&str, &str)] = &[
     ("diagnostic_msgs/msg/DiagnosticArray", include_str!("../../msg/standard/diagnostic_msgs/msg/DiagnosticArray.msg")),
     ("rosgraph_msgs/msg/Clock", include_str!("../../msg/standard/rosgraph_msgs/msg/Clock.msg")),
     ("rcl_interfaces/msg/Log", include_str!("../../msg/standard/rcl_interfaces/msg/Log.msg")),
+    ("lifecycle_msgs/msg/State", include_str!("../../msg/standard/lifecycle_msgs/msg/State.msg")),
+    ("lifecycle_msgs/msg/Transition", include_str!("../../msg/standard/lifecycle_msgs/msg/Transition.msg")),
+    ("lifecycle_msgs/msg/TransitionDescription", include_str!("../../msg/standard/lifecycle_msgs/msg/TransitionDescription.msg")),
+    ("lifecycle_msgs/msg/TransitionEvent", include_str!("../../msg/standard/lifecycle_msgs/msg/TransitionEvent.msg")),
 ];
 
 /// The `.msg` text of `type_name` (`pkg/msg/Type`).
@@ -229,6 +235,7 @@ mod tests {
             Clock::TYPE_NAME,
             Log::TYPE_NAME,
             StringMsg::TYPE_NAME,
+            TransitionEvent::TYPE_NAME,
         ] {
             let full = full_definition(name).unwrap_or_else(|| panic!("{name}: a nested type has no definition"));
             assert!(check_schema(name, &full).is_ok(), "{name}: its own schema must pass");

@@ -9,6 +9,7 @@ use crate::params::settings::{node_topics as t, NodeSettings};
 use crate::ros::qos::{self, QosWatch};
 use crate::ros::rcl::args::RosArgs;
 use crate::ros::rcl::context::{self, make_context, new_node, DiscoveryRange};
+use crate::ros::rcl::lifecycle::{Lifecycle, LifecycleServers};
 use crate::ros::rcl::param_services::{self, ParamServers};
 use crate::ros::RosError;
 use crate::wire::convert::*;
@@ -179,6 +180,8 @@ pub(super) struct Opened {
     pub(super) watch: QosWatch,
     /// Every endpoint's QoS, for the start-up line.
     pub(super) qos_summary: String,
+    /// `~/transition_event`.
+    pub(super) life_events: Publisher<crate::wire::lifecycle::TransitionEvent>,
     pub(super) domain: u16,
     pub(super) range: DiscoveryRange,
 }
@@ -196,6 +199,7 @@ pub(super) struct Sources {
     pub(super) clock: Option<Subscription<Clock>>,
     pub(super) preq: Subscription<StringMsg>,
     pub(super) servers: [ParamServers; 2],
+    pub(super) lifecycle: [LifecycleServers; 2],
 }
 
 /// Open the node `namespace`/`name` with every endpoint `settings` call for.
@@ -232,9 +236,10 @@ pub(super) fn open(args: &RosArgs, name: &str, namespace: &str, settings: &NodeS
     let param_events = node
         .create_publisher(&ctx.get_parameter_events_topic(), Some(param_services::parameter_events_qos()))
         .map_err(|e| dds("publisher", e))?;
+    let life = Lifecycle::open(&mut node, args, name, &fqn)?;
     let pubs = Publishers { corrected, odometry, estimate, diagnostics, param_result, param_events };
-    let opened = Opened { node, fqn, names, pubs, watch, qos_summary, domain, range };
-    Ok((opened, Sources { _ctx: ctx, status, ins, gnss, diss, prec, fix, clock, preq, servers }))
+    let opened = Opened { node, fqn, names, pubs, watch, qos_summary, life_events: life.events, domain, range };
+    Ok((opened, Sources { _ctx: ctx, status, ins, gnss, diss, prec, fix, clock, preq, servers, lifecycle: life.servers }))
 }
 
 impl Opened {
@@ -303,9 +308,9 @@ impl Sources {
 }
 
 /// One service's two servers (one per mapping) as one stream of `(mapping index, request)`.
-pub(super) fn both<'a, Q, A>(
-    servers: &'a [ParamServers; 2],
-    pick: impl Fn(&'a ParamServers) -> &'a Server<Q, A>,
+pub(super) fn both<'a, S, Q, A>(
+    servers: &'a [S; 2],
+    pick: impl Fn(&'a S) -> &'a Server<Q, A>,
 ) -> impl FusedStream<Item = (usize, ReadResult<(RmwRequestId, Q)>)> + Unpin + 'a
 where
     Q: Message + 'static,

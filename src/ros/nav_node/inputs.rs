@@ -300,6 +300,9 @@ impl Latency {
 impl NavNode {
     /// One input through the pipeline, booked on its topic.
     pub(super) fn feed(&mut self, which: usize, input: Input, info: &MessageInfo) {
+        if self.dropped_unless_active(which) {
+            return;
+        }
         let taken = Instant::now();
         let now = self.now_s();
         let silence = Duration::from_secs_f64(self.settings.publisher_timeout_s);
@@ -310,8 +313,9 @@ impl NavNode {
         if !admitted {
             return;
         }
-        let step = self.pipeline.push(input);
-        let refused_steps = self.pipeline.counters().refused_steps;
+        let Some(pipeline) = self.pipeline.as_mut() else { return };
+        let step = pipeline.push(input);
+        let refused_steps = pipeline.counters().refused_steps;
         if let Some(w) = book(&mut self.inputs, &step.verdicts, refused_steps, self.settings.filter.max_latency_s) {
             self.say(LogLevel::Warn, &w);
         }

@@ -17,6 +17,7 @@
 mod endpoints;
 mod health;
 mod inputs;
+mod lifecycle;
 mod params;
 mod publish;
 
@@ -44,7 +45,9 @@ pub struct NavNode {
     fqn: String,
     settings: NodeSettings,
     params: BTreeMap<String, Value>,
-    pipeline: Pipeline,
+    /// The estimation pipeline, built by the lifecycle's configure (none while unconfigured).
+    pipeline: Option<Pipeline>,
+    life: lifecycle::Life,
     pubs: Publishers,
     inputs: Vec<InputStats>,
     sim_time_s: Option<f64>,
@@ -83,10 +86,14 @@ pub async fn run(
 ) -> Result<(), RosError> {
     let (opened, sources) = endpoints::open(&args, &name, &namespace, &settings)?;
     let mut me = NavNode::new(opened, name, settings, params)?;
+    if me.settings.autostart {
+        me.autostart().map_err(RosError::Lifecycle)?;
+    }
     me.serve(&sources).await?;
     // everything is published: whatever RustDDS's drop does from here, exit within 1 s
     main_support::arm_exit_watchdog(Duration::from_secs(1));
     me.say_shutdown();
+    me.finalize();
     Ok(())
 }
 
@@ -103,15 +110,9 @@ async fn maybe<S: Stream + Unpin>(s: &mut Option<S>) -> Option<S::Item> {
 }
 
 impl NavNode {
-    /// The node on its endpoints, its pipeline built; says the start-up line.
+    /// The node on its endpoints, unconfigured (no pipeline); says the start-up line.
     fn new(o: Opened, name: String, settings: NodeSettings, params: BTreeMap<String, Value>) -> Result<Self, RosError> {
-        let mut pipeline = Pipeline::new(settings.filter.clone())?;
-        // the outage forecaster's models are built on a worker thread, off the INS→corrected path
-        match crate::forecast::Threaded::spawn() {
-            Ok(worker) => pipeline.set_bridging_executor(Box::new(worker)),
-            Err(e) => log::warn!("outage forecaster: no worker thread ({e}); models are built inline"),
-        }
-        let up = o.startup_line(&pipeline.estimator_name(), &settings);
+        let up = o.startup_line(settings.filter.estimator.name(), &settings);
         let n = &o.names;
         let defaults = parameters::flatten(&serde_yaml_ng::to_value(NodeSettings::default()).unwrap_or(Value::Null));
         let messages = crate::wire::outputs::OutputMessages::new(&settings.frame_id, &settings.child_frame_id, &n.ins);
@@ -121,7 +122,8 @@ impl NavNode {
             inputs: [&n.ins, &n.gnss, &n.diss, &n.prec, &n.fix].map(|t| InputStats::new(t)).to_vec(),
             settings,
             params,
-            pipeline,
+            pipeline: None,
+            life: lifecycle::Life::new(o.life_events),
             pubs: o.pubs,
             sim_time_s: None,
             messages,
@@ -164,12 +166,16 @@ impl NavNode {
     }
 
     fn say_shutdown(&self) {
-        let c = self.pipeline.counters();
+        let c = self.pipeline.as_ref().map(|p| p.counters()).unwrap_or_default();
         let malformed = self.inputs.iter().map(|s| s.malformed).sum::<u64>();
+        let dropped = match self.life.dropped_total() {
+            0 => String::new(),
+            n => format!("; {n} sensor messages read and dropped while not active"),
+        };
         self.say(
             LogLevel::Info,
             &format!(
-                "shutting down: {} inputs accepted, {} late, {} rejected, {malformed} malformed, {} refused steps",
+                "shutting down: {} inputs accepted, {} late, {} rejected, {malformed} malformed, {} refused steps{dropped}",
                 c.accepted, c.late, c.rejected_input, c.refused_steps
             ),
         );
@@ -206,12 +212,19 @@ impl NavNode {
         let mut set_s = endpoints::both(sv, |s| &s.set);
         let mut atomic_s = endpoints::both(sv, |s| &s.set_atomically);
         let mut describe_s = endpoints::both(sv, |s| &s.describe);
+        let lv = &src.lifecycle;
+        let mut change_state_s = endpoints::both(lv, |s| &s.change_state);
+        let mut get_state_s = endpoints::both(lv, |s| &s.get_state);
+        let mut states_s = endpoints::both(lv, |s| &s.get_available_states);
+        let mut transitions_s = endpoints::both(lv, |s| &s.get_available_transitions);
+        let mut graph_s = endpoints::both(lv, |s| &s.get_transition_graph);
         let mut diag_timer = tokio::time::interval(Duration::from_secs_f64(self.settings.diagnostics_period_s));
         diag_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         let signal = |k| tokio::signal::unix::signal(k).map_err(|e| RosError::Io(e.to_string()));
         let mut sigterm = signal(tokio::signal::unix::SignalKind::terminate())?;
         let mut sigint = signal(tokio::signal::unix::SignalKind::interrupt())?;
         let mut turn = Turn::default();
+        let mut change = None;
         loop {
             // unbiased: at kHz INS rates a biased select would starve the 10 Hz aids until they fall
             // out of the lateness window; what else is ready is taken below and fed in write order
@@ -244,11 +257,28 @@ impl NavNode {
                 (m, r) = describe_s.select_next_some() => {
                     self.answer(m, "describe_parameters", &sv[m].describe, r, |me, q| me.describe_parameters(q))
                 },
+                // taken after the loop turn: what the readers hold first
+                c = change_state_s.select_next_some() => change = Some(c),
+                (m, r) = get_state_s.select_next_some() => self.answer(m, "get_state", &lv[m].get_state, r, |me, q| me.get_state(q)),
+                (m, r) = states_s.select_next_some() => {
+                    self.answer(m, "get_available_states", &lv[m].get_available_states, r, |_, _| crate::wire::lifecycle::available_states())
+                },
+                (m, r) = transitions_s.select_next_some() => {
+                    self.answer(m, "get_available_transitions", &lv[m].get_available_transitions, r, |me, q| me.get_available_transitions(q))
+                },
+                (m, r) = graph_s.select_next_some() => {
+                    self.answer(m, "get_transition_graph", &lv[m].get_transition_graph, r, |_, _| crate::wire::lifecycle::transition_graph())
+                },
                 ev = status_s.select_next_some() => self.on_status(&ev),
                 _ = diag_timer.tick().fuse() => self.publish_diagnostics(),
             }
-            if !turn.is_empty() {
+            if !turn.is_empty() || change.is_some() {
                 self.finish_turn(&mut turn, &mut sensors, &mut status_s);
+            }
+            // a transition takes effect after every sensor message that reached the node before
+            // its request (fused if active, dropped if not), not at a random point among them
+            if let Some((m, r)) = change.take() {
+                self.answer(m, "change_state", &lv[m].change_state, r, |me, q| me.change_state(q));
             }
         }
         Ok(())

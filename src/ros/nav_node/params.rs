@@ -67,8 +67,9 @@ impl NavNode {
         }
         // the same configuration again (`ros2 param load` of the file in force) keeps the running
         // estimator's state: windows, q̂, the bank's learnt weights
-        if s.filter != self.settings.filter {
-            self.pipeline.reconfigure(s.filter.clone()).map_err(|e| e.to_string())?;
+        // no pipeline (unconfigured): the next configure builds it from these
+        if let Some(p) = self.pipeline.as_mut().filter(|_| s.filter != self.settings.filter) {
+            p.reconfigure(s.filter.clone()).map_err(|e| e.to_string())?;
         }
         self.settings = s;
         self.params = params;
@@ -101,7 +102,7 @@ impl NavNode {
     fn outcome(&self, via: &str, r: &Result<String, String>) -> String {
         match r {
             Ok(applied) => {
-                let m = format!("ok: {applied} (estimator now {})", self.pipeline.estimator_name());
+                let m = format!("ok: {applied} (estimator now {})", self.estimator_name());
                 self.say(LogLevel::Info, &format!("{via}: {m}"));
                 m
             }

@@ -52,21 +52,22 @@ impl NavNode {
 
     /// `/diagnostics`: the health statuses of the period since the last report.
     pub(super) fn publish_diagnostics(&mut self) {
+        // an output as the others: only while active (docs/ros.md, "Lifecycle")
+        let Some(filter) = self.pipeline.as_ref().filter(|_| self.is_active()).map(FilterSnapshot::from_pipeline) else { return };
         let now = self.now_s();
-        let statuses = health::statuses(&self.health_snapshot(now));
+        let statuses = health::statuses(&self.health_snapshot(now, filter));
         let d = DiagnosticArray { header: header(now, ""), status: statuses.into_iter().map(diagnostic_status).collect() };
         send(&mut self.publish_failures, &self.pubs.diagnostics, d);
     }
 
     /// What the report is decided from; starts the next period.
-    fn health_snapshot(&mut self, now: f64) -> Snapshot {
+    fn health_snapshot(&mut self, now: f64, filter: FilterSnapshot) -> Snapshot {
         let dt = self.report_period(now);
         let window = Duration::from_secs_f64(self.settings.sensor_timeout_s);
         let fix = self.settings.filter.gnss_fix.enabled;
         let inputs =
             self.inputs.iter_mut().enumerate().filter(|(i, _)| *i != FIX || fix).map(|(i, st)| st.report(i == INS, now, window, dt));
         let inputs = inputs.collect();
-        let filter = FilterSnapshot::from_pipeline(&self.pipeline);
         let counters_at_report = std::mem::replace(&mut self.counters_at_report, filter.counters);
         let f = &self.settings.filter;
         Snapshot {

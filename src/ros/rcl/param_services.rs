@@ -10,7 +10,8 @@
 //! inline QoS ("Enhanced"), rmw_cyclonedds_cpp by a 16-byte header (client id, sequence) in front
 //! of the payload. Each service has one server per mapping on the same topics, so every request
 //! reaches both; it decodes in its own mapping only (the other reads 16 bytes too many or too few
-//! and fails), and a reply is correlated by the client of that mapping only.
+//! and fails), and a reply is correlated by the client of that mapping only. [`server`] makes
+//! every service of the node so (the lifecycle services too: [`super::lifecycle`]).
 
 use crate::ros::RosError;
 use ros2_client::dds::{Node, Server, ServiceMapping};
@@ -57,27 +58,37 @@ pub struct ParamServers {
     pub describe: Server<DescribeParametersRequest, DescribeParametersResponse>,
 }
 
+/// One server of `~/<service>` (type `<pkg>/srv/<ty>`) under the node `fqn` in `mapping`, with
+/// the services' QoS; errors name the service. Every service of the node is made by this.
+pub fn server<Q, A>(
+    node: &mut Node,
+    fqn: &str,
+    mapping: ServiceMapping,
+    service: &str,
+    (pkg, ty): (&str, &str),
+) -> Result<Server<Q, A>, RosError>
+where
+    Q: ros2_client::Message + Clone + 'static,
+    A: ros2_client::Message + 'static,
+{
+    let q = service_qos();
+    let n = Name::new(fqn, service).map_err(|e| RosError::Name(format!("{fqn}/{service}: {e}")))?;
+    node.create_server(mapping, &n, &ServiceTypeName::new(pkg, ty), q.clone(), q)
+        .map_err(|e| RosError::Dds(format!("service {fqn}/{service}: {e}")))
+}
+
 impl ParamServers {
     /// The six services under the node's fully qualified name.
     pub fn create(node: &mut Node, fqn: &str, mapping: ServiceMapping) -> Result<Self, RosError> {
-        let q = service_qos();
-        // one server: `~/<service>` of type rcl_interfaces/srv/<Type>, errors naming the service
-        macro_rules! server {
-            ($service:literal, $ty:literal) => {
-                Name::new(fqn, $service).map_err(|e| RosError::Name(format!("{fqn}/{}: {e}", $service))).and_then(|n| {
-                    node.create_server(mapping, &n, &ServiceTypeName::new("rcl_interfaces", $ty), q.clone(), q.clone())
-                        .map_err(|e| RosError::Dds(format!("service {fqn}/{}: {e}", $service)))
-                })?
-            };
-        }
+        const R: &str = "rcl_interfaces";
         Ok(ParamServers {
             mapping,
-            list: server!("list_parameters", "ListParameters"),
-            get: server!("get_parameters", "GetParameters"),
-            get_types: server!("get_parameter_types", "GetParameterTypes"),
-            set: server!("set_parameters", "SetParameters"),
-            set_atomically: server!("set_parameters_atomically", "SetParametersAtomically"),
-            describe: server!("describe_parameters", "DescribeParameters"),
+            list: server(node, fqn, mapping, "list_parameters", (R, "ListParameters"))?,
+            get: server(node, fqn, mapping, "get_parameters", (R, "GetParameters"))?,
+            get_types: server(node, fqn, mapping, "get_parameter_types", (R, "GetParameterTypes"))?,
+            set: server(node, fqn, mapping, "set_parameters", (R, "SetParameters"))?,
+            set_atomically: server(node, fqn, mapping, "set_parameters_atomically", (R, "SetParametersAtomically"))?,
+            describe: server(node, fqn, mapping, "describe_parameters", (R, "DescribeParameters"))?,
         })
     }
 }

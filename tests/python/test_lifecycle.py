@@ -1,0 +1,247 @@
+"""The node as a managed lifecycle node (REP-2006, issue 23 item 4), driven as a lifecycle manager
+or `ros2 lifecycle set` drives it: real rclpy service clients of lifecycle_msgs/srv/ChangeState,
+GetState, GetAvailableStates and GetAvailableTransitions over Fast DDS, and a subscription to
+~/transition_event. rclpy has no lifecycle client class (rclpy.lifecycle holds the server side:
+LifecycleNode, LifecyclePublisher, ManagedEntity), so these are plain clients with the
+lifecycle_msgs types, as `ros2 lifecycle` makes them. An rclpy LifecycleNode in the same process
+is the oracle of what rcl_lifecycle (rclcpp's and rclpy's state machine) answers.
+
+The flight (autostart false, a bad `filter.max_latency_s` at start): configure refused (through
+errorprocessing back to unconfigured), the parameter fixed through the parameter services,
+configure → inactive, activate → outputs, deactivate → none, activate → outputs, deactivate,
+cleanup → unconfigured, shutdown → finalized; an invalid transition refused on the way. Each
+phase gets its own INS stamps, and every sensor message of a phase is acknowledged before the
+next request (the node takes what reached it before a transition), so what flowed in each phase
+is exact.
+"""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+import navros
+from navros.hermetic import run_in_netns
+from navros.params import ParameterClient
+import nodekit as nk
+
+pytestmark = pytest.mark.real_rclpy
+
+NODE = "/nav_correction_node"
+PHASE_S = 2.0       # flight time per phase, s
+RATE = 6.0          # time compression of the player
+
+# (requests by label, phase name): each phase is flown after its requests
+PLAN = [
+    ((), "unconfigured (configure refused)"),
+    (("configure",), "inactive"),
+    (("activate",), "active"),
+    (("deactivate",), "inactive"),
+    (("activate",), "active (again)"),
+    (("deactivate", "cleanup"), "unconfigured"),
+    (("shutdown",), "finalized"),
+]
+
+
+class Lifecycle:
+    """The lifecycle services of one node, called with rclpy's own clients."""
+
+    def __init__(self, node, target: str):
+        from lifecycle_msgs import srv
+        self.node, self.raw = node, node._node
+        self.types = {"change_state": srv.ChangeState, "get_state": srv.GetState,
+                      "get_available_states": srv.GetAvailableStates,
+                      "get_available_transitions": srv.GetAvailableTransitions}
+        self.clients = {s: self.raw.create_client(t, f"{target}/{s}") for s, t in self.types.items()}
+
+    def wait(self, timeout_s: float) -> bool:
+        return navros.spin_until(self.node, lambda: all(c.service_is_ready() for c in self.clients.values()), timeout_s)
+
+    def call(self, service: str, timeout_s: float = 5.0, **fields):
+        req = self.types[service].Request()
+        for k, v in fields.items():
+            setattr(req, k, v)
+        fut = self.clients[service].call_async(req)
+        assert navros.spin_until(self.node, fut.done, timeout_s), f"{service}: no reply within {timeout_s} s"
+        return fut.result()
+
+    def change(self, label: str = "", id: int = 0) -> bool:
+        from lifecycle_msgs.msg import Transition
+        return bool(self.call("change_state", transition=Transition(id=id, label=label)).success)
+
+    def state(self):
+        s = self.call("get_state").current_state
+        return (s.id, s.label)
+
+    def transitions(self):
+        return [(d.transition.id, d.transition.label, d.start_state.id, d.goal_state.id)
+                for d in self.call("get_available_transitions").available_transitions]
+
+    def states(self):
+        return [(s.id, s.label) for s in self.call("get_available_states").available_states]
+
+
+@nk.reaped
+def _lifecycle_case():
+    from rclpy.lifecycle import LifecycleNode
+    n_phases = len(PLAN)
+    records = nk.read_log(nk.simulate(PHASE_S * n_phases + 0.5, nk.BIG_ERRORS))
+    node_proc = nk.NodeProcess("nav_correction_node", ["-p", "autostart:=false", "-p", "diagnostics_period_s:=0.1",
+                                                       "-p", "filter.max_latency_s:=-1.0"])
+    navros.init()
+    out = {"phases": [], "refused": {}}
+    try:
+        node = navros.create_node("lifecycle_probe")
+        oracle = LifecycleNode("oracle")          # rcl_lifecycle's own answers
+        node._executor.add_node(oracle)
+        events = []
+        ev_sub = node.create_subscription("lifecycle_msgs/msg/TransitionEvent", f"{NODE}/transition_event",
+                                          lambda e: events.append((e.start_state.id, e.goal_state.id, e.transition.id,
+                                                                   e.transition.label, e.timestamp)), qos_depth=100)
+        col = nk.Collector(node, {t: nk.OUTPUTS[t] for t in ("/nav/corrected", "/nav/odometry", "/nav/error_estimate", "/diagnostics")})
+        player = nk.Player(node, depth=1000)
+        life, theirs = Lifecycle(node, NODE), Lifecycle(node, "/oracle")
+        params = ParameterClient(node, NODE)
+        assert life.wait(20.0) and theirs.wait(10.0) and params.wait_for_services(10.0), node_proc.output()
+        assert player.wait_matched(node, col) and nk.publishers_matched(node, [ev_sub], 10.0), node_proc.output()
+        out["states"], out["oracle_states"] = life.states(), theirs.states()
+
+        def answers(phase):
+            return dict(state=life.state(), transitions=life.transitions(), oracle=theirs.transitions(),
+                        estimator=params.get(["filter.estimator"])[0])
+
+        # configure with the bad setting: refused via errorprocessing; the parameter services still work
+        out["first_state"] = life.state()
+        out["bad_configure"] = life.change("configure")
+        out["after_bad_configure"] = life.state()
+        out["invalid_activate"] = life.change("activate")
+        out["fix"] = params.set({"filter.max_latency_s": 1.0})
+        for i, (request, name) in enumerate(PLAN):
+            t_req = time.time()
+            ok = None
+            for label in request:
+                ok = life.change(label) if ok in (None, True) else ok
+                assert theirs.change(label), f"the oracle refused {label}"
+            t_resp = time.time()
+            a = answers(name)
+            if name == "inactive" and i == 1:
+                # an invalid transition by id: deactivate (4) from inactive
+                out["refused"]["deactivate_from_inactive"] = (life.change(id=4), life.state())
+            t0 = i * PHASE_S
+            sent = dict(player.sent)
+            marks = nk.Marks()
+            player.play(node, records, rate_factor=RATE, t_from=t0, t_to=t0 + PHASE_S, marks=marks)
+            for p in player.pub.values():
+                # every message of the phase reached the node before the next request
+                assert p.wait_for_all_acked(navros_duration(5.0)), f"{name}: the node did not acknowledge the phase's input"
+            ins = player.sent["ins"] - sent.get("ins", 0)
+            sent_all = sum(player.sent.values()) - sum(sent.values())
+            out["phases"].append(dict(name=name, request=" + ".join(request), ok=ok, t0=t0, t_req=t_req, t_resp=t_resp, ins=ins,
+                                      sent_all=sent_all, ins_stamps=marks.t,
+                                      alive=node_proc.alive(), **a))
+        out["end_state"] = life.state()
+        out["end_transitions"] = life.transitions()
+        out["refused"]["configure_from_finalized"] = (life.change("configure"), life.state())
+        # the outputs of the active phases are out (published before the replies): wait for them
+        active = [p for p in out["phases"] if p["name"].startswith("active")]
+        want = sum(p["ins"] for p in active)
+        navros.spin_until(node, lambda: sum(1 for _, m in col.msgs["/nav/corrected"]) >= want, 5.0)
+        navros.spin_until(node, lambda: len(events) >= 17, 3.0)
+        out["events"] = list(events)
+        out["outputs"] = {t: [(w, nk.stamp_of(m)) for w, m in ms] for t, ms in col.msgs.items()}
+        out["alive_finalized"] = node_proc.alive()
+        node_proc.stop()
+        out["log"] = node_proc.output()
+        node._executor.remove_node(oracle)
+        oracle.destroy_node()
+    finally:
+        navros.shutdown()
+    return out
+
+
+def navros_duration(s: float):
+    from rclpy.duration import Duration
+    return Duration(seconds=s)
+
+
+def _flowed(r) -> list:
+    """Per phase: outputs stamped with one of the phase's INS stamps (corrected, odometry) or within
+    the phase's flight time (estimates: fusion-horizon stamps), and the /diagnostics the node
+    stamped between the phase's transition and the next request."""
+    rows = []
+    phases = r["phases"]
+    for i, p in enumerate(phases):
+        lo, hi = p["t0"], p["t0"] + PHASE_S
+        wall_lo = p["t_resp"]
+        wall_hi = phases[i + 1]["t_req"] if i + 1 < len(phases) else float("inf")
+        ins = {round(t, 6) for t in p["ins_stamps"]}
+        count = {t: sum(1 for _, s in r["outputs"][t] if round(s, 6) in ins) for t in ("/nav/corrected", "/nav/odometry")}
+        count["/nav/error_estimate"] = sum(1 for _, s in r["outputs"]["/nav/error_estimate"] if lo <= s < hi)
+        count["/diagnostics"] = sum(1 for _, s in r["outputs"]["/diagnostics"] if wall_lo < s < wall_hi)
+        rows.append(dict(p, **count))
+    return rows
+
+
+def test_lifecycle_transitions_driven_by_rclpy_clients():
+    r = run_in_netns(_lifecycle_case, timeout_s=120)
+    log = r["log"]
+    # the machine is rcl_lifecycle's: the same states and, in every state, the same transitions
+    assert r["states"] == r["oracle_states"] and len(r["states"]) == 11, (r["states"], r["oracle_states"])
+    for p in r["phases"]:
+        assert p["transitions"] == p["oracle"], (p["name"], p["transitions"], p["oracle"])
+    assert r["end_transitions"] == [], r["end_transitions"]
+
+    # autostart false: unconfigured; a configure the parameters do not allow goes through
+    # errorprocessing back to unconfigured; an invalid transition is refused, changing nothing
+    assert r["first_state"] == (1, "unconfigured"), r["first_state"]
+    assert r["bad_configure"] is False and r["after_bad_configure"] == (1, "unconfigured"), r
+    assert "filter.max_latency_s" in log, log[-3000:]
+    assert r["invalid_activate"] is False, r
+    assert r["fix"] == [(True, "")], r["fix"]
+    assert r["refused"]["deactivate_from_inactive"] == (False, (2, "inactive")), r["refused"]
+    assert r["refused"]["configure_from_finalized"] == (False, (4, "finalized")), r["refused"]
+
+    want_state = {"unconfigured (configure refused)": 1, "inactive": 2, "active": 3, "active (again)": 3,
+                  "unconfigured": 1, "finalized": 4}
+    rows = _flowed(r)
+    print("\n[rclpy] lifecycle transitions driven by rclpy's clients (state, answer, what flowed per phase):")
+    for row in rows:
+        print(f"  {row['request'] or '(start)':>20} → {row['state'][1]:<12} ok={row['ok']!s:<5} INS sent {row['ins']:>3}: "
+              f"corrected {row['/nav/corrected']:>3}, odometry {row['/nav/odometry']:>3}, "
+              f"error_estimate {row['/nav/error_estimate']:>3}, diagnostics {row['/diagnostics']:>2}; "
+              f"parameter get: {row['estimator']}")
+    for row in rows:
+        name = row["name"]
+        assert row["state"][0] == want_state[name], (name, row["state"])
+        assert row["ok"] in (None, True), (name, row["ok"])
+        assert row["alive"], (name, log[-3000:])
+        assert row["estimator"] == "kalman", (name, row["estimator"])   # the parameter services answer in every state
+        assert row["ins"] > 50, row
+        if row["state"][0] == 3:
+            # active: every INS of the phase corrected, estimates and diagnostics out
+            assert row["/nav/corrected"] == row["ins"] and row["/nav/odometry"] == row["ins"], row
+            assert row["/nav/error_estimate"] > 0 and row["/diagnostics"] > 0, row
+        else:
+            # not active: read and dropped, nothing out, /diagnostics neither
+            assert row["/nav/corrected"] == row["/nav/odometry"] == row["/diagnostics"] == 0, row
+            assert row["/nav/error_estimate"] == 0, row
+    # every sensor message that reached the node while not active was read, dropped and counted
+    # (the count is in the log line of each transition and of the shutdown)
+    import re
+    dropped = sum(row["sent_all"] for row in rows if row["state"][0] != 3)
+    m = re.search(r"shutting down: .*; (\d+) sensor messages read and dropped while not active", log)
+    assert m and int(m.group(1)) == dropped, (dropped, log[-2000:])
+
+    # ~/transition_event: every step with its start and goal (and, beyond rcl, the transition)
+    steps = [(s, g) for s, g, _, _, _ in r["events"]]
+    want = [(1, 10), (10, 15), (15, 1),             # configure refused: errorprocessing → unconfigured
+            (1, 10), (10, 2), (2, 13), (13, 3), (3, 14), (14, 2), (2, 13), (13, 3),
+            (3, 14), (14, 2), (2, 11), (11, 1), (1, 12), (12, 4)]
+    assert steps == want, steps
+    labels = [(t, label) for _, _, t, label, _ in r["events"]]
+    assert labels[:3] == [(1, "configure"), (12, "transition_error"), (60, "transition_success")], labels
+    assert labels[-2:] == [(5, "shutdown"), (50, "transition_success")], labels
+    assert all(ts > 0 for *_, ts in r["events"]), r["events"]
+    assert r["alive_finalized"], "finalized: the node stays up until SIGINT"
+    print(f"[rclpy] {len(steps)} transition events: {steps}; sensor messages read and dropped while not active: {dropped}")
