@@ -206,6 +206,10 @@ def test_lifecycle_transitions_driven_by_rclpy_clients():
                   "unconfigured": 1, "finalized": 4}
     rows = _flowed(r)
     print("\n[rclpy] lifecycle transitions driven by rclpy's clients (state, answer, what flowed per phase):")
+    print(f"  started (autostart false) → {r['first_state']}; configure with filter.max_latency_s = -1 → "
+          f"success {r['bad_configure']}, {r['after_bad_configure']} (events 1→10→15→1); activate from unconfigured → "
+          f"{r['invalid_activate']}; set filter.max_latency_s = 1.0 → {r['fix']}; deactivate (id 4) from inactive → "
+          f"{r['refused']['deactivate_from_inactive']}; configure from finalized → {r['refused']['configure_from_finalized']}")
     for row in rows:
         print(f"  {row['request'] or '(start)':>20} → {row['state'][1]:<12} ok={row['ok']!s:<5} INS sent {row['ins']:>3}: "
               f"corrected {row['/nav/corrected']:>3}, odometry {row['/nav/odometry']:>3}, "
@@ -245,3 +249,97 @@ def test_lifecycle_transitions_driven_by_rclpy_clients():
     assert all(ts > 0 for *_, ts in r["events"]), r["events"]
     assert r["alive_finalized"], "finalized: the node stays up until SIGINT"
     print(f"[rclpy] {len(steps)} transition events: {steps}; sensor messages read and dropped while not active: {dropped}")
+
+
+STANDARD = nk.ROOT + "/msg/standard/lifecycle_msgs"
+
+
+class CycloneLifecycle:
+    """The same services over plain Cyclone DDS in rmw_cyclonedds_cpp's request/reply mapping (a
+    16-byte header — client id, sequence — before each payload), the types built from the repo's
+    copies of the Jazzy definitions (msg/standard/lifecycle_msgs)."""
+
+    def __init__(self, node, target: str):
+        import random
+        from cyclonedds.pub import DataWriter
+        from cyclonedds.sub import DataReader
+        from cyclonedds.topic import Topic
+        from navros.cyclone import facade, stdmsgs
+        from navros.cyclone.msgs import get_service, register_message
+        for m in ("State", "Transition", "TransitionDescription"):
+            with open(f"{STANDARD}/msg/{m}.msg", encoding="utf-8") as f:
+                register_message(f"lifecycle_msgs/{m}", f.read())
+        self.node, self.guid, self.seq, self.ends = node, random.getrandbits(63) | 1, 0, {}
+        part = node.context.participant
+        for s, t in (("change_state", "ChangeState"), ("get_state", "GetState"),
+                     ("get_available_transitions", "GetAvailableTransitions")):
+            with open(f"{STANDARD}/srv/{t}.srv", encoding="utf-8") as f:
+                q, a = f.read().split("---")
+            # rosidl gives an empty request one byte
+            if not [ln for ln in q.splitlines() if ln.strip() and not ln.strip().startswith("#")]:
+                q = "uint8 structure_needs_at_least_one_member\n"
+            stdmsgs.SERVICES[f"lifecycle_msgs/{t}"] = (q, a)
+            Req, Resp = get_service(f"lifecycle_msgs/srv/{t}")
+            self.ends[s] = (Req, DataWriter(part, Topic(part, f"rq{target}/{s}Request", Req), qos=facade.qos(10)),
+                            DataReader(part, Topic(part, f"rr{target}/{s}Reply", Resp), qos=facade.qos(10)))
+
+    def wait(self, timeout_s: float) -> bool:
+        return navros.spin_until(self.node, lambda: all(w.get_matched_subscriptions() and r.get_matched_publications()
+                                                        for _, w, r in self.ends.values()), timeout_s)
+
+    def call(self, service: str, timeout_s: float = 5.0, **fields):
+        Req, w, r = self.ends[service]
+        self.seq += 1
+        seq, got = self.seq, []
+        w.write(Req(navros_request_guid=self.guid, navros_request_seq=seq, **fields))
+
+        def answered():
+            got.extend(s for s in r.take(N=16) if s.navros_request_guid == self.guid and s.navros_request_seq == seq)
+            return bool(got)
+        assert navros.spin_until(self.node, answered, timeout_s), f"{service}: no reply in rmw_cyclonedds_cpp's mapping"
+        return got[0]
+
+    def change(self, label: str) -> bool:
+        from navros.cyclone.msgs import get_message
+        return bool(self.call("change_state", transition=get_message("lifecycle_msgs/Transition")(id=0, label=label)).success)
+
+    def state(self):
+        s = self.call("get_state", structure_needs_at_least_one_member=0).current_state
+        return (s.id, s.label)
+
+    def transitions(self):
+        return [(d.transition.id, d.transition.label, d.start_state.id, d.goal_state.id)
+                for d in self.call("get_available_transitions", structure_needs_at_least_one_member=0).available_transitions]
+
+
+@nk.reaped
+def _cyclone_autostart_case():
+    node_proc = nk.NodeProcess("nav_correction_node", [])      # autostart: the default
+    navros.init()
+    try:
+        node = navros.create_node("cyclone_lifecycle")
+        life = CycloneLifecycle(node, NODE)
+        assert life.wait(20.0), node_proc.output()
+        out = dict(autostarted=life.state(), transitions=life.transitions(), deactivate=life.change("deactivate"),
+                   after=life.state(), invalid=life.change("configure"), cleanup=life.change("cleanup"), end=life.state())
+        node_proc.stop()
+        out["log"] = node_proc.output()
+    finally:
+        navros.shutdown()
+    return out
+
+
+def test_lifecycle_services_in_rmw_cyclonedds_mapping_and_autostart():
+    """A node started as `ros2 run` starts it (autostart) is active, having configured and
+    activated itself; a Cyclone DDS client (rmw_cyclonedds_cpp's mapping) drives it too."""
+    r = run_in_netns(_cyclone_autostart_case, backend="cyclonedds", timeout_s=60)
+    assert r["autostarted"] == (3, "active"), r
+    assert r["transitions"] == [(4, "deactivate", 3, 14), (7, "shutdown", 3, 12)], r["transitions"]
+    assert r["deactivate"] is True and r["after"] == (2, "inactive"), r
+    assert r["invalid"] is False, r
+    assert r["cleanup"] is True and r["end"] == (1, "unconfigured"), r
+    log = r["log"]
+    assert "lifecycle: configure done: unconfigured → configuring → inactive" in log, log[-2000:]
+    assert "lifecycle: activate done: inactive → activating → active" in log, log[-2000:]
+    print(f"[cyclone] autostart → {r['autostarted']}; deactivate → {r['after']}; configure from inactive refused; "
+          f"cleanup → {r['end']}")
