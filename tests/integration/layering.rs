@@ -8,8 +8,25 @@ use std::path::Path;
 
 /// Lowest first: a module may import only modules before it.
 const LAYERS: &[&str] = &[
-    "yaml", "config", "stats", "model", "linalg", "measure", "sim", "estimate", "aid", "forecast", "analysis", "fusion", "evaluate",
-    "params", "wire", "bag", "report", "ros",
+    "yaml",
+    "config",
+    "stats",
+    "model",
+    "linalg",
+    "measure",
+    "sim",
+    "estimate",
+    "aid",
+    "forecast",
+    "analysis",
+    "fusion",
+    "evaluate",
+    "params",
+    "lifecycle",
+    "wire",
+    "bag",
+    "report",
+    "ros",
 ];
 
 /// The top-level modules `source` names through `crate::…` paths (`use crate::a::b`,
