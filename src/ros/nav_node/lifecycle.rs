@@ -40,13 +40,11 @@ pub(super) struct Life {
     dropped: [u64; SENSORS],
     /// The same since the last transition (said at the next one).
     dropped_since: u64,
-    /// Transition events that could not be published.
-    pub(super) event_failures: u64,
 }
 
 impl Life {
     pub(super) fn new(events: Publisher<TransitionEvent>) -> Self {
-        Life { machine: Machine::default(), events, dropped: [0; SENSORS], dropped_since: 0, event_failures: 0 }
+        Life { machine: Machine::default(), events, dropped: [0; SENSORS], dropped_since: 0 }
     }
 
     pub(super) fn dropped_total(&self) -> u64 {
@@ -93,22 +91,19 @@ impl NavNode {
         };
         let stamp_ns = (self.now_s() * 1e9).max(0.0) as u64;
         for step in &change.steps {
+            // a failure counts with the outputs' (`publish_failures` in /diagnostics)
             if self.life.events.publish(TransitionEvent::of(step, stamp_ns)).is_err() {
-                self.life.event_failures += 1;
+                self.publish_failures += 1;
             }
         }
         let path: Vec<&str> = std::iter::once(t.start().label()).chain(change.steps.iter().map(|s| s.goal.label())).collect();
-        let dropped = std::mem::take(&mut self.life.dropped_since);
+        let dropped = match std::mem::take(&mut self.life.dropped_since) {
+            0 => String::new(),
+            n => format!(" ({n} sensor messages read and dropped while not active before it)"),
+        };
         let level = if change.success { LogLevel::Info } else { LogLevel::Warn };
-        self.say(
-            level,
-            &format!(
-                "lifecycle: {} {}: {} ({dropped} sensor messages read and dropped while not active before it)",
-                t.label(),
-                if change.success { "done" } else { "failed" },
-                path.join(" → ")
-            ),
-        );
+        let outcome = if change.success { "done" } else { "failed" };
+        self.say(level, &format!("lifecycle: {} {outcome}: {}{dropped}", t.label(), path.join(" → ")));
         change.success
     }
 

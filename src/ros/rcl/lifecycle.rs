@@ -59,8 +59,6 @@ fn transition_event_qos() -> QosProfile {
 pub struct Lifecycle {
     pub servers: [LifecycleServers; 2],
     pub events: Publisher<TransitionEvent>,
-    /// `~/transition_event` as remapped.
-    pub events_topic: String,
 }
 
 impl Lifecycle {
@@ -73,6 +71,6 @@ impl Lifecycle {
         let q = transition_event_qos();
         let t = context::topic(node, &events_topic, ("lifecycle_msgs", "TransitionEvent"), &q)?;
         let events = node.create_publisher(&t, Some(q)).map_err(|e| RosError::Dds(format!("publisher {events_topic}: {e}")))?;
-        Ok(Lifecycle { servers, events, events_topic })
+        Ok(Lifecycle { servers, events })
     }
 }
