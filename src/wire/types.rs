@@ -1,6 +1,7 @@
 //! Each message struct's ROS 2 type name and `.msg` definition: what a bag's schema (`ros2msg`)
 //! carries, and the check that a bag's schema is the layout this build decodes.
 
+use super::lifecycle::TransitionEvent;
 use super::msg::*;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
@@ -33,6 +34,7 @@ ros_messages!(
     Log => "rcl_interfaces/msg/Log",
     StringMsg => "std_msgs/msg/String",
     TFMessage => "tf2_msgs/msg/TFMessage",
+    TransitionEvent => "lifecycle_msgs/msg/TransitionEvent",
 );
 
 /// Every type's `.msg` text: ours from `msg/`, the standard ones as Jazzy installs them
@@ -66,6 +68,10 @@ const DEFINITIONS: &[(&str, &str)] = &[
     ("geometry_msgs/msg/Transform", include_str!("../../msg/standard/geometry_msgs/msg/Transform.msg")),
     ("geometry_msgs/msg/TransformStamped", include_str!("../../msg/standard/geometry_msgs/msg/TransformStamped.msg")),
     ("tf2_msgs/msg/TFMessage", include_str!("../../msg/standard/tf2_msgs/msg/TFMessage.msg")),
+    ("lifecycle_msgs/msg/State", include_str!("../../msg/standard/lifecycle_msgs/msg/State.msg")),
+    ("lifecycle_msgs/msg/Transition", include_str!("../../msg/standard/lifecycle_msgs/msg/Transition.msg")),
+    ("lifecycle_msgs/msg/TransitionDescription", include_str!("../../msg/standard/lifecycle_msgs/msg/TransitionDescription.msg")),
+    ("lifecycle_msgs/msg/TransitionEvent", include_str!("../../msg/standard/lifecycle_msgs/msg/TransitionEvent.msg")),
 ];
 
 /// The `.msg` text of `type_name` (`pkg/msg/Type`).
@@ -234,6 +240,7 @@ mod tests {
             Log::TYPE_NAME,
             StringMsg::TYPE_NAME,
             TFMessage::TYPE_NAME,
+            TransitionEvent::TYPE_NAME,
         ] {
             let full = full_definition(name).unwrap_or_else(|| panic!("{name}: a nested type has no definition"));
             assert!(check_schema(name, &full).is_ok(), "{name}: its own schema must pass");
