@@ -50,6 +50,9 @@ nav_correction_node:
       discretisation: taylor4    # first_order | taylor4 | exact  (Φ = e^(A·dt))
       max_latency_s: 1.0         # fusion horizon: the estimator runs this far behind the newest INS stamp; an aid arriving up to this
                                  # late (after its stamp) is fused at its stamp; older ones are dropped, counted, warned about once, s
+      max_lead_s: 0.5            # an aid or precession sample stamped (less its delay_s) more than this ahead of the newest INS stamp on
+                                 # arrival is held out as an offset clock (counted as clock_ahead, WARN, one log line), its stamp never
+                                 # remembered, so its honest samples that follow are fused; also bounds an INS silence the aids outlast, s
       max_gap_s: 300.0           # longest INS gap bridged by prediction; a stamp further ahead is a new time base (confirmed, then restart), s
       time_jump_s: 10.0          # an INS stamp this far behind the newest is off the time base (within it: late), s (> max_latency_s)
       time_jump_confirm_samples: 5  # consecutive off-base INS samples that confirm a new time base (fewer: dropped as outliers)
@@ -60,6 +63,7 @@ nav_correction_node:
           probability: 0.9999    # chi-square gate probability on the NIS (dof 2) (NIS > 18.4 rejected); null = no gate
           recovery_s: 30.0       # after this long of rejecting every sample, the measured states get their prior σ back (lock-out), s; 0 = never
         min_std_mps: 0.01        # floor of the stated per-axis 1σ, m/s (an overconfident receiver is taken at this)
+        delay_s: 0.0             # the receiver's known fixed latency: measured this long before its stamp; fused at stamp − delay_s, s (0..max_latency_s)
       diss:                      # /doppler/velocity: ground speed + drift angle rotated by the INS heading (sees ψ); scale factor k estimated
         enabled: true
         gate:                    # innovation gate and lock-out recovery of this source
@@ -69,12 +73,14 @@ nav_correction_node:
         scale_factor_min_degree: 0.5  # k is estimated while its live observability degree is >= this; below it k is a consider state
         min_speed_std_mps: 0.01  # floor of the stated ground-speed 1σ, m/s
         min_drift_angle_std_rad: 1.0e-4  # floor of the stated drift-angle 1σ, rad
+        delay_s: 0.0             # the receiver's known fixed latency: measured this long before its stamp; fused at stamp − delay_s, s (0..max_latency_s)
       gnss_fix:                  # /gnss/fix (sensor_msgs/NavSatFix): subscribed and fused only when enabled; corrects dlat/dlon
         enabled: false
         gate:                    # innovation gate and lock-out recovery of this source
           probability: 0.9999    # chi-square gate probability on the NIS (dof 2) (NIS > 18.4 rejected); null = no gate
           recovery_s: 30.0       # after this long of rejecting every sample, the measured states get their prior σ back (lock-out), s; 0 = never
         min_horizontal_std_m: 0.5  # floor of the stated horizontal 1σ, m
+        delay_s: 0.0             # the receiver's known fixed latency: measured this long before its stamp; fused at stamp − delay_s, s (0..max_latency_s)
       autonomous:                # no external velocity → correct from the precession angles (/gyro/precession_angles)
         enabled: true
         after_s: 2.0             # no GNSS velocity or DISS fused for this long (by stamp) → autonomous, s
@@ -89,6 +95,8 @@ nav_correction_node:
           recovery_s: 30.0       # a gated run this long re-seats the pick-off reference, s; 0 = never
         max_velocity_error_mps: 5.0  # updates moving δV by more than this from prediction alone since the hand-over are refused (pick-offs seeing non-INS motion), m/s
         max_velocity_error_sigma: 5.0  # ... or by more than this many σ of the movement prediction alone allows, whichever is larger (issue 21)
+        delay_s: 0.0             # the pick-offs' known fixed latency: precession angles measured this long before their stamp (formation,
+                                 # compensation and this mode take them at stamp − delay_s), s (0..max_latency_s)
         formation:               # platform angles from the precession angles, online
           gyro:                  # the gyros' constants (hardware data)
             inertia_kgm2: 0.001  # J, inertia about the precession axis, kg·m²

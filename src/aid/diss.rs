@@ -44,6 +44,9 @@ pub struct DissConfig {
     pub min_speed_std_mps: f64,
     /// Floor of the stated drift-angle 1σ, rad. Default 1e-4.
     pub min_drift_angle_std_rad: f64,
+    /// The receiver's known fixed latency: a sample was measured this long before its stamp,
+    /// and is fused at its stamp less this, s (≥ 0, ≤ `max_latency_s`). Default 0.
+    pub delay_s: f64,
 }
 
 impl Default for DissConfig {
@@ -58,6 +61,7 @@ impl Default for DissConfig {
             scale_factor_min_degree: 0.5,
             min_speed_std_mps: 0.01,
             min_drift_angle_std_rad: 1e-4,
+            delay_s: 0.0,
         }
     }
 }

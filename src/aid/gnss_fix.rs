@@ -30,12 +30,22 @@ pub struct GnssFixConfig {
     pub moved_gate_recovery_s: Option<MovedKey>,
     /// Floor of the stated horizontal position 1σ, m. Default 0.5.
     pub min_horizontal_std_m: f64,
+    /// The receiver's known fixed latency: a sample was measured this long before its stamp,
+    /// and is fused at its stamp less this, s (≥ 0, ≤ `max_latency_s`). Default 0.
+    pub delay_s: f64,
 }
 
 impl Default for GnssFixConfig {
     fn default() -> Self {
         let g = GateConfig::default();
-        GnssFixConfig { enabled: false, gate: g, moved_gate_probability: None, moved_gate_recovery_s: None, min_horizontal_std_m: 0.5 }
+        GnssFixConfig {
+            enabled: false,
+            gate: g,
+            moved_gate_probability: None,
+            moved_gate_recovery_s: None,
+            min_horizontal_std_m: 0.5,
+            delay_s: 0.0,
+        }
     }
 }
 

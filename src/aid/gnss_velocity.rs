@@ -29,12 +29,22 @@ pub struct GnssVelocityConfig {
     /// Floor of the stated per-axis velocity 1σ, m/s: a receiver claiming less is taken at this.
     /// Default 0.01.
     pub min_std_mps: f64,
+    /// The receiver's known fixed latency: a sample was measured this long before its stamp,
+    /// and is fused at its stamp less this, s (≥ 0, ≤ `max_latency_s`). Default 0.
+    pub delay_s: f64,
 }
 
 impl Default for GnssVelocityConfig {
     fn default() -> Self {
         let g = GateConfig::default();
-        GnssVelocityConfig { enabled: true, gate: g, moved_gate_probability: None, moved_gate_recovery_s: None, min_std_mps: 0.01 }
+        GnssVelocityConfig {
+            enabled: true,
+            gate: g,
+            moved_gate_probability: None,
+            moved_gate_recovery_s: None,
+            min_std_mps: 0.01,
+            delay_s: 0.0,
+        }
     }
 }
 

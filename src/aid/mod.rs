@@ -103,6 +103,9 @@ pub trait Aid {
     /// A sample of this source that the pipeline did not pass on (late, duplicate, invalid,
     /// disabled, …): counted as received and rejected.
     fn refuse(&mut self, why: Rejection, stamp_s: f64);
+    /// A sample of this source arrived stamped within `max_lead_s` of the INS time base
+    /// ([`AidStatus::clock_ahead_run`] ends).
+    fn on_time(&mut self);
     /// The counts of `old` (a source of the same id before new settings or a new time base);
     /// `enabled` stays this source's own.
     fn carry_status(&mut self, old: AidStatus);

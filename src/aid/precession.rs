@@ -116,6 +116,10 @@ pub struct AutonomousConfig {
     pub max_velocity_error_sigma: f64,
     /// The online formation (gyro constants, axis map, differentiator).
     pub formation: FormationConfig,
+    /// The pick-offs' known fixed latency: a precession sample was measured this long before its
+    /// stamp, and is taken (by the formation, the compensation and this mode) at its stamp less
+    /// this, s (≥ 0, ≤ `max_latency_s`). Default 0.
+    pub delay_s: f64,
 }
 
 impl Default for AutonomousConfig {
@@ -136,6 +140,7 @@ impl Default for AutonomousConfig {
             max_velocity_error_mps: 5.0,
             max_velocity_error_sigma: 5.0,
             formation: FormationConfig::default(),
+            delay_s: 0.0,
         }
     }
 }
@@ -440,6 +445,9 @@ impl Aid for Autonomous {
     }
     fn refuse(&mut self, why: Rejection, stamp_s: f64) {
         self.status.refuse(why, stamp_s);
+    }
+    fn on_time(&mut self) {
+        self.status.on_time();
     }
     fn carry_status(&mut self, old: AidStatus) {
         self.status = self.status.carried(old);

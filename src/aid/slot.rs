@@ -189,6 +189,9 @@ impl<S: SourceModel<M>, const M: usize> Aid for AidSlot<S, M> {
     fn refuse(&mut self, why: Rejection, stamp_s: f64) {
         self.status.refuse(why, stamp_s);
     }
+    fn on_time(&mut self) {
+        self.status.on_time();
+    }
     fn carry_status(&mut self, old: AidStatus) {
         self.status = self.status.carried(old);
     }

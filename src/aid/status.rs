@@ -120,6 +120,14 @@ pub enum Rejection {
     Duplicate,
     /// The source is disabled in the configuration.
     Disabled,
+    /// Stamped further ahead of the INS time base (the newest INS stamp) than `filter.max_lead_s`
+    /// on arrival: the source's clock runs ahead of the INS's. Held out before any memory of the
+    /// source's stamps is touched, so its honest samples that follow are taken normally.
+    ClockAhead {
+        /// How far the stamp (less the source's `delay_s`) led the newest INS stamp, s.
+        lead_s: f64,
+        max_lead_s: f64,
+    },
     /// Not used in this mode (the precession angles while external velocity is fresh).
     Standby,
     /// Used up to seat the autonomous reference (no update of its own).
@@ -136,6 +144,9 @@ impl Rejection {
             Rejection::Late => "older than the fusion horizon".into(),
             Rejection::Duplicate => "duplicate stamp".into(),
             Rejection::Disabled => "source disabled".into(),
+            Rejection::ClockAhead { lead_s, max_lead_s } => {
+                format!("clock ahead: stamped {lead_s:.3} s ahead of the INS time base (filter.max_lead_s = {max_lead_s} s), held out")
+            }
             Rejection::Standby => "not used in this mode".into(),
             Rejection::Seated => "seated the pick-off reference".into(),
         }
@@ -181,6 +192,10 @@ pub struct AidStatus {
     pub refused: u64,
     pub late: u64,
     pub duplicate: u64,
+    /// Samples held out as stamped ahead of the INS time base ([`Rejection::ClockAhead`]).
+    pub clock_ahead: u64,
+    /// Of those, how many in a row up to now (0 once a sample of this source arrives on time).
+    pub clock_ahead_run: u64,
     /// Samples whose stated covariance was below the source's floor (raised to it).
     pub floored: u64,
     /// Lock-out recoveries (`gate.recovery_s`).
@@ -216,7 +231,11 @@ impl AidStatus {
     /// The source's health and a line saying why; `standby`: the source is not meant to fuse
     /// now, `horizon_s`: the estimator's time.
     pub fn health(&self, standby: bool, horizon_s: f64) -> (AidHealth, String) {
-        if standby && !self.rejecting() {
+        if self.clock_ahead_run > 0 {
+            // a clock fault whatever the mode: nothing of this source is being taken
+            let why = self.last_rejection.as_ref().map(|r| r.describe()).unwrap_or_default();
+            (AidHealth::Warn, format!("{} samples in a row held out, last {why}", self.clock_ahead_run))
+        } else if standby && !self.rejecting() {
             (AidHealth::Ok, format!("standby ({} fused while autonomous so far)", self.fused))
         } else if self.received == 0 {
             (AidHealth::Stale, "no sample yet".to_string())
@@ -244,6 +263,8 @@ impl AidStatus {
             kv("refused", self.refused.to_string()),
             kv("late", self.late.to_string()),
             kv("duplicate", self.duplicate.to_string()),
+            kv("clock_ahead", self.clock_ahead.to_string()),
+            kv("clock_ahead_run", self.clock_ahead_run.to_string()),
             kv("floored", self.floored.to_string()),
             kv("gate_resets", self.gate_resets.to_string()),
             kv("consecutive_rejections", self.consecutive_rejections.to_string()),
@@ -268,6 +289,8 @@ impl AidStatus {
             refused: 0,
             late: 0,
             duplicate: 0,
+            clock_ahead: 0,
+            clock_ahead_run: 0,
             floored: 0,
             gate_resets: 0,
             consecutive_rejections: 0,
@@ -280,15 +303,21 @@ impl AidStatus {
 
     /// Record a rejection of the sample stamped `stamp_s`. Invalid, gated and refused samples
     /// make a run of rejections (what turns the source's status to WARN, and what a lock-out
-    /// recovery measures); late, duplicate and disabled ones say nothing about the sensor.
+    /// recovery measures); late, duplicate and disabled ones say nothing about the sensor, nor
+    /// do samples held out for clock offset (they have their own run: a clock fault is not a
+    /// reason to widen the estimate when the honest samples come back).
     pub(crate) fn reject(&mut self, why: Rejection, stamp_s: f64) {
+        if let Rejection::ClockAhead { .. } = why {
+            self.clock_ahead += 1;
+            self.clock_ahead_run += 1;
+        }
         match &why {
             Rejection::Invalid(_) => self.rejected_invalid += 1,
             Rejection::Gated => self.rejected_gate += 1,
             Rejection::Refused(_) | Rejection::Implausible(_) => self.refused += 1,
             Rejection::Late => self.late += 1,
             Rejection::Duplicate => self.duplicate += 1,
-            Rejection::Disabled | Rejection::Standby | Rejection::Seated => {}
+            Rejection::Disabled | Rejection::Standby | Rejection::Seated | Rejection::ClockAhead { .. } => {}
         }
         if why.is_verdict_on_sensor() {
             self.consecutive_rejections += 1;
@@ -300,6 +329,12 @@ impl AidStatus {
         if why != Rejection::Standby {
             self.last_rejection = Some(why);
         }
+    }
+
+    /// A sample of this source arrived stamped within `max_lead_s` of the INS time base: a run
+    /// of samples held out as clock-ahead is over.
+    pub(crate) fn on_time(&mut self) {
+        self.clock_ahead_run = 0;
     }
 
     /// A sample offered and refused before its estimator saw it.
@@ -331,6 +366,7 @@ impl AidStatus {
         self.last_fused_s = f64::NEG_INFINITY;
         self.consecutive_rejections = 0;
         self.rejecting_since_s = f64::NAN;
+        self.clock_ahead_run = 0;
         self
     }
 }

@@ -13,6 +13,31 @@ impl Pipeline {
         self.aids[AidId::Precession.index()].status().enabled || self.compensator.enabled()
     }
 
+    /// A precession sample on arrival: held out if stamped in the future — more than
+    /// `max_lead_s` ahead of the INS time base *and* of the pick-off stream's own course — before
+    /// the formation takes its stamp (one sample stamped 1 s ahead would otherwise make the next
+    /// second of good samples go backwards in time); else held until the INS reaches it. (A
+    /// stream ahead of the INS as a whole is a pick-off device with less latency than the INS:
+    /// it follows its course and waits for the INS as before.)
+    pub(super) fn push_precession(&mut self, p: PrecessionSample, out: &mut Step) {
+        // (far ahead, off the time base, it stays the time outlier it is when released)
+        if self.precession_used() && p.t_s.is_finite() && !self.base.far_ahead(p.t_s) {
+            if self.feed.leaves_course(p.t_s, self.cfg.max_lead_s) {
+                if let Some(why) = self.clock_ahead(p.t_s) {
+                    return self.hold_out_ahead(out, AidId::Precession, p.t_s, why);
+                }
+            }
+            self.feed.follow_course(p.t_s);
+            self.on_time(AidId::Precession, p.t_s, out);
+        }
+        self.feed.hold(p);
+        self.release_precession(out, false);
+        // held ones leave in arrival order: if any is left, this one is (judged when released)
+        if self.feed.held() > 0 {
+            self.judge(out, InputKind::Precession, p.t_s, Outcome::Held);
+        }
+    }
+
     /// Take the held precession angles the INS has reached, in arrival order (all of them at the
     /// end of the stream). They may wait if used and ahead of the newest INS by at most
     /// `max_gap_s` (further ahead they are refused as outliers), or no INS has come yet (no

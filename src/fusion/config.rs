@@ -39,6 +39,13 @@ pub struct PipelineConfig {
     /// Fusion horizon: the estimator runs this far behind the newest INS stamp, and an aid that
     /// arrives up to this late (after its stamp) is fused at its stamp, s. Default 1.0.
     pub max_latency_s: f64,
+    /// An aid or precession sample stamped (less its source's `delay_s`) further ahead of the
+    /// newest INS stamp than this on arrival is held out as an offset clock
+    /// ([`crate::aid::Rejection::ClockAhead`], counted, a notice, the source's status WARN),
+    /// without touching the source's stamp memory, so its honest samples that follow are taken.
+    /// It also bounds how long the INS may fall silent while the aids go on (longer: their
+    /// samples are held out the same way), s. Default 0.5.
+    pub max_lead_s: f64,
     /// Longest INS gap bridged by prediction, s; a stamp further ahead is a new time base
     /// (confirmed, then a restart). Default 300.
     pub max_gap_s: f64,
@@ -93,6 +100,7 @@ impl Default for PipelineConfig {
             bank: BankParams::default(),
             discretisation: Discretisation::Taylor4,
             max_latency_s: 1.0,
+            max_lead_s: 0.5,
             max_gap_s: 300.0,
             time_jump_s: 10.0,
             time_jump_confirm_samples: 5,
@@ -163,6 +171,19 @@ impl PipelineConfig {
                 return bad(k, "must be finite and > 0");
             }
         }
+        if !(self.max_lead_s.is_finite() && self.max_lead_s > 0.0 && self.max_lead_s <= self.max_gap_s) {
+            return bad("max_lead_s", "must be finite, > 0 and ≤ max_gap_s");
+        }
+        for id in crate::aid::AidId::ALL {
+            let d = self.delay_s(id);
+            let key = format!("{}.delay_s", self.source_key(id));
+            if !(d.is_finite() && d >= 0.0) {
+                return bad(&key, "must be finite and ≥ 0");
+            }
+            if d > self.max_latency_s {
+                return bad(&key, "must not exceed max_latency_s (a sample older than the fusion horizon is dropped as late)");
+            }
+        }
         if self.max_gap_s > crate::estimate::DEFAULT_MAX_STEP_S {
             return bad("max_gap_s", "must not exceed the estimator's longest step (3600 s)");
         }
@@ -198,6 +219,26 @@ impl PipelineConfig {
         self.compensation.validate("compensation")?;
         self.bridging.validate("bridging")?;
         Ok(())
+    }
+
+    /// The key of a source's settings (`gnss_velocity`, `diss`, `gnss_fix`; the precession
+    /// angles' are `autonomous`).
+    pub fn source_key(&self, id: crate::aid::AidId) -> &'static str {
+        match id {
+            crate::aid::AidId::Precession => "autonomous",
+            other => other.name(),
+        }
+    }
+
+    /// A source's known fixed latency, `<source>.delay_s`: its samples were measured this long
+    /// before their stamps, s.
+    pub fn delay_s(&self, id: crate::aid::AidId) -> f64 {
+        match id {
+            crate::aid::AidId::GnssVelocity => self.gnss_velocity.delay_s,
+            crate::aid::AidId::Diss => self.diss.delay_s,
+            crate::aid::AidId::GnssFix => self.gnss_fix.delay_s,
+            crate::aid::AidId::Precession => self.autonomous.delay_s,
+        }
     }
 
     pub(super) fn initial_std(&self) -> [f64; N] {

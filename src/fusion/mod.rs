@@ -124,24 +124,79 @@ impl Pipeline {
     /// [`Pipeline::push`] appending to `out` (a caller that reuses one `Step` allocates nothing
     /// per input).
     pub fn push_into(&mut self, input: Input, out: &mut Step) {
-        match input {
+        match self.at_measurement_time(input) {
             Input::Ins(ins) => {
                 self.push_ins(ins, out);
                 self.release_precession(out, false);
             }
-            Input::Precession(p) => {
-                self.feed.hold(p);
-                self.release_precession(out, false);
-                // held ones leave in arrival order: if any is left, this one is (judged when released)
-                if self.feed.held() > 0 {
-                    self.judge(out, InputKind::Precession, p.t_s, Outcome::Held);
-                }
-            }
+            Input::Precession(p) => self.push_precession(p, out),
             aid => {
                 if let Some(s) = AidSample::from_input(aid) {
                     self.push_aid(s, out);
                 }
             }
+        }
+    }
+
+    /// The input with its source's known latency (`<source>.delay_s`) taken off its stamp: the
+    /// time it was measured, which is what every later step (the lead check, the buffer, the
+    /// fusion) works with.
+    fn at_measurement_time(&self, input: Input) -> Input {
+        let d = |id: AidId| self.cfg.delay_s(id);
+        match input {
+            Input::GnssVelocity(mut g) if d(AidId::GnssVelocity) != 0.0 => {
+                g.stamp_s -= d(AidId::GnssVelocity);
+                Input::GnssVelocity(g)
+            }
+            Input::Diss(mut s) if d(AidId::Diss) != 0.0 => {
+                s.stamp_s -= d(AidId::Diss);
+                Input::Diss(s)
+            }
+            Input::GnssFix(mut f) if d(AidId::GnssFix) != 0.0 => {
+                f.stamp_s -= d(AidId::GnssFix);
+                Input::GnssFix(f)
+            }
+            Input::Precession(mut p) if d(AidId::Precession) != 0.0 => {
+                p.t_s -= d(AidId::Precession);
+                Input::Precession(p)
+            }
+            other => other,
+        }
+    }
+
+    /// `ClockAhead` when `stamp_s` leads the newest INS stamp by more than `max_lead_s` (never
+    /// before the first INS: there is no time base to lead).
+    fn clock_ahead(&self, stamp_s: f64) -> Option<Rejection> {
+        let (newest, max_lead_s) = (self.base.newest_s(), self.cfg.max_lead_s);
+        let lead_s = stamp_s - newest;
+        (newest.is_finite() && lead_s > max_lead_s + STAMP_TOL_S).then_some(Rejection::ClockAhead { lead_s, max_lead_s })
+    }
+
+    /// A sample stamped ahead of the INS time base: held out before the buffer or the formation
+    /// remember its stamp (so the honest samples that follow are no duplicates of it), counted,
+    /// and said once per run of them.
+    fn hold_out_ahead(&mut self, out: &mut Step, id: AidId, stamp_s: f64, why: Rejection) {
+        let starts = self.aids[id.index()].status().clock_ahead_run == 0;
+        let newest = self.base.newest_s();
+        self.refuse(out, id, stamp_s, why);
+        if starts {
+            let text = format!(
+                "{id}: sample stamped {:.3} s ahead of the INS time base ({stamp_s:.3} s, newest INS {newest:.3} s; filter.max_lead_s = {} s): its clock runs ahead of the INS's; its samples are held out until their stamps are back on the INS time base",
+                stamp_s - newest,
+                self.cfg.max_lead_s
+            );
+            out.outputs.push(Output::Notice { t_s: stamp_s, level: Level::Warn, text });
+        }
+    }
+
+    /// A sample of source `id` arrived within `max_lead_s` of the INS: a run of samples held out
+    /// as clock-ahead, if any, is over (said once).
+    fn on_time(&mut self, id: AidId, stamp_s: f64, out: &mut Step) {
+        let run = self.aids[id.index()].status().clock_ahead_run;
+        if run > 0 {
+            self.aids[id.index()].on_time();
+            let text = format!("{id}: stamps back on the INS time base ({run} samples held out as stamped ahead of it)");
+            out.outputs.push(Output::Notice { t_s: stamp_s, level: Level::Info, text });
         }
     }
 
@@ -170,6 +225,7 @@ impl Pipeline {
             Rejection::Late => Outcome::Late,
             Rejection::Duplicate => Outcome::Duplicate,
             Rejection::Disabled => Outcome::Disabled,
+            Rejection::ClockAhead { .. } => Outcome::ClockAhead,
             refused => Outcome::Refused(refused.clone()),
         };
         self.aids[id.index()].refuse(why, t_s);
@@ -277,6 +333,10 @@ impl Pipeline {
             let why = SampleError::FarAhead { stamp_s: stamp, ins_s: self.base.newest_s() };
             return self.refuse(out, id, stamp, Rejection::Invalid(why));
         }
+        if let Some(why) = self.clock_ahead(stamp) {
+            return self.hold_out_ahead(out, id, stamp, why);
+        }
+        self.on_time(id, stamp, out);
         if self.buffer.is_late(stamp) {
             self.refuse(out, id, stamp, Rejection::Late);
             return self.warn_late_once(id, stamp, out);

@@ -45,6 +45,9 @@ pub struct PrecessionFeed {
     notice_s: f64,
     /// The next stamp a formed sample goes to the autonomous source.
     next_angles_s: f64,
+    /// The newest stamp of the samples taken on arrival (not held out as stamped ahead): the
+    /// course of the stream a new sample is judged against (−∞ before the first).
+    course_s: f64,
 }
 
 impl PrecessionFeed {
@@ -58,7 +61,20 @@ impl PrecessionFeed {
             error: None,
             notice_s: f64::NEG_INFINITY,
             next_angles_s: f64::NEG_INFINITY,
+            course_s: f64::NEG_INFINITY,
         }
+    }
+
+    /// Whether a sample stamped `t_s` jumps ahead of the stream's course by more than `bound_s`
+    /// (a pick-off stream that runs ahead of the INS by itself — a device with less latency —
+    /// follows its course; one sample stamped in the future leaves it). Never for the first.
+    pub fn leaves_course(&self, t_s: f64, bound_s: f64) -> bool {
+        self.course_s.is_finite() && t_s > self.course_s + bound_s + STAMP_TOL_S
+    }
+
+    /// A sample taken on arrival: the course follows it.
+    pub fn follow_course(&mut self, t_s: f64) {
+        self.course_s = self.course_s.max(t_s);
     }
 
     /// New formation settings: the formation starts over.

@@ -169,3 +169,182 @@ fn a_shared_bank_estimator_s_overload_window_is_fed_by_the_gnss_velocity() {
     }
     assert!(overload.iter().any(|n| *n > 2.0), "the load factor never left 1: {overload:?}");
 }
+
+/// Texts of the notices of a run of steps.
+fn notices(steps: &[Step]) -> Vec<(Level, String)> {
+    steps
+        .iter()
+        .flat_map(|s| &s.outputs)
+        .filter_map(|o| if let Output::Notice { level, text, .. } = o { Some((*level, text.clone())) } else { None })
+        .collect()
+}
+
+/// 20 Hz INS over [0, 40) s with 5 Hz GNSS; the 10 GNSS samples measured from t = 10 s are
+/// stamped `lead` INS periods (of 0.05 s) ahead — exactly the stamps the honest samples measured
+/// then carry — the rest honestly. The steps and the pipeline after its flush.
+fn gnss_ahead_flight(cfg: PipelineConfig, lead: usize) -> (Vec<Step>, Pipeline) {
+    let mut p = Pipeline::new(cfg).unwrap();
+    let mut steps = Vec::new();
+    let t_of = |k: usize| k as f64 * 0.05;
+    for k in 0..800 {
+        steps.push(p.push(ins(t_of(k))));
+        if k % 4 == 0 {
+            let ahead = (200..240).contains(&k);
+            steps.push(p.push(gnss(t_of(if ahead { k + lead } else { k }))));
+        }
+    }
+    steps.push(p.flush());
+    (steps, p)
+}
+
+#[test]
+fn gnss_stamped_5s_ahead_is_held_out_as_clock_ahead_and_every_honest_sample_after_it_is_fused() {
+    let (steps, p) = gnss_ahead_flight(PipelineConfig::default(), 100);
+    let verdicts: Vec<Outcome> = steps.iter().flat_map(|s| outcomes(s, InputKind::GnssVelocity)).collect();
+    assert_eq!(verdicts.iter().filter(|o| **o == Outcome::ClockAhead).count(), 10);
+    let st = p.aid_status(AidId::GnssVelocity);
+    // 200 samples sent, 10 of them ahead: the 190 honest ones all fused, none a duplicate
+    assert_eq!((st.received, st.clock_ahead, st.duplicate, st.fused, st.late), (200, 10, 0, 190, 0), "{st:?}");
+    assert_eq!((p.counters().clock_ahead, p.counters().duplicates), (10, 0));
+    assert_eq!(st.clock_ahead_run, 0, "the run ended with the first honest sample judged");
+    let said = notices(&steps);
+    let warned: Vec<_> = said.iter().filter(|(l, t)| *l == Level::Warn && t.contains("ahead of the INS time base")).collect();
+    assert_eq!(warned.len(), 1, "said once: {said:?}");
+    assert!(warned[0].1.contains("5.000 s ahead") && warned[0].1.contains("filter.max_lead_s"), "{}", warned[0].1);
+    assert!(said.iter().any(|(l, t)| *l == Level::Info && t.contains("back on the INS time base (10 samples")), "{said:?}");
+    assert_eq!(p.aid_status(AidId::GnssVelocity).health(false, 40.0).0, crate::aid::AidHealth::Ok);
+}
+
+#[test]
+fn with_the_lead_unbounded_the_ahead_samples_took_the_stamps_of_the_honest_ones_as_duplicates() {
+    // the root cause (issue 23, item 2): the buffer remembers each source's recent stamps to drop
+    // exact duplicates; samples stamped 5 s ahead are remembered at t + 5, and the honest samples
+    // measured then arrive with those very stamps: dropped as duplicates, 10 of them here
+    let cfg = PipelineConfig { max_lead_s: 300.0, ..Default::default() };
+    let (_, p) = gnss_ahead_flight(cfg, 100);
+    let st = p.aid_status(AidId::GnssVelocity);
+    assert_eq!((st.clock_ahead, st.duplicate), (0, 10), "{st:?}");
+}
+
+#[test]
+fn an_aid_whose_samples_are_all_ahead_is_warn_in_its_health_and_says_why() {
+    let mut p = flown();
+    for k in 1..=5 {
+        p.push(ins(10.0 + k as f64 * 0.05));
+        assert_eq!(outcomes(&p.push(gnss(12.0 + k as f64 * 0.05)), InputKind::GnssVelocity), [Outcome::ClockAhead]);
+    }
+    let st = p.aid_status(AidId::GnssVelocity);
+    assert_eq!((st.clock_ahead, st.clock_ahead_run, st.consecutive_rejections), (5, 5, 0), "not a run against the sensor");
+    let (health, message) = st.health(false, 9.25);
+    assert_eq!(health, crate::aid::AidHealth::Warn, "{message}");
+    assert!(message.contains("5 samples in a row held out") && message.contains("clock ahead"), "{message}");
+    let kv: std::collections::HashMap<_, _> = st.key_values().into_iter().collect();
+    assert_eq!((kv["clock_ahead"].as_str(), kv["clock_ahead_run"].as_str()), ("5", "5"));
+    assert!(kv["last_rejection"].starts_with("clock ahead: stamped 2.000 s ahead"), "{}", kv["last_rejection"]);
+}
+
+#[test]
+fn a_lead_within_max_lead_s_is_buffered_as_before() {
+    let mut p = flown();
+    assert_eq!(outcomes(&p.push(gnss(10.45)), InputKind::GnssVelocity), [Outcome::Accepted]);
+    assert_eq!(outcomes(&p.push(gnss(10.55)), InputKind::GnssVelocity), [Outcome::ClockAhead]);
+}
+
+/// 100 Hz INS and precession angles over [0, 5) s; the sample due at t = 2 s is stamped 3 s.
+fn precession_ahead_flight(cfg: PipelineConfig) -> Vec<Step> {
+    let mut p = Pipeline::new(cfg).unwrap();
+    let mut steps = Vec::new();
+    for k in 0..500 {
+        let t = k as f64 * 0.01;
+        steps.push(p.push(ins(t)));
+        let stamp = if k == 200 { 3.0 } else { t };
+        steps.push(p.push(Input::Precession(PrecessionSample { t_s: stamp, angles_rad: [1e-6 * t, -1e-6 * t, 5e-7 * t] })));
+    }
+    steps.push(p.flush());
+    steps
+}
+
+#[test]
+fn a_precession_sample_stamped_1s_ahead_is_held_out_and_the_good_samples_after_it_are_formed() {
+    let steps = precession_ahead_flight(PipelineConfig::default());
+    let v: Vec<(f64, Outcome)> =
+        steps.iter().flat_map(|s| &s.verdicts).filter(|v| v.input == InputKind::Precession).map(|v| (v.t_s, v.outcome.clone())).collect();
+    let ahead: Vec<f64> = v.iter().filter(|x| x.1 == Outcome::ClockAhead).map(|x| x.0).collect();
+    assert_eq!(ahead, [3.0]);
+    let refused: Vec<_> = v.iter().filter(|x| matches!(x.1, Outcome::Invalid(_))).collect();
+    assert!(refused.is_empty(), "good samples refused: {} (first {:?})", refused.len(), refused.first());
+    assert_eq!(v.iter().filter(|x| x.1 == Outcome::Formed).count(), 499, "every other sample formed");
+    // before (the lead unbounded) the formation took 3.0 s and refused the next second as going
+    // backwards in time
+    let before = precession_ahead_flight(PipelineConfig { max_lead_s: 300.0, ..Default::default() });
+    let refused =
+        before.iter().flat_map(|s| &s.verdicts).filter(|v| v.input == InputKind::Precession && matches!(v.outcome, Outcome::Invalid(_)));
+    assert!(refused.count() >= 99);
+}
+
+#[test]
+fn a_source_delay_is_taken_off_its_stamps_before_anything_else() {
+    let cfg = PipelineConfig { gnss_velocity: GnssVelocityConfig { delay_s: 0.3, ..Default::default() }, ..Default::default() };
+    let mut p = Pipeline::new(cfg).unwrap();
+    p.push(ins(0.0));
+    p.push(ins(0.05));
+    let step = p.push(gnss(0.35));
+    assert_eq!(step.verdicts.iter().map(|v| (v.t_s, v.outcome.clone())).collect::<Vec<_>>(), [(0.35 - 0.3, Outcome::Accepted)]);
+    // the lead is judged at the measurement time: 0.8 s stamped is 0.5 s measured, within the bound
+    assert_eq!(outcomes(&p.push(gnss(0.85)), InputKind::GnssVelocity), [Outcome::Accepted]);
+}
+
+mod clock_ahead_property {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+        /// Guards issue 23, item 2: whatever the lead beyond `max_lead_s` (short of a new time
+        /// base) and however many samples run ahead, each of them is held out as clock-ahead
+        /// and every honest sample (sent before and after) is fused, none a duplicate.
+        #[test]
+        fn samples_stamped_ahead_are_held_out_and_never_cost_an_honest_sample(
+            lead_s in 0.6f64..250.0, n_ahead in 1usize..40, every in 1usize..5,
+        ) {
+            let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
+            let mut sent = 0;
+            for k in 0..600 {
+                let t = k as f64 * 0.05;
+                p.push(ins(t));
+                // (the last INS sample still has aids after it to release)
+                if k % every == 0 && k < 590 {
+                    sent += 1;
+                    let ahead = k >= 100 && k < 100 + n_ahead * every;
+                    p.push(gnss(if ahead { t + lead_s } else { t }));
+                }
+            }
+            p.flush();
+            let st = p.aid_status(AidId::GnssVelocity);
+            prop_assert_eq!(st.clock_ahead as usize, n_ahead);
+            prop_assert_eq!(st.duplicate, 0);
+            prop_assert_eq!(st.fused as usize, sent - n_ahead, "{:?}", st);
+        }
+    }
+}
+
+#[test]
+fn a_delay_beyond_the_horizon_or_negative_and_a_zero_lead_bound_are_refused_naming_the_key() {
+    let key_of = |cfg: PipelineConfig| match cfg.validate() {
+        Err(PipelineError::Config(e)) => e.key,
+        other => panic!("{other:?}"),
+    };
+    let mut cfg = PipelineConfig::default();
+    cfg.gnss_velocity.delay_s = 1.5;
+    assert_eq!(key_of(cfg), "gnss_velocity.delay_s");
+    let mut cfg = PipelineConfig::default();
+    cfg.autonomous.delay_s = -0.1;
+    assert_eq!(key_of(cfg), "autonomous.delay_s");
+    let mut cfg = PipelineConfig::default();
+    cfg.diss.delay_s = f64::NAN;
+    assert_eq!(key_of(cfg), "diss.delay_s");
+    assert_eq!(key_of(PipelineConfig { max_lead_s: 0.0, ..Default::default() }), "max_lead_s");
+    let mut cfg = PipelineConfig::default();
+    cfg.gnss_fix.delay_s = 1.0;
+    assert!(cfg.validate().is_ok(), "up to max_latency_s");
+}

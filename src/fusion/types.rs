@@ -80,6 +80,9 @@ pub struct Counters {
     pub duplicates: u64,
     /// Off-base INS samples that turned out to be outliers, and aids stamped far off the base.
     pub time_outliers: u64,
+    /// Aid and precession samples held out as stamped ahead of the INS time base by more than
+    /// `max_lead_s` (an offset clock).
+    pub clock_ahead: u64,
     /// Estimator restarts on a new time base.
     pub resets: u64,
     /// Fused updates.
@@ -168,6 +171,9 @@ pub enum Outcome {
     Duplicate,
     /// Stamped off the time base.
     TimeOutlier,
+    /// Stamped ahead of the INS time base by more than `max_lead_s` (an offset clock): held out,
+    /// the source's stamp memory untouched.
+    ClockAhead,
     /// Not usable (outside its bounds, not finite, refused by the formation): why.
     Invalid(SampleError),
     /// Its source is disabled.
@@ -201,6 +207,7 @@ impl Counters {
             Outcome::Late => self.late += 1,
             Outcome::Duplicate => self.duplicates += 1,
             Outcome::TimeOutlier => self.time_outliers += 1,
+            Outcome::ClockAhead => self.clock_ahead += 1,
             Outcome::Invalid(_) => self.rejected_input += 1,
             Outcome::Refused(_) => self.refused_steps += 1,
             Outcome::Held | Outcome::Formed | Outcome::Disabled => {}

@@ -14,9 +14,11 @@
 //!   `wrap(β + n_β)`, wrapped to (−π, π]. So the ground velocity is recovered from a heading ψ as
 //!   `(1 + k)V·(cos(ψ + β), sin(ψ + β))` ([`DissSample::velocity_enu_mps`]).
 //! - **GNSS velocity**: the true ENU velocity plus white noise per axis. A sample is *measured* at
-//!   its stamp `t` and becomes *available* at `t + latency`; it is queued and returned by the
-//!   first tick with time ≥ `t + latency`. Outages act on the stamp: nothing is measured inside an
-//!   outage, while samples measured just before it are still delivered (late) during it.
+//!   time `t`, stamped `t + stamp_delay` (0 by default: the stamp is the measurement time; a
+//!   receiver with a fixed latency its stamps do not show otherwise) and becomes *available*
+//!   `latency` after its stamp; it is queued and returned by the first tick with time ≥ the stamp
+//!   + `latency`. Outages act on the measurement time: nothing is measured inside an outage,
+//!   while samples measured just before it are still delivered (late) during it.
 //! - **GNSS fix** (NavSatFix-like): latitude/longitude/altitude with white north/east/up noise in
 //!   metres converted on the sphere of radius `R + alt` (`R` = 6.371e6 m): `Δφ = n_N/(R + h)`,
 //!   `Δλ = n_E/((R + h) cos φ)`, `Δh = n_U`; the ENU position covariance is row-major, m², with
@@ -249,15 +251,26 @@ pub struct GnssVelocityParams {
     pub rate_hz: f64,
     /// White noise per axis (east, north, up), m/s, ≥ 0. Default [0.05, 0.05, 0.1].
     pub noise_std_mps: [f64; 3],
-    /// Delay from measurement (stamp) to availability, s, in [0, 1]. Default 0.1.
+    /// Delay from the stamp to availability, s, in [0, 1]. Default 0.1.
     pub latency_s: f64,
-    /// No sample is stamped (measured) inside these intervals. Default none.
+    /// A receiver's fixed latency its stamps do not show: a sample measured at `t` is stamped
+    /// `t + stamp_delay_s` (and available `latency_s` after that), s, in [0, 1]. What the node's
+    /// `filter.gnss_velocity.delay_s` takes off again. Default 0.
+    pub stamp_delay_s: f64,
+    /// No sample is measured inside these intervals. Default none.
     pub outages: Vec<Interval>,
 }
 
 impl Default for GnssVelocityParams {
     fn default() -> Self {
-        GnssVelocityParams { enabled: true, rate_hz: 5.0, noise_std_mps: [0.05, 0.05, 0.1], latency_s: 0.1, outages: Vec::new() }
+        GnssVelocityParams {
+            enabled: true,
+            rate_hz: 5.0,
+            noise_std_mps: [0.05, 0.05, 0.1],
+            latency_s: 0.1,
+            stamp_delay_s: 0.0,
+            outages: Vec::new(),
+        }
     }
 }
 
@@ -269,6 +282,7 @@ impl GnssVelocityParams {
             non_negative(prefix, &format!("noise_std_mps[{i}]"), v)?;
         }
         in_range(prefix, "latency_s", self.latency_s, 0.0, true, 1.0)?;
+        in_range(prefix, "stamp_delay_s", self.stamp_delay_s, 0.0, true, 1.0)?;
         validate_intervals(prefix, "outages", &self.outages)
     }
 }
@@ -625,9 +639,11 @@ impl Sensors {
                     for i in 0..3 {
                         cov[4 * i] = sd[i] * sd[i];
                     }
+                    // (the measurement is of the tick's truth; only its stamp is late)
+                    let stamped = if g.stamp_delay_s == 0.0 { stamp } else { stamp + g.stamp_delay_s };
                     self.pending.push_back(LatentGnssVelocity {
-                        sample: GnssVelocitySample { stamp_s: stamp, vel_enu_mps: vel, covariance_m2ps2: cov },
-                        available_s: stamp + g.latency_s,
+                        sample: GnssVelocitySample { stamp_s: stamped, vel_enu_mps: vel, covariance_m2ps2: cov },
+                        available_s: stamped + g.latency_s,
                     });
                 }
             }

@@ -554,3 +554,133 @@ fn westbound_across_the_date_line_longitude_stays_in_range_and_errors_continuous
     assert!(worst_jump < 1.0, "the error jumps across the date line: {worst_jump} m");
     assert!(worst < 1000.0, "{worst}");
 }
+
+/// The GNSS flight of issue 23's stamp tests (turns from 120 s; GNSS 10 Hz), its stamps
+/// `stamp_delay_s` after the measurement.
+fn stamp_flight(stamp_delay_s: f64, duration_s: f64) -> Flight {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/flights/gnss_stamp_delay.yaml");
+    let mut sc = Scenario::from_file(path).unwrap();
+    sc.sensors.gnss_velocity.stamp_delay_s = stamp_delay_s;
+    fly(&sc, duration_s, 20.0)
+}
+
+/// RMS horizontal position error of the corrected output against the truth after `from`, m.
+fn position_rms_after(f: &Flight, out: &[Output], from: f64) -> f64 {
+    let truth: std::collections::HashMap<i64, (f64, f64)> = f.truth.iter().map(|t| (key(t.0), (t.2, t.3))).collect();
+    let r = nav_correction::model::EARTH_RADIUS_M;
+    let sq: Vec<f64> = out
+        .iter()
+        .filter_map(|o| match o {
+            Output::Corrected(c) if c.t_s >= from => {
+                let (lat, lon) = truth.get(&key(c.t_s))?;
+                let (dn, de) = ((c.lat_rad - lat) * r, wrap_pi(c.lon_rad - lon) * r * lat.cos());
+                Some(dn * dn + de * de)
+            }
+            _ => None,
+        })
+        .collect();
+    (sq.iter().sum::<f64>() / sq.len() as f64).sqrt()
+}
+
+/// Mean NIS of the GNSS velocity updates (fused or gated) and how many were gated.
+fn gnss_nis(out: &[Output]) -> (f64, usize) {
+    let r: Vec<&nav_correction::aid::UpdateReport> = out
+        .iter()
+        .filter_map(|o| if let Output::Estimate(e) = o { (e.source == AidId::GnssVelocity).then_some(&e.report) } else { None })
+        .collect();
+    (r.iter().map(|u| u.nis).sum::<f64>() / r.len() as f64, r.iter().filter(|u| u.gated).count())
+}
+
+/// Guards issue 23, item 2: GNSS (5 Hz) stamped 5 s ahead of the INS for 2 s (in a turn, 10
+/// samples), then honest again. The 10 are held out as clock-ahead (counted, said), and every
+/// honest sample — before and after — is fused: none dropped as a duplicate of the stamps the
+/// offset samples carried, the corrected velocity as in the flight without the fault. With the
+/// lead unbounded (the behaviour before), the 10 took the honest samples' stamps in the
+/// buffer's duplicate memory (its last 32 stamps: 5 s of 5 Hz): 10 duplicates.
+#[test]
+fn gnss_stamped_5s_ahead_then_honest_is_held_out_and_every_honest_sample_is_fused() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/flights/gnss_stamp_delay.yaml");
+    let mut sc = Scenario::from_file(path).unwrap();
+    (sc.sensors.gnss_velocity.stamp_delay_s, sc.sensors.gnss_velocity.rate_hz) = (0.0, 5.0);
+    let f = fly(&sc, 240.0, 20.0);
+    let ahead: Vec<Input> = f
+        .inputs
+        .iter()
+        .map(|i| match *i {
+            Input::GnssVelocity(mut g) if (150.0..152.0 - 1e-6).contains(&g.stamp_s) => {
+                g.stamp_s += 5.0;
+                Input::GnssVelocity(g)
+            }
+            other => other,
+        })
+        .collect();
+    let (clean, pc) = run(&f.inputs, gnss_only());
+    let (out, p) = run(&ahead, gnss_only());
+    let (lifted, pl) = run(&ahead, PipelineConfig { max_lead_s: 300.0, ..gnss_only() });
+    let (g, gc, gl) = (status(&p, "gnss_velocity"), status(&pc, "gnss_velocity"), status(&pl, "gnss_velocity"));
+    let ((_, cor), (_, cor_clean), (_, cor_lifted)) = (
+        rms_after(&velocity_errors(&f, &out), 60.0),
+        rms_after(&velocity_errors(&f, &clean), 60.0),
+        rms_after(&velocity_errors(&f, &lifted), 60.0),
+    );
+    let worst = |o: &[Output]| max_in(&velocity_errors(&f, o), 150.0, 170.0);
+    let notices: Vec<&String> = out
+        .iter()
+        .filter_map(|o| if let Output::Notice { text, .. } = o { text.contains("ahead").then_some(text) } else { None })
+        .collect();
+    eprintln!(
+        "GNSS 5 Hz stamped 5 s ahead for 2 s (in a turn), then honest: held out {} as clock ahead, duplicates {}, fused {}/{} \
+         (control {}/{}); corrected RMS after 60 s {cor:.4} m/s (control {cor_clean:.4}), worst in 150–170 s {:.4} (control {:.4}); \
+         lead unbounded (before): duplicates {}, fused {}, RMS {cor_lifted:.4}, worst {:.4}; notices {notices:?}",
+        g.clock_ahead,
+        g.duplicate,
+        g.fused,
+        g.received,
+        gc.fused,
+        gc.received,
+        worst(&out),
+        worst(&clean),
+        gl.duplicate,
+        gl.fused,
+        worst(&lifted),
+    );
+    assert_eq!((g.clock_ahead, g.duplicate, p.counters().clock_ahead), (10, 0, 10), "{g:?}");
+    assert_eq!(g.fused, gc.fused - 10, "every honest sample fused: {g:?}");
+    assert_eq!(g.received, gc.received);
+    assert_eq!(notices.len(), 2, "the start and the end of the run, once each: {notices:?}");
+    assert!(cor <= 1.02 * cor_clean && worst(&out) <= 1.5 * worst(&clean) + 0.01, "{cor} vs {cor_clean}");
+    assert_eq!(gl.duplicate, 10, "the behaviour this guards against");
+}
+
+/// Issue 23, item 6: GNSS stamped 0.2 s after its measurement (the simulator's
+/// `stamp_delay_s`), through turns. Fused as stamped, the velocity it gives is 0.2 s old: in a
+/// turn metres per second off, the NIS far above its dof and the corrected error many times the
+/// undelayed flight's. With `filter.gnss_velocity.delay_s: 0.2` the run equals the undelayed
+/// flight closely (the same draws; the stamps differ by the rounding of + 0.2 − 0.2).
+#[test]
+fn a_known_gnss_delay_taken_off_its_stamps_makes_the_delayed_flight_the_undelayed_one() {
+    let (undelayed, delayed) = (stamp_flight(0.0, 600.0), stamp_flight(0.2, 600.0));
+    let with_delay = PipelineConfig { gnss_velocity: GnssVelocityConfig { delay_s: 0.2, ..Default::default() }, ..gnss_only() };
+    let score = |f: &Flight, cfg: PipelineConfig| {
+        let (out, p) = run(&f.inputs, cfg);
+        let (_, v) = rms_after(&velocity_errors(f, &out), 60.0);
+        let (nis, gated) = gnss_nis(&out);
+        let g = status(&p, "gnss_velocity");
+        (v, position_rms_after(f, &out, 60.0), nis, gated, g.fused, g.received)
+    };
+    let base = score(&undelayed, gnss_only());
+    let raw = score(&delayed, gnss_only());
+    let fixed = score(&delayed, with_delay);
+    for (name, s) in [("undelayed flight", base), ("delayed, delay_s 0", raw), ("delayed, delay_s 0.2", fixed)] {
+        eprintln!(
+            "{name}: velocity RMS after 60 s {:.4} m/s, position RMS {:.2} m, GNSS NIS mean {:.2} (dof 2), gated {}, fused {}/{}",
+            s.0, s.1, s.2, s.3, s.4, s.5
+        );
+    }
+    assert!(raw.0 > 3.0 * fixed.0 && raw.2 > 5.0 * fixed.2, "the delay must show: {raw:?} vs {fixed:?}");
+    assert!((fixed.0 - base.0).abs() <= 0.02 * base.0, "velocity {} vs undelayed {}", fixed.0, base.0);
+    assert!((fixed.1 - base.1).abs() <= 0.02 * base.1 + 0.01, "position {} vs undelayed {}", fixed.1, base.1);
+    assert!((fixed.2 - base.2).abs() <= 0.02 * base.2, "NIS {} vs undelayed {}", fixed.2, base.2);
+    // (the delayed flight's last 2 samples are stamped past its end)
+    assert_eq!((fixed.3, fixed.4, fixed.5, base.3, base.4), (0, fixed.5, base.5 - 2, 0, base.5));
+}

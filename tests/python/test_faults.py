@@ -740,3 +740,49 @@ def test_end_to_end_at_20x_with_a_busy_core_loses_no_ins():
     assert r["ins"] is not None, r["log"][-3000:]
     assert int(r["ins"]["received"]) == int(m.group(1)), (r["ins"], m.group(0))
     assert r["ins"]["lost"] == "0", r["ins"]
+
+
+# ------------------------------------------------------------------------------------------------
+# 15. GNSS stamped 5 s ahead of the INS, then honest (issue 23, item 2)
+def test_gnss_stamped_ahead_of_the_ins_is_held_out_and_the_honest_samples_after_it_are_fused():
+    """A peer's GNSS clock runs 5 s ahead for 2 s (t in [10, 12): 10 samples at 5 Hz), honest
+    again until 25 s, then ahead again to the end. The offset samples are held out as clock-ahead
+    (counted on the aid and the filter, one log line per run), the honest ones in between are all
+    fused — none dropped as a duplicate of the stamps the offset ones carried — and at the end,
+    with the clock ahead again, the aid's status is WARN and says so."""
+    # 5 Hz: before, the 10 offset samples' stamps were still in the duplicate memory (32 stamps)
+    # when the honest samples of those times came, and these were dropped as duplicates
+    rec = fk.flight(30.0, {**BIG, "sensors": {"gnss_velocity": {"rate_hz": 5.0}}})
+    truth, ins = fk.truth_and_ins(rec)
+    ahead = [(10.0, 12.0), (25.0, 1e9)]
+    is_ahead = lambda t: any(a <= t < b - 1e-6 for a, b in ahead)  # noqa: E731
+
+    def edit(r):
+        if r["kind"] == "gnss_velocity" and is_ahead(r["stamp_s"]):
+            r = fk.with_stamp(r, r["stamp_s"] + 5.0)
+        return [(r["kind"], r)]
+
+    r = run_in_netns(fk.fly, rec, RATE, edit=edit, timeout_s=90)
+    assert r["got_last"] and r["alive"], r["log"][-2000:]
+    last = fk.last_diag(r)
+    aid_level, aid_msg, aid = last["aid gnss_velocity"]
+    filt_level, filt_msg, filt = last["filter"]
+    n_ahead = len([g for g in _gnss_in(rec, -1, 1e9) if is_ahead(g["stamp_s"])])
+    honest = [g["stamp_s"] for g in _gnss_in(rec, 12.0, 25.0)]
+    fused_honest = {fk.key(t) for _, t, s, acc, *_ in r["est"] if s == "gnss_velocity" and acc and 12.0 <= t < 25.0}
+    said = r["log"].count("its clock runs ahead of the INS's")
+    back = r["log"].count("stamps back on the INS time base")
+    w = fk.window(fk.errors(r["cor"], truth, ins), 12.0, 25.0)
+    print(f"\nGNSS stamped 5 s ahead in [10, 12) s and from 25 s, honest between: held out {aid['clock_ahead']} of {n_ahead} "
+          f"as clock ahead (filter clock_ahead {filt['clock_ahead']}), duplicates {aid['duplicate']}, fused {aid['fused']} of "
+          f"{aid['received']} received; honest samples in [12, 25) fused {len(fused_honest)}/{len(honest)}; corrected RMS there "
+          f"{w['cor']:.4f} m/s (raw {w['raw']:.4f}); log lines: {said} 'clock ahead', {back} 'back on the time base'; "
+          f"last /diagnostics: aid level {aid_level} {aid_msg!r} (clock_ahead_run {aid['clock_ahead_run']}, last_rejection "
+          f"{aid['last_rejection']!r}); filter level {filt_level} {filt_msg!r}")
+    assert int(aid["clock_ahead"]) == n_ahead and int(filt["clock_ahead"]) == n_ahead, (aid, filt)
+    assert aid["duplicate"] == "0" and filt["duplicates"] == "0", (aid, filt)
+    assert fused_honest == {fk.key(t) for t in honest}, sorted(set(map(fk.key, honest)) - fused_honest)[:5]
+    assert said == 2 and back == 1, r["log"][-3000:]
+    assert aid_level == fk.WARN and "held out" in aid_msg and "clock ahead" in aid_msg, (aid_level, aid_msg)
+    assert filt_level >= fk.WARN and "stamped ahead of the INS time base" in filt_msg, (filt_level, filt_msg)
+    assert w["n"] > 1000 and w["cor"] < 0.1, w

@@ -375,6 +375,7 @@ mod bag_sink {
                 ("rejected_input", c.rejected_input.to_string()),
                 ("duplicates", c.duplicates.to_string()),
                 ("time_outliers", c.time_outliers.to_string()),
+                ("clock_ahead", c.clock_ahead.to_string()),
                 ("refused_steps", c.refused_steps.to_string()),
                 ("resets", c.resets.to_string()),
             ];
@@ -452,7 +453,7 @@ impl VelocityScore {
 fn print_replay_summary(pipe: &nav_correction::fusion::Pipeline, source: &str, score: &VelocityScore) {
     let c = pipe.counters();
     eprintln!(
-        "navc replay: {} ({}): horizontal velocity error RMS after 60 s: raw INS {:.4} m/s, corrected {:.4} m/s; inputs {} accepted, {} late, {} rejected, {} duplicates, {} time outliers; {} refused steps, {} resets",
+        "navc replay: {} ({}): horizontal velocity error RMS after 60 s: raw INS {:.4} m/s, corrected {:.4} m/s; inputs {} accepted, {} late, {} rejected, {} duplicates, {} time outliers, {} clock ahead; {} refused steps, {} resets",
         pipe.estimator_name(),
         source,
         score.rms(score.raw_sq),
@@ -462,12 +463,13 @@ fn print_replay_summary(pipe: &nav_correction::fusion::Pipeline, source: &str, s
         c.rejected_input,
         c.duplicates,
         c.time_outliers,
+        c.clock_ahead,
         c.refused_steps,
         c.resets
     );
     for s in pipe.aid_statuses().filter(|s| s.received > 0) {
         eprintln!(
-            "  {:<14} received {:>7}  fused {:>7} ({:.2} %)  gated {:>5}  invalid {:>5}  late {:>5}  duplicate {:>4}  refused {:>4}  floored {:>5}  lock-out recoveries {}",
+            "  {:<14} received {:>7}  fused {:>7} ({:.2} %)  gated {:>5}  invalid {:>5}  late {:>5}  duplicate {:>4}  clock ahead {:>4}  refused {:>4}  floored {:>5}  lock-out recoveries {}",
             s.name,
             s.received,
             s.fused,
@@ -476,6 +478,7 @@ fn print_replay_summary(pipe: &nav_correction::fusion::Pipeline, source: &str, s
             s.rejected_invalid,
             s.late,
             s.duplicate,
+            s.clock_ahead,
             s.refused,
             s.floored,
             s.gate_resets

@@ -252,6 +252,10 @@ fn aid_status(s: &Snapshot, aid: &AidSnapshot, problems: &mut Problems) -> Statu
         let why = a.last_rejection.as_ref().map(|r| r.describe()).unwrap_or_default();
         problems.push((Level::Warn, format!("{} rejected {} samples in a row ({why})", a.name, a.consecutive_rejections)));
     }
+    if a.clock_ahead_run > 0 {
+        problems
+            .push((Level::Warn, format!("{} stamped ahead of the INS time base: {} samples in a row held out", a.name, a.clock_ahead_run)));
+    }
     Status { level, name: format!("{}: aid {}", s.node, a.name), message, hardware_id: a.name.to_string(), values: a.key_values() }
 }
 
@@ -355,6 +359,7 @@ fn filter_values(s: &Snapshot) -> Vec<(String, String)> {
         kv("gated", c.gated.to_string()),
         kv("duplicates", c.duplicates.to_string()),
         kv("time_outliers", c.time_outliers.to_string()),
+        kv("clock_ahead", c.clock_ahead.to_string()),
         kv("resets", c.resets.to_string()),
         kv("estimate_time_s", format!("{:.3}", f.horizon_s)),
         kv("last_nis", s.last_nis.map(|e| format!("{e:.3}")).unwrap_or_else(|| "none".into())),
