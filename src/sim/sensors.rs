@@ -16,9 +16,9 @@
 //! - **GNSS velocity**: the true ENU velocity plus white noise per axis. A sample is *measured* at
 //!   time `t`, stamped `t + stamp_delay` (0 by default: the stamp is the measurement time; a
 //!   receiver with a fixed latency its stamps do not show otherwise) and becomes *available*
-//!   `latency` after its stamp; it is queued and returned by the first tick with time ≥ the stamp
-//!   + `latency`. Outages act on the measurement time: nothing is measured inside an outage,
-//!   while samples measured just before it are still delivered (late) during it.
+//!   `latency` after its stamp; it is queued and returned by the first tick with time ≥ its
+//!   stamp plus `latency`. Outages act on the measurement time: nothing is measured inside an
+//!   outage, while samples measured just before it are still delivered (late) during it.
 //! - **GNSS fix** (NavSatFix-like): latitude/longitude/altitude with white north/east/up noise in
 //!   metres converted on the sphere of radius `R + alt` (`R` = 6.371e6 m): `Δφ = n_N/(R + h)`,
 //!   `Δλ = n_E/((R + h) cos φ)`, `Δh = n_U`; the ENU position covariance is row-major, m², with
