@@ -106,6 +106,16 @@ pub trait Aid {
     /// The counts of `old` (a source of the same id before new settings or a new time base);
     /// `enabled` stays this source's own.
     fn carry_status(&mut self, old: AidStatus);
+    /// Turn the source on or off while running (`filter.<source>.enabled`): its estimator and
+    /// gate state stay as they are; a disabled source's samples are refused as `Disabled`.
+    fn set_enabled(&mut self, on: bool);
+    /// What the gate's lock-out recovery widens from (the σ after the last fused sample), to be
+    /// carried into a source rebuilt with new settings ([`Aid::carry_gate`]).
+    fn gate_memory(&self) -> Option<[f64; N]> {
+        None
+    }
+    /// Take over a previous build's [`Aid::gate_memory`].
+    fn carry_gate(&mut self, _last_fused_sd: Option<[f64; N]>) {}
     /// Fuse one sample at `t_s` (> the shared estimate's time) with the INS solution at its
     /// stamp. `Ok` when the estimator judged it (fused, or gated: `UpdateReport::gated`), `Err`
     /// when it never got that far.

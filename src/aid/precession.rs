@@ -246,6 +246,7 @@ impl Autonomous {
                 dt_hint_s: cfg.fuse_period_s,
                 gate_nis: None,
                 q_schedule: Vec::new(),
+                handover_r: cx.handover_r,
             },
         )?;
         Ok(Autonomous {
@@ -443,6 +444,9 @@ impl Aid for Autonomous {
     }
     fn carry_status(&mut self, old: AidStatus) {
         self.status = self.status.carried(old);
+    }
+    fn set_enabled(&mut self, on: bool) {
+        self.status.enabled = on;
     }
     fn estimator_name(&self) -> String {
         self.est.name().to_string()

@@ -98,6 +98,9 @@ pub struct EstimatorSetup {
     pub disc: Discretisation,
     pub prior: Gaussian<N>,
     pub q: SMatrix<f64, W, W>,
+    /// `Some(r)`: built to take over from running estimators, whose GNSS velocity innovations
+    /// had variance `r` (NaN: none yet) — see `BuildContext::handover_r`. `None`: a fresh start.
+    pub handover_r: Option<f64>,
 }
 
 /// An estimator of measurement dimension `M`, owned by one source or shared by several of that
@@ -122,6 +125,7 @@ pub fn shared_estimator<const M: usize>(
             dt_hint_s: 1.0,
             gate_nis: None,
             q_schedule: Vec::new(),
+            handover_r: cx.handover_r,
         },
     )?;
     Ok(Rc::new(RefCell::new(est)))
@@ -191,6 +195,15 @@ impl<S: SourceModel<M>, const M: usize> Aid for AidSlot<S, M> {
     }
     fn carry_status(&mut self, old: AidStatus) {
         self.status = self.status.carried(old);
+    }
+    fn set_enabled(&mut self, on: bool) {
+        self.status.enabled = on;
+    }
+    fn gate_memory(&self) -> Option<[f64; N]> {
+        self.last_fused_sd
+    }
+    fn carry_gate(&mut self, last_fused_sd: Option<[f64; N]>) {
+        self.last_fused_sd = last_fused_sd;
     }
     fn estimator_name(&self) -> String {
         self.est.borrow().name().to_string()

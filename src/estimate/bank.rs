@@ -182,6 +182,25 @@ impl<Mdl: ErrorModel<N, W>, const N: usize, const W: usize, const M: usize> Movi
         })
     }
 
+    /// A bank that takes over from a running estimator (an estimator switch, issue 23): its grid
+    /// centred on the noise that estimator ran with — the configured process noise `q` per noise
+    /// group, and `r` (the variance the source's innovations showed, > 0) for a learnt R — instead
+    /// of the fresh start's fractions of P₀. Sized from an already converged covariance the grid
+    /// would take the noise for a small fraction of itself and gate honest samples; sized from
+    /// P₀ it starts as far off as at a cold start. The data still move it from there.
+    pub fn handed_over(mut self, q: &SMatrix<f64, W, W>, r: f64) -> Self {
+        for grp in 0..self.n_groups {
+            let logs: Vec<f64> = (0..W).filter(|&j| self.groups[j] == grp && q[(j, j)] > 0.0).map(|j| q[(j, j)].ln()).collect();
+            if !logs.is_empty() {
+                self.centre[grp] = logs.iter().sum::<f64>() / logs.len() as f64;
+            }
+        }
+        if self.cfg.learn_r && r.is_finite() && r > 0.0 {
+            self.centre[self.n_groups] = r.ln();
+        }
+        self
+    }
+
     /// Chi-square gate on the NIS of the most probable member's prior (`None`: no gate).
     pub fn with_gate(mut self, threshold: Option<f64>) -> Self {
         self.gate_nis = threshold;

@@ -204,6 +204,10 @@ pub struct BuildContext<'a, Mdl, const N: usize, const W: usize, const M: usize>
     pub gate_nis: Option<f64>,
     /// Known changes of Q `(from, until, factor)` (the evaluation's oracle); `kalman` only.
     pub q_schedule: Vec<(f64, f64, f64)>,
+    /// `Some(r)`: the estimator takes over from a running one (a switch while running) whose
+    /// source showed innovations of variance `r` (NaN: none yet); the `bank` then centres its
+    /// grid on `q` and `r` ([`MovingBank::handed_over`]). `None`: a fresh start.
+    pub handover_r: Option<f64>,
 }
 
 fn window_source(window: usize, overload: Option<&OverloadWindowConfig>) -> Result<WindowSource, EstimateError> {
@@ -249,10 +253,12 @@ where
                 (None, None) => None,
                 (w, o) => Some(window_source(w.unwrap_or(1), o.as_ref())?),
             };
-            Box::new(
-                MovingBank::<Mdl, N, W, M>::new(cx.name, model, cx.disc, b.bank, src, cx.prior, &cx.h, cx.dt_hint_s)?
-                    .with_gate(cx.gate_nis),
-            )
+            let bank = MovingBank::<Mdl, N, W, M>::new(cx.name, model, cx.disc, b.bank, src, cx.prior, &cx.h, cx.dt_hint_s)?;
+            let bank = match cx.handover_r {
+                Some(r) => bank.handed_over(&cx.q, r),
+                None => bank,
+            };
+            Box::new(bank.with_gate(cx.gate_nis))
         }
     })
 }

@@ -729,6 +729,7 @@ where
             dt_hint_s: cfg.dt_s,
             gate_nis: gate,
             q_schedule: if r.oracle { schedule.to_vec() } else { Vec::new() },
+            handover_r: None,
         },
     )
 }

@@ -5,11 +5,15 @@
 use super::bridging::Bridge;
 use super::buffer::ObsBuffer;
 use super::compensation::{Apply, Compensator};
+use super::config::{AutonomousConfig, DissConfig, GnssFixConfig, GnssVelocityConfig};
 use super::mode::{ModeMachine, ModeReason};
 use super::output::{self, OutputPredictor, Propagation};
 use super::precession::PrecessionFeed;
 use super::timebase::TimeBase;
-use super::{conditions, CorrectedNav, Counters, ErrorEstimate, InputKind, Mode, Outcome, Pipeline, PipelineConfig, PipelineError, Step};
+use super::{
+    conditions, CorrectedNav, Counters, ErrorEstimate, InputKind, Level, Mode, Outcome, Output, Pipeline, PipelineConfig, PipelineError,
+    Step,
+};
 use crate::aid::{self, AidId, AidStatus, EstimatorSetup, Rejection, SampleError, SharedEstimate};
 use crate::estimate::observability::LiveObservability;
 use crate::estimate::Gaussian;
@@ -21,6 +25,21 @@ use crate::model::ErrorModel;
 use nalgebra::{SMatrix, SVector};
 use std::collections::VecDeque;
 
+/// The configured prior (zero error, the initial standard deviations) at `t_s`.
+fn configured_prior(cfg: &PipelineConfig, t_s: f64) -> Gaussian<N> {
+    let sd = cfg.initial_std();
+    Gaussian { t_s, x: SVector::zeros(), p: SMatrix::from_diagonal(&SVector::<f64, N>::from_fn(|i, _| sd[i] * sd[i])) }
+}
+
+/// The external sources' settings with `enabled` left out (it switches a source, never rebuilds it).
+fn external_aids(cfg: &PipelineConfig) -> (GnssVelocityConfig, DissConfig, GnssFixConfig) {
+    (
+        GnssVelocityConfig { enabled: true, ..cfg.gnss_velocity },
+        DissConfig { enabled: true, ..cfg.diss },
+        GnssFixConfig { enabled: true, ..cfg.gnss_fix },
+    )
+}
+
 fn live_of(cfg: &PipelineConfig, sd: &[f64; N]) -> Option<LiveObservability<N>> {
     (cfg.observability_window_s > 0.0)
         .then(|| LiveObservability::new(&SVector::<f64, N>::from_fn(|i, _| sd[i] * sd[i]), cfg.observability_window_s))
@@ -31,9 +50,8 @@ impl Pipeline {
         cfg.validate()?;
         let model = cfg.model()?;
         let sd = cfg.initial_std();
-        let prior =
-            Gaussian { t_s: 0.0, x: SVector::zeros(), p: SMatrix::from_diagonal(&SVector::<f64, N>::from_fn(|i, _| sd[i] * sd[i])) };
-        let setup = EstimatorSetup { model, disc: cfg.discretisation, prior: prior.clone(), q: cfg.q() };
+        let prior = configured_prior(&cfg, 0.0);
+        let setup = EstimatorSetup { model, disc: cfg.discretisation, prior: prior.clone(), q: cfg.q(), handover_r: None };
         let aids = aid::build_aids(&cfg.aids(), &cfg.spec(), &cfg.spec_of(cfg.autonomous.estimator), &setup)?;
         let shared = SharedEstimate {
             estimate: prior,
@@ -67,16 +85,62 @@ impl Pipeline {
         })
     }
 
-    /// Switch estimator or settings while running: the new estimators start from the running
-    /// estimate (state, covariance, time), so a switch costs no re-convergence. On any error the
-    /// pipeline is left exactly as it was.
+    /// Switch estimator or settings while running. The running estimate (state, covariance,
+    /// time) is the pipeline's and stays; a source whose estimator and settings are unchanged is
+    /// kept as it is (its estimator's learnt noise, its gate state), and `enabled` alone only
+    /// turns a source on or off. A source that needs a new estimator gets one built as at start —
+    /// from the configured prior, which the bank sizes its noise grid from (built from the running
+    /// covariance, already small, the grid took the INS noise and R for a fraction of themselves
+    /// and gated honest samples: issue 23) — and it takes the running estimate over at its first
+    /// step; its status and gate memory carry over. On any error the pipeline is left exactly as
+    /// it was.
     pub fn reconfigure(&mut self, cfg: PipelineConfig) -> Result<(), PipelineError> {
         cfg.validate()?;
         let model = cfg.model()?;
-        let setup = EstimatorSetup { model, disc: cfg.discretisation, prior: self.shared.estimate.clone(), q: cfg.q() };
-        let mut aids = aid::build_aids(&cfg.aids(), &cfg.spec(), &cfg.spec_of(cfg.autonomous.estimator), &setup)?;
-        for (new, old) in aids.iter_mut().zip(&self.aids) {
-            new.carry_status(old.status().clone());
+        // the variance the GNSS velocity innovations showed last (S ≈ R once converged)
+        let r_seen = self
+            .aid_status(AidId::GnssVelocity)
+            .last
+            .as_ref()
+            .map_or(f64::NAN, |l| l.innovation_var.iter().sum::<f64>() / l.innovation_var.len().max(1) as f64);
+        let setup = EstimatorSetup {
+            model,
+            disc: cfg.discretisation,
+            prior: configured_prior(&cfg, self.shared.estimate.t_s),
+            q: cfg.q(),
+            handover_r: Some(r_seen),
+        };
+        let same_setup = self.cfg.discretisation == cfg.discretisation
+            && self.cfg.q() == cfg.q()
+            && self.cfg.drift_markov_per_s == cfg.drift_markov_per_s
+            && self.cfg.initial_std() == cfg.initial_std();
+        let keep_external = same_setup && self.cfg.spec() == cfg.spec() && external_aids(&self.cfg) == external_aids(&cfg);
+        let keep_autonomous = same_setup
+            && self.cfg.spec_of(self.cfg.autonomous.estimator) == cfg.spec_of(cfg.autonomous.estimator)
+            && AutonomousConfig { enabled: true, ..self.cfg.autonomous } == AutonomousConfig { enabled: true, ..cfg.autonomous };
+        let mut aids = if keep_external && keep_autonomous {
+            Vec::new()
+        } else {
+            aid::build_aids(&cfg.aids(), &cfg.spec(), &cfg.spec_of(cfg.autonomous.estimator), &setup)?
+        };
+        // nothing fails from here on
+        let old = std::mem::take(&mut self.aids);
+        if aids.is_empty() {
+            aids = old;
+        } else {
+            for (i, (new, old)) in aids.iter_mut().zip(old).enumerate() {
+                let keep = if i == AidId::Precession.index() { keep_autonomous } else { keep_external };
+                if keep {
+                    *new = old;
+                } else {
+                    new.carry_status(old.status().clone());
+                    new.carry_gate(old.gate_memory());
+                }
+            }
+        }
+        let enabled = [cfg.gnss_velocity.enabled, cfg.diss.enabled, cfg.gnss_fix.enabled, cfg.autonomous.enabled];
+        for (a, on) in aids.iter_mut().zip(enabled) {
+            a.set_enabled(on);
         }
         if cfg.observability_window_s != self.cfg.observability_window_s {
             self.shared.live = live_of(&cfg, &cfg.initial_std());
@@ -92,6 +156,7 @@ impl Pipeline {
         aids[AidId::Precession.index()].set_active(self.mode.mode() == Mode::Autonomous);
         self.shared.freeze_below_degree = cfg.freeze_below_degree;
         self.shared.accel_std_mps2 = cfg.accel_noise_std_mps2;
+        self.shared.initial_var = cfg.initial_std().map(|s| s * s);
         self.shared.disc = cfg.discretisation;
         self.shared.model = model;
         self.base.set_limits(cfg.max_gap_s, cfg.time_jump_s, cfg.time_jump_confirm_samples);
@@ -99,7 +164,45 @@ impl Pipeline {
         self.aids = aids;
         self.setup = setup;
         self.cfg = cfg;
+        self.counters.reconfigurations += 1;
         Ok(())
+    }
+
+    /// Restart the estimate (`~/reset`): the error state from the configured prior at the fusion
+    /// horizon, so the corrected output starts over from the INS as it stands, with fresh
+    /// estimators (their learnt noise forgotten), a fresh observability degree and outage
+    /// forecaster history. The inputs queued within the horizon, the time base, the modes and
+    /// every count stay: nothing received is lost. Counted (`requested_resets`) and announced by
+    /// an INFO notice that says what was reset.
+    pub fn reset_estimate(&mut self) -> Result<Step, PipelineError> {
+        let t = self.shared.estimate.t_s;
+        let prior = configured_prior(&self.cfg, t);
+        let setup = EstimatorSetup { prior: prior.clone(), handover_r: None, ..self.setup.clone() };
+        let mut aids = aid::build_aids(&self.cfg.aids(), &self.cfg.spec(), &self.cfg.spec_of(self.cfg.autonomous.estimator), &setup)?;
+        for (new, old) in aids.iter_mut().zip(&self.aids) {
+            new.carry_status(old.status().clone());
+        }
+        aids[AidId::Precession.index()].set_active(self.mode.mode() == Mode::Autonomous);
+        if self.predictor == AidId::Precession && self.mode.mode() != Mode::Autonomous {
+            self.predictor = AidId::GnssVelocity;
+        }
+        self.aids = aids;
+        self.setup = setup;
+        self.shared.estimate = prior;
+        self.shared.live = live_of(&self.cfg, &self.cfg.initial_std());
+        self.shared.live_t_s = f64::NAN;
+        self.bridge.forecaster.reset();
+        self.mode.forgive();
+        self.counters.requested_resets += 1;
+        let mut out = Step::default();
+        let text = format!(
+            "estimate reset on request ({} so far): the INS error state restarted from the configured prior at {t:.3} s (the fusion horizon), the {} estimators, the observability degree and the outage forecaster's history started over; queued inputs, the time base, the mode ({}) and the counters were kept",
+            self.counters.requested_resets,
+            self.estimator_name(),
+            self.mode.mode().name()
+        );
+        out.outputs.push(Output::Notice { t_s: t, level: Level::Info, text });
+        Ok(out)
     }
 
     /// The compensation keeps what it has accumulated (a new setting must not make the output

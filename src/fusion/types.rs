@@ -84,6 +84,10 @@ pub struct Counters {
     pub resets: u64,
     /// Fused updates.
     pub fused: u64,
+    /// Settings applied while running ([`super::Pipeline::reconfigure`]; issue 23).
+    pub reconfigurations: u64,
+    /// Estimate resets on request ([`super::Pipeline::reset_estimate`], the node's `~/reset`).
+    pub requested_resets: u64,
 }
 
 /// Severity of a notice.

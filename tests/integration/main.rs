@@ -13,6 +13,7 @@ mod bag_read;
 mod change_indication;
 mod common;
 mod conditioned_estimators;
+mod estimator_switch;
 mod evaluate_config;
 mod evaluate_targets;
 mod kalman_closed_form;
