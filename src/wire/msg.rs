@@ -169,6 +169,19 @@ impl<'de, const L: usize> Deserialize<'de> for FixedArray<L> {
     }
 }
 
+/// std_srvs/srv/Trigger's request: empty in the .srv, so rosidl gives it one placeholder byte.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TriggerRequest {
+    pub structure_needs_at_least_one_member: u8,
+}
+
+/// std_srvs/srv/Trigger's response.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TriggerResponse {
+    pub success: bool,
+    pub message: String,
+}
+
 /// std_msgs/String.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct StringMsg {

@@ -62,6 +62,8 @@ const DEFINITIONS: &[(&str, &str)] = &[
     ("diagnostic_msgs/msg/DiagnosticArray", include_str!("../../msg/standard/diagnostic_msgs/msg/DiagnosticArray.msg")),
     ("rosgraph_msgs/msg/Clock", include_str!("../../msg/standard/rosgraph_msgs/msg/Clock.msg")),
     ("rcl_interfaces/msg/Log", include_str!("../../msg/standard/rcl_interfaces/msg/Log.msg")),
+    // a service (request, `---`, response): the node's `~/reset` ([`TriggerRequest`], [`TriggerResponse`])
+    ("std_srvs/srv/Trigger", include_str!("../../msg/standard/std_srvs/srv/Trigger.srv")),
 ];
 
 /// The `.msg` text of `type_name` (`pkg/msg/Type`).

@@ -92,7 +92,8 @@ def _params_case():
         # an option set field by field replaces its null (new names, the null deleted)
         out["option_set"] = client.set({"filter.jazwinski.overload_window.n_min": 3})
         out["option_list"] = client.list(["filter.jazwinski"], 0)[0]
-        # one request, each parameter on its own: a change, a group that is no parameter, a typo
+        # one request is one reconfiguration (issue 23): a change, a group that is no parameter and a
+        # typo are refused whole, each entry answered
         out["mixed"] = client.set({"filter.gnss_velocity.gate.probability": 0.999, "filter.kalman": None,
                                    "filter.gnss_velocity.gate_probabilty": 0.5})
         # NOT_SET on an option: the gate is off (rclcpp reports it deleted)
@@ -100,7 +101,7 @@ def _params_case():
         out["after_unset"] = client.get(["filter.gnss_velocity.gate.probability"])
         out["depth1"] = client.list([], 1)[0]
         player.play(node, records, rate_factor=4.0, t_from=14.0)
-        navros.spin_until(node, lambda: len(got_events) >= 5, 3.0)
+        navros.spin_until(node, lambda: len(got_events) >= 4, 3.0)
         out["events"] = [event_summary(e) for e in got_events]
         out["before_set"] = [m.estimator for _, m in est[:n_before]]
         out["after_set"] = [m.estimator for _, m in est[n_after:]]
@@ -151,8 +152,9 @@ def test_ros2_param_list_get_describe_set_against_the_node():
     before, after = set(r["before_set"]), set(r["after_set"])
     assert before == {"kalman"} and after == {"jazwinski"}, (before, after)
     assert len(r["before_set"]) > 20 and len(r["after_set"]) > 20, (len(r["before_set"]), len(r["after_set"]))
-    (ok1, _), (ok2, why2), (ok3, why3) = r["mixed"]
-    assert ok1 and not ok2 and not ok3, r["mixed"]
+    (ok1, why1), (ok2, why2), (ok3, why3) = r["mixed"]
+    assert not ok1 and not ok2 and not ok3, r["mixed"]
+    assert why1 == "not applied: `filter.kalman` refused", why1
     assert "filter.kalman" in why2 and "not a parameter" in why2, why2
     assert "gate_probabilty" in why3, why3
     assert r["unset"] == [(True, "")] and r["after_unset"] == [None], (r["unset"], r["after_unset"])
@@ -160,13 +162,12 @@ def test_ros2_param_list_get_describe_set_against_the_node():
 
     # /parameter_events: one event per successful change, none for a refusal
     ev = [e for e in r["events"] if e["node"] == "/nav_correction_node"]
-    assert len(ev) == 5, ev
+    assert len(ev) == 4, ev
     assert ev[0]["changed"] == {"filter.estimator": "jazwinski"} and not ev[0]["new"], ev[0]
     assert ev[1]["changed"] == {"filter.jazwinski.window": 20, "filter.kalman.q_scale": 2.0}, ev[1]
     assert "filter.jazwinski.overload_window.n_min" in ev[2]["new"], ev[2]
     assert ev[2]["deleted"] == ["filter.jazwinski.overload_window"], ev[2]
-    assert ev[3]["changed"] == {"filter.gnss_velocity.gate.probability": 0.999}, ev[3]
-    assert ev[4]["deleted"] == ["filter.gnss_velocity.gate.probability"] and not ev[4]["changed"], ev[4]
+    assert ev[3]["deleted"] == ["filter.gnss_velocity.gate.probability"] and not ev[3]["changed"], ev[3]
     assert r["alive"], r["log"]
     print(f"[rclpy] set filter.estimator=jazwinski → ErrorEstimate.estimator {sorted(before)} → {sorted(after)}; "
           f"refused: {r['set_bad'][0][1]!r}; {len(ev)} /parameter_events")

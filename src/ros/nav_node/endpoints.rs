@@ -196,6 +196,8 @@ pub(super) struct Sources {
     pub(super) clock: Option<Subscription<Clock>>,
     pub(super) preq: Subscription<StringMsg>,
     pub(super) servers: [ParamServers; 2],
+    /// `~/reset` (std_srvs/Trigger), one server per mapping.
+    pub(super) reset: [Server<TriggerRequest, TriggerResponse>; 2],
 }
 
 /// Open the node `namespace`/`name` with every endpoint `settings` call for.
@@ -229,12 +231,13 @@ pub(super) fn open(args: &RosArgs, name: &str, namespace: &str, settings: &NodeS
         ParamServers::create(&mut node, &fqn, param_services::MAPPINGS[0])?,
         ParamServers::create(&mut node, &fqn, param_services::MAPPINGS[1])?,
     ];
+    let reset = param_services::trigger_servers(&mut node, &fqn, "reset")?;
     let param_events = node
         .create_publisher(&ctx.get_parameter_events_topic(), Some(param_services::parameter_events_qos()))
         .map_err(|e| dds("publisher", e))?;
     let pubs = Publishers { corrected, odometry, estimate, diagnostics, param_result, param_events };
     let opened = Opened { node, fqn, names, pubs, watch, qos_summary, domain, range };
-    Ok((opened, Sources { _ctx: ctx, status, ins, gnss, diss, prec, fix, clock, preq, servers }))
+    Ok((opened, Sources { _ctx: ctx, status, ins, gnss, diss, prec, fix, clock, preq, servers, reset }))
 }
 
 impl Opened {
@@ -300,6 +303,18 @@ impl Sources {
             fix: self.fix.as_ref().map(|r| sensor_stream(r, |m| Input::GnssFix(fix_sample(m)))),
         }
     }
+}
+
+/// A service's two servers (one per mapping) as one stream of `(mapping index, request)`.
+pub(super) fn pair<Q, A>(servers: &[Server<Q, A>; 2]) -> impl FusedStream<Item = (usize, ReadResult<(RmwRequestId, Q)>)> + Unpin + '_
+where
+    Q: Message + 'static,
+    A: Message + 'static,
+{
+    futures::stream::select(
+        servers[0].receive_request_stream().map(|r| (0usize, r)),
+        servers[1].receive_request_stream().map(|r| (1usize, r)),
+    )
 }
 
 /// One service's two servers (one per mapping) as one stream of `(mapping index, request)`.

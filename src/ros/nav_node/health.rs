@@ -356,6 +356,8 @@ fn filter_values(s: &Snapshot) -> Vec<(String, String)> {
         kv("duplicates", c.duplicates.to_string()),
         kv("time_outliers", c.time_outliers.to_string()),
         kv("resets", c.resets.to_string()),
+        kv("requested_resets", c.requested_resets.to_string()),
+        kv("reconfigurations", c.reconfigurations.to_string()),
         kv("estimate_time_s", format!("{:.3}", f.horizon_s)),
         kv("last_nis", s.last_nis.map(|e| format!("{e:.3}")).unwrap_or_else(|| "none".into())),
         kv("publish_failures", s.publish_failures.to_string()),

@@ -8,7 +8,7 @@
 //! (std_msgs/String, `ok: …` or `error: …`) and the next ErrorEstimate carries the new estimator.
 //! The same changes, and list/get/describe, through the `rcl_interfaces` parameter services
 //! (`ros2 param`, rclpy's parameter client; [`super::rcl::param_services`]); every change is
-//! announced on `/parameter_events`.
+//! announced on `/parameter_events`. `~/reset` (std_srvs/Trigger) restarts the estimate.
 //!
 //! This file holds the node's state and the loop that hands every stream to its handler:
 //! `endpoints` opens the topics, `inputs` books what arrives, `health` judges it, `publish` sends
@@ -206,6 +206,7 @@ impl NavNode {
         let mut set_s = endpoints::both(sv, |s| &s.set);
         let mut atomic_s = endpoints::both(sv, |s| &s.set_atomically);
         let mut describe_s = endpoints::both(sv, |s| &s.describe);
+        let mut reset_s = endpoints::pair(&src.reset);
         let mut diag_timer = tokio::time::interval(Duration::from_secs_f64(self.settings.diagnostics_period_s));
         diag_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         let signal = |k| tokio::signal::unix::signal(k).map_err(|e| RosError::Io(e.to_string()));
@@ -244,6 +245,7 @@ impl NavNode {
                 (m, r) = describe_s.select_next_some() => {
                     self.answer(m, "describe_parameters", &sv[m].describe, r, |me, q| me.describe_parameters(q))
                 },
+                (m, r) = reset_s.select_next_some() => self.answer(m, "reset", &src.reset[m], r, |me, _| me.reset()),
                 ev = status_s.select_next_some() => self.on_status(&ev),
                 _ = diag_timer.tick().fuse() => self.publish_diagnostics(),
             }

@@ -4,10 +4,11 @@
 
 use super::publish::send;
 use super::NavNode;
+use crate::fusion::Output;
 use crate::params::file::nest;
 use crate::params::settings::NodeSettings;
 use crate::ros::rcl::{param_services, parameters};
-use crate::wire::msg::StringMsg;
+use crate::wire::msg::{StringMsg, TriggerResponse};
 use ros2_client::dds::Server;
 use ros2_client::log::LogLevel;
 use ros2_client::parameters::raw;
@@ -15,10 +16,9 @@ use ros2_client::rcl_interfaces::*;
 use ros2_client::{Message, ReadResult, RmwRequestId};
 use serde_yaml_ng::Value;
 use std::collections::BTreeMap;
+use std::time::Instant;
 
-/// Parameters one request may set: each is validated with the whole configuration, inline with
-/// the INS path, so a request's cost is bounded (the annotated file has 108).
-const MAX_PARAMETERS_PER_REQUEST: usize = 512;
+use parameters::MAX_PARAMETERS_PER_REQUEST;
 
 impl NavNode {
     /// The parameters in force, flat (`filter.jazwinski.window`): what the services list and get.
@@ -33,12 +33,9 @@ impl NavNode {
             return Err("empty request".into());
         }
         if req.len() > MAX_PARAMETERS_PER_REQUEST {
-            return Err(format!("{} parameters in one request; at most {MAX_PARAMETERS_PER_REQUEST}", req.len()));
+            return Err(too_many(req.len()));
         }
-        if let Some(why) = req.keys().find_map(|k| parameters::read_only_reason(k)) {
-            return Err(why);
-        }
-        if let Some(why) = req.keys().find_map(|k| parameters::settable(k, before, &self.options).err()) {
+        if let Some(why) = req.keys().find_map(|k| self.entry_refusal(k, before)) {
             return Err(why);
         }
         Ok(req
@@ -48,6 +45,11 @@ impl NavNode {
                 (k, v)
             })
             .collect())
+    }
+
+    /// Why one name cannot be set at all (read-only, or not a parameter of this node).
+    fn entry_refusal(&self, name: &str, before: &BTreeMap<String, Value>) -> Option<String> {
+        parameters::read_only_reason(name).or_else(|| parameters::settable(name, before, &self.options).err())
     }
 
     /// Change parameters while running, all or none. Only `filter.*` can change (read-only
@@ -74,11 +76,14 @@ impl NavNode {
         self.params = params;
         let event = parameters::diff(&before, &self.in_force());
         self.announce(&event);
-        Ok(req
-            .iter()
-            .map(|(k, v)| format!("{k}={}", serde_yaml_ng::to_string(v).unwrap_or_default().trim()))
-            .collect::<Vec<_>>()
-            .join(", "))
+        // a long request (`ros2 param load`) is summed up, not listed whole in the log
+        const LISTED: usize = 8;
+        let mut said: Vec<String> =
+            req.iter().take(LISTED).map(|(k, v)| format!("{k}={}", serde_yaml_ng::to_string(v).unwrap_or_default().trim())).collect();
+        if req.len() > LISTED {
+            said.push(format!("… {} parameters in all", req.len()));
+        }
+        Ok(said.join(", "))
     }
 
     /// A change on `/parameter_events` (rcl_interfaces/msg/ParameterEvent), as rclcpp sends it.
@@ -98,15 +103,16 @@ impl NavNode {
     }
 
     /// Log the outcome of a change and say it in the `~/parameter_result` form (`ok: …`/`error: …`).
-    fn outcome(&self, via: &str, r: &Result<String, String>) -> String {
+    fn outcome(&self, via: &str, r: &Result<String, String>, started: Instant) -> String {
+        let ms = started.elapsed().as_secs_f64() * 1e3;
         match r {
             Ok(applied) => {
                 let m = format!("ok: {applied} (estimator now {})", self.pipeline.estimator_name());
-                self.say(LogLevel::Info, &format!("{via}: {m}"));
+                self.say(LogLevel::Info, &format!("{via}: {m}; applied in one reconfiguration in {ms:.1} ms"));
                 m
             }
             Err(e) => {
-                self.say(LogLevel::Warn, &format!("{via} refused: {e}"));
+                self.say(LogLevel::Warn, &format!("{via} refused ({ms:.1} ms): {e}"));
                 format!("error: {e}")
             }
         }
@@ -115,8 +121,9 @@ impl NavNode {
     /// `~/parameter_request`: a YAML mapping of parameters, applied all or none; the outcome on
     /// `~/parameter_result`.
     pub(super) fn on_parameter_request(&mut self, text: &str) {
+        let started = Instant::now();
         let result = request_mapping(text).and_then(|req| self.apply(req));
-        let msg = self.outcome("parameter request", &result);
+        let msg = self.outcome("parameter request", &result, started);
         send(&mut self.publish_failures, &self.pubs.param_result, StringMsg { data: msg });
     }
 
@@ -144,35 +151,91 @@ impl NavNode {
         }
     }
 
-    /// `set_parameters`: each parameter on its own, in order (rclcpp's semantics).
+    /// `set_parameters`: one request is one reconfiguration (issue 23). Every entry is checked,
+    /// then all of them are validated together and applied in one rebuild (a name given twice:
+    /// the later value, as rclcpp applies them in order). A refused request changes nothing and
+    /// answers each entry: the offending ones with their reason, the others "not applied".
+    /// (rclcpp applies the entries one by one; 600 of them were 600 rebuilds inline with the INS
+    /// path, 2.2 s, and the node lost INS samples meanwhile.)
     pub(super) fn set_parameters(&mut self, req: &SetParametersRequest) -> SetParametersResponse {
-        let results = req
-            .parameter
-            .iter()
-            .enumerate()
-            .map(|(i, p)| {
-                if i >= MAX_PARAMETERS_PER_REQUEST {
-                    let reason = format!("more than {MAX_PARAMETERS_PER_REQUEST} parameters in one request: not applied");
-                    return raw::SetParametersResult { successful: false, reason };
+        let started = Instant::now();
+        let names: Vec<String> = req.parameter.iter().map(|p| p.name.clone()).collect();
+        if names.is_empty() {
+            return SetParametersResponse { results: Vec::new() };
+        }
+        let answer = |r: Vec<(bool, String)>| SetParametersResponse {
+            results: parameters::fit_reasons(r)
+                .into_iter()
+                .map(|(successful, reason)| raw::SetParametersResult { successful, reason })
+                .collect(),
+        };
+        if names.len() > MAX_PARAMETERS_PER_REQUEST {
+            let why = too_many(names.len());
+            self.outcome("set_parameters", &Err(why.clone()), started);
+            return answer(names.iter().map(|_| (false, why.clone())).collect());
+        }
+        let before = self.in_force();
+        let mut all = BTreeMap::new();
+        let mut bad = Vec::new();
+        for (i, p) in req.parameter.iter().enumerate() {
+            match one_change(p) {
+                Ok(c) => match self.entry_refusal(&p.name, &before) {
+                    Some(why) => bad.push((i, why)),
+                    None => all.extend(c),
+                },
+                Err(why) => bad.push((i, why)),
+            }
+        }
+        let r = if bad.is_empty() { self.apply(all) } else { Err(bad[0].1.clone()) };
+        self.outcome("set_parameters", &r, started);
+        match r {
+            Ok(_) => answer(names.iter().map(|_| (true, String::new())).collect()),
+            Err(why) => {
+                if bad.is_empty() {
+                    bad = parameters::offending(&names, &why).into_iter().map(|i| (i, why.clone())).collect();
                 }
-                let r = one_change(p).and_then(|c| self.apply(c));
-                self.outcome("set_parameters", &r);
-                raw::SetParametersResult { successful: r.is_ok(), reason: r.err().unwrap_or_default() }
-            })
-            .collect();
-        SetParametersResponse { results }
+                answer(parameters::refused_results(&names, &bad, &why))
+            }
+        }
     }
 
-    /// `set_parameters_atomically`: all or none.
+    /// `set_parameters_atomically`: all or none, one reconfiguration, the same limit.
     pub(super) fn set_parameters_atomically(&mut self, req: &SetParametersRequest) -> SetParametersAtomicallyResponse {
+        let started = Instant::now();
         if req.parameter.is_empty() {
             // rclcpp: nothing to set is a success
             return SetParametersAtomicallyResponse { result: raw::SetParametersResult { successful: true, reason: String::new() } };
         }
-        let mut all = BTreeMap::new();
-        let r = req.parameter.iter().try_for_each(|p| one_change(p).map(|c| all.extend(c))).and_then(|_| self.apply(all));
-        self.outcome("set_parameters_atomically", &r);
+        let r = if req.parameter.len() > MAX_PARAMETERS_PER_REQUEST {
+            Err(too_many(req.parameter.len()))
+        } else {
+            let mut all = BTreeMap::new();
+            req.parameter.iter().try_for_each(|p| one_change(p).map(|c| all.extend(c))).and_then(|_| self.apply(all))
+        };
+        self.outcome("set_parameters_atomically", &r, started);
         SetParametersAtomicallyResponse { result: raw::SetParametersResult { successful: r.is_ok(), reason: r.err().unwrap_or_default() } }
+    }
+
+    /// `~/reset` (std_srvs/Trigger): the estimate restarts from the configured prior
+    /// ([`crate::fusion::Pipeline::reset_estimate`]); the notice saying what was reset goes to the
+    /// log and /rosout, the count to /diagnostics (`requested_resets`), and the reply says it too.
+    pub(super) fn reset(&mut self) -> TriggerResponse {
+        match self.pipeline.reset_estimate() {
+            Ok(step) => {
+                let message = step
+                    .outputs
+                    .iter()
+                    .find_map(|o| if let Output::Notice { text, .. } = o { Some(text.clone()) } else { None })
+                    .unwrap_or_else(|| "estimate reset".into());
+                self.emit(step.outputs);
+                TriggerResponse { success: true, message }
+            }
+            Err(e) => {
+                let message = format!("reset refused: {e}");
+                self.say(LogLevel::Warn, &message);
+                TriggerResponse { success: false, message }
+            }
+        }
     }
 
     /// One request to `service` from the server of mapping `m`: answered by `respond`, or counted
@@ -224,6 +287,10 @@ fn request_mapping(text: &str) -> Result<BTreeMap<String, Value>, String> {
         return Err("expected a mapping of parameter names to values".into());
     }
     Ok(parameters::flatten(&v).into_iter().filter(|(k, _)| !k.is_empty()).collect())
+}
+
+fn too_many(n: usize) -> String {
+    format!("{n} parameters in one request; at most {MAX_PARAMETERS_PER_REQUEST}: nothing applied")
 }
 
 fn one_change(p: &raw::Parameter) -> Result<BTreeMap<String, Value>, String> {

@@ -13,6 +13,7 @@
 //! and fails), and a reply is correlated by the client of that mapping only.
 
 use crate::ros::RosError;
+use crate::wire::msg::{TriggerRequest, TriggerResponse};
 use ros2_client::dds::{Node, Server, ServiceMapping};
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use ros2_client::rcl_interfaces::*;
@@ -45,6 +46,20 @@ pub fn parameter_events_qos() -> QosProfile {
         .reliability(Reliability::Reliable { when_full: WhenFull::Wait(Duration::from_millis(100)) })
         .durability(Durability::Volatile)
         .history(History::KeepLast { depth: 1000 })
+}
+
+impl ros2_client::Message for TriggerRequest {}
+impl ros2_client::Message for TriggerResponse {}
+
+/// `~/<service>` of type std_srvs/srv/Trigger, one server per mapping of [`MAPPINGS`] (the node's
+/// `~/reset`), with the parameter services' QoS.
+pub fn trigger_servers(node: &mut Node, fqn: &str, service: &str) -> Result<[Server<TriggerRequest, TriggerResponse>; 2], RosError> {
+    let name = Name::new(fqn, service).map_err(|e| RosError::Name(format!("{fqn}/{service}: {e}")))?;
+    let one = |node: &mut Node, m: ServiceMapping| {
+        node.create_server(m, &name, &ServiceTypeName::new("std_srvs", "Trigger"), service_qos(), service_qos())
+            .map_err(|e| RosError::Dds(format!("service {fqn}/{service}: {e}")))
+    };
+    Ok([one(node, MAPPINGS[0])?, one(node, MAPPINGS[1])?])
 }
 
 pub struct ParamServers {

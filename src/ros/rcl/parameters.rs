@@ -351,6 +351,61 @@ pub fn coerce(current: Option<&Value>, requested: Value) -> Value {
     }
 }
 
+/// Parameters one set request may carry, on every set path (`set_parameters`,
+/// `set_parameters_atomically`, `~/parameter_request`): the whole request is validated together
+/// and applied in one reconfiguration, so its cost is one merge and one validation of this many
+/// entries plus one rebuild — bounded, and a 600-entry `ros2 param load` is served (issue 23).
+pub const MAX_PARAMETERS_PER_REQUEST: usize = 1024;
+
+/// The most text a `set_parameters` reply spends on its reasons, bytes. Measured here: RustDDS's
+/// reply of 80 KB to a 1025-entry request never reached an rclpy client, one of 40 KB did (a
+/// sample over one UDP datagram); with this budget a reply at [`MAX_PARAMETERS_PER_REQUEST`]
+/// entries stays near 50 KB at most.
+pub const REPLY_REASONS_BUDGET: usize = 24 * 1024;
+
+/// The reasons of a `set_parameters` reply within [`REPLY_REASONS_BUDGET`]: in order, each in
+/// full while the budget lasts, then "refused" or "not applied" alone (the first ones said why).
+pub fn fit_reasons(results: Vec<(bool, String)>) -> Vec<(bool, String)> {
+    let mut spent = 0;
+    results
+        .into_iter()
+        .map(|(ok, why)| {
+            spent += why.len();
+            if spent <= REPLY_REASONS_BUDGET || why.is_empty() {
+                (ok, why)
+            } else {
+                let short = if why.starts_with("not applied") { "not applied" } else { "refused (see the first entries)" };
+                (ok, short.to_string())
+            }
+        })
+        .collect()
+}
+
+/// The entries of a request that an error of the whole request is about: those it names in
+/// backticks, exactly or as a parent or a field of the key it names (an option set field by field).
+pub fn offending(names: &[String], error: &str) -> Vec<usize> {
+    let keys: Vec<&str> = error.split('`').skip(1).step_by(2).collect();
+    let related = |n: &str, k: &str| {
+        n == k || (k.starts_with(n) && k[n.len()..].starts_with('.')) || (n.starts_with(k) && n[k.len()..].starts_with('.'))
+    };
+    (0..names.len()).filter(|&i| keys.iter().any(|k| related(&names[i], k))).collect()
+}
+
+/// The per-entry answer to a `set_parameters` request refused as a whole: each offending entry
+/// (index, reason) with its reason, every other entry "not applied: <the first offending name>
+/// refused" (what rclcpp answers for the rest of a refused request). With none identified, every
+/// entry gets `whole` (a rule across several parameters).
+pub fn refused_results(names: &[String], offending: &[(usize, String)], whole: &str) -> Vec<(bool, String)> {
+    let Some((first, _)) = offending.first() else { return names.iter().map(|_| (false, whole.to_string())).collect() };
+    let first = &names[*first];
+    (0..names.len())
+        .map(|i| match offending.iter().find(|(j, _)| *j == i) {
+            Some((_, why)) => (false, why.clone()),
+            None => (false, format!("not applied: `{first}` refused")),
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -530,6 +585,34 @@ mod tests {
         let i = Value::Number(50.into());
         assert_eq!(coerce(Some(&i), Value::Number(2.5.into())), Value::Number(2.5.into()));
         assert_eq!(coerce(None, Value::Bool(true)), Value::Bool(true));
+    }
+
+    /// Issue 23: a refused set_parameters answers each entry: the offending one with its reason,
+    /// the others "not applied".
+    #[test]
+    fn a_refused_request_names_the_offending_entries_and_not_applied_for_the_rest() {
+        let names: Vec<String> =
+            ["filter.kalman.q_scale", "filter.jazwinski.window", "filter.adaptive.overload_window"].map(String::from).to_vec();
+        let e = "parameter `filter.jazwinski.window`: must be ≥ 1";
+        assert_eq!(offending(&names, e), [1]);
+        assert_eq!(offending(&names, "parameter `filter.adaptive.overload_window.n_min`: bad"), [2]);
+        assert!(offending(&names, "`filter.diss` and more").is_empty());
+        let r = refused_results(&names, &[(1, e.to_string())], e);
+        assert_eq!(r[1], (false, e.to_string()));
+        assert_eq!(r[0], (false, "not applied: `filter.jazwinski.window` refused".to_string()));
+        assert_eq!(r[2], r[0]);
+        assert!(refused_results(&names, &[], "across keys").iter().all(|x| x == &(false, "across keys".to_string())));
+    }
+
+    /// Issue 23: a reply over one datagram never reached the client; the reasons stay in budget.
+    #[test]
+    fn a_long_refusal_keeps_its_reasons_within_the_reply_budget() {
+        let why = format!("parameter `filter.x`: {}", "y".repeat(60));
+        let r = fit_reasons(vec![(false, why.clone()); MAX_PARAMETERS_PER_REQUEST + 1]);
+        assert_eq!(r[0].1, why);
+        assert!(r.iter().map(|x| x.1.len()).sum::<usize>() <= REPLY_REASONS_BUDGET + 32 * r.len());
+        assert!(r.last().is_some_and(|x| x.1.starts_with("refused")));
+        assert_eq!(fit_reasons(vec![(true, String::new()); 3]), vec![(true, String::new()); 3]);
     }
 }
 
