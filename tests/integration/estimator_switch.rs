@@ -68,6 +68,14 @@ fn switching_a_source_off_and_on_follows_the_mode_without_a_rebuild() {
         |on: bool, c: &PipelineConfig| PipelineConfig { gnss_velocity: GnssVelocityConfig { enabled: on, ..c.gnss_velocity }, ..c.clone() };
     let mut modes = Vec::new();
     let mut before = None;
+    // off and at once on again: nothing rebuilt, so the flight goes on bit for bit as without it
+    let (plain, _) = run_with(&f, cfg.clone(), &[], |_, _| {});
+    let (toggled, _) = run_with(&f, cfg.clone(), &[20.0], |_, p| {
+        p.reconfigure(gnss(false, p.config())).unwrap();
+        p.reconfigure(gnss(true, p.config())).unwrap();
+    });
+    let json = |o: &[Output]| serde_json::to_string(o).unwrap(); // NaN-safe: NaN != NaN
+    assert!(json(&plain) == json(&toggled), "a toggle changed the outputs: something was rebuilt");
     let (out, p) = run_with(&f, cfg, &[30.0, 40.0], |k, p| {
         modes.push(p.mode());
         if k == 0 {
@@ -81,9 +89,9 @@ fn switching_a_source_off_and_on_follows_the_mode_without_a_rebuild() {
     });
     let mode_at = |t: f64| {
         out.iter()
+            .rev()
             .filter_map(|o| if let Output::Estimate(e) = o { Some((e.t_s, e.mode)) } else { None })
-            .filter(|(s, _)| *s <= t)
-            .last()
+            .find(|(s, _)| *s <= t)
             .map(|x| x.1)
     };
     assert_eq!(modes, [Mode::GnssDiss, Mode::Diss]);
