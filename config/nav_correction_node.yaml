@@ -55,13 +55,13 @@ nav_correction_node:
       time_jump_confirm_samples: 5  # consecutive off-base INS samples that confirm a new time base (fewer: dropped as outliers)
       aid_timeout_s: 2.0         # an aid not fused for this long (by stamp) no longer sets the mode, s
       gnss_velocity:             # /gnss/velocity: z = V_INS − V_GNSS (east, north)
-        enabled: true
+        enabled: true            # fuse it; settable while running (the mode follows, nothing is rebuilt)
         gate:                    # innovation gate and lock-out recovery of this source
           probability: 0.9999    # chi-square gate probability on the NIS (dof 2) (NIS > 18.4 rejected); null = no gate
           recovery_s: 30.0       # after this long of rejecting every sample, the measured states get their prior σ back (lock-out), s; 0 = never
         min_std_mps: 0.01        # floor of the stated per-axis 1σ, m/s (an overconfident receiver is taken at this)
       diss:                      # /doppler/velocity: ground speed + drift angle rotated by the INS heading (sees ψ); scale factor k estimated
-        enabled: true
+        enabled: true            # fuse it; settable while running (the mode follows, nothing is rebuilt)
         gate:                    # innovation gate and lock-out recovery of this source
           probability: 0.9999    # chi-square gate probability on the NIS (dof 2) (NIS > 18.4 rejected); null = no gate
           recovery_s: 30.0       # after this long of rejecting every sample, the measured states get their prior σ back (lock-out), s; 0 = never
@@ -70,13 +70,13 @@ nav_correction_node:
         min_speed_std_mps: 0.01  # floor of the stated ground-speed 1σ, m/s
         min_drift_angle_std_rad: 1.0e-4  # floor of the stated drift-angle 1σ, rad
       gnss_fix:                  # /gnss/fix (sensor_msgs/NavSatFix): subscribed and fused only when enabled; corrects dlat/dlon
-        enabled: false
+        enabled: false           # read-only while running: it decides the /gnss/fix subscription
         gate:                    # innovation gate and lock-out recovery of this source
           probability: 0.9999    # chi-square gate probability on the NIS (dof 2) (NIS > 18.4 rejected); null = no gate
           recovery_s: 30.0       # after this long of rejecting every sample, the measured states get their prior σ back (lock-out), s; 0 = never
         min_horizontal_std_m: 0.5  # floor of the stated horizontal 1σ, m
       autonomous:                # no external velocity → correct from the precession angles (/gyro/precession_angles)
-        enabled: true
+        enabled: true            # settable while running (the mode follows)
         after_s: 2.0             # no GNSS velocity or DISS fused for this long (by stamp) → autonomous, s
         stale_s: 0.5             # precession angles with no usable sample for this long are stale, s
         estimator: kalman        # kalman | adaptive | jazwinski | bank (parameters from the keys above); kalman: see docs/autonomous.md
