@@ -69,8 +69,9 @@ impl NavNode {
         }
         // the same configuration again (`ros2 param load` of the file in force) keeps the running
         // estimator's state: windows, q̂, the bank's learnt weights
-        if s.filter != self.settings.filter {
-            self.pipeline.reconfigure(s.filter.clone()).map_err(|e| e.to_string())?;
+        // no pipeline (unconfigured): the next configure builds it from these
+        if let Some(p) = self.pipeline.as_mut().filter(|_| s.filter != self.settings.filter) {
+            p.reconfigure(s.filter.clone()).map_err(|e| e.to_string())?;
         }
         self.settings = s;
         self.params = params;
@@ -107,7 +108,7 @@ impl NavNode {
         let ms = started.elapsed().as_secs_f64() * 1e3;
         match r {
             Ok(applied) => {
-                let m = format!("ok: {applied} (estimator now {})", self.pipeline.estimator_name());
+                let m = format!("ok: {applied} (estimator now {})", self.estimator_name());
                 self.say(LogLevel::Info, &format!("{via}: {m}; applied in one reconfiguration in {ms:.1} ms"));
                 m
             }
@@ -220,7 +221,12 @@ impl NavNode {
     /// ([`crate::fusion::Pipeline::reset_estimate`]); the notice saying what was reset goes to the
     /// log and /rosout, the count to /diagnostics (`requested_resets`), and the reply says it too.
     pub(super) fn reset(&mut self) -> TriggerResponse {
-        match self.pipeline.reset_estimate() {
+        let Some(pipeline) = self.pipeline.as_mut() else {
+            let message = "no estimate to reset: the node is not configured (lifecycle state unconfigured)".to_string();
+            self.say(LogLevel::Warn, &format!("reset refused: {message}"));
+            return TriggerResponse { success: false, message };
+        };
+        match pipeline.reset_estimate() {
             Ok(step) => {
                 let message = step
                     .outputs
