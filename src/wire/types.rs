@@ -72,6 +72,8 @@ const DEFINITIONS: &[(&str, &str)] = &[
     ("lifecycle_msgs/msg/Transition", include_str!("../../msg/standard/lifecycle_msgs/msg/Transition.msg")),
     ("lifecycle_msgs/msg/TransitionDescription", include_str!("../../msg/standard/lifecycle_msgs/msg/TransitionDescription.msg")),
     ("lifecycle_msgs/msg/TransitionEvent", include_str!("../../msg/standard/lifecycle_msgs/msg/TransitionEvent.msg")),
+    // a service (request, `---`, response): the node's `~/reset` ([`TriggerRequest`], [`TriggerResponse`])
+    ("std_srvs/srv/Trigger", include_str!("../../msg/standard/std_srvs/srv/Trigger.srv")),
 ];
 
 /// The `.msg` text of `type_name` (`pkg/msg/Type`).

@@ -8,7 +8,7 @@
 //! (std_msgs/String, `ok: …` or `error: …`) and the next ErrorEstimate carries the new estimator.
 //! The same changes, and list/get/describe, through the `rcl_interfaces` parameter services
 //! (`ros2 param`, rclpy's parameter client; [`super::rcl::param_services`]); every change is
-//! announced on `/parameter_events`.
+//! announced on `/parameter_events`. `~/reset` (std_srvs/Trigger) restarts the estimate.
 //!
 //! This file holds the node's state and the loop that hands every stream to its handler:
 //! `endpoints` opens the topics, `inputs` books what arrives, `health` judges it, `publish` sends
@@ -212,6 +212,7 @@ impl NavNode {
         let mut set_s = endpoints::both(sv, |s| &s.set);
         let mut atomic_s = endpoints::both(sv, |s| &s.set_atomically);
         let mut describe_s = endpoints::both(sv, |s| &s.describe);
+        let mut reset_s = endpoints::pair(&src.reset);
         let lv = &src.lifecycle;
         let mut change_state_s = endpoints::both(lv, |s| &s.change_state);
         let mut get_state_s = endpoints::both(lv, |s| &s.get_state);
@@ -257,6 +258,7 @@ impl NavNode {
                 (m, r) = describe_s.select_next_some() => {
                     self.answer(m, "describe_parameters", &sv[m].describe, r, |me, q| me.describe_parameters(q))
                 },
+                (m, r) = reset_s.select_next_some() => self.answer(m, "reset", &src.reset[m], r, |me, _| me.reset()),
                 // taken after the loop turn: what the readers hold first
                 c = change_state_s.select_next_some() => change = Some(c),
                 (m, r) = get_state_s.select_next_some() => self.answer(m, "get_state", &lv[m].get_state, r, |me, q| me.get_state(q)),
