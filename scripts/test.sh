@@ -16,8 +16,11 @@ t0=$(now)
 echo "== cargo test --release --no-default-features (the estimation core alone, no middleware)"
 # First, so that the full build below leaves the release binaries the Python suites run with
 # every feature (a core-only build relinks target/release/navc without bags and plots).
+# Its integration tests are built here (so they compile without the middleware) but run once, in the
+# full step below: they test the same core there, and running them twice cost a minute per run.
 t=$(now)
-cargo test --release --no-default-features
+cargo test --release --no-default-features --lib --bins
+cargo test --release --no-default-features --tests --no-run
 echo "cargo test --release --no-default-features: $(took "$t")"
 
 echo "== cargo test --release (default features: the ROS layer too; also builds the release binaries)"

@@ -59,7 +59,10 @@ def _tf_case():
                                    "/nav/error_estimate": nk.OUTPUTS["/nav/error_estimate"]}, depth=1000)
         # every node up and matched before the flight: the judge sees each one's outputs, the graph
         # each one's INS subscription (the simulator waits for one; RustDDS peers match in ms)
-        assert nk.publishers_matched(judge, subs + col.subs, 20.0), (node_a.output(), node_c.output())
+        unmatched = lambda: [(s.topic_name, s.get_publisher_count()) for s in subs + col.subs if s.get_publisher_count() == 0]
+        t_match = time.monotonic()
+        assert nk.publishers_matched(judge, subs + col.subs, 20.0), (unmatched(), judge.get_topic_names_and_types(), node_a.output(), node_c.output())
+        print(f"judge matched every output in {time.monotonic() - t_match:.2f} s")
         assert navros.spin_until(judge, lambda: judge.count_subscribers("/ins/solution") >= 3
                                  and judge.count_publishers("/b/fix") >= 1, 20.0), node_b.output()
         sim = nk.NodeProcess("platform_sim", ["-p", "scenario:=manoeuvres", "-p", f"duration_s:={DURATION_S}", "-p", f"rate_factor:={RATE_FACTOR}",
