@@ -98,7 +98,8 @@ def _big_request_case():
                                   "/diagnostics": nk.OUTPUTS["/diagnostics"]}, depth=5000)
         player = nk.Player(node, depth=1000, kinds=("ins", "gnss_velocity"))
         calls = Calls(_clients(node))
-        assert navros.spin_until(node, lambda: all(c.service_is_ready() for c in calls.clients.values()), 20.0), nodes[0].output()
+        assert navros.spin_until(node, lambda: all(c.service_is_ready() for c in calls.clients.values()), 20.0), \
+            ([k for k, c in calls.clients.items() if not c.service_is_ready()], node.get_service_names_and_types(), nodes[0].output()[-1500:])
         assert navros.spin_until(node, lambda: all(p.get_subscription_count() >= 2 for p in player.pub.values()), 20.0)
         assert col.matched(node), [n.output() for n in nodes]
         fired = set()
@@ -183,7 +184,8 @@ def _switch_case():
 
         def setting(name, value):
             return lambda q: setattr(q, "parameters", [P(name=name, value=parameter_value(value))])
-        assert navros.spin_until(node, lambda: all(c.service_is_ready() for c in calls.clients.values()), 20.0), nodes[0].output()
+        assert navros.spin_until(node, lambda: all(c.service_is_ready() for c in calls.clients.values()), 20.0), \
+            ([k for k, c in calls.clients.items() if not c.service_is_ready()], node.get_service_names_and_types(), nodes[0].output()[-1500:])
         assert navros.spin_until(node, lambda: all(p.get_subscription_count() >= 2 for p in player.pub.values()), 20.0)
         assert col.matched(node), [n.output() for n in nodes]
         plan = [(t, "set", f"estimator {KINDS[(k + 1) % 4]}", setting("filter.estimator", KINDS[(k + 1) % 4]))
