@@ -116,12 +116,6 @@ pub struct OutputMessages {
 }
 
 impl OutputMessages {
-    /// With the default /tf settings (`map → base_link`, every sample).
-    pub fn new(frame_id: &str, child_frame_id: &str, ins_topic: &str) -> Self {
-        let s = NodeSettings { frame_id: frame_id.into(), child_frame_id: child_frame_id.into(), ..Default::default() };
-        Self::for_node(&s, ins_topic)
-    }
-
     /// As the node with settings `s` publishes.
     pub fn for_node(s: &NodeSettings, ins_topic: &str) -> Self {
         let tf = TfSettings::of(s);
