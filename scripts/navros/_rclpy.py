@@ -19,6 +19,7 @@ PyPI wheels have no rosidl_runtime_py.
 
 import importlib
 import os
+import sys
 import time
 
 import rclpy
@@ -169,9 +170,22 @@ def network_defaults(env=None) -> None:
     env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", os.path.join(os.path.dirname(os.path.abspath(__file__)), "fastdds_profiles.xml"))
 
 
+def _fastdds_log_level() -> None:
+    """NAVROS_FASTDDS_LOG=warning|info: let Fast DDS print its own warnings (its default is errors
+    only), the evidence a discovery or matching failure leaves on this side."""
+    level = {"error": 0, "warning": 1, "info": 2}.get(os.environ.get("NAVROS_FASTDDS_LOG", "").lower())
+    if level is None:
+        return
+    import ctypes
+    import glob
+    for path in sorted(glob.glob(os.path.join(sys.prefix, "lib", "libfastrtps.so.*")))[:1]:
+        getattr(ctypes.CDLL(path), "_ZN8eprosima7fastdds3dds3Log12SetVerbosityENS2_4KindE")(level)
+
+
 class Context:
     def __init__(self, args, domain_id):
         network_defaults()
+        _fastdds_log_level()
         kw = {}
         if domain_id is not None:
             kw["domain_id"] = int(domain_id)
