@@ -41,13 +41,14 @@ def _env():
 _plain = nk.plain
 
 
-def _list_until(topic, python=PY, tries=5):
+def _list_until(topic, python=PY, spins_s=(1.0, 2.0, 4.0, 4.0, 4.0)):
     """`navros_cli topic list -t` under `python`, again until `topic` shows (Fast DDS discovery
-    of a fresh participant: 0.1–2.7 s)."""
+    of a fresh participant: 0.1–2.7 s idle). Each try spins longer: five 1 s tries all missed the
+    listener's topics once on a loaded machine (a cold run beside a build)."""
     env = _env()
     env.pop("NAVROS_CLI_REEXEC", None)
-    for _ in range(tries):
-        lst = subprocess.run([python, CLI, "topic", "list", "-t", "--spin-time", "1.0"], env=env,
+    for spin_s in spins_s:
+        lst = subprocess.run([python, CLI, "topic", "list", "-t", "--spin-time", str(spin_s)], env=env,
                              capture_output=True, text=True, timeout=30)
         if lst.returncode != 0 or f"{topic} [" in lst.stdout:
             break
@@ -125,7 +126,7 @@ def _pub_to_sub_and_list():
 
 
 def test_topic_pub_reaches_a_subscriber_and_topic_list_shows_types():
-    ok, rc, pub_out, first, stamps, lrc, listing = run_in_netns(_pub_to_sub_and_list, timeout_s=60)
+    ok, rc, pub_out, first, stamps, lrc, listing = run_in_netns(_pub_to_sub_and_list, timeout_s=90)
     assert ok and rc == 0, pub_out
     assert "publishing #5:" in pub_out
     assert first["twist"]["linear"] == {"x": 1.25, "y": -2.0, "z": 0.0}

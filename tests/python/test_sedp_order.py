@@ -464,3 +464,38 @@ def test_node_sedp_samples_carry_source_timestamps():
     assert len(set(r["stamps"])) > 1, f"every SEDP INFO_TS is the same time {r['stamps'][:1]}: not the sample's own"
     print(f"node: {r['n']} SEDP DATA (heartbeat last {r['last_hb']}), {r['occurrences']} sent, all with INFO_TS, "
           f"{len(set(r['stamps']))} distinct times")
+
+
+# ------------------------------------------------------------------------------------------------
+# 3. the node's disposals: a Fast DDS peer forgets its endpoints when it exits
+
+@nk.reaped
+def _exit_case() -> dict:
+    node_proc = nk.NodeProcess("nav_correction_node", [])
+    navros.init()
+    try:
+        node = navros.create_node("exit_probe")
+        raw = node._node if hasattr(node, "_node") else node
+
+        def ours():
+            return sorted(t for t, _ in raw.get_topic_names_and_types() if t.startswith("/nav/"))
+        up = navros.spin_until(node, lambda: "nav_correction_node" in raw.get_node_names() and len(ours()) >= 4, 15.0)
+        before = ours()
+        t0 = time.monotonic()
+        node_proc.stop()
+        gone = navros.spin_until(node, lambda: not ours(), 10.0)
+        return dict(up=up, before=before, gone=gone, after_s=time.monotonic() - t0, left=ours(), log=node_proc.output()[-2000:])
+    finally:
+        navros.shutdown()
+
+
+def test_a_fast_dds_peer_forgets_the_nodes_endpoints_as_soon_as_it_exits():
+    """Issue 23 (regression): RustDDS disposed its endpoints and participant with the key only as a
+    serialized parameter list (28 bytes), which Fast DDS 2.14 ignores ("Ignoring Serialized Payload
+    for too large key-only data"): after the node exited, a Fast DDS peer listed its topics for
+    50 s, until the participant's lease ran out. The vendored RustDDS adds PID_KEY_HASH to every
+    dispose; the peer drops them at once (0.02 s measured)."""
+    r = run_in_netns(_exit_case, timeout_s=60)
+    assert r["up"], f"the probe never saw the node and its /nav topics: {r['before']}\n{r['log']}"
+    assert r["gone"], f"{r['after_s']:.1f} s after the node exited a Fast DDS peer still lists {r['left']}"
+    print(f"node exited: a Fast DDS peer dropped {r['before']} in {r['after_s']:.3f} s")
