@@ -18,8 +18,9 @@ echo "== cargo test --release --no-default-features (the estimation core alone, 
 # every feature (a core-only build relinks target/release/navc without bags and plots).
 # Its integration tests are built here (so they compile without the middleware) but run once, in the
 # full step below: they test the same core there, and running them twice cost a minute per run.
+# The binaries have no unit tests (`test = false`); building the integration tests builds navc.
 t=$(now)
-cargo test --release --no-default-features --lib --bins
+cargo test --release --no-default-features --lib
 cargo test --release --no-default-features --tests --no-run
 echo "cargo test --release --no-default-features: $(took "$t")"
 
