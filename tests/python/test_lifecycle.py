@@ -284,7 +284,11 @@ class CycloneLifecycle:
                             DataReader(part, Topic(part, f"rr{target}/{s}Reply", Resp), qos=facade.qos(10)))
 
     def wait(self, timeout_s: float) -> bool:
-        return navros.spin_until(self.node, lambda: all(w.get_matched_subscriptions() and r.get_matched_publications()
+        """Until every request writer and reply reader has matched both of the node's endpoints: it
+        serves each service in both mappings on the same topics. Matched to one only, the first
+        request could reach the Fast DDS-mapping server alone, whose reply this client cannot
+        decode: no reply (seen once in a cold run)."""
+        return navros.spin_until(self.node, lambda: all(len(w.get_matched_subscriptions()) >= 2 and len(r.get_matched_publications()) >= 2
                                                         for _, w, r in self.ends.values()), timeout_s)
 
     def call(self, service: str, timeout_s: float = 5.0, **fields):
