@@ -81,6 +81,13 @@ class Calls:
         return all(c["done"] is not None for c in self.calls)
 
 
+def _wait_services(node, calls: "Calls", nodes) -> None:
+    """Every client's service ready within 20 s, else name the ones that are not, with the services
+    the probe sees and the node's log."""
+    assert navros.spin_until(node, lambda: all(c.service_is_ready() for c in calls.clients.values()), 20.0), \
+        ([k for k, c in calls.clients.items() if not c.service_is_ready()], node.get_service_names_and_types(), nodes[0].output()[-1500:])
+
+
 def _node_pair(extra=()):
     nodes = [nk.NodeProcess("nav_correction_node", ["-p", "diagnostics_period_s:=0.5", *extra]),
              nk.NodeProcess("nav_correction_node", ["-p", "diagnostics_period_s:=0.5", *extra, *CONTROL])]
@@ -98,8 +105,7 @@ def _big_request_case():
                                   "/diagnostics": nk.OUTPUTS["/diagnostics"]}, depth=5000)
         player = nk.Player(node, depth=1000, kinds=("ins", "gnss_velocity"))
         calls = Calls(_clients(node))
-        assert navros.spin_until(node, lambda: all(c.service_is_ready() for c in calls.clients.values()), 20.0), \
-            ([k for k, c in calls.clients.items() if not c.service_is_ready()], node.get_service_names_and_types(), nodes[0].output()[-1500:])
+        _wait_services(node, calls, nodes)
         assert navros.spin_until(node, lambda: all(p.get_subscription_count() >= 2 for p in player.pub.values()), 20.0)
         assert col.matched(node), [n.output() for n in nodes]
         fired = set()
@@ -184,8 +190,7 @@ def _switch_case():
 
         def setting(name, value):
             return lambda q: setattr(q, "parameters", [P(name=name, value=parameter_value(value))])
-        assert navros.spin_until(node, lambda: all(c.service_is_ready() for c in calls.clients.values()), 20.0), \
-            ([k for k, c in calls.clients.items() if not c.service_is_ready()], node.get_service_names_and_types(), nodes[0].output()[-1500:])
+        _wait_services(node, calls, nodes)
         assert navros.spin_until(node, lambda: all(p.get_subscription_count() >= 2 for p in player.pub.values()), 20.0)
         assert col.matched(node), [n.output() for n in nodes]
         plan = [(t, "set", f"estimator {KINDS[(k + 1) % 4]}", setting("filter.estimator", KINDS[(k + 1) % 4]))
